@@ -1,0 +1,35 @@
+"""glider_dynamics: the planar underwater glider model of Leonard and Graver (2001).
+
+ROS-free: every function takes and returns numpy arrays or plain floats, in SI units and
+radians. The pieces are
+
+- :mod:`~glider_dynamics.vehicle`: vehicle parameters and actuator limits (YAML; ROGUE default)
+- :mod:`~glider_dynamics.model`: equations of motion (19)-(29), the 1-DOF variant (32), RK4
+- :mod:`~glider_dynamics.equilibrium`: steady glide paths (33)-(47)
+- :mod:`~glider_dynamics.linearization`: the linearization (48), controllability, observability
+- :mod:`~glider_dynamics.control`: LQR design (section IV)
+- :mod:`~glider_dynamics.simulate`: closed-loop runs of the nonlinear and the linear model
+"""
+
+from .control import PAPER_Q, PAPER_R, GlideController, design_lqr, dlqr, lqr, saturate
+from .equilibrium import (
+    GlideEquilibrium, angle_of_attack, feasible_glide_angles, paper_glides, steady_glide)
+from .exceptions import DimensionError, GliderError, InfeasibleGlideError, VehicleParameterError
+from .linearization import (
+    PAPER_STATE_NAMES, c2d, ctrb, ctrb_rank, linearize, linearize_1dof, linearize_full, obsv,
+    obsv_rank, output_matrix, paper_state)
+from .model import (
+    INPUT_NAMES, IX, STATE_NAMES, GliderModel, GliderModel1DOF, apply_limits, glide_angle, speed)
+from .simulate import Trajectory, simulate, simulate_linear
+from .vehicle import ActuatorLimits, Vehicle, load_vehicle, rogue, rogue_path
+
+__all__ = [
+    'PAPER_Q', 'PAPER_R', 'GlideController', 'design_lqr', 'dlqr', 'lqr', 'saturate',
+    'GlideEquilibrium', 'angle_of_attack', 'feasible_glide_angles', 'paper_glides',
+    'steady_glide', 'DimensionError', 'GliderError', 'InfeasibleGlideError',
+    'VehicleParameterError', 'PAPER_STATE_NAMES', 'c2d', 'ctrb', 'ctrb_rank', 'linearize',
+    'linearize_1dof', 'linearize_full', 'obsv', 'obsv_rank', 'output_matrix', 'paper_state',
+    'INPUT_NAMES', 'IX', 'STATE_NAMES', 'GliderModel', 'GliderModel1DOF', 'apply_limits',
+    'glide_angle', 'speed', 'Trajectory', 'simulate', 'simulate_linear', 'ActuatorLimits',
+    'Vehicle', 'load_vehicle', 'rogue', 'rogue_path',
+]

@@ -1,0 +1,437 @@
+"""Planar equations of motion of the glider, eqs. (19)-(29) of Leonard and Graver (2001).
+
+State vector (11 entries, the order of ``glider_msgs/GliderState``)::
+
+    s = (x, z, theta, omega2, v1, v3, rp1, rp3, pp1, pp3, mb)
+
+with inertial position x, z [m] (z positive down), pitch theta [rad] (positive nose-up),
+pitch rate omega2 [rad/s], body velocity v1, v3 [m/s] (e1 forward, e3 down), moving-mass
+position rp1, rp3 [m], moving-mass momentum pp1, pp3 [kg m/s] and ballast mass mb [kg].
+
+Input vector ``u = (u1, u3, u4)``: ``u1 = dP_p1/dt``, ``u3 = dP_p3/dt`` [N], the force on the
+moving mass in the sense of eq. (11), and ``u4 = dm_b/dt`` [kg/s].
+
+The right-hand side is written with scalar floats: it is the simulator's inner loop and runs
+several times faster than the same expressions on small numpy arrays.
+"""
+
+import math
+
+import numpy as np
+
+from .exceptions import DimensionError
+
+STATE_NAMES = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
+INPUT_NAMES = ('u1', 'u3', 'u4')
+#: Index of each state name in the state vector.
+IX = {name: i for i, name in enumerate(STATE_NAMES)}
+N_STATE = len(STATE_NAMES)
+N_INPUT = len(INPUT_NAMES)
+
+
+def as_state(s):
+    """Return ``s`` as a float array of shape (11,), or raise :class:`DimensionError`."""
+    arr = np.asarray(s, dtype=float)
+    if arr.shape != (N_STATE,):
+        raise DimensionError(f'state must have shape ({N_STATE},), got {arr.shape}')
+    return arr
+
+
+def as_input(u):
+    """Return ``u`` as a float array of shape (3,), or raise :class:`DimensionError`."""
+    arr = np.asarray(u, dtype=float)
+    if arr.shape != (N_INPUT,):
+        raise DimensionError(f'input must have shape ({N_INPUT},), got {arr.shape}')
+    return arr
+
+
+def hydrodynamics(vehicle, v1, v3):
+    """Angle of attack, speed, drag, lift and viscous moment for a body velocity.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    v1, v3 : float
+        Body velocity components [m/s].
+
+    Returns
+    -------
+    alpha : float
+        Angle of attack [rad], ``tan(alpha) = v3 / v1``.
+    V2 : float
+        Squared speed [m^2/s^2].
+    D, L, M : float
+        Drag [N], lift [N] and viscous pitch moment [N m].
+    """
+    alpha = math.atan2(v3, v1)
+    V2 = v1 * v1 + v3 * v3
+    D = (vehicle.K_D0 + vehicle.K_D * alpha * alpha) * V2
+    L = (vehicle.K_L0 + vehicle.K_L * alpha) * V2
+    M = (vehicle.K_M0 + vehicle.K_M * alpha) * V2
+    return alpha, V2, D, L, M
+
+
+class GliderModel:
+    """The planar glider model (19)-(29) for one vehicle, with a fixed-step integrator.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Vehicle parameters.
+    current : tuple of float, optional
+        Water current (horizontal, vertical) in inertial coordinates [m/s]; it moves the
+        vehicle with the water and does not change the body velocity relative to it.
+    """
+
+    def __init__(self, vehicle, current=(0.0, 0.0)):
+        self.vehicle = vehicle
+        self.current = (float(current[0]), float(current[1]))
+
+    # -- right-hand side ---------------------------------------------------------------------
+    def _rhs(self, s, u1, u3, u4):
+        p = self.vehicle
+        _, _, th, w, v1, v3, r1, r3, p1, p3, mb = s
+        m1 = p.m_h + mb + p.m_f1
+        m3 = p.m_h + mb + p.m_f3
+        m0 = p.m_h + mb + p.m_bar - p.m
+        alpha = math.atan2(v3, v1)
+        V2 = v1 * v1 + v3 * v3
+        D = (p.K_D0 + p.K_D * alpha * alpha) * V2
+        L = (p.K_L0 + p.K_L * alpha) * V2
+        M = (p.K_M0 + p.K_M * alpha) * V2
+        sa, ca = math.sin(alpha), math.cos(alpha)
+        st, ct = math.sin(th), math.cos(th)
+        g = p.g
+        return (
+            v1 * ct + v3 * st + self.current[0],                                   # (19)
+            -v1 * st + v3 * ct + self.current[1],                                  # (20)
+            w,                                                                     # (21)
+            ((m3 - m1) * v1 * v3 - p.m_bar * g * (r1 * ct + r3 * st) + M
+             - r3 * u1 + r1 * u3) / p.J2,                                          # (22)
+            (-m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1) / m1,     # (23)
+            (m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3) / m3,      # (24)
+            p1 / p.m_bar - v1 - r3 * w,                                            # (25)
+            p3 / p.m_bar - v3 + r1 * w,                                            # (26)
+            u1,                                                                    # (27)
+            u3,                                                                    # (28)
+            u4,                                                                    # (29)
+        )
+
+    def derivatives(self, s, u):
+        """Time derivative of the state, eqs. (19)-(29).
+
+        Parameters
+        ----------
+        s : array_like, shape (11,)
+            State (see the module docstring) [SI, rad].
+        u : array_like, shape (3,)
+            Input ``(u1, u3, u4)`` [N, N, kg/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (11,)
+            ``ds/dt`` [SI per second].
+        """
+        s = as_state(s)
+        u = as_input(u)
+        return np.array(self._rhs(s.tolist(), float(u[0]), float(u[1]), float(u[2])))
+
+    def jacobian(self, s, u):
+        """Analytic Jacobians of :meth:`derivatives` with respect to the state and input.
+
+        Parameters
+        ----------
+        s : array_like, shape (11,)
+            State [SI, rad]; the speed must be nonzero.
+        u : array_like, shape (3,)
+            Input [N, N, kg/s].
+
+        Returns
+        -------
+        A : numpy.ndarray, shape (11, 11)
+            ``d(ds/dt)/ds``.
+        B : numpy.ndarray, shape (11, 3)
+            ``d(ds/dt)/du``.
+        """
+        s = as_state(s)
+        u1, u3, _ = as_input(u)
+        p = self.vehicle
+        _, _, th, w, v1, v3, r1, r3, p1, p3, mb = s
+        m1 = p.m_h + mb + p.m_f1
+        m3 = p.m_h + mb + p.m_f3
+        m0 = p.m_h + mb + p.m_bar - p.m
+        alpha, V2, D, L, M = hydrodynamics(p, v1, v3)
+        if V2 <= 0.0:
+            raise ValueError('the Jacobian is undefined at zero speed')
+        sa, ca = math.sin(alpha), math.cos(alpha)
+        st, ct = math.sin(th), math.cos(th)
+        g = p.g
+        a_v1, a_v3 = -v3 / V2, v1 / V2
+        cd, cl, cm = p.K_D0 + p.K_D * alpha ** 2, p.K_L0 + p.K_L * alpha, p.K_M0 + p.K_M * alpha
+        D_v1 = cd * 2 * v1 + 2 * p.K_D * alpha * a_v1 * V2
+        D_v3 = cd * 2 * v3 + 2 * p.K_D * alpha * a_v3 * V2
+        L_v1 = cl * 2 * v1 + p.K_L * a_v1 * V2
+        L_v3 = cl * 2 * v3 + p.K_L * a_v3 * V2
+        M_v1 = cm * 2 * v1 + p.K_M * a_v1 * V2
+        M_v3 = cm * 2 * v3 + p.K_M * a_v3 * V2
+        # F1 = L sin(a) - D cos(a), F3 = -L cos(a) - D sin(a): lift and drag in body axes.
+        F1_v1 = L_v1 * sa + L * ca * a_v1 - D_v1 * ca + D * sa * a_v1
+        F1_v3 = L_v3 * sa + L * ca * a_v3 - D_v3 * ca + D * sa * a_v3
+        F3_v1 = -L_v1 * ca + L * sa * a_v1 - D_v1 * sa - D * ca * a_v1
+        F3_v3 = -L_v3 * ca + L * sa * a_v3 - D_v3 * sa - D * ca * a_v3
+        num1 = -m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1
+        num3 = m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3
+
+        i = IX
+        A = np.zeros((N_STATE, N_STATE))
+        A[i['x'], i['theta']] = -v1 * st + v3 * ct
+        A[i['x'], i['v1']] = ct
+        A[i['x'], i['v3']] = st
+        A[i['z'], i['theta']] = -v1 * ct - v3 * st
+        A[i['z'], i['v1']] = -st
+        A[i['z'], i['v3']] = ct
+        A[i['theta'], i['omega2']] = 1.0
+        row = i['omega2']
+        A[row, i['theta']] = p.m_bar * g * (r1 * st - r3 * ct) / p.J2
+        A[row, i['v1']] = ((m3 - m1) * v3 + M_v1) / p.J2
+        A[row, i['v3']] = ((m3 - m1) * v1 + M_v3) / p.J2
+        A[row, i['rp1']] = (-p.m_bar * g * ct + u3) / p.J2
+        A[row, i['rp3']] = (-p.m_bar * g * st - u1) / p.J2
+        row = i['v1']
+        A[row, i['theta']] = -m0 * g * ct / m1
+        A[row, i['omega2']] = (-m3 * v3 - p3) / m1
+        A[row, i['v1']] = F1_v1 / m1
+        A[row, i['v3']] = (-m3 * w + F1_v3) / m1
+        A[row, i['pp3']] = -w / m1
+        A[row, i['mb']] = (-v3 * w - g * st) / m1 - num1 / m1 ** 2
+        row = i['v3']
+        A[row, i['theta']] = -m0 * g * st / m3
+        A[row, i['omega2']] = (m1 * v1 + p1) / m3
+        A[row, i['v1']] = (m1 * w + F3_v1) / m3
+        A[row, i['v3']] = F3_v3 / m3
+        A[row, i['pp1']] = w / m3
+        A[row, i['mb']] = (v1 * w + g * ct) / m3 - num3 / m3 ** 2
+        row = i['rp1']
+        A[row, i['omega2']] = -r3
+        A[row, i['v1']] = -1.0
+        A[row, i['rp3']] = -w
+        A[row, i['pp1']] = 1.0 / p.m_bar
+        row = i['rp3']
+        A[row, i['omega2']] = r1
+        A[row, i['v3']] = -1.0
+        A[row, i['rp1']] = w
+        A[row, i['pp3']] = 1.0 / p.m_bar
+
+        B = np.zeros((N_STATE, N_INPUT))
+        B[i['omega2'], 0] = -r3 / p.J2
+        B[i['omega2'], 1] = r1 / p.J2
+        B[i['v1'], 0] = -1.0 / m1
+        B[i['v3'], 1] = -1.0 / m3
+        B[i['pp1'], 0] = 1.0
+        B[i['pp3'], 1] = 1.0
+        B[i['mb'], 2] = 1.0
+        return A, B
+
+    # -- integration -------------------------------------------------------------------------
+    def step(self, s, u, dt):
+        """Advance the state by one classical Runge-Kutta (RK4) step, input held constant.
+
+        Parameters
+        ----------
+        s : array_like, shape (11,)
+            State at time t.
+        u : array_like, shape (3,)
+            Input held over [t, t + dt].
+        dt : float
+            Step [s], > 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (11,)
+            State at t + dt. The step is deterministic: the same arguments give the same bits.
+        """
+        s = as_state(s)
+        u = as_input(u)
+        return np.array(self._rk4(s.tolist(), float(u[0]), float(u[1]), float(u[2]), dt))
+
+    def integrate(self, s, u, duration, dt):
+        """Integrate over ``duration`` seconds with the input held, in steps of at most ``dt``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (11,)
+            The state after ``duration`` [s]. The step count is ``ceil(duration / dt)``.
+        """
+        s = as_state(s)
+        u = as_input(u)
+        if not dt > 0.0 or not duration >= 0.0:
+            raise ValueError(f'need dt > 0 and duration >= 0 (got dt={dt}, duration={duration})')
+        n = max(1, math.ceil(duration / dt - 1e-9)) if duration > 0.0 else 0
+        h = duration / n if n else 0.0
+        state = s.tolist()
+        u1, u3, u4 = float(u[0]), float(u[1]), float(u[2])
+        for _ in range(n):
+            state = self._rk4(state, u1, u3, u4, h)
+        return np.array(state)
+
+    def _rk4(self, s, u1, u3, u4, h):
+        f = self._rhs
+        k1 = f(s, u1, u3, u4)
+        k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u1, u3, u4)
+        k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u1, u3, u4)
+        k4 = f([a + h * b for a, b in zip(s, k3)], u1, u3, u4)
+        h6 = h / 6.0
+        return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+
+
+def apply_limits(vehicle, s):
+    """Hold the moving mass and the ballast inside their physical range (hard stops).
+
+    A moving mass at a stop keeps no velocity into the stop relative to the body: its
+    momentum is set so that ``dr_p/dt`` along that axis is zero, from (25)-(26).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    s : array_like, shape (11,)
+
+    Returns
+    -------
+    s : numpy.ndarray, shape (11,)
+        The state inside the limits (a copy).
+    hit : tuple of str
+        Names of the limited states (``'rp1'``, ``'rp3'``, ``'mb'``), empty when none.
+    """
+    s = as_state(s).copy()
+    lim = vehicle.actuators
+    hit = []
+    w, v1, v3 = s[IX['omega2']], s[IX['v1']], s[IX['v3']]
+    r1, r3 = s[IX['rp1']], s[IX['rp3']]
+    rel1 = s[IX['pp1']] / vehicle.m_bar - v1 - r3 * w
+    if (r1 <= lim.rp1_min and rel1 < 0.0) or (r1 >= lim.rp1_max and rel1 > 0.0) \
+            or not lim.rp1_min <= r1 <= lim.rp1_max:
+        r1 = min(max(r1, lim.rp1_min), lim.rp1_max)
+        s[IX['rp1']] = r1
+        s[IX['pp1']] = vehicle.m_bar * (v1 + r3 * w)
+        hit.append('rp1')
+    rel3 = s[IX['pp3']] / vehicle.m_bar - v3 + r1 * w
+    if (r3 <= lim.rp3_min and rel3 < 0.0) or (r3 >= lim.rp3_max and rel3 > 0.0) \
+            or not lim.rp3_min <= r3 <= lim.rp3_max:
+        s[IX['rp3']] = min(max(r3, lim.rp3_min), lim.rp3_max)
+        s[IX['pp3']] = vehicle.m_bar * (v3 - r1 * w)
+        hit.append('rp3')
+    mb = s[IX['mb']]
+    if not lim.mb_min <= mb <= lim.mb_max:
+        s[IX['mb']] = min(max(mb, lim.mb_min), lim.mb_max)
+        hit.append('mb')
+    return s, tuple(hit)
+
+
+def glide_angle(s):
+    """Glide path angle ``xi = theta - alpha`` [rad] of a state (negative = downward)."""
+    s = as_state(s)
+    return float(s[IX['theta']] - math.atan2(s[IX['v3']], s[IX['v1']]))
+
+
+def speed(s):
+    """Speed through the water ``V = sqrt(v1^2 + v3^2)`` [m/s] of a state."""
+    s = as_state(s)
+    return float(math.hypot(s[IX['v1']], s[IX['v3']]))
+
+
+#: Reduced state of the single-degree-of-freedom moving mass (r_p3 fixed), section II end.
+STATE_NAMES_1DOF = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'pp1', 'mb')
+INPUT_NAMES_1DOF = ('u1', 'u4')
+_KEEP_1DOF = [IX[name] for name in STATE_NAMES_1DOF]
+
+
+class GliderModel1DOF:
+    """The glider with the moving mass restricted to body e1 (r_p3 fixed), eq. (32).
+
+    ``P_p3 = m_bar (v3 - r_p1 Omega2)`` is no longer a state, and ``u3 = dP_p3/dt`` becomes
+    the constraint force that keeps ``dr_p3/dt = 0``. It is computed in closed form from
+    (22), (24) and the time derivative of (32), which is equivalent to the paper's Z-matrix
+    form of (22) and (24).
+
+    Note: the paper prints the right-hand side of the Z-matrix equation with
+    ``+ r_p1 m_bar Omega2 dr_p1/dt`` and ``- m_bar Omega2 dr_p1/dt``; differentiating (32)
+    gives the opposite signs, which is what this class implements (see the tests).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    rp3 : float
+        The fixed vertical position of the moving mass [m].
+
+    State ``(x, z, theta, omega2, v1, v3, rp1, pp1, mb)``, input ``(u1, u4)``.
+    """
+
+    def __init__(self, vehicle, rp3, current=(0.0, 0.0)):
+        self.full = GliderModel(vehicle, current)
+        self.vehicle = vehicle
+        self.rp3 = float(rp3)
+
+    def embed(self, s):
+        """Full 11-entry state of a reduced 9-entry state, with ``pp3`` from eq. (32)."""
+        s = np.asarray(s, dtype=float)
+        if s.shape != (len(STATE_NAMES_1DOF),):
+            raise DimensionError(f'1-DOF state must have shape (9,), got {s.shape}')
+        full = np.zeros(N_STATE)
+        full[_KEEP_1DOF] = s
+        full[IX['rp3']] = self.rp3
+        full[IX['pp3']] = self.vehicle.m_bar * (full[IX['v3']] - full[IX['rp1']]
+                                                * full[IX['omega2']])
+        return full
+
+    def reduce(self, full):
+        """Reduced 9-entry state of a full state (drops ``rp3`` and ``pp3``)."""
+        return as_state(full)[_KEEP_1DOF].copy()
+
+    def constraint_input(self, s, u):
+        """The ``u3`` [N] that holds ``r_p3`` fixed, for reduced state ``s``, input ``(u1, u4)``.
+        """
+        p = self.vehicle
+        full = self.embed(s)
+        u1, u4 = np.asarray(u, dtype=float)
+        f0 = self.full._rhs(full.tolist(), float(u1), 0.0, float(u4))
+        w, r1 = full[IX['omega2']], full[IX['rp1']]
+        m3 = p.m_h + full[IX['mb']] + p.m_f3
+        num = p.m_bar * (f0[IX['v3']] - f0[IX['rp1']] * w - r1 * f0[IX['omega2']])
+        return num / (1.0 + p.m_bar / m3 + p.m_bar * r1 * r1 / p.J2)
+
+    def derivatives(self, s, u):
+        """Time derivative of the reduced state, input ``u = (u1, u4)`` [N, kg/s]."""
+        u1, u4 = np.asarray(u, dtype=float)
+        u3 = self.constraint_input(s, u)
+        return self.full.derivatives(self.embed(s), (u1, u3, u4))[_KEEP_1DOF]
+
+    def jacobian(self, s, u):
+        """Analytic Jacobians (9 x 9, 9 x 2) of :meth:`derivatives`, by the chain rule
+        through the full model's analytic Jacobian and the implicit constraint force."""
+        p = self.vehicle
+        full = self.embed(s)
+        u1, u4 = np.asarray(u, dtype=float)
+        u3 = self.constraint_input(s, u)
+        A, B = self.full.jacobian(full, (u1, u3, u4))
+        f = self.full.derivatives(full, (u1, u3, u4))
+        w, r1 = full[IX['omega2']], full[IX['rp1']]
+        # d(full)/d(reduced): identity on kept entries, pp3 = m_bar (v3 - rp1 omega2).
+        E = np.zeros((N_STATE, len(STATE_NAMES_1DOF)))
+        E[_KEEP_1DOF, range(len(STATE_NAMES_1DOF))] = 1.0
+        red = {name: k for k, name in enumerate(STATE_NAMES_1DOF)}
+        E[IX['pp3'], red['v3']] = p.m_bar
+        E[IX['pp3'], red['rp1']] = -p.m_bar * w
+        E[IX['pp3'], red['omega2']] = -p.m_bar * r1
+        # G(full, u) = u3 - m_bar (f_v3 - f_rp1 omega2 - rp1 f_omega2) = 0 defines u3.
+        iw, iv3, ir1 = IX['omega2'], IX['v3'], IX['rp1']
+        dG = -p.m_bar * (A[iv3] - w * A[ir1] - r1 * A[iw])
+        dG[iw] += p.m_bar * f[ir1]
+        dG[ir1] += p.m_bar * f[iw]
+        dG_du3 = 1.0 - p.m_bar * (B[iv3, 1] - w * B[ir1, 1] - r1 * B[iw, 1])
+        dG_du1 = -p.m_bar * (B[iv3, 0] - w * B[ir1, 0] - r1 * B[iw, 0])
+        du3_ds = -(dG @ E) / dG_du3
+        du3_du1 = -dG_du1 / dG_du3
+        Ar = (A @ E + np.outer(B[:, 1], du3_ds))[_KEEP_1DOF]
+        Br = np.column_stack([B[:, 0] + B[:, 1] * du3_du1, B[:, 2]])[_KEEP_1DOF]
+        return Ar, Br
