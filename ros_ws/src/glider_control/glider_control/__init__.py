@@ -1,0 +1,1 @@
+"""Glide-path controller for the underwater glider."""

@@ -1,0 +1,5 @@
+# Parameters of the observer node (placeholder: the node declares no parameters of its own
+# yet). Use with: ros2 run glider_estimator observer --ros-args --params-file <this file>
+/**:
+  ros__parameters:
+    use_sim_time: false

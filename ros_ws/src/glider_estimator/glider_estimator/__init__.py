@@ -1,0 +1,1 @@
+"""State observer for the underwater glider."""

@@ -1,0 +1,1 @@
+"""Simulator of the Leonard and Graver (2001) underwater glider."""
