@@ -15,7 +15,21 @@
 #   CMAKE_COMMAND   the cmake executable (default: cmake on PATH; colcon honours it too)
 #   CC, CXX         the C and C++ compilers (default: cc/gcc and c++/g++ on PATH)
 #   GLIDER_SETUP_FORCE=1   reinstall and rebuild even if the stamps match
+#
+# Usage: scripts/setup.sh [--check]
+#   --check   change nothing; say whether the venv and the workspace are up to date
+#             (exit 0) or not (exit 3). The prerequisites are checked either way.
 set -euo pipefail
+
+usage="usage: scripts/setup.sh [--check]   (--check: only tell whether anything needs doing; exit 0 if not, 3 if so)"
+check_only=0
+for arg in "$@"; do
+    case "$arg" in
+        --check) check_only=1 ;;
+        -h|--help) echo "$usage"; exit 0 ;;
+        *) echo "setup.sh: unknown argument '$arg' ($usage)" >&2; exit 2 ;;
+    esac
+done
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
@@ -139,8 +153,54 @@ venv_ok() {
         && "$venv/bin/python" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' >/dev/null 2>&1
 }
 
+# What the workspace build depends on (checked in step 4).
+colcon_args=(build --symlink-install
+    --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DPYTHON_EXECUTABLE="$venv/bin/python"
+    -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo)
+
+ws_hash="$( {
+    echo "$req_hash"
+    echo "recipe $recipe_version"
+    echo "${colcon_args[*]}"
+    echo "$cmake_bin $cc_bin $cxx_bin"
+    (cd "$ws/src" 2>/dev/null \
+        && find . \( -name __pycache__ -o -name '*.egg-info' -o -name .pytest_cache \) -prune \
+            -o -type f ! -name '*.pyc' ! -name '*.swp' -print0 \
+        | LC_ALL=C sort -z | xargs -0 -r sha256sum)
+} | sha256sum | cut -d' ' -f1)"
+
+req_fresh=0
+ws_fresh=0
 if [ "${GLIDER_SETUP_FORCE:-0}" != 1 ] && venv_ok && [ -f "$req_stamp" ] \
         && [ "$(cat "$req_stamp")" = "$req_hash" ]; then
+    req_fresh=1
+fi
+if [ "${GLIDER_SETUP_FORCE:-0}" != 1 ] && [ -f "$ws_stamp" ] && [ "$(cat "$ws_stamp")" = "$ws_hash" ] \
+        && [ -f "$ws/install/setup.bash" ]; then
+    ws_fresh=1
+fi
+if [ "$check_only" = 1 ]; then
+    [ "$req_fresh" = 1 ] && say "Python environment up to date ($venv)" \
+        || say "Python environment needs installing ($venv)"
+    [ "$ws_fresh" = 1 ] && say "workspace up to date ($ws/install)" \
+        || say "workspace needs building ($ws/install)"
+    [ "$req_fresh" = 1 ] && [ "$ws_fresh" = 1 ] && exit 0
+    exit 3
+fi
+
+# One setup.sh at a time per checkout (two colcon builds in one workspace break it).
+if command -v flock >/dev/null 2>&1; then
+    exec 9>"$root/.setup.lock"
+    if ! flock -n 9; then
+        say "waiting for another setup.sh in $root to finish"
+        flock 9
+        # It may have done the work: recompute freshness below from the stamps.
+        [ -f "$req_stamp" ] && [ "$(cat "$req_stamp")" = "$req_hash" ] && venv_ok && req_fresh=1
+        [ -f "$ws_stamp" ] && [ "$(cat "$ws_stamp")" = "$ws_hash" ] && ws_fresh=1
+    fi
+fi
+
+if [ "$req_fresh" = 1 ]; then
     say "Python environment up to date ($venv)"
 else
     if [ -e "$venv" ] && ! venv_ok; then
@@ -186,23 +246,7 @@ fi
 # --- 4. build the colcon workspace -----------------------------------------------------
 # Everything colcon and CMake see comes from the venv: a ROS 2 install sourced in the
 # calling shell must not leak into this build.
-colcon_args=(build --symlink-install
-    --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DPYTHON_EXECUTABLE="$venv/bin/python"
-    -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo)
-
-ws_hash="$( {
-    echo "$req_hash"
-    echo "recipe $recipe_version"
-    echo "${colcon_args[*]}"
-    echo "$cmake_bin $cc_bin $cxx_bin"
-    (cd "$ws/src" 2>/dev/null \
-        && find . \( -name __pycache__ -o -name '*.egg-info' -o -name .pytest_cache \) -prune \
-            -o -type f ! -name '*.pyc' ! -name '*.swp' -print0 \
-        | LC_ALL=C sort -z | xargs -0 -r sha256sum)
-} | sha256sum | cut -d' ' -f1)"
-
-if [ "${GLIDER_SETUP_FORCE:-0}" != 1 ] && [ -f "$ws_stamp" ] && [ "$(cat "$ws_stamp")" = "$ws_hash" ] \
-        && [ -f "$ws/install/setup.bash" ]; then
+if [ "$ws_fresh" = 1 ]; then
     say "workspace up to date ($ws/install)"
     exit 0
 fi
