@@ -34,7 +34,7 @@ def pytest_configure(config):
     domain_id = ros_testing.choose_domain_id(os.getpid())
     _SESSION['domain_id'] = domain_id
     os.environ.update(ros_testing.isolated_ros_env(domain_id))
-    for name in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER'):
+    for name in ros_testing.CLEARED_ROS_VARS:
         os.environ.pop(name, None)
 
 

@@ -19,6 +19,10 @@ LAUNCHER = SCRIPTS_DIR / 'launch_nodes.py'
 MIN_DOMAIN_ID = 1
 MAX_DOMAIN_ID = 101
 DOMAIN_ENV = 'GLIDER_TEST_DOMAIN_ID'
+# Settings that would let test processes discover (or be discovered by) other hosts or
+# domains, or change the DDS set-up from outside; removed from the test environment.
+CLEARED_ROS_VARS = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
+                    'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 if str(SCRIPTS_DIR) not in sys.path:
     sys.path.insert(0, str(SCRIPTS_DIR))
@@ -84,8 +88,7 @@ def isolated_ros_env(domain_id: int, base=None) -> dict:
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    for name in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                 'FASTDDS_DEFAULT_PROFILES_FILE', 'ROS_DISCOVERY_SERVER'):
+    for name in CLEARED_ROS_VARS:
         env.pop(name, None)
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
