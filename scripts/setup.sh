@@ -48,11 +48,27 @@ say() {
 }
 
 # --- 1. prerequisites ------------------------------------------------------------------
-python="${GLIDER_PYTHON:-python3.11}"
+is_py311() {
+    "$1" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' >/dev/null 2>&1
+}
+if [ -n "${GLIDER_PYTHON:-}" ]; then
+    python="$GLIDER_PYTHON"
+else
+    # python3.11 on PATH, else python3 if it is 3.11, else a pyenv 3.11.
+    python=python3.11
+    if ! command -v python3.11 >/dev/null 2>&1; then
+        for candidate in python3 "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.11*/bin/python3.11; do
+            if command -v "$candidate" >/dev/null 2>&1 && is_py311 "$candidate"; then
+                python="$candidate"
+                break
+            fi
+        done
+    fi
+fi
 if ! command -v "$python" >/dev/null 2>&1; then
     die "Python 3.11 not found ('$python'): install it with 'apt-get install python3.11 python3.11-venv python3.11-dev' (or pyenv), or set GLIDER_PYTHON=/path/to/python3.11"
 fi
-if ! "$python" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' >/dev/null 2>&1; then
+if ! is_py311 "$python"; then
     die "'$python' is Python $("$python" -c 'import platform; print(platform.python_version())' 2>/dev/null || echo '?'), but the ROS 2 wheels need Python 3.11: install python3.11 or set GLIDER_PYTHON=/path/to/python3.11"
 fi
 if ! "$python" -c 'import venv, ensurepip' >/dev/null 2>&1; then
@@ -214,9 +230,15 @@ else
     rm -f "$req_stamp"
     say "installing pinned requirements (first run: a few minutes)"
     # The ROS wheels re-exec Python at startup unless this is set; not needed for pip.
+    # (pip's warnings about configured local indexes that do not exist are dropped.)
+    set +e
     _ROS_WHEELS_BOOTSTRAP_COMPLETE=1 "$venv/bin/python" -m pip install --quiet \
         --disable-pip-version-check --no-input \
-        -r "$root/requirements.txt" -c "$root/constraints.txt" \
+        -r "$root/requirements.txt" -c "$root/constraints.txt" 2>&1 \
+        | grep -v "^WARNING: Location 'file:.*' is ignored: it is neither a file nor a directory\.$"
+    pip_status=${PIPESTATUS[0]}
+    set -e
+    [ "$pip_status" -eq 0 ] \
         || die "pip install of requirements.txt failed (see the pip output above): check the network access to PyPI and rerun"
 
     # --- 3. repair the wheels' CMake files -----------------------------------------------
