@@ -11,6 +11,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>glider_msgs</exec_depend>
   <exec_depend>glider_dynamics</exec_depend>
+  <exec_depend>glider_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,42 +1,194 @@
-"""Placeholder ``observer`` node: a thin rclpy node that only spins.
+"""``observer``: Kalman filter estimate of the glider state from its sensors and commands.
 
-Run with ``ros2 run glider_estimator observer [--ros-args ...]``. The real implementation will
-replace the body of :class:`ObserverNode`; the entry point and node name stay.
+Subscribes to sensors/{pitch,moving_mass,ballast,depth} (each one an update when it
+arrives), control/command (the process input) and control/glide_path (re-linearizes the
+model); publishes estimate/state (GliderState with covariance) and estimate/velocity
+(TwistWithCovarianceStamped, body frame: linear.x = v1, linear.z = v3, angular.y = Omega2)
+after every update.
+
+With ``lockstep.wait_for_commands`` (the estimate-feedback lockstep of the simulator) a
+measurement newer than the last estimate waits until the controller has answered every
+estimate of that stamp, so that the prediction always uses the command the plant got.
 """
 
+import math
 import sys
+import time
+from collections import Counter, deque
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+
+from glider_dynamics import GliderError, load_vehicle, steady_glide
+from glider_estimator.core import GlideObserver, LateMeasurementError
+from glider_ros.conversions import (
+    SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
+    state_to_msg, velocity_to_msg)
+from glider_ros.node_tools import Parameters, Rejections, positive, spin
+from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'observer'
 
 
-class ObserverNode(Node):
-    """Node named ``observer`` that does nothing but report that it is up."""
+def _three_nonneg(value):
+    if len(value) != 3 or not all(math.isfinite(v) and v >= 0.0 for v in value):
+        return 'must be 3 finite numbers >= 0'
+    return None
 
-    def __init__(self):
+
+class ObserverNode(Node):
+    """Kalman filter node; see the module docstring."""
+
+    def __init__(self, startup_errors=()):
         super().__init__(NODE_NAME)
-        sim_time = self.get_parameter('use_sim_time').value
+        self.rejections = Rejections(self.get_logger())
+        for error in startup_errors:
+            self.rejections.reject('parameters file', error)
+        p = Parameters(self, self.rejections).declare
+        vehicle_file = p('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)')
+        angle = p('glide_path.angle', -30.0, 'initial glide path angle [deg]')
+        speed = p('glide_path.speed', 0.3, 'initial glide path speed [m/s]', positive)
+        rp3 = p('glide_path.rp3', math.nan, 'initial glide path r_p3 [m] (NaN: nominal)')
+        input_noise = p('input_noise', [0.001, 0.001, 1e-5],
+                        'std of applied minus commanded (u1, u3, u4)', _three_nonneg)
+        noise_period = p('noise_period', 0.1, 'hold period of the input errors [s]',
+                         positive)
+        x0 = p('initial.x', 0.0, 'initial horizontal position [m] (e.g. a GPS fix)')
+        x_std = p('initial.x_std', 1.0, 'its standard deviation [m]', positive)
+        self.wait = p('lockstep.wait_for_commands', False,
+                      'hold newer measurements until every estimate is answered')
+        self.wait_timeout = p('lockstep.wait_timeout', 2.0,
+                              'wall time to wait for the answers before going on [s]',
+                              positive)
+        self.body_frame = p('body_frame', 'base_link_frd', 'body frame id')
+        self.world_frame = p('world_frame', 'map_ned', 'inertial frame id')
+
+        try:
+            self.vehicle = load_vehicle(vehicle_file)
+        except GliderError as exc:
+            self.rejections.reject('parameter', f'vehicle_file: {exc}; assuming ROGUE')
+            self.vehicle = load_vehicle(None)
+        eq = self._glide(math.radians(angle), speed, rp3)
+        if eq is None:
+            eq = steady_glide(self.vehicle, -math.pi / 6, speed=0.3)
+        x0 = eq.state(x=x0 if math.isfinite(x0) else 0.0)
+        self.core = GlideObserver(self.vehicle, eq, input_noise=input_noise,
+                                  noise_period=noise_period, x0=x0, p0_std={'x': x_std})
+
+        self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
+        self.velocity_pub = self.create_publisher(
+            TwistWithCovarianceStamped, 'estimate/velocity', DATA_QOS)
+        self.sensor_subs = [
+            self.create_subscription(cls, f'sensors/{name}',
+                                     lambda msg, name=name: self.on_measurement(name, msg),
+                                     DATA_QOS)
+            for name, (cls, _, _) in SENSOR_MESSAGES.items()]
+        self.command_sub = self.create_subscription(
+            ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
+        self.path_sub = self.create_subscription(
+            GlidePath, 'control/glide_path', self.on_glide_path, LATCHED_QOS)
+        self.updates = 0
+        self._published = Counter()     # estimates published per stamp
+        self._answered = Counter()      # commands heard per stamp
+        self._queue = deque()
+        self._queued_since = None
+        self._last_stamp = None
+        self._timer = self.create_timer(0.1, self.on_timer,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f'{self.get_fully_qualified_name()} started (use_sim_time={sim_time})')
+            f'observing {self.vehicle.name} about the {math.degrees(eq.xi):.1f} deg, '
+            f'{eq.speed:.3f} m/s glide')
+
+    def _glide(self, xi, speed, rp3):
+        try:
+            return steady_glide(self.vehicle, xi, speed=speed,
+                                rp3=rp3 if math.isfinite(rp3) else None)
+        except GliderError as exc:
+            self.rejections.reject('glide path', f'{exc}; keeping the previous glide path')
+            return None
+
+    # -- inputs -------------------------------------------------------------------------------
+    def on_measurement(self, sensor, msg):
+        try:
+            item = msg_to_measurement(sensor, msg)
+        except BadMessageError as exc:
+            self.rejections.reject('measurement', str(exc))
+            return
+        if self.wait and (self._queue or self._must_wait(item[0])):
+            self._queue.append((sensor, item))
+            self._queued_since = self._queued_since or time.monotonic()
+            return
+        self._fuse(sensor, *item)
+
+    def _must_wait(self, t_ns):
+        last = self._last_stamp
+        return last is not None and t_ns > last and self._answered[last] < self._published[last]
+
+    def _drain(self, force=False):
+        while self._queue and (force or not self._must_wait(self._queue[0][1][0])):
+            sensor, item = self._queue.popleft()
+            self._fuse(sensor, *item)
+        self._queued_since = time.monotonic() if self._queue else None
+
+    def _fuse(self, sensor, t_ns, values, variances):
+        try:
+            self.core.update(t_ns, sensor, values, variances)
+        except LateMeasurementError as exc:
+            self.rejections.reject('late measurement', str(exc))
+            return
+        except ValueError as exc:
+            self.rejections.reject('measurement', str(exc))
+            return
+        self.updates += 1
+        self._published[t_ns] += 1
+        if self._last_stamp is not None and t_ns != self._last_stamp:
+            self._published.pop(self._last_stamp, None)
+            self._answered = Counter({k: v for k, v in self._answered.items() if k >= t_ns})
+        self._last_stamp = t_ns
+        x, P = self.core.x, self.core.P
+        self.state_pub.publish(state_to_msg(x, t_ns, self.world_frame, P))
+        v, Pv = self.core.velocity()
+        self.velocity_pub.publish(velocity_to_msg(v, Pv, t_ns, self.body_frame))
+
+    def on_command(self, msg):
+        try:
+            t_ns, u = msg_to_command(msg)
+            if not self.core.set_input(t_ns, u):
+                self.rejections.reject('late command',
+                                       f'command stamped {t_ns / 1e9:.3f} s applied late')
+        except (BadMessageError, ValueError) as exc:
+            self.rejections.reject('command', str(exc))
+            return
+        self._answered[t_ns] += 1
+        if self._queue:
+            self._drain()
+
+    def on_glide_path(self, msg):
+        try:
+            xi, v, rp3 = msg_to_glide_path(msg)
+        except BadMessageError as exc:
+            self.rejections.reject('glide path', str(exc))
+            return
+        eq = self._glide(xi, v, rp3)
+        if eq is not None:
+            self.core.set_glide(eq)
+            self.get_logger().info(f're-linearized about the {math.degrees(xi):.1f} deg, '
+                                   f'{v:.3f} m/s glide')
+
+    def on_timer(self):
+        if self._queue and time.monotonic() - self._queued_since > self.wait_timeout:
+            self.rejections.reject(
+                'missing command', f'no command for the estimate at '
+                f'{self._last_stamp / 1e9:.3f} s within {self.wait_timeout:g} s: predicting '
+                'with the last command heard')
+            self._drain(force=True)
 
 
 def main(args=None):
     """Entry point of ``ros2 run glider_estimator observer``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ObserverNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin(ObserverNode, args)
 
 
 if __name__ == '__main__':

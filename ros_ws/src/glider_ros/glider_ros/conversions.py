@@ -1,0 +1,171 @@
+"""Pure conversions between glider_msgs messages and numpy arrays (no rclpy.init needed).
+
+Times are integer nanoseconds. States are the 11-entry arrays of glider_dynamics, in the
+field order of ``glider_msgs/GliderState``.
+"""
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from glider_msgs.msg import (
+    ActuatorCommand, Ballast, Depth, GlidePath, GliderState, MovingMass, Pitch)
+
+NS = 1_000_000_000
+STATE_FIELDS = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
+
+#: Message type and (value, variance) fields of each sensor.
+SENSOR_MESSAGES = {
+    'pitch': (Pitch, ('theta',), ('variance',)),
+    'moving_mass': (MovingMass, ('rp1', 'rp3'), ('variance_rp1', 'variance_rp3')),
+    'ballast': (Ballast, ('mb',), ('variance',)),
+    'depth': (Depth, ('z',), ('variance',)),
+}
+
+
+class BadMessageError(ValueError):
+    """A message holds a non-finite, negative-variance or otherwise unusable value."""
+
+
+def ns_to_time(t_ns):
+    """``builtin_interfaces/Time`` of an integer time [ns] (>= 0)."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // NS, nanosec=t_ns % NS)
+
+
+def time_to_ns(stamp):
+    """Integer nanoseconds of a ``builtin_interfaces/Time``."""
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def _stamp(msg, t_ns, frame_id):
+    msg.header.stamp = ns_to_time(t_ns)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def state_to_msg(s, t_ns, frame_id, covariance=None):
+    """``GliderState`` of a state array; ``covariance`` (11 x 11) for an estimate."""
+    msg = _stamp(GliderState(), t_ns, frame_id)
+    for name, value in zip(STATE_FIELDS, np.asarray(s, dtype=float)):
+        setattr(msg, name, float(value))
+    if covariance is not None:
+        msg.covariance = np.asarray(covariance, dtype=float).reshape(-1).tolist()
+    return msg
+
+
+def msg_to_state(msg):
+    """``(t_ns, s, P)`` of a ``GliderState``; P is None when the covariance is empty.
+
+    Raises
+    ------
+    BadMessageError
+        On a non-finite value or a covariance that is not empty or 11 x 11.
+    """
+    s = np.array([getattr(msg, name) for name in STATE_FIELDS], dtype=float)
+    if not np.all(np.isfinite(s)):
+        raise BadMessageError(f'state has non-finite values: {s.tolist()}')
+    cov = np.asarray(msg.covariance, dtype=float)
+    if cov.size == 0:
+        P = None
+    elif cov.size == len(STATE_FIELDS) ** 2 and np.all(np.isfinite(cov)):
+        P = cov.reshape(len(STATE_FIELDS), len(STATE_FIELDS))
+    else:
+        raise BadMessageError(f'covariance must be empty or 121 finite values '
+                              f'(got {cov.size})')
+    return time_to_ns(msg.header.stamp), s, P
+
+
+def measurement_to_msg(sensor, values, variances, t_ns, frame_id):
+    """Sensor message of ``sensor`` (a key of :data:`SENSOR_MESSAGES`)."""
+    cls, fields, var_fields = SENSOR_MESSAGES[sensor]
+    msg = _stamp(cls(), t_ns, frame_id)
+    for name, value in zip(fields, values):
+        setattr(msg, name, float(value))
+    for name, value in zip(var_fields, variances):
+        setattr(msg, name, float(value))
+    return msg
+
+
+def msg_to_measurement(sensor, msg):
+    """``(t_ns, values, variances)`` of a sensor message.
+
+    Raises
+    ------
+    BadMessageError
+        On non-finite values or variances that are not finite and > 0.
+    """
+    _, fields, var_fields = SENSOR_MESSAGES[sensor]
+    values = np.array([getattr(msg, name) for name in fields], dtype=float)
+    variances = np.array([getattr(msg, name) for name in var_fields], dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise BadMessageError(f'{sensor}: non-finite value {values.tolist()}')
+    if not (np.all(np.isfinite(variances)) and np.all(variances > 0.0)):
+        raise BadMessageError(f'{sensor}: variance must be finite and > 0 '
+                              f'(got {variances.tolist()})')
+    return time_to_ns(msg.header.stamp), values, variances
+
+
+def command_to_msg(u, t_ns, frame_id):
+    """``ActuatorCommand`` of ``u = (u1, u3, u4)`` [N, N, kg/s]."""
+    msg = _stamp(ActuatorCommand(), t_ns, frame_id)
+    msg.u1, msg.u3, msg.u4 = (float(v) for v in u)
+    return msg
+
+
+def msg_to_command(msg):
+    """``(t_ns, u)`` of an ``ActuatorCommand``.
+
+    Raises
+    ------
+    BadMessageError
+        On a non-finite component.
+    """
+    u = np.array([msg.u1, msg.u3, msg.u4], dtype=float)
+    if not np.all(np.isfinite(u)):
+        raise BadMessageError(f'command has non-finite values: {u.tolist()}')
+    return time_to_ns(msg.header.stamp), u
+
+
+def glide_path_to_msg(xi_d, v_d, rp3_d, t_ns=0, frame_id=''):
+    """``GlidePath`` of a glide angle [rad], speed [m/s] and r_p3 [m]."""
+    msg = _stamp(GlidePath(), t_ns, frame_id)
+    msg.xi_d, msg.v_d, msg.rp3_d = float(xi_d), float(v_d), float(rp3_d)
+    return msg
+
+
+def msg_to_glide_path(msg):
+    """``(xi_d, v_d, rp3_d)`` of a ``GlidePath``.
+
+    Raises
+    ------
+    BadMessageError
+        On a non-finite field.
+    """
+    values = (msg.xi_d, msg.v_d, msg.rp3_d)
+    if not all(math.isfinite(v) for v in values):
+        raise BadMessageError(f'glide path has non-finite values: {list(values)}')
+    return values
+
+
+def velocity_to_msg(velocity, covariance, t_ns, frame_id):
+    """``TwistWithCovarianceStamped`` in the body frame from ``(v1, v3, omega2)``.
+
+    linear.x = v1, linear.z = v3, angular.y = Omega2. The planar model has v2 = Omega1 =
+    Omega3 = 0 exactly, so their variances are 0.
+    """
+    msg = TwistWithCovarianceStamped()
+    _stamp(msg, t_ns, frame_id)
+    v1, v3, w = (float(v) for v in velocity)
+    msg.twist.twist.linear.x = v1
+    msg.twist.twist.linear.z = v3
+    msg.twist.twist.angular.y = w
+    index = (0, 2, 4)          # linear.x, linear.z, angular.y in the 6 x 6 covariance
+    cov = np.zeros((6, 6))
+    C = np.asarray(covariance, dtype=float)
+    for i, a in enumerate(index):
+        for j, b in enumerate(index):
+            cov[a, b] = C[i, j]
+    msg.twist.covariance = cov.reshape(-1).tolist()
+    return msg

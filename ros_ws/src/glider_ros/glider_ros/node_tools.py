@@ -1,0 +1,175 @@
+"""Parameters that survive bad values, bad-input accounting, and the node entry point.
+
+A node never dies on a bad parameter, a malformed parameters file or a bad message: it
+rejects the input, logs it, counts it and keeps going.
+"""
+
+import collections
+import math
+import sys
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+
+
+class Rejections:
+    """Counts rejected inputs by kind; logs the 1st, 10th, 100th, ... of each kind."""
+
+    def __init__(self, logger):
+        self.counts = collections.Counter()
+        self._logger = logger
+
+    def reject(self, kind, message):
+        """Count a rejected input of ``kind`` and log ``message`` (thinned per kind)."""
+        self.counts[kind] += 1
+        n = self.counts[kind]
+        if n == 1 or n in (10, 100, 1000) or n % 10000 == 0:
+            self._logger.error(f'rejected {kind} (#{n}): {message}')
+
+    @property
+    def total(self):
+        return sum(self.counts.values())
+
+
+class Parameters:
+    """Declares a node's parameters so that a bad value never stops the node.
+
+    A value of the wrong type, or one that fails its check, is rejected (logged and
+    counted) and the default is used instead. Parameters are read-only after start-up:
+    ``ros2 param set`` on them is refused with a reason.
+    """
+
+    def __init__(self, node, rejections):
+        self._node = node
+        self._rejections = rejections
+        self._read_only = set()
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for param in params:
+            if param.name in self._read_only:
+                return SetParametersResult(
+                    successful=False, reason=f'{param.name} is read-only after start-up')
+        return SetParametersResult(successful=True)
+
+    def declare(self, name, default, description='', check=None):
+        """Declare ``name`` and return its value, or ``default`` when the value is bad.
+
+        Parameters
+        ----------
+        name : str
+        default : bool, int, float, str or list
+            Default value; its type is the parameter's type (an integer given for a float
+            parameter is accepted).
+        description : str
+        check : callable, optional
+            ``check(value)`` returns an error string for an invalid value, or None.
+        """
+        node = self._node
+        descriptor = ParameterDescriptor(description=description)
+        try:
+            value = node.declare_parameter(name, default, descriptor).value
+        except (ParameterException, TypeError, ValueError) as exc:
+            override = node._parameter_overrides.get(name)
+            if isinstance(default, float) and override is not None \
+                    and isinstance(override.value, int) \
+                    and not isinstance(override.value, bool):
+                value = float(override.value)
+                node.declare_parameter(name, value, descriptor, ignore_override=True)
+            else:
+                why = ' '.join(str(exc).split())
+                self._rejections.reject(
+                    'parameter', f'{name}: {why}; using the default {default!r}')
+                value = node.declare_parameter(
+                    name, default, descriptor, ignore_override=True).value
+        error = check(value) if check is not None else None
+        if error:
+            self._rejections.reject(
+                'parameter', f'{name}={value!r}: {error}; using the default {default!r}')
+            node.set_parameters([rclpy.parameter.Parameter(name, value=default)])
+            value = default
+        self._read_only.add(name)
+        return value
+
+
+def positive(value):
+    """Check for :func:`declare`: a finite number > 0."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        return 'must be a finite number > 0'
+    return None
+
+
+def non_negative(value):
+    """Check for :func:`declare`: a finite number >= 0."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        return 'must be a finite number >= 0'
+    return None
+
+
+def one_of(*choices):
+    """Check for :func:`declare`: one of ``choices``."""
+    def check(value):
+        return None if value in choices else f'must be one of {", ".join(choices)}'
+    return check
+
+
+def init(args=None):
+    """``rclpy.init`` that survives a malformed ``--params-file``.
+
+    On a parse error the offending ``--params-file FILE`` pairs are dropped (all of them
+    when the culprit cannot be told) and initialisation is retried.
+
+    Returns
+    -------
+    list of str
+        Errors to log once the node exists (empty when all went well).
+    """
+    args = list(sys.argv if args is None else args)
+    try:
+        rclpy.init(args=args)
+        return []
+    except RCLError as exc:
+        message = ' '.join(str(exc).split())
+        kept, dropped, skip = [], [], False
+        for i, arg in enumerate(args):
+            if skip:
+                skip = False
+                continue
+            if arg == '--params-file' and i + 1 < len(args):
+                dropped.append(args[i + 1])
+                skip = True
+                continue
+            kept.append(arg)
+        if not dropped:
+            raise
+        rclpy.init(args=kept)
+        return [f'malformed parameters file ignored ({", ".join(dropped)}): {message}; '
+                'running with default parameters']
+
+
+def spin(node_class, args=None):
+    """Entry point body shared by the nodes: init, build, spin, clean shutdown.
+
+    Catches KeyboardInterrupt and ExternalShutdownException, destroys the node and calls
+    ``rclpy.try_shutdown()``. A callback ends the node with ``raise SystemExit(code)``.
+    Returns the exit code (0 after an interrupt).
+    """
+    errors = init(args)
+    node = None
+    code = 0
+    try:
+        node = node_class(startup_errors=errors)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,213 @@
+"""ROS-free core of the simulator: the plant, its actuators and its sensors.
+
+Time advances in whole steps of ``step`` seconds (the lockstep period); inside a step the
+nonlinear model is integrated with RK4 at ``substep`` or finer, the command held. Times are
+kept as integer nanoseconds so that stamps are exact and runs are bit-for-bit repeatable.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from glider_dynamics import GliderModel, apply_limits
+from glider_dynamics.model import IX, as_state
+
+#: Measured quantities of each sensor, in message order.
+SENSOR_FIELDS = {
+    'pitch': ('theta',),
+    'moving_mass': ('rp1', 'rp3'),
+    'ballast': ('mb',),
+    'depth': ('z',),
+}
+NS = 1_000_000_000
+
+
+class SimConfigError(ValueError):
+    """A simulator setting is invalid (the message names it)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+    """One sensor: its sample rate [Hz] (0 disables it) and noise standard deviations
+    (one per field of :data:`SENSOR_FIELDS`, in SI units)."""
+
+    name: str
+    rate: float
+    noise: tuple
+
+
+@dataclasses.dataclass
+class StepReport:
+    """What happened to the actuators during one step.
+
+    Attributes
+    ----------
+    commanded : numpy.ndarray, shape (3,)
+        The command received.
+    applied : numpy.ndarray, shape (3,)
+        The input the plant actually received (saturated, with actuator errors).
+    saturated : tuple of str
+        Actuators that hit a limit this step: ``u1``, ``u3``, ``u4`` (command magnitude)
+        and ``rp1``, ``rp3``, ``mb`` (travel or tank range).
+    """
+
+    commanded: np.ndarray
+    applied: np.ndarray
+    saturated: tuple
+
+
+def period_in_steps(rate, step_ns, name):
+    """Sample period of a sensor as a whole number of steps (0 for a disabled sensor)."""
+    if not math.isfinite(rate) or rate < 0.0:
+        raise SimConfigError(f'{name}: rate must be >= 0 Hz (got {rate})')
+    if rate == 0.0:
+        return 0
+    steps = NS / (rate * step_ns)
+    n = round(steps)
+    if n < 1 or abs(steps - n) > 1e-6 * max(1.0, steps):
+        raise SimConfigError(
+            f'{name}: rate {rate} Hz is not the step rate {NS / step_ns:g} Hz divided by '
+            'a whole number')
+    return n
+
+
+class SimulatorCore:
+    """The simulated glider: integrates the plant, applies actuator limits and errors, and
+    samples noisy sensors.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The true vehicle (may differ from the one the observer and controller assume).
+    s0 : array_like, shape (11,)
+        Initial state.
+    step : float
+        Lockstep period [s]: commands are held for a step; sensors sample on step times.
+    substep : float
+        Largest RK4 step inside a step [s].
+    sensors : sequence of SensorConfig
+    seed : int
+        Seed of the sensor and actuator noise (independent streams per sensor).
+    current : tuple of float
+        Water current (horizontal, vertical) [m/s].
+    actuator_bias, actuator_noise : tuple of float
+        Bias and standard deviation, held over each step, added to the applied
+        ``(u1, u3, u4)`` [N, N, kg/s].
+    """
+
+    def __init__(self, vehicle, s0, step=0.1, substep=0.02, sensors=(), seed=0,
+                 current=(0.0, 0.0), actuator_bias=(0.0, 0.0, 0.0),
+                 actuator_noise=(0.0, 0.0, 0.0)):
+        if not (math.isfinite(step) and step > 0.0):
+            raise SimConfigError(f'step must be > 0 s (got {step})')
+        if not (math.isfinite(substep) and substep > 0.0):
+            raise SimConfigError(f'substep must be > 0 s (got {substep})')
+        for name, values in (('current', current), ('actuator_bias', actuator_bias),
+                             ('actuator_noise', actuator_noise)):
+            if not all(math.isfinite(v) for v in values):
+                raise SimConfigError(f'{name} must be finite (got {list(values)})')
+        if min(actuator_noise) < 0.0:
+            raise SimConfigError('actuator_noise must be >= 0')
+        self.vehicle = vehicle
+        self.model = GliderModel(vehicle, current)
+        self.step_ns = int(round(step * NS))
+        self.n_sub = max(1, math.ceil(step / substep - 1e-9))
+        self.state = as_state(s0).copy()
+        if not np.all(np.isfinite(self.state)):
+            raise SimConfigError('initial state must be finite')
+        self.k = 0
+        self.command = np.zeros(3)
+        self.bias = np.asarray(actuator_bias, dtype=float)
+        self.noise = np.asarray(actuator_noise, dtype=float)
+        seeds = np.random.SeedSequence(seed).spawn(len(SENSOR_FIELDS) + 1)
+        self._actuator_rng = np.random.default_rng(seeds[0])
+        self.sensors = {}
+        for cfg in sensors:
+            if cfg.name not in SENSOR_FIELDS:
+                raise SimConfigError(f'unknown sensor {cfg.name!r}')
+            noise = np.asarray(cfg.noise, dtype=float)
+            if noise.shape != (len(SENSOR_FIELDS[cfg.name]),) or not np.all(noise >= 0.0) \
+                    or not np.all(np.isfinite(noise)):
+                raise SimConfigError(
+                    f'{cfg.name}: noise needs {len(SENSOR_FIELDS[cfg.name])} values >= 0')
+            period = period_in_steps(cfg.rate, self.step_ns, cfg.name)
+            index = list(SENSOR_FIELDS).index(cfg.name) + 1
+            self.sensors[cfg.name] = (period, noise, np.random.default_rng(seeds[index]))
+        self.saturation_counts = {name: 0 for name in ('u1', 'u3', 'u4', 'rp1', 'rp3', 'mb')}
+
+    @property
+    def t_ns(self):
+        """Current time [ns]."""
+        return self.k * self.step_ns
+
+    @property
+    def t(self):
+        """Current time [s]."""
+        return self.t_ns / NS
+
+    def set_command(self, u):
+        """Hold the command ``(u1, u3, u4)`` [N, N, kg/s] from now on.
+
+        Raises
+        ------
+        ValueError
+            If ``u`` is not three finite numbers (the held command is unchanged).
+        """
+        u = np.asarray(u, dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            raise ValueError(f'a command must be three finite numbers (got {u.tolist()})')
+        self.command = u.copy()
+
+    def advance(self):
+        """Integrate one step with the held command; returns a :class:`StepReport`."""
+        lim = self.vehicle.actuators
+        cmd = self.command
+        hit = []
+        applied = cmd.copy()
+        for i, (name, bound) in enumerate((('u1', lim.u1_max), ('u3', lim.u3_max),
+                                           ('u4', lim.u4_max))):
+            if abs(applied[i]) > bound:
+                applied[i] = math.copysign(bound, applied[i])
+                hit.append(name)
+        if np.any(self.noise > 0.0):
+            applied = applied + self.bias + self._actuator_rng.normal(0.0, 1.0, 3) * self.noise
+        else:
+            applied = applied + self.bias
+        h = self.step_ns / NS / self.n_sub
+        state = self.state
+        for _ in range(self.n_sub):
+            mb = state[IX['mb']]
+            u = applied
+            if (mb >= lim.mb_max and u[2] > 0.0) or (mb <= lim.mb_min and u[2] < 0.0):
+                u = applied.copy()
+                u[2] = 0.0
+                if 'mb' not in hit:
+                    hit.append('mb')
+            state = self.model.step(state, u, h)
+            state, stops = apply_limits(self.vehicle, state)
+            hit.extend(name for name in stops if name not in hit)
+        self.state = state
+        self.k += 1
+        for name in hit:
+            self.saturation_counts[name] += 1
+        return StepReport(cmd.copy(), applied, tuple(hit))
+
+    def sensors_due(self):
+        """Names of the sensors that sample at the current step, in a fixed order."""
+        return [name for name, (period, _, _) in self.sensors.items()
+                if period and self.k % period == 0]
+
+    def measure(self, name):
+        """A noisy sample of sensor ``name`` at the current state.
+
+        Returns
+        -------
+        values : numpy.ndarray
+            The fields of :data:`SENSOR_FIELDS` [SI].
+        variances : numpy.ndarray
+            The noise variance of each field [SI^2].
+        """
+        _, noise, rng = self.sensors[name]
+        truth = np.array([self.state[IX[f]] for f in SENSOR_FIELDS[name]])
+        return truth + rng.normal(0.0, 1.0, truth.shape) * noise, noise ** 2
