@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'simulator = glider_sim.simulator_node:main',
+            'monitor = glider_sim.monitor_node:main',
         ],
     },
 )

@@ -1,5 +1,16 @@
-# Parameters of the controller node (placeholder: the node declares no parameters of its own
-# yet). Use with: ros2 run glider_control controller --ros-args --params-file <this file>
-/**:
+# Controller parameters for the section IV experiment: LQR for the 30 deg dive, switched
+# on at t = 5 s. Use: ros2 run glider_control controller --ros-args --params-file <this file>
+/**/controller:
   ros__parameters:
-    use_sim_time: false
+    use_sim_time: true
+    vehicle_file: ""              # the vehicle the controller assumes (empty: ROGUE)
+    period: 0.1                   # [s] control period of the discrete LQR design
+    enable_time: 5.0              # [s] commands are zero before
+    feedback: estimate            # estimate | truth
+    glide_path:
+      angle: -30.0                # [deg]
+      speed: 0.3                  # [m/s]
+      rp3: .nan                   # [m] NaN: nominal
+    lqr:                          # the paper's weights (section IV)
+      Q: [0.05, 0.5, 1.0, 2.0, 2.0, 0.1, 0.1, 1.0, 1.0, 0.5]
+      R: [1.0, 1.0, 1.0]

@@ -154,8 +154,9 @@ def init(args=None):
 def spin(node_class, args=None):
     """Entry point body shared by the nodes: init, build, spin, clean shutdown.
 
-    Catches KeyboardInterrupt and ExternalShutdownException, destroys the node and calls
-    ``rclpy.try_shutdown()``. A callback ends the node with ``raise SystemExit(code)``.
+    Catches KeyboardInterrupt and ExternalShutdownException, runs the node's
+    ``on_shutdown()`` if it has one, destroys the node and calls ``rclpy.try_shutdown()``.
+    A callback ends the node with ``raise SystemExit(code)``.
     Returns the exit code (0 after an interrupt).
     """
     errors = init(args)
@@ -170,6 +171,8 @@ def spin(node_class, args=None):
         code = exc.code if isinstance(exc.code, int) else 1
     finally:
         if node is not None:
+            if hasattr(node, 'on_shutdown'):
+                node.on_shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     return code

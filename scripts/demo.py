@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""The demo: the paper's section IV experiment flown by the ROS 2 node graph.
+
+Starts simulator, observer, controller and monitor with the launcher (scripts/
+launch_nodes.py), each as ``ros2 run PKG EXE --ros-args --params-file <its config>``, under
+namespace /glider on simulated time. ROGUE glides 45 deg down; the LQR designed for the
+30 deg dive, fed by the Kalman observer, switches on at t = 5 s; the run lasts 120 s of
+simulated time in lockstep. Outputs go to --out DIR (default: a new folder under runs/):
+logs/, trajectory.csv and summary.json. Run it through ./scripts/demo.sh, which sets up
+the environment first.
+"""
+
+import argparse
+import datetime
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import launch_nodes  # noqa: E402
+
+PROG = 'demo.sh'
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f'{PROG}: error: {message}', file=sys.stderr)
+        sys.exit(2)
+
+
+def config(package, name):
+    """Installed config file of a package (share/<package>/config/<name>)."""
+    from ament_index_python.packages import get_package_share_directory
+    return str(Path(get_package_share_directory(package)) / 'config' / name)
+
+
+def parse_args(argv):
+    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument('--out', metavar='DIR',
+                        help='output folder (default: runs/<timestamp>); must be new or empty')
+    parser.add_argument('--duration', metavar='S', type=float, default=120.0,
+                        help='simulated time [s] (default 120)')
+    parser.add_argument('--feedback', choices=('estimate', 'truth'), default='estimate',
+                        help='controller feedback (default: the observer estimate)')
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.duration) and args.duration > 0.0):
+        parser.error(f'--duration must be > 0 (got {args.duration})')
+    if args.out is None:
+        stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+        args.out = str(HERE.parent / 'runs' / stamp)
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        parser.error(f'--out {out} exists and is not an empty folder')
+    return args
+
+
+def specs(out, duration, feedback):
+    """The node specs of the demo (exposed for the tests)."""
+    truth = feedback == 'truth'
+    sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml'),
+                '-p', f'duration:={duration!r}', '-p', f'lockstep.feedback:={feedback}']
+    # Start once the observer's estimates have a reader and the monitor reads the truth.
+    sim_args += ['-p', 'lockstep.ready_topics:=[estimate/state, truth/state]']
+    return [
+        launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args),
+        launch_nodes.NodeSpec('glider_estimator', 'observer', [
+            '--ros-args', '--params-file', config('glider_estimator', 'observer.yaml'),
+            '-p', f'lockstep.wait_for_commands:={"false" if truth else "true"}']),
+        launch_nodes.NodeSpec('glider_control', 'controller', [
+            '--ros-args', '--params-file', config('glider_control', 'controller.yaml'),
+            '-p', f'feedback:={feedback}']),
+        launch_nodes.NodeSpec('glider_sim', 'monitor', [
+            '--ros-args', '-p', f'out_dir:={out}']),
+    ]
+
+
+def report(summary):
+    """Human-readable lines of the monitor's summary."""
+    lines = [
+        f"simulated {summary['t_end']:.1f} s in {summary['wall_time']:.1f} s wall "
+        f"(real-time factor {summary['real_time_factor']:.1f})",
+        f"final glide: {summary['glide_angle_deg']:.2f} deg at {summary['speed']:.4f} m/s",
+    ]
+    if 'glide_angle_deg_at_report' in summary:
+        lines.append(f"at t = {summary['report_time']:.0f} s: "
+                     f"{summary['glide_angle_deg_at_report']:.2f} deg at "
+                     f"{summary['speed_at_report']:.4f} m/s (target -30 deg, 0.30 m/s)")
+    if 'rms_error_v1' in summary:
+        lines.append(f"observer errors after 30 s: v1 {summary['rms_error_v1'] * 1000:.2f} "
+                     f"mm/s RMS, v3 {summary['rms_error_v3'] * 1000:.2f} mm/s RMS; average "
+                     f"NEES {summary['anees']:.2f} ({summary['anees_dof']} states)")
+    return lines
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        group = launch_nodes.LaunchGroup(
+            specs(out, args.duration, args.feedback), ns='/glider', sim_time=True,
+            log_dir=out / 'logs')
+    except launch_nodes.LaunchError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    code = group.run()
+    summary_path = out / 'summary.json'
+    if not summary_path.exists():
+        print(f'{PROG}: error: the run wrote no summary (see {out / "logs"})', file=sys.stderr)
+        return 1
+    summary = json.loads(summary_path.read_text())
+    print()
+    for line in report(summary):
+        print(line)
+    print(f'outputs: {out}{os.sep} (trajectory.csv, summary.json, logs/)')
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
