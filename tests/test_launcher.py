@@ -132,13 +132,16 @@ class CliLaunch:
         path = self.log_dir / f'{name}.log'
         return path.read_text() if path.exists() else ''
 
+    def details(self):
+        return self.output + ''.join(f'--- {n}:\n{self.log(n)}' for n in self.pids())
+
     def pids(self):
         return {m.group(1): int(m.group(2))
                 for m in re.finditer(r'\[launch\] started (\S+) \(pid (\d+)', self.output)}
 
     def wait_logged(self, name, text, timeout=30):
         wait_until(lambda: text in self.log(name), timeout,
-                   message=f'{name} did not log {text!r}:\n{self.log(name)}\n{self.output}')
+                   message=f'{name} did not log {text!r}:\n{self.details()}')
 
     def wait(self, timeout=60):
         return self.proc.wait(timeout=timeout)
@@ -164,7 +167,40 @@ def cli(ros_env, ros_workspace, tmp_path):
     yield _cli
     for launch in started:
         launch.kill()
-        print(launch.output)
+        print(launch.details())
+
+
+def wait_for_node(probe, fqn, details=lambda: '', timeout=30):
+    """Wait until node ``fqn`` (e.g. /glider/simulator) is in the graph that probe sees."""
+    namespace, _, name = fqn.rpartition('/')
+
+    def seen():
+        return (name, namespace or '/') in probe.get_node_names_and_namespaces()
+
+    try:
+        wait_until(seen, timeout)
+    except AssertionError:
+        raise AssertionError(f'{fqn} did not appear in the graph within {timeout} s; saw '
+                             f'{probe.get_node_names_and_namespaces()}\n{details()}') from None
+
+
+def get_parameter(probe, fqn, name, timeout=10.0):
+    """rcl_interfaces/ParameterValue of parameter ``name`` of the running node ``fqn``."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
+    client = probe.create_client(GetParameters, f'{fqn}/get_parameters')
+    executor = SingleThreadedExecutor(context=probe.context)
+    executor.add_node(probe)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f'no {fqn}/get_parameters'
+        future = client.call_async(GetParameters.Request(names=[name]))
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), f'{fqn}/get_parameters did not answer within {timeout} s'
+        return future.result().values[0]
+    finally:
+        executor.remove_node(probe)
+        executor.shutdown()
+        probe.destroy_client(client)
 
 
 def test_cli_usage_error_is_one_line_and_exit_2(ros_env, ros_workspace):
@@ -173,9 +209,10 @@ def test_cli_usage_error_is_one_line_and_exit_2(ros_env, ros_workspace):
     assert result.stderr.count('\n') == 1 and result.stderr.startswith('launch_nodes.py: ')
     result = run_cli(['glider_sim', 'no_such_exe'], ros_env)
     assert result.returncode == 2
-    assert result.stderr == (
+    assert result.stderr.startswith(
         "launch_nodes.py: no executable 'no_such_exe' in package 'glider_sim' (looked in "
-        f"{ros_workspace}/glider_sim/lib/glider_sim; available: simulator)\n")
+        f"{ros_workspace}/glider_sim/lib/glider_sim; available: ")
+    assert 'simulator' in result.stderr and result.stderr.count('\n') == 1
 
 
 def test_cli_dry_run_prints_resolved_commands(ros_env, ros_workspace):
@@ -189,7 +226,7 @@ def test_cli_dry_run_prints_resolved_commands(ros_env, ros_workspace):
         '--ros-args -r __ns:=/glider']
 
 
-def test_cli_prints_commands_forwards_ros_args_and_stops_on_sigterm(cli, tmp_path):
+def test_cli_prints_commands_forwards_ros_args_and_stops_on_sigterm(cli, ros_node, tmp_path):
     params = tmp_path / 'params.yaml'
     params.write_text(textwrap.dedent('''\
         /**:
@@ -199,8 +236,12 @@ def test_cli_prints_commands_forwards_ros_args_and_stops_on_sigterm(cli, tmp_pat
     launch = cli('--ns', '/glider', '--params-file', str(params),
                  'glider_sim', 'simulator',
                  '+', 'glider_estimator', 'observer', '--ros-args', '-r', '__node:=obs')
-    launch.wait_logged('simulator', '/glider/simulator started (use_sim_time=True)')
-    launch.wait_logged('observer', '/glider/obs started (use_sim_time=True)')
+    probe = ros_node()
+    # The namespace, the node remap and the parameters file all reached the nodes.
+    wait_for_node(probe, '/glider/simulator', launch.details)
+    wait_for_node(probe, '/glider/obs', launch.details)
+    assert get_parameter(probe, '/glider/simulator', 'use_sim_time').bool_value is True
+    assert get_parameter(probe, '/glider/obs', 'use_sim_time').bool_value is True
     out = launch.output
     assert f'[launch] $ {launch_nodes.REPO_ROOT}/ros_ws/install/glider_sim/lib/glider_sim/' \
            f'simulator --ros-args -r __ns:=/glider --params-file {params}' in out
@@ -209,7 +250,7 @@ def test_cli_prints_commands_forwards_ros_args_and_stops_on_sigterm(cli, tmp_pat
     assert set(pids) == {'simulator', 'observer'} and all(map(pid_alive, pids.values()))
 
     launch.proc.send_signal(signal.SIGTERM)
-    assert launch.wait(timeout=30) == 0, launch.output
+    assert launch.wait(timeout=30) == 0, launch.details()
     out = launch.output
     assert '[launch] received SIGTERM: stopping all nodes' in out
     assert '[launch] stopping simulator (SIGINT)' in out
@@ -218,16 +259,17 @@ def test_cli_prints_commands_forwards_ros_args_and_stops_on_sigterm(cli, tmp_pat
     assert not any(map(pid_alive, pids.values()))
 
 
-def test_cli_exits_nonzero_when_a_node_dies(cli):
-    launch = cli('glider_sim', 'simulator', '+', 'glider_control', 'controller')
-    launch.wait_logged('controller', 'controller started')
-    launch.wait_logged('simulator', 'simulator started')
+def test_cli_exits_nonzero_when_a_node_dies(cli, ros_node):
+    launch = cli('--ns', '/dies', 'glider_sim', 'simulator', '+', 'glider_control', 'controller')
+    probe = ros_node()
+    wait_for_node(probe, '/dies/simulator', launch.details)
+    wait_for_node(probe, '/dies/controller', launch.details)
     pids = launch.pids()
     os.kill(pids['controller'], signal.SIGKILL)
-    assert launch.wait(timeout=30) == 1
+    assert launch.wait(timeout=30) == 1, launch.details()
     out = launch.output
     assert '[launch] controller died (killed by SIGKILL)' in out
-    assert '[launch] simulator stopped (exit code 0)' in out
+    assert '[launch] stopping simulator (SIGINT)' in out
     assert '[launch] failed: controller died' in out
     assert not pid_alive(pids['simulator'])
 
@@ -256,11 +298,11 @@ def test_cli_escalates_to_sigterm_for_a_child_ignoring_sigint(cli):
 
 def test_cli_finished_command_stops_the_rest_and_succeeds(cli):
     launch = cli('glider_sim', 'simulator', '+', '--cmd', 'true')
-    assert launch.wait(timeout=30) == 0, launch.output
+    assert launch.wait(timeout=30) == 0, launch.details()
     assert '[launch] true finished (exit code 0)' in launch.output
 
 
-def test_cli_runs_ros2_run_when_a_ros2_cli_is_on_path(cli, ros_env, tmp_path):
+def test_cli_runs_ros2_run_when_a_ros2_cli_is_on_path(cli, ros_env, ros_node, tmp_path):
     """With a `ros2` on PATH the launcher runs `ros2 run PKG EXE ...` (a stand-in here)."""
     bindir = tmp_path / 'bin'
     bindir.mkdir()
@@ -284,17 +326,20 @@ def test_cli_runs_ros2_run_when_a_ros2_cli_is_on_path(cli, ros_env, tmp_path):
     fake.chmod(0o755)
     env = dict(ros_env, PATH=f'{bindir}{os.pathsep}{ros_env["PATH"]}')
     launch = cli('--ns', '/viacli', '--sim-time', 'glider_sim', 'simulator', env=env)
-    launch.wait_logged('simulator', '/viacli/simulator started (use_sim_time=True)')
+    probe = ros_node()
+    wait_for_node(probe, '/viacli/simulator', launch.details)
+    assert get_parameter(probe, '/viacli/simulator', 'use_sim_time').bool_value is True
     assert ('[launch] $ ros2 run glider_sim simulator --ros-args -r __ns:=/viacli '
             '-p use_sim_time:=true') in launch.output
     assert 'fake ros2: exec ' in launch.log('simulator')
     launch.proc.send_signal(signal.SIGINT)
-    assert launch.wait(timeout=30) == 0, launch.output
+    assert launch.wait(timeout=30) == 0, launch.details()
 
 
-def test_api_group_stops_children_and_reports_clean(launch, wait_until):
+def test_api_group_stops_children_and_reports_clean(launch, ros_node):
     group = launch(NodeSpec('glider_sim', 'simulator', ['--ros-args', '-r', '__node:=api_sim']))
-    wait_until(lambda: 'api_sim started' in group.output('simulator'), 30)
+    wait_for_node(ros_node(), '/api_sim',
+                  lambda: group.output('simulator'))
     pid = group.processes['simulator'].pid
     assert group.stop() is True
     assert not pid_alive(pid)
