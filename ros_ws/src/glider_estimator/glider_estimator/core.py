@@ -90,7 +90,11 @@ class GlideObserver:
     """
 
     def __init__(self, vehicle, eq, input_noise=(0.01, 0.01, 1e-4), noise_period=0.1,
-                 state_noise=None, x0=None, p0_std=None, t0_ns=0):
+                 state_noise=None, x0=None, p0_std=None, t0_ns=0, model='linear'):
+        if model not in ('linear', 'extended'):
+            raise ValueError(f"model must be 'linear' or 'extended' (got {model!r})")
+        self.model = model
+        self._plant = GliderModel(vehicle)
         self.vehicle = vehicle
         self.input_noise = np.asarray(input_noise, dtype=float)
         self.noise_period = float(noise_period)
@@ -168,6 +172,8 @@ class GlideObserver:
             raise LateMeasurementError(
                 f'cannot predict back from {self.t_ns / NS:.3f} s to {t_ns / NS:.3f} s')
         t = self.t_ns
+        if t_ns > t:
+            self._batch_prior, self._batch = None, {}
         breaks = [stamp for stamp, _ in self._inputs if t < stamp < t_ns] + [t_ns]
         for end in breaks:
             if end > t:
@@ -178,6 +184,16 @@ class GlideObserver:
         self._inputs = [(t_ns, self._input_at(t_ns))] + [i for i in keep if i[0] > t_ns]
 
     def _predict(self, dt_ns, u):
+        if self.model == 'extended':
+            dt = dt_ns / NS
+            A, B = self._plant.jacobian(self._x, u)
+            F, G, Qd = van_loan(A, B, self._Qs, dt)
+            scale = dt / self.noise_period
+            Qd = Qd + G @ np.diag(self.input_noise ** 2 / scale) @ G.T
+            x_new = self._plant.integrate(self._x, u, dt, 0.02)
+            _, self._P = predict(self._x, self._P, F, Qd)
+            self._x = x_new
+            return
         F, G, Q = self._discrete(dt_ns)
         # Deviation from the glide (s_d has x = z = 0), driven by the input and the drift.
         dx, self._P = predict(self._x - self._s_d, self._P, F, Q,

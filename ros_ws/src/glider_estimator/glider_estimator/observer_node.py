@@ -26,7 +26,7 @@ from glider_estimator.core import GlideObserver, LateMeasurementError
 from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
     state_to_msg, velocity_to_msg)
-from glider_ros.node_tools import Parameters, Rejections, positive, spin
+from glider_ros.node_tools import Parameters, Rejections, one_of, positive, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'observer'
@@ -55,6 +55,9 @@ class ObserverNode(Node):
                         'std of applied minus commanded (u1, u3, u4)', _three_nonneg)
         noise_period = p('noise_period', 0.1, 'hold period of the input errors [s]',
                          positive)
+        model = p('model', 'linear', 'linear: KF on the linearization about the glide path; '
+                  'extended: relinearized about the estimate at each prediction',
+                  one_of('linear', 'extended'))
         x0 = p('initial.x', 0.0, 'initial horizontal position [m] (e.g. a GPS fix)')
         x_std = p('initial.x_std', 1.0, 'its standard deviation [m]', positive)
         self.wait = p('lockstep.wait_for_commands', False,
@@ -75,7 +78,8 @@ class ObserverNode(Node):
             eq = steady_glide(self.vehicle, -math.pi / 6, speed=0.3)
         x0 = eq.state(x=x0 if math.isfinite(x0) else 0.0)
         self.core = GlideObserver(self.vehicle, eq, input_noise=input_noise,
-                                  noise_period=noise_period, x0=x0, p0_std={'x': x_std})
+                                  noise_period=noise_period, x0=x0, p0_std={'x': x_std},
+                                  model=model)
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
@@ -98,8 +102,8 @@ class ObserverNode(Node):
         self._timer = self.create_timer(0.1, self.on_timer,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f'observing {self.vehicle.name} about the {math.degrees(eq.xi):.1f} deg, '
-            f'{eq.speed:.3f} m/s glide')
+            f'observing {self.vehicle.name} ({model} model) about the '
+            f'{math.degrees(eq.xi):.1f} deg, {eq.speed:.3f} m/s glide')
 
     def _glide(self, xi, speed, rp3):
         try:

@@ -21,7 +21,7 @@ from rclpy.node import Node
 
 from glider_ros.conversions import STATE_FIELDS, BadMessageError, msg_to_command, msg_to_state
 from glider_ros.node_tools import Parameters, Rejections, non_negative, spin
-from glider_ros.qos import DATA_QOS
+from glider_ros.qos import RECORDING_QOS
 
 NODE_NAME = 'monitor'
 NS = 1_000_000_000
@@ -89,10 +89,10 @@ class MonitorNode(Node):
         self.estimate = {}
         self.command = {}
         self._wall = {}
-        self.create_subscription(GliderState, 'truth/state', self.on_truth, DATA_QOS)
-        self.create_subscription(GliderState, 'estimate/state', self.on_estimate, DATA_QOS)
+        self.create_subscription(GliderState, 'truth/state', self.on_truth, RECORDING_QOS)
+        self.create_subscription(GliderState, 'estimate/state', self.on_estimate, RECORDING_QOS)
         self.create_subscription(ActuatorCommand, 'control/command', self.on_command,
-                                 DATA_QOS)
+                                 RECORDING_QOS)
 
     def _take(self, store, msg, convert):
         try:

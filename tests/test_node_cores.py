@@ -1,0 +1,222 @@
+"""The ROS-free cores of the nodes, and the message conversions (no rclpy.init)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from glider_control.core import ControllerCore
+from glider_dynamics import InfeasibleGlideError, IX, paper_glides, rogue
+from glider_estimator.core import GlideObserver, LateMeasurementError, van_loan
+from glider_sim.core import SensorConfig, SimConfigError, SimulatorCore
+
+NS = 1_000_000_000
+SENSORS = [SensorConfig('pitch', 10.0, (math.radians(0.1),)),
+           SensorConfig('moving_mass', 10.0, (5e-4, 5e-4)),
+           SensorConfig('ballast', 5.0, (1e-3,)),
+           SensorConfig('depth', 2.0, (0.01,))]
+
+
+def make_sim(seed=1, noise=(0.001, 0.001, 1e-5), start=-45):
+    v = rogue()
+    return SimulatorCore(v, paper_glides(v)[start].state(), 0.1, 0.02, SENSORS, seed,
+                         actuator_noise=noise)
+
+
+# -- simulator core ---------------------------------------------------------------------------
+def test_sensor_schedule_and_noise_are_seeded():
+    a, b, c = make_sim(7), make_sim(7), make_sim(8)
+    due = []
+    for _ in range(10):
+        due.append(tuple(a.sensors_due()))
+        for name in a.sensors_due():
+            ma, mb, mc = a.measure(name), b.measure(name), c.measure(name)
+            assert np.array_equal(ma[0], mb[0]) and not np.array_equal(ma[0], mc[0])
+        for sim in (a, b, c):
+            sim.advance()
+    assert due[0] == ('pitch', 'moving_mass', 'ballast', 'depth')
+    assert due[1] == ('pitch', 'moving_mass') and due[2] == ('pitch', 'moving_mass', 'ballast')
+    assert due[5] == ('pitch', 'moving_mass', 'depth')
+    assert np.array_equal(a.state, b.state) and not np.array_equal(a.state, c.state)
+    assert a.t_ns == 10 * NS // 10
+
+
+def test_measurement_noise_statistics():
+    sim = make_sim(noise=(0, 0, 0), start=-30)
+    samples = np.array([sim.measure('pitch')[0][0] for _ in range(4000)])
+    assert abs(samples.mean() - sim.state[IX['theta']]) < 3 * math.radians(0.1) / 60
+    assert samples.std() == pytest.approx(math.radians(0.1), rel=0.05)
+    values, variances = sim.measure('moving_mass')
+    assert variances.tolist() == [25e-8, 25e-8]
+
+
+def test_actuator_limits_are_physical():
+    v = rogue()
+    sim = make_sim(noise=(0, 0, 0), start=-30)
+    sim.set_command([100.0, 0.0, 1.0])
+    report = sim.advance()
+    assert report.applied[0] == v.actuators.u1_max and report.applied[2] == v.actuators.u4_max
+    assert {'u1', 'u4'} <= set(report.saturated)
+    for _ in range(200):
+        sim.advance()
+    assert sim.state[IX['mb']] == v.actuators.mb_max
+    assert v.actuators.rp1_min <= sim.state[IX['rp1']] <= v.actuators.rp1_max
+    assert sim.saturation_counts['mb'] > 0 and sim.saturation_counts['u1'] == 201
+    with pytest.raises(ValueError):
+        sim.set_command([math.nan, 0, 0])
+
+
+def test_actuator_errors_change_the_applied_input():
+    sim = make_sim(noise=(0.01, 0.01, 1e-4))
+    sim.set_command([0.1, 0.0, 0.0])
+    applied = np.array([sim.advance().applied for _ in range(2000)])
+    assert applied[:, 0].mean() == pytest.approx(0.1, abs=0.001)
+    assert applied[:, 0].std() == pytest.approx(0.01, rel=0.1)
+    biased = SimulatorCore(rogue(), paper_glides(rogue())[-30].state(),
+                           actuator_bias=(0.0, 0.0, 1e-3))
+    assert biased.advance().applied[2] == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(sensors=[SensorConfig('pitch', 3.0, (0.01,))]), 'not the step rate'),
+    (dict(sensors=[SensorConfig('sonar', 1.0, (0.01,))]), 'unknown sensor'),
+    (dict(sensors=[SensorConfig('depth', 1.0, (0.01, 0.02))]), 'noise needs 1'),
+    (dict(step=0.0), 'step must be > 0'),
+    (dict(actuator_noise=(-1, 0, 0)), 'actuator_noise'),
+])
+def test_bad_simulator_settings(kwargs, match):
+    args = dict(vehicle=rogue(), s0=paper_glides(rogue())[-30].state())
+    args.update(kwargs)
+    with pytest.raises(SimConfigError, match=match):
+        SimulatorCore(**args)
+
+
+# -- observer core ----------------------------------------------------------------------------
+def test_van_loan_against_integration():
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(3, 3)) - 2 * np.eye(3)
+    B = rng.normal(size=(3, 1))
+    Qc = np.diag([0.3, 0.1, 0.2])
+    F, G, Qd = van_loan(A, B, Qc, 0.2)
+    from scipy.linalg import expm
+    taus = np.linspace(0, 0.2, 2001)
+    integrand = [expm(A * t) @ Qc @ expm(A * t).T for t in taus]
+    assert np.allclose(Qd, np.trapezoid(integrand, taus, axis=0), rtol=1e-5, atol=1e-9)
+    assert np.allclose(F, expm(A * 0.2))
+    assert np.allclose(G, np.trapezoid([expm(A * t) @ B for t in taus], taus, axis=0), rtol=1e-5)
+
+
+def observer(**kwargs):
+    v = rogue()
+    return GlideObserver(v, paper_glides(v)[-30], **kwargs)
+
+
+def test_same_stamp_measurements_fuse_in_any_order():
+    a, b = observer(), observer()
+    batch = {'pitch': ([-0.41], [3e-6]), 'moving_mass': ([0.005, 0.04], [2.5e-7, 2.5e-7]),
+             'ballast': ([1.35], [1e-6]), 'depth': ([0.2], [1e-4])}
+    t = NS // 10
+    for name in batch:
+        a.update(t, name, *batch[name])
+    for name in reversed(list(batch)):
+        b.update(t, name, *batch[name])
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)
+    b.update(t, 'depth', *batch['depth'])          # a repeat replaces, it does not add
+    assert np.array_equal(a.x, b.x)
+
+
+def test_missing_sensor_lets_the_covariance_grow():
+    obs = observer()
+    eq = paper_glides(rogue())[-30]
+    t = 0
+    for _ in range(100):
+        t += NS // 10
+        obs.update(t, 'pitch', [eq.theta], [3e-6])
+        obs.update(t, 'moving_mass', [eq.rp1, eq.rp3], [2.5e-7, 2.5e-7])
+        obs.update(t, 'ballast', [eq.mb], [1e-6])
+    pz = [obs.P[IX['z'], IX['z']]]
+    for _ in range(50):                         # no depth sensor: z is dead-reckoned
+        t += NS // 10
+        obs.update(t, 'pitch', [eq.theta], [3e-6])
+        pz.append(obs.P[IX['z'], IX['z']])
+    assert np.all(np.diff(pz) > 0)
+    px = obs.P[IX['x'], IX['x']]
+    obs.predict_to(t + 10 * NS)                 # nothing at all: the filter still predicts
+    assert obs.P[IX['x'], IX['x']] > px and np.all(np.isfinite(obs.x))
+
+
+def test_inputs_hold_between_stamps_and_late_data_is_refused():
+    obs = observer()
+    eq = paper_glides(rogue())[-30]
+    obs.update(NS, 'pitch', [eq.theta], [3e-6])
+    obs.set_input(NS, [0.2, 0.0, 0.0])
+    x1 = obs.x
+    obs.predict_to(2 * NS)
+    # P_p1 integrates u1 = dP_p1/dt: +0.2 N for 1 s.
+    assert obs.x[IX['pp1']] - x1[IX['pp1']] == pytest.approx(0.2, rel=1e-6)
+    assert obs.set_input(NS, [0.0, 0.0, 0.0]) is False       # late: applied from now
+    with pytest.raises(LateMeasurementError):
+        obs.update(NS, 'pitch', [eq.theta], [3e-6])
+    with pytest.raises(ValueError):
+        obs.update(3 * NS, 'pitch', [math.nan], [3e-6])
+    with pytest.raises(ValueError):
+        obs.update(3 * NS, 'pitch', [0.1], [0.0])
+
+
+def test_estimates_velocity_from_what_is_measured():
+    """The paper's point: v1, v3, P_p are estimated from (theta, rp1, rp3, mb, z)."""
+    sim = make_sim(seed=3, start=-45)
+    v = rogue()
+    ctl = ControllerCore(v, 0.1)
+    ctl.set_glide_path(math.radians(-30), 0.3, 0.04)
+    x0 = paper_glides(v)[-30].state()
+    x0[IX['v1']] += 0.05                              # start 5 cm/s off
+    obs = GlideObserver(v, paper_glides(v)[-30], x0=x0)
+    for _ in range(300):
+        for name in sim.sensors_due():
+            obs.update(sim.t_ns, name, *sim.measure(name))
+        u, _ = ctl.command(sim.t_ns, sim.state)       # truth feedback: the plant is flown
+        obs.set_input(sim.t_ns, u)
+        sim.set_command(u)
+        sim.advance()
+    err = sim.state - obs.x
+    assert abs(err[IX['v1']]) < 0.002 and abs(err[IX['v3']]) < 0.002
+    assert abs(err[IX['pp1']]) < 0.01
+
+
+def test_position_fix_resets_x():
+    obs = observer()
+    obs.predict_to(100 * NS)
+    obs.reset_x(12.5, 4.0)
+    assert obs.x[IX['x']] == 12.5 and obs.P[IX['x'], IX['x']] == 4.0
+    assert np.all(obs.P[IX['x'], :IX['x']] == 0)
+
+
+# -- controller core --------------------------------------------------------------------------
+def test_controller_core_enable_time_and_saturation():
+    v = rogue()
+    ctl = ControllerCore(v, 0.1, enable_time=5.0)
+    ctl.set_glide_path(math.radians(-30), 0.3, 0.04)
+    s = paper_glides(v)[-45].state()
+    u, active = ctl.command(4 * NS, s)
+    assert not active and np.all(u == 0)
+    u, active = ctl.command(5 * NS, s)
+    assert active and np.all(np.abs(u) <= [v.actuators.u1_max, v.actuators.u3_max,
+                                           v.actuators.u4_max])
+    s_far = s.copy()
+    s_far[IX['v1']] += 5.0
+    u, _ = ctl.command(6 * NS, s_far)
+    assert max(abs(u[0]) / v.actuators.u1_max, abs(u[2]) / v.actuators.u4_max) == 1.0
+    with pytest.raises(ValueError):
+        ctl.command(6 * NS, np.full(11, math.nan))
+
+
+def test_controller_keeps_the_previous_path_on_an_infeasible_one():
+    ctl = ControllerCore(rogue(), 0.1)
+    ctl.set_glide_path(math.radians(-30), 0.3, 0.04)
+    K = ctl.gain.copy()
+    with pytest.raises(InfeasibleGlideError, match='condition'):
+        ctl.set_glide_path(math.radians(-5), 0.3, 0.04)
+    with pytest.raises(InfeasibleGlideError, match='actuator limits'):
+        ctl.set_glide_path(math.radians(-30), 3.0, 0.04)
+    assert np.array_equal(ctl.gain, K) and ctl.eq.xi == pytest.approx(math.radians(-30))
