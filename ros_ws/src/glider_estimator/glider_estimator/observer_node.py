@@ -16,6 +16,7 @@ import sys
 import time
 from collections import Counter, deque
 
+import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
 from rclpy.clock import Clock, ClockType
@@ -65,6 +66,12 @@ class ObserverNode(Node):
         self.wait_timeout = p('lockstep.wait_timeout', 2.0,
                               'wall time to wait for the answers before going on [s]',
                               positive)
+        self.reject_factor = p('command_reject_factor', 100.0,
+                               'commands beyond this multiple of the limits are rejected',
+                               positive)
+        self.max_delay = p('max_command_delay', 1.0,
+                           'older commands are rejected; newer late ones apply from now [s]',
+                           positive)
         self.body_frame = p('body_frame', 'base_link_frd', 'body frame id')
         self.world_frame = p('world_frame', 'map_ned', 'inertial frame id')
 
@@ -159,12 +166,24 @@ class ObserverNode(Node):
     def on_command(self, msg):
         try:
             t_ns, u = msg_to_command(msg)
-            if not self.core.set_input(t_ns, u):
-                self.rejections.reject('late command',
-                                       f'command stamped {t_ns / 1e9:.3f} s applied late')
-        except (BadMessageError, ValueError) as exc:
+        except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
+        lim = self.vehicle.actuators
+        bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
+        if np.any(np.abs(u) > bounds * self.reject_factor):
+            self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
+                                              f'{self.reject_factor:g} x the limits)')
+            return
+        delay = (self.core.t_ns - t_ns) / 1e9
+        if delay > self.max_delay:
+            self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is '
+                                              f'{delay:.3f} s older than the estimate')
+            return
+        # The plant saturates its actuators; so does the model of it.
+        if not self.core.set_input(t_ns, np.clip(u, -bounds, bounds)):
+            self.rejections.reject('late command',
+                                   f'command stamped {t_ns / 1e9:.3f} s applied late')
         self._answered[t_ns] += 1
         if self._queue:
             self._drain()

@@ -16,7 +16,8 @@ from rclpy.executors import ExternalShutdownException
 
 
 class Rejections:
-    """Counts rejected inputs by kind; logs the 1st, 10th, 100th, ... of each kind."""
+    """Counts rejected inputs by kind; logs the first ten of each kind, then the 100th,
+    1000th and every 10000th, so that a flood of bad input cannot flood the log."""
 
     def __init__(self, logger):
         self.counts = collections.Counter()
@@ -26,7 +27,7 @@ class Rejections:
         """Count a rejected input of ``kind`` and log ``message`` (thinned per kind)."""
         self.counts[kind] += 1
         n = self.counts[kind]
-        if n == 1 or n in (10, 100, 1000) or n % 10000 == 0:
+        if n <= 10 or n in (100, 1000) or n % 10000 == 0:
             self._logger.error(f'rejected {kind} (#{n}): {message}')
 
     @property

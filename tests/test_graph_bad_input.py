@@ -1,0 +1,127 @@
+"""Bad input to the running graph: each is rejected with a log line, counted, and the nodes
+keep running; a dead controller is reported as a lockstep stall, not a hang."""
+
+import math
+import signal
+import time
+
+import pytest
+
+import demo
+
+
+def wait_for_text(group, name, text, timeout=15.0):
+    """Wait until ``text`` appears in the output of process ``name``; return the wait [s]."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if text in group.output(name):
+            return time.monotonic() - start
+        assert group.processes[name].returncode is None, group.output(name)[-3000:]
+        time.sleep(0.05)
+    raise AssertionError(f'{name} did not log {text!r} within {timeout} s:\n'
+                         + group.output(name)[-3000:])
+
+
+@pytest.fixture
+def graph(launch, tmp_path):
+    """The demo graph, running long, with a 2 s stall timeout."""
+    specs = demo.specs(tmp_path, 3600.0, 'estimate')
+    specs[0].args.extend(['-p', 'lockstep.stall_timeout:=2.0'])
+    group = launch(*specs, ns='/glider', sim_time=True)
+    wait_for_text(group, 'simulator', 'graph ready: lockstep starts', timeout=30)
+    return group
+
+
+def sim_time(node, wait_until):
+    """A fresh /clock value seen by ``node`` [s]."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    seen = []
+    sub = node.create_subscription(Clock, '/clock', lambda m: seen.append(m.clock), 10)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        wait_until(lambda: (executor.spin_once(timeout_sec=0.05), bool(seen))[1], 10,
+                   message='no /clock')
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_subscription(sub)
+    return seen[-1].sec + seen[-1].nanosec * 1e-9
+
+
+def test_bad_messages_are_rejected_and_the_graph_flies_on(graph, ros_node, wait_until):
+    from glider_msgs.msg import ActuatorCommand, GlidePath, Pitch
+    from glider_ros.qos import DATA_QOS, LATCHED_QOS
+
+    node = ros_node('troublemaker')
+    cmd_pub = node.create_publisher(ActuatorCommand, '/glider/control/command', DATA_QOS)
+    pitch_pub = node.create_publisher(Pitch, '/glider/sensors/pitch', DATA_QOS)
+    path_pub = node.create_publisher(GlidePath, '/glider/control/glide_path', LATCHED_QOS)
+    wait_until(lambda: cmd_pub.get_subscription_count() >= 2
+               and pitch_pub.get_subscription_count() >= 1
+               and path_pub.get_subscription_count() >= 2, 10, message='no peers')
+    t0 = sim_time(node, wait_until)
+
+    cmd_pub.publish(ActuatorCommand(u1=math.nan))
+    wait_for_text(graph, 'simulator', 'rejected command (#1): command has non-finite values')
+    cmd_pub.publish(ActuatorCommand(u1=1e6))
+    wait_for_text(graph, 'simulator', 'absurd command')
+    wait_for_text(graph, 'observer', 'rejected command (#1): command has non-finite')
+    wait_for_text(graph, 'observer', 'absurd command')
+
+    pitch_pub.publish(Pitch(theta=math.nan, variance=1e-6))
+    wait_for_text(graph, 'observer', 'rejected measurement (#1): pitch: non-finite value')
+
+    path_pub.publish(GlidePath(xi_d=math.radians(-5.0), v_d=0.3, rp3_d=0.04))
+    wait_for_text(graph, 'controller', 'condition (41) fails; feasible glide angles')
+    assert 'keeping the previous glide path' in graph.output('controller')
+    wait_for_text(graph, 'observer', 'rejected glide path (#1)')
+
+    path_pub.publish(GlidePath(xi_d=math.radians(-35.0), v_d=0.3, rp3_d=0.04))
+    wait_for_text(graph, 'controller', 'flying the -35.00 deg')
+    wait_for_text(graph, 'observer', 're-linearized about the -35.0 deg')
+
+    assert graph.running() == ['simulator', 'observer', 'controller', 'monitor']
+    wait_until(lambda: sim_time(node, wait_until) > t0 + 1.0, 20,
+               message='the lockstep stopped stepping')
+
+
+def test_a_dead_controller_is_reported_as_a_stall(graph, ros_node, wait_until):
+    node = ros_node('clock_reader')
+    wait_until(lambda: sim_time(node, wait_until) > 2.0, 30, message='not flying')
+    graph.processes['controller'].signal_group(signal.SIGKILL)
+    waited = wait_for_text(graph, 'simulator', 'lockstep stalled at t =', timeout=10.0)
+    assert waited < 2.0 + 3.0                               # stall_timeout + a little
+    assert 'is the controller running?' in graph.output('simulator')
+    assert graph.processes['simulator'].returncode is None  # reported, still alive
+
+
+def test_bad_parameters_and_a_malformed_params_file(launch, tmp_path, ros_node, wait_until):
+    bad = tmp_path / 'broken.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    period: [0.1\n')
+    group = launch(
+        demo.launch_nodes.NodeSpec('glider_control', 'controller',
+                                   ['--ros-args', '--params-file', str(bad)]),
+        demo.launch_nodes.NodeSpec('glider_estimator', 'observer',
+                                   ['--ros-args', '-p', 'input_noise:=[1.0]',
+                                    '-p', 'model:=magic']),
+        demo.launch_nodes.NodeSpec('glider_sim', 'simulator',
+                                   ['--ros-args', '-p', 'step:=-1.0',
+                                    '-p', 'sensors.depth.rate:=3.0',
+                                    '-p', "vehicle_file:=/no/such.yaml",
+                                    '-p', 'initial.glide_angle:=-5.0']),
+        ns='/glider')
+    wait_for_text(group, 'controller', 'malformed parameters file ignored')
+    wait_for_text(group, 'observer', 'input_noise=[1.0]: must be 3 finite numbers')
+    wait_for_text(group, 'observer', "model='magic': must be one of linear, extended")
+    wait_for_text(group, 'simulator', 'step=-1.0: must be a finite number > 0')
+    wait_for_text(group, 'simulator', 'cannot read vehicle file /no/such.yaml')
+    wait_for_text(group, 'simulator', 'initial glide')
+    wait_for_text(group, 'simulator', 'lockstep pacing, step 0.1 s')   # it started
+    node = ros_node('checker')
+    wait_until(lambda: node.count_publishers('/glider/control/command') == 1
+               and node.count_publishers('/glider/estimate/state') == 1
+               and node.count_publishers('/glider/sensors/pitch') == 1, 15,
+               message='nodes not up')
+    assert group.running() == ['controller', 'observer', 'simulator']
