@@ -14,6 +14,7 @@
 #                                      ROS_DISTRO=jazzy), then adds the workspace packages
 #                                      to AMENT_PREFIX_PATH, PYTHONPATH, LD_LIBRARY_PATH
 #   GLIDER_ROOT                        the repository root
+#   OPENBLAS_NUM_THREADS=1             unless already set: the models' matrices are tiny
 
 if [ -n "${BASH_VERSION:-}" ]; then
     _glider_env_file="${BASH_SOURCE[0]}"
@@ -59,4 +60,6 @@ fi
 
 [ "$_glider_nounset" = 1 ] && set -u
 export GLIDER_ROOT="$_glider_root"
+# Small matrices everywhere: OpenBLAS threads only contend on 2 cores (see README).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 unset _glider_root _glider_nounset

@@ -198,10 +198,10 @@ def test_controller_core_enable_time_and_saturation():
     ctl = ControllerCore(v, 0.1, enable_time=5.0)
     ctl.set_glide_path(math.radians(-30), 0.3, 0.04)
     s = paper_glides(v)[-45].state()
-    u, active = ctl.command(4 * NS, s)
-    assert not active and np.all(u == 0)
-    u, active = ctl.command(5 * NS, s)
-    assert active and np.all(np.abs(u) <= [v.actuators.u1_max, v.actuators.u3_max,
+    u, mode = ctl.command(4 * NS, s)
+    assert mode == 'off' and np.all(u == 0)
+    u, mode = ctl.command(5 * NS, s)
+    assert mode == 'feedback' and np.all(np.abs(u) <= [v.actuators.u1_max, v.actuators.u3_max,
                                            v.actuators.u4_max])
     s_far = s.copy()
     s_far[IX['v1']] += 5.0
@@ -220,3 +220,47 @@ def test_controller_keeps_the_previous_path_on_an_infeasible_one():
     with pytest.raises(InfeasibleGlideError, match='actuator limits'):
         ctl.set_glide_path(math.radians(-30), 3.0, 0.04)
     assert np.array_equal(ctl.gain, K) and ctl.eq.xi == pytest.approx(math.radians(-30))
+
+
+def test_switching_dive_to_climb_is_a_transition_then_a_blend():
+    v = rogue()
+    ctl = ControllerCore(v, 0.1, blend=10.0)
+    ctl.set_glide_path(math.radians(-30), 0.3, 0.04)
+    s = paper_glides(v)[-30].state()
+    assert ctl.command(0, s)[1] == 'feedback'
+    ctl.set_glide_path(math.radians(-35), 0.3, 0.04)          # small change: no transition
+    assert ctl.command(NS, s)[1] == 'feedback' and ctl.transitions == 0
+    ctl.set_glide_path(math.radians(30), 0.3, 0.04)
+    u, mode = ctl.command(2 * NS, s)
+    assert mode == 'transition' and ctl.transitions == 1
+    tr = ctl.transition
+    # The pump profile uses at most 80 % of the pump limit, and starts from where m_b is.
+    assert tr.duration == pytest.approx(
+        abs(ctl.eq.mb - s[IX['mb']]) * math.pi / 2 / (0.8 * v.actuators.u4_max))
+    rates = [tr.reference(2.0 + k * tr.duration / 50)[1][0] for k in range(51)]
+    assert max(abs(r) for r in rates) <= 0.8 * v.actuators.u4_max + 1e-12
+    assert ctl.mode(int((2.0 + tr.duration + 5.0) * NS)) == 'blend'
+    assert ctl.mode(int((2.0 + tr.duration + 10.5) * NS)) == 'feedback'
+    no_ff = ControllerCore(v, 0.1, feedforward=False)
+    no_ff.set_glide_path(math.radians(-30), 0.3, 0.04)
+    no_ff.set_glide_path(math.radians(30), 0.3, 0.04)
+    assert no_ff.command(0, s)[1] == 'feedback' and no_ff.transitions == 0
+
+
+def test_transition_flies_the_pure_model_from_dive_to_climb():
+    """The feedforward alone (ballast and moving-mass profiles, no attitude feedback)
+    turns the 30 deg dive into the 30 deg climb; the blended LQR then holds it."""
+    from glider_dynamics import GliderModel, apply_limits, saturate, steady_glide
+    v = rogue()
+    model = GliderModel(v)
+    down = steady_glide(v, math.radians(-30), speed=0.3)
+    ctl = ControllerCore(v, 0.1)
+    ctl.set_glide_path(down.xi, 0.3, None)
+    ctl.set_glide_path(math.radians(30), 0.3, None)
+    s = down.state()
+    for k in range(1200):                          # 120 s at 10 Hz
+        u, _ = ctl.command(k * NS // 10, s)
+        for _ in range(5):
+            s = apply_limits(v, model.step(s, saturate(v, s, u), 0.02))[0]
+    xi = math.degrees(s[IX['theta']] - math.atan2(s[IX['v3']], s[IX['v1']]))
+    assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.3) < 1e-3

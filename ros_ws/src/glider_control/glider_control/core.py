@@ -1,15 +1,23 @@
-"""ROS-free core of the controller: LQR about the commanded glide path (section IV).
+"""ROS-free core of the controller: LQR about the commanded glide path (section IV), with
+feedforward transitions between glides that the LQR alone cannot reach.
 
 The gain is designed for the discrete control period (zero-order hold) with the paper's Q
 and R by default, and recomputed whenever the glide path changes. The desired line of
 objective GO2 passes through the vehicle's position when the path takes effect.
+
+A change of glide path that crosses between downward and upward glides, or turns the
+glide by more than ``transition_threshold``, is flown as a
+:class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass driven along
+rate-limited profiles to the new equilibrium), then the command is blended linearly from
+the feedforward to the new LQR over ``blend`` seconds.
 """
 
 import math
 
 import numpy as np
 
-from glider_dynamics import GlideController, InfeasibleGlideError, steady_glide
+from glider_dynamics import GlideController, InfeasibleGlideError, saturate, steady_glide
+from glider_dynamics.transition import GlideTransition
 
 NS = 1_000_000_000
 
@@ -27,17 +35,34 @@ class ControllerCore:
         LQR weights (default: the paper's).
     enable_time : float
         Commands are zero before this time [s] (the paper switches on at 5 s).
+    feedforward : bool
+        Fly large glide changes as transitions (False: switch the LQR at once).
+    transition_threshold : float
+        Glide-angle change [rad] above which a change is a transition (a change of sign
+        always is).
+    rate_fraction : float
+        Fraction of the pump limit a transition may use.
+    blend : float
+        Time [s] over which the command passes from the feedforward to the LQR.
     """
 
-    def __init__(self, vehicle, period, Q=None, R=None, enable_time=0.0):
+    def __init__(self, vehicle, period, Q=None, R=None, enable_time=0.0, feedforward=True,
+                 transition_threshold=math.radians(15.0), rate_fraction=0.8, blend=10.0):
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f'the control period must be > 0 s (got {period})')
         self.vehicle = vehicle
         self.period = float(period)
         self.Q, self.R = Q, R
         self.enable_ns = int(round(enable_time * NS))
+        self.feedforward = bool(feedforward)
+        self.threshold = float(transition_threshold)
+        self.rate_fraction = float(rate_fraction)
+        self.blend = float(blend)
         self.eq = None
         self.controller = None
+        self.transition = None
+        self.transitions = 0
+        self._pending = False
         self._origin_pending = True
 
     def set_glide_path(self, xi_d, v_d, rp3_d):
@@ -49,8 +74,8 @@ class ControllerCore:
             Glide angle [rad], negative downward.
         v_d : float
             Speed [m/s].
-        rp3_d : float
-            Vertical moving-mass position [m].
+        rp3_d : float or None
+            Vertical moving-mass position [m] (None: the vehicle's nominal).
 
         Returns
         -------
@@ -67,14 +92,35 @@ class ControllerCore:
             raise InfeasibleGlideError('glide path outside the actuator limits: '
                                        + '; '.join(bad))
         controller = GlideController.design(self.vehicle, eq, self.Q, self.R, self.period)
+        old = self.eq
         self.eq, self.controller = eq, controller
         self._origin_pending = True
+        big = old is not None and (math.copysign(1.0, old.xi) != math.copysign(1.0, eq.xi)
+                                   or abs(eq.xi - old.xi) > self.threshold)
+        self._pending = self.feedforward and big
+        if not self._pending:
+            self.transition = None
         return eq
 
     @property
     def gain(self):
         """The current gain K (3 x 10), or None before a glide path is set."""
         return None if self.controller is None else self.controller.K
+
+    def mode(self, t_ns):
+        """``'off'``, ``'transition'``, ``'blend'`` or ``'feedback'`` at time ``t_ns``."""
+        if self.controller is None or t_ns < self.enable_ns:
+            return 'off'
+        if self._pending:
+            return 'transition'
+        tr = self.transition
+        if tr is not None:
+            t = t_ns / NS
+            if t < tr.t_end:
+                return 'transition'
+            if t < tr.t_end + self.blend:
+                return 'blend'
+        return 'feedback'
 
     def command(self, t_ns, s):
         """Command for the state ``s`` (11 entries) valid at ``t_ns``.
@@ -84,15 +130,28 @@ class ControllerCore:
         u : numpy.ndarray, shape (3,)
             Saturated ``(u1, u3, u4)`` [N, N, kg/s]; zero before the enable time or without
             a glide path.
-        active : bool
-            Whether the feedback law produced it.
+        mode : str
+            As :meth:`mode`.
         """
         s = np.asarray(s, dtype=float)
         if s.shape != (11,) or not np.all(np.isfinite(s)):
             raise ValueError('the state must be 11 finite numbers')
-        if self.controller is None or t_ns < self.enable_ns:
-            return np.zeros(3), False
+        mode = self.mode(t_ns)
+        if mode == 'off':
+            return np.zeros(3), mode
+        t = t_ns / NS
+        if self._pending:
+            self.transition = GlideTransition(self.vehicle, s, self.eq, t,
+                                              rate_fraction=self.rate_fraction)
+            self.transitions += 1
+            self._pending = False
+        if mode == 'transition':
+            return saturate(self.vehicle, s, self.transition.command(s, t)), mode
         if self._origin_pending:
             self.controller.origin = (float(s[0]), float(s[1]))
             self._origin_pending = False
-        return self.controller(s), True
+        u = self.controller.command(s)
+        if mode == 'blend':
+            beta = (t - self.transition.t_end) / self.blend
+            u = (1.0 - beta) * self.transition.command(s, t) + beta * u
+        return saturate(self.vehicle, s, u), mode

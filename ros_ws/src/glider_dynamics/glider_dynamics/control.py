@@ -132,22 +132,6 @@ class GlideController:
         """Command for state ``s``, saturated by :func:`saturate` to the vehicle limits."""
         return saturate(self.vehicle, s, self.command(s))
 
-    def track(self, s, x_ref, u_ff):
-        """Saturated ``u_ff - K (x - x_ref)`` about a moving reference (a transition).
-
-        The distance to the glide line is not regulated during a transition (GO1 only).
-
-        Parameters
-        ----------
-        s, x_ref : array_like, shape (11,)
-            State and reference state (x and z of ``x_ref`` are ignored).
-        u_ff : array_like, shape (3,)
-            Feedforward input [N, N, kg/s].
-        """
-        e = paper_state(s, self.eq.xi) - paper_state(x_ref, self.eq.xi)
-        e[0] = 0.0
-        return saturate(self.vehicle, s, np.asarray(u_ff, dtype=float) - self.K @ e)
-
 
 def saturate(vehicle, s, u):
     """Clip a command to the actuator limits, given the current state.

@@ -2,16 +2,17 @@
 
 A linear controller designed for a downward glide does not bring the glider to an upward
 glide (and vice versa): the switch is outside its region of attraction, the more so with
-a rate-limited ballast pump. :class:`GlideTransition` drives the ballast and the moving mass
-from the old equilibrium to the new one along smooth, rate-limited profiles, and moves
-the reference state with them, so that the LQR of the new glide only has to correct the
-deviation from that reference:
+a rate-limited ballast pump. :class:`GlideTransition` does what the paper proposes: it
+drives the ballast and the moving mass from where they are to the new equilibrium along
+smooth, rate-limited profiles (the pump at most ``rate_fraction`` of its limit), while the
+vehicle's attitude and speed follow by themselves. The moving mass is held on its profile
+by a servo (a critically damped second-order loop on r_p, through u = dP_p/dt); the pump
+rate is the profile's slope with a small correction. Afterwards the LQR of the new glide
+takes over (see :class:`~glider_control.core.ControllerCore`, which blends the two).
 
-    u = u_ff(t) - K (x - x_ref(t))
-
-The profile is ``s(tau) = (1 - cos(pi tau / T)) / 2`` from 0 to 1 over ``T`` seconds;
-``T`` is the shortest that keeps the pump rate and the moving-mass force within
-``rate_fraction`` of their limits (and no shorter than ``min_duration``).
+The profile is ``s(tau) = (1 - cos(pi tau / T)) / 2`` from 0 to 1 over ``T`` seconds, the
+shortest that keeps the pump within ``rate_fraction`` of its limit (at least
+``min_duration``).
 """
 
 import math
@@ -20,40 +21,46 @@ import numpy as np
 
 from .model import IX
 
-#: States interpolated between the two equilibria (x and z are not: they are not set).
-_INTERPOLATED = ('theta', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
-
 
 class GlideTransition:
-    """Rate-limited feedforward from glide ``start`` to glide ``end``.
+    """Rate-limited feedforward of ballast and moving mass to the glide ``end``.
 
     Parameters
     ----------
     vehicle : Vehicle
-    start, end : GlideEquilibrium
+    start : array_like, shape (11,)
+        State when the transition starts; its ``mb``, ``rp1``, ``rp3`` are the start
+        points of the profiles.
+    end : GlideEquilibrium
+        The glide to go to.
     t0 : float
         Start time [s].
     rate_fraction : float
-        Fraction of the pump-rate and force limits the feedforward may use, in (0, 1].
+        Fraction of the pump-rate limit the profile may use, in (0, 1].
     min_duration : float
         Shortest transition [s].
+    servo_frequency : float
+        Natural frequency of the moving-mass servo [rad/s].
+    ballast_gain : float
+        Correction of the pump rate per kg of ballast error [1/s].
     """
 
-    def __init__(self, vehicle, start, end, t0, rate_fraction=0.8, min_duration=10.0):
+    def __init__(self, vehicle, start, end, t0, rate_fraction=0.8, min_duration=10.0,
+                 servo_frequency=4.0, ballast_gain=0.5):
         if not 0.0 < rate_fraction <= 1.0:
             raise ValueError(f'rate_fraction must be in (0, 1] (got {rate_fraction})')
-        self.vehicle, self.start, self.end = vehicle, start, end
+        if not (servo_frequency > 0.0 and ballast_gain >= 0.0 and min_duration > 0.0):
+            raise ValueError('servo_frequency and min_duration must be > 0, '
+                             'ballast_gain >= 0')
+        self.vehicle, self.end = vehicle, end
         self.t0 = float(t0)
-        lim = vehicle.actuators
-        x0, x1 = start.state(), end.state()
-        self._x0, self._dx = x0, x1 - x0
-        # Peak rate of the cosine profile is (pi / 2T) times the change.
-        peak = math.pi / 2.0
-        needed = [abs(self._dx[IX['mb']]) * peak / (rate_fraction * lim.u4_max),
-                  abs(self._dx[IX['pp1']]) * peak / (rate_fraction * lim.u1_max),
-                  abs(self._dx[IX['pp3']]) * peak / (rate_fraction * lim.u3_max),
-                  float(min_duration)]
-        self.duration = max(needed)
+        s = np.asarray(start, dtype=float)
+        self._from = np.array([s[IX['mb']], s[IX['rp1']], s[IX['rp3']]])
+        self._delta = np.array([end.mb, end.rp1, end.rp3]) - self._from
+        self.wn, self.k_mb = float(servo_frequency), float(ballast_gain)
+        peak = math.pi / 2.0            # peak slope of the profile, per unit change over T
+        self.duration = max(abs(self._delta[0]) * peak
+                            / (rate_fraction * vehicle.actuators.u4_max), min_duration)
 
     @property
     def t_end(self):
@@ -61,33 +68,37 @@ class GlideTransition:
         return self.t0 + self.duration
 
     def profile(self, t):
-        """``(s, ds/dt, d2s/dt2)`` of the smooth 0-to-1 profile at time ``t`` [s]."""
-        tau = min(max(t - self.t0, 0.0), self.duration)
+        """``(s, ds/dt)`` of the 0-to-1 profile at time ``t`` [s]."""
+        tau = t - self.t0
+        if tau <= 0.0:
+            return 0.0, 0.0
+        if tau >= self.duration:
+            return 1.0, 0.0
         w = math.pi / self.duration
-        if t - self.t0 >= self.duration or t < self.t0:
-            return (1.0 if t >= self.t0 else 0.0), 0.0, 0.0
-        return (0.5 * (1.0 - math.cos(w * tau)), 0.5 * w * math.sin(w * tau),
-                0.5 * w * w * math.cos(w * tau))
+        return 0.5 * (1.0 - math.cos(w * tau)), 0.5 * w * math.sin(w * tau)
 
     def reference(self, t):
-        """Reference state and feedforward input at time ``t`` [s].
+        """``(mb, rp1, rp3)`` [kg, m, m] and their rates on the profile at time ``t``."""
+        s, ds = self.profile(t)
+        return self._from + s * self._delta, ds * self._delta
 
-        Returns
-        -------
-        x_ref : numpy.ndarray, shape (11,)
-            Interpolated state (x and z entries are 0: position is not referenced).
-        u_ff : numpy.ndarray, shape (3,)
-            ``(dP_p1/dt, dP_p3/dt, dm_b/dt)`` of the reference [N, N, kg/s].
+    def command(self, s, t):
+        """Feedforward command ``(u1, u3, u4)`` [N, N, kg/s] for state ``s`` at time ``t``.
+
+        Not saturated; the caller saturates to the vehicle limits.
         """
-        s, ds, dds = self.profile(t)
-        x = np.zeros(len(IX))
-        for name in _INTERPOLATED:
-            x[IX[name]] = self._x0[IX[name]] + s * self._dx[IX[name]]
-        x[IX['omega2']] = ds * self._dx[IX['theta']]
-        u = np.array([ds * self._dx[IX['pp1']], ds * self._dx[IX['pp3']],
-                      ds * self._dx[IX['mb']]])
-        return x, u
+        (mb, r1_ref, r3_ref), (mb_dot, r1_dot, r3_dot) = self.reference(t)
+        m = self.vehicle.m_bar
+        w, v1, v3 = s[IX['omega2']], s[IX['v1']], s[IX['v3']]
+        r1, r3 = s[IX['rp1']], s[IX['rp3']]
+        rel1 = s[IX['pp1']] / m - v1 - r3 * w          # dr_p1/dt, (25)
+        rel3 = s[IX['pp3']] / m - v3 + r1 * w          # dr_p3/dt, (26)
+        k, c = self.wn ** 2, 2.0 * self.wn             # critically damped
+        u1 = -m * (k * (r1 - r1_ref) + c * (rel1 - r1_dot))
+        u3 = -m * (k * (r3 - r3_ref) + c * (rel3 - r3_dot))
+        u4 = mb_dot - self.k_mb * (s[IX['mb']] - mb)
+        return np.array([u1, u3, u4])
 
     def done(self, t):
-        """True once the transition is over."""
+        """True once the profiles have reached the new glide."""
         return t >= self.t_end

@@ -49,18 +49,19 @@ def van_loan(A, B, Qc, dt):
         ``x[k+1] = F x[k] + G u[k] + w[k]``, ``cov(w[k]) = Qd``.
     """
     n, m = B.shape
-    M = np.zeros((2 * n + m, 2 * n + m))
-    M[:n, :n] = -A
-    M[:n, n:2 * n] = Qc
-    M[n:2 * n, n:2 * n] = A.T
-    M[n:2 * n, 2 * n:] = 0.0
-    E = scipy.linalg.expm(M * dt)
-    F = E[n:2 * n, n:2 * n].T
-    Qd = F @ E[:n, n:2 * n]
     Mb = np.zeros((n + m, n + m))
     Mb[:n, :n] = A
     Mb[:n, n:] = B
-    G = scipy.linalg.expm(Mb * dt)[:n, n:]
+    E = scipy.linalg.expm(Mb * dt)
+    F, G = E[:n, :n], E[:n, n:]
+    if not np.any(Qc):
+        return F, G, np.zeros((n, n))
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = Qc
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * dt)
+    Qd = F @ E[:n, n:]
     return F, G, 0.5 * (Qd + Qd.T)
 
 
