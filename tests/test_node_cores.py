@@ -201,8 +201,8 @@ def test_controller_core_enable_time_and_saturation():
     u, mode = ctl.command(4 * NS, s)
     assert mode == 'off' and np.all(u == 0)
     u, mode = ctl.command(5 * NS, s)
-    assert mode == 'feedback' and np.all(np.abs(u) <= [v.actuators.u1_max, v.actuators.u3_max,
-                                           v.actuators.u4_max])
+    limits = [v.actuators.u1_max, v.actuators.u3_max, v.actuators.u4_max]
+    assert mode == 'feedback' and np.all(np.abs(u) <= limits)
     s_far = s.copy()
     s_far[IX['v1']] += 5.0
     u, _ = ctl.command(6 * NS, s_far)
