@@ -42,11 +42,17 @@ def parse_args(argv):
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument('--out', metavar='DIR',
                         help='output folder (default: runs/<timestamp>); must be new or empty')
-    parser.add_argument('--duration', metavar='S', type=float, default=120.0,
-                        help='simulated time [s] (default 120)')
+    parser.add_argument('--duration', metavar='S', type=float,
+                        help='simulated time [s] (default 120; sawtooth: until the '
+                             'mission ends, at most 3000)')
     parser.add_argument('--feedback', choices=('estimate', 'truth'), default='estimate',
                         help='controller feedback (default: the observer estimate)')
+    parser.add_argument('--mission', choices=('section4', 'sawtooth'), default='section4',
+                        help="section4: the paper's 45 to 30 deg experiment (default); "
+                             'sawtooth: a 3-yo mission between 2 m and 30 m')
     args = parser.parse_args(argv)
+    if args.duration is None:
+        args.duration = 120.0 if args.mission == 'section4' else 3000.0
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
     if args.out is None:
@@ -58,24 +64,46 @@ def parse_args(argv):
     return args
 
 
-def specs(out, duration, feedback):
+#: Parameter overrides of the sawtooth mission: start on the 30 deg dive at 2 m, LQR on
+#: from the start, the extended observer (the linear one about a glide loses the vehicle
+#: during the dive-to-climb turns, see tests/test_mission.py).
+SAWTOOTH = {
+    'simulator': ['initial.glide_angle:=-30.0', 'initial.speed:=0.3', 'initial.ballast:=.nan',
+                  'initial.z:=2.0'],
+    'observer': ['model:=extended'],
+    'controller': ['enable_time:=0.0'],
+}
+
+
+def specs(out, duration, feedback, mission='section4'):
     """The node specs of the demo (exposed for the tests)."""
     truth = feedback == 'truth'
+    extra = SAWTOOTH if mission == 'sawtooth' else {}
+
+    def overrides(node):
+        return [arg for item in extra.get(node, []) for arg in ('-p', item)]
+
     sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml'),
                 '-p', f'duration:={duration!r}', '-p', f'lockstep.feedback:={feedback}']
     # Start once the observer's estimates have a reader and the monitor reads the truth.
     sim_args += ['-p', 'lockstep.ready_topics:=[estimate/state, truth/state]']
-    return [
-        launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args),
+    nodes = [
+        launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args + overrides('simulator')),
         launch_nodes.NodeSpec('glider_estimator', 'observer', [
             '--ros-args', '--params-file', config('glider_estimator', 'observer.yaml'),
-            '-p', f'lockstep.wait_for_commands:={"false" if truth else "true"}']),
+            '-p', f'lockstep.wait_for_commands:={"false" if truth else "true"}']
+            + overrides('observer')),
         launch_nodes.NodeSpec('glider_control', 'controller', [
             '--ros-args', '--params-file', config('glider_control', 'controller.yaml'),
-            '-p', f'feedback:={feedback}']),
+            '-p', f'feedback:={feedback}'] + overrides('controller')),
         launch_nodes.NodeSpec('glider_sim', 'monitor', [
             '--ros-args', '-p', f'out_dir:={out}']),
     ]
+    if mission == 'sawtooth':
+        nodes.append(launch_nodes.NodeSpec('glider_control', 'mission', [
+            '--ros-args', '--params-file', config('glider_control', 'mission.yaml'),
+            '-p', f'plan_file:={config("glider_control", "sawtooth_plan.yaml")}']))
+    return nodes
 
 
 def report(summary):
@@ -85,7 +113,9 @@ def report(summary):
         f"(real-time factor {summary['real_time_factor']:.1f})",
         f"final glide: {summary['glide_angle_deg']:.2f} deg at {summary['speed']:.4f} m/s",
     ]
-    if 'glide_angle_deg_at_report' in summary:
+    if 'depth_max' in summary:
+        lines.append(f"depth from {summary['depth_min']:.2f} m to {summary['depth_max']:.2f} m")
+    if 'glide_angle_deg_at_report' in summary and summary.get('mission') != 'sawtooth':
         lines.append(f"at t = {summary['report_time']:.0f} s: "
                      f"{summary['glide_angle_deg_at_report']:.2f} deg at "
                      f"{summary['speed_at_report']:.4f} m/s (target -30 deg, 0.30 m/s)")
@@ -102,7 +132,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     try:
         group = launch_nodes.LaunchGroup(
-            specs(out, args.duration, args.feedback), ns='/glider', sim_time=True,
+            specs(out, args.duration, args.feedback, args.mission), ns='/glider', sim_time=True,
             log_dir=out / 'logs')
     except launch_nodes.LaunchError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
@@ -113,7 +143,13 @@ def main(argv=None):
         print(f'{PROG}: error: the run wrote no summary (see {out / "logs"})', file=sys.stderr)
         return 1
     summary = json.loads(summary_path.read_text())
+    summary['mission'] = args.mission
     print()
+    mission_log = out / 'logs' / 'mission.log'
+    if mission_log.exists():
+        for line in mission_log.read_text().splitlines():
+            if 'yo ' in line or 'mission complete' in line or 'rejected' in line:
+                print(line.split(']: ', 1)[-1])
     for line in report(summary):
         print(line)
     print(f'outputs: {out}{os.sep} (trajectory.csv, summary.json, logs/)')

@@ -95,14 +95,14 @@ def test_every_type_round_trips_between_two_launched_processes(launch, samples):
     messages, services = samples.interfaces()
     for name in messages + services:
         assert f'msg_check: OK {name}' in out
-    assert 'msg_check: all 7 message types and 1 service(s) round-tripped' in out
+    assert 'msg_check: all 8 message types and 1 service(s) round-tripped' in out
     assert group.processes['msg_echo'].returncode is None, 'msg_echo died'
     assert group.stop() is True
-    assert 'echoing 7 message types' in group.output('msg_echo')
+    assert 'echoing 8 message types' in group.output('msg_echo')
 
 
-def test_messages_work_after_sourcing_only_install_setup_bash(repo_root, ros_workspace,
-                                                             ros_domain_id):
+def test_messages_work_after_sourcing_only_install_setup_bash(
+        repo_root, ros_workspace, ros_domain_id):
     """A shell without env.sh: `source ros_ws/install/setup.bash` alone is enough."""
     script = r'''
 source ros_ws/install/setup.bash

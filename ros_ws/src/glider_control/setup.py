@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller = glider_control.controller_node:main',
+            'mission = glider_control.mission_node:main',
         ],
     },
 )

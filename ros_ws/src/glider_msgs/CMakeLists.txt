@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorCommand.msg"
   "msg/GlidePath.msg"
   "msg/GliderState.msg"
+  "msg/PositionFix.msg"
   "srv/SetGlidePath.srv"
   DEPENDENCIES std_msgs
 )

@@ -14,3 +14,8 @@
     lqr:                          # the paper's weights (section IV)
       Q: [0.05, 0.5, 1.0, 2.0, 2.0, 0.1, 0.1, 1.0, 1.0, 0.5]
       R: [1.0, 1.0, 1.0]
+    transition:                   # glide changes the LQR alone cannot fly (sawtooth turns)
+      feedforward: true           # ballast and moving mass driven to the new glide first
+      threshold: 15.0             # [deg] a larger change (or dive <-> climb) is a transition
+      rate_fraction: 0.8          # of the pump limit
+      blend: 10.0                 # [s] from feedforward to LQR

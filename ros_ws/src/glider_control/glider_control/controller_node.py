@@ -55,6 +55,14 @@ class ControllerNode(Node):
               'v1, v3, rp1, rp3, pp1, pp3, mb)', _weights(10))
         r = p('lqr.R', np.diag(PAPER_R).tolist(), 'diagonal of R for (u1, u3, u4)',
               _weights(3))
+        feedforward = p('transition.feedforward', True,
+                        'fly glide changes across dive/climb as feedforward transitions')
+        threshold = p('transition.threshold', 15.0,
+                      'glide-angle change [deg] above which a change is a transition',
+                      non_negative)
+        fraction = p('transition.rate_fraction', 0.8,
+                     'fraction of the pump limit a transition uses', positive)
+        blend = p('transition.blend', 10.0, 'feedforward-to-LQR blend time [s]', non_negative)
         self.frame = p('body_frame', 'base_link_frd', 'body frame id of the command')
         if min(r) <= 0.0:
             self.rejections.reject('parameter', 'lqr.R must be > 0; using the paper\'s R')
@@ -65,7 +73,13 @@ class ControllerNode(Node):
         except GliderError as exc:
             self.rejections.reject('parameter', f'vehicle_file: {exc}; assuming ROGUE')
             vehicle = load_vehicle(None)
-        self.core = ControllerCore(vehicle, period, np.diag(q), np.diag(r), enable_time)
+        if fraction > 1.0:
+            self.rejections.reject('parameter', 'transition.rate_fraction must be <= 1; '
+                                                'using 0.8')
+            fraction = 0.8
+        self.core = ControllerCore(vehicle, period, np.diag(q), np.diag(r), enable_time,
+                                   feedforward, math.radians(threshold), fraction, blend)
+        self._mode = None
         if self.apply_glide_path(math.radians(angle), speed, rp3):
             self.apply_glide_path(-math.pi / 6, 0.3, math.nan)
         self._last = np.zeros(3)
@@ -99,13 +113,28 @@ class ControllerNode(Node):
     def on_state(self, msg):
         try:
             t_ns, s, _ = msg_to_state(msg)
-            u, _ = self.core.command(t_ns, s)
+            u, mode = self.core.command(t_ns, s)
+            if mode != self._mode:
+                self._log_mode(mode, t_ns)
         except (BadMessageError, ValueError) as exc:
             self.rejections.reject('state', f'{exc}; holding the last command')
             t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             u = self._last
         self._last = u
         self.command_pub.publish(command_to_msg(u, t_ns, self.frame))
+
+    def _log_mode(self, mode, t_ns):
+        self._mode = mode
+        t = t_ns / 1e9
+        tr = self.core.transition
+        if mode == 'transition':
+            self.get_logger().info(
+                f'transition to the {math.degrees(self.core.eq.xi):.1f} deg glide from '
+                f't = {t:.1f} s: ballast to {self.core.eq.mb:.4f} kg in {tr.duration:.1f} s')
+        elif mode == 'blend':
+            self.get_logger().info(f'blending to the LQR from t = {t:.1f} s')
+        else:
+            self.get_logger().info(f'{mode} from t = {t:.1f} s')
 
     def on_glide_path(self, msg):
         try:

@@ -18,7 +18,7 @@ from collections import Counter, deque
 
 import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
-from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
+from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState, PositionFix
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -100,7 +100,11 @@ class ObserverNode(Node):
             ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
         self.path_sub = self.create_subscription(
             GlidePath, 'control/glide_path', self.on_glide_path, LATCHED_QOS)
+        self.fix_sub = self.create_subscription(
+            PositionFix, 'sensors/position_fix', self.on_position_fix, DATA_QOS)
+        self._fixes = []
         self.updates = 0
+        self.fixes_applied = 0
         self._published = Counter()     # estimates published per stamp
         self._answered = Counter()      # commands heard per stamp
         self._queue = deque()
@@ -144,6 +148,8 @@ class ObserverNode(Node):
         self._queued_since = time.monotonic() if self._queue else None
 
     def _fuse(self, sensor, t_ns, values, variances):
+        if self._fixes and (self._last_stamp is None or t_ns > self._last_stamp):
+            self._apply_fixes(t_ns)
         try:
             self.core.update(t_ns, sensor, values, variances)
         except LateMeasurementError as exc:
@@ -187,6 +193,31 @@ class ObserverNode(Node):
         self._answered[t_ns] += 1
         if self._queue:
             self._drain()
+
+    def on_position_fix(self, msg):
+        x, var = float(msg.x), float(msg.variance)
+        if not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
+            self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
+                                                   'values and a variance > 0')
+            return
+        self._fixes.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                            x, var))
+
+    def _apply_fixes(self, t_ns):
+        # A fix is applied before the first measurement newer than it, so the estimate of
+        # every stamp is the same whatever the fix's arrival order among that stamp's data.
+        keep = []
+        for stamp, x, var in self._fixes:
+            if stamp < t_ns:
+                before = self.core.x[0]
+                self.core.reset_x(x, var)
+                self.fixes_applied += 1
+                if self.fixes_applied == 1 or self.fixes_applied % 10 == 0:
+                    self.get_logger().info(f'position fix at {stamp / 1e9:.1f} s: x reset '
+                                           f'from {before:.2f} m to {x:.2f} m')
+            else:
+                keep.append((stamp, x, var))
+        self._fixes = keep
 
     def on_glide_path(self, msg):
         try:

@@ -94,11 +94,14 @@ class SimulatorCore:
     actuator_bias, actuator_noise : tuple of float
         Bias and standard deviation, held over each step, added to the applied
         ``(u1, u3, u4)`` [N, N, kg/s].
+    position_fix : tuple of float
+        ``(rate [Hz], noise std [m], max_depth [m])`` of the GPS fix of x, available only
+        at depths down to ``max_depth``; rate 0 disables it.
     """
 
     def __init__(self, vehicle, s0, step=0.1, substep=0.02, sensors=(), seed=0,
                  current=(0.0, 0.0), actuator_bias=(0.0, 0.0, 0.0),
-                 actuator_noise=(0.0, 0.0, 0.0)):
+                 actuator_noise=(0.0, 0.0, 0.0), position_fix=(0.0, 1.0, 0.5)):
         if not (math.isfinite(step) and step > 0.0):
             raise SimConfigError(f'step must be > 0 s (got {step})')
         if not (math.isfinite(substep) and substep > 0.0):
@@ -120,8 +123,13 @@ class SimulatorCore:
         self.command = np.zeros(3)
         self.bias = np.asarray(actuator_bias, dtype=float)
         self.noise = np.asarray(actuator_noise, dtype=float)
-        seeds = np.random.SeedSequence(seed).spawn(len(SENSOR_FIELDS) + 1)
+        seeds = np.random.SeedSequence(seed).spawn(len(SENSOR_FIELDS) + 2)
         self._actuator_rng = np.random.default_rng(seeds[0])
+        rate, std, depth = (float(v) for v in position_fix)
+        if not (math.isfinite(std) and std > 0.0 and math.isfinite(depth)):
+            raise SimConfigError('position_fix: noise must be > 0 and max_depth finite')
+        self._fix = (period_in_steps(rate, self.step_ns, 'position_fix'), std, depth,
+                     np.random.default_rng(seeds[-1]))
         self.sensors = {}
         for cfg in sensors:
             if cfg.name not in SENSOR_FIELDS:
@@ -211,3 +219,11 @@ class SimulatorCore:
         _, noise, rng = self.sensors[name]
         truth = np.array([self.state[IX[f]] for f in SENSOR_FIELDS[name]])
         return truth + rng.normal(0.0, 1.0, truth.shape) * noise, noise ** 2
+
+    def position_fix(self):
+        """A GPS fix ``(x [m], variance [m^2])`` if one is due now and the vehicle is
+        shallow enough, else None."""
+        period, std, max_depth, rng = self._fix
+        if not period or self.k % period or self.state[IX['z']] > max_depth:
+            return None
+        return self.state[IX['x']] + rng.normal() * std, std * std

@@ -48,6 +48,8 @@ def summarise(rows, settle_time=30.0, report_time=60.0, nees_every=2.0):
         return out
     t_end, s_end = rows[-1]['t'], rows[-1]['truth']
     out['t_end'] = t_end
+    depth = [r['truth'][1] for r in rows]
+    out['depth_min'], out['depth_max'] = float(min(depth)), float(max(depth))
     out['glide_angle_deg'], out['speed'] = glide(s_end)
     at = [r for r in rows if r['t'] >= report_time - 1e-9]
     if at:

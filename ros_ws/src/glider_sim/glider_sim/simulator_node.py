@@ -22,7 +22,7 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from glider_msgs.msg import ActuatorCommand, GliderState
+from glider_msgs.msg import ActuatorCommand, GliderState, PositionFix
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -106,6 +106,10 @@ class SimulatorNode(Node):
             std = p(f'sensors.{name}.noise', std, f'{name} noise std [SI]',
                     _finite_list(len(std), True))
             sensors.append(SensorConfig(name, rate, tuple(std)))
+        fix = (p('sensors.position_fix.rate', 1.0, 'GPS fix rate at the surface [Hz] (0: off)',
+                 non_negative),
+               p('sensors.position_fix.noise', 2.0, 'GPS fix noise std [m]', positive),
+               p('sensors.position_fix.max_depth', 0.5, 'deepest depth with a fix [m]'))
         scales = {key: p(f'mismatch.{key}', 1.0, f'scale of the true {"/".join(names)}',
                          positive) for key, names in MISMATCH.items()}
 
@@ -113,7 +117,7 @@ class SimulatorNode(Node):
         s0 = self._initial_state(p, vehicle)
         try:
             self.core = SimulatorCore(vehicle, s0, step, substep, sensors, seed, current,
-                                      bias, noise)
+                                      bias, noise, fix)
         except SimConfigError as exc:
             self.rejections.reject('parameter', f'{exc}; using the default sensors')
             sensors = [SensorConfig(n, r, tuple(s)) for n, (r, s) in DEFAULT_SENSORS.items()]
@@ -122,6 +126,7 @@ class SimulatorNode(Node):
 
         self.sensor_pubs = {name: self.create_publisher(cls, f'sensors/{name}', DATA_QOS)
                             for name, (cls, _, _) in SENSOR_MESSAGES.items()}
+        self.fix_pub = self.create_publisher(PositionFix, 'sensors/position_fix', DATA_QOS)
         self.truth_pub = self.create_publisher(GliderState, 'truth/state', DATA_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
@@ -253,6 +258,11 @@ class SimulatorNode(Node):
             frame = self.world_frame if name == 'depth' else self.body_frame
             self.sensor_pubs[name].publish(
                 measurement_to_msg(name, values, variances, t_ns, frame))
+        fix = core.position_fix()
+        if fix is not None:
+            msg = PositionFix(x=float(fix[0]), variance=float(fix[1]))
+            msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), self.world_frame
+            self.fix_pub.publish(msg)
         self.truth_pub.publish(state_to_msg(core.state, t_ns, self.world_frame))
         self._expected = len(due) if self.feedback == 'estimate' else 1
         self._answers = 0

@@ -1,0 +1,219 @@
+"""Sawtooth missions: plans, and the 3-yo mission flown by the real graph."""
+
+import re
+
+import numpy as np
+import pytest
+
+import demo
+from glider_control.mission import MissionCore, MissionPlanError, YoPlan
+from glider_dynamics import IX, Vehicle, rogue
+from test_dynamics_vehicle import TEST_VEHICLE
+from test_graph import glide_deg, read_trajectory, speed
+
+
+# -- plans ------------------------------------------------------------------------------------
+@pytest.mark.parametrize('change, match', [
+    (dict(top_depth=30.0, bottom_depth=2.0), 'depth limits inverted'),
+    (dict(top_depth=-1.0), 'top_depth must be >= 0'),
+    (dict(yos=-1), 'yos must be a whole number >= 1'),
+    (dict(yos=2.5), 'yos must be a whole number'),
+    (dict(dive_angle=-10.0), r'dive_angle -10 deg: .*condition \(41\)'),
+    (dict(climb_angle=-30.0), 'climb_angle > 0'),
+    (dict(speed=0.0), 'speed must be > 0'),
+    (dict(speed=2.0), 'outside the actuator limits'),
+    (dict(depth=3.0), "unknown plan key 'depth'"),
+    (dict(surface='yes'), 'surface must be true or false'),
+])
+def test_bad_plans_are_rejected_at_load(change, match):
+    with pytest.raises(MissionPlanError, match=match):
+        YoPlan.from_mapping(change, rogue())
+
+
+def test_plan_file_and_legs(tmp_path):
+    path = tmp_path / 'plan.yaml'
+    path.write_text('yos: 2\nbottom_depth: 10.0\n')
+    plan = YoPlan.from_yaml(path, rogue())
+    assert plan.legs() == [('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2),
+                           ('surface', 2)]
+    core = MissionCore(plan)
+    assert core.start()[0] == 'dive'
+    assert core.update(9.9) is None
+    assert core.update(10.0)[:2] == ('climb', 1)
+    assert core.update(2.5) is None and core.update(1.9)[:2] == ('dive', 2)
+    core.update(10.1)
+    assert core.update(2.0)[:2] == ('surface', 2)
+    assert core.update(0.29)[0] == 'done'
+    path.write_text('yos: [3\n')
+    with pytest.raises(MissionPlanError, match='not valid YAML'):
+        YoPlan.from_yaml(path, rogue())
+    # Nothing ROGUE-specific: the same plan checks against another vehicle.
+    assert YoPlan.from_mapping({'speed': 0.35}, Vehicle.from_yaml(TEST_VEHICLE)).speed == 0.35
+
+
+def test_plan_checker_cli(tmp_path):
+    import subprocess
+    import sys
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('top_depth: 30\nbottom_depth: 2\n')
+    out = subprocess.run([sys.executable, '-m', 'glider_control.mission', str(bad)],
+                         capture_output=True, text=True, check=False)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert 'depth limits inverted' in out.stderr
+
+
+# -- the graph --------------------------------------------------------------------------------
+PLAN = dict(top=2.0, bottom=30.0, angle=30.0, speed=0.30)
+#: Stated depth overshoot: the turn takes ~28 s at up to 80 % of the pump limit.
+OVERSHOOT = 2.0
+
+
+def fly(launch, out, extra=None, duration=3000.0, timeout=900):
+    specs = demo.specs(out, duration, 'estimate', mission='sawtooth')
+    for name, args in (extra or {}).items():
+        spec = next(s for s in specs if s.executable == name)
+        spec.args.extend(a for item in args for a in ('-p', item))
+    group = launch(*specs, ns='/glider', sim_time=True)
+    who = 'mission' if duration >= 3000.0 else 'simulator'
+    code = group.wait_for_exit(who, timeout=timeout)
+    logs = {n: group.output(n) for n in group.processes}
+    group.stop()
+    return code, logs, read_trajectory(out / 'trajectory.csv')
+
+
+def legs_from(log):
+    """[(t_start, name, yo)] from the mission log."""
+    legs = [(0.0, 'dive', 1)]
+    for m in re.finditer(r'yo (\d+): (\w+) at [-\d.]+ deg, [\d.]+ m/s at [\d.]+ m, '
+                         r't = ([\d.]+) s', log):
+        legs.append((float(m.group(3)), m.group(2), int(m.group(1))))
+    return legs
+
+
+def feedback_starts(log):
+    return [float(t) for t in re.findall(r'feedback from t = ([\d.]+) s', log)]
+
+
+def check_legs(t, truth, legs, feedback):
+    """Steady part of each leg (from 30 s after the LQR is back to the leg's end): the
+    glide angle within 1 deg and the speed within 0.01 m/s of the command (1 s means)."""
+    report = []
+    ends = [start for start, _, _ in legs[1:]] + [t[-1]]
+    for (start, name, yo), end in zip(legs, ends):
+        if name == 'surface':
+            continue
+        back = max([f for f in feedback if f <= end] + [start])
+        m = (t >= back + 30.0) & (t < end)
+        assert m.sum() > 300, (name, yo, back, end)
+        target = -PLAN['angle'] if name == 'dive' else PLAN['angle']
+        xi = np.convolve(glide_deg(truth[m]), np.ones(10) / 10, mode='valid')
+        v = np.convolve(speed(truth[m]), np.ones(10) / 10, mode='valid')
+        report.append((name, yo, np.abs(xi - target).max(), np.abs(v - PLAN['speed']).max()))
+    return report
+
+
+@pytest.fixture(scope='module')
+def sawtooth(tmp_path_factory, request):
+    import launch_nodes
+    import ros_testing
+    request.getfixturevalue('ros_workspace')
+    env = ros_testing.isolated_ros_env(request.getfixturevalue('ros_domain_id'))
+    groups = []
+
+    def launch(*specs, **kwargs):
+        group = launch_nodes.LaunchGroup(list(specs), env=env, stop_timeout=10.0,
+                                         log_dir=out / 'logs', **kwargs)
+        groups.append(group)
+        return group.start()
+
+    out = tmp_path_factory.mktemp('sawtooth')
+    result = fly(launch, out)
+    yield result
+    for group in groups:
+        group.stop()
+
+
+def test_sawtooth_completes_within_limits(sawtooth):
+    code, logs, (t, truth, est, cov, cmd) = sawtooth
+    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
+    legs = legs_from(logs['mission'])
+    expected = [('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('dive', 3),
+                ('climb', 3), ('surface', 3)]
+    assert [(n, y) for _, n, y in legs] == expected
+    report = check_legs(t, truth, legs, feedback_starts(logs['controller']))
+    for name, yo, dxi, dv in report:
+        print(f'yo {yo} {name}: max |xi - cmd| {dxi:.2f} deg, max |V - cmd| '
+              f'{dv * 1000:.1f} mm/s')
+        assert dxi < 1.0 and dv < 0.01
+    z = truth[:, IX['z']]
+    print(f'depth {z.min():.2f} .. {z.max():.2f} m')
+    assert z.max() < PLAN['bottom'] + OVERSHOOT
+    on_yos = t < legs[-1][0]                   # before the last climb to the surface
+    assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - OVERSHOOT
+    lim = rogue().actuators
+    assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
+    for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
+                         ('mb', lim.mb_min, lim.mb_max)):
+        assert lo < truth[:, IX[name]].min() and truth[:, IX[name]].max() < hi   # no stop hit
+    assert logs['controller'].count('transition to the') == 5
+
+
+def test_gps_fix_at_the_surface_resets_x(sawtooth):
+    _, logs, (t, truth, est, _, _) = sawtooth
+    found = re.search(r'position fix at ([\d.]+) s: x reset from ([-\d.]+) m to ([-\d.]+) m',
+                      logs['observer'])
+    assert found, logs['observer'][-2000:]
+    t_fix = float(found.group(1))
+    k = int(np.searchsorted(t, t_fix))
+    assert truth[k, IX['z']] <= 0.5 + 1e-6          # only near the surface
+    # After the fix the estimate is the fix (2 m GPS noise), not the dead reckoning.
+    assert abs(est[k + 2, IX['x']] - float(found.group(3))) < 0.1
+    assert abs(est[k + 2, IX['x']] - truth[k + 2, IX['x']]) < 3 * 2.0
+
+
+def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
+    """The same plan with the LQR switched at once (no feedforward) over the first turn,
+    dive to climb, compared with the feedforward run."""
+    code, logs, (t, truth, _, _, _) = fly(
+        launch, tmp_path, {'controller': ['transition.feedforward:=false']}, duration=320.0)
+    assert code == 0
+    _, ff_logs, (t_ff, truth_ff, _, _, _) = sawtooth
+    turn = legs_from(logs['mission'])[1][0]
+    turn_ff = legs_from(ff_logs['mission'])[1][0]
+    after = (t >= turn) & (t < turn + 100.0)
+    after_ff = (t_ff >= turn_ff) & (t_ff < turn_ff + 100.0)
+    pitch = np.degrees(np.abs(truth[after, IX['theta']])).max()
+    pitch_ff = np.degrees(np.abs(truth_ff[after_ff, IX['theta']])).max()
+    xi = glide_deg(truth[after])
+    xi_ff = glide_deg(truth_ff[after_ff])
+    late = slice(-200, None)                    # the last 20 s of the 100 s after the turn
+    print(f'first turn: max |pitch| {pitch:.1f} deg without feedforward, {pitch_ff:.1f} deg '
+          f'with; glide angle 80-100 s after: {xi[late].mean():.2f} vs '
+          f'{xi_ff[late].mean():.2f} deg')
+    assert pitch > 2 * pitch_ff
+    assert abs(xi[late].mean() - 30.0) > abs(xi_ff[late].mean() - 30.0)
+
+
+def test_sawtooth_with_hydrodynamic_mismatch(launch, tmp_path):
+    """+-20 % between the true vehicle and the vehicle file: drag and added mass 20 % high,
+    lift 20 % low. The sawtooth still completes."""
+    code, logs, (t, truth, _, _, _) = fly(launch, tmp_path, {'simulator': [
+        'mismatch.K_D:=1.2', 'mismatch.K_L:=0.8', 'mismatch.added_mass:=1.2',
+        'mismatch.K_M:=1.2']})
+    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
+    z = truth[:, IX['z']]
+    print(f'mismatch: depth {z.min():.2f} .. {z.max():.2f} m, {t[-1]:.0f} s')
+    assert z.max() < PLAN['bottom'] + OVERSHOOT
+
+
+def test_a_bad_plan_keeps_the_node_up(launch, tmp_path, ros_node, wait_until):
+    bad = tmp_path / 'plan.yaml'
+    bad.write_text('top_depth: 30.0\nbottom_depth: 2.0\n')
+    group = launch(demo.launch_nodes.NodeSpec('glider_control', 'mission',
+                                              ['--ros-args', '-p', f'plan_file:={bad}']),
+                   ns='/glider')
+    node = ros_node('plan_checker')
+    wait_until(lambda: 'rejected plan (#1): depth limits inverted' in group.output('mission'),
+               15, message='no rejection logged')
+    wait_until(lambda: node.count_publishers('/glider/control/glide_path') == 1, 15)
+    assert group.running() == ['mission']
