@@ -141,3 +141,19 @@ def test_realtime_pacing_with_disturbances(launch, tmp_path):
     assert 'realtime pacing' in log
     rtf = float(log.split('real-time factor ')[1].split(')')[0])
     assert 8.0 < rtf < 10.5, log
+
+
+def test_lockstep_waits_for_a_late_observer(launch, tmp_path):
+    """Start the graph without the observer: the simulator waits (no step is taken), and
+    flies as soon as the observer comes up."""
+    specs = demo.specs(tmp_path, 5.0, 'estimate')
+    observer = specs.pop(1)
+    group = launch(*specs, ns='/glider', sim_time=True)
+    wait_for_text(group, 'simulator', 'lockstep pacing')
+    wait_for_text(group, 'controller', 'LQR for ROGUE')
+    assert 'graph ready' not in group.output('simulator')
+    late = launch(observer, ns='/glider', sim_time=True)
+    assert group.wait_for_exit('simulator', timeout=120) == 0
+    assert 'graph ready: lockstep starts' in group.output('simulator')
+    assert 'finished 5.0 s of simulated time' in group.output('simulator')
+    assert late.running() == ['observer']
