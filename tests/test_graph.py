@@ -39,17 +39,20 @@ def speed(s):
 
 
 class Listener:
-    """An outside user's node: subscribes to the estimated velocity with default QoS."""
+    """An outside user's node that wants every estimate from the start: reliable,
+    transient-local (so nothing published before its reader matched is lost), deep."""
 
     def __init__(self, node):
         from geometry_msgs.msg import TwistWithCovarianceStamped
         from glider_msgs.msg import GliderState
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node = node
         self.velocity, self.state = [], []
         node.create_subscription(TwistWithCovarianceStamped, '/glider/estimate/velocity',
-                                 self.velocity.append, 10000)
-        node.create_subscription(GliderState, '/glider/estimate/state', self.state.append,
-                                 10000)
+                                 self.velocity.append, qos)
+        node.create_subscription(GliderState, '/glider/estimate/state', self.state.append, qos)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()

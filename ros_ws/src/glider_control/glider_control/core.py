@@ -64,6 +64,7 @@ class ControllerCore:
         self.transitions = 0
         self._pending = False
         self._origin_pending = True
+        self._origin_stamp = None
 
     def set_glide_path(self, xi_d, v_d, rp3_d):
         """Design for a new glide path; on error the previous path stays in force.
@@ -147,9 +148,12 @@ class ControllerCore:
             self._pending = False
         if mode == 'transition':
             return saturate(self.vehicle, s, self.transition.command(s, t)), mode
-        if self._origin_pending:
+        if self._origin_pending or t_ns == self._origin_stamp:
+            # The line passes through the position when the path takes effect: the last
+            # estimate of that stamp (the one that has fused all of its measurements).
             self.controller.origin = (float(s[0]), float(s[1]))
             self._origin_pending = False
+            self._origin_stamp = t_ns
         u = self.controller.command(s)
         if mode == 'blend':
             beta = (t - self.transition.t_end) / self.blend
