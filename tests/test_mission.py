@@ -158,7 +158,11 @@ def test_sawtooth_completes_within_limits(sawtooth):
     on_yos = t < legs[-1][0]                   # before the last climb to the surface
     assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - OVERSHOOT
     lim = rogue().actuators
-    assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
+    answered = np.all(np.isfinite(cmd), axis=1)     # the last stamp may be unanswered
+    assert answered.sum() >= len(cmd) - 1
+    cmd = cmd[answered]
+    assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 1]) <= lim.u3_max)
+    assert np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
     for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
                          ('mb', lim.mb_min, lim.mb_max)):
         assert lo < truth[:, IX[name]].min() and truth[:, IX[name]].max() < hi   # no stop hit
@@ -182,10 +186,10 @@ def test_gps_fix_at_the_surface_resets_x(sawtooth):
 @LONG
 def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
     """The same plan with the LQR switched at once (no feedforward) over the first turn,
-    dive to climb, compared with the feedforward run."""
+    dive to climb, compared with the feedforward run: it either loses the vehicle (the
+    simulator stops the run when the state leaves the model) or turns much worse."""
     code, logs, (t, truth, _, _, _) = fly(
         launch, tmp_path, {'controller': ['transition.feedforward:=false']}, duration=320.0)
-    assert code == 0
     _, ff_logs, (t_ff, truth_ff, _, _, _) = sawtooth
     turn = legs_from(logs['mission'])[1][0]
     turn_ff = legs_from(ff_logs['mission'])[1][0]
@@ -193,14 +197,18 @@ def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
     after_ff = (t_ff >= turn_ff) & (t_ff < turn_ff + 100.0)
     pitch = np.degrees(np.abs(truth[after, IX['theta']])).max()
     pitch_ff = np.degrees(np.abs(truth_ff[after_ff, IX['theta']])).max()
-    xi = glide_deg(truth[after])
-    xi_ff = glide_deg(truth_ff[after_ff])
-    late = slice(-200, None)                    # the last 20 s of the 100 s after the turn
-    print(f'first turn: max |pitch| {pitch:.1f} deg without feedforward, {pitch_ff:.1f} deg '
-          f'with; glide angle 80-100 s after: {xi[late].mean():.2f} vs '
-          f'{xi_ff[late].mean():.2f} deg')
-    assert pitch > 2 * pitch_ff
-    assert abs(xi[late].mean() - 30.0) > abs(xi_ff[late].mean() - 30.0)
+    lost = 'the simulated glider left the model' in logs['simulator']
+    print(f'first turn without feedforward: {"vehicle lost" if lost else "flown"}, max '
+          f'|pitch| {pitch:.1f} deg over {after.sum() / 10:.0f} s; with: {pitch_ff:.1f} deg')
+    if lost:
+        assert code == 4
+        assert t[-1] < turn + 100.0
+    else:
+        assert code == 0
+        xi = glide_deg(truth[after])[-200:].mean()
+        xi_ff = glide_deg(truth_ff[after_ff])[-200:].mean()
+        print(f'glide angle 80-100 s after the turn: {xi:.2f} vs {xi_ff:.2f} deg')
+        assert pitch > 2 * pitch_ff and abs(xi - 30.0) > abs(xi_ff - 30.0)
 
 
 @LONG

@@ -27,6 +27,14 @@ class SimConfigError(ValueError):
     """A simulator setting is invalid (the message names it)."""
 
 
+class PlantDivergedError(ArithmeticError):
+    """The simulated state left the finite numbers or the model's range of speeds."""
+
+
+#: Speed through the water beyond which the glider model is meaningless [m/s].
+MAX_SPEED = 20.0
+
+
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """One sensor: its sample rate [Hz] (0 disables it) and noise standard deviations
@@ -195,6 +203,11 @@ class SimulatorCore:
             state = self.model.step(state, u, h)
             state, stops = apply_limits(self.vehicle, state)
             hit.extend(name for name in stops if name not in hit)
+        speed = math.hypot(state[IX['v1']], state[IX['v3']])
+        if not (np.all(np.isfinite(state)) and speed < MAX_SPEED):
+            raise PlantDivergedError(
+                f'the simulated glider left the model at t = {(self.k + 1) * h * self.n_sub:.2f}'
+                f' s (speed {speed:.3g} m/s, state finite: {bool(np.all(np.isfinite(state)))})')
         self.state = state
         self.k += 1
         for name in hit:

@@ -34,7 +34,8 @@ from glider_ros.conversions import (
 from glider_ros.node_tools import (
     Parameters, Rejections, non_negative, one_of, positive, spin)
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
-from glider_sim.core import NS, SensorConfig, SimConfigError, SimulatorCore
+from glider_sim.core import (
+    NS, PlantDivergedError, SensorConfig, SimConfigError, SimulatorCore)
 
 NODE_NAME = 'simulator'
 #: Default rate [Hz] and noise standard deviation [SI] of each sensor.
@@ -276,7 +277,12 @@ class SimulatorNode(Node):
         self._waiting = False
         self._stalled = False
         core = self.core
-        report = core.advance()
+        try:
+            report = core.advance()
+        except PlantDivergedError as exc:
+            self.get_logger().error(f'{exc}: stopping the run')
+            self.publish_diagnostics()
+            raise SystemExit(4)
         if report.saturated and core.k % 50 == 1:
             self.get_logger().warn(f'saturated at t = {core.t:.2f} s: '
                                    + ', '.join(report.saturated))
