@@ -1,0 +1,323 @@
+"""MCAP bag writer for serialized ROS 2 messages, as rosbag2 writes them (ROS-free).
+
+Like ``mcap.writer.Writer`` (which does the encoding) a :class:`BagWriter` is a context
+manager with an idempotent :meth:`BagWriter.finish`, and takes times in integer
+nanoseconds. Each file has the ``ros2`` profile; a schema per type, named ``pkg/msg/Type``,
+of encoding ``ros2msg`` with the full definition (:mod:`glider_bag.definitions`); a channel
+per topic with message encoding ``cdr`` and the ``offered_qos_profiles`` (and
+``topic_type_hash``) metadata; chunked and compressed (zstd by default). ``finish()`` writes
+the summary (statistics, chunk and message indexes).
+
+Crash safety: completed chunks go straight to the file (no user-space buffering), so after
+a SIGKILL every chunk written so far is readable; :meth:`BagWriter.flush` closes the chunk
+in progress early (the recorder does so every ``flush_period``) to bound what a crash
+loses. Files are created exclusively unless ``overwrite`` is set.
+"""
+
+import os
+import time
+
+from mcap import __version__ as MCAP_VERSION
+from mcap.writer import CompressionType, Writer
+
+from glider_bag import __version__
+from glider_bag.definitions import cdr_header_stamp, has_header, message_definition
+from glider_bag.qos_yaml import dump_profiles, profile_from_qos
+
+PROFILE = 'ros2'
+SCHEMA_ENCODING = 'ros2msg'
+MESSAGE_ENCODING = 'cdr'
+LIBRARY = f'glider_bag {__version__}; mcap-python {MCAP_VERSION}'
+COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+               'none': CompressionType.NONE}
+DEFAULT_CHUNK_SIZE = 1024 * 1024
+
+
+class BagError(Exception):
+    """A bag that cannot be written (bad settings, unknown topic, file problems)."""
+
+
+def timestamped_name(prefix='glider', when=None):
+    """``<prefix>_<YYYYmmdd-HHMMSS>.mcap`` for the local time ``when`` (default now)."""
+    stamp = time.strftime('%Y%m%d-%H%M%S', time.localtime(when))
+    return f'{prefix}_{stamp}.mcap'
+
+
+def split_name(path, index):
+    """Name of part ``index`` of a split bag: ``name_<index>.mcap`` (rosbag2's numbering)."""
+    root, ext = os.path.splitext(path)
+    return f'{root}_{index}{ext or ".mcap"}'
+
+
+def free_path(path, split=False):
+    """``path``, or ``name-2.mcap``, ``name-3.mcap``, ... whichever does not exist yet
+    (with ``split``: whose first part does not exist yet)."""
+    root, ext = os.path.splitext(path)
+    candidate, n = path, 1
+    while os.path.exists(split_name(candidate, 0) if split else candidate):
+        n += 1
+        candidate = f'{root}-{n}{ext}'
+    return candidate
+
+
+class _FileSink:
+    """Unbuffered file for mcap's Writer: every record it writes reaches the kernel at once
+    (mcap wraps raw files in a BufferedWriter, so this is deliberately not a RawIOBase)."""
+
+    def __init__(self, path, overwrite):
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if overwrite else os.O_EXCL)
+        self.fd = os.open(path, flags | getattr(os, 'O_CLOEXEC', 0), 0o644)
+        self.position = 0
+
+    def write(self, data):
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            view = view[n:]
+            self.position += n
+        return len(data)
+
+    def tell(self):
+        return self.position
+
+    def flush(self):
+        pass
+
+    def close(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+class _Topic:
+    __slots__ = ('name', 'type_name', 'definition', 'metadata', 'header', 'written')
+
+    def __init__(self, name, type_name, definition, metadata, header):
+        self.name = name
+        self.type_name = type_name
+        self.definition = definition
+        self.metadata = metadata
+        self.header = header
+        self.written = 0
+
+
+class BagWriter:
+    """Writes CDR-serialized ROS 2 messages into one MCAP file, or a numbered series of them
+    when a split limit is set.
+
+    Parameters
+    ----------
+    path : str
+        File to write. With a split limit the parts are ``name_0.mcap``, ``name_1.mcap``...
+    overwrite : bool
+        Replace existing files; otherwise an existing file raises ``FileExistsError``.
+    compression : str
+        ``zstd`` (default), ``lz4`` or ``none``.
+    chunk_size : int
+        Uncompressed chunk size [bytes] at which a chunk is closed and written.
+    split_size : int
+        Start a new file once the current one exceeds this many bytes (0: never).
+    split_duration : int
+        Start a new file once its messages span this long [ns] of log time (0: never).
+    definition_source : callable
+        ``definition_source(type_name) -> str``, the full schema text of a type (default:
+        :func:`glider_bag.definitions.message_definition` from the installed .msg files).
+    """
+
+    def __init__(self, path, *, overwrite=False, compression='zstd',
+                 chunk_size=DEFAULT_CHUNK_SIZE, split_size=0, split_duration=0,
+                 definition_source=message_definition):
+        if compression not in COMPRESSION:
+            raise BagError(f"unknown compression '{compression}' (zstd, lz4 or none)")
+        if not (isinstance(chunk_size, int) and chunk_size > 0):
+            raise BagError(f'chunk_size must be a positive number of bytes (got {chunk_size})')
+        if split_size < 0 or split_duration < 0:
+            raise BagError('split limits must be >= 0')
+        self.base_path = str(path)
+        self.overwrite = overwrite
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self.split_size = int(split_size)
+        self.split_duration = int(split_duration)
+        self._definition_source = definition_source
+        self._definitions = {}
+        self._topics = {}
+        self.paths = []
+        self.message_count = 0
+        self._writer = None
+        self._sink = None
+        self._schema_ids = {}
+        self._channel_ids = {}
+        self._file_start = None
+        self._pending = 0
+        self._finished = False
+        self._open_next()
+
+    # -- files --------------------------------------------------------------------------------
+    @property
+    def split(self):
+        return bool(self.split_size or self.split_duration)
+
+    @property
+    def path(self):
+        """The file being written (the last one after :meth:`finish`)."""
+        return self.paths[-1]
+
+    def _open_next(self):
+        path = split_name(self.base_path, len(self.paths)) if self.split else self.base_path
+        directory = os.path.dirname(path)
+        if directory:
+            os.makedirs(directory, exist_ok=True)
+        sink = _FileSink(path, self.overwrite)     # FileExistsError when it exists
+        self._sink = sink
+        self._writer = Writer(sink, chunk_size=self.chunk_size,
+                              compression=COMPRESSION[self.compression])
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self.paths.append(path)
+        self._schema_ids = {}
+        self._channel_ids = {}
+        self._file_start = None
+        self._pending = 0
+        for topic in self._topics.values():
+            self._register(topic)
+
+    def _close_current(self):
+        if self._writer is not None:
+            try:
+                self._writer.finish()
+            finally:
+                self._sink.close()
+                self._writer = None
+
+    def _register(self, topic):
+        schema_id = self._schema_ids.get(topic.type_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(
+                name=topic.type_name, encoding=SCHEMA_ENCODING,
+                data=topic.definition.encode('utf-8'))
+            self._schema_ids[topic.type_name] = schema_id
+        self._channel_ids[topic.name] = self._writer.register_channel(
+            topic=topic.name, message_encoding=MESSAGE_ENCODING, schema_id=schema_id,
+            metadata=topic.metadata)
+
+    # -- topics and messages ------------------------------------------------------------------
+    def add_topic(self, topic, type_name, qos_profiles=(), type_hash=''):
+        """Register ``topic`` of type ``type_name`` (``pkg/msg/Type``) with the QoS profiles
+        its publishers offered (dicts or rclpy QoSProfiles, see :mod:`glider_bag.qos_yaml`).
+        Registering a topic again with the same type does nothing.
+
+        Raises
+        ------
+        BagError
+            When the topic exists with another type, or the type's definition is not found.
+        """
+        self._check_open()
+        known = self._topics.get(topic)
+        if known is not None:
+            if known.type_name != type_name:
+                raise BagError(f'topic {topic} is already recorded as {known.type_name}, '
+                               f'not {type_name}')
+            return
+        if type_name not in self._definitions:
+            try:
+                self._definitions[type_name] = self._definition_source(type_name)
+            except LookupError as exc:
+                raise BagError(str(exc)) from None
+        profiles = [p if isinstance(p, dict) else profile_from_qos(p) for p in qos_profiles]
+        metadata = {'offered_qos_profiles': dump_profiles(profiles),
+                    'topic_type_hash': type_hash or ''}
+        definition = self._definitions[type_name]
+        entry = _Topic(topic, type_name, definition, metadata, has_header(definition))
+        self._topics[topic] = entry
+        self._register(entry)
+
+    @property
+    def topics(self):
+        """``{topic: type_name}`` of the registered topics."""
+        return {name: t.type_name for name, t in self._topics.items()}
+
+    @property
+    def counts(self):
+        """``{topic: messages written}``."""
+        return {name: t.written for name, t in self._topics.items()}
+
+    def publish_time(self, topic, data, log_time):
+        """The publish time the bag gets for ``data``: its header stamp when the type starts
+        with a std_msgs/Header, else ``log_time``."""
+        entry = self._topics.get(topic)
+        if entry is not None and entry.header:
+            stamp = cdr_header_stamp(data)
+            if stamp is not None:
+                return stamp
+        return log_time
+
+    def write(self, topic, data, log_time, publish_time=None):
+        """Append one serialized message.
+
+        Parameters
+        ----------
+        topic : str
+            A registered topic.
+        data : bytes
+            The CDR serialization, as received.
+        log_time : int
+            Receive time [ns].
+        publish_time : int, optional
+            Publish time [ns]; default :meth:`publish_time` (the header stamp if any).
+        """
+        self._check_open()
+        entry = self._topics.get(topic)
+        if entry is None:
+            raise BagError(f'topic {topic} is not registered (add_topic first)')
+        log_time = int(log_time)
+        if publish_time is None:
+            publish_time = self.publish_time(topic, data, log_time)
+        if self._file_start is not None and self._should_split(log_time):
+            self._close_current()
+            self._open_next()
+        if self._file_start is None:
+            self._file_start = log_time
+        entry.written += 1
+        self._writer.add_message(channel_id=self._channel_ids[topic], log_time=log_time,
+                                 data=bytes(data), publish_time=int(publish_time),
+                                 sequence=entry.written)
+        self.message_count += 1
+        self._pending += 1
+
+    def _should_split(self, log_time):
+        if self.split_duration and log_time - self._file_start >= self.split_duration:
+            return True
+        return bool(self.split_size) and self._sink.tell() >= self.split_size
+
+    @property
+    def pending(self):
+        """Messages added since the last :meth:`flush` (not necessarily on disk yet)."""
+        return self._pending
+
+    def flush(self):
+        """Write the chunk in progress to the file now (it stays readable after a crash)."""
+        if self._writer is not None and self._pending:
+            self._writer.flush()
+            self._pending = 0
+
+    def bytes_written(self):
+        """Bytes in the current file so far."""
+        return self._sink.tell() if self._sink is not None else 0
+
+    def finish(self):
+        """Write the summary and close the file; idempotent. Returns the files written."""
+        if not self._finished:
+            self._finished = True
+            self._close_current()
+        return list(self.paths)
+
+    def _check_open(self):
+        if self._finished:
+            raise BagError('the bag is finished')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.finish()
+        return False
