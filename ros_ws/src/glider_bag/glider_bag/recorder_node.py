@@ -1,0 +1,330 @@
+"""``recorder``: records topics into MCAP bags that ROS 2 and Foxglove tools open.
+
+Subscribes, as serialized CDR (raw subscriptions: what arrives is written, never
+re-serialized), to every topic that matches ``topics`` and not ``exclude`` (default:
+everything under the node's namespace, plus /clock), found in the ROS graph every
+``discovery_period`` seconds, so topics are picked up as they appear. A topic is
+subscribed once it has a publisher, with the QoS adapted to the publishers' offers as
+rosbag2 does (reliable / transient_local when every publisher offers it) and a history of
+``qos.depth`` messages, so that bursts are queued and latched messages are received.
+
+The bag (see glider_bag.writer) gets, per topic, the type's full message definition and
+the offered QoS profiles; each message's log time is its receive time on the recorder's
+clock (simulated time with use_sim_time), its publish time the header stamp when the
+type has a header. Files: ``output_dir``/``file_name`` (default
+``<prefix>_<YYYYmmdd-HHMMSS>.mcap``); an existing file is never replaced unless
+``overwrite`` is true (the recorder writes ``name-2.mcap`` instead and says so); with
+``split.max_size`` [bytes] or ``split.max_duration`` [s] the bag is a series
+``name_0.mcap``, ``name_1.mcap``, ... Chunks are ``chunk_size`` bytes, compressed
+(``compression``: zstd, lz4 or none), and the chunk in progress is written out at least
+every ``flush_period`` seconds, so that a recorder killed with SIGKILL leaves a readable
+file that lacks at most that much.
+
+On SIGINT/SIGTERM the recorder takes what is still queued (for up to ``drain_timeout``
+seconds), finalizes the file (summary, statistics, indexes) and reports, per topic, the
+messages received and written (log lines and one ``recorded: {json}`` line on stdout).
+
+Start-up handshake: once every topic listed in ``ready.wait_for`` is subscribed and
+matched with a publisher, the recorder publishes the bag path on ``ready.topic`` (default
+``recorder/ready``, std_msgs/String, latched) and subscribes to it itself, so that a node
+that waits for a topic with a publisher and a subscriber (the simulator's
+``lockstep.ready_topics``) starts only when the recording has begun.
+"""
+
+import fnmatch
+import functools
+import importlib
+import json
+import os
+import sys
+import time
+from collections import Counter
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from glider_bag.qos_yaml import adapted_request, profile_from_qos
+from glider_bag.writer import (
+    BagError, BagWriter, free_path, split_name, timestamped_name)
+from glider_ros.node_tools import Parameters, Rejections, non_negative, one_of, positive, spin
+from glider_ros.qos import LATCHED_QOS
+
+NODE_NAME = 'recorder'
+NS = 1_000_000_000
+
+
+def positive_int(value):
+    """Check: an integer > 0."""
+    if not (isinstance(value, int) and not isinstance(value, bool) and value > 0):
+        return 'must be an integer > 0'
+    return None
+
+
+def non_negative_int(value):
+    """Check: an integer >= 0."""
+    if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+        return 'must be an integer >= 0'
+    return None
+
+
+def resolve(name, namespace):
+    """Absolute topic name (or pattern) of ``name`` relative to ``namespace``."""
+    if name.startswith('/'):
+        return name
+    return namespace.rstrip('/') + '/' + name
+
+
+def message_class(type_name):
+    """The Python class of a ``pkg/msg/Type`` name."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class RecorderNode(Node):
+    """The recorder; see the module docstring."""
+
+    def __init__(self, startup_errors=()):
+        super().__init__(NODE_NAME)
+        self.rejections = Rejections(self.get_logger())
+        for error in startup_errors:
+            self.rejections.reject('parameters file', error)
+        p = Parameters(self, self.rejections).declare
+        ns = self.get_namespace()
+        self.patterns = [resolve(t, ns) for t in p(
+            'topics', ['*', '/clock'], 'topics or fnmatch patterns to record; relative ones '
+            'are under the node namespace') if t]
+        self.excluded = [resolve(t, ns) for t in p(
+            'exclude', ['/rosout', '/parameter_events'], 'topics or patterns never recorded')
+            if t]
+        output_dir = p('output_dir', '.', 'folder of the bag files')
+        file_name = p('file_name', '', 'bag file name (empty: <prefix>_<timestamp>.mcap)')
+        prefix = p('prefix', 'glider', 'file name prefix when file_name is empty')
+        overwrite = p('overwrite', False, 'replace an existing bag file')
+        compression = p('compression', 'zstd', 'chunk compression: zstd, lz4 or none',
+                        one_of('zstd', 'lz4', 'none'))
+        chunk_size = p('chunk_size', 1024 * 1024, 'uncompressed chunk size [bytes]',
+                       positive_int)
+        flush_period = p('flush_period', 1.0, 'write the chunk in progress at least this '
+                         'often [s wall] (0: only full chunks)', non_negative)
+        split_size = p('split.max_size', 0, 'start a new file beyond this size [bytes] (0: '
+                       'never)', non_negative_int)
+        split_duration = p('split.max_duration', 0.0, 'start a new file after this much log '
+                           'time [s] (0: never)', non_negative)
+        self.depth = p('qos.depth', 10000, 'history depth of the recording subscriptions',
+                       positive_int)
+        discovery_period = p('discovery_period', 0.1, 'graph polling period [s wall]',
+                             positive)
+        self.drain_timeout = p('drain_timeout', 1.0, 'at shutdown, keep taking queued '
+                               'messages for up to this long [s wall]', non_negative)
+        self.wait_for = [resolve(t, ns) for t in p(
+            'ready.wait_for', [''], 'topics that must be recorded before ready.topic is '
+            'announced') if t]
+        ready_topic = p('ready.topic', 'recorder/ready', 'where the recorder announces that '
+                        'it records (empty: no announcement)')
+        self.ready_topic = resolve(ready_topic, ns) if ready_topic else ''
+
+        self.writer = self._open_writer(output_dir, file_name or timestamped_name(prefix),
+                                        overwrite, compression, chunk_size, split_size,
+                                        int(round(split_duration * NS)))
+        self.subscriptions_by_topic = {}
+        self.received = Counter()
+        self._ignored = set()
+        self._ready_pub = None
+        self._ready_sub = None
+        self._finished = False
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery = self.create_timer(discovery_period, self.discover, clock=wall)
+        self._flusher = (self.create_timer(flush_period, self.flush, clock=wall)
+                         if flush_period > 0 else None)
+        self.get_logger().info(f'recording into {self.writer.path} (topics '
+                               f'{", ".join(self.patterns)}; excluded '
+                               f'{", ".join(self.excluded) or "none"})')
+        self.discover()
+
+    # -- set-up -------------------------------------------------------------------------------
+    def _open_writer(self, output_dir, name, overwrite, compression, chunk_size, split_size,
+                     split_duration):
+        path = name if os.path.isabs(name) else os.path.join(output_dir or '.', name)
+        split = bool(split_size or split_duration)
+        kwargs = dict(overwrite=overwrite, compression=compression, chunk_size=chunk_size,
+                      split_size=split_size, split_duration=split_duration)
+        for attempt in range(3):
+            first = split_name(path, 0) if split else path
+            if not overwrite and os.path.exists(first):
+                new = free_path(path, split)
+                self.rejections.reject(
+                    'parameter', f'{first} exists (set overwrite:=true to replace it); '
+                                 f'recording to {split_name(new, 0) if split else new} instead')
+                path = new
+            try:
+                return BagWriter(path, **kwargs)
+            except FileExistsError:
+                continue            # created meanwhile: pick the next free name
+            except OSError as exc:
+                fallback = os.path.join(os.getcwd(), os.path.basename(path))
+                if os.path.abspath(fallback) == os.path.abspath(path):
+                    raise
+                self.rejections.reject('parameter', f'cannot write {path} ({exc.strerror}); '
+                                                    f'recording to {fallback} instead')
+                path = fallback
+        return BagWriter(free_path(path, split), **kwargs)
+
+    def _wanted(self, topic):
+        if topic == self.ready_topic:
+            return False
+        if any(fnmatch.fnmatchcase(topic, pat) for pat in self.excluded):
+            return False
+        return any(fnmatch.fnmatchcase(topic, pat) for pat in self.patterns)
+
+    # -- discovery ----------------------------------------------------------------------------
+    def discover(self):
+        """Subscribe to the wanted topics that have appeared (with a publisher) since."""
+        if self._finished:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_by_topic or topic in self._ignored \
+                    or not self._wanted(topic):
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue            # its publishers' QoS decides ours: wait for one
+            self._subscribe(topic, types, infos)
+        self._check_ready()
+
+    def _subscribe(self, topic, types, infos):
+        type_name = types[0]
+        if len(types) > 1:
+            self.rejections.reject('topic', f'{topic} has several types {types}; recording '
+                                            f'{type_name}')
+        infos = [i for i in infos if i.topic_type == type_name]
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self._ignored.add(topic)
+            self.rejections.reject('topic', f'{topic}: type {type_name} is not installed '
+                                            f'({exc}); not recorded')
+            return
+        profiles = [profile_from_qos(i.qos_profile) for i in infos]
+        reliability, durability = adapted_request(profiles)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+            reliability=(ReliabilityPolicy.RELIABLE if reliability == 'reliable'
+                         else ReliabilityPolicy.BEST_EFFORT),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if durability == 'transient_local'
+                        else DurabilityPolicy.VOLATILE))
+        type_hash = str(infos[0].topic_type_hash) if infos else ''
+        try:
+            self.writer.add_topic(topic, type_name, profiles, type_hash)
+        except BagError as exc:
+            self._ignored.add(topic)
+            self.rejections.reject('topic', f'{topic}: {exc}; not recorded')
+            return
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, functools.partial(self.on_message, topic), qos, raw=True)
+        self.get_logger().info(f'recording {topic} ({type_name}, {reliability}, '
+                               f'{durability}, depth {self.depth})')
+
+    def _check_ready(self):
+        if self._ready_pub is not None or not self.ready_topic:
+            return
+        for topic in self.wait_for:
+            sub = self.subscriptions_by_topic.get(topic)
+            if sub is None or sub.get_publisher_count() == 0:
+                return
+        self._ready_pub = self.create_publisher(String, self.ready_topic, LATCHED_QOS)
+        self._ready_sub = self.create_subscription(String, self.ready_topic, lambda msg: None,
+                                                   LATCHED_QOS)
+        self._ready_pub.publish(String(data=self.writer.path))
+        self.get_logger().info(f'ready ({len(self.subscriptions_by_topic)} topics): announced '
+                               f'on {self.ready_topic}')
+
+    # -- messages -----------------------------------------------------------------------------
+    def on_message(self, topic, data):
+        self.received[topic] += 1
+        self._write(topic, data, self.get_clock().now().nanoseconds)
+
+    def _write(self, topic, data, log_time):
+        try:
+            self.writer.write(topic, data, log_time)
+        except (BagError, OSError, ValueError) as exc:
+            self.rejections.reject('write', f'{topic}: {exc}')
+
+    def flush(self):
+        """Write the chunk in progress out (timer)."""
+        if self._finished:
+            return
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self.rejections.reject('write', f'flush: {exc}')
+
+    # -- shutdown -----------------------------------------------------------------------------
+    def drain(self):
+        """Take and write what is still queued on the subscriptions (after a signal, when
+        the executor no longer runs); stops after three empty rounds or ``drain_timeout``."""
+        deadline = time.monotonic() + self.drain_timeout
+        taken, idle = 0, 0
+        while idle < 3 and time.monotonic() < deadline:
+            got = 0
+            for topic, sub in self.subscriptions_by_topic.items():
+                while True:
+                    try:
+                        item = sub.handle.take_message(sub.msg_type, True)
+                    except Exception:           # the subscription is gone
+                        break
+                    if item is None:
+                        break
+                    self.received[topic] += 1
+                    self._write(topic, item[0], self.get_clock().now().nanoseconds)
+                    got += 1
+            taken += got
+            idle = idle + 1 if got == 0 else 0
+            if got == 0 and idle < 3:
+                time.sleep(0.02)
+        return taken
+
+    def on_shutdown(self):
+        """Drain, finalize the bag and report received versus written per topic."""
+        if self._finished:
+            return
+        drained = self.drain()
+        self._finished = True
+        try:
+            files = self.writer.finish()
+        except OSError as exc:
+            files = list(self.writer.paths)
+            self.rejections.reject('write', f'finishing {self.writer.path}: {exc}')
+        counts = self.writer.counts
+        topics = {t: {'received': self.received[t], 'written': counts.get(t, 0)}
+                  for t in sorted(counts)}
+        lost = {t: c for t, c in topics.items() if c['received'] != c['written']}
+        size = sum(os.path.getsize(f) for f in files if os.path.exists(f))
+        # After a signal the context is shut down and rosout is gone: plain lines then.
+        lines = [f'wrote {", ".join(files)}: {self.writer.message_count} messages on '
+                 f'{len(topics)} topics, {size / 1e6:.2f} MB ({drained} taken at shutdown)']
+        lines += [f'  {t}: received {c["received"]}, written {c["written"]}'
+                  for t, c in topics.items()]
+        if lost:
+            lines.append(f'ERROR: messages received but not written: {lost}')
+        if self.context.ok():
+            for line in lines:
+                (self.get_logger().error if line.startswith('ERROR') else
+                 self.get_logger().info)(line)
+        else:
+            print('\n'.join(f'[{self.get_fully_qualified_name()}] {line}' for line in lines),
+                  flush=True)
+        print('recorded: ' + json.dumps({
+            'files': files, 'messages': self.writer.message_count, 'bytes': size,
+            'topics': topics, 'drained': drained,
+            'rejected': dict(self.rejections.counts)}), flush=True)
+
+
+def main(args=None):
+    """Entry point of ``ros2 run glider_bag recorder``."""
+    return spin(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
