@@ -1,0 +1,462 @@
+"""``replay``: republish MCAP bags onto their topics with the original timing.
+
+Usage::
+
+    replay [OPTIONS] BAG [BAG ...] [--ros-args ...]
+
+Plays the messages of the bags (several: one after the other, e.g. the parts of a split
+recording), each at its time relative to the first, divided by ``--rate``; the serialized
+data is published as recorded. By default the order and the timing are the log times, i.e.
+when the recorder received the messages; ``--order publish`` plays by publish time (the
+header stamps) instead. Publishers take the reliability and durability that the recorded
+publishers offered (reliable / transient_local when they all did) and a history of
+``--qos-depth``.
+
+Options::
+
+    --topics PATTERN ...   play only these topics (exact names or fnmatch patterns such
+                           as '/glider/sensors/*'); default: all
+    --exclude PATTERN ...  never play these
+    --remap FROM:=TO       publish topic FROM on TO (repeatable); FROM and TO ending in '/'
+                           remap a namespace prefix
+    --rate R               speed factor (default 1; 10 plays ten times faster)
+    --order log|publish    play by log time (default) or by publish time (header stamps)
+    --clock                publish /clock with the playback time (the log or publish time
+                           of the messages), so that nodes on use_sim_time follow the bag
+                           (a recorded /clock is then not played)
+    --loop                 play again and again until interrupted
+    --wait-for-subscribers wait until every played topic has a subscriber before starting
+    --wait-timeout S       ... for at most S seconds, then play anyway (default 30)
+    --qos-depth N          history depth of the publishers (default 1000)
+    --lockstep TOPIC       play in lockstep with a node under test: by publish time, one
+                           stamp at a time, and before the next stamp wait until TOPIC has
+                           received one message per message of the stamp on the
+                           --lockstep-inputs topics (e.g. an observer's estimate per
+                           measurement); deterministic whatever the load
+    --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
+                           (default: every played topic)
+    --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)
+    --info                 print what the bags hold (topics, types, counts, QoS, damage) and
+                           exit
+
+A truncated or damaged bag is played as far as it is readable; what could not be read is
+said on stderr, one line per problem (byte offset, what was skipped). Exit status: 0 when
+played (or interrupted with Ctrl-C), 2 with one line on stderr for bad usage or a bag with
+nothing readable.
+"""
+
+import argparse
+import fnmatch
+import importlib
+import math
+import sys
+import time
+
+from glider_bag.reader import BagInfo, BagReader, BagReadError
+
+PROG = 'replay'
+NS = 1_000_000_000
+
+
+class UsageError(Exception):
+    """Bad command line or unusable input: one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def parse_args(argv):
+    """Options of the command line (ROS arguments already removed)."""
+    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0],
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('bags', nargs='+', metavar='BAG', help='MCAP file(s)')
+    parser.add_argument('--topics', nargs='+', metavar='PATTERN', default=None)
+    parser.add_argument('--exclude', nargs='+', metavar='PATTERN', default=[])
+    parser.add_argument('--remap', action='append', metavar='FROM:=TO', default=[])
+    parser.add_argument('--rate', type=float, default=1.0)
+    parser.add_argument('--order', choices=('log', 'publish'), default=None)
+    parser.add_argument('--clock', action='store_true')
+    parser.add_argument('--loop', action='store_true')
+    parser.add_argument('--wait-for-subscribers', action='store_true')
+    parser.add_argument('--wait-timeout', type=float, default=30.0, metavar='S')
+    parser.add_argument('--qos-depth', type=int, default=1000, metavar='N')
+    parser.add_argument('--lockstep', metavar='TOPIC', default=None)
+    parser.add_argument('--lockstep-inputs', nargs='+', metavar='PATTERN', default=None)
+    parser.add_argument('--lockstep-timeout', type=float, default=10.0, metavar='S')
+    parser.add_argument('--info', action='store_true')
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.rate) and args.rate > 0.0):
+        raise UsageError(f'--rate must be a number > 0 (got {args.rate})')
+    for name in ('wait_timeout', 'lockstep_timeout'):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0.0):
+            raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (got {value})")
+    if args.qos_depth < 1:
+        raise UsageError(f'--qos-depth must be >= 1 (got {args.qos_depth})')
+    if args.lockstep is not None:
+        if not args.lockstep.startswith('/'):
+            raise UsageError(f"--lockstep needs an absolute topic name, not '{args.lockstep}'")
+        if args.order == 'log':
+            raise UsageError('--lockstep plays by publish time: drop --order log')
+        args.order = 'publish'
+    elif args.lockstep_inputs is not None:
+        raise UsageError('--lockstep-inputs needs --lockstep TOPIC')
+    args.order = args.order or 'log'
+    args.remaps = parse_remaps(args.remap)
+    return args
+
+
+def parse_remaps(items):
+    """``[(from, to)]`` of ``FROM:=TO`` items (absolute names; prefixes end in '/')."""
+    remaps = []
+    for item in items:
+        source, sep, target = item.partition(':=')
+        if not sep or not source.startswith('/') or not target.startswith('/'):
+            raise UsageError(f"--remap needs FROM:=TO with absolute topic names, not '{item}'")
+        if source.endswith('/') != target.endswith('/'):
+            raise UsageError(f"--remap {item}: a namespace (ending in '/') maps to a namespace")
+        remaps.append((source, target))
+    return remaps
+
+
+def remapped(topic, remaps):
+    """Topic name after the first remap rule that applies."""
+    for source, target in remaps:
+        if source.endswith('/') and topic.startswith(source):
+            return target + topic[len(source):]
+        if topic == source:
+            return target
+    return topic
+
+
+def _absolute(pattern):
+    return pattern if pattern.startswith(('/', '*')) else '/' + pattern
+
+
+def select_topics(topics, include=None, exclude=(), clock=False):
+    """Names of ``topics`` to play: matching ``include`` (None: all), not ``exclude``;
+    with ``clock`` the recorded /clock is left out (the player publishes its own)."""
+    chosen = []
+    for name in topics:
+        if include is not None and not matches(name, include):
+            continue
+        if matches(name, exclude):
+            continue
+        if clock and name == '/clock':
+            continue
+        chosen.append(name)
+    return chosen
+
+
+def open_bags(paths):
+    """``[(reader, info)]`` of the bags, scanned. Raises UsageError for an unusable one."""
+    out = []
+    for path in paths:
+        try:
+            reader = BagReader(path)
+        except BagReadError as exc:
+            raise UsageError(str(exc)) from None
+        out.append((reader, reader.scan()))
+    return out
+
+
+def schedule(bags, topics, order='log'):
+    """``(key, message)`` in play order: file order keyed by log time, or (``order``
+    'publish') sorted by publish time, file order among equal stamps. ``bags``: [(reader,
+    info)] as :func:`open_bags` returns; the problems of this second read are not kept (they
+    were reported after the scan)."""
+    wanted = set(topics)
+
+    def read():
+        for reader, _ in bags:
+            yield from reader.messages(wanted, info=BagInfo(reader.path, reader.size))
+
+    if order == 'log':
+        for msg in read():
+            yield msg.log_time, msg
+    else:
+        for msg in sorted(read(), key=lambda m: m.publish_time):
+            yield msg.publish_time, msg
+
+
+def matches(name, patterns):
+    """True when ``name`` matches one of the fnmatch ``patterns`` (absolute names)."""
+    return any(fnmatch.fnmatchcase(name, _absolute(p)) for p in patterns)
+
+
+def _qos_text(profiles):
+    from glider_bag.qos_yaml import adapted_request
+    if not profiles:
+        return 'no QoS recorded'
+    reliability, durability = adapted_request(profiles)
+    return f'{reliability}, {durability}'
+
+
+def describe(info):
+    """Lines of ``--info`` for one scanned bag."""
+    state = 'complete' if info.finished else 'NOT FINALIZED'
+    lines = [f'bag: {info.path} ({info.size / 1e6:.2f} MB, {state})',
+             f'profile: {info.profile or "?"}, written by: {info.library or "?"}']
+    if info.start_time is not None:
+        lines.append(f'messages: {info.message_count}, log time {info.start_time / NS:.3f} '
+                     f'to {info.end_time / NS:.3f} s ({info.duration / NS:.3f} s)')
+    else:
+        lines.append('messages: 0')
+    lines.append('topics:')
+    width = max([len(t) for t in info.topics] + [5])
+    type_width = max([len(t.type_name or '?') for t in info.topics.values()] + [1])
+    count_width = max([len(str(t.count)) for t in info.topics.values()] + [1])
+    for name in sorted(info.topics):
+        t = info.topics[name]
+        lines.append(f'  {name:<{width}}  {t.type_name or "?":<{type_width}}  '
+                     f'{t.count:>{count_width}} msgs  {t.message_encoding}, '
+                     f'{_qos_text(t.qos_profiles)}')
+    for problem in info.problems:
+        lines.append(f'problem: {problem}')
+    return lines
+
+
+def main(argv=None):
+    """Entry point of ``ros2 run glider_bag replay``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    ros_args = argv[len(own):]
+    try:
+        args = parse_args(own)
+        bags = open_bags(args.bags)
+        if args.info:
+            for n, (_, info) in enumerate(bags):
+                if n:
+                    print()
+                print('\n'.join(describe(info)))
+            return 0
+        names = sorted({name for _, info in bags for name in info.topics})
+        chosen = select_topics(names, args.topics, args.exclude, args.clock)
+        if not chosen:
+            what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
+            raise UsageError(f'no topic of {", ".join(args.bags)} matches {what} '
+                             f'(topics: {", ".join(names) or "none"})')
+        for _, info in bags:
+            if info.message_count == 0 and info.problems:
+                raise UsageError(f'{info.problems[0]} (no readable message)')
+    except UsageError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    for _, info in bags:
+        for problem in info.problems:
+            print(f'{PROG}: {problem}', file=sys.stderr, flush=True)
+    return Player(args, bags, chosen, ros_args).run()
+
+
+class Player:
+    """The ROS side of the replay: publishers, pacing, /clock, lockstep."""
+
+    def __init__(self, args, bags, topics, ros_args):
+        self.args = args
+        self.bags = bags
+        self.topics = topics
+        self.ros_args = ros_args
+        self.published = {}
+        self.clock_pub = None
+        self.answers = 0            # messages heard on the lockstep topic
+        self.lockstep_timeouts = 0
+
+    def run(self):
+        import rclpy
+        from rclpy.duration import Duration
+        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+        rclpy.init(args=[PROG] + self.ros_args)
+        node = rclpy.create_node('replay')
+        self.node = node
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        try:
+            types = {}
+            for _, info in self.bags:
+                for name, topic in info.topics.items():
+                    types.setdefault(name, topic)
+            pubs = self._publishers(types)
+            if not pubs:
+                print(f'{PROG}: error: none of the selected topics has an installed type',
+                      file=sys.stderr)
+                return 2
+            if self.args.lockstep and not self._lockstep_subscription(types):
+                return 2
+            if self.args.wait_for_subscribers:
+                self._wait_for_subscribers(pubs)
+            start = time.monotonic()
+            interrupted = False
+            try:
+                while rclpy.ok(context=node.context):
+                    self._play_once(pubs)
+                    if not self.args.loop:
+                        break
+            except (KeyboardInterrupt, ExternalShutdownException):
+                interrupted = True
+            interrupted = interrupted or not rclpy.ok(context=node.context)
+            wall = time.monotonic() - start
+            if not interrupted:
+                for pub in pubs.values():
+                    pub.wait_for_all_acked(Duration(seconds=5.0))
+            total = sum(self.published.values())
+            extra = (f'; {self.lockstep_timeouts} lockstep timeouts'
+                     if self.lockstep_timeouts else '')
+            print(f'{PROG}: {"interrupted after" if interrupted else "played"} {total} '
+                  f'messages on {len(self.published)} topics in {wall:.2f} s (rate '
+                  f'{self.args.rate:g}, {self.args.order} order{extra}): ' + ', '.join(
+                      f'{t} {n}' for t, n in sorted(self.published.items())), flush=True)
+            return 0
+        finally:
+            self.executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+    # -- set-up -------------------------------------------------------------------------------
+    @staticmethod
+    def _qos(profiles, depth):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from glider_bag.qos_yaml import adapted_request
+
+        reliability, durability = adapted_request(profiles)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=depth,
+            reliability=(ReliabilityPolicy.RELIABLE if reliability == 'reliable'
+                         else ReliabilityPolicy.BEST_EFFORT),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL
+                        if durability == 'transient_local' else DurabilityPolicy.VOLATILE))
+
+    @staticmethod
+    def _message_class(type_name):
+        package, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+    def _publishers(self, types):
+        pubs = {}
+        for name in self.topics:
+            topic = types[name]
+            try:
+                cls = self._message_class(topic.type_name)
+            except (ImportError, AttributeError, ValueError):
+                print(f'{PROG}: {name}: type {topic.type_name or "?"} is not installed; '
+                      'not played', file=sys.stderr)
+                continue
+            pubs[name] = self.node.create_publisher(
+                cls, remapped(name, self.args.remaps),
+                self._qos(topic.qos_profiles, self.args.qos_depth))
+        if self.args.clock and pubs:
+            from rosgraph_msgs.msg import Clock
+            self.clock_pub = self.node.create_publisher(
+                Clock, '/clock', self._qos([{'reliability': 'reliable',
+                                             'durability': 'volatile'}], 10))
+        return pubs
+
+    def _lockstep_subscription(self, types):
+        """Subscribe to the lockstep topic (type from the bag, else from the graph)."""
+        topic = self.args.lockstep
+        type_name = types[topic].type_name if topic in types else None
+        deadline = time.monotonic() + self.args.wait_timeout
+        while type_name is None and time.monotonic() < deadline:
+            found = dict(self.node.get_topic_names_and_types()).get(topic)
+            type_name = found[0] if found else None
+            if type_name is None:
+                self.executor.spin_once(timeout_sec=0.05)
+        try:
+            cls = self._message_class(type_name or '')
+        except (ImportError, AttributeError, ValueError):
+            print(f'{PROG}: error: cannot tell the type of --lockstep {topic} (not in the bag, '
+                  f'no publisher within {self.args.wait_timeout:g} s)', file=sys.stderr)
+            return False
+        qos = self._qos([{'reliability': 'reliable', 'durability': 'volatile'}], 10000)
+        self.lockstep_sub = self.node.create_subscription(cls, topic, self._on_answer, qos,
+                                                          raw=True)
+        inputs = self.args.lockstep_inputs
+        self.lockstep_inputs = {t for t in self.topics if inputs is None or matches(t, inputs)}
+        return True
+
+    def _on_answer(self, _data):
+        self.answers += 1
+
+    def _wait_for_subscribers(self, pubs):
+        import rclpy
+        deadline = time.monotonic() + self.args.wait_timeout
+        while rclpy.ok(context=self.node.context):
+            missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0]
+            if self.args.lockstep and self.lockstep_sub.get_publisher_count() == 0:
+                missing.append(f'{self.args.lockstep} (publisher)')
+            if not missing:
+                return
+            if time.monotonic() >= deadline:
+                print(f'{PROG}: no subscriber after {self.args.wait_timeout:g} s on '
+                      f'{", ".join(remapped(n, self.args.remaps) for n in missing)}; playing '
+                      'anyway', file=sys.stderr, flush=True)
+                return
+            self.executor.spin_once(timeout_sec=0.02)
+
+    # -- playing ------------------------------------------------------------------------------
+    def _pause_until(self, target):
+        """Spin (serving the lockstep subscription) until the monotonic time ``target``;
+        False when shut down meanwhile."""
+        import rclpy
+        while rclpy.ok(context=self.node.context):
+            delay = target - time.monotonic()
+            if delay <= 0:
+                return True
+            self.executor.spin_once(timeout_sec=min(delay, 0.05))
+        return False
+
+    def _await_answers(self, expected):
+        """Lockstep: spin until ``expected`` answers in all; on a timeout say so (thinned),
+        count it and carry on from the answers heard."""
+        import rclpy
+        deadline = time.monotonic() + self.args.lockstep_timeout
+        while self.answers < expected:
+            if not rclpy.ok(context=self.node.context):
+                return False
+            if time.monotonic() >= deadline:
+                self.lockstep_timeouts += 1
+                n = self.lockstep_timeouts
+                if n <= 10 or n % 100 == 0:
+                    print(f'{PROG}: lockstep: {expected - self.answers} of the answers on '
+                          f'{self.args.lockstep} missing after {self.args.lockstep_timeout:g} '
+                          f's (#{n}); going on', file=sys.stderr, flush=True)
+                self.answers = expected
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def _play_once(self, pubs):
+        from builtin_interfaces.msg import Time
+        from rosgraph_msgs.msg import Clock
+
+        rate = self.args.rate
+        lockstep = self.args.lockstep is not None
+        start_wall, first_key, last_clock = time.monotonic(), None, None
+        group_key, group_inputs = None, 0
+        self.answers = expected = 0
+        for key, msg in schedule(self.bags, pubs, self.args.order):
+            if lockstep and key != group_key:
+                expected += group_inputs
+                if group_inputs and not self._await_answers(expected):
+                    return
+                group_key, group_inputs = key, 0
+            if first_key is None:
+                first_key = key
+            if not self._pause_until(start_wall + (key - first_key) / NS / rate):
+                return
+            if self.clock_pub is not None and (last_clock is None or key > last_clock):
+                last_clock = key
+                self.clock_pub.publish(Clock(clock=Time(sec=key // NS, nanosec=key % NS)))
+            name = msg.topic.topic
+            pubs[name].publish(msg.data)
+            self.published[name] = self.published.get(name, 0) + 1
+            if lockstep and name in self.lockstep_inputs:
+                group_inputs += 1
+        if lockstep and group_inputs:
+            self._await_answers(expected + group_inputs)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
