@@ -6,8 +6,9 @@ launch_nodes.py), each as ``ros2 run PKG EXE --ros-args --params-file <its confi
 namespace /glider on simulated time. ROGUE glides 45 deg down; the LQR designed for the
 30 deg dive, fed by the Kalman observer, switches on at t = 5 s; the run lasts 120 s of
 simulated time in lockstep. Outputs go to --out DIR (default: a new folder under runs/):
-logs/, trajectory.csv and summary.json. Run it through ./scripts/demo.sh, which sets up
-the environment first.
+logs/, trajectory.csv, summary.json and an MCAP bag of every topic (the recorder of
+glider_bag; the simulator starts only once it records, so the bag holds the whole run).
+Run it through ./scripts/demo.sh, which sets up the environment first.
 """
 
 import argparse
@@ -46,6 +47,8 @@ def parse_args(argv):
                         help='simulated time [s] (default 120)')
     parser.add_argument('--feedback', choices=('estimate', 'truth'), default='estimate',
                         help='controller feedback (default: the observer estimate)')
+    parser.add_argument('--no-bag', action='store_true',
+                        help='do not record an MCAP bag of the run')
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
@@ -58,13 +61,18 @@ def parse_args(argv):
     return args
 
 
-def specs(out, duration, feedback):
-    """The node specs of the demo (exposed for the tests)."""
+def specs(out, duration, feedback, bag=True):
+    """The node specs of the demo (exposed for the tests); ``bag``: add the recorder."""
     truth = feedback == 'truth'
     sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml'),
                 '-p', f'duration:={duration!r}', '-p', f'lockstep.feedback:={feedback}']
-    # Start once the observer's estimates have a reader and the monitor reads the truth.
-    sim_args += ['-p', 'lockstep.ready_topics:=[estimate/state, truth/state]']
+    # Start once the observer's estimates have a reader and the monitor reads the truth,
+    # and (with a bag) once the recorder announces that it records every topic.
+    ready = ['estimate/state', 'truth/state'] + (['recorder/ready'] if bag else [])
+    sim_args += ['-p', f'lockstep.ready_topics:=[{", ".join(ready)}]']
+    recorder = [launch_nodes.NodeSpec('glider_bag', 'recorder', [
+        '--ros-args', '--params-file', config('glider_bag', 'recorder.yaml'),
+        '-p', f'output_dir:={out}'])] if bag else []
     return [
         launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args),
         launch_nodes.NodeSpec('glider_estimator', 'observer', [
@@ -75,7 +83,7 @@ def specs(out, duration, feedback):
             '-p', f'feedback:={feedback}']),
         launch_nodes.NodeSpec('glider_sim', 'monitor', [
             '--ros-args', '-p', f'out_dir:={out}']),
-    ]
+    ] + recorder
 
 
 def report(summary):
@@ -102,8 +110,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     try:
         group = launch_nodes.LaunchGroup(
-            specs(out, args.duration, args.feedback), ns='/glider', sim_time=True,
-            log_dir=out / 'logs')
+            specs(out, args.duration, args.feedback, bag=not args.no_bag), ns='/glider',
+            sim_time=True, log_dir=out / 'logs')
     except launch_nodes.LaunchError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
@@ -116,7 +124,17 @@ def main(argv=None):
     print()
     for line in report(summary):
         print(line)
-    print(f'outputs: {out}{os.sep} (trajectory.csv, summary.json, logs/)')
+    bags = sorted(out.glob('*.mcap'))
+    if not args.no_bag:
+        if bags:
+            for bag in bags:
+                print(f'bag: {bag}')
+        else:
+            print(f'{PROG}: error: the run wrote no bag (see {out / "logs" / "recorder.log"})',
+                  file=sys.stderr)
+            code = code or 1
+    names = ['trajectory.csv', 'summary.json'] + [b.name for b in bags] + ['logs/']
+    print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
 
 
