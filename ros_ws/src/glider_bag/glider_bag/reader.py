@@ -349,3 +349,17 @@ class BagReader:
                 metadata=metadata)
             info.topics[record.topic] = topic
         channels[record.id] = topic
+
+
+def decoder_for(topic):
+    """``decode(data) -> object`` for the CDR messages of ``topic`` (a :class:`TopicInfo`),
+    built by mcap_ros2 from the ros2msg schema stored in the bag (no ROS types needed)."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=topic.channel_id, name=topic.type_name, encoding=topic.schema_encoding,
+                    data=topic.definition.encode('utf-8'))
+    decode = DecoderFactory().decoder_for(topic.message_encoding, schema)
+    if decode is None:
+        raise BagReadError(f'{topic.topic}: cannot decode {topic.message_encoding} messages '
+                           f'with a {topic.schema_encoding or "missing"} schema')
+    return decode
