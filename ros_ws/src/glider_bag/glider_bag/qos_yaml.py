@@ -100,8 +100,9 @@ def normalize(profile):
 
 
 def dump_profiles(profiles):
-    """The ``offered_qos_profiles`` YAML text of a list of profiles (yaml-cpp's layout)."""
-    profiles = [normalize(p) for p in profiles]
+    """The ``offered_qos_profiles`` YAML text of a list of profiles (dicts or rclpy
+    QoSProfiles), laid out as yaml-cpp writes it."""
+    profiles = [normalize(p if isinstance(p, dict) else profile_from_qos(p)) for p in profiles]
     if not profiles:
         return '[]'
     lines = []

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import (
-    Channel, Chunk, Footer, Header, Message, MessageIndex, Schema, Statistics)
+    Channel, Chunk, ChunkIndex, Footer, Header, Message, MessageIndex, Schema, Statistics)
 
 from glider_bag.qos_yaml import QosFormatError, load_profiles
 
@@ -143,10 +143,10 @@ class BagReader:
         self._damaged = None
         schemas, channels = {}, {}
         unknown = {}
-        summary = self._read_summary(info)
-        if summary is not None:
-            for record in summary:
-                self._take_definition(record, schemas, channels, info)
+        summary, chunk_indexes = self._read_summary(info)
+        for record in summary:
+            self._take_definition(record, schemas, channels, info)
+        chunk_starts = sorted(i.chunk_start_offset for i in chunk_indexes)
         with open(self.path, 'rb') as stream:
             stream.seek(len(MAGIC))
             offset = len(MAGIC)
@@ -164,11 +164,24 @@ class BagReader:
                     break
                 opcode, length = _RECORD_HEADER.unpack(head)
                 end = offset + _RECORD_HEADER.size + length
-                if length > MAX_RECORD or end > self.size:
+                valid = opcode != 0 and (opcode <= 0x0F or opcode >= 0x80)
+                if not valid or length > MAX_RECORD or end > self.size:
                     what = (f'a record of {length} bytes (opcode 0x{opcode:02x}) that does not '
-                            f'fit in the file')
-                    info.problems.append(Problem(offset, self._cut_text(offset, what)))
-                    break
+                            f'fit in the file' if valid else
+                            f'a record header with the invalid opcode 0x{opcode:02x}')
+                    resume = next((c for c in chunk_starts if c > offset), None)
+                    if resume is None:
+                        info.problems.append(Problem(offset, self._cut_text(offset, what)))
+                        break
+                    # A finished bag's chunk index tells where the next chunk starts.
+                    lost = self._lost_between(chunk_indexes, offset, resume)
+                    info.problems.append(Problem(
+                        offset, f'{self.path} is damaged at byte {offset}: {what}; resumed at '
+                                f'the chunk at byte {resume} ({resume - offset} bytes'
+                                + (f', {lost} messages' if lost else '') + ' skipped)', lost))
+                    stream.seek(resume)
+                    offset = resume
+                    continue
                 body = stream.read(length)
                 try:
                     records = self._parse(opcode, body, offset, info)
@@ -286,27 +299,48 @@ class BagReader:
             position = start + length
         return records
 
+    def _lost_between(self, chunk_indexes, start, end):
+        """Messages of the chunks that start in [start, end), from their message indexes."""
+        lost = 0
+        with open(self.path, 'rb') as stream:
+            for index in chunk_indexes:
+                if not start <= index.chunk_start_offset < end:
+                    continue
+                for position in index.message_index_offsets.values():
+                    try:
+                        stream.seek(position)
+                        opcode, length = _RECORD_HEADER.unpack(stream.read(9))
+                        if opcode != Opcode.MESSAGE_INDEX or length > MAX_RECORD:
+                            continue
+                        body = ReadDataStream(io.BytesIO(stream.read(length)))
+                        lost += len(MessageIndex.read(body).records)
+                    except (struct.error, ValueError, OSError):
+                        continue
+        return lost
+
     def _read_summary(self, info):
-        """Schema and Channel records of the summary section, or None when there is none."""
+        """``(schemas and channels, chunk indexes)`` of the summary section (empty when
+        the file has none)."""
+        none = ([], [])
         if self.size < 2 * len(MAGIC) + _RECORD_HEADER.size + 20:
-            return None
+            return none
         try:
             with open(self.path, 'rb') as stream:
                 stream.seek(self.size - len(MAGIC) - _RECORD_HEADER.size - 20)
                 tail = stream.read()
                 if tail[-len(MAGIC):] != MAGIC:
-                    return None
+                    return none
                 opcode, length = _RECORD_HEADER.unpack_from(tail, 0)
                 if opcode != Opcode.FOOTER or length != 20:
-                    return None
+                    return none
                 footer = Footer.read(ReadDataStream(io.BytesIO(tail[_RECORD_HEADER.size:])))
                 if not footer.summary_start or footer.summary_start >= self.size:
-                    return None
+                    return none
                 stream.seek(footer.summary_start)
                 data = stream.read(self.size - footer.summary_start)
         except (OSError, struct.error, ValueError):
-            return None
-        records, position = [], 0
+            return none
+        records, indexes, position = [], [], 0
         while position + _RECORD_HEADER.size <= len(data):
             opcode, length = _RECORD_HEADER.unpack_from(data, position)
             start = position + _RECORD_HEADER.size
@@ -318,10 +352,12 @@ class BagReader:
                     records.append(Schema.read(stream))
                 elif opcode == Opcode.CHANNEL:
                     records.append(Channel.read(stream))
+                elif opcode == Opcode.CHUNK_INDEX:
+                    indexes.append(ChunkIndex.read(stream))
             except Exception:
                 pass
             position = start + length
-        return records
+        return records, indexes
 
     @staticmethod
     def _take_definition(record, schemas, channels, info):

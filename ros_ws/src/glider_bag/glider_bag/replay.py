@@ -232,15 +232,15 @@ def main(argv=None):
                     print()
                 print('\n'.join(describe(info)))
             return 0
+        for _, info in bags:
+            if info.message_count == 0 and info.problems:
+                raise UsageError(f'{info.problems[0]} (no readable message)')
         names = sorted({name for _, info in bags for name in info.topics})
         chosen = select_topics(names, args.topics, args.exclude, args.clock)
         if not chosen:
             what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
             raise UsageError(f'no topic of {", ".join(args.bags)} matches {what} '
                              f'(topics: {", ".join(names) or "none"})')
-        for _, info in bags:
-            if info.message_count == 0 and info.problems:
-                raise UsageError(f'{info.problems[0]} (no readable message)')
     except UsageError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2

@@ -1,0 +1,461 @@
+"""glider_bag without a running graph: message definitions, offered QoS YAML, the MCAP
+writer and the tolerant reader (no rclpy.init anywhere), independent readers (rosbags,
+mcap_ros2) on the files, damaged files, and the replay CLI's errors and damage reports."""
+
+import configparser
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_testing import REPO_ROOT
+
+SRC = REPO_ROOT / 'ros_ws' / 'src'
+NS = 1_000_000_000
+PITCH = 'glider_msgs/msg/Pitch'
+CLOCK = 'rosgraph_msgs/msg/Clock'
+LATCHED = dict(reliability='reliable', durability='transient_local')
+
+
+def pitch_data(i, stamp_ns=None):
+    """CDR of a Pitch with theta = i, stamped ``stamp_ns`` (default i ms)."""
+    from glider_msgs.msg import Pitch
+    from rclpy.serialization import serialize_message
+    stamp_ns = i * 1_000_000 if stamp_ns is None else stamp_ns
+    msg = Pitch(theta=float(i), variance=0.25)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS)
+    msg.header.frame_id = 'base_link_frd'
+    return serialize_message(msg)
+
+
+def clock_data(t_ns):
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = divmod(t_ns, NS)
+    return serialize_message(msg)
+
+
+def make_bag(path, n=300, chunk_size=2048, **kwargs):
+    """A bag of ``n`` pitch messages (log time 10 ms apart) and n /clock messages."""
+    from glider_bag.writer import BagWriter
+    with BagWriter(str(path), chunk_size=chunk_size, **kwargs) as writer:
+        writer.add_topic('/glider/sensors/pitch', PITCH, [LATCHED])
+        writer.add_topic('/clock', CLOCK, [dict(reliability='reliable',
+                                                durability='volatile')])
+        for i in range(n):
+            t = i * 10_000_000
+            writer.write('/glider/sensors/pitch', pitch_data(i), t)
+            writer.write('/clock', clock_data(t), t)
+    return writer
+
+
+def thetas(path):
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import Pitch
+    from rclpy.serialization import deserialize_message
+    return [deserialize_message(m.data, Pitch).theta
+            for m in BagReader(path).messages(['/glider/sensors/pitch'])]
+
+
+# -- package -----------------------------------------------------------------------------------
+def test_package_manifest_setup_cfg_and_executables(ros_workspace):
+    from catkin_pkg.package import parse_package
+    package = parse_package(str(SRC / 'glider_bag' / 'package.xml'))
+    assert package.package_format == 3 and package.licenses == ['Apache-2.0']
+    assert [m.email for m in package.maintainers] == ['maintainers@glider-ros.org']
+    assert package.get_build_type() == 'ament_python'
+    config = configparser.ConfigParser()
+    config.read(SRC / 'glider_bag' / 'setup.cfg')
+    assert config['develop']['script_dir'] == '$base/lib/glider_bag'
+    assert config['install']['install_scripts'] == '$base/lib/glider_bag'
+    assert config['flake8']['max-line-length'] == '99'
+    assert (SRC / 'glider_bag' / 'resource' / 'glider_bag').is_file()
+    prefix = ros_workspace / 'glider_bag'
+    for exe in ('recorder', 'replay'):
+        assert os.access(prefix / 'lib' / 'glider_bag' / exe, os.X_OK)
+    params = yaml.safe_load((prefix / 'share' / 'glider_bag' / 'config' / 'recorder.yaml')
+                            .read_text())
+    assert params['/**/recorder']['ros__parameters']['compression'] == 'zstd'
+
+
+def test_writer_and_reader_modules_do_not_need_rclpy():
+    code = ('import sys; import glider_bag.writer, glider_bag.reader, glider_bag.replay; '
+            'assert "rclpy" not in sys.modules, sorted(m for m in sys.modules if "rcl" in m)')
+    subprocess.run([sys.executable, '-c', code], check=True, timeout=60)
+
+
+# -- message definitions -----------------------------------------------------------------------
+def test_definition_is_the_msg_file_then_its_dependencies_as_rosbag2_writes_it():
+    from glider_bag.definitions import SEPARATOR, installed_msg_text, message_definition
+    text = message_definition(PITCH)
+    parts = text.split('\n' + SEPARATOR)
+    assert parts[0] == installed_msg_text(PITCH)           # comments kept
+    assert parts[1] == 'MSG: std_msgs/Header\n' + installed_msg_text('std_msgs/msg/Header')
+    assert parts[2] == ('MSG: builtin_interfaces/Time\n'
+                        + installed_msg_text('builtin_interfaces/msg/Time'))
+    assert len(parts) == 3
+
+
+def test_nested_definition_lists_each_dependency_once_depth_first_sorted():
+    from glider_bag.definitions import SEPARATOR, message_definition
+    text = message_definition('geometry_msgs/msg/TwistWithCovarianceStamped')
+    names = [part.split('\n', 1)[0] for part in text.split('\n' + SEPARATOR)[1:]]
+    assert names == ['MSG: geometry_msgs/TwistWithCovariance', 'MSG: geometry_msgs/Twist',
+                     'MSG: geometry_msgs/Vector3', 'MSG: std_msgs/Header',
+                     'MSG: builtin_interfaces/Time']
+
+
+def test_definition_errors_name_the_type():
+    from glider_bag.definitions import DefinitionError, message_definition
+    with pytest.raises(DefinitionError, match='no_such_pkg'):
+        message_definition('no_such_pkg/msg/Thing')
+    with pytest.raises(DefinitionError, match='not understood'):
+        message_definition('Pitch')
+
+
+def test_header_detection_and_stamp_from_cdr():
+    from glider_bag.definitions import cdr_header_stamp, has_header, message_definition
+    assert has_header(message_definition(PITCH))
+    assert not has_header(message_definition(CLOCK))
+    assert has_header('uint8 OK=0\nstd_msgs/Header header\n')     # constants skipped
+    assert cdr_header_stamp(pitch_data(7, stamp_ns=12 * NS + 345)) == 12 * NS + 345
+    assert cdr_header_stamp(b'\x00\x01') is None
+
+
+# -- offered QoS -------------------------------------------------------------------------------
+def test_offered_qos_yaml_is_rosbag2s_string_form():
+    from glider_bag.qos_yaml import dump_profiles
+    from glider_ros.qos import DATA_QOS
+    # As discovery reports a remote publisher: history unknown, infinite durations.
+    discovered = dict(history='unknown', depth=0, reliability='reliable',
+                      durability='transient_local', liveliness='automatic')
+    assert dump_profiles([discovered]) == '\n'.join([
+        '- history: unknown', '  depth: 0', '  reliability: reliable',
+        '  durability: transient_local', '  deadline:', '    sec: 9223372036',
+        '    nsec: 854775807', '  lifespan:', '    sec: 9223372036', '    nsec: 854775807',
+        '  liveliness: automatic', '  liveliness_lease_duration:',
+        '    sec: 9223372036', '    nsec: 854775807',
+        '  avoid_ros_namespace_conventions: false'])
+    # A local rclpy profile: its own history, and rmw's default (0) durations.
+    local = yaml.safe_load(dump_profiles([DATA_QOS]))[0]
+    assert local == dict(history='keep_last', depth=1000, reliability='reliable',
+                         durability='transient_local', deadline=dict(sec=0, nsec=0),
+                         lifespan=dict(sec=0, nsec=0), liveliness='system_default',
+                         liveliness_lease_duration=dict(sec=0, nsec=0),
+                         avoid_ros_namespace_conventions=False)
+    assert dump_profiles([]) == '[]'
+
+
+def test_offered_qos_round_trip_old_numeric_form_and_adaptation():
+    from glider_bag.qos_yaml import (
+        QosFormatError, adapted_request, dump_profiles, load_profiles)
+    profiles = [dict(reliability='reliable', durability='transient_local', depth=5),
+                dict(reliability='best_effort', durability='volatile')]
+    loaded = load_profiles(dump_profiles(profiles))
+    assert [(p['reliability'], p['durability'], p['depth']) for p in loaded] == [
+        ('reliable', 'transient_local', 5), ('best_effort', 'volatile', 0)]
+    assert adapted_request(loaded) == ('best_effort', 'volatile')
+    assert adapted_request(loaded[:1]) == ('reliable', 'transient_local')
+    numeric = ('- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n'
+               '    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 10\n'
+               '    nsec: 0\n  liveliness: 1\n  liveliness_lease_duration:\n'
+               '    sec: 9223372036\n    nsec: 854775807\n'
+               '  avoid_ros_namespace_conventions: false')
+    (old,) = load_profiles(numeric)
+    assert (old['history'], old['reliability'], old['durability'], old['lifespan']) == (
+        'unknown', 'reliable', 'volatile', 10 * NS)
+    with pytest.raises(QosFormatError):
+        load_profiles('reliability: reliable')
+
+
+# -- writer ------------------------------------------------------------------------------------
+def test_bag_is_a_ros2_mcap_with_schemas_channels_and_summary(tmp_path):
+    from mcap.reader import make_reader
+    from glider_bag.definitions import message_definition
+    path = tmp_path / 'a.mcap'
+    make_bag(path, n=50)
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    assert header.profile == 'ros2'
+    schemas = {s.name: s for s in summary.schemas.values()}
+    assert set(schemas) == {PITCH, CLOCK}
+    assert schemas[PITCH].encoding == 'ros2msg'
+    assert schemas[PITCH].data.decode() == message_definition(PITCH)
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert {c.message_encoding for c in channels.values()} == {'cdr'}
+    qos = yaml.safe_load(channels['/glider/sensors/pitch'].metadata['offered_qos_profiles'])
+    assert qos[0]['reliability'] == 'reliable' and qos[0]['durability'] == 'transient_local'
+    stats = summary.statistics
+    assert stats.message_count == 100 and stats.chunk_count > 1
+    assert {i.compression for i in summary.chunk_indexes} == {'zstd'}
+    assert (stats.message_start_time, stats.message_end_time) == (0, 49 * 10_000_000)
+
+
+def test_publish_time_is_the_header_stamp_and_log_time_as_given(tmp_path):
+    from glider_bag.reader import BagReader
+    from glider_bag.writer import BagWriter
+    path = tmp_path / 'times.mcap'
+    with BagWriter(str(path)) as writer:
+        writer.add_topic('/p', PITCH)
+        writer.add_topic('/clock', CLOCK)
+        writer.write('/p', pitch_data(1, stamp_ns=5 * NS + 7), log_time=6 * NS)
+        writer.write('/clock', clock_data(3 * NS), log_time=6 * NS + 1)
+    a, b = BagReader(path).messages()
+    assert (a.log_time, a.publish_time) == (6 * NS, 5 * NS + 7)
+    assert (b.log_time, b.publish_time) == (6 * NS + 1, 6 * NS + 1)
+
+
+def test_writer_context_manager_finish_is_idempotent_and_refuses_to_overwrite(tmp_path):
+    from glider_bag.writer import BagError, BagWriter, free_path
+    path = tmp_path / 'x.mcap'
+    writer = make_bag(path, n=5)
+    assert writer.finish() == [str(path)] == writer.finish()
+    size = path.stat().st_size
+    with pytest.raises(BagError):
+        writer.write('/clock', clock_data(0), 0)
+    with pytest.raises(FileExistsError):
+        BagWriter(str(path))
+    assert path.stat().st_size == size                        # untouched
+    assert free_path(str(path)) == str(tmp_path / 'x-2.mcap')
+    make_bag(path, n=3, overwrite=True)
+    assert len(thetas(path)) == 3
+    with BagWriter(str(tmp_path / 'y.mcap')) as w:
+        w.add_topic('/a', PITCH)
+        w.add_topic('/a', PITCH)                              # again: no-op
+        with pytest.raises(BagError, match='already recorded'):
+            w.add_topic('/a', CLOCK)
+        with pytest.raises(BagError, match='not registered'):
+            w.write('/b', b'', 0)
+        with pytest.raises(BagError, match='no_pkg'):
+            w.add_topic('/c', 'no_pkg/msg/X')
+
+
+@pytest.mark.parametrize('limit', [dict(split_size=4000), dict(split_duration=NS)])
+def test_split_bags_are_numbered_complete_files_that_lose_nothing(tmp_path, limit):
+    from glider_bag.reader import BagReader
+    writer = make_bag(tmp_path / 'split.mcap', n=300, chunk_size=1024, **limit)
+    paths = writer.paths
+    assert len(paths) > 1
+    assert paths[:2] == [str(tmp_path / 'split_0.mcap'), str(tmp_path / 'split_1.mcap')]
+    infos = [BagReader(p).scan() for p in paths]
+    assert all(i.finished and not i.problems for i in infos)
+    assert all(set(i.topics) == {'/glider/sensors/pitch', '/clock'} for i in infos)
+    assert [t for p in paths for t in thetas(p)] == [float(i) for i in range(300)]
+    if 'split_duration' in limit:
+        assert all(i.duration < NS for i in infos)
+
+
+def test_lz4_and_uncompressed_bags(tmp_path):
+    from glider_bag.reader import BagReader
+    for compression in ('lz4', 'none'):
+        path = tmp_path / f'{compression}.mcap'
+        make_bag(path, n=20, compression=compression)
+        assert BagReader(path).scan().message_count == 40
+        assert thetas(path) == [float(i) for i in range(20)]
+
+
+# -- independent readers -----------------------------------------------------------------------
+def test_rosbags_and_mcap_ros2_decode_every_message_from_the_stored_schemas(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    path = tmp_path / 'indep.mcap'
+    make_bag(path, n=40)
+    with AnyReader([path], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        decoded = [(c.topic, reader.deserialize(raw, c.msgtype))
+                   for c, _, raw in reader.messages()]
+    pitch = [m for t, m in decoded if t == '/glider/sensors/pitch']
+    assert [m.theta for m in pitch] == [float(i) for i in range(40)]
+    assert pitch[3].header.frame_id == 'base_link_frd' and pitch[3].header.stamp.nanosec == 3e6
+    assert len(decoded) == 80
+    with open(path, 'rb') as stream:
+        items = list(make_reader(stream, decoder_factories=[DecoderFactory()])
+                     .iter_decoded_messages())
+    assert len(items) == 80
+    assert [m.clock.nanosec for _, c, _, m in items if c.topic == '/clock'][:3] == [
+        0, 10_000_000, 20_000_000]
+
+
+# -- damaged files -----------------------------------------------------------------------------
+def test_truncated_bag_reads_its_complete_chunks_and_says_where_it_ends(tmp_path):
+    from glider_bag.reader import BagReader
+    full = tmp_path / 'full.mcap'
+    make_bag(full, n=300)
+    cut = tmp_path / 'cut.mcap'
+    data = full.read_bytes()
+    cut.write_bytes(data[:int(len(data) * 0.6)])
+    info = BagReader(cut).scan()
+    assert not info.finished
+    assert 0 < info.message_count < 600
+    (problem,) = info.problems
+    size = int(len(data) * 0.6)
+    assert f'truncated or damaged at byte {info.readable_bytes} of {size}' in str(problem)
+    assert 'bytes skipped' in str(problem)
+    got = thetas(cut)
+    assert got == [float(i) for i in range(len(got))]       # a clean prefix
+
+
+def chunk_indexes(path):
+    from mcap.reader import make_reader
+    with open(path, 'rb') as stream:
+        return make_reader(stream).get_summary().chunk_indexes
+
+
+def test_corrupt_chunk_is_skipped_with_its_message_count_and_the_rest_is_read(tmp_path):
+    from glider_bag.reader import BagReader
+    path = tmp_path / 'corrupt.mcap'
+    make_bag(path, n=300)
+    index = chunk_indexes(path)[3]
+    data = bytearray(path.read_bytes())
+    rng = random.Random(5)
+    middle = index.chunk_start_offset + index.chunk_length // 2   # inside the zstd data
+    for k in range(middle, middle + 16):
+        data[k] = rng.randrange(256)
+    path.write_bytes(bytes(data))
+    info = BagReader(path).scan()
+    assert info.finished
+    (problem,) = info.problems
+    assert str(problem).startswith(f'chunk at byte {index.chunk_start_offset} (log time '
+                                   f'{index.message_start_time} to {index.message_end_time} '
+                                   'ns) is damaged')
+    assert problem.lost_messages > 0 and f'({problem.lost_messages} messages)' in str(problem)
+    assert info.message_count + problem.lost_messages == 600
+    got = thetas(path)
+    assert got == sorted(got) and len(got) < 300 and got[-1] == 299.0
+
+
+def test_damaged_record_header_resumes_at_the_next_chunk_of_a_finished_bag(tmp_path):
+    from glider_bag.reader import BagReader
+    path = tmp_path / 'header.mcap'
+    make_bag(path, n=300)
+    indexes = chunk_indexes(path)
+    bad, following = indexes[2], indexes[3]
+    data = bytearray(path.read_bytes())
+    data[bad.chunk_start_offset + 1:bad.chunk_start_offset + 9] = b'\xff' * 8   # its length
+    path.write_bytes(bytes(data))
+    info = BagReader(path).scan()
+    (problem,) = info.problems
+    assert f'damaged at byte {bad.chunk_start_offset}' in str(problem)
+    assert f'resumed at the chunk at byte {following.chunk_start_offset}' in str(problem)
+    assert info.message_count + problem.lost_messages == 600 and problem.lost_messages > 0
+    got = thetas(path)
+    assert got[0] == 0.0 and got[-1] == 299.0 and len(got) < 300
+
+
+def test_not_an_mcap_file(tmp_path):
+    from glider_bag.reader import BagReader, BagReadError
+    path = tmp_path / 'no.mcap'
+    path.write_bytes(b'hello world, not a bag')
+    with pytest.raises(BagReadError, match='not an MCAP file'):
+        BagReader(path)
+
+
+# -- replay CLI --------------------------------------------------------------------------------
+def replay(*args, env=None, timeout=60):
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+@pytest.mark.parametrize('make_args, text', [
+    (lambda d: [d / 'missing.mcap'], 'No such file'),
+    (lambda d: [d / 'junk.mcap'], 'not an MCAP file'),
+    (lambda d: [d / 'ok.mcap', '--rate', '0'], '--rate must be a number > 0'),
+    (lambda d: [d / 'ok.mcap', '--rate', 'fast'], "invalid float value: 'fast'"),
+    (lambda d: [d / 'ok.mcap', '--remap', 'a=b'], '--remap needs FROM:=TO'),
+    (lambda d: [d / 'ok.mcap', '--topics', '/nothing/*'], 'no topic of'),
+    (lambda d: [d / 'ok.mcap', '--lockstep', 'rel/topic'], 'absolute topic name'),
+    (lambda d: [], 'the following arguments are required: BAG'),
+])
+def test_replay_usage_errors_exit_2_with_one_line(ros_workspace, ros_env, tmp_path, make_args,
+                                                  text):
+    make_bag(tmp_path / 'ok.mcap', n=3)
+    (tmp_path / 'junk.mcap').write_text('junk')
+    result = replay(*make_args(tmp_path), env=ros_env)
+    assert result.returncode == 2, result
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith('replay: error: ') and text in lines[0], \
+        result.stderr
+    assert result.stdout == ''
+
+
+def test_replay_info_lists_topics_and_names_the_damage(ros_workspace, ros_env, tmp_path):
+    full = tmp_path / 'full.mcap'
+    make_bag(full, n=100)
+    result = replay('--info', full, env=ros_env)
+    assert result.returncode == 0, result.stderr
+    assert 'complete' in result.stdout and 'profile: ros2' in result.stdout
+    assert '/glider/sensors/pitch' in result.stdout and '100 msgs' in result.stdout
+    assert 'reliable, transient_local' in result.stdout
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(full.read_bytes()[:full.stat().st_size // 2])
+    result = replay('--info', cut, env=ros_env)
+    assert result.returncode == 0
+    assert 'NOT FINALIZED' in result.stdout and 'problem:' in result.stdout
+    assert 'truncated or damaged at byte' in result.stdout
+
+
+def test_replay_of_a_truncated_bag_plays_the_readable_part_and_says_what_it_skipped(
+        ros_workspace, ros_env, tmp_path):
+    from glider_bag.reader import BagReader
+    full = tmp_path / 'full.mcap'
+    make_bag(full, n=300)
+    cut = tmp_path / 'cut.mcap'
+    size = int(full.stat().st_size * 0.55)
+    cut.write_bytes(full.read_bytes()[:size])
+    readable = BagReader(cut).scan()
+    result = replay(cut, '--rate', '1000', '--topics', '/glider/sensors/pitch', env=ros_env)
+    assert result.returncode == 0, result.stderr
+    (line,) = [x for x in result.stderr.splitlines() if 'truncated' in x]
+    assert line.startswith(f'replay: {cut} is truncated or damaged at byte '
+                           f'{readable.readable_bytes} of {size}')
+    assert f'{size - readable.readable_bytes} bytes skipped' in line
+    n = readable.topics['/glider/sensors/pitch'].count
+    assert 0 < n < 300
+    assert f'played {n} messages on 1 topics' in result.stdout
+
+
+def test_replay_of_an_empty_cut_bag_is_an_error(ros_workspace, ros_env, tmp_path):
+    full = tmp_path / 'full.mcap'
+    make_bag(full, n=10)
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(full.read_bytes()[:40])
+    result = replay(cut, env=ros_env)
+    assert result.returncode == 2
+    (line,) = result.stderr.splitlines()
+    assert 'no readable message' in line
+
+
+def test_remap_and_selection_helpers():
+    from glider_bag.replay import parse_remaps, remapped, select_topics
+    remaps = parse_remaps(['/glider/:=/replayed/', '/clock:=/bag_clock'])
+    assert remapped('/glider/sensors/pitch', remaps) == '/replayed/sensors/pitch'
+    assert remapped('/clock', remaps) == '/bag_clock'
+    assert remapped('/other', remaps) == '/other'
+    names = ['/clock', '/glider/sensors/depth', '/glider/sensors/pitch', '/glider/truth/state']
+    assert select_topics(names, ['/glider/sensors/*']) == names[1:3]
+    assert select_topics(names, None, ['*/truth/*'], clock=True) == names[1:3]
+    assert select_topics(names, ['glider/truth/state']) == ['/glider/truth/state']
+
+
+def test_schedule_orders_by_log_time_or_by_publish_time(tmp_path):
+    from glider_bag.replay import open_bags, schedule
+    from glider_bag.writer import BagWriter
+    path = tmp_path / 'order.mcap'
+    with BagWriter(str(path)) as writer:
+        writer.add_topic('/p', PITCH)
+        # received late: stamps 2, 1, 3 logged at 10, 11, 12
+        for log, stamp in ((10, 2), (11, 1), (12, 3)):
+            writer.write('/p', pitch_data(stamp, stamp_ns=stamp * NS), log * NS)
+    bags = open_bags([path])
+    assert [k // NS for k, _ in schedule(bags, ['/p'], 'log')] == [10, 11, 12]
+    assert [k // NS for k, _ in schedule(bags, ['/p'], 'publish')] == [1, 2, 3]
+    assert Path(path).exists()
