@@ -1,0 +1,222 @@
+"""The recorder as a real process on this session's DDS domain: bursts at 1 kHz and as fast
+as a publisher can go lose nothing, SIGTERM finalizes the file, SIGKILL leaves a readable
+prefix, topics are picked up as they appear, and bad settings are rejected without
+stopping the recorder."""
+
+import json
+import signal
+import threading
+import time
+
+import pytest
+
+from launch_nodes import NodeSpec
+from ros_testing import REPO_ROOT
+
+NS = 1_000_000_000
+
+
+def recorder_spec(out, *params):
+    args = ['--ros-args', '-p', f'output_dir:={out}']
+    for p in params:
+        args += ['-p', p]
+    return NodeSpec('glider_bag', 'recorder', args)
+
+
+def recorded_report(group):
+    """The recorder's ``recorded: {json}`` line."""
+    lines = [x for x in group.output('recorder').splitlines() if x.startswith('recorded: ')]
+    assert lines, group.output('recorder')[-3000:]
+    return json.loads(lines[-1][len('recorded: '):])
+
+
+def pitch(i):
+    from glider_msgs.msg import Pitch
+    msg = Pitch(theta=float(i))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, NS)
+    return msg
+
+
+def thetas(path, topic):
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import Pitch
+    from rclpy.serialization import deserialize_message
+    return [deserialize_message(m.data, Pitch).theta
+            for m in BagReader(path).messages([topic])]
+
+
+def publish_paced(pub, n, rate_hz, start=0):
+    """Publish ``n`` pitch messages at ``rate_hz`` (pacing, not synchronisation)."""
+    t0 = time.monotonic()
+    for i in range(n):
+        delay = t0 + i / rate_hz - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        pub.publish(pitch(start + i))
+    return time.monotonic() - t0
+
+
+def test_bursts_at_1khz_and_flat_out_lose_nothing(launch, ros_node, wait_until, tmp_path):
+    """5000 messages at 1 kHz on the glider data QoS, then 10000 as fast as one Python
+    publisher can send them (the recorder's 10000-deep reliable queue absorbs what it has
+    not taken yet). Reliable delivery repairs losses from the publisher's history, so a
+    flat-out burst needs a publisher history as deep as the burst (RECORDING_QOS here);
+    with DATA_QOS (1000) DDS itself drops part of a 10000-message flood on a busy host."""
+    import rclpy
+    from glider_msgs.msg import Pitch
+    from glider_ros.qos import DATA_QOS, RECORDING_QOS
+    from mcap.reader import make_reader
+
+    node = ros_node('burst_publisher')
+    burst = node.create_publisher(Pitch, '/glider/test/burst', DATA_QOS)
+    flood = node.create_publisher(Pitch, '/glider/test/flood', RECORDING_QOS)
+    group = launch(recorder_spec(tmp_path, 'file_name:=burst.mcap',
+                                 'topics:=[test/burst, test/flood]'), ns='/glider')
+    wait_until(lambda: burst.get_subscription_count() and flood.get_subscription_count(), 30,
+               message='the recorder did not subscribe')
+    wall = publish_paced(burst, 5000, 1000.0)
+    assert wall < 8.0                                  # it was a 1 kHz burst
+    t0 = time.monotonic()
+    for i in range(10000):
+        flood.publish(pitch(i))
+    flood_wall = time.monotonic() - t0
+    for pub in (burst, flood):
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=20))
+    group.stop()
+    assert group.stopped_cleanly, group.output('recorder')[-3000:]
+
+    report = recorded_report(group)
+    assert report['topics'] == {
+        '/glider/test/burst': {'received': 5000, 'written': 5000},
+        '/glider/test/flood': {'received': 10000, 'written': 10000}}
+    path = tmp_path / 'burst.mcap'
+    assert thetas(path, '/glider/test/burst') == [float(i) for i in range(5000)]
+    assert thetas(path, '/glider/test/flood') == [float(i) for i in range(10000)]
+    with open(path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary.statistics.message_count == 15000
+    from glider_bag.reader import BagReader
+    logs = [m.log_time for m in BagReader(path).messages(['/glider/test/flood'])]
+    span = (logs[-1] - logs[0]) / NS
+    print(f'flood: published 10000 in {flood_wall:.2f} s ({10000 / flood_wall:.0f} msg/s); '
+          f'recorder took them over {span:.2f} s ({9999 / span:.0f} msg/s); '
+          f'1 kHz burst of 5000 published in {wall:.2f} s')
+
+
+def test_sigterm_finalizes_topics_appear_late_and_bad_settings_are_rejected(
+        launch, ros_node, wait_until, tmp_path):
+    import rclpy
+    from glider_msgs.msg import Pitch
+    from glider_ros.qos import DATA_QOS
+    from mcap.reader import make_reader
+
+    existing = tmp_path / 'keep.mcap'
+    existing.write_bytes(b'an earlier recording')
+    node = ros_node('late_publisher')
+    group = launch(recorder_spec(tmp_path, 'file_name:=keep.mcap', 'compression:=bogus',
+                                 'chunk_size:=-5', 'ready.wait_for:=[late/topic]'),
+                   ns='/glider')
+    wait_until(lambda: '/glider/recorder' in [
+        ns.rstrip('/') + '/' + n for n, ns in node.get_node_names_and_namespaces()], 30,
+        message='recorder node not up')
+    # Topics that appear after the recorder started (one outside its namespace).
+    late = node.create_publisher(Pitch, '/glider/late/topic', DATA_QOS)
+    outside = node.create_publisher(Pitch, '/elsewhere/topic', DATA_QOS)
+    wait_until(lambda: late.get_subscription_count(), 30, message='late topic not recorded')
+    # The handshake: announced once late/topic is recorded.
+    wait_until(lambda: node.count_publishers('/glider/recorder/ready') == 1
+               and node.count_subscribers('/glider/recorder/ready') == 1, 10)
+    for i in range(100):
+        late.publish(pitch(i))
+        outside.publish(pitch(i))
+    assert late.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+    assert outside.get_subscription_count() == 0
+
+    group.processes['recorder'].signal_group(signal.SIGTERM)
+    assert group.wait_for_exit('recorder', timeout=30) == 0
+    report = recorded_report(group)
+    assert existing.read_bytes() == b'an earlier recording'      # never overwritten
+    path = tmp_path / 'keep-2.mcap'
+    assert report['files'] == [str(path)]
+    assert report['topics'] == {'/glider/late/topic': {'received': 100, 'written': 100}}
+    assert report['rejected'] == {'parameter': 3}                 # name taken, 2 bad values
+    output = group.output('recorder')
+    assert 'keep.mcap exists (set overwrite:=true to replace it); recording to' in output
+    assert "compression='bogus': must be one of zstd, lz4, none" in output
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+    assert summary is not None and summary.statistics.message_count == 100
+    assert {i.compression for i in summary.chunk_indexes} == {'zstd'}    # the default
+    assert thetas(path, '/glider/late/topic') == [float(i) for i in range(100)]
+
+
+def test_sigkill_leaves_a_readable_prefix(launch, ros_node, wait_until, tmp_path, ros_env):
+    import subprocess
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import Pitch
+    from glider_ros.qos import DATA_QOS
+
+    node = ros_node('steady_publisher')
+    pub = node.create_publisher(Pitch, '/glider/test/steady', DATA_QOS)
+    group = launch(recorder_spec(tmp_path, 'file_name:=killed.mcap', 'chunk_size:=4096',
+                                 'flush_period:=0.2', 'topics:=[test/steady]'), ns='/glider')
+    wait_until(lambda: pub.get_subscription_count(), 30)
+    path = tmp_path / 'killed.mcap'
+    stop = threading.Event()
+    sent = []
+
+    def publish():
+        t0 = time.monotonic()
+        while not stop.is_set():
+            delay = t0 + len(sent) / 1000.0 - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            pub.publish(pitch(len(sent)))
+            sent.append(1)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+        wait_until(lambda: BagReader(path).scan().message_count >= 1500, 30,
+                   message='the recorder wrote no chunks')
+        group.processes['recorder'].signal_group(signal.SIGKILL)
+        assert group.wait_for_exit('recorder', timeout=10) == -signal.SIGKILL
+    finally:
+        stop.set()
+        thread.join(5)
+    info = BagReader(path).scan()
+    assert not info.finished
+    (problem,) = info.problems
+    assert 'not finalized' in str(problem) or 'truncated' in str(problem)
+    got = thetas(path, '/glider/test/steady')
+    assert len(got) >= 1500 and got == [float(i) for i in range(len(got))]
+    assert len(got) < len(sent)
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    result = subprocess.run([str(exe), '--info', str(path)],
+                            capture_output=True, text=True, env=ros_env, timeout=60)
+    assert result.returncode == 0 and 'NOT FINALIZED' in result.stdout, result
+
+
+@pytest.mark.parametrize('split', ['split.max_size:=20000', 'split.max_duration:=0.5'])
+def test_split_recording_is_a_numbered_series_that_loses_nothing(launch, ros_node, wait_until,
+                                                                 tmp_path, split):
+    import rclpy
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import Pitch
+    from glider_ros.qos import DATA_QOS
+
+    node = ros_node('split_publisher')
+    pub = node.create_publisher(Pitch, '/glider/test/split', DATA_QOS)
+    group = launch(recorder_spec(tmp_path, 'file_name:=run.mcap', 'chunk_size:=2048', split,
+                                 'topics:=[test/split]'), ns='/glider')
+    wait_until(lambda: pub.get_subscription_count(), 30)
+    publish_paced(pub, 1500, 1000.0)
+    assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+    group.stop()
+    assert group.stopped_cleanly
+    files = recorded_report(group)['files']
+    assert len(files) > 1 and files[0] == str(tmp_path / 'run_0.mcap')
+    assert all(BagReader(f).scan().finished for f in files)
+    got = [t for f in files for t in thetas(f, '/glider/test/split')]
+    assert got == [float(i) for i in range(1500)]
