@@ -1,0 +1,232 @@
+"""The demo's bag, end to end with real processes on this session's DDS domain: the demo
+writes one MCAP bag into --out DIR and prints its path; independent readers (rosbags,
+mcap_ros2) decode every message from the schemas in the file; the bag holds every message
+the graph published; replaying its sensor and command topics into a fresh observer gives
+the recorded estimates again; and the plots render."""
+
+import csv
+import json
+import subprocess
+import sys
+import threading
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+import demo
+from ros_testing import REPO_ROOT
+
+NS = 1_000_000_000
+STEPS = 1201                       # 120 s at 0.1 s, both ends included
+SENSORS = ('pitch', 'moving_mass', 'ballast', 'depth')
+STATE = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
+REPLAY = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+
+
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory, request):
+    """``scripts/demo.py --out DIR`` as a user runs it (120 s of simulated time)."""
+    import ros_testing
+    request.getfixturevalue('ros_workspace')
+    env = ros_testing.isolated_ros_env(request.getfixturevalue('ros_domain_id'))
+    out = tmp_path_factory.mktemp('demo_bag') / 'run'
+    result = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'demo.py'), '--out',
+                             str(out)], capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    bags = sorted(out.glob('*.mcap'))
+    return dict(out=out, stdout=result.stdout, bags=bags, bag=bags[0] if bags else None)
+
+
+def stamp(msg):
+    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+
+
+def state_values(msg):
+    return [getattr(msg, f) for f in STATE] + list(msg.covariance)
+
+
+def bag_messages(path, topic, cls):
+    from glider_bag.reader import BagReader
+    from rclpy.serialization import deserialize_message
+    return [deserialize_message(m.data, cls) for m in BagReader(path).messages([topic])]
+
+
+def test_demo_specs_add_the_recorder_and_the_start_handshake(tmp_path):
+    with_bag = demo.specs(tmp_path, 10.0, 'estimate')
+    assert [(s.package, s.executable) for s in with_bag][-1] == ('glider_bag', 'recorder')
+    assert 'lockstep.ready_topics:=[estimate/state, truth/state, recorder/ready]' in \
+        with_bag[0].args
+    assert f'output_dir:={tmp_path}' in with_bag[-1].args
+    without = demo.specs(tmp_path, 10.0, 'estimate', bag=False)
+    assert 'recorder' not in [s.executable for s in without]
+    assert 'lockstep.ready_topics:=[estimate/state, truth/state]' in without[0].args
+
+
+def test_demo_writes_one_bag_into_out_and_prints_its_path(demo_run):
+    out, bags = demo_run['out'], demo_run['bags']
+    assert len(bags) == 1
+    assert bags[0].name.startswith('glider_') and bags[0].suffix == '.mcap'
+    assert f'bag: {bags[0]}' in demo_run['stdout'].splitlines()
+    assert (out / 'trajectory.csv').is_file() and (out / 'summary.json').is_file()
+    assert bags[0].name in demo_run['stdout'].splitlines()[-1]          # the outputs line
+
+
+def test_rosbags_decodes_every_message_of_every_topic_from_the_stored_schemas(demo_run):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    counts, types = Counter(), {}
+    # An empty default typestore: every type must come from the schemas in the file.
+    with AnyReader([demo_run['bag']], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] += 1
+            types[connection.topic] = connection.msgtype
+            if connection.topic == '/glider/estimate/state':
+                assert len(msg.covariance) == 121
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert types['/glider/sensors/pitch'] == 'glider_msgs/msg/Pitch'
+    assert types['/glider/estimate/velocity'] == 'geometry_msgs/msg/TwistWithCovarianceStamped'
+    assert types['/clock'] == 'rosgraph_msgs/msg/Clock'
+    assert counts['/glider/truth/state'] == STEPS and sum(counts.values()) > 20000
+    profile = qos['/glider/sensors/pitch'][0]
+    assert (profile.reliability.name, profile.durability.name) == ('RELIABLE', 'TRANSIENT_LOCAL')
+    assert qos['/clock'][0].durability.name == 'VOLATILE'
+
+
+def test_mcap_ros2_decodes_every_message(demo_run):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(demo_run['bag'], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        total = reader.get_summary().statistics.message_count
+        decoded = Counter(channel.topic for _, channel, _, _ in reader.iter_decoded_messages())
+    assert sum(decoded.values()) == total
+    assert decoded['/glider/sensors/depth'] == STEPS
+
+
+def test_bag_holds_every_message_the_graph_published(demo_run):
+    """4 sensors x 1201 steps, the truth and /clock once per step, one estimate (state and
+    velocity) per measurement and one command per estimate: all in the bag, and agreeing
+    with what the monitor recorded."""
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import GliderState
+    bag = demo_run['bag']
+    info = BagReader(bag).scan()
+    assert info.finished and not info.problems
+    counts = {name: t.count for name, t in info.topics.items()}
+    expected = {f'/glider/sensors/{s}': STEPS for s in SENSORS}
+    expected.update({'/glider/truth/state': STEPS, '/clock': STEPS,
+                     '/glider/estimate/state': 4 * STEPS, '/glider/estimate/velocity': 4 * STEPS,
+                     '/glider/control/command': 4 * STEPS,
+                     # published by the controller only on a set_glide_path request
+                     '/glider/control/glide_path': 0})
+    for topic, n in expected.items():
+        assert counts.pop(topic) == n, topic
+    assert set(counts) == {'/glider/diagnostics'} and counts['/glider/diagnostics'] >= 1
+    # The recorder's own account: everything it received was written.
+    log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
+    report = json.loads([x for x in log.splitlines() if x.startswith('recorded: ')][-1][10:])
+    assert all(c['received'] == c['written'] for c in report['topics'].values())
+    assert report['topics']['/glider/estimate/state']['written'] == 4 * STEPS
+    # Against the monitor: one row per truth stamp, the last estimate of each stamp.
+    with open(demo_run['out'] / 'trajectory.csv', newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == STEPS
+    truth = {stamp(m): m for m in bag_messages(bag, '/glider/truth/state', GliderState)}
+    estimate = {stamp(m): m for m in bag_messages(bag, '/glider/estimate/state', GliderState)}
+    assert len(truth) == len(estimate) == STEPS
+    for row in rows:
+        t = round(float(row['t']) * NS)
+        assert [float(row[f'truth_{f}']) for f in STATE] == [getattr(truth[t], f) for f in STATE]
+        est = estimate[t]
+        assert [float(row[f'est_{f}']) for f in STATE] == [getattr(est, f) for f in STATE]
+    # Log times are simulated time, from the first step on.
+    assert info.start_time == 0 and info.end_time == 120 * NS
+
+
+class Listener:
+    """Collects estimates in a thread (an executor on its own context)."""
+
+    def __init__(self, node, topic):
+        from glider_msgs.msg import GliderState
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.messages = []
+        node.create_subscription(GliderState, topic, self.messages.append,
+                                 QoSProfile(depth=20000,
+                                            reliability=ReliabilityPolicy.RELIABLE))
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+        self._executor.shutdown()
+
+
+def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
+        demo_run, launch, ros_node, ros_env, wait_until):
+    """Only the sensor and command topics are played, in lockstep with the observer (one
+    estimate per measurement), so the result does not depend on the load: the last
+    estimate of every stamp equals the recorded one, bit for bit."""
+    from glider_msgs.msg import GliderState
+    from launch_nodes import NodeSpec
+    bag = demo_run['bag']
+    recorded = bag_messages(bag, '/glider/estimate/state', GliderState)
+    listener = Listener(ros_node('estimate_listener'), '/glider/estimate/state')
+    group = launch(NodeSpec('glider_estimator', 'observer', [
+        '--ros-args', '--params-file', demo.config('glider_estimator', 'observer.yaml')]),
+        ns='/glider', sim_time=True)
+    try:
+        result = subprocess.run(
+            [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/control/command',
+             '--clock', '--rate', '1000', '--wait-for-subscribers',
+             '--lockstep', '/glider/estimate/state', '--lockstep-inputs', '/glider/sensors/*'],
+            capture_output=True, text=True, env=ros_env, timeout=240)
+        assert result.returncode == 0, result.stderr
+        assert 'lockstep timeouts' not in result.stdout, result.stdout
+        assert f'played {8 * STEPS} messages on 5 topics' in result.stdout
+        wait_until(lambda: len(listener.messages) >= len(recorded), 30,
+                   message=f'{len(listener.messages)} of {len(recorded)} estimates')
+    finally:
+        listener.stop()
+    replayed = listener.messages
+    assert len(replayed) == len(recorded) == 4 * STEPS
+    last_recorded = {stamp(m): state_values(m) for m in recorded}
+    last_replayed = {stamp(m): state_values(m) for m in replayed}
+    assert set(last_replayed) == set(last_recorded)
+    different = [t for t in last_recorded if last_replayed[t] != last_recorded[t]]
+    assert not different, f'{len(different)} stamps differ, first at {different[0] / NS} s'
+    in_order = sum(stamp(a) == stamp(b) and state_values(a) == state_values(b)
+                   for a, b in zip(recorded, replayed))
+    print(f'last estimate of all {len(last_recorded)} stamps equal; {in_order} of '
+          f'{len(recorded)} estimates equal in order (same-stamp intermediates follow the '
+          'arrival order)')
+    assert 'rejected' not in group.output('observer')
+
+
+def test_plot_bag_renders_figures_8_to_10(demo_run, tmp_path):
+    result = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_bag.py'),
+                             str(demo_run['bag']), '--out', str(tmp_path), '--prefix', 'demo'],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    files = [Path(line) for line in result.stdout.split()]
+    assert [f.name for f in files] == ['demo_glide_path.png', 'demo_motion.png',
+                                       'demo_actuators.png']
+    for f in files:
+        data = f.read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20000
+    bad = tmp_path / 'not_a_bag.mcap'
+    bad.write_text('hello')
+    result = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_bag.py'),
+                             str(bad)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert len(result.stderr.splitlines()) == 1 and 'not an MCAP file' in result.stderr
