@@ -82,7 +82,8 @@ def test_bad_messages_are_rejected_and_the_graph_flies_on(graph, ros_node, wait_
     wait_for_text(graph, 'controller', 'flying the -35.00 deg')
     wait_for_text(graph, 'observer', 're-linearized about the -35.0 deg')
 
-    assert graph.running() == ['simulator', 'observer', 'controller', 'monitor']
+    # The recorder (demo.specs records a bag) writes the bad input as it came and goes on.
+    assert graph.running() == ['simulator', 'observer', 'controller', 'monitor', 'recorder']
     wait_until(lambda: sim_time(node, wait_until) > t0 + 1.0, 20,
                message='the lockstep stopped stepping')
 
