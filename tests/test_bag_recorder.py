@@ -220,3 +220,94 @@ def test_split_recording_is_a_numbered_series_that_loses_nothing(launch, ros_nod
     assert all(BagReader(f).scan().finished for f in files)
     got = [t for f in files for t in thetas(f, '/glider/test/split')]
     assert got == [float(i) for i in range(1500)]
+
+
+class Collector:
+    """Messages of some topics, collected by an executor in a thread, with arrival times."""
+
+    def __init__(self, node, topics):
+        from rclpy.executors import SingleThreadedExecutor
+        self.got = {topic: [] for topic in topics}
+        for topic, cls in topics.items():
+            node.create_subscription(
+                cls, topic, lambda m, t=topic: self.got[t].append((time.monotonic(), m)), 1000)
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+        self._executor.shutdown()
+
+
+def small_bag(path, n=50, period_ns=20_000_000):
+    from glider_bag.writer import BagWriter
+    from rclpy.serialization import serialize_message
+    with BagWriter(str(path)) as writer:
+        writer.add_topic('/glider/sensors/pitch', 'glider_msgs/msg/Pitch',
+                         [dict(reliability='reliable', durability='volatile')])
+        for i in range(n):
+            writer.write('/glider/sensors/pitch', serialize_message(pitch(i)),
+                         log_time=5 * NS + i * period_ns)
+
+
+def test_replay_keeps_the_timing_at_a_rate_remaps_and_publishes_the_clock(
+        ros_node, ros_env, tmp_path):
+    from glider_msgs.msg import Pitch
+    from rosgraph_msgs.msg import Clock
+    bag = tmp_path / 'small.mcap'
+    small_bag(bag)                      # 50 messages, 20 ms apart: 0.98 s
+    collector = Collector(ros_node('replay_listener'),
+                          {'/replayed/sensors/pitch': Pitch, '/clock': Clock})
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    try:
+        result = subprocess_run([str(exe), str(bag), '--rate', '2', '--clock',
+                                 '--remap', '/glider/:=/replayed/', '--wait-for-subscribers'],
+                                ros_env)
+    finally:
+        collector.stop()
+    assert result.returncode == 0, result.stderr
+    assert 'played 50 messages on 1 topics' in result.stdout
+    got = collector.got['/replayed/sensors/pitch']
+    assert [m.theta for _, m in got] == [float(i) for i in range(50)]
+    span = got[-1][0] - got[0][0]
+    assert 0.40 < span < 0.75, span                 # 0.98 s of bag at rate 2: 0.49 s
+    clocks = [m.clock.sec * NS + m.clock.nanosec for _, m in collector.got['/clock']]
+    assert clocks == [5 * NS + i * 20_000_000 for i in range(50)]
+
+
+def test_replay_loops_until_interrupted(ros_node, ros_env, tmp_path, wait_until):
+    import subprocess
+    from glider_msgs.msg import Pitch
+    bag = tmp_path / 'loop.mcap'
+    small_bag(bag, n=20, period_ns=10_000_000)
+    collector = Collector(ros_node('loop_listener'), {'/glider/sensors/pitch': Pitch})
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    proc = subprocess.Popen([str(exe), str(bag), '--loop', '--rate', '4',
+                             '--wait-for-subscribers'], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: len(collector.got['/glider/sensors/pitch']) >= 50, 30,
+                   message='no third loop')
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        collector.stop()
+    assert proc.returncode == 0, err
+    assert 'interrupted after' in out
+    thetas_seen = [m.theta for _, m in collector.got['/glider/sensors/pitch']]
+    assert thetas_seen[:50] == [float(i % 20) for i in range(50)]
+
+
+def subprocess_run(argv, env):
+    import subprocess
+    return subprocess.run(argv, capture_output=True, text=True, env=env, timeout=60)
