@@ -268,7 +268,13 @@ class Player:
         from rclpy.duration import Duration
         from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-        rclpy.init(args=[PROG] + self.ros_args)
+        try:
+            rclpy.init(args=[PROG] + self.ros_args)
+        except Exception as exc:        # e.g. a malformed --ros-args block
+            message = ' '.join(str(exc).split())
+            print(f'{PROG}: error: bad ROS arguments {" ".join(self.ros_args)}: {message}',
+                  file=sys.stderr)
+            return 2
         node = rclpy.create_node('replay')
         self.node = node
         self.executor = SingleThreadedExecutor(context=node.context)
@@ -285,8 +291,8 @@ class Player:
                 return 2
             if self.args.lockstep and not self._lockstep_subscription(types):
                 return 2
-            if self.args.wait_for_subscribers:
-                self._wait_for_subscribers(pubs)
+            if self.args.wait_for_subscribers or self.args.lockstep:
+                self._wait_for_peers(pubs)
             start = time.monotonic()
             interrupted = False
             try:
@@ -379,17 +385,20 @@ class Player:
     def _on_answer(self, _data):
         self.answers += 1
 
-    def _wait_for_subscribers(self, pubs):
+    def _wait_for_peers(self, pubs):
+        """Wait for a subscriber on every played topic (--wait-for-subscribers) and for a
+        publisher of the lockstep topic (--lockstep), at most --wait-timeout."""
         import rclpy
         deadline = time.monotonic() + self.args.wait_timeout
         while rclpy.ok(context=self.node.context):
-            missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0]
+            missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0] \
+                if self.args.wait_for_subscribers else []
             if self.args.lockstep and self.lockstep_sub.get_publisher_count() == 0:
                 missing.append(f'{self.args.lockstep} (publisher)')
             if not missing:
                 return
             if time.monotonic() >= deadline:
-                print(f'{PROG}: no subscriber after {self.args.wait_timeout:g} s on '
+                print(f'{PROG}: no peer after {self.args.wait_timeout:g} s on '
                       f'{", ".join(remapped(n, self.args.remaps) for n in missing)}; playing '
                       'anyway', file=sys.stderr, flush=True)
                 return
