@@ -8,6 +8,7 @@ import pytest
 from glider_dynamics import (
     IX, DimensionError, GliderModel, GliderModel1DOF, Vehicle, apply_limits, paper_glides,
     rogue, steady_glide)
+from glider_dynamics.model import apply_limits_list
 
 from test_dynamics_vehicle import TEST_VEHICLE
 
@@ -161,6 +162,32 @@ def test_rk4_is_deterministic_and_fourth_order():
     e2 = np.max(np.abs(model.integrate(s0, u, 2.0, 0.04) - ref))
     assert 10 < e1 / e2 < 22     # 2^4 = 16 for a fourth-order method
     assert np.allclose(model.step(s0, u, 0.01), model.integrate(s0, u, 0.01, 0.01))
+
+
+def test_fast_rk4_gives_the_bits_of_rk4_over_the_right_hand_side(vehicle):
+    """The simulator's RK4 (inlined, on floats) is bitwise RK4 written over ``_rhs``."""
+    rng = np.random.default_rng(11)
+    for current in ((0.0, 0.0), (0.05, -0.02)):
+        model = GliderModel(vehicle, current)
+        for _ in range(200):
+            s = random_state(rng, vehicle).tolist()
+            u = (rng.normal() * 0.5, rng.normal() * 0.5, rng.normal() * 0.01)
+            h, n = float(rng.choice([0.02, 0.01, 0.1 / 3])), int(rng.integers(1, 6))
+            ref = s
+            for _ in range(n):
+                ref = model._rk4_reference(ref, *u, h)
+            assert model._rk4(s, *u, h, n) == ref
+        assert np.array_equal(model.integrate(np.array(s), u, 5 * h, h),
+                              np.array(model._rk4(s, *u, h, 5)))
+
+
+def test_limits_on_arrays_and_on_lists_agree(vehicle):
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        s = random_state(rng, vehicle) * rng.choice([1.0, 4.0, -4.0], size=11)
+        limited, hit = apply_limits(vehicle, s)
+        as_list, hit_list = apply_limits_list(vehicle, s.tolist())
+        assert hit == hit_list and limited.tolist() == as_list
 
 
 def test_shape_errors():

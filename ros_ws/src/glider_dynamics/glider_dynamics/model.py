@@ -12,7 +12,9 @@ Input vector ``u = (u1, u3, u4)``: ``u1 = dP_p1/dt``, ``u3 = dP_p3/dt`` [N], the
 moving mass in the sense of eq. (11), and ``u4 = dm_b/dt`` [kg/s].
 
 The right-hand side is written with scalar floats: it is the simulator's inner loop and runs
-several times faster than the same expressions on small numpy arrays.
+several times faster than the same expressions on small numpy arrays. The RK4 integrator
+(:func:`rk4_kernel`) inlines the same expressions, evaluated in the same order, over local
+variables: it gives the very bits of RK4 over :meth:`GliderModel._rhs`, about twice as fast.
 """
 
 import math
@@ -86,6 +88,7 @@ class GliderModel:
     def __init__(self, vehicle, current=(0.0, 0.0)):
         self.vehicle = vehicle
         self.current = (float(current[0]), float(current[1]))
+        self._kernel_cache = None
 
     # -- right-hand side ---------------------------------------------------------------------
     def _rhs(self, s, u1, u3, u4):
@@ -268,13 +271,19 @@ class GliderModel:
             raise ValueError(f'need dt > 0 and duration >= 0 (got dt={dt}, duration={duration})')
         n = max(1, math.ceil(duration / dt - 1e-9)) if duration > 0.0 else 0
         h = duration / n if n else 0.0
-        state = s.tolist()
-        u1, u3, u4 = float(u[0]), float(u[1]), float(u[2])
-        for _ in range(n):
-            state = self._rk4(state, u1, u3, u4, h)
-        return np.array(state)
+        return np.array(self._rk4(s.tolist(), float(u[0]), float(u[1]), float(u[2]), h, n))
 
-    def _rk4(self, s, u1, u3, u4, h):
+    def _rk4(self, s, u1, u3, u4, h, n=1):
+        """``n`` RK4 steps of ``h`` from the state list ``s``; returns a list."""
+        cache = self._kernel_cache
+        if cache is None or cache[0] is not self.vehicle or cache[1] != self.current:
+            cache = self._kernel_cache = (self.vehicle, self.current,
+                                          rk4_kernel(self.vehicle, self.current))
+        return cache[2](s, u1, u3, u4, h, n)
+
+    def _rk4_reference(self, s, u1, u3, u4, h):
+        """One RK4 step written over :meth:`_rhs` (the definition :meth:`_rk4` reproduces
+        bit for bit; kept for the tests and the benchmarks)."""
         f = self._rhs
         k1 = f(s, u1, u3, u4)
         k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u1, u3, u4)
@@ -283,6 +292,83 @@ class GliderModel:
         h6 = h / 6.0
         return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+
+
+def rk4_kernel(vehicle, current=(0.0, 0.0)):
+    """RK4 of eqs. (19)-(29) for one vehicle and current, as a fast closure.
+
+    Returns ``rk4(s, u1, u3, u4, h, n)``: ``n`` steps of ``h`` [s] from the state ``s``
+    (a sequence of 11 floats) with the input held; a list of 11 floats. Every operation is
+    the one of :meth:`GliderModel._rhs` and the classical RK4 stages, in the same order
+    (only the constants ``0.5 h``, ``h / 6`` and ``m_bar g`` are computed once), so the
+    result is bitwise that of :meth:`GliderModel._rk4_reference` applied ``n`` times.
+    """
+    p = vehicle
+    m_h, m_f1, m_f3, m_bar, m = p.m_h, p.m_f1, p.m_f3, p.m_bar, p.m
+    K_D0, K_D, K_L0, K_L, K_M0, K_M = p.K_D0, p.K_D, p.K_L0, p.K_L, p.K_M0, p.K_M
+    J2, g = p.J2, p.g
+    mbg = m_bar * g
+    c1, c3 = float(current[0]), float(current[1])
+    atan2, sin, cos = math.atan2, math.sin, math.cos
+
+    def f(th, w, v1, v3, r1, r3, p1, p3, mb, u1, u3):
+        # Derivatives of (x, z, omega2, v1, v3, rp1, rp3); theta' = omega2 and the
+        # momenta and ballast derivatives are the inputs.
+        m1 = m_h + mb + m_f1
+        m3 = m_h + mb + m_f3
+        m0 = m_h + mb + m_bar - m
+        alpha = atan2(v3, v1)
+        V2 = v1 * v1 + v3 * v3
+        D = (K_D0 + K_D * alpha * alpha) * V2
+        L = (K_L0 + K_L * alpha) * V2
+        M = (K_M0 + K_M * alpha) * V2
+        sa, ca = sin(alpha), cos(alpha)
+        st, ct = sin(th), cos(th)
+        return (v1 * ct + v3 * st + c1,
+                -v1 * st + v3 * ct + c3,
+                ((m3 - m1) * v1 * v3 - mbg * (r1 * ct + r3 * st) + M - r3 * u1 + r1 * u3) / J2,
+                (-m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1) / m1,
+                (m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3) / m3,
+                p1 / m_bar - v1 - r3 * w,
+                p3 / m_bar - v3 + r1 * w)
+
+    def rk4(s, u1, u3, u4, h, n):
+        x, z, th, w, v1, v3, r1, r3, p1, p3, mb = s
+        hh = 0.5 * h
+        h6 = h / 6.0
+        # The momenta and the ballast have constant derivatives (the inputs).
+        dp1 = u1 + 2.0 * u1 + 2.0 * u1 + u1
+        dp3 = u3 + 2.0 * u3 + 2.0 * u3 + u3
+        dmb = u4 + 2.0 * u4 + 2.0 * u4 + u4
+        for _ in range(n):
+            p1h, p3h, mbh = p1 + hh * u1, p3 + hh * u3, mb + hh * u4
+            ax, az, aw, av1, av3, ar1, ar3 = f(th, w, v1, v3, r1, r3, p1, p3, mb, u1, u3)
+            bx, bz, bw, bv1, bv3, br1, br3 = f(
+                th + hh * w, w + hh * aw, v1 + hh * av1, v3 + hh * av3, r1 + hh * ar1,
+                r3 + hh * ar3, p1h, p3h, mbh, u1, u3)
+            bth = w + hh * aw
+            cx, cz, cw, cv1, cv3, cr1, cr3 = f(
+                th + hh * bth, w + hh * bw, v1 + hh * bv1, v3 + hh * bv3, r1 + hh * br1,
+                r3 + hh * br3, p1h, p3h, mbh, u1, u3)
+            cth = w + hh * bw
+            dth = w + h * cw
+            dx, dz, dw, dv1, dv3, dr1, dr3 = f(
+                th + h * cth, dth, v1 + h * cv1, v3 + h * cv3, r1 + h * cr1, r3 + h * cr3,
+                p1 + h * u1, p3 + h * u3, mb + h * u4, u1, u3)
+            x = x + h6 * (ax + 2.0 * bx + 2.0 * cx + dx)
+            z = z + h6 * (az + 2.0 * bz + 2.0 * cz + dz)
+            th = th + h6 * (w + 2.0 * bth + 2.0 * cth + dth)
+            w = w + h6 * (aw + 2.0 * bw + 2.0 * cw + dw)
+            v1 = v1 + h6 * (av1 + 2.0 * bv1 + 2.0 * cv1 + dv1)
+            v3 = v3 + h6 * (av3 + 2.0 * bv3 + 2.0 * cv3 + dv3)
+            r1 = r1 + h6 * (ar1 + 2.0 * br1 + 2.0 * cr1 + dr1)
+            r3 = r3 + h6 * (ar3 + 2.0 * br3 + 2.0 * cr3 + dr3)
+            p1 = p1 + h6 * dp1
+            p3 = p3 + h6 * dp3
+            mb = mb + h6 * dmb
+        return [x, z, th, w, v1, v3, r1, r3, p1, p3, mb]
+
+    return rk4
 
 
 def apply_limits(vehicle, s):
@@ -303,29 +389,44 @@ def apply_limits(vehicle, s):
     hit : tuple of str
         Names of the limited states (``'rp1'``, ``'rp3'``, ``'mb'``), empty when none.
     """
-    s = as_state(s).copy()
+    state, hit = apply_limits_list(vehicle, as_state(s).tolist())
+    return np.array(state), hit
+
+
+def apply_limits_list(vehicle, s):
+    """:func:`apply_limits` on a list of 11 floats (the simulator's inner loop).
+
+    Returns
+    -------
+    s : list of float
+        The state inside the limits (``s`` itself when nothing is limited, else a copy).
+    hit : tuple of str
+        Names of the limited states, empty when none.
+    """
     lim = vehicle.actuators
-    hit = []
-    w, v1, v3 = s[IX['omega2']], s[IX['v1']], s[IX['v3']]
-    r1, r3 = s[IX['rp1']], s[IX['rp3']]
-    rel1 = s[IX['pp1']] / vehicle.m_bar - v1 - r3 * w
+    m_bar = vehicle.m_bar
+    _, _, _, w, v1, v3, r1, r3, p1, p3, mb = s
+    hit = ()
+    rel1 = p1 / m_bar - v1 - r3 * w
     if (r1 <= lim.rp1_min and rel1 < 0.0) or (r1 >= lim.rp1_max and rel1 > 0.0) \
             or not lim.rp1_min <= r1 <= lim.rp1_max:
+        s = list(s)
         r1 = min(max(r1, lim.rp1_min), lim.rp1_max)
-        s[IX['rp1']] = r1
-        s[IX['pp1']] = vehicle.m_bar * (v1 + r3 * w)
-        hit.append('rp1')
-    rel3 = s[IX['pp3']] / vehicle.m_bar - v3 + r1 * w
+        s[6] = r1
+        s[8] = m_bar * (v1 + r3 * w)
+        hit += ('rp1',)
+    rel3 = p3 / m_bar - v3 + r1 * w
     if (r3 <= lim.rp3_min and rel3 < 0.0) or (r3 >= lim.rp3_max and rel3 > 0.0) \
             or not lim.rp3_min <= r3 <= lim.rp3_max:
-        s[IX['rp3']] = min(max(r3, lim.rp3_min), lim.rp3_max)
-        s[IX['pp3']] = vehicle.m_bar * (v3 - r1 * w)
-        hit.append('rp3')
-    mb = s[IX['mb']]
+        s = list(s) if not hit else s
+        s[7] = min(max(r3, lim.rp3_min), lim.rp3_max)
+        s[9] = m_bar * (v3 - r1 * w)
+        hit += ('rp3',)
     if not lim.mb_min <= mb <= lim.mb_max:
-        s[IX['mb']] = min(max(mb, lim.mb_min), lim.mb_max)
-        hit.append('mb')
-    return s, tuple(hit)
+        s = list(s) if not hit else s
+        s[10] = min(max(mb, lim.mb_min), lim.mb_max)
+        hit += ('mb',)
+    return s, hit
 
 
 def glide_angle(s):

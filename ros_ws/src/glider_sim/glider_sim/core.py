@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from glider_dynamics import GliderModel, apply_limits
-from glider_dynamics.model import IX, as_state
+from glider_dynamics import GliderModel
+from glider_dynamics.model import IX, apply_limits_list, as_state
 
 #: Measured quantities of each sensor, in message order.
 SENSOR_FIELDS = {
@@ -175,19 +175,23 @@ class SimulatorCore:
         else:
             applied = applied + self.bias
         h = self.step_ns / NS / self.n_sub
-        state = self.state
+        # The substeps on plain floats (GliderModel._rk4 and apply_limits_list are the
+        # float forms of GliderModel.step and apply_limits: the same bits).
+        state = self.state.tolist()
+        a1, a3, a4 = float(applied[0]), float(applied[1]), float(applied[2])
+        rk4 = self.model._rk4
+        vehicle = self.vehicle
         for _ in range(self.n_sub):
             mb = state[IX['mb']]
-            u = applied
-            if (mb >= lim.mb_max and u[2] > 0.0) or (mb <= lim.mb_min and u[2] < 0.0):
-                u = applied.copy()
-                u[2] = 0.0
+            u4 = a4
+            if (mb >= lim.mb_max and a4 > 0.0) or (mb <= lim.mb_min and a4 < 0.0):
+                u4 = 0.0
                 if 'mb' not in hit:
                     hit.append('mb')
-            state = self.model.step(state, u, h)
-            state, stops = apply_limits(self.vehicle, state)
-            hit.extend(name for name in stops if name not in hit)
-        self.state = state
+            state, stops = apply_limits_list(vehicle, rk4(state, a1, a3, u4, h))
+            if stops:
+                hit.extend(name for name in stops if name not in hit)
+        self.state = np.array(state)
         self.k += 1
         for name in hit:
             self.saturation_counts[name] += 1
