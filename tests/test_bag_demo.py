@@ -123,6 +123,10 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
                      '/glider/control/glide_path': 0})
     for topic, n in expected.items():
         assert counts.pop(topic) == n, topic
+    # GPS fixes: once a second while the glider is within 0.5 m of the surface.
+    truth_z = {stamp(m): m.z for m in bag_messages(bag, '/glider/truth/state', GliderState)}
+    fixes = sum(1 for t, z in truth_z.items() if t % NS == 0 and z <= 0.5)
+    assert fixes >= 1 and counts.pop('/glider/sensors/position_fix') == fixes
     assert set(counts) == {'/glider/diagnostics'} and counts['/glider/diagnostics'] >= 1
     # The recorder's own account: everything it received was written.
     log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
@@ -174,9 +178,11 @@ class Listener:
 
 def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         demo_run, launch, ros_node, ros_env, wait_until):
-    """Only the sensor and command topics are played, in lockstep with the observer (one
-    estimate per measurement), so the result does not depend on the load: the last
-    estimate of every stamp equals the recorded one, bit for bit."""
+    """Only the sensor (measurements and GPS fixes) and command topics are played, in
+    lockstep with the observer (one estimate per measurement), so the result does not
+    depend on the load: the last estimate of every stamp equals the recorded one, bit for
+    bit."""
+    from glider_bag.reader import BagReader
     from glider_msgs.msg import GliderState
     from launch_nodes import NodeSpec
     bag = demo_run['bag']
@@ -189,11 +195,13 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         result = subprocess.run(
             [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/control/command',
              '--clock', '--rate', '1000', '--wait-for-subscribers',
-             '--lockstep', '/glider/estimate/state', '--lockstep-inputs', '/glider/sensors/*'],
+             '--lockstep', '/glider/estimate/state',
+             '--lockstep-inputs', *(f'/glider/sensors/{s}' for s in SENSORS)],
             capture_output=True, text=True, env=ros_env, timeout=240)
         assert result.returncode == 0, result.stderr
         assert 'lockstep timeouts' not in result.stdout, result.stdout
-        assert f'played {8 * STEPS} messages on 5 topics' in result.stdout
+        fixes = BagReader(bag).scan().topics['/glider/sensors/position_fix'].count
+        assert f'played {8 * STEPS + fixes} messages on 6 topics' in result.stdout
         wait_until(lambda: len(listener.messages) >= len(recorded), 30,
                    message=f'{len(listener.messages)} of {len(recorded)} estimates')
     finally:

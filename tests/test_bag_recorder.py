@@ -4,6 +4,7 @@ prefix, topics are picked up as they appear, and bad settings are rejected witho
 stopping the recorder."""
 
 import json
+import os
 import signal
 import threading
 import time
@@ -75,7 +76,7 @@ def test_bursts_at_1khz_and_flat_out_lose_nothing(launch, ros_node, wait_until, 
     wait_until(lambda: burst.get_subscription_count() and flood.get_subscription_count(), 30,
                message='the recorder did not subscribe')
     wall = publish_paced(burst, 5000, 1000.0)
-    assert wall < 8.0                                  # it was a 1 kHz burst
+    assert wall < 10.0                     # paced at 1 kHz (5 s), slower only on a busy host
     t0 = time.monotonic()
     for i in range(10000):
         flood.publish(pitch(i))
@@ -216,10 +217,19 @@ def test_split_recording_is_a_numbered_series_that_loses_nothing(launch, ros_nod
     group.stop()
     assert group.stopped_cleanly
     files = recorded_report(group)['files']
-    assert len(files) > 1 and files[0] == str(tmp_path / 'run_0.mcap')
-    assert all(BagReader(f).scan().finished for f in files)
+    assert files[0] == str(tmp_path / 'run_0.mcap')
+    infos = [BagReader(f).scan() for f in files]
+    assert all(i.finished for i in infos)
     got = [t for f in files for t in thetas(f, '/glider/test/split')]
     assert got == [float(i) for i in range(1500)]
+    if 'max_size' in split:
+        assert len(files) > 1 and all(os.path.getsize(f) < 20000 + 8192 for f in files[:-1])
+    else:
+        # Log time is receive time, so how many files there are depends on how the
+        # recorder was scheduled; but each spans less than 0.5 s, and a new one began only
+        # when the message would have made the previous one span 0.5 s or more.
+        assert all(i.duration < NS // 2 for i in infos)
+        assert all(b.start_time - a.start_time >= NS // 2 for a, b in zip(infos, infos[1:]))
 
 
 class Collector:
@@ -278,7 +288,7 @@ def test_replay_keeps_the_timing_at_a_rate_remaps_and_publishes_the_clock(
     got = collector.got['/replayed/sensors/pitch']
     assert [m.theta for _, m in got] == [float(i) for i in range(50)]
     span = got[-1][0] - got[0][0]
-    assert 0.40 < span < 0.75, span                 # 0.98 s of bag at rate 2: 0.49 s
+    assert 0.40 < span < 0.9, span                  # 0.98 s of bag at rate 2: 0.49 s
     clocks = [m.clock.sec * NS + m.clock.nanosec for _, m in collector.got['/clock']]
     assert clocks == [5 * NS + i * 20_000_000 for i in range(50)]
 

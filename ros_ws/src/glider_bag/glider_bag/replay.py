@@ -29,10 +29,11 @@ Options::
     --wait-timeout S       ... for at most S seconds, then play anyway (default 30)
     --qos-depth N          history depth of the publishers (default 1000)
     --lockstep TOPIC       play in lockstep with a node under test: by publish time, one
-                           stamp at a time, and before the next stamp wait until TOPIC has
-                           received one message per message of the stamp on the
-                           --lockstep-inputs topics (e.g. an observer's estimate per
-                           measurement); deterministic whatever the load
+                           stamp at a time (its other topics first, then its
+                           --lockstep-inputs), and before the next stamp wait until TOPIC
+                           has received one message per input message of the stamp (e.g. an
+                           observer's estimate per measurement); deterministic whatever the
+                           load
     --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
                            (default: every played topic)
     --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)
@@ -48,6 +49,7 @@ nothing readable.
 import argparse
 import fnmatch
 import importlib
+import itertools
 import math
 import sys
 import time
@@ -437,34 +439,45 @@ class Player:
         return True
 
     def _play_once(self, pubs):
+        rate = self.args.rate
+        self._start_wall, self._first_key, self._last_clock = time.monotonic(), None, None
+        self.answers = 0
+        if self.args.lockstep is None:
+            for key, msg in schedule(self.bags, pubs, self.args.order):
+                if not self._publish(pubs, key, msg, rate):
+                    return
+            return
+        # Lockstep: one stamp at a time; the stamp's other topics (commands, fixes: the
+        # context of its inputs) first, then its inputs; then wait for the answers.
+        expected = 0
+        for key, group in itertools.groupby(schedule(self.bags, pubs, 'publish'),
+                                            key=lambda item: item[0]):
+            group = [msg for _, msg in group]
+            inputs = [m for m in group if m.topic.topic in self.lockstep_inputs]
+            for msg in [m for m in group if m.topic.topic not in self.lockstep_inputs] + inputs:
+                if not self._publish(pubs, key, msg, rate):
+                    return
+            expected += len(inputs)
+            if inputs and not self._await_answers(expected):
+                return
+
+    def _publish(self, pubs, key, msg, rate):
+        """Publish ``msg`` at its time ``key`` (and /clock before it when asked); False
+        when shut down meanwhile."""
         from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock
 
-        rate = self.args.rate
-        lockstep = self.args.lockstep is not None
-        start_wall, first_key, last_clock = time.monotonic(), None, None
-        group_key, group_inputs = None, 0
-        self.answers = expected = 0
-        for key, msg in schedule(self.bags, pubs, self.args.order):
-            if lockstep and key != group_key:
-                expected += group_inputs
-                if group_inputs and not self._await_answers(expected):
-                    return
-                group_key, group_inputs = key, 0
-            if first_key is None:
-                first_key = key
-            if not self._pause_until(start_wall + (key - first_key) / NS / rate):
-                return
-            if self.clock_pub is not None and (last_clock is None or key > last_clock):
-                last_clock = key
-                self.clock_pub.publish(Clock(clock=Time(sec=key // NS, nanosec=key % NS)))
-            name = msg.topic.topic
-            pubs[name].publish(msg.data)
-            self.published[name] = self.published.get(name, 0) + 1
-            if lockstep and name in self.lockstep_inputs:
-                group_inputs += 1
-        if lockstep and group_inputs:
-            self._await_answers(expected + group_inputs)
+        if self._first_key is None:
+            self._first_key = key
+        if not self._pause_until(self._start_wall + (key - self._first_key) / NS / rate):
+            return False
+        if self.clock_pub is not None and (self._last_clock is None or key > self._last_clock):
+            self._last_clock = key
+            self.clock_pub.publish(Clock(clock=Time(sec=key // NS, nanosec=key % NS)))
+        name = msg.topic.topic
+        pubs[name].publish(msg.data)
+        self.published[name] = self.published.get(name, 0) + 1
+        return True
 
 
 if __name__ == '__main__':
