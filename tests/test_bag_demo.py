@@ -121,6 +121,15 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
                      '/glider/control/command': 4 * STEPS,
                      # published by the controller only on a set_glide_path request
                      '/glider/control/glide_path': 0})
+    # The GPS fix: once a second while the truth is within 0.5 m of the surface.
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        expected['/glider/sensors/position_fix'] = sum(
+            1 for _, _, _, m in reader.iter_decoded_messages(topics=['/glider/truth/state'])
+            if m.header.stamp.nanosec == 0 and m.z <= 0.5)
+    assert expected['/glider/sensors/position_fix'] >= 1
     for topic, n in expected.items():
         assert counts.pop(topic) == n, topic
     assert set(counts) == {'/glider/diagnostics'} and counts['/glider/diagnostics'] >= 1
@@ -177,7 +186,7 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
     """Only the sensor and command topics are played, in lockstep with the observer (one
     estimate per measurement), so the result does not depend on the load: the last
     estimate of every stamp equals the recorded one, bit for bit."""
-    from glider_msgs.msg import GliderState
+    from glider_msgs.msg import GliderState, PositionFix
     from launch_nodes import NodeSpec
     bag = demo_run['bag']
     recorded = bag_messages(bag, '/glider/estimate/state', GliderState)
@@ -189,11 +198,13 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         result = subprocess.run(
             [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/control/command',
              '--clock', '--rate', '1000', '--wait-for-subscribers',
-             '--lockstep', '/glider/estimate/state', '--lockstep-inputs', '/glider/sensors/*'],
+             '--lockstep', '/glider/estimate/state', '--lockstep-inputs',
+             *(f'/glider/sensors/{s}' for s in SENSORS)],      # a GPS fix is not answered
             capture_output=True, text=True, env=ros_env, timeout=240)
         assert result.returncode == 0, result.stderr
         assert 'lockstep timeouts' not in result.stdout, result.stdout
-        assert f'played {8 * STEPS} messages on 5 topics' in result.stdout
+        fixes = len(bag_messages(bag, '/glider/sensors/position_fix', PositionFix))
+        assert f'played {8 * STEPS + fixes} messages on 6 topics' in result.stdout
         wait_until(lambda: len(listener.messages) >= len(recorded), 30,
                    message=f'{len(listener.messages)} of {len(recorded)} estimates')
     finally:

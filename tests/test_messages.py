@@ -20,6 +20,7 @@ EXPECTED_MESSAGES = {
     'GlidePath': ['header', 'xi_d', 'v_d', 'rp3_d'],
     'GliderState': ['header', 'x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1',
                     'pp3', 'mb', 'covariance'],
+    'PositionFix': ['header', 'x', 'variance'],
 }
 EXPECTED_SERVICES = ['SetGlidePath']
 
