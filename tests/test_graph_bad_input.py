@@ -129,10 +129,11 @@ def test_bad_parameters_and_a_malformed_params_file(launch, tmp_path, ros_node, 
 
 
 def test_realtime_pacing_with_disturbances(launch, tmp_path):
-    """realtime pacing at 10x with a vertical current and a 20 % drag mismatch: the
-    simulator keeps the pace on its wall timer with the latest command."""
+    """realtime pacing at 4x with a vertical current and a 20 % drag mismatch: the
+    simulator keeps the pace on its wall timer with the latest command (4x leaves each
+    25 ms tick room on a loaded 2-core machine)."""
     specs = demo.specs(tmp_path, 4.0, 'estimate')
-    specs[0].args.extend(['-p', 'pacing:=realtime', '-p', 'realtime_factor:=10.0',
+    specs[0].args.extend(['-p', 'pacing:=realtime', '-p', 'realtime_factor:=4.0',
                           '-p', 'mismatch.K_D:=1.2', '-p', 'disturbance.current:=[0.0, 0.05]'])
     specs[1].args.extend(['-p', 'lockstep.wait_for_commands:=false'])
     group = launch(*specs, ns='/glider', sim_time=True)
@@ -141,7 +142,7 @@ def test_realtime_pacing_with_disturbances(launch, tmp_path):
     assert 'true vehicle differs from its file: K_D x1.2' in log
     assert 'realtime pacing' in log
     rtf = float(log.split('real-time factor ')[1].split(')')[0])
-    assert 8.0 < rtf < 10.5, log
+    assert 3.2 < rtf < 4.2, log
 
 
 def test_lockstep_waits_for_a_late_observer(launch, tmp_path):
