@@ -33,10 +33,10 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def config(package, name):
-    """Installed config file of a package (share/<package>/config/<name>)."""
+def config(package, name, folder='config'):
+    """Installed file of a package (share/<package>/<folder>/<name>)."""
     from ament_index_python.packages import get_package_share_directory
-    return str(Path(get_package_share_directory(package)) / 'config' / name)
+    return str(Path(get_package_share_directory(package)) / folder / name)
 
 
 def parse_args(argv):
@@ -110,7 +110,7 @@ def specs(out, duration, feedback, mission='section4', bag=True):
     if mission == 'sawtooth':
         nodes.append(launch_nodes.NodeSpec('glider_control', 'mission', [
             '--ros-args', '--params-file', config('glider_control', 'mission.yaml'),
-            '-p', f'plan_file:={config("glider_control", "sawtooth_plan.yaml")}']))
+            '-p', f'plan_file:={config("glider_control", "sawtooth_plan.yaml", "plans")}']))
     return nodes
 
 
