@@ -121,12 +121,17 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
                      '/glider/control/command': 4 * STEPS,
                      # published by the controller only on a set_glide_path request
                      '/glider/control/glide_path': 0})
+    # The GPS fix: once a second while the truth is within 0.5 m of the surface.
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        expected['/glider/sensors/position_fix'] = sum(
+            1 for _, _, _, m in reader.iter_decoded_messages(topics=['/glider/truth/state'])
+            if m.header.stamp.nanosec == 0 and m.z <= 0.5)
+    assert expected['/glider/sensors/position_fix'] >= 1
     for topic, n in expected.items():
         assert counts.pop(topic) == n, topic
-    # GPS fixes: once a second while the glider is within 0.5 m of the surface.
-    truth_z = {stamp(m): m.z for m in bag_messages(bag, '/glider/truth/state', GliderState)}
-    fixes = sum(1 for t, z in truth_z.items() if t % NS == 0 and z <= 0.5)
-    assert fixes >= 1 and counts.pop('/glider/sensors/position_fix') == fixes
     assert set(counts) == {'/glider/diagnostics'} and counts['/glider/diagnostics'] >= 1
     # The recorder's own account: everything it received was written.
     log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
@@ -178,12 +183,10 @@ class Listener:
 
 def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         demo_run, launch, ros_node, ros_env, wait_until):
-    """Only the sensor (measurements and GPS fixes) and command topics are played, in
-    lockstep with the observer (one estimate per measurement), so the result does not
-    depend on the load: the last estimate of every stamp equals the recorded one, bit for
-    bit."""
-    from glider_bag.reader import BagReader
-    from glider_msgs.msg import GliderState
+    """Only the sensor and command topics are played, in lockstep with the observer (one
+    estimate per measurement), so the result does not depend on the load: the last
+    estimate of every stamp equals the recorded one, bit for bit."""
+    from glider_msgs.msg import GliderState, PositionFix
     from launch_nodes import NodeSpec
     bag = demo_run['bag']
     recorded = bag_messages(bag, '/glider/estimate/state', GliderState)
@@ -195,12 +198,12 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         result = subprocess.run(
             [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/control/command',
              '--clock', '--rate', '1000', '--wait-for-subscribers',
-             '--lockstep', '/glider/estimate/state',
-             '--lockstep-inputs', *(f'/glider/sensors/{s}' for s in SENSORS)],
+             '--lockstep', '/glider/estimate/state', '--lockstep-inputs',
+             *(f'/glider/sensors/{s}' for s in SENSORS)],      # a GPS fix is not answered
             capture_output=True, text=True, env=ros_env, timeout=240)
         assert result.returncode == 0, result.stderr
         assert 'lockstep timeouts' not in result.stdout, result.stdout
-        fixes = BagReader(bag).scan().topics['/glider/sensors/position_fix'].count
+        fixes = len(bag_messages(bag, '/glider/sensors/position_fix', PositionFix))
         assert f'played {8 * STEPS + fixes} messages on 6 topics' in result.stdout
         wait_until(lambda: len(listener.messages) >= len(recorded), 30,
                    message=f'{len(listener.messages)} of {len(recorded)} estimates')
