@@ -14,6 +14,8 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
+from glider_ros.executor import make_executor
+
 
 class Rejections:
     """Counts rejected inputs by kind; logs the first ten of each kind, then the 100th,
@@ -155,6 +157,9 @@ def init(args=None):
 def spin(node_class, args=None):
     """Entry point body shared by the nodes: init, build, spin, clean shutdown.
 
+    The node spins with :func:`glider_ros.executor.make_executor` (the lean single-threaded
+    executor; ``GLIDER_EXECUTOR=rclpy`` for rclpy's own).
+
     Catches KeyboardInterrupt and ExternalShutdownException, runs the node's
     ``on_shutdown()`` if it has one, destroys the node and calls ``rclpy.try_shutdown()``.
     A callback ends the node with ``raise SystemExit(code)``.
@@ -165,7 +170,7 @@ def spin(node_class, args=None):
     code = 0
     try:
         node = node_class(startup_errors=errors)
-        rclpy.spin(node)
+        rclpy.spin(node, make_executor(node.context))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:
