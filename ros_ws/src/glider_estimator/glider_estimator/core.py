@@ -12,13 +12,17 @@ noise from the actuator errors (Van Loan's method).
 
 Measurements at the same stamp are fused as one batch in a fixed sensor order, whatever
 order they arrive in, so that the estimate after a stamp does not depend on arrival order.
+When they arrive in that order (as the simulator publishes them) each one is fused on top
+of the previous estimate, which is the same computation as fusing the batch again from the
+prior; otherwise the batch is fused again from the prior.
 """
 
 import math
 
 import numpy as np
 import scipy.linalg
-from filterpy.kalman import predict, update
+from filterpy.kalman import predict
+from numpy import dot, linalg
 
 from glider_dynamics import GliderModel, linearize_full
 from glider_dynamics.model import IX, N_STATE
@@ -31,6 +35,8 @@ SENSOR_STATES = {
     'ballast': ('mb',),
     'depth': ('z',),
 }
+_ORDER = {name: k for k, name in enumerate(SENSOR_STATES)}
+_INDEX = {name: [IX[n] for n in names] for name, names in SENSOR_STATES.items()}
 #: Default initial standard deviations [SI] about the glide equilibrium.
 DEFAULT_P0_STD = dict(x=1.0, z=10.0, theta=0.3, omega2=0.1, v1=0.1, v3=0.05, rp1=0.02,
                       rp3=0.02, pp1=0.2, pp3=0.1, mb=0.3)
@@ -108,6 +114,9 @@ class GlideObserver:
         self._inputs = [(self.t_ns, np.zeros(3))]
         self._batch_prior = None
         self._batch = {}
+        # The estimate is the prior with the batch fused in SENSOR_STATES order (so a
+        # sensor later in that order can be fused on top of it).
+        self._batch_fused = False
         self.set_glide(eq)
 
     # -- model --------------------------------------------------------------------------------
@@ -240,24 +249,43 @@ class GlideObserver:
             self.predict_to(t_ns)
             self._batch_prior = (t_ns, self._x.copy(), self._P.copy())
             self._batch = {}
+            self._batch_fused = True
+        if self._batch_fused and sensor not in self._batch \
+                and all(_ORDER[name] < _ORDER[sensor] for name in self._batch):
+            # In order: fusing it on top is what fusing the batch from the prior does.
+            self._batch[sensor] = (z, R)
+            self._fuse(sensor, z, R)
+            return
         self._batch[sensor] = (z, R)
         _, x, P = self._batch_prior
         self._x, self._P = x.copy(), P.copy()
         for name in SENSOR_STATES:
             if name in self._batch:
                 self._fuse(name, *self._batch[name])
+        self._batch_fused = True
 
     def _fuse(self, sensor, z, R):
+        """filterpy's ``update(x, P, z, diag(R), H)`` for the selection matrix H of the
+        sensor, with the products by H written as indexing (the same numbers: each is a
+        sum with one nonzero term) and every other operation as filterpy does it."""
         names = SENSOR_STATES[sensor]
-        H = np.zeros((len(names), N_STATE))
-        for row, name in enumerate(names):
-            H[row, IX[name]] = 1.0
+        idx = _INDEX[sensor]
         z = z.copy()
         if 'theta' in names:             # wrap the pitch innovation to (-pi, pi]
             k = names.index('theta')
             pred = self._x[IX['theta']]
             z[k] = pred + math.remainder(z[k] - pred, 2 * math.pi)
-        self._x, self._P = update(self._x, self._P, z, np.diag(R), H)
+        x, P = self._x, self._P
+        R = np.diag(R)
+        y = z - x[idx]                               # z - H x
+        S = P[np.ix_(idx, idx)] + R                  # H P H' + R
+        K = dot(P[:, idx], linalg.inv(S))            # P H' S^-1
+        x = x + dot(K, y)
+        KH = np.zeros((N_STATE, N_STATE))
+        KH[:, idx] = K                               # K H
+        I_KH = np.eye(N_STATE) - KH
+        self._x = x
+        self._P = dot(dot(I_KH, P), I_KH.T) + dot(dot(K, R), K.T)
 
     # -- outputs ------------------------------------------------------------------------------
     @property
@@ -280,6 +308,7 @@ class GlideObserver:
         if not (math.isfinite(x) and math.isfinite(variance) and variance > 0.0):
             raise ValueError('a position fix needs a finite x and a variance > 0')
         i = IX['x']
+        self._batch_fused = False        # the next same-stamp measurement fuses from the prior
         self._P[i, :] = 0.0
         self._P[:, i] = 0.0
         self._P[i, i] = variance
