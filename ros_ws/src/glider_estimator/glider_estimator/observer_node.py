@@ -4,7 +4,8 @@ Subscribes to sensors/{pitch,moving_mass,ballast,depth} (each one an update when
 arrives), control/command (the process input) and control/glide_path (re-linearizes the
 model); publishes estimate/state (GliderState with covariance) and estimate/velocity
 (TwistWithCovarianceStamped, body frame: linear.x = v1, linear.z = v3, angular.y = Omega2)
-after every update.
+after every update. ``state_noise`` (default none) adds white process noise per state for
+model uncertainty, e.g. on v1 and v3 when the hydrodynamic coefficients are uncertain.
 
 With ``lockstep.wait_for_commands`` (the estimate-feedback lockstep of the simulator) a
 measurement newer than the last estimate waits until the controller has answered every
@@ -22,7 +23,7 @@ from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from glider_dynamics import GliderError, load_vehicle, steady_glide
+from glider_dynamics import STATE_NAMES, GliderError, load_vehicle, steady_glide
 from glider_estimator.core import GlideObserver, LateMeasurementError
 from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
@@ -33,10 +34,15 @@ from glider_ros.qos import DATA_QOS, LATCHED_QOS
 NODE_NAME = 'observer'
 
 
-def _three_nonneg(value):
-    if len(value) != 3 or not all(math.isfinite(v) and v >= 0.0 for v in value):
-        return 'must be 3 finite numbers >= 0'
-    return None
+def _nonneg_list(n):
+    def check(value):
+        if len(value) != n or not all(math.isfinite(v) and v >= 0.0 for v in value):
+            return f'must be {n} finite numbers >= 0'
+        return None
+    return check
+
+
+_three_nonneg = _nonneg_list(3)
 
 
 class ObserverNode(Node):
@@ -56,6 +62,10 @@ class ObserverNode(Node):
                         'std of applied minus commanded (u1, u3, u4)', _three_nonneg)
         noise_period = p('noise_period', 0.1, 'hold period of the input errors [s]',
                          positive)
+        state_noise = p('state_noise', [0.0] * len(STATE_NAMES),
+                        'extra white process noise per state (x, z, theta, omega2, v1, v3, '
+                        'rp1, rp3, pp1, pp3, mb), a std growth [SI/sqrt(s)]: model '
+                        'uncertainty', _nonneg_list(len(STATE_NAMES)))
         model = p('model', 'linear', 'linear: KF on the linearization about the glide path; '
                   'extended: relinearized about the estimate at each prediction',
                   one_of('linear', 'extended'))
@@ -86,7 +96,7 @@ class ObserverNode(Node):
         x0 = eq.state(x=x0 if math.isfinite(x0) else 0.0)
         self.core = GlideObserver(self.vehicle, eq, input_noise=input_noise,
                                   noise_period=noise_period, x0=x0, p0_std={'x': x_std},
-                                  model=model)
+                                  model=model, state_noise=dict(zip(STATE_NAMES, state_noise)))
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(

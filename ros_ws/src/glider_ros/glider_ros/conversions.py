@@ -2,8 +2,13 @@
 
 Times are integer nanoseconds. States are the 11-entry arrays of glider_dynamics, in the
 field order of ``glider_msgs/GliderState``.
+
+They run for every message of the lockstep graph, so the arrays go into the messages in
+the forms the generated setters take without checking element by element (``array.array``
+for sequences, float64 numpy arrays for fixed-size arrays): the same values, cheaper.
 """
 
+import array
 import math
 
 import numpy as np
@@ -48,10 +53,12 @@ def _stamp(msg, t_ns, frame_id):
 def state_to_msg(s, t_ns, frame_id, covariance=None):
     """``GliderState`` of a state array; ``covariance`` (11 x 11) for an estimate."""
     msg = _stamp(GliderState(), t_ns, frame_id)
-    for name, value in zip(STATE_FIELDS, np.asarray(s, dtype=float)):
-        setattr(msg, name, float(value))
+    for name, value in zip(STATE_FIELDS, np.asarray(s, dtype=float).tolist()):
+        setattr(msg, name, value)
     if covariance is not None:
-        msg.covariance = np.asarray(covariance, dtype=float).reshape(-1).tolist()
+        cov = array.array('d')
+        cov.frombytes(np.ascontiguousarray(covariance, dtype=np.float64).tobytes())
+        msg.covariance = cov
     return msg
 
 
@@ -161,11 +168,11 @@ def velocity_to_msg(velocity, covariance, t_ns, frame_id):
     msg.twist.twist.linear.x = v1
     msg.twist.twist.linear.z = v3
     msg.twist.twist.angular.y = w
-    index = (0, 2, 4)          # linear.x, linear.z, angular.y in the 6 x 6 covariance
     cov = np.zeros((6, 6))
-    C = np.asarray(covariance, dtype=float)
-    for i, a in enumerate(index):
-        for j, b in enumerate(index):
-            cov[a, b] = C[i, j]
-    msg.twist.covariance = cov.reshape(-1).tolist()
+    cov[_TWIST_INDEX] = np.asarray(covariance, dtype=float)
+    msg.twist.covariance = cov.reshape(-1)
     return msg
+
+
+#: linear.x, linear.z, angular.y in the 6 x 6 twist covariance.
+_TWIST_INDEX = np.ix_((0, 2, 4), (0, 2, 4))

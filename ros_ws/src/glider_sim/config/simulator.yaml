@@ -8,6 +8,8 @@
     vehicle_file: ""              # empty: ROGUE, shipped with glider_dynamics
     pacing: lockstep              # lockstep | realtime
     realtime_factor: 1.0          # realtime pacing only
+    realtime:
+      wait_for_graph: false       # realtime pacing: start once the graph is ready
     step: 0.1                     # [s] command hold and sensor sampling grid
     substep: 0.02                 # [s] largest RK4 step
     duration: 120.0               # [s] simulated time; 0 runs until stopped

@@ -5,6 +5,7 @@ nonlinear model is integrated with RK4 at ``substep`` or finer, the command held
 kept as integer nanoseconds so that stamps are exact and runs are bit-for-bit repeatable.
 """
 
+import collections
 import dataclasses
 import math
 
@@ -215,3 +216,60 @@ class SimulatorCore:
         _, noise, rng = self.sensors[name]
         truth = np.array([self.state[IX[f]] for f in SENSOR_FIELDS[name]])
         return truth + rng.normal(0.0, 1.0, truth.shape) * noise, noise ** 2
+
+
+class ControlLatency:
+    """Wall time from the publication of each message that asks for a command to the arrival
+    of the command that answers it (the simulator's control-latency instrumentation).
+
+    Per stamp, the k-th answer is paired with the k-th message sent at that stamp: the
+    observer fuses the measurements of a stamp in the order they arrive and the controller
+    answers each estimate in turn, and an answer carries only the stamp. Stamps older than
+    the last ``keep_stamps`` are forgotten (their late answers count as ``unpaired``).
+    """
+
+    def __init__(self, keep_stamps=64, max_samples=1_000_000):
+        self._sent = collections.OrderedDict()     # t_ns -> [publish wall time ns, ...]
+        self._answered = {}                        # t_ns -> answers heard
+        self._keep = int(keep_stamps)
+        self._max = int(max_samples)
+        self.samples_ns = []
+        self.unpaired = 0
+
+    def sent(self, t_ns, wall_ns):
+        """A message stamped ``t_ns`` that asks for an answer was published at ``wall_ns``."""
+        times = self._sent.get(t_ns)
+        if times is None:
+            self._sent[t_ns] = [wall_ns]
+            self._answered[t_ns] = 0
+            while len(self._sent) > self._keep:
+                old, _ = self._sent.popitem(last=False)
+                del self._answered[old]
+        else:
+            times.append(wall_ns)
+
+    def answered(self, t_ns, wall_ns):
+        """An answer stamped ``t_ns`` arrived at ``wall_ns``; returns its latency [ns] or
+        None when it answers nothing sent (recently)."""
+        times = self._sent.get(t_ns)
+        k = self._answered.get(t_ns, 0)
+        if times is None or k >= len(times):
+            self.unpaired += 1
+            return None
+        self._answered[t_ns] = k + 1
+        latency = wall_ns - times[k]
+        if len(self.samples_ns) < self._max:
+            self.samples_ns.append(latency)
+        return latency
+
+    def summary(self, last=None):
+        """``{n, p50, p90, p99, max, mean}`` in milliseconds (of the last ``last`` samples
+        when given), plus ``unpaired``; only ``n`` and ``unpaired`` without samples."""
+        samples = self.samples_ns[-last:] if last else self.samples_ns
+        out = {'n': len(samples), 'unpaired': self.unpaired}
+        if samples:
+            ms = np.asarray(samples, dtype=float) / 1e6
+            p50, p90, p99 = np.percentile(ms, [50.0, 90.0, 99.0])
+            out.update(p50=float(p50), p90=float(p90), p99=float(p99), max=float(ms.max()),
+                       mean=float(ms.mean()))
+        return out

@@ -12,9 +12,20 @@ waits for as many commands stamped t as it published measurements at t and holds
 (computed from all of them); with ``truth`` it waits for the one answer to truth/state.
 The first step waits until the graph is ready; a controller that stops answering is
 reported after ``lockstep.stall_timeout`` seconds. Pacing ``realtime`` steps on a wall
-timer, ``realtime_factor`` times faster than real time, with the latest command.
+timer, ``realtime_factor`` times faster than real time, with the latest command, from the
+start (or, with ``realtime.wait_for_graph``, once the graph is ready).
+
+Control latency (from 10 steps after the graph is ready; in realtime pacing without
+``realtime.wait_for_graph`` from 2 s after, once the peers caught up): the wall time
+from the publication of each message that asks for a command (a sensor message, or
+truth/state with ``feedback: truth``) to the arrival of the command answering it (see
+glider_sim.core.ControlLatency). Its percentiles are in the diagnostics
+(``latency_p50_ms``, ``latency_p99_ms`` of the last 10000 cycles) and, at the end of a run
+with a ``duration``, in the final log line and in one line
+``finished: {json}`` on stdout (simulated and wall time, real-time factor, latency).
 """
 
+import json
 import math
 import sys
 import time
@@ -34,7 +45,8 @@ from glider_ros.conversions import (
 from glider_ros.node_tools import (
     Parameters, Rejections, non_negative, one_of, positive, spin)
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
-from glider_sim.core import NS, SensorConfig, SimConfigError, SimulatorCore
+from glider_sim.core import (
+    NS, ControlLatency, SensorConfig, SimConfigError, SimulatorCore)
 
 NODE_NAME = 'simulator'
 #: Default rate [Hz] and noise standard deviation [SI] of each sensor.
@@ -44,6 +56,10 @@ DEFAULT_SENSORS = {
     'ballast': (10.0, [1e-3]),
     'depth': (10.0, [0.01]),
 }
+#: Steps after the graph is ready before the control latency is measured.
+LATENCY_WARMUP = 10
+#: Wall time after the graph is ready before it is measured in realtime pacing [s].
+LATENCY_WARMUP_WALL = 2.0
 MISMATCH = {'K_D': ('K_D0', 'K_D'), 'K_L': ('K_L0', 'K_L'), 'K_M': ('K_M0', 'K_M'),
             'added_mass': ('m_f1', 'm_f3')}
 
@@ -72,6 +88,8 @@ class SimulatorNode(Node):
         self.pacing = p('pacing', 'lockstep', 'lockstep or realtime',
                         one_of('lockstep', 'realtime'))
         self.realtime_factor = p('realtime_factor', 1.0, 'realtime pacing speed-up', positive)
+        self.realtime_wait = p('realtime.wait_for_graph', False,
+                               'realtime pacing: start once the graph is ready (as lockstep)')
         step = p('step', 0.1, 'step [s]: command hold and sensor sampling grid', positive)
         substep = p('substep', 0.02, 'largest RK4 step [s]', positive)
         self.duration = p('duration', 0.0, 'simulated time to run [s] (0: forever)',
@@ -138,6 +156,11 @@ class SimulatorNode(Node):
         self._stalled = False
         self.stalls = 0
         self._t_start = None
+        self.latency = ControlLatency()
+        # Latency is measured from LATENCY_WARMUP steps after the graph is ready, in realtime
+        # pacing from LATENCY_WARMUP_WALL seconds after (it starts at once, and the peers
+        # first catch up with what was sent before they were there).
+        self._latency_from = None
         if self.pacing == 'lockstep':
             self._poll = self.create_timer(0.01, self.on_poll, clock=self._wall)
         else:
@@ -223,6 +246,7 @@ class SimulatorNode(Node):
             if self.graph_ready():
                 self._started = True
                 self._t_start = now
+                self._latency_from = self.core.k + LATENCY_WARMUP
                 self.get_logger().info('graph ready: lockstep starts')
                 self.publish_step()
             return
@@ -248,12 +272,22 @@ class SimulatorNode(Node):
         t_ns = core.t_ns
         self.clock_pub.publish(ClockMsg(clock=ns_to_time(t_ns)))
         due = core.sensors_due()
+        by_estimate = self.feedback == 'estimate'
+        latency = self.latency if self._latency_from is not None \
+            and core.k >= self._latency_from else None
+        if latency and self.pacing == 'realtime' and time.monotonic() < self._latency_wall:
+            latency = None
         for name in due:
             values, variances = core.measure(name)
             frame = self.world_frame if name == 'depth' else self.body_frame
-            self.sensor_pubs[name].publish(
-                measurement_to_msg(name, values, variances, t_ns, frame))
-        self.truth_pub.publish(state_to_msg(core.state, t_ns, self.world_frame))
+            msg = measurement_to_msg(name, values, variances, t_ns, frame)
+            if by_estimate and latency:
+                latency.sent(t_ns, time.monotonic_ns())
+            self.sensor_pubs[name].publish(msg)
+        msg = state_to_msg(core.state, t_ns, self.world_frame)
+        if not by_estimate and latency:
+            latency.sent(t_ns, time.monotonic_ns())
+        self.truth_pub.publish(msg)
         self._expected = len(due) if self.feedback == 'estimate' else 1
         self._answers = 0
         self._step_wall = time.monotonic()
@@ -283,15 +317,32 @@ class SimulatorNode(Node):
         self.publish_diagnostics()
         for pub in list(self.sensor_pubs.values()) + [self.truth_pub]:
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        lat = self.latency.summary()
+        lat_text = (f'; control latency p50 {lat["p50"]:.3f} ms, p99 {lat["p99"]:.3f} ms over '
+                    f'{lat["n"]} cycles' if lat['n'] else '')
         self.get_logger().info(
             f'finished {self.core.t:.1f} s of simulated time in {wall:.2f} s wall '
             f'(real-time factor {rtf:.1f}); saturation steps {dict(self.core.saturation_counts)}'
-            f'; rejected inputs {dict(self.rejections.counts)}')
+            f'; rejected inputs {dict(self.rejections.counts)}{lat_text}')
+        print('finished: ' + json.dumps({
+            't_end': self.core.t, 'steps': self.core.k, 'wall_s': wall, 'real_time_factor': rtf,
+            'pacing': self.pacing, 'realtime_factor': self.realtime_factor,
+            'feedback': self.feedback, 'latency_ms': lat, 'stalls': self.stalls,
+            'saturation_steps': dict(self.core.saturation_counts),
+            'rejected': dict(self.rejections.counts)}), flush=True)
         raise SystemExit(0)
 
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_tick(self):
+        if self._latency_from is None and self.graph_ready():
+            self._latency_from = self.core.k + LATENCY_WARMUP
+            self._latency_wall = time.monotonic() + (
+                0.0 if self.realtime_wait else LATENCY_WARMUP_WALL)
+            if self.realtime_wait:
+                self.get_logger().info('graph ready: realtime pacing starts')
         if self._t_start is None:
+            if self.realtime_wait and self._latency_from is None:
+                return
             self._t_start = time.monotonic()
             self.publish_step()
             return
@@ -300,6 +351,7 @@ class SimulatorNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
     def on_command(self, msg):
+        arrival = time.monotonic_ns()
         try:
             t_ns, u = msg_to_command(msg)
         except BadMessageError as exc:
@@ -311,6 +363,7 @@ class SimulatorNode(Node):
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{self.reject_factor:g} x the limits)')
             return
+        self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
             self.core.set_command(u)
             return
@@ -333,6 +386,11 @@ class SimulatorNode(Node):
         values.update({f'saturated_steps.{k}': str(v) for k, v in
                        self.core.saturation_counts.items()})
         values.update({f'rejected.{k}': str(v) for k, v in self.rejections.counts.items()})
+        lat = self.latency.summary(last=10000)
+        if lat['n']:
+            values.update({'latency_p50_ms': f'{lat["p50"]:.3f}',
+                           'latency_p99_ms': f'{lat["p99"]:.3f}',
+                           'latency_samples': str(lat['n'])})
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = ns_to_time(self.core.t_ns)
