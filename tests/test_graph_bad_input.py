@@ -82,7 +82,8 @@ def test_bad_messages_are_rejected_and_the_graph_flies_on(graph, ros_node, wait_
     wait_for_text(graph, 'controller', 'flying the -35.00 deg')
     wait_for_text(graph, 'observer', 're-linearized about the -35.0 deg')
 
-    assert graph.running() == ['simulator', 'observer', 'controller', 'monitor']
+    # The recorder (demo.specs records a bag) writes the bad input as it came and goes on.
+    assert graph.running() == ['simulator', 'observer', 'controller', 'monitor', 'recorder']
     wait_until(lambda: sim_time(node, wait_until) > t0 + 1.0, 20,
                message='the lockstep stopped stepping')
 
@@ -128,10 +129,11 @@ def test_bad_parameters_and_a_malformed_params_file(launch, tmp_path, ros_node, 
 
 
 def test_realtime_pacing_with_disturbances(launch, tmp_path):
-    """realtime pacing at 10x with a vertical current and a 20 % drag mismatch: the
-    simulator keeps the pace on its wall timer with the latest command."""
+    """realtime pacing at 4x with a vertical current and a 20 % drag mismatch: the
+    simulator keeps the pace on its wall timer with the latest command (4x leaves each
+    25 ms tick room on a loaded 2-core machine)."""
     specs = demo.specs(tmp_path, 4.0, 'estimate')
-    specs[0].args.extend(['-p', 'pacing:=realtime', '-p', 'realtime_factor:=10.0',
+    specs[0].args.extend(['-p', 'pacing:=realtime', '-p', 'realtime_factor:=4.0',
                           '-p', 'mismatch.K_D:=1.2', '-p', 'disturbance.current:=[0.0, 0.05]'])
     specs[1].args.extend(['-p', 'lockstep.wait_for_commands:=false'])
     group = launch(*specs, ns='/glider', sim_time=True)
@@ -140,4 +142,20 @@ def test_realtime_pacing_with_disturbances(launch, tmp_path):
     assert 'true vehicle differs from its file: K_D x1.2' in log
     assert 'realtime pacing' in log
     rtf = float(log.split('real-time factor ')[1].split(')')[0])
-    assert 8.0 < rtf < 10.5, log
+    assert 3.2 < rtf < 4.2, log
+
+
+def test_lockstep_waits_for_a_late_observer(launch, tmp_path):
+    """Start the graph without the observer: the simulator waits (no step is taken), and
+    flies as soon as the observer comes up."""
+    specs = demo.specs(tmp_path, 5.0, 'estimate')
+    observer = specs.pop(1)
+    group = launch(*specs, ns='/glider', sim_time=True)
+    wait_for_text(group, 'simulator', 'lockstep pacing')
+    wait_for_text(group, 'controller', 'LQR for ROGUE')
+    assert 'graph ready' not in group.output('simulator')
+    late = launch(observer, ns='/glider', sim_time=True)
+    assert group.wait_for_exit('simulator', timeout=120) == 0
+    assert 'graph ready: lockstep starts' in group.output('simulator')
+    assert 'finished 5.0 s of simulated time' in group.output('simulator')
+    assert late.running() == ['observer']

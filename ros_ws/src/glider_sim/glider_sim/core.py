@@ -28,6 +28,14 @@ class SimConfigError(ValueError):
     """A simulator setting is invalid (the message names it)."""
 
 
+class PlantDivergedError(ArithmeticError):
+    """The simulated state left the finite numbers or the model's range of speeds."""
+
+
+#: Speed through the water beyond which the glider model is meaningless [m/s].
+MAX_SPEED = 20.0
+
+
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """One sensor: its sample rate [Hz] (0 disables it) and noise standard deviations
@@ -95,11 +103,14 @@ class SimulatorCore:
     actuator_bias, actuator_noise : tuple of float
         Bias and standard deviation, held over each step, added to the applied
         ``(u1, u3, u4)`` [N, N, kg/s].
+    position_fix : tuple of float
+        ``(rate [Hz], noise std [m], max_depth [m])`` of the GPS fix of x, available only
+        at depths down to ``max_depth``; rate 0 disables it.
     """
 
     def __init__(self, vehicle, s0, step=0.1, substep=0.02, sensors=(), seed=0,
                  current=(0.0, 0.0), actuator_bias=(0.0, 0.0, 0.0),
-                 actuator_noise=(0.0, 0.0, 0.0)):
+                 actuator_noise=(0.0, 0.0, 0.0), position_fix=(0.0, 1.0, 0.5)):
         if not (math.isfinite(step) and step > 0.0):
             raise SimConfigError(f'step must be > 0 s (got {step})')
         if not (math.isfinite(substep) and substep > 0.0):
@@ -121,8 +132,13 @@ class SimulatorCore:
         self.command = np.zeros(3)
         self.bias = np.asarray(actuator_bias, dtype=float)
         self.noise = np.asarray(actuator_noise, dtype=float)
-        seeds = np.random.SeedSequence(seed).spawn(len(SENSOR_FIELDS) + 1)
+        seeds = np.random.SeedSequence(seed).spawn(len(SENSOR_FIELDS) + 2)
         self._actuator_rng = np.random.default_rng(seeds[0])
+        rate, std, depth = (float(v) for v in position_fix)
+        if not (math.isfinite(std) and std > 0.0 and math.isfinite(depth)):
+            raise SimConfigError('position_fix: noise must be > 0 and max_depth finite')
+        self._fix = (period_in_steps(rate, self.step_ns, 'position_fix'), std, depth,
+                     np.random.default_rng(seeds[-1]))
         self.sensors = {}
         for cfg in sensors:
             if cfg.name not in SENSOR_FIELDS:
@@ -182,17 +198,27 @@ class SimulatorCore:
         a1, a3, a4 = float(applied[0]), float(applied[1]), float(applied[2])
         rk4 = self.model._rk4
         vehicle = self.vehicle
-        for _ in range(self.n_sub):
-            mb = state[IX['mb']]
-            u4 = a4
-            if (mb >= lim.mb_max and a4 > 0.0) or (mb <= lim.mb_min and a4 < 0.0):
-                u4 = 0.0
-                if 'mb' not in hit:
-                    hit.append('mb')
-            state, stops = apply_limits_list(vehicle, rk4(state, a1, a3, u4, h))
-            if stops:
-                hit.extend(name for name in stops if name not in hit)
-        self.state = np.array(state)
+        try:
+            for _ in range(self.n_sub):
+                mb = state[IX['mb']]
+                u4 = a4
+                if (mb >= lim.mb_max and a4 > 0.0) or (mb <= lim.mb_min and a4 < 0.0):
+                    u4 = 0.0
+                    if 'mb' not in hit:
+                        hit.append('mb')
+                state, stops = apply_limits_list(vehicle, rk4(state, a1, a3, u4, h))
+                if stops:
+                    hit.extend(name for name in stops if name not in hit)
+        except (ValueError, OverflowError) as exc:      # math.sin(inf) and the like
+            raise PlantDivergedError(
+                f'the simulated glider left the model at t = {self.t:.2f} s ({exc})') from exc
+        state = np.array(state)
+        speed = math.hypot(state[IX['v1']], state[IX['v3']])
+        if not (np.all(np.isfinite(state)) and speed < MAX_SPEED):
+            raise PlantDivergedError(
+                f'the simulated glider left the model at t = {(self.k + 1) * h * self.n_sub:.2f}'
+                f' s (speed {speed:.3g} m/s, state finite: {bool(np.all(np.isfinite(state)))})')
+        self.state = state
         self.k += 1
         for name in hit:
             self.saturation_counts[name] += 1
@@ -216,6 +242,14 @@ class SimulatorCore:
         _, noise, rng = self.sensors[name]
         truth = np.array([self.state[IX[f]] for f in SENSOR_FIELDS[name]])
         return truth + rng.normal(0.0, 1.0, truth.shape) * noise, noise ** 2
+
+    def position_fix(self):
+        """A GPS fix ``(x [m], variance [m^2])`` if one is due now and the vehicle is
+        shallow enough, else None."""
+        period, std, max_depth, rng = self._fix
+        if not period or self.k % period or self.state[IX['z']] > max_depth:
+            return None
+        return self.state[IX['x']] + rng.normal() * std, std * std
 
 
 class ControlLatency:
