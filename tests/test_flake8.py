@@ -15,7 +15,7 @@ def test_flake8_config_is_99_columns():
 
 def test_flake8_clean():
     result = subprocess.run(
-        [sys.executable, '-m', 'flake8', 'ros_ws/src', 'scripts', 'tests/conftest.py',
+        [sys.executable, '-m', 'flake8', 'ros_ws/src', 'scripts', 'bench', 'tests/conftest.py',
          'tests/ros_testing.py', 'tests/nodes'],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, f'flake8 found problems:\n{result.stdout}{result.stderr}'

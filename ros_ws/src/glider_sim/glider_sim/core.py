@@ -268,6 +268,7 @@ class ControlLatency:
         self._keep = int(keep_stamps)
         self._max = int(max_samples)
         self.samples_ns = []
+        self.samples_k = []                        # the answer's rank in its stamp (0, 1, ...)
         self.unpaired = 0
 
     def sent(self, t_ns, wall_ns):
@@ -294,11 +295,13 @@ class ControlLatency:
         latency = wall_ns - times[k]
         if len(self.samples_ns) < self._max:
             self.samples_ns.append(latency)
+            self.samples_k.append(k)
         return latency
 
     def summary(self, last=None):
         """``{n, p50, p90, p99, max, mean}`` in milliseconds (of the last ``last`` samples
-        when given), plus ``unpaired``; only ``n`` and ``unpaired`` without samples."""
+        when given), plus ``unpaired`` and ``by_rank``: ``[{n, p50, p99}, ...]`` for the
+        first, second, ... answer of a stamp; only ``n`` and ``unpaired`` without samples."""
         samples = self.samples_ns[-last:] if last else self.samples_ns
         out = {'n': len(samples), 'unpaired': self.unpaired}
         if samples:
@@ -306,4 +309,12 @@ class ControlLatency:
             p50, p90, p99 = np.percentile(ms, [50.0, 90.0, 99.0])
             out.update(p50=float(p50), p90=float(p90), p99=float(p99), max=float(ms.max()),
                        mean=float(ms.mean()))
+            ranks = np.asarray(self.samples_k[-last:] if last else self.samples_k)
+            out['by_rank'] = []
+            for k in range(int(ranks.max()) + 1):
+                sel = ms[ranks == k]
+                if len(sel):
+                    q50, q99 = np.percentile(sel, [50.0, 99.0])
+                    out['by_rank'].append({'n': int(len(sel)), 'p50': float(q50),
+                                           'p99': float(q99)})
         return out
