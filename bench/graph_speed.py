@@ -4,8 +4,9 @@ Simulator, observer, controller and (when glider_bag is built) the MCAP recorder
 separate processes, started with the launcher under /glider on simulated time with their
 shipped configs (the demo's, without the monitor), on a DDS domain of their own. The
 simulator flies the section IV experiment in lockstep at its 0.1 s step (10 Hz sensors and
-control; per step: /clock, four sensor messages and truth/state from the simulator, four
-estimates and four velocities from the observer, four commands from the controller).
+control; per step: /clock, four sensor messages, lockstep/step and truth/state from the
+simulator, one estimate and one velocity from the observer, one command from the
+controller).
 Real-time factor = simulated seconds / wall seconds from the start of the lockstep (the
 simulator's own measure; process start-up and discovery are not counted).
 
@@ -31,15 +32,15 @@ BASELINE_DURATION = {'full': 600.0}
 PINGPONG = {'full': (5000, ('lean', 'rclpy')), 'quick': (3000, ('lean',)),
             'smoke': (200, ('lean',))}
 PINGPONG_SCRIPT = REPO / 'bench' / 'nodes' / 'pingpong.py'
-#: Message operations per step (estimate feedback, no recorder): 18 publications (the
-#: simulator's /clock, 4 sensors and truth; the observer's 4 estimates and 4 velocities; the
-#: controller's 4 commands) and 18 deliveries to the nodes' callbacks (the observer takes 4
-#: sensors, 4 commands and /clock; the controller 4 estimates and /clock; the simulator 4
-#: commands).
-MESSAGE_PAIRS_PER_STEP = 18
+#: Message operations per step (estimate feedback, no recorder): 10 publications (the
+#: simulator's /clock, 4 sensors, lockstep/step and truth; the observer's estimate and
+#: velocity; the controller's command) and 11 deliveries to the nodes' callbacks (the
+#: observer takes 4 sensors, the step, the command and /clock; the controller the estimate
+#: and /clock; the simulator the command).
+MESSAGE_PAIRS_PER_STEP = 10
 #: Messages per step on the topics, as the nodes publish them (estimate feedback).
-MESSAGES_PER_STEP = {'/clock': 1, 'sensors/*': 4, 'truth/state': 1, 'estimate/state': 4,
-                     'estimate/velocity': 4, 'control/command': 4}
+MESSAGES_PER_STEP = {'/clock': 1, 'sensors/*': 4, 'lockstep/step': 1, 'truth/state': 1,
+                     'estimate/state': 1, 'estimate/velocity': 1, 'control/command': 1}
 
 
 def _summary(runs, duration):
@@ -150,8 +151,13 @@ def run(mode):
                     if 'rclpy' in floor else '')))
     rows.append(('graph: messaging floor per step', f'{floor_ms:.2f} ms CPU',
                  f'{MESSAGE_PAIRS_PER_STEP} messages x {lean["cpu_us_per_message"]:.0f} us = '
-                 f'{100 * floor_ms / total_cpu:.0f} % of the graph\'s CPU per step; over 2 '
-                 f'cores at best {200.0 / floor_ms:.0f}x real time before any computation'))
+                 f'{100 * floor_ms / total_cpu:.0f} % of the graph\'s CPU per step'))
+    # The lockstep runs the nodes one after another (simulator -> observer -> controller ->
+    # simulator), so a step takes at least the sum of their CPU per step.
+    details['serial_bound_rtf'] = 100.0 / total_cpu
+    rows.append(('graph: serial bound (no recorder)', fmt(100.0 / total_cpu),
+                 f'real-time factor if a step took just the nodes\' {total_cpu:.2f} ms of CPU '
+                 f'one after another (measured {s["ms_per_step"]:.2f} ms per step)'))
     notes = [f'graph: median of {repeats} runs per configuration, interleaved; real-time '
              'factor from the start of the lockstep to the end (start-up not counted).']
     if duration < 3600:

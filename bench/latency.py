@@ -6,9 +6,10 @@ times faster than real time (a 0.1 s step every 0.1 / factor s), publishing the 
 each step and taking the latest command, without waiting (``realtime.wait_for_graph``: its
 clock starts once the observer and controller are connected). The simulator measures, for
 every sensor message, the wall time from just before its publication to the arrival (callback
-entry) of the command computed from it (the k-th command stamped t answers the k-th sensor
-message published at t: see glider_sim.core.ControlLatency), and reports the percentiles at
-the end of the run. One cycle = one sensor message and its command; four per step.
+entry) of the command computed from it (the observer publishes one estimate per step, from
+all four sensor messages, and the command stamped t answers every sensor message published
+at t: see glider_sim.core.ControlLatency), and reports the percentiles at the end of the
+run. One cycle = one sensor message and its command; four per step.
 
 The controller stays on standby (``enable_time`` beyond the run): it answers every estimate
 with a command as always, but the zero command, so the plant glides open loop on its
@@ -73,7 +74,7 @@ def run(mode):
         rows.append(('latency: p50 / p99 by the sensor\'s rank in its step',
                      ' '.join(f'{b["p50"]:.2f}' for b in by_rank) + ' ms',
                      'p99 ' + ' '.join(f'{b["p99"]:.2f}' for b in by_rank) + ' ms (1st..4th '
-                     'sensor: the 4th waits for the observer to fuse the three before it)'))
+                     'sensor: the 1st also waits for the other three to be sent and fused)'))
     notes = [f'latency: median over {repeats} run(s) of the per-run percentiles; each run has '
              f'>= {cycles} cycles (sensor message -> command), realtime pacing at '
              f'{REALTIME_FACTOR:g}x real time.']

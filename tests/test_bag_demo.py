@@ -88,7 +88,7 @@ def test_rosbags_decodes_every_message_of_every_topic_from_the_stored_schemas(de
     assert types['/glider/sensors/pitch'] == 'glider_msgs/msg/Pitch'
     assert types['/glider/estimate/velocity'] == 'geometry_msgs/msg/TwistWithCovarianceStamped'
     assert types['/clock'] == 'rosgraph_msgs/msg/Clock'
-    assert counts['/glider/truth/state'] == STEPS and sum(counts.values()) > 20000
+    assert counts['/glider/truth/state'] == STEPS and sum(counts.values()) > 10 * STEPS
     profile = qos['/glider/sensors/pitch'][0]
     assert (profile.reliability.name, profile.durability.name) == ('RELIABLE', 'TRANSIENT_LOCAL')
     assert qos['/clock'][0].durability.name == 'VOLATILE'
@@ -106,9 +106,9 @@ def test_mcap_ros2_decodes_every_message(demo_run):
 
 
 def test_bag_holds_every_message_the_graph_published(demo_run):
-    """4 sensors x 1201 steps, the truth and /clock once per step, one estimate (state and
-    velocity) per measurement and one command per estimate: all in the bag, and agreeing
-    with what the monitor recorded."""
+    """4 sensors x 1201 steps; the lockstep step, the truth and /clock once per step; one
+    estimate (state and velocity) per step and one command per estimate: all in the bag, and
+    agreeing with what the monitor recorded."""
     from glider_bag.reader import BagReader
     from glider_msgs.msg import GliderState
     bag = demo_run['bag']
@@ -117,8 +117,9 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     counts = {name: t.count for name, t in info.topics.items()}
     expected = {f'/glider/sensors/{s}': STEPS for s in SENSORS}
     expected.update({'/glider/truth/state': STEPS, '/clock': STEPS,
-                     '/glider/estimate/state': 4 * STEPS, '/glider/estimate/velocity': 4 * STEPS,
-                     '/glider/control/command': 4 * STEPS,
+                     '/glider/lockstep/step': STEPS,
+                     '/glider/estimate/state': STEPS, '/glider/estimate/velocity': STEPS,
+                     '/glider/control/command': STEPS,
                      # published by the controller only on a set_glide_path request
                      '/glider/control/glide_path': 0})
     # The GPS fix: once a second while the truth is within 0.5 m of the surface.
@@ -137,7 +138,7 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
     report = json.loads([x for x in log.splitlines() if x.startswith('recorded: ')][-1][10:])
     assert all(c['received'] == c['written'] for c in report['topics'].values())
-    assert report['topics']['/glider/estimate/state']['written'] == 4 * STEPS
+    assert report['topics']['/glider/estimate/state']['written'] == STEPS
     # Against the monitor: one row per truth stamp, the last estimate of each stamp.
     with open(demo_run['out'] / 'trajectory.csv', newline='') as stream:
         rows = list(csv.DictReader(stream))
@@ -183,9 +184,9 @@ class Listener:
 
 def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         demo_run, launch, ros_node, ros_env, wait_until):
-    """Only the sensor and command topics are played, in lockstep with the observer (one
-    estimate per measurement), so the result does not depend on the load: the last
-    estimate of every stamp equals the recorded one, bit for bit."""
+    """Only the sensor, lockstep-step and command topics are played, in lockstep with the
+    observer (one estimate per step message), so the result does not depend on the load:
+    every estimate equals the recorded one, bit for bit and in order."""
     from glider_msgs.msg import GliderState, PositionFix
     from launch_nodes import NodeSpec
     bag = demo_run['bag']
@@ -196,31 +197,25 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         ns='/glider', sim_time=True)
     try:
         result = subprocess.run(
-            [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/control/command',
-             '--clock', '--rate', '1000', '--wait-for-subscribers',
+            [str(REPLAY), str(bag), '--topics', '/glider/sensors/*', '/glider/lockstep/step',
+             '/glider/control/command', '--clock', '--rate', '1000', '--wait-for-subscribers',
              '--lockstep', '/glider/estimate/state', '--lockstep-inputs',
-             *(f'/glider/sensors/{s}' for s in SENSORS)],      # a GPS fix is not answered
+             '/glider/lockstep/step'],
             capture_output=True, text=True, env=ros_env, timeout=240)
         assert result.returncode == 0, result.stderr
         assert 'lockstep timeouts' not in result.stdout, result.stdout
         fixes = len(bag_messages(bag, '/glider/sensors/position_fix', PositionFix))
-        assert f'played {8 * STEPS + fixes} messages on 6 topics' in result.stdout
+        assert f'played {6 * STEPS + fixes} messages on 7 topics' in result.stdout
         wait_until(lambda: len(listener.messages) >= len(recorded), 30,
                    message=f'{len(listener.messages)} of {len(recorded)} estimates')
     finally:
         listener.stop()
     replayed = listener.messages
-    assert len(replayed) == len(recorded) == 4 * STEPS
-    last_recorded = {stamp(m): state_values(m) for m in recorded}
-    last_replayed = {stamp(m): state_values(m) for m in replayed}
-    assert set(last_replayed) == set(last_recorded)
-    different = [t for t in last_recorded if last_replayed[t] != last_recorded[t]]
+    assert len(replayed) == len(recorded) == STEPS
+    assert [stamp(m) for m in replayed] == [stamp(m) for m in recorded]
+    different = [stamp(a) for a, b in zip(recorded, replayed)
+                 if state_values(a) != state_values(b)]
     assert not different, f'{len(different)} stamps differ, first at {different[0] / NS} s'
-    in_order = sum(stamp(a) == stamp(b) and state_values(a) == state_values(b)
-                   for a, b in zip(recorded, replayed))
-    print(f'last estimate of all {len(last_recorded)} stamps equal; {in_order} of '
-          f'{len(recorded)} estimates equal in order (same-stamp intermediates follow the '
-          'arrival order)')
     assert 'rejected' not in group.output('observer')
 
 

@@ -112,7 +112,7 @@ def experiment(tmp_path_factory, request):
         '-p', 'lockstep.ready_topics:=[estimate/state, truth/state, estimate/velocity]'])
     deadline = time.monotonic() + 10
     n_expected = sum(1 for _ in open(out / 'trajectory.csv')) - 1
-    while len(listener.velocity) < 4 * (n_expected - 1) and time.monotonic() < deadline:
+    while len(listener.velocity) < n_expected - 1 and time.monotonic() < deadline:
         time.sleep(0.05)
     listener.stop()
     yield dict(out=out, wall=wall, code=code, listener=listener,
@@ -216,8 +216,8 @@ def test_an_outside_node_gets_the_estimated_velocity(experiment):
     velocity = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m
                 for m in listener.velocity}
     states = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in listener.state}
-    # One estimate per sensor update: four sensors at 10 Hz.
-    assert len(listener.velocity) == len(listener.state) >= 4 * 1200
+    # One estimate per step (10 Hz), after the step's four sensor updates.
+    assert len(listener.velocity) == len(listener.state) >= 1200
     assert set(velocity) == set(states)
     for stamp in list(states)[::97]:
         v, s = velocity[stamp], states[stamp]

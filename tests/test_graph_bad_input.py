@@ -159,3 +159,21 @@ def test_lockstep_waits_for_a_late_observer(launch, tmp_path):
     assert 'graph ready: lockstep starts' in group.output('simulator')
     assert 'finished 5.0 s of simulated time' in group.output('simulator')
     assert late.running() == ['observer']
+
+
+def test_an_observer_publishing_per_measurement_is_rejected_and_counted(launch, tmp_path):
+    """An observer without ``lockstep.wait_for_commands`` publishes an estimate per
+    measurement, so the controller answers a step four times: the simulator steps on the
+    first command, rejects and counts the rest, and the run completes."""
+    import json
+    specs = demo.specs(tmp_path, 5.0, 'estimate', bag=False)
+    specs[1].args.extend(['-p', 'lockstep.wait_for_commands:=false'])
+    group = launch(*specs, ns='/glider', sim_time=True)
+    assert group.wait_for_exit('simulator', timeout=120) == 0
+    log = group.output('simulator')
+    assert 'rejected extra command (#1): a second command stamped' in log
+    assert 'lockstep.wait_for_commands' in log
+    finished = json.loads(log.split('finished: ', 1)[1].splitlines()[0])
+    assert finished['t_end'] == pytest.approx(5.0)
+    # At most three extra answers a step; late ones, for a step already left, are ignored.
+    assert 0 < finished['rejected']['extra command'] <= 3 * finished['steps']

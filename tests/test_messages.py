@@ -21,6 +21,7 @@ EXPECTED_MESSAGES = {
     'GliderState': ['header', 'x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1',
                     'pp3', 'mb', 'covariance'],
     'PositionFix': ['header', 'x', 'variance'],
+    'StepMeasurements': ['header', 'measurements'],
 }
 EXPECTED_SERVICES = ['SetGlidePath']
 
@@ -96,10 +97,10 @@ def test_every_type_round_trips_between_two_launched_processes(launch, samples):
     messages, services = samples.interfaces()
     for name in messages + services:
         assert f'msg_check: OK {name}' in out
-    assert 'msg_check: all 8 message types and 1 service(s) round-tripped' in out
+    assert 'msg_check: all 9 message types and 1 service(s) round-tripped' in out
     assert group.processes['msg_echo'].returncode is None, 'msg_echo died'
     assert group.stop() is True
-    assert 'echoing 8 message types' in group.output('msg_echo')
+    assert 'echoing 9 message types' in group.output('msg_echo')
 
 
 def test_messages_work_after_sourcing_only_install_setup_bash(

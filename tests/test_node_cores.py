@@ -267,21 +267,23 @@ def test_transition_flies_the_pure_model_from_dive_to_climb():
 
 
 # -- control latency instrumentation ----------------------------------------------------------
-def test_control_latency_pairs_answers_in_order_per_stamp():
+def test_control_latency_one_answer_answers_every_message_of_its_stamp():
     from glider_sim.core import ControlLatency
     lat = ControlLatency(keep_stamps=2)
     lat.sent(100, 1_000_000)
     lat.sent(100, 1_500_000)
-    assert lat.answered(100, 3_000_000) == 2_000_000        # the first message's answer
-    assert lat.answered(100, 3_500_000) == 2_000_000        # the second's
-    assert lat.answered(100, 4_000_000) is None             # nothing left to answer
+    assert lat.answered(100, 3_000_000) == 2_000_000        # from the first message
+    assert lat.samples_ns == [2_000_000, 1_500_000] and lat.samples_k == [0, 1]
+    assert lat.answered(100, 3_500_000) is None             # a second answer: nothing left
+    lat.sent(100, 3_600_000)                                # too late: already answered
+    assert lat.answered(100, 4_000_000) is None
     lat.sent(200, 5_000_000)
     lat.sent(300, 6_000_000)                                # stamp 100 is forgotten
     assert lat.answered(100, 7_000_000) is None
     assert lat.answered(300, 7_000_000) == 1_000_000
     summary = lat.summary()
-    assert summary['n'] == 3 and summary['unpaired'] == 2
-    assert summary['p50'] == pytest.approx(2.0) and summary['max'] == pytest.approx(2.0)
+    assert summary['n'] == 3 and summary['unpaired'] == 3
+    assert summary['p50'] == pytest.approx(1.5) and summary['max'] == pytest.approx(2.0)
     assert lat.summary(last=1)['p99'] == pytest.approx(1.0)
-    assert [r['n'] for r in summary['by_rank']] == [2, 1]     # two first answers, one second
+    assert [r['n'] for r in summary['by_rank']] == [2, 1]     # two first messages, one second
     assert ControlLatency().summary() == {'n': 0, 'unpaired': 0}

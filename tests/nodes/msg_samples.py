@@ -55,6 +55,8 @@ def fill(msg, seed):
         elif ftype == 'sequence<double>':
             n = COVARIANCE_SIZE if field == 'covariance' else 5
             setattr(msg, field, [value + i / 7.0 for i in range(n)])
+        elif ftype in ('uint32', 'int32', 'uint64', 'int64'):
+            setattr(msg, field, 7 + k + int(seed))
         elif ftype == 'boolean':
             setattr(msg, field, True)
         elif ftype == 'string':

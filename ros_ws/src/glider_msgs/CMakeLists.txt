@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GlidePath.msg"
   "msg/GliderState.msg"
   "msg/PositionFix.msg"
+  "msg/StepMeasurements.msg"
   "srv/SetGlidePath.srv"
   DEPENDENCIES std_msgs
 )

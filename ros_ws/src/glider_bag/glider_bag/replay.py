@@ -32,8 +32,8 @@ Options::
                            stamp at a time (its other topics first, then its
                            --lockstep-inputs), and before the next stamp wait until TOPIC
                            has received one message per input message of the stamp (e.g. an
-                           observer's estimate per measurement); deterministic whatever the
-                           load
+                           observer's estimate per lockstep/step message); deterministic
+                           whatever the load
     --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
                            (default: every played topic)
     --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)

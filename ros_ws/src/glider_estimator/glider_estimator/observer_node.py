@@ -4,12 +4,16 @@ Subscribes to sensors/{pitch,moving_mass,ballast,depth} (each one an update when
 arrives), control/command (the process input) and control/glide_path (re-linearizes the
 model); publishes estimate/state (GliderState with covariance) and estimate/velocity
 (TwistWithCovarianceStamped, body frame: linear.x = v1, linear.z = v3, angular.y = Omega2)
-after every update. ``state_noise`` (default none) adds white process noise per state for
-model uncertainty, e.g. on v1 and v3 when the hydrodynamic coefficients are uncertain.
+after every update, or in lockstep once per step. ``state_noise`` (default none) adds white
+process noise per state for model uncertainty, e.g. on v1 and v3 when the hydrodynamic
+coefficients are uncertain.
 
-With ``lockstep.wait_for_commands`` (the estimate-feedback lockstep of the simulator) a
-measurement newer than the last estimate waits until the controller has answered every
-estimate of that stamp, so that the prediction always uses the command the plant got.
+With ``lockstep.wait_for_commands`` (the estimate-feedback lockstep of the simulator) the
+observer publishes one estimate per step: once it has fused as many measurements stamped t
+as the simulator's lockstep/step message for t announces (in whatever order the sensor
+topics deliver them), or after ``lockstep.wait_timeout`` with what it has. A measurement
+newer than the last estimate waits until the controller has answered it, so that the
+prediction always uses the command the plant got.
 """
 
 import math
@@ -19,7 +23,8 @@ from collections import Counter, deque
 
 import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
-from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState, PositionFix
+from glider_msgs.msg import (
+    ActuatorCommand, GlidePath, GliderState, PositionFix, StepMeasurements)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -112,11 +117,16 @@ class ObserverNode(Node):
             GlidePath, 'control/glide_path', self.on_glide_path, LATCHED_QOS)
         self.fix_sub = self.create_subscription(
             PositionFix, 'sensors/position_fix', self.on_position_fix, DATA_QOS)
+        self.step_sub = (self.create_subscription(
+            StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS) if self.wait else None)
         self._fixes = []
         self.updates = 0
         self.fixes_applied = 0
         self._published = Counter()     # estimates published per stamp
         self._answered = Counter()      # commands heard per stamp
+        self._fused = Counter()         # measurements fused per stamp (lockstep)
+        self._announced = {}            # measurements of a stamp, per the simulator
+        self._pending = None            # (stamp, wall time) fused but not yet published
         self._queue = deque()
         self._queued_since = None
         self._last_stamp = None
@@ -149,7 +159,8 @@ class ObserverNode(Node):
 
     def _must_wait(self, t_ns):
         last = self._last_stamp
-        return last is not None and t_ns > last and self._answered[last] < self._published[last]
+        return last is not None and t_ns > last and (
+            self._pending is not None or self._answered[last] < self._published[last])
 
     def _drain(self, force=False):
         while self._queue and (force or not self._must_wait(self._queue[0][1][0])):
@@ -158,6 +169,8 @@ class ObserverNode(Node):
         self._queued_since = time.monotonic() if self._queue else None
 
     def _fuse(self, sensor, t_ns, values, variances):
+        if self._pending is not None and t_ns > self._pending[0]:
+            self._publish(self._pending[0], incomplete=True)
         if self._fixes and (self._last_stamp is None or t_ns > self._last_stamp):
             self._apply_fixes(t_ns)
         try:
@@ -169,11 +182,45 @@ class ObserverNode(Node):
             self.rejections.reject('measurement', str(exc))
             return
         self.updates += 1
-        self._published[t_ns] += 1
         if self._last_stamp is not None and t_ns != self._last_stamp:
-            self._published.pop(self._last_stamp, None)
-            self._answered = Counter({k: v for k, v in self._answered.items() if k >= t_ns})
+            self._forget_before(t_ns)
         self._last_stamp = t_ns
+        if not self.wait:
+            self._publish(t_ns)
+            return
+        self._fused[t_ns] += 1
+        self._pending = self._pending or (t_ns, time.monotonic())
+        self._publish_if_complete(t_ns)
+
+    def _forget_before(self, t_ns):
+        self._published.pop(self._last_stamp, None)
+        self._answered = Counter({k: v for k, v in self._answered.items() if k >= t_ns})
+        self._fused = Counter({k: v for k, v in self._fused.items() if k >= t_ns})
+        self._announced = {k: v for k, v in self._announced.items() if k >= t_ns}
+
+    def on_step(self, msg):
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._last_stamp is not None and t_ns < self._last_stamp:
+            self.rejections.reject('lockstep step', f'step at {t_ns / 1e9:.3f} s is older '
+                                                    'than the estimate')
+            return
+        self._announced[t_ns] = int(msg.measurements)
+        self._publish_if_complete(t_ns)
+
+    def _publish_if_complete(self, t_ns):
+        if self._pending is not None and self._pending[0] == t_ns \
+                and self._fused[t_ns] >= self._announced.get(t_ns, math.inf):
+            self._publish(t_ns)
+
+    def _publish(self, t_ns, incomplete=False):
+        """Publish the estimate of stamp ``t_ns`` (the current one)."""
+        if incomplete:
+            self.rejections.reject(
+                'missing measurement', f'{self._fused[t_ns]} of '
+                f'{self._announced.get(t_ns, "?")} measurements at {t_ns / 1e9:.3f} s: '
+                'publishing the estimate without the rest')
+        self._pending = None
+        self._published[t_ns] += 1
         x, P = self.core.x, self.core.P
         self.state_pub.publish(state_to_msg(x, t_ns, self.world_frame, P))
         v, Pv = self.core.velocity()
@@ -242,6 +289,8 @@ class ObserverNode(Node):
                                    f'{v:.3f} m/s glide')
 
     def on_timer(self):
+        if self._pending and time.monotonic() - self._pending[1] > self.wait_timeout:
+            self._publish(self._pending[0], incomplete=True)
         if self._queue and time.monotonic() - self._queued_since > self.wait_timeout:
             self.rejections.reject(
                 'missing command', f'no command for the estimate at '

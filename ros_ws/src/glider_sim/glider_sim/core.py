@@ -256,19 +256,20 @@ class ControlLatency:
     """Wall time from the publication of each message that asks for a command to the arrival
     of the command that answers it (the simulator's control-latency instrumentation).
 
-    Per stamp, the k-th answer is paired with the k-th message sent at that stamp: the
-    observer fuses the measurements of a stamp in the order they arrive and the controller
-    answers each estimate in turn, and an answer carries only the stamp. Stamps older than
-    the last ``keep_stamps`` are forgotten (their late answers count as ``unpaired``).
+    The first answer stamped t answers every message sent stamped t: in lockstep the
+    observer publishes one estimate per step, from all of the step's sensor messages, and
+    the controller answers it with one command (an answer carries only the stamp). So a
+    step with four sensor messages gives four samples, one per message, ranked in the
+    order they were sent. Later answers of the same stamp, and answers of stamps older
+    than the last ``keep_stamps``, count as ``unpaired``.
     """
 
     def __init__(self, keep_stamps=64, max_samples=1_000_000):
         self._sent = collections.OrderedDict()     # t_ns -> [publish wall time ns, ...]
-        self._answered = {}                        # t_ns -> answers heard
         self._keep = int(keep_stamps)
         self._max = int(max_samples)
         self.samples_ns = []
-        self.samples_k = []                        # the answer's rank in its stamp (0, 1, ...)
+        self.samples_k = []                        # the message's rank in its stamp (0, 1, ...)
         self.unpaired = 0
 
     def sent(self, t_ns, wall_ns):
@@ -276,32 +277,29 @@ class ControlLatency:
         times = self._sent.get(t_ns)
         if times is None:
             self._sent[t_ns] = [wall_ns]
-            self._answered[t_ns] = 0
             while len(self._sent) > self._keep:
-                old, _ = self._sent.popitem(last=False)
-                del self._answered[old]
-        else:
+                self._sent.popitem(last=False)
+        elif times:
             times.append(wall_ns)
 
     def answered(self, t_ns, wall_ns):
-        """An answer stamped ``t_ns`` arrived at ``wall_ns``; returns its latency [ns] or
-        None when it answers nothing sent (recently)."""
+        """An answer stamped ``t_ns`` arrived at ``wall_ns``; returns the latency [ns] of the
+        first message it answers, or None when it answers nothing sent (recently)."""
         times = self._sent.get(t_ns)
-        k = self._answered.get(t_ns, 0)
-        if times is None or k >= len(times):
+        if not times:
             self.unpaired += 1
             return None
-        self._answered[t_ns] = k + 1
-        latency = wall_ns - times[k]
-        if len(self.samples_ns) < self._max:
-            self.samples_ns.append(latency)
-            self.samples_k.append(k)
-        return latency
+        self._sent[t_ns] = []                      # answered: later ones are unpaired
+        for k, sent in enumerate(times):
+            if len(self.samples_ns) < self._max:
+                self.samples_ns.append(wall_ns - sent)
+                self.samples_k.append(k)
+        return wall_ns - times[0]
 
     def summary(self, last=None):
         """``{n, p50, p90, p99, max, mean}`` in milliseconds (of the last ``last`` samples
         when given), plus ``unpaired`` and ``by_rank``: ``[{n, p50, p99}, ...]`` for the
-        first, second, ... answer of a stamp; only ``n`` and ``unpaired`` without samples."""
+        first, second, ... message of a stamp; only ``n`` and ``unpaired`` without samples."""
         samples = self.samples_ns[-last:] if last else self.samples_ns
         out = {'n': len(samples), 'unpaired': self.unpaired}
         if samples:

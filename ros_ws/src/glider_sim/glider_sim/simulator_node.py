@@ -5,11 +5,13 @@ publishes /clock, the sensors (each at its own rate, with Gaussian noise) and th
 truth, and takes ``control/command``.
 
 Pacing ``lockstep`` (default): at each step t the simulator publishes /clock = t, the
-sensors due at t and truth/state, then waits for the commands that answer them before it
-integrates to t + step. With ``lockstep.feedback: estimate`` the observer publishes one
-estimate per measurement and the controller one command per estimate, so the simulator
-waits for as many commands stamped t as it published measurements at t and holds the last
-(computed from all of them); with ``truth`` it waits for the one answer to truth/state.
+sensors due at t, lockstep/step (how many sensor messages it published at t) and
+truth/state, then waits for the command that answers them before it integrates to
+t + step. With ``lockstep.feedback: estimate`` the observer (``lockstep.wait_for_commands``)
+publishes one estimate per step, once it has fused the step's measurements, and the
+controller answers it with one command stamped t; with ``truth`` the simulator waits for
+the one answer to truth/state. A second command stamped t is rejected (counted as an
+``extra command``: an observer that publishes per measurement is misconfigured here).
 The first step waits until the graph is ready; a controller that stops answering is
 reported after ``lockstep.stall_timeout`` seconds. Pacing ``realtime`` steps on a wall
 timer, ``realtime_factor`` times faster than real time, with the latest command, from the
@@ -33,7 +35,7 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from glider_msgs.msg import ActuatorCommand, GliderState, PositionFix
+from glider_msgs.msg import ActuatorCommand, GliderState, PositionFix, StepMeasurements
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -145,6 +147,7 @@ class SimulatorNode(Node):
         self.sensor_pubs = {name: self.create_publisher(cls, f'sensors/{name}', DATA_QOS)
                             for name, (cls, _, _) in SENSOR_MESSAGES.items()}
         self.fix_pub = self.create_publisher(PositionFix, 'sensors/position_fix', DATA_QOS)
+        self.step_pub = self.create_publisher(StepMeasurements, 'lockstep/step', DATA_QOS)
         self.truth_pub = self.create_publisher(GliderState, 'truth/state', DATA_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
@@ -154,6 +157,7 @@ class SimulatorNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._expected = 0
         self._answers = 0
+        self._answered_stamp = None
         self._waiting = False
         self._started = False
         self._step_wall = time.monotonic()
@@ -289,6 +293,10 @@ class SimulatorNode(Node):
             if by_estimate and latency:
                 latency.sent(t_ns, time.monotonic_ns())
             self.sensor_pubs[name].publish(msg)
+        if by_estimate and due:
+            step = StepMeasurements(measurements=len(due))
+            step.header.stamp = ns_to_time(t_ns)
+            self.step_pub.publish(step)
         fix = core.position_fix()
         if fix is not None:
             msg = PositionFix(x=float(fix[0]), variance=float(fix[1]))
@@ -298,7 +306,7 @@ class SimulatorNode(Node):
         if not by_estimate and latency:
             latency.sent(t_ns, time.monotonic_ns())
         self.truth_pub.publish(msg)
-        self._expected = len(due) if self.feedback == 'estimate' else 1
+        self._expected = (1 if due else 0) if by_estimate else 1
         self._answers = 0
         self._step_wall = time.monotonic()
         self._waiting = self.pacing == 'lockstep' and self._expected > 0 and not final
@@ -382,11 +390,17 @@ class SimulatorNode(Node):
         if self.pacing == 'realtime':
             self.core.set_command(u)
             return
+        if t_ns == self._answered_stamp and self.pacing == 'lockstep':
+            self.rejections.reject('extra command', f'a second command stamped '
+                                   f'{t_ns / NS:.3f} s: one per step is expected (does the '
+                                   'observer run with lockstep.wait_for_commands?)')
+            return
         if not self._waiting or t_ns != self.core.t_ns:
             return          # an answer to an earlier step, or to nothing we asked
         self.core.set_command(u)
         self._answers += 1
         if self._answers >= self._expected:
+            self._answered_stamp = t_ns
             self.finish_step()
 
     # -- diagnostics --------------------------------------------------------------------------
