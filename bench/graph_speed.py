@@ -152,12 +152,14 @@ def run(mode):
     rows.append(('graph: messaging floor per step', f'{floor_ms:.2f} ms CPU',
                  f'{MESSAGE_PAIRS_PER_STEP} messages x {lean["cpu_us_per_message"]:.0f} us = '
                  f'{100 * floor_ms / total_cpu:.0f} % of the graph\'s CPU per step'))
-    # The lockstep runs the nodes one after another (simulator -> observer -> controller ->
-    # simulator), so a step takes at least the sum of their CPU per step.
-    details['serial_bound_rtf'] = 100.0 / total_cpu
-    rows.append(('graph: serial bound (no recorder)', fmt(100.0 / total_cpu),
-                 f'real-time factor if a step took just the nodes\' {total_cpu:.2f} ms of CPU '
-                 f'one after another (measured {s["ms_per_step"]:.2f} ms per step)'))
+    # Each step is a chain of three deliveries, one after another: sensors to the observer,
+    # the estimate to the controller, the command to the simulator.
+    chain_ms = 3 * lean['us_per_round_trip'] / 2 / 1e3
+    details['chain_floor_ms'] = chain_ms
+    rows.append(('graph: lockstep chain floor per step', f'{chain_ms:.2f} ms',
+                 f'3 one-way deliveries (simulator -> observer -> controller -> simulator) x '
+                 f'{lean["us_per_round_trip"] / 2:.0f} us: at most {100.0 / chain_ms:.0f}x real '
+                 'time before any work or the step\'s other messages'))
     notes = [f'graph: median of {repeats} runs per configuration, interleaved; real-time '
              'factor from the start of the lockstep to the end (start-up not counted).']
     if duration < 3600:
