@@ -296,10 +296,16 @@ def test_cli_escalates_to_sigterm_for_a_child_ignoring_sigint(cli):
     assert not pid_alive(pid)
 
 
-def test_cli_finished_command_stops_the_rest_and_succeeds(cli):
-    launch = cli('glider_sim', 'simulator', '+', '--cmd', 'true')
-    assert launch.wait(timeout=30) == 0, launch.details()
-    assert '[launch] true finished (exit code 0)' in launch.output
+def test_cli_finished_command_stops_the_rest_and_succeeds(cli, tmp_path):
+    # The command finishes once the simulator is up: a SIGINT to a Python process that is
+    # still importing ends it with a KeyboardInterrupt traceback (exit 1), which is not a
+    # clean stop and not what this test is about.
+    up = f"until grep -q 'lockstep pacing' {tmp_path / 'logs' / 'simulator.log'} 2>/dev/null; " \
+        'do sleep 0.05; done'
+    launch = cli('glider_sim', 'simulator', '+', '--cmd', 'bash', '-c', up)
+    assert launch.wait(timeout=60) == 0, launch.details()
+    assert '[launch] bash finished (exit code 0)' in launch.output
+    assert 'simulator stopped (exit code 0)' in launch.output
 
 
 def test_cli_runs_ros2_run_when_a_ros2_cli_is_on_path(cli, ros_env, ros_node, tmp_path):

@@ -44,7 +44,8 @@ def test_message_fields_and_types(samples, name):
     assert list(fields) == EXPECTED_MESSAGES[name]
     assert fields['header'] == 'std_msgs/Header'
     for field in EXPECTED_MESSAGES[name][1:]:
-        expected = 'sequence<double>' if field == 'covariance' else 'double'
+        expected = {'covariance': 'sequence<double>', 'measurements': 'uint32'}.get(
+            field, 'double')
         assert fields[field] == expected, field
 
 

@@ -4,7 +4,8 @@ Data topics (sensors, state, estimate, command) are reliable and transient-local
 deep history: a lockstep step is never lost to a late discovery, a subscriber that falls
 behind for a while (up to the depth) loses nothing, and a subscriber with the default QoS
 (reliable, volatile) is compatible. Recording subscribers queue deeper still. The glide
-path is latched (depth 1).
+path is latched (depth 1). /clock is volatile, with a deep history too, so that a recorder
+that falls behind the lockstep for a while still gets every tick.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -18,7 +19,7 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE)
 
 RECORDING_QOS = QoSProfile(
