@@ -148,3 +148,31 @@ def test_executor_choice(monkeypatch, rclpy_context):
     monkeypatch.setenv(EXECUTOR_ENV, 'fancy')
     with pytest.raises(ValueError, match='lean or rclpy'):
         make_executor(context)
+
+
+def test_qos_events_are_served_though_polled_less_often(lean, ros_node, wait_until):
+    """An incompatible QoS (a best-effort publisher, a reliable subscription) reaches the
+    subscription's event callback: the event handlers join the wait set only every
+    EVENT_PERIOD, but their events wait until taken."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int32
+
+    from glider_ros.executor import EVENT_PERIOD
+    assert 0.0 < EVENT_PERIOD <= 0.5
+    node, executor = lean
+    incompatible = []
+    node.create_subscription(
+        Int32, 'lean_qos', lambda m: None, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible.append))
+    spinner = Spinner(executor)
+    try:
+        other = ros_node()
+        other.create_publisher(Int32, 'lean_qos', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        wait_until(lambda: incompatible, 10, message='no incompatible-QoS event')
+        assert incompatible[0].total_count >= 1
+    finally:
+        spinner.stop()
+    assert spinner.error is None

@@ -18,7 +18,12 @@ callbacks in turn, SIGINT and ``rclpy.shutdown`` end the spin with
   is called in place; services, clients, node guard conditions and waitables (QoS event
   handlers) go through rclpy's own handlers (``Task``), as they are rare;
 * after one wait every ready entity is served once, in rclpy's order (waitables, then per
-  node timers, subscriptions, guard conditions, clients, services).
+  node timers, subscriptions, guard conditions, clients, services);
+* QoS event handlers (incompatible QoS, lost messages, matched: a waitable per publisher
+  and subscription, which cost some microseconds of Python each to add to a wait set and
+  check) join the wait set at most every ``EVENT_PERIOD`` seconds of wall time. Their
+  events stay pending until taken, so none is lost: a warning about an incompatible peer
+  comes at most that much later (or at the executor's next wake-up after that).
 
 Set ``GLIDER_EXECUTOR=rclpy`` to spin the nodes with rclpy's ``SingleThreadedExecutor``
 instead (the benchmarks compare both).
@@ -26,12 +31,16 @@ instead (the benchmarks compare both).
 
 import inspect
 import os
+import time
 
+from rclpy.event_handler import EventHandler
 from rclpy.executors import (
     ExternalShutdownException, SingleThreadedExecutor, TimeoutObject, timeout_sec_to_nsec)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
+#: Wall time between two polls of the QoS event handlers [s].
+EVENT_PERIOD = 0.1
 #: Environment variable that selects the executor of :func:`make_executor`.
 EXECUTOR_ENV = 'GLIDER_EXECUTOR'
 
@@ -61,6 +70,8 @@ class _Entities:
             self.services.extend((node, s) for s in node.services)
             self.guards.extend((node, g) for g in node.guards)
             self.waitables.extend((node, w) for w in node.waitables)
+        self.events = [(n, w) for n, w in self.waitables if isinstance(w, EventHandler)]
+        self.others = [(n, w) for n, w in self.waitables if not isinstance(w, EventHandler)]
         events = 0
         extra_subs = extra_guards = extra_timers = extra_clients = extra_services = 0
         for _, waitable in self.waitables:
@@ -89,6 +100,7 @@ class LeanExecutor(SingleThreadedExecutor):
         self._entities = None
         self._wait_set = None
         self._wait_set_counts = None
+        self._events_next = 0.0
 
     def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False):
         if self._is_shutdown:
@@ -123,7 +135,11 @@ class LeanExecutor(SingleThreadedExecutor):
             ws.add_guard_condition(gc.handle)
         ws.add_guard_condition(guard.handle)
         ws.add_guard_condition(sigint.handle)
-        for _, waitable in ent.waitables:
+        now = time.monotonic()
+        events = ent.events and now >= self._events_next
+        if events:
+            self._events_next = now + EVENT_PERIOD
+        for _, waitable in (ent.waitables if events else ent.others):
             waitable.add_to_wait_set(ws)
 
         ws.wait(timeout_nsec)
@@ -138,7 +154,7 @@ class LeanExecutor(SingleThreadedExecutor):
         for _, gc in ent.guards:
             if gc.handle.pointer in guards_ready:
                 gc._executor_triggered = True
-        for node, waitable in ent.waitables:
+        for node, waitable in (ent.waitables if events else ent.others):
             if waitable.is_ready(ws):
                 self._run_handler(waitable, node, self._take_waitable)
 
