@@ -8,8 +8,9 @@ import scipy.linalg
 
 from glider_dynamics import (
     IX, PAPER_Q, PAPER_R, PAPER_STATE_NAMES, DimensionError, GliderModel, GliderModel1DOF,
-    Vehicle, c2d, ctrb_rank, design_lqr, dlqr, linearize, linearize_1dof, linearize_full,
-    lqr, obsv_rank, output_matrix, paper_glides, paper_state, rogue, steady_glide)
+    Vehicle, c2d, ctrb_rank, design_integral_lqr, design_lqr, dlqr, integral_output_matrix,
+    integral_outputs, linearize, linearize_1dof, linearize_full, lqr, obsv_rank,
+    output_matrix, paper_glides, paper_state, rogue, steady_glide)
 from glider_dynamics.linearization import PAPER_STATE_NAMES_1DOF, pbh_uncontrollable_modes
 
 from test_dynamics_model import assert_close_relative, numerical_jacobian
@@ -176,6 +177,58 @@ def test_discrete_lqr_and_its_limit():
     assert np.allclose(Kd, Kd_design)
     gaps = [np.max(np.abs(design_lqr(v, eq, period=T)[0] - K)) for T in (0.2, 0.05, 0.0125)]
     assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 0.05 * np.max(np.abs(K))
+
+
+@pytest.mark.parametrize('glide', GLIDES)
+def test_integral_outputs_are_linearized_right(glide):
+    """The analytic output matrix of the integral action against central differences of
+    the nonlinear outputs (V - V_d, r_p3 - r_p3d) in the paper's coordinates."""
+    eq = paper_glides(rogue())[glide]
+    s0 = eq.state()
+    assert np.allclose(integral_outputs(s0, eq), 0.0, atol=1e-12)
+    full = [None] + [IX[name] for name in PAPER_STATE_NAMES[1:]]
+    J = np.zeros((2, 10))
+    for j, i in enumerate(full):
+        if i is None:
+            continue                    # z' does not enter the outputs
+        h = 1e-6
+        plus, minus = s0.copy(), s0.copy()
+        plus[i] += h
+        minus[i] -= h
+        J[:, j] = (integral_outputs(plus, eq) - integral_outputs(minus, eq)) / (2 * h)
+    assert np.allclose(integral_output_matrix(eq), J, atol=1e-8)
+
+
+def test_integral_lqr_stabilizes_and_removes_steady_offsets():
+    """The augmented design is stabilizing, continuous and sampled, and its integrals null
+    the speed and r_p3 offsets that a constant disturbance leaves with the paper's LQR."""
+    v = rogue()
+    eq = paper_glides(v)[-30]
+    K, S, E = design_integral_lqr(v, eq, Qi=(1.0, 1.0))
+    assert K.shape == (3, 12) and np.all(E.real < 0)
+    A, B = linearize(v, eq)
+    C = integral_output_matrix(eq)
+    Aa = np.block([[A, np.zeros((10, 2))], [C, np.zeros((2, 2))]])
+    Ba = np.vstack([B, np.zeros((2, 3))])
+    assert np.allclose(np.sort_complex(E), np.sort_complex(np.linalg.eigvals(Aa - Ba @ K)))
+    T = 0.1
+    Kd, _, Ed = design_integral_lqr(v, eq, Qi=(1.0, 1.0), period=T)
+    assert np.all(np.abs(Ed) < 1)
+    F, G = c2d(A, B, T)
+    # A constant disturbance w of the sampled plant (a force on the hull: rates of v1, v3
+    # and Omega2 off, as with a mismatched vehicle), and the steady state of each loop.
+    w = np.zeros(10)
+    w[[2, 3, 4]] = np.array([0.02, 0.01, -0.01]) * T
+    Kp, _, _ = design_lqr(v, eq, period=T)
+    x_p = np.linalg.solve(np.eye(10) - F + G @ Kp, w)
+    M = np.block([[np.eye(10) - F + G @ Kd[:, :10], G @ Kd[:, 10:]],
+                  [-T * C, np.zeros((2, 2))]])
+    x_i = np.linalg.solve(M, np.concatenate([w, np.zeros(2)]))[:10]
+    assert np.max(np.abs(C @ x_p)) > 1e-3                  # the paper's LQR: an offset
+    assert np.max(np.abs(C @ x_i)) < 1e-12                 # integral action: none
+    for bad in ((0.0, 1.0), (1.0, math.inf), (1.0,)):
+        with pytest.raises(ValueError, match='Qi'):
+            design_integral_lqr(v, eq, Qi=bad)
 
 
 def test_dimension_errors():

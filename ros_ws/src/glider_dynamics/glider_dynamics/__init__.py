@@ -7,11 +7,13 @@ radians. The pieces are
 - :mod:`~glider_dynamics.model`: equations of motion (19)-(29), the 1-DOF variant (32), RK4
 - :mod:`~glider_dynamics.equilibrium`: steady glide paths (33)-(47)
 - :mod:`~glider_dynamics.linearization`: the linearization (48), controllability, observability
-- :mod:`~glider_dynamics.control`: LQR design (section IV)
+- :mod:`~glider_dynamics.control`: LQR design (section IV), with optional integral action
 - :mod:`~glider_dynamics.simulate`: closed-loop runs of the nonlinear and the linear model
 """
 
-from .control import PAPER_Q, PAPER_R, GlideController, design_lqr, dlqr, lqr, saturate
+from .control import (
+    INTEGRAL_OUTPUTS, PAPER_Q, PAPER_R, GlideController, design_integral_lqr, design_lqr, dlqr,
+    integral_output_matrix, integral_outputs, lqr, saturate)
 from .equilibrium import (
     GlideEquilibrium, angle_of_attack, feasible_glide_angles, paper_glides, steady_glide)
 from .exceptions import DimensionError, GliderError, InfeasibleGlideError, VehicleParameterError
@@ -24,7 +26,8 @@ from .simulate import Trajectory, simulate, simulate_linear
 from .vehicle import ActuatorLimits, Vehicle, load_vehicle, rogue, rogue_path
 
 __all__ = [
-    'PAPER_Q', 'PAPER_R', 'GlideController', 'design_lqr', 'dlqr', 'lqr', 'saturate',
+    'INTEGRAL_OUTPUTS', 'PAPER_Q', 'PAPER_R', 'GlideController', 'design_integral_lqr',
+    'design_lqr', 'dlqr', 'integral_output_matrix', 'integral_outputs', 'lqr', 'saturate',
     'GlideEquilibrium', 'angle_of_attack', 'feasible_glide_angles', 'paper_glides',
     'steady_glide', 'DimensionError', 'GliderError', 'InfeasibleGlideError',
     'VehicleParameterError', 'PAPER_STATE_NAMES', 'c2d', 'ctrb', 'ctrb_rank', 'linearize',

@@ -2,15 +2,24 @@
 
 ``K, S, E = lqr(A, B, Q, R)`` as in python-control: gain, Riccati solution, closed-loop
 eigenvalues; the control law is ``u = u_d - K (x - x_d)``.
+
+:func:`design_integral_lqr` adds integral action on the speed and on r_p3 (not in the
+paper): the steady glides form a three-parameter family (glide angle, speed, r_p3), z' is
+already the integral of the glide-angle error, so integrators of the other two make the
+closed loop settle on the commanded glide of whatever vehicle it flies, not on the
+equilibrium of the vehicle file (which, with a mismatched vehicle, the proportional gain
+alone trades against the other states).
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import scipy.linalg
 
 from .exceptions import DimensionError
 from .linearization import c2d, linearize, paper_state
+from .model import IX
 
 #: State weights of section IV for (z', theta, Omega2, v1, v3, rp1, rp3, Pp1, Pp3, mb).
 PAPER_Q = np.diag([0.05, 0.5, 1.0, 2.0, 2.0, 0.1, 0.1, 1.0, 1.0, 0.5])
@@ -89,6 +98,84 @@ def design_lqr(vehicle, eq, Q=None, R=None, period=None):
         return lqr(A, B, Q, R)
     F, G = c2d(A, B, period)
     return dlqr(F, G, Q * period, R * period)
+
+
+#: The integrated outputs of :func:`design_integral_lqr`, in order.
+INTEGRAL_OUTPUTS = ('speed', 'rp3')
+
+
+def integral_output_matrix(eq):
+    """Linearized outputs ``(V - V_d, r_p3 - r_p3d) = C (x - x_d)`` about the glide ``eq``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 10)
+        In the paper's coordinates; V is linearized as ``(v1_d dv1 + v3_d dv3) / V_d``.
+    """
+    C = np.zeros((len(INTEGRAL_OUTPUTS), 10))
+    C[0, 3], C[0, 4] = eq.v1 / eq.speed, eq.v3 / eq.speed
+    C[1, 6] = 1.0
+    return C
+
+
+def integral_outputs(s, eq):
+    """The integrated outputs ``(V - V_d [m/s], r_p3 - r_p3d [m])`` of a full state ``s``."""
+    return np.array([math.hypot(s[IX['v1']], s[IX['v3']]) - eq.speed, s[IX['rp3']] - eq.rp3])
+
+
+def design_integral_lqr(vehicle, eq, Q=None, R=None, Qi=(1.0, 1.0), period=None):
+    """LQR gain with integral action on the speed and on r_p3, for the glide ``eq``.
+
+    The state is augmented with ``q = int (V - V_d, r_p3 - r_p3d) dt``. Continuous:
+    ``dq/dt = C x``; sampled (``period`` given): ``q[k+1] = q[k] + period C x[k]`` (forward
+    Euler, as :class:`~glider_control.core.ControllerCore` integrates), with the plant
+    discretized by a zero-order hold and the weights sampled as in :func:`design_lqr`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    eq : GlideEquilibrium
+    Q, R : array_like, optional
+        Weights of the paper's state and input (default :data:`PAPER_Q`, :data:`PAPER_R`).
+    Qi : sequence of float
+        Weights of the two integrals, > 0 [1/m^2, 1/(m s)^2].
+    period : float, optional
+        Control period [s].
+
+    Returns
+    -------
+    K : numpy.ndarray, shape (3, 12)
+        Gain of ``u = -K (x - x_d, q)``: the first 10 columns act on the paper's state, the
+        last two on ``q``.
+    S, E
+        Riccati solution and closed-loop eigenvalues (discrete ones when ``period`` is
+        given).
+
+    Raises
+    ------
+    ValueError
+        If a weight of ``Qi`` is not finite and > 0 (a zero weight leaves an undamped
+        integrator, for which no stabilizing solution exists).
+    """
+    Qi = np.asarray(Qi, dtype=float)
+    if Qi.shape != (len(INTEGRAL_OUTPUTS),) or not np.all(np.isfinite(Qi)) \
+            or not np.all(Qi > 0.0):
+        raise ValueError(f'Qi must be {len(INTEGRAL_OUTPUTS)} finite weights > 0 '
+                         f'(got {Qi.tolist()})')
+    A, B = linearize(vehicle, eq)
+    Q = PAPER_Q if Q is None else np.asarray(Q, dtype=float)
+    R = PAPER_R if R is None else np.asarray(R, dtype=float)
+    C = integral_output_matrix(eq)
+    n, m, ni = A.shape[0], B.shape[1], len(Qi)
+    Qa = np.zeros((n + ni, n + ni))
+    Qa[:n, :n] = Q
+    Qa[n:, n:] = np.diag(Qi)
+    if period is None:
+        Aa = np.block([[A, np.zeros((n, ni))], [C, np.zeros((ni, ni))]])
+        return lqr(Aa, np.vstack([B, np.zeros((ni, m))]), Qa, R)
+    F, G = c2d(A, B, period)
+    Fa = np.block([[F, np.zeros((n, ni))], [period * C, np.eye(ni)]])
+    return dlqr(Fa, np.vstack([G, np.zeros((ni, m))]), Qa * period, R * period)
 
 
 @dataclasses.dataclass
