@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from glider_control.core import ControllerCore
-from glider_dynamics import InfeasibleGlideError, IX, paper_glides, rogue
+from glider_dynamics import InfeasibleGlideError, IX, paper_glides, rogue, saturate
 from glider_estimator.core import GlideObserver, LateMeasurementError, van_loan
 from glider_sim.core import SensorConfig, SimConfigError, SimulatorCore
 
@@ -264,6 +264,49 @@ def test_transition_flies_the_pure_model_from_dive_to_climb():
             s = apply_limits(v, model.step(s, saturate(v, s, u), 0.02))[0]
     xi = math.degrees(s[IX['theta']] - math.atan2(s[IX['v3']], s[IX['v1']]))
     assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.3) < 1e-3
+
+
+def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
+    v = rogue()
+    eq = paper_glides(v)[-30]
+    with pytest.raises(ValueError, match='integral weights'):
+        ControllerCore(v, 0.1, integral=(1.0, 0.0))
+    plain, ctl = ControllerCore(v, 0.1), ControllerCore(v, 0.1, integral=(1.0, 1.0))
+    for c in (plain, ctl):
+        c.set_glide_path(eq.xi, 0.3, None)
+    assert plain.integral_gain is None and ctl.integral_gain.shape == (3, 2)
+    s = eq.state()
+    s[IX['v1']] += 0.01                                # 1 cm/s fast, r_p3 2 mm low
+    s[IX['rp3']] -= 0.002
+    dv = math.hypot(s[IX['v1']], s[IX['v3']]) - 0.3
+    u0, _ = ctl.command(0, s)
+    assert np.all(ctl.q == 0.0)
+    assert not np.allclose(u0, plain.command(0, s)[0])     # the gain on x differs too
+    # Forward Euler over whole stamps, from the last state of each stamp: extra calls at a
+    # stamp (the observer publishes one estimate per measurement) change nothing.
+    other = s.copy()
+    other[IX['v1']] += 0.05
+    ctl.command(0, s)
+    ctl.command(NS, other)
+    ctl.command(NS, s)
+    assert ctl.q == pytest.approx([2 * 0.0 + dv * 1.0, -0.002 * 1.0])
+    u, _ = ctl.command(2 * NS, s)
+    assert ctl.q == pytest.approx([2 * dv, -0.004])
+    assert np.allclose(u, saturate(v, s, u0 - ctl.integral_gain @ ctl.q))
+    # A saturated stamp adds nothing.
+    far = s.copy()
+    far[IX['v1']] += 5.0
+    ctl.command(3 * NS, far)
+    ctl.command(4 * NS, s)
+    assert ctl.q == pytest.approx([3 * dv, -0.006])
+    # Held during a transition and the blend; zero on every new glide path.
+    ctl.set_glide_path(math.radians(30), 0.3, None)
+    assert np.all(ctl.q == 0.0)
+    t = 5.0
+    while ctl.mode(int(t * NS)) != 'feedback':
+        assert ctl.command(int(t * NS), s)[1] in ('transition', 'blend')
+        t += 0.1
+    assert np.all(ctl.q == 0.0)
 
 
 # -- control latency instrumentation ----------------------------------------------------------

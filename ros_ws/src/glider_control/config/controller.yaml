@@ -14,6 +14,7 @@
     lqr:                          # the paper's weights (section IV)
       Q: [0.05, 0.5, 1.0, 2.0, 2.0, 0.1, 0.1, 1.0, 1.0, 0.5]
       R: [1.0, 1.0, 1.0]
+      integral: [0.0, 0.0]        # weights of int(V - V_d), int(rp3 - rp3_d); 0: none (paper)
     transition:                   # glide changes the LQR alone cannot fly (sawtooth turns)
       feedforward: true           # ballast and moving mass driven to the new glide first
       threshold: 15.0             # [deg] a larger change (or dive <-> climb) is a transition

@@ -2,10 +2,11 @@
 
 Answers every feedback message (estimate/state by default, truth/state as an option) with
 one control/command stamped with the feedback's stamp: ``u = -K (x - x_d)``, saturated to
-the vehicle limits, zero before ``enable_time``. The glide path comes from the parameters,
-then from control/glide_path (latched; any node may publish it) or the ``set_glide_path``
-service, which also republishes it. An infeasible path is rejected and the previous one
-kept.
+the vehicle limits, zero before ``enable_time``; with ``lqr.integral`` weights, plus the
+integral action on the speed and r_p3 errors (see :mod:`glider_control.core`). The glide
+path comes from the parameters, then from control/glide_path (latched; any node may
+publish it) or the ``set_glide_path`` service, which also republishes it. An infeasible
+path is rejected and the previous one kept.
 """
 
 import math
@@ -55,6 +56,9 @@ class ControllerNode(Node):
               'v1, v3, rp1, rp3, pp1, pp3, mb)', _weights(10))
         r = p('lqr.R', np.diag(PAPER_R).tolist(), 'diagonal of R for (u1, u3, u4)',
               _weights(3))
+        integral = p('lqr.integral', [0.0, 0.0], 'weights of the integrals of the speed '
+                     'error and the r_p3 error (both > 0: integral action; both 0: none, the '
+                     "paper's LQR)", _weights(2))
         feedforward = p('transition.feedforward', True,
                         'fly glide changes across dive/climb as feedforward transitions')
         threshold = p('transition.threshold', 15.0,
@@ -73,12 +77,17 @@ class ControllerNode(Node):
         except GliderError as exc:
             self.rejections.reject('parameter', f'vehicle_file: {exc}; assuming ROGUE')
             vehicle = load_vehicle(None)
+        if min(integral) == 0.0 < max(integral):
+            self.rejections.reject('parameter', 'lqr.integral needs both weights > 0 (or '
+                                                'both 0); flying without integral action')
+            integral = [0.0, 0.0]
         if fraction > 1.0:
             self.rejections.reject('parameter', 'transition.rate_fraction must be <= 1; '
                                                 'using 0.8')
             fraction = 0.8
         self.core = ControllerCore(vehicle, period, np.diag(q), np.diag(r), enable_time,
-                                   feedforward, math.radians(threshold), fraction, blend)
+                                   feedforward, math.radians(threshold), fraction, blend,
+                                   integral if min(integral) > 0.0 else None)
         self._mode = None
         if self.apply_glide_path(math.radians(angle), speed, rp3):
             self.apply_glide_path(-math.pi / 6, 0.3, math.nan)
@@ -93,7 +102,9 @@ class ControllerNode(Node):
         self.service = self.create_service(SetGlidePath, 'set_glide_path', self.on_set_path)
         self.get_logger().info(
             f'LQR for {vehicle.name}, period {period:g} s, feedback from {topic}, enabled at '
-            f'{enable_time:g} s')
+            f'{enable_time:g} s, '
+            + (f'integral action (weights {integral[0]:g}, {integral[1]:g})'
+               if min(integral) > 0.0 else 'no integral action'))
 
     def apply_glide_path(self, xi, v, rp3):
         """Design for a new glide path; returns an error string, or '' on success."""

@@ -10,13 +10,22 @@ glide by more than ``transition_threshold``, is flown as a
 :class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass driven along
 rate-limited profiles to the new equilibrium), then the command is blended linearly from
 the feedforward to the new LQR over ``blend`` seconds.
+
+With ``integral`` weights the LQR also integrates the speed error and the r_p3 error
+(:func:`~glider_dynamics.control.design_integral_lqr`), so that a vehicle that differs
+from the vehicle file still settles on the commanded glide (as the observer sees it)
+instead of on the file's equilibrium. The integrals start from zero on every new glide
+path and are held (anti-windup) during transitions and blends and while the command is
+saturated.
 """
 
 import math
 
 import numpy as np
 
-from glider_dynamics import GlideController, InfeasibleGlideError, saturate, steady_glide
+from glider_dynamics import (
+    GlideController, InfeasibleGlideError, design_integral_lqr, integral_outputs, saturate,
+    steady_glide)
 from glider_dynamics.transition import GlideTransition
 
 NS = 1_000_000_000
@@ -44,10 +53,14 @@ class ControllerCore:
         Fraction of the pump limit a transition may use.
     blend : float
         Time [s] over which the command passes from the feedforward to the LQR.
+    integral : sequence of float, optional
+        Weights of the integrals of the speed error and of the r_p3 error, both > 0
+        [1/m^2, 1/(m s)^2]; None (default) for the paper's LQR without integral action.
     """
 
     def __init__(self, vehicle, period, Q=None, R=None, enable_time=0.0, feedforward=True,
-                 transition_threshold=math.radians(15.0), rate_fraction=0.8, blend=10.0):
+                 transition_threshold=math.radians(15.0), rate_fraction=0.8, blend=10.0,
+                 integral=None):
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f'the control period must be > 0 s (got {period})')
         self.vehicle = vehicle
@@ -58,6 +71,16 @@ class ControllerCore:
         self.threshold = float(transition_threshold)
         self.rate_fraction = float(rate_fraction)
         self.blend = float(blend)
+        if integral is not None:
+            integral = np.asarray(integral, dtype=float)
+            if integral.shape != (2,) or not np.all(np.isfinite(integral)) \
+                    or not np.all(integral > 0.0):
+                raise ValueError(f'integral weights must be 2 finite numbers > 0 (got '
+                                 f'{integral.tolist()})')
+        self.integral = integral
+        self._Kq = None
+        self.q = np.zeros(2)
+        self._q_last = None             # (t [s], outputs) of the last feedback stamp
         self.eq = None
         self.controller = None
         self.transition = None
@@ -92,9 +115,18 @@ class ControllerCore:
         if bad:
             raise InfeasibleGlideError('glide path outside the actuator limits: '
                                        + '; '.join(bad))
-        controller = GlideController.design(self.vehicle, eq, self.Q, self.R, self.period)
+        if self.integral is None:
+            controller = GlideController.design(self.vehicle, eq, self.Q, self.R, self.period)
+            Kq = None
+        else:
+            K, _, _ = design_integral_lqr(self.vehicle, eq, self.Q, self.R, self.integral,
+                                          self.period)
+            controller = GlideController(self.vehicle, eq, K[:, :10])
+            Kq = K[:, 10:]
         old = self.eq
-        self.eq, self.controller = eq, controller
+        self.eq, self.controller, self._Kq = eq, controller, Kq
+        self.q = np.zeros(2)
+        self._q_last = None
         self._origin_pending = True
         big = old is not None and (math.copysign(1.0, old.xi) != math.copysign(1.0, eq.xi)
                                    or abs(eq.xi - old.xi) > self.threshold)
@@ -105,8 +137,14 @@ class ControllerCore:
 
     @property
     def gain(self):
-        """The current gain K (3 x 10), or None before a glide path is set."""
+        """The current gain K (3 x 10) on the paper's state, or None before a glide path
+        is set."""
         return None if self.controller is None else self.controller.K
+
+    @property
+    def integral_gain(self):
+        """The gain (3 x 2) on the integrals, or None without integral action."""
+        return self._Kq
 
     def mode(self, t_ns):
         """``'off'``, ``'transition'``, ``'blend'`` or ``'feedback'`` at time ``t_ns``."""
@@ -155,7 +193,25 @@ class ControllerCore:
             self._origin_pending = False
             self._origin_stamp = t_ns
         u = self.controller.command(s)
+        if self._Kq is not None:
+            u = u - self._Kq @ self._integrate(t, s, mode)
         if mode == 'blend':
             beta = (t - self.transition.t_end) / self.blend
             u = (1.0 - beta) * self.transition.command(s, t) + beta * u
-        return saturate(self.vehicle, s, u), mode
+        out = saturate(self.vehicle, s, u)
+        if self._q_last is not None and not np.array_equal(out, u):
+            self._q_last = (self._q_last[0], None)      # saturated: this stamp adds nothing
+        return out, mode
+
+    def _integrate(self, t, s, mode):
+        """The integrals at time ``t`` [s]: forward Euler over whole stamps, each stamp's
+        outputs taken from its last state (so the number of calls per stamp does not
+        matter); held outside the ``feedback`` mode and over saturated stamps."""
+        last = self._q_last
+        if last is not None and t > last[0] and last[1] is not None:
+            self.q = self.q + last[1] * (t - last[0])
+        if mode == 'feedback':
+            self._q_last = (t, integral_outputs(s, self.eq))
+        else:
+            self._q_last = None
+        return self.q
