@@ -309,6 +309,30 @@ def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
     assert np.all(ctl.q == 0.0)
 
 
+def test_a_position_fix_moves_the_line_with_the_estimate():
+    """z' integrates the glide-angle error; a GPS fix that moves the estimated x by 3 m
+    does not make it jump (the vehicle is flown along the line through its new x)."""
+    v = rogue()
+    eq = paper_glides(v)[30]
+    ctl = ControllerCore(v, 0.1, integral=(1.0, 1.0))
+    ctl.set_glide_path(eq.xi, 0.3, None)
+    s = eq.state()
+    rate = eq.speed * math.cos(eq.xi)                      # dx/dt on the glide
+    zp = []
+    for k in range(20):
+        s[IX['x']], s[IX['z']] = rate * k * 0.1, -0.3 * math.sin(eq.xi) * k * 0.1
+        if k >= 10:
+            s[IX['x']] -= 3.0                              # the fix at k = 10
+        ctl.command(k * NS // 10, s)
+        zp.append(ctl.controller.error(s)[0])
+    assert ctl.position_jumps == 1
+    assert np.max(np.abs(zp)) < 1e-9                       # on the line throughout
+    before = ctl.controller.origin
+    s[IX['x']] += 0.02                                     # dead-reckoning corrections:
+    ctl.command(20 * NS // 10, s)                          # no jump
+    assert ctl.position_jumps == 1 and ctl.controller.origin == before
+
+
 # -- control latency instrumentation ----------------------------------------------------------
 def test_control_latency_pairs_answers_in_order_per_stamp():
     from glider_sim.core import ControlLatency

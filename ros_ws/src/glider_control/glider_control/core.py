@@ -17,6 +17,11 @@ from the vehicle file still settles on the commanded glide (as the observer sees
 instead of on the file's equilibrium. The integrals start from zero on every new glide
 path and are held (anti-windup) during transitions and blends and while the command is
 saturated.
+
+A position fix (GPS at the surface) makes the estimated x jump. The desired line is moved
+with it, so that z' stays continuous: z' is there for the glide angle (it is the integral
+of the glide-angle error), and a better estimate of where the vehicle is does not change
+the glide it flies.
 """
 
 import math
@@ -24,11 +29,14 @@ import math
 import numpy as np
 
 from glider_dynamics import (
-    GlideController, InfeasibleGlideError, design_integral_lqr, integral_outputs, saturate,
+    IX, GlideController, InfeasibleGlideError, design_integral_lqr, integral_outputs, saturate,
     steady_glide)
 from glider_dynamics.transition import GlideTransition
 
 NS = 1_000_000_000
+#: A change of the estimated x between stamps this much larger than the kinematics explain
+#: [m] is a position fix (the observer's x is otherwise dead-reckoned, smoothly).
+POSITION_JUMP = 0.5
 
 
 class ControllerCore:
@@ -88,6 +96,8 @@ class ControllerCore:
         self._pending = False
         self._origin_pending = True
         self._origin_stamp = None
+        self._x_last = None             # (t [s], x [m], dx/dt [m/s]) at the last stamp
+        self.position_jumps = 0
 
     def set_glide_path(self, xi_d, v_d, rp3_d):
         """Design for a new glide path; on error the previous path stays in force.
@@ -184,6 +194,7 @@ class ControllerCore:
                                               rate_fraction=self.rate_fraction)
             self.transitions += 1
             self._pending = False
+        jump = self._position_jump(t, s)
         if mode == 'transition':
             return saturate(self.vehicle, s, self.transition.command(s, t)), mode
         if self._origin_pending or t_ns == self._origin_stamp:
@@ -192,6 +203,9 @@ class ControllerCore:
             self.controller.origin = (float(s[0]), float(s[1]))
             self._origin_pending = False
             self._origin_stamp = t_ns
+        elif jump:
+            x0, z0 = self.controller.origin
+            self.controller.origin = (x0 + jump, z0)
         u = self.controller.command(s)
         if self._Kq is not None:
             u = u - self._Kq @ self._integrate(t, s, mode)
@@ -202,6 +216,22 @@ class ControllerCore:
         if self._q_last is not None and not np.array_equal(out, u):
             self._q_last = (self._q_last[0], None)      # saturated: this stamp adds nothing
         return out, mode
+
+    def _position_jump(self, t, s):
+        """The jump [m] of the estimated x at the first state of a new stamp beyond what
+        dx/dt (trapezoidal, from the last state of the previous stamp) explains, when it
+        exceeds :data:`POSITION_JUMP`; else 0."""
+        last = self._x_last
+        rate = s[IX['v1']] * math.cos(s[IX['theta']]) + s[IX['v3']] * math.sin(s[IX['theta']])
+        jump = 0.0
+        if last is not None and t > last[0]:
+            jump = s[IX['x']] - (last[1] + 0.5 * (last[2] + rate) * (t - last[0]))
+            if abs(jump) > POSITION_JUMP:
+                self.position_jumps += 1
+            else:
+                jump = 0.0
+        self._x_last = (t, float(s[IX['x']]), rate)
+        return jump
 
     def _integrate(self, t, s, mode):
         """The integrals at time ``t`` [s]: forward Euler over whole stamps, each stamp's
