@@ -69,12 +69,15 @@ def parse_args(argv):
 
 #: Parameter overrides of the sawtooth mission: start on the 30 deg dive at 2 m, LQR on
 #: from the start, the extended observer (the linear one about a glide loses the vehicle
-#: during the dive-to-climb turns, see tests/test_mission.py).
+#: during the dive-to-climb turns, see tests/test_mission.py); for a vehicle that may
+#: differ from its file, process noise on v1 and v3 (the hydrodynamic forces are uncertain)
+#: and integral action on the speed and r_p3 errors (see tests/test_sawtooth_cores.py).
 SAWTOOTH = {
     'simulator': ['initial.glide_angle:=-30.0', 'initial.speed:=0.3', 'initial.ballast:=.nan',
                   'initial.z:=2.0'],
-    'observer': ['model:=extended'],
-    'controller': ['enable_time:=0.0'],
+    'observer': ['model:=extended',
+                 'state_noise:=[0.0, 0.0, 0.0, 0.0, 0.003, 0.003, 0.0, 0.0, 0.0, 0.0, 0.0]'],
+    'controller': ['enable_time:=0.0', 'lqr.integral:=[1.0, 1.0]'],
 }
 
 

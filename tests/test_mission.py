@@ -211,21 +211,48 @@ def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
         assert pitch > 2 * pitch_ff and abs(xi - 30.0) > abs(xi_ff - 30.0)
 
 
-@pytest.mark.skip(reason='known failure, issue 7 stays open: with K_D, K_M and the added '
-                  'mass x1.2 and K_L x0.8 the vehicle is lost in the first climb (moving '
-                  'mass on its stops, the climb never reaches 2 m) and the run goes on to '
-                  'its 3000 s limit')
 @LONG
 def test_sawtooth_with_hydrodynamic_mismatch(launch, tmp_path):
-    """+-20 % between the true vehicle and the vehicle file: drag and added mass 20 % high,
-    lift 20 % low. The sawtooth still completes."""
-    code, logs, (t, truth, _, _, _) = fly(launch, tmp_path, {'simulator': [
+    """+-20 % between the true vehicle and the vehicle file: drag, pitch moment and added
+    mass 20 % high, lift 20 % low. The sawtooth still completes: all legs flown, the depth
+    limits kept within the stated overshoot, no actuator limit exceeded, no travel stop hit;
+    the steady glide within the looser tolerances stated in test_sawtooth_cores.py (the
+    controller knows only the vehicle file and the speed is not measured)."""
+    from test_sawtooth_cores import (
+        MISMATCH_SPEED, MISMATCH_XI_DEG, MISMATCH_XI_LATE_DEG, late_glide_errors)
+    code, logs, (t, truth, _, _, cmd) = fly(launch, tmp_path, {'simulator': [
         'mismatch.K_D:=1.2', 'mismatch.K_L:=0.8', 'mismatch.added_mass:=1.2',
         'mismatch.K_M:=1.2']})
     assert code == 0 and 'mission complete: 3 yos' in logs['mission']
+    assert 'true vehicle differs from its file' in logs['simulator']
+    legs = legs_from(logs['mission'])
+    assert [(n, y) for _, n, y in legs] == [('dive', 1), ('climb', 1), ('dive', 2),
+                                            ('climb', 2), ('dive', 3), ('climb', 3),
+                                            ('surface', 3)]
     z = truth[:, IX['z']]
     print(f'mismatch: depth {z.min():.2f} .. {z.max():.2f} m, {t[-1]:.0f} s')
     assert z.max() < PLAN['bottom'] + OVERSHOOT
+    on_yos = t < legs[-1][0]
+    assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - OVERSHOOT
+    lim = rogue().actuators
+    answered = np.all(np.isfinite(cmd), axis=1)
+    assert answered.sum() >= len(cmd) - 1
+    cmd = cmd[answered]
+    print(f'peak |u| {np.abs(cmd).max(axis=0).round(3).tolist()}')
+    assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 1]) <= lim.u3_max)
+    assert np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
+    for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
+                         ('mb', lim.mb_min, lim.mb_max)):
+        assert lo < truth[:, IX[name]].min() and truth[:, IX[name]].max() < hi   # no stop hit
+    for name, yo, dxi, dv, raw in check_legs(t, truth, legs, feedback_starts(logs['controller'])):
+        print(f'yo {yo} {name}: 10 s means: max |xi - cmd| {dxi:.2f} deg, max |V - cmd| '
+              f'{dv * 1000:.1f} mm/s; instantaneous max |xi - cmd| {raw:.2f} deg')
+        assert dxi < MISMATCH_XI_DEG and dv < MISMATCH_SPEED
+    run = dict(t=t, truth=truth, legs=legs + [(t[-1], 'done', 3)])
+    for name, yo, exi, ev in late_glide_errors(run):
+        print(f'yo {yo} {name}, second half: mean xi - cmd {exi:+.2f} deg, V - cmd '
+              f'{ev * 1000:+.1f} mm/s')
+        assert abs(exi) < MISMATCH_XI_LATE_DEG and abs(ev) < MISMATCH_SPEED
 
 
 def test_a_bad_plan_keeps_the_node_up(launch, tmp_path, ros_node, wait_until):
