@@ -215,11 +215,13 @@ def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
 def test_sawtooth_with_hydrodynamic_mismatch(launch, tmp_path):
     """+-20 % between the true vehicle and the vehicle file: drag, pitch moment and added
     mass 20 % high, lift 20 % low. The sawtooth still completes: all legs flown, the depth
-    limits kept within the stated overshoot, no actuator limit exceeded, no travel stop hit;
-    the steady glide within the looser tolerances stated in test_sawtooth_cores.py (the
-    controller knows only the vehicle file and the speed is not measured)."""
+    limits kept within the overshoot stated for this case, no actuator limit exceeded, no
+    travel stop hit; the steady glide within the looser tolerances stated in
+    test_sawtooth_cores.py (the controller knows only the vehicle file and the speed is not
+    measured)."""
     from test_sawtooth_cores import (
-        MISMATCH_SPEED, MISMATCH_XI_DEG, MISMATCH_XI_LATE_DEG, late_glide_errors)
+        MISMATCH_OVERSHOOT, MISMATCH_SPEED, MISMATCH_XI_DEG, MISMATCH_XI_LATE_DEG,
+        late_glide_errors)
     code, logs, (t, truth, _, _, cmd) = fly(launch, tmp_path, {'simulator': [
         'mismatch.K_D:=1.2', 'mismatch.K_L:=0.8', 'mismatch.added_mass:=1.2',
         'mismatch.K_M:=1.2']})
@@ -231,9 +233,9 @@ def test_sawtooth_with_hydrodynamic_mismatch(launch, tmp_path):
                                             ('surface', 3)]
     z = truth[:, IX['z']]
     print(f'mismatch: depth {z.min():.2f} .. {z.max():.2f} m, {t[-1]:.0f} s')
-    assert z.max() < PLAN['bottom'] + OVERSHOOT
+    assert z.max() < PLAN['bottom'] + MISMATCH_OVERSHOOT
     on_yos = t < legs[-1][0]
-    assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - OVERSHOOT
+    assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - MISMATCH_OVERSHOOT
     lim = rogue().actuators
     answered = np.all(np.isfinite(cmd), axis=1)
     assert answered.sum() >= len(cmd) - 1

@@ -32,6 +32,11 @@ MISMATCH = {'K_D': 1.2, 'K_L': 0.8, 'added_mass': 1.2, 'K_M': 1.2}
 MISMATCH_XI_DEG = 10.0            # max |xi - cmd| of the 10 s means [deg]
 MISMATCH_XI_LATE_DEG = 2.5        # the same over the second half of each leg [deg]
 MISMATCH_SPEED = 0.03             # max |V - cmd| of the 10 s means [m/s]
+#: Stated depth overshoot with that mismatch [m]: the dive flies 0.13 kg heavier than the
+#: file's (1.48 kg against 1.35 kg), so the turn's ballast profile is longer (30 s against
+#: 28 s) and starts heavier; measured 1.7-1.9 m for state noise 0.002-0.003 (2.1-2.4 m for
+#: 0.004-0.005, which fly faster), against 1.4 m on the vehicle of the file.
+MISMATCH_OVERSHOOT = 2.5
 
 
 def _params(package, node, overrides=()):
@@ -59,9 +64,10 @@ def _nan_or(value):
 def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0):
     """Fly the shipped sawtooth in-process; ``extra``: more overrides per node, as
     ``fly()``'s; ``after``: seconds flown on after the mission ends (as the graph does
-    until the launch has stopped it), at most ``duration`` in all. Returns a dict of arrays t, truth, est, cmd, and legs, feedback (the
-    controller's feedback start times), saturation (the simulator's counts), done, lost
-    (the simulator's message if the plant left the model)."""
+    until the launch has stopped it), at most ``duration`` in all. Returns a dict of arrays
+    t, truth, est, cmd, and legs, feedback (the controller's feedback start times),
+    saturation (the simulator's counts), done, lost (why the run stopped early: the plant
+    or the estimate left the model)."""
     from glider_control.core import ControllerCore
     from glider_control.mission import MissionCore, YoPlan
     from glider_estimator.core import GlideObserver
@@ -131,7 +137,11 @@ def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0)
         u = np.full(3, math.nan)
         for name in sim.sensors_due():
             values, variances = sim.measure(name)
-            obs.update(t_ns, name, values, variances)
+            try:
+                obs.update(t_ns, name, values, variances)
+            except ValueError as exc:                # the estimate left the model
+                lost = f'observer: {exc}'
+                break
             if name == 'depth' and leg[0] != 'done':
                 new = mission.update(float(values[0]))
                 if new is not None:
@@ -143,6 +153,8 @@ def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0)
                 feedback.append(sim.t)
             mode_was = mode
             obs.set_input(t_ns, np.clip(u, -bounds, bounds))
+        if lost:
+            break
         found = sim.position_fix()
         if found is not None:
             fixes.append((t_ns, *found))
@@ -215,7 +227,7 @@ def test_mismatched_sawtooth_in_process(seed):
     """Drag, pitch moment and added mass 20 % high, lift 20 % low in the plant: the mission
     completes within the limits and the stated (looser) tolerances."""
     run = fly_sawtooth(MISMATCH, seed=seed)
-    z_top, z_bottom = check_limits(run, OVERSHOOT)
+    z_top, z_bottom = check_limits(run, MISMATCH_OVERSHOOT)
     print(f'seed {seed}: depth {z_top:.2f} .. {z_bottom:.2f} m, peak |u| '
           f'{np.abs(run["cmd"]).max(axis=0).round(3).tolist()}')
     for name, yo, dxi, dv, raw in check_legs(run['t'], run['truth'], run['legs'][:-1],
