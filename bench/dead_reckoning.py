@@ -26,9 +26,11 @@ is simulated (the simulator's surface fixes are off): both methods start from th
 position, x = 0, so the errors are the dead reckoning's alone.
 
 (a) Observer: its x estimate, which is exactly the integral of its velocity estimate (x
-    is never measured). Two tunings: ``default`` (observer.yaml) and ``model_noise``
-    (``state_noise`` on v1 and v3 of MODEL_NOISE m/s/sqrt(s): the filter told that its
-    velocity dynamics are uncertain); the full mode adds a sweep.
+    is never measured). Three tunings: ``mission`` (the one reported as
+    ``dr_error_observer_m``: the ``state_noise`` on v1 and v3 the sawtooth mission ships,
+    ``scripts/demo.py`` SAWTOOTH, the filter told that its velocity dynamics are uncertain),
+    ``default`` (observer.yaml, for the matched section IV experiment: no model noise) and
+    ``model_noise_0.01`` (more of it); the full mode adds a sweep.
 (b) Slocum/Spray: x_k = x_(k-1) + dx with dx/dt = -(dz/dt) / tan(theta - alpha_assumed):
     z positive down and the glide angle xi = theta - alpha negative downward (the paper's
     conventions: dz/dt = -V sin(xi), dx/dt = V cos(xi)); theta from the pitch sensor
@@ -52,8 +54,18 @@ SEEDS = {'full': (1, 2, 3), 'quick': (1,), 'smoke': (1,)}
 MISMATCH = {'K_D': 1.2, 'K_L': 0.8, 'added_mass': 1.2}
 #: Actuator bias of the mismatch run (u1 [N], u3 [N], u4 [kg/s]): one noise std each.
 MISMATCH_BIAS = [0.001, 0.001, 1e-5]
-MODEL_NOISE = 0.01
-SWEEP = (0.001, 0.003)
+MORE_NOISE = 0.01
+SWEEP = (0.001, 0.002, 0.005)
+
+
+def mission_state_noise():
+    """The observer's state noise on v1 and v3 in the sawtooth mission's settings."""
+    import demo
+    for item in demo.SAWTOOTH['observer']:
+        if item.startswith('state_noise:='):
+            noise = yaml.safe_load(item.split(':=', 1)[1])
+            return {'v1': float(noise[4]), 'v3': float(noise[5])}
+    raise RuntimeError('scripts/demo.py SAWTOOTH sets no observer state_noise')
 
 
 def _params(package, file_name, node):
@@ -221,7 +233,9 @@ def _median_run(results):
 def run(mode):
     duration = SIZES[mode]
     seeds = SEEDS[mode]
-    tunings = {'default': {}, 'model_noise': {'v1': MODEL_NOISE, 'v3': MODEL_NOISE}}
+    mission = mission_state_noise()
+    tunings = {'mission': mission, 'default': {},
+               f'model_noise_{MORE_NOISE:g}': {'v1': MORE_NOISE, 'v3': MORE_NOISE}}
     if mode == 'full':
         tunings.update({f'model_noise_{q:g}': {'v1': q, 'v3': q} for q in SWEEP})
     jobs = []
@@ -246,14 +260,14 @@ def run(mode):
     runs = {name: _median_run(results) for name, results in by_name.items()}
 
     mis = runs['mismatch']
-    keys = {'dr_error_observer_m': mis['observer']['model_noise']['final_m'],
+    keys = {'dr_error_observer_m': mis['observer']['mission']['final_m'],
             'dr_error_slocum_m': mis['slocum']['final_m']}
     minutes = duration / 60.0
     rows = []
     for name in ('mismatch', 'transition'):
         r = runs[name]
         label = 'mismatch run' if name == 'mismatch' else '45->30 transition'
-        for tuning in ('model_noise', 'default'):
+        for tuning in r['observer']:
             o = r['observer'][tuning]
             rows.append((f'DR {label}: observer ({tuning})', f'{o["final_m"]:.2f} m',
                          f'x error after {minutes:g} min; RMS {o["rms_m"]:.2f} m'))
@@ -273,10 +287,11 @@ def run(mode):
                      f'observer {o["final_m"]:.2f} m, Slocum {r["slocum"]["final_m"]:.2f} m')
             rows.append((f'DR {name.replace("_", " ")}', state,
                          'controller on the default observer\'s estimate'))
-    details = {'runs': runs, 'model_noise': MODEL_NOISE, 'mismatch': MISMATCH,
+    details = {'runs': runs, 'mission_state_noise': mission, 'mismatch': MISMATCH,
                'mismatch_bias': MISMATCH_BIAS, 'ratio': ratio}
     notes = [f'DR: ROS-free cores in-process, {minutes:g} min per run, controller on the true '
              f'state; medians over {len(seeds)} noise seed(s). dr_error_observer_m is the '
-             f'observer with state_noise v1 = v3 = {MODEL_NOISE:g} m/s/sqrt(s); the shipped '
-             'tuning is the "default" rows.']
+             f'"mission" observer: state_noise v1 = {mission["v1"]:g}, v3 = {mission["v3"]:g} '
+             'm/s/sqrt(s), as the sawtooth mission ships it (scripts/demo.py SAWTOOTH); '
+             '"default" is observer.yaml (no model noise, for the matched experiment).']
     return {'keys': keys, 'rows': rows, 'details': details, 'notes': notes}
