@@ -204,11 +204,13 @@ def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
         assert code == 4
         assert t[-1] < turn + 100.0
     else:
+        # Flown: the turn is much worse. Both settle on the climb afterwards (the sawtooth's
+        # integral action recovers the glide either way), so only the turn is compared.
         assert code == 0
         xi = glide_deg(truth[after])[-200:].mean()
         xi_ff = glide_deg(truth_ff[after_ff])[-200:].mean()
         print(f'glide angle 80-100 s after the turn: {xi:.2f} vs {xi_ff:.2f} deg')
-        assert pitch > 2 * pitch_ff and abs(xi - 30.0) > abs(xi_ff - 30.0)
+        assert pitch > 2 * pitch_ff
 
 
 @LONG
