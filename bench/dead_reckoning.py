@@ -28,7 +28,8 @@ position, x = 0, so the errors are the dead reckoning's alone.
 (a) Observer: its x estimate, which is exactly the integral of its velocity estimate (x
     is never measured). Three tunings: ``mission`` (the one reported as
     ``dr_error_observer_m``: the ``state_noise`` on v1 and v3 the sawtooth mission ships,
-    ``scripts/demo.py`` SAWTOOTH, the filter told that its velocity dynamics are uncertain),
+    glider_control's config/sawtooth.yaml, the filter told that its velocity dynamics are
+    uncertain),
     ``default`` (observer.yaml, for the matched section IV experiment: no model noise) and
     ``model_noise_0.01`` (more of it); the full mode adds a sweep.
 (b) Slocum/Spray: x_k = x_(k-1) + dx with dx/dt = -(dz/dt) / tan(theta - alpha_assumed):
@@ -59,13 +60,11 @@ SWEEP = (0.001, 0.002, 0.005)
 
 
 def mission_state_noise():
-    """The observer's state noise on v1 and v3 in the sawtooth mission's settings."""
-    import demo
-    for item in demo.SAWTOOTH['observer']:
-        if item.startswith('state_noise:='):
-            noise = yaml.safe_load(item.split(':=', 1)[1])
-            return {'v1': float(noise[4]), 'v3': float(noise[5])}
-    raise RuntimeError('scripts/demo.py SAWTOOTH sets no observer state_noise')
+    """The observer's state noise on v1 and v3 in the sawtooth mission's settings
+    (glider_control's config/sawtooth.yaml)."""
+    with open(config('glider_control', 'sawtooth.yaml')) as stream:
+        noise = yaml.safe_load(stream)['/**/observer']['ros__parameters']['state_noise']
+    return {'v1': float(noise[4]), 'v3': float(noise[5])}
 
 
 def _params(package, file_name, node):
@@ -292,6 +291,6 @@ def run(mode):
     notes = [f'DR: ROS-free cores in-process, {minutes:g} min per run, controller on the true '
              f'state; medians over {len(seeds)} noise seed(s). dr_error_observer_m is the '
              f'"mission" observer: state_noise v1 = {mission["v1"]:g}, v3 = {mission["v3"]:g} '
-             'm/s/sqrt(s), as the sawtooth mission ships it (scripts/demo.py SAWTOOTH); '
+             'm/s/sqrt(s), as the sawtooth mission ships it (glider_control sawtooth.yaml); '
              '"default" is observer.yaml (no model noise, for the matched experiment).']
     return {'keys': keys, 'rows': rows, 'details': details, 'notes': notes}

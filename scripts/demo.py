@@ -67,17 +67,13 @@ def parse_args(argv):
     return args
 
 
-#: Parameter overrides of the sawtooth mission: start on the 30 deg dive at 2 m, LQR on
-#: from the start, the extended observer (the linear one about a glide loses the vehicle
-#: during the dive-to-climb turns, see tests/test_mission.py); for a vehicle that may
-#: differ from its file, process noise on v1 and v3 (the hydrodynamic forces are uncertain)
-#: and integral action on the speed and r_p3 errors (see tests/test_sawtooth_cores.py).
+#: The sawtooth mission: the onboard settings of glider_control's config/sawtooth.yaml for
+#: the observer and the controller (the extended observer, process noise on v1 and v3,
+#: integral action; see that file), and the simulated start: on the 30 deg dive at 2 m.
+SAWTOOTH_PARAMS_FILE = ('glider_control', 'sawtooth.yaml')
 SAWTOOTH = {
     'simulator': ['initial.glide_angle:=-30.0', 'initial.speed:=0.3', 'initial.ballast:=.nan',
                   'initial.z:=2.0'],
-    'observer': ['model:=extended',
-                 'state_noise:=[0.0, 0.0, 0.0, 0.0, 0.003, 0.003, 0.0, 0.0, 0.0, 0.0, 0.0]'],
-    'controller': ['enable_time:=0.0', 'lqr.integral:=[1.0, 1.0]'],
 }
 
 
@@ -87,7 +83,9 @@ def specs(out, duration, feedback, mission='section4', bag=True):
     extra = SAWTOOTH if mission == 'sawtooth' else {}
 
     def overrides(node):
-        return [arg for item in extra.get(node, []) for arg in ('-p', item)]
+        files = (['--params-file', config(*SAWTOOTH_PARAMS_FILE)]
+                 if mission == 'sawtooth' and node in ('observer', 'controller') else [])
+        return files + [arg for item in extra.get(node, []) for arg in ('-p', item)]
 
     sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml'),
                 '-p', f'duration:={duration!r}', '-p', f'lockstep.feedback:={feedback}']

@@ -1,12 +1,13 @@
 """The sawtooth mission flown in-process by the ROS-free cores, wired as the graph wires them.
 
 The simulator, observer, controller and mission cores are built from the shipped parameter
-files with the sawtooth overrides of ``scripts/demo.py`` (what ``fly()`` in test_mission.py
-launches), and called per message as the nodes call them: per step, the due sensors in the
-simulator's publication order, each fused by the observer and answered by the controller
-(the depth sample first goes to the mission, which may publish a new glide path to the
-controller and the observer), each command set on the observer clipped to the limits; the
-plant advances with the last command; a GPS fix is applied before the next step's data.
+files with the sawtooth settings (glider_control's config/sawtooth.yaml and the simulated
+start of ``scripts/demo.py``: what ``fly()`` in test_mission.py launches), and called per
+message as the nodes call them: per step, the due sensors in the simulator's publication
+order, each fused by the observer (the depth sample first goes to the mission, which may
+publish a new glide path to the controller and the observer), then the step's one estimate
+answered by the controller, its command set on the observer clipped to the limits; the
+plant advances with that command; a GPS fix is applied before the next step's data.
 A 3-yo run takes ~10 s instead of the graph's ~2 min, so several seeds fit.
 """
 
@@ -39,9 +40,11 @@ MISMATCH_SPEED = 0.03             # max |V - cmd| of the 10 s means [m/s]
 MISMATCH_OVERSHOOT = 2.5
 
 
-def _params(package, node, overrides=()):
-    path = SRC / package / 'config' / f'{node}.yaml'
-    tree = yaml.safe_load(path.read_text())[f'/**/{node}']['ros__parameters']
+def _section(path, node):
+    """The parameters of ``node`` in the ROS parameter file ``path``, flattened (a.b: v)."""
+    section = yaml.safe_load(path.read_text()).get(f'/**/{node}')
+    if section is None:
+        return {}
 
     def flat(prefix, tree, out):
         for key, value in tree.items():
@@ -50,7 +53,16 @@ def _params(package, node, overrides=()):
             else:
                 out[prefix + key] = value
         return out
-    params = flat('', tree, {})
+    return flat('', section['ros__parameters'], {})
+
+
+def _params(package, node, overrides=(), sawtooth=True):
+    """``node``'s parameters as demo.specs(mission='sawtooth') gives them: its config file,
+    then glider_control's sawtooth.yaml, then ``overrides`` (k:=v)."""
+    params = _section(SRC / package / 'config' / f'{node}.yaml', node)
+    if sawtooth:
+        pkg, name = demo.SAWTOOTH_PARAMS_FILE
+        params.update(_section(SRC / pkg / 'config' / name, node))
     for item in overrides:
         key, value = item.split(':=', 1)
         params[key] = yaml.safe_load(value)
@@ -135,7 +147,8 @@ def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0)
                 obs.reset_x(x, var)
             fixes = []
         u = np.full(3, math.nan)
-        for name in sim.sensors_due():
+        due = sim.sensors_due()
+        for name in due:
             values, variances = sim.measure(name)
             try:
                 obs.update(t_ns, name, values, variances)
@@ -148,13 +161,14 @@ def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0)
                     leg = new
                     legs.append((sim.t, leg[0], leg[1]))
                     publish(leg)
+        if lost:
+            break
+        if due:                 # one estimate per step, answered by one command
             u, mode = ctl.command(t_ns, obs.x)
             if mode != mode_was and mode == 'feedback':
                 feedback.append(sim.t)
             mode_was = mode
             obs.set_input(t_ns, np.clip(u, -bounds, bounds))
-        if lost:
-            break
         found = sim.position_fix()
         if found is not None:
             fixes.append((t_ns, *found))
