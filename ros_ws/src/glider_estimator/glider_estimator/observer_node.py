@@ -53,8 +53,8 @@ _three_nonneg = _nonneg_list(3)
 class ObserverNode(Node):
     """Kalman filter node; see the module docstring."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, **node_options)
         self.rejections = Rejections(self.get_logger())
         for error in startup_errors:
             self.rejections.reject('parameters file', error)
@@ -151,7 +151,10 @@ class ObserverNode(Node):
         except BadMessageError as exc:
             self.rejections.reject('measurement', str(exc))
             return
-        if self.wait and (self._queue or self._must_wait(item[0])):
+        # Only newer measurements wait: the rest of the current stamp's complete it (in
+        # realtime pacing the next step's can arrive before them).
+        newer = self._last_stamp is None or item[0] > self._last_stamp
+        if self.wait and newer and (self._queue or self._must_wait(item[0])):
             self._queue.append((sensor, item))
             self._queued_since = self._queued_since or time.monotonic()
             return

@@ -1,0 +1,91 @@
+"""The observer node's lockstep bookkeeping, called directly (no spinning, no other
+process): one estimate per step once the step's announced measurements are fused, whatever
+the order in which the sensor topics deliver them, and a newer step's measurements held
+until the controller has answered."""
+
+import pytest
+
+NS = 1_000_000_000
+
+
+@pytest.fixture
+def observer(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('lockstep.wait_for_commands', value=True)])
+    published = []
+    node.state_pub.publish = published.append
+    node.velocity_pub.publish = lambda msg: None
+    yield node, published
+    node.destroy_node()
+
+
+def _sensor(name, t_ns, rng):
+    from glider_dynamics import rogue, steady_glide
+    from glider_ros.conversions import measurement_to_msg
+    s = steady_glide(rogue(), -0.5235987755982988, speed=0.3).state(z=10.0)
+    values = {'pitch': [s[2]], 'moving_mass': [s[6], s[7]], 'ballast': [s[10]],
+              'depth': [s[1]]}[name]
+    values = [v + 1e-4 * rng.standard_normal() for v in values]
+    return measurement_to_msg(name, values, [1e-6] * len(values), t_ns, 'base_link_frd')
+
+
+def _step(t_ns, count):
+    from glider_msgs.msg import StepMeasurements
+    msg = StepMeasurements(measurements=count)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, NS)
+    return msg
+
+
+def _command(t_ns):
+    from glider_msgs.msg import ActuatorCommand
+    msg = ActuatorCommand()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, NS)
+    return msg
+
+
+def _stamps(published):
+    return [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in published]
+
+
+def test_one_estimate_per_step_whatever_the_arrival_order(observer):
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(7)
+    t0, t1 = 10 * NS, 10 * NS + NS // 10
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.on_step(_step(t0, 4))                   # the count may come before the rest
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    assert published == []
+    # The next step's first message overtakes the rest of this one (realtime pacing): it
+    # waits, and the rest still completes the step.
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    node.on_measurement('ballast', _sensor('ballast', t0, rng))
+    assert published == []
+    node.on_measurement('moving_mass', _sensor('moving_mass', t0, rng))
+    assert _stamps(published) == [t0]
+    assert node.rejections.total == 0
+    # Answered: the held measurement of t1 is fused; t1 is published once it is complete.
+    node.on_command(_command(t0))
+    assert _stamps(published) == [t0]
+    node.on_step(_step(t1, 1))
+    assert _stamps(published) == [t0, t1]
+    assert node.updates == 5 and node.rejections.total == 0
+
+
+def test_a_measurement_of_a_step_already_published_is_rejected_as_late(observer):
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(8)
+    t0, t1 = 20 * NS, 20 * NS + NS // 10
+    node.on_step(_step(t0, 1))
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.on_command(_command(t0))
+    node.on_step(_step(t1, 1))
+    node.on_measurement('depth', _sensor('depth', t1, rng))
+    assert _stamps(published) == [t0, t1]
+    node.on_measurement('ballast', _sensor('ballast', t0, rng))     # too late
+    assert node.rejections.counts['late measurement'] == 1
+    assert _stamps(published) == [t0, t1]
