@@ -38,8 +38,8 @@ def _weights(n):
 class ControllerNode(Node):
     """LQR controller node; see the module docstring."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, **node_options)
         self.rejections = Rejections(self.get_logger())
         for error in startup_errors:
             self.rejections.reject('parameters file', error)
