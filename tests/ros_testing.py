@@ -1,11 +1,13 @@
 """Helpers shared by the tests (importable: pytest puts tests/ on sys.path).
 
-Pure functions only: nothing here imports rclpy, so they work without a ROS environment.
+Nothing here imports rclpy at import time, so they work without a ROS environment
+(:class:`BackgroundSpin` imports it when one is made).
 """
 
 import os
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -122,3 +124,25 @@ def pid_alive(pid: int) -> bool:
             return stat.read().split(') ', 1)[1][0] != 'Z'
     except (OSError, IndexError):
         return True
+
+
+class BackgroundSpin:
+    """Spins ``node`` with a SingleThreadedExecutor of its own (on the node's context) in a
+    daemon thread until :meth:`stop`: for a test's listener nodes."""
+
+    def __init__(self, node):
+        from rclpy.executors import SingleThreadedExecutor
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+        self._executor.shutdown()

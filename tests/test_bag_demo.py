@@ -8,14 +8,13 @@ import csv
 import json
 import subprocess
 import sys
-import threading
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
 import demo
-from ros_testing import REPO_ROOT
+from ros_testing import REPO_ROOT, BackgroundSpin
 
 NS = 1_000_000_000
 STEPS = 1201                       # 120 s at 0.1 s, both ends included
@@ -160,26 +159,15 @@ class Listener:
 
     def __init__(self, node, topic):
         from glider_msgs.msg import GliderState
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         self.messages = []
         node.create_subscription(GliderState, topic, self.messages.append,
                                  QoSProfile(depth=20000,
                                             reliability=ReliabilityPolicy.RELIABLE))
-        self._executor = SingleThreadedExecutor(context=node.context)
-        self._executor.add_node(node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(node)
 
     def stop(self):
-        self._stop.set()
-        self._thread.join(5)
-        self._executor.shutdown()
+        self._spin.stop()
 
 
 def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(

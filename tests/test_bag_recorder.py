@@ -12,7 +12,7 @@ import time
 import pytest
 
 from launch_nodes import NodeSpec
-from ros_testing import REPO_ROOT
+from ros_testing import REPO_ROOT, BackgroundSpin
 
 NS = 1_000_000_000
 
@@ -236,25 +236,14 @@ class Collector:
     """Messages of some topics, collected by an executor in a thread, with arrival times."""
 
     def __init__(self, node, topics):
-        from rclpy.executors import SingleThreadedExecutor
         self.got = {topic: [] for topic in topics}
         for topic, cls in topics.items():
             node.create_subscription(
                 cls, topic, lambda m, t=topic: self.got[t].append((time.monotonic(), m)), 1000)
-        self._executor = SingleThreadedExecutor(context=node.context)
-        self._executor.add_node(node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(node)
 
     def stop(self):
-        self._stop.set()
-        self._thread.join(5)
-        self._executor.shutdown()
+        self._spin.stop()
 
 
 def small_bag(path, n=50, period_ns=20_000_000):

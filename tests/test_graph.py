@@ -4,7 +4,6 @@ feedback, determinism, and an outside subscriber to the estimated velocity."""
 
 import csv
 import json
-import threading
 import time
 
 import numpy as np
@@ -13,6 +12,7 @@ from scipy.stats import chi2
 
 import demo
 from glider_dynamics import GlideController, IX, paper_glides, rogue, simulate
+from ros_testing import BackgroundSpin
 
 STATE = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
 
@@ -53,20 +53,10 @@ class Listener:
         node.create_subscription(TwistWithCovarianceStamped, '/glider/estimate/velocity',
                                  self.velocity.append, qos)
         node.create_subscription(GliderState, '/glider/estimate/state', self.state.append, qos)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        import rclpy
-        executor = rclpy.executors.SingleThreadedExecutor(context=self.node.context)
-        executor.add_node(self.node)
-        while not self._stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(node)
 
     def stop(self):
-        self._stop.set()
-        self._thread.join(timeout=5)
+        self._spin.stop()
 
 
 def run_demo(launch_group_factory, out, duration=120.0, extra=None):
