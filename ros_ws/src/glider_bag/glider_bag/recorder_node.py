@@ -43,14 +43,13 @@ import time
 from collections import Counter
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from glider_bag.qos_yaml import adapted_request, profile_from_qos
 from glider_bag.writer import (
     BagError, BagWriter, free_path, split_name, timestamped_name)
-from glider_ros.node_tools import Parameters, Rejections, non_negative, one_of, positive, spin
+from glider_ros.node_tools import GliderNode, non_negative, one_of, positive, spin
 from glider_ros.qos import LATCHED_QOS
 
 NODE_NAME = 'recorder'
@@ -84,15 +83,12 @@ def message_class(type_name):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-class RecorderNode(Node):
+class RecorderNode(GliderNode):
     """The recorder; see the module docstring."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        p = Parameters(self, self.rejections).declare
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         ns = self.get_namespace()
         self.patterns = [resolve(t, ns) for t in p(
             'topics', ['*', '/clock'], 'topics or fnmatch patterns to record; relative ones '

@@ -15,13 +15,12 @@ import sys
 import numpy as np
 from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
 from glider_msgs.srv import SetGlidePath
-from rclpy.node import Node
 
 from glider_control.core import ControllerCore
 from glider_dynamics import PAPER_Q, PAPER_R, GliderError, load_vehicle
 from glider_ros.conversions import (
     BadMessageError, command_to_msg, glide_path_to_msg, msg_to_glide_path, msg_to_state)
-from glider_ros.node_tools import Parameters, Rejections, non_negative, one_of, positive, spin
+from glider_ros.node_tools import GliderNode, non_negative, one_of, positive, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'controller'
@@ -35,15 +34,12 @@ def _weights(n):
     return check
 
 
-class ControllerNode(Node):
+class ControllerNode(GliderNode):
     """LQR controller node; see the module docstring."""
 
     def __init__(self, startup_errors=(), **node_options):
-        super().__init__(NODE_NAME, **node_options)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        p = Parameters(self, self.rejections).declare
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         vehicle_file = p('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)')
         period = p('period', 0.1, 'control period of the discrete LQR design [s]', positive)
         enable_time = p('enable_time', 0.0, 'commands are zero before this time [s]',

@@ -12,26 +12,22 @@ import math
 import sys
 
 from glider_msgs.msg import Depth, GlidePath
-from rclpy.node import Node
 
 from glider_control.mission import PLAN_DEFAULTS, MissionCore, MissionPlanError, YoPlan
 from glider_dynamics import GliderError, load_vehicle
 from glider_ros.conversions import BadMessageError, glide_path_to_msg, msg_to_measurement
-from glider_ros.node_tools import Parameters, Rejections, spin
+from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'mission'
 
 
-class MissionNode(Node):
+class MissionNode(GliderNode):
     """Yo mission node; see the module docstring."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        p = Parameters(self, self.rejections).declare
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         vehicle_file = p('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)')
         plan_file = p('plan_file', '', 'yo plan YAML (empty: the plan.* parameters)')
         values = {key: p(f'plan.{key}', default, f'yo plan: {key}')

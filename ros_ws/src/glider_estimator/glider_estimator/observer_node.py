@@ -26,14 +26,13 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
     ActuatorCommand, GlidePath, GliderState, PositionFix, StepMeasurements)
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from glider_dynamics import STATE_NAMES, GliderError, load_vehicle, steady_glide
 from glider_estimator.core import GlideObserver, LateMeasurementError
 from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
     state_to_msg, velocity_to_msg)
-from glider_ros.node_tools import Parameters, Rejections, one_of, positive, spin
+from glider_ros.node_tools import GliderNode, one_of, positive, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'observer'
@@ -50,15 +49,12 @@ def _nonneg_list(n):
 _three_nonneg = _nonneg_list(3)
 
 
-class ObserverNode(Node):
+class ObserverNode(GliderNode):
     """Kalman filter node; see the module docstring."""
 
     def __init__(self, startup_errors=(), **node_options):
-        super().__init__(NODE_NAME, **node_options)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        p = Parameters(self, self.rejections).declare
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         vehicle_file = p('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)')
         angle = p('glide_path.angle', -30.0, 'initial glide path angle [deg]')
         speed = p('glide_path.speed', 0.3, 'initial glide path speed [m/s]', positive)

@@ -13,6 +13,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 
 from glider_ros.executor import make_executor
 
@@ -152,6 +153,19 @@ def init(args=None):
         rclpy.init(args=kept)
         return [f'malformed parameters file ignored ({", ".join(dropped)}): {message}; '
                 'running with default parameters']
+
+
+class GliderNode(Node):
+    """Base of the glider nodes: ``rejections`` (:class:`Rejections`, with the errors of a
+    malformed parameters file already counted) and ``parameters`` (:class:`Parameters`);
+    ``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
+
+    def __init__(self, node_name, startup_errors=(), **node_options):
+        super().__init__(node_name, **node_options)
+        self.rejections = Rejections(self.get_logger())
+        for error in startup_errors:
+            self.rejections.reject('parameters file', error)
+        self.parameters = Parameters(self, self.rejections)
 
 
 def spin(node_class, args=None):

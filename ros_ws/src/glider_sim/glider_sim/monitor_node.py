@@ -17,10 +17,9 @@ import time
 
 import numpy as np
 from glider_msgs.msg import ActuatorCommand, GliderState
-from rclpy.node import Node
 
 from glider_ros.conversions import STATE_FIELDS, BadMessageError, msg_to_command, msg_to_state
-from glider_ros.node_tools import Parameters, Rejections, non_negative, spin
+from glider_ros.node_tools import GliderNode, non_negative, spin
 from glider_ros.qos import RECORDING_QOS
 
 NODE_NAME = 'monitor'
@@ -73,15 +72,12 @@ def summarise(rows, settle_time=30.0, report_time=60.0, nees_every=2.0):
     return out
 
 
-class MonitorNode(Node):
+class MonitorNode(GliderNode):
     """Records truth, estimates and commands; writes them at shutdown."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        p = Parameters(self, self.rejections).declare
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         self.out_dir = p('out_dir', '', 'folder for trajectory.csv and summary.json')
         self.settle_time = p('settle_time', 30.0, 'start of the error statistics [s]',
                              non_negative)

@@ -37,15 +37,13 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from glider_msgs.msg import ActuatorCommand, GliderState, PositionFix, StepMeasurements
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_dynamics import GliderError, load_vehicle, steady_glide
 from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command, ns_to_time,
     state_to_msg)
-from glider_ros.node_tools import (
-    Parameters, Rejections, non_negative, one_of, positive, spin)
+from glider_ros.node_tools import GliderNode, non_negative, one_of, positive, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
 from glider_sim.core import (
     NS, ControlLatency, PlantDivergedError, SensorConfig, SimConfigError, SimulatorCore)
@@ -76,16 +74,12 @@ def _finite_list(n, nonneg=False):
     return check
 
 
-class SimulatorNode(Node):
+class SimulatorNode(GliderNode):
     """The simulated glider; see the module docstring for topics and pacing."""
 
-    def __init__(self, startup_errors=()):
-        super().__init__(NODE_NAME)
-        self.rejections = Rejections(self.get_logger())
-        for error in startup_errors:
-            self.rejections.reject('parameters file', error)
-        params = Parameters(self, self.rejections)
-        p = params.declare
+    def __init__(self, startup_errors=(), **node_options):
+        super().__init__(NODE_NAME, startup_errors, **node_options)
+        p = self.parameters.declare
         vehicle_file = p('vehicle_file', '', 'true vehicle YAML (empty: ROGUE)')
         self.pacing = p('pacing', 'lockstep', 'lockstep or realtime',
                         one_of('lockstep', 'realtime'))
