@@ -120,9 +120,9 @@ class ObserverNode(GliderNode):
         self.fixes_applied = 0
         self._published = Counter()     # estimates published per stamp
         self._answered = Counter()      # commands heard per stamp
-        self._fused = Counter()         # measurements fused per stamp (lockstep)
+        self._fused = 0                 # measurements fused at the last stamp (lockstep)
         self._announced = {}            # measurements of a stamp, per the simulator
-        self._pending = None            # (stamp, wall time) fused but not yet published
+        self._pending_since = None      # wall time since the last stamp awaits the rest
         self._queue = deque()
         self._queued_since = None
         self._last_stamp = None
@@ -159,7 +159,7 @@ class ObserverNode(GliderNode):
     def _must_wait(self, t_ns):
         last = self._last_stamp
         return last is not None and t_ns > last and (
-            self._pending is not None or self._answered[last] < self._published[last])
+            self._pending_since is not None or self._answered[last] < self._published[last])
 
     def _drain(self, force=False):
         while self._queue and (force or not self._must_wait(self._queue[0][1][0])):
@@ -168,8 +168,8 @@ class ObserverNode(GliderNode):
         self._queued_since = time.monotonic() if self._queue else None
 
     def _fuse(self, sensor, t_ns, values, variances):
-        if self._pending is not None and t_ns > self._pending[0]:
-            self._publish(self._pending[0], incomplete=True)
+        if self._pending_since is not None and t_ns > self._last_stamp:
+            self._publish(self._last_stamp, incomplete=True)
         if self._fixes and (self._last_stamp is None or t_ns > self._last_stamp):
             self._apply_fixes(t_ns)
         try:
@@ -187,14 +187,15 @@ class ObserverNode(GliderNode):
         if not self.wait:
             self._publish(t_ns)
             return
-        self._fused[t_ns] += 1
-        self._pending = self._pending or (t_ns, time.monotonic())
+        self._fused += 1
+        if self._pending_since is None:
+            self._pending_since = time.monotonic()
         self._publish_if_complete(t_ns)
 
     def _forget_before(self, t_ns):
         self._published.pop(self._last_stamp, None)
         self._answered = Counter({k: v for k, v in self._answered.items() if k >= t_ns})
-        self._fused = Counter({k: v for k, v in self._fused.items() if k >= t_ns})
+        self._fused = 0
         self._announced = {k: v for k, v in self._announced.items() if k >= t_ns}
 
     def on_step(self, msg):
@@ -207,18 +208,18 @@ class ObserverNode(GliderNode):
         self._publish_if_complete(t_ns)
 
     def _publish_if_complete(self, t_ns):
-        if self._pending is not None and self._pending[0] == t_ns \
-                and self._fused[t_ns] >= self._announced.get(t_ns, math.inf):
+        if self._pending_since is not None and t_ns == self._last_stamp \
+                and self._fused >= self._announced.get(t_ns, math.inf):
             self._publish(t_ns)
 
     def _publish(self, t_ns, incomplete=False):
-        """Publish the estimate of stamp ``t_ns`` (the current one)."""
+        """Publish the estimate of stamp ``t_ns`` (the last one)."""
         if incomplete:
             self.rejections.reject(
-                'missing measurement', f'{self._fused[t_ns]} of '
+                'missing measurement', f'{self._fused} of '
                 f'{self._announced.get(t_ns, "?")} measurements at {t_ns / 1e9:.3f} s: '
                 'publishing the estimate without the rest')
-        self._pending = None
+        self._pending_since = None
         self._published[t_ns] += 1
         x, P = self.core.x, self.core.P
         self.state_pub.publish(state_to_msg(x, t_ns, self.world_frame, P))
@@ -288,8 +289,9 @@ class ObserverNode(GliderNode):
                                    f'{v:.3f} m/s glide')
 
     def on_timer(self):
-        if self._pending and time.monotonic() - self._pending[1] > self.wait_timeout:
-            self._publish(self._pending[0], incomplete=True)
+        if self._pending_since is not None \
+                and time.monotonic() - self._pending_since > self.wait_timeout:
+            self._publish(self._last_stamp, incomplete=True)
         if self._queue and time.monotonic() - self._queued_since > self.wait_timeout:
             self.rejections.reject(
                 'missing command', f'no command for the estimate at '
