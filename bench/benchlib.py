@@ -27,6 +27,7 @@ for _path in (REPO / 'scripts', REPO / 'tests'):
         sys.path.insert(0, str(_path))
 
 import launch_nodes  # noqa: E402
+from demo import config, node_parameters  # noqa: E402,F401
 import ros_testing  # noqa: E402
 
 MODES = ('full', 'quick', 'smoke')
@@ -100,12 +101,6 @@ def ros_env(extra=None):
     if extra:
         env.update(extra)
     return env
-
-
-def config(package, name):
-    """Installed config file of a package (share/<package>/config/<name>)."""
-    from ament_index_python.packages import get_package_share_directory
-    return str(Path(get_package_share_directory(package)) / 'config' / name)
 
 
 def has_package(package):

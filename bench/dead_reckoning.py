@@ -46,9 +46,8 @@ import math
 import multiprocessing
 
 import numpy as np
-import yaml
 
-from benchlib import config, median
+from benchlib import config, median, node_parameters
 
 SIZES = {'full': 1800.0, 'quick': 1800.0, 'smoke': 30.0}
 SEEDS = {'full': (1, 2, 3), 'quick': (1,), 'smoke': (1,)}
@@ -62,24 +61,12 @@ SWEEP = (0.001, 0.002, 0.005)
 def mission_state_noise():
     """The observer's state noise on v1 and v3 in the sawtooth mission's settings
     (glider_control's config/sawtooth.yaml)."""
-    with open(config('glider_control', 'sawtooth.yaml')) as stream:
-        noise = yaml.safe_load(stream)['/**/observer']['ros__parameters']['state_noise']
+    noise = _params('glider_control', 'sawtooth.yaml', 'observer')['state_noise']
     return {'v1': float(noise[4]), 'v3': float(noise[5])}
 
 
 def _params(package, file_name, node):
-    with open(config(package, file_name)) as stream:
-        data = yaml.safe_load(stream)
-    params = data[f'/**/{node}']['ros__parameters']
-
-    def flat(prefix, tree, out):
-        for key, value in tree.items():
-            if isinstance(value, dict):
-                flat(f'{prefix}{key}.', value, out)
-            else:
-                out[f'{prefix}{key}'] = value
-        return out
-    return flat('', params, {})
+    return node_parameters(config(package, file_name), node)
 
 
 def _nan(value):

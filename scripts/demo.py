@@ -39,6 +39,26 @@ def config(package, name, folder='config'):
     return str(Path(get_package_share_directory(package)) / folder / name)
 
 
+def node_parameters(path, node):
+    """The parameters of ``node`` in the ROS parameter file ``path`` (its ``/**/<node>``
+    section), flattened as ``--ros-args -p`` names them (``a.b: value``); {} without one.
+    For building a node's core in-process from the files the demo launches it with."""
+    import yaml
+    with open(path) as stream:
+        section = yaml.safe_load(stream).get(f'/**/{node}')
+    out = {}
+
+    def flat(prefix, tree):
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                flat(f'{prefix}{key}.', value)
+            else:
+                out[prefix + key] = value
+    if section is not None:
+        flat('', section['ros__parameters'])
+    return out
+
+
 def parse_args(argv):
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument('--out', metavar='DIR',

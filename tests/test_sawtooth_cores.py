@@ -40,29 +40,12 @@ MISMATCH_SPEED = 0.03             # max |V - cmd| of the 10 s means [m/s]
 MISMATCH_OVERSHOOT = 2.5
 
 
-def _section(path, node):
-    """The parameters of ``node`` in the ROS parameter file ``path``, flattened (a.b: v)."""
-    section = yaml.safe_load(path.read_text()).get(f'/**/{node}')
-    if section is None:
-        return {}
-
-    def flat(prefix, tree, out):
-        for key, value in tree.items():
-            if isinstance(value, dict):
-                flat(f'{prefix}{key}.', value, out)
-            else:
-                out[prefix + key] = value
-        return out
-    return flat('', section['ros__parameters'], {})
-
-
-def _params(package, node, overrides=(), sawtooth=True):
+def _params(package, node, overrides=()):
     """``node``'s parameters as demo.specs(mission='sawtooth') gives them: its config file,
     then glider_control's sawtooth.yaml, then ``overrides`` (k:=v)."""
-    params = _section(SRC / package / 'config' / f'{node}.yaml', node)
-    if sawtooth:
-        pkg, name = demo.SAWTOOTH_PARAMS_FILE
-        params.update(_section(SRC / pkg / 'config' / name, node))
+    params = demo.node_parameters(SRC / package / 'config' / f'{node}.yaml', node)
+    pkg, name = demo.SAWTOOTH_PARAMS_FILE
+    params.update(demo.node_parameters(SRC / pkg / 'config' / name, node))
     for item in overrides:
         key, value = item.split(':=', 1)
         params[key] = yaml.safe_load(value)
