@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from glider_ros.config import coerce
+from glider_ros.param_files import params_file_problem
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
 
@@ -166,24 +167,6 @@ def init(args=None):
         rclpy.init(args=kept, signal_handler_options=SignalHandlerOptions.NO)
         return [f'{params_file_problem(path)}: ignored ({message}); running with default '
                 'parameters' for path in dropped]
-
-
-def params_file_problem(path: str) -> str:
-    """What is wrong with a ``--params-file`` that rcl could not parse, in a few words:
-    missing, unreadable, not UTF-8 text, or malformed."""
-    import os
-    if not os.path.exists(path):
-        return f'parameters file {path} not found'
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read()
-    except OSError as exc:
-        return f'parameters file {path} cannot be read ({exc.strerror})'
-    try:
-        data.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        return f'parameters file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})'
-    return f'malformed parameters file {path}'
 
 
 class GliderNode(Node):

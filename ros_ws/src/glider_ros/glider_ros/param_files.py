@@ -10,6 +10,7 @@ The fast-time runner, the in-process tests and the benchmarks build the cores fr
 files the nodes are launched with.
 """
 
+import os
 from pathlib import Path
 from typing import Iterable, Union
 
@@ -137,3 +138,20 @@ def node_parameters(paths: Union[str, Path, Iterable[Union[str, Path]]], node: s
         key, value = parse_override(item)
         out[key] = value
     return out
+
+
+def params_file_problem(path: str) -> str:
+    """What is wrong with a ``--params-file`` that rcl could not parse, in a few words:
+    missing, unreadable, not UTF-8 text, or malformed."""
+    if not os.path.exists(path):
+        return f'parameters file {path} not found'
+    try:
+        with open(path, 'rb') as stream:
+            data = stream.read()
+    except OSError as exc:
+        return f'parameters file {path} cannot be read ({exc.strerror})'
+    try:
+        data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        return f'parameters file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})'
+    return f'malformed parameters file {path}'

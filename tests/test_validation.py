@@ -1,0 +1,235 @@
+"""Input validation at one boundary (glider_ros.validation), without rclpy: the vehicle's
+physical bounds, the stamp window, duplicates, frames, and the one glide-path validator of
+the observer and the controller, against independent answers (the vehicle file's numbers,
+steady_glide, condition (41))."""
+
+import math
+
+import numpy as np
+import pytest
+
+from glider_dynamics import rogue, steady_glide
+from glider_dynamics.vehicle import Envelope, Vehicle, VehicleParameterError
+from glider_ros.validation import (
+    DuplicateStamps, InputGuard, InputLimits, RejectedInput, StampWindow,
+    glide_path_equilibrium, numeric)
+
+NS = 1_000_000_000
+PITCH, DEPTH, MM = ('theta',), ('z',), ('rp1', 'rp3')
+
+
+@pytest.fixture(scope='module')
+def limits():
+    return InputLimits.for_vehicle(rogue())
+
+
+def test_the_ranges_come_from_the_vehicle_file_widened_by_the_margin():
+    vehicle = rogue()
+    lim = InputLimits.for_vehicle(vehicle, margin=0.1)
+    assert vehicle.envelope == Envelope(depth_max=6000.0, speed_max=1.0)   # rogue.yaml
+    assert lim.ranges['z'] == pytest.approx((-600.0, 6600.0))
+    assert lim.ranges['rp1'] == pytest.approx((-0.12, 0.12))               # [-0.1, 0.1]
+    assert lim.ranges['rp3'] == pytest.approx((-0.008, 0.088))             # [0, 0.08]
+    assert lim.ranges['mb'] == pytest.approx((-0.2, 2.2))                  # [0, 2]
+    assert lim.speed_max == 1.0
+    assert InputLimits.for_vehicle(vehicle, margin=0.0).ranges['z'] == (0.0, 6000.0)
+
+
+def test_a_vehicle_file_without_an_envelope_gets_the_defaults_and_a_bad_one_names_the_key():
+    data = rogue().to_mapping()
+    del data['envelope']
+    assert Vehicle.from_mapping(data).envelope == Envelope(11000.0, 3.0)
+    data['envelope'] = {'depth_max': -1.0}
+    with pytest.raises(VehicleParameterError, match='envelope.depth_max must be > 0'):
+        Vehicle.from_mapping(data)
+    data['envelope'] = {'depth': 10.0}
+    with pytest.raises(VehicleParameterError, match='unknown vehicle key envelope.depth'):
+        Vehicle.from_mapping(data)
+
+
+@pytest.mark.parametrize('sensor, names, frame, values, variances, kind, text', [
+    ('depth', DEPTH, 'map_ned', [1e300], [1e-4], 'out of range', 'z=1e+300 outside'),
+    ('depth', DEPTH, 'map_ned', [-700.0], [1e-4], 'out of range', 'z=-700'),
+    ('moving_mass', MM, 'base_link_frd', [0.0, 1e300], [1e-6, 1e-6], 'out of range',
+     'rp3=1e+300'),
+    ('pitch', PITCH, 'base_link_frd', [4.0], [1e-6], 'out of range', 'theta=4'),
+    ('pitch', PITCH, 'base_link_frd', [math.nan], [1e-6], 'measurement', 'not finite'),
+    ('pitch', PITCH, 'base_link_frd', [0.1], [0.0], 'measurement', 'variance must be'),
+    ('pitch', PITCH, 'base_link_frd', [0.1], [math.inf], 'measurement', 'variance must be'),
+    ('pitch', PITCH, 'base_link', [0.1], [1e-6], 'frame', "frame 'base_link', expected "
+     "'base_link_frd'"),
+    ('depth', DEPTH, 'base_link_frd', [10.0], [1e-4], 'frame', "expected 'map_ned'"),
+])
+def test_bad_measurements_are_rejected_naming_the_check(limits, sensor, names, frame, values,
+                                                        variances, kind, text):
+    bad = limits.measurement(sensor, names, frame, values, variances)
+    assert bad is not None and bad.kind == kind and text in bad.message, bad
+    assert not bad.ignore
+
+
+def test_good_measurements_pass_including_noise_beyond_the_travel(limits):
+    assert limits.measurement('depth', DEPTH, 'map_ned', [3000.0], [1e-4]) is None
+    assert limits.measurement('depth', DEPTH, 'map_ned', [-0.05], [1e-4]) is None   # noise
+    assert limits.measurement('moving_mass', MM, 'base_link_frd', [0.1005, 0.0], [1e-6] * 2) \
+        is None
+    # A sensor the planar ranges do not know (the 3-D heading) is only checked to be finite.
+    assert limits.measurement('heading', ('heading',), 'base_link_frd', [12.0], [1e-4]) is None
+
+
+def test_a_state_is_checked_for_frame_ranges_and_speed(limits):
+    eq = steady_glide(rogue(), -math.pi / 6, speed=0.3)
+    s = eq.state(x=5.0, z=20.0)
+    assert limits.state('map_ned', s) is None
+    assert limits.state('base_link_frd', s).kind == 'frame'
+    fast = s.copy()
+    fast[4] = 5.0                                           # v1 = 5 m/s > 1.1 m/s
+    assert 'speed' in limits.state('map_ned', fast).message
+    deep = s.copy()
+    deep[1] = 1e300
+    assert 'z=1e+300' in limits.state('map_ned', deep).message
+    nan = s.copy()
+    nan[2] = math.nan
+    assert 'non-finite' in limits.state('map_ned', nan).message
+
+
+def test_the_stamp_window_of_the_node_clock():
+    w = StampWindow(max_future_ns=NS // 2, max_age_ns=5 * NS)
+    now = 100 * NS
+    assert w.check('pitch', now, now) is None
+    assert w.check('pitch', now + NS // 2, now) is None     # the edge is inside
+    for ahead in (NS, 3600 * NS):                           # 1 s and 1 h ahead
+        bad = w.check('pitch', now + ahead, now)
+        assert bad.kind == 'future stamp' and not bad.ignore
+        assert f'{ahead / NS:.3f} s ahead of the clock' in bad.message
+    assert w.start_ns == now
+    # Older than the window and than the node's start: late-joiner history, ignored.
+    history = w.check('pitch', now - 10 * NS, now)
+    assert history.kind == 'history' and history.ignore
+    # Older than the window but after the start: an old stamp, rejected.
+    later = now + 60 * NS
+    old = w.check('pitch', now + NS, later)
+    assert old.kind == 'old stamp' and not old.ignore
+    assert w.check('pitch', later - 4 * NS, later) is None
+
+
+def test_before_the_clock_runs_a_run_starts_at_zero_and_later_stamps_are_history():
+    w = StampWindow(NS // 2, 5 * NS)
+    assert w.check('pitch', 0, 0) is None                   # a run's first step
+    assert w.check('pitch', NS // 10, 0) is None
+    bad = w.check('pitch', 5000 * NS, 0)                    # a restarted node's history
+    assert bad.kind == 'before clock' and bad.ignore
+    assert w.start_ns is None
+
+
+def test_a_zero_bound_turns_its_side_of_the_window_off():
+    w = StampWindow(0, 0)
+    assert w.check('x', 10 ** 18, NS) is None and w.check('x', 0, 10 ** 18) is None
+
+
+def test_a_duplicate_stamp_is_rejected_and_the_first_kept():
+    d = DuplicateStamps()
+    assert d.check('pitch', 5) is None
+    d.taken('pitch', 5)
+    bad = d.check('pitch', 5)
+    assert bad.kind == 'duplicate' and 'the first one is kept' in bad.message
+    assert d.check('depth', 5) is None and d.check('pitch', 6) is None
+    d.forget()
+    assert d.check('pitch', 5) is None
+
+
+def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
+    g = InputGuard(limits)
+    now = 10 * NS
+    ok = ('pitch', PITCH, 'base_link_frd', now)
+    assert g.measurement(*ok, [0.1], [1e-6], now) is None
+    assert g.measurement(*ok, [0.2], [1e-6], now).kind == 'duplicate'
+    # A bad message does not take its stamp: the good one that follows is not a duplicate.
+    t = now + NS // 10
+    assert g.measurement('pitch', PITCH, 'base_link', t, [0.1], [1e-6], now).kind == 'frame'
+    assert g.measurement('pitch', PITCH, 'base_link_frd', t, [0.1], [1e-6], now) is None
+    assert g.stamped('command', 'base_link_frd', 'base_link_frd', now + NS, now).kind == \
+        'future stamp'
+    assert g.stamped('fix', 'map_ned', 'map_ned', now, now, source='fix') is None
+    assert g.stamped('fix', 'map_ned', 'map_ned', now, now, source='fix').kind == 'duplicate'
+
+
+@pytest.mark.parametrize('xi_deg, v, rp3, text', [
+    (-30.0, 1e300, None, 'speed 1e+300 m/s outside (0, 1]'),
+    (-30.0, 0.0, None, 'speed 0 m/s outside'),
+    (-30.0, 0.3, 1e300, 'rp3 1e+300 m outside the travel [0.0, 0.08]'),
+    (-30.0, math.inf, None, 'non-finite'),
+    (-90.0, 0.3, None, 'strictly between -90 and 90'),
+    (-5.0, 0.3, 0.04, 'condition (41) fails'),
+    (-30.0, 0.99, None, 'outside the actuator limits'),
+])
+def test_bad_glide_paths_are_rejected_by_the_one_validator(xi_deg, v, rp3, text):
+    with pytest.raises(RejectedInput, match=re_escape(text)) as info:
+        glide_path_equilibrium(rogue(), math.radians(xi_deg), v, rp3)
+    assert info.value.kind == 'glide path'
+
+
+def re_escape(text):
+    import re
+    return re.escape(text)
+
+
+def test_a_good_glide_path_is_the_steady_glide():
+    vehicle = rogue()
+    eq = glide_path_equilibrium(vehicle, -math.pi / 6, 0.3, math.nan)
+    assert eq == steady_glide(vehicle, -math.pi / 6, speed=0.3)
+    assert eq.limit_violations(vehicle) == []
+
+
+def test_the_unvalidated_path_of_the_issue_overflows_and_numeric_makes_it_a_rejection():
+    # What the observer and controller nodes used to call on v_d = 1e300:
+    with pytest.raises(OverflowError):
+        steady_glide(rogue(), -math.pi / 6, speed=1e300)
+    with pytest.raises(RejectedInput, match='OverflowError'):
+        with numeric('glide path'):
+            steady_glide(rogue(), -math.pi / 6, speed=1e300)
+    with pytest.raises(RejectedInput, match='LinAlgError'):
+        with numeric('filter'):
+            np.linalg.inv(np.zeros((2, 2)))
+
+
+def test_the_controller_and_observer_configs_reject_the_same_initial_paths():
+    from glider_control.config import ControllerConfig
+    from glider_estimator.config import ObserverConfig
+    for params in ({'glide_path.speed': 1e300}, {'glide_path.rp3': 1e300},
+                   {'glide_path.speed': 0.99}):
+        c = ControllerConfig.from_parameters(params)
+        o = ObserverConfig.from_parameters(params)
+        assert len(c.problems) == 1 and len(o.problems) == 1, (params, c.problems, o.problems)
+        assert c.glide_path == o.glide_path == (-math.pi / 6, 0.3, None)
+
+
+def test_the_validation_parameters_reach_the_limits_through_the_configs():
+    from glider_estimator.config import ObserverConfig
+    cfg = ObserverConfig.from_parameters({'validation.max_future': 2.0,
+                                          'validation.max_age': 0.0,
+                                          'validation.margin': 0.0, 'world_frame': 'map'})
+    assert cfg.limits.max_future_ns == 2 * NS and cfg.limits.max_age_ns == 0
+    assert cfg.limits.ranges['z'] == (0.0, 6000.0) and cfg.limits.world_frame == 'map'
+    bad = ObserverConfig.from_parameters({'validation.max_future': -1.0})
+    assert bad.problems and bad.limits.max_future_ns == NS // 2
+
+
+def test_non_utf8_vehicle_and_plan_files_are_one_clear_error(tmp_path):
+    from glider_control.mission import MissionPlanError, YoPlan
+    bad = tmp_path / 'latin1.yaml'
+    bad.write_bytes('name: caf\xe9\n'.encode('latin-1'))
+    with pytest.raises(VehicleParameterError, match='is not UTF-8 text'):
+        Vehicle.from_yaml(bad)
+    with pytest.raises(MissionPlanError, match='is not UTF-8 text'):
+        YoPlan.from_yaml(bad, rogue())
+
+
+def test_a_parameters_file_problem_is_named_missing_unreadable_not_utf8_or_malformed(tmp_path):
+    from glider_ros.param_files import params_file_problem
+    assert params_file_problem(str(tmp_path / 'no.yaml')).endswith('no.yaml not found')
+    latin = tmp_path / 'latin1.yaml'
+    latin.write_bytes(b'/**:\n  ros__parameters:\n    a: "caf\xe9"\n')
+    assert 'is not UTF-8 text' in params_file_problem(str(latin))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('/**:\n  ros__parameters:\n    period: [0.1\n')
+    assert params_file_problem(str(broken)).startswith('malformed parameters file')
