@@ -30,7 +30,7 @@ import pstats
 import tempfile
 import time
 
-from benchlib import fmt, median, spread
+from bench.benchlib import fmt, median, spread
 
 SIZES = {'full': {'section4': (120.0, 7), 'sawtooth': (3000.0, 3)},
          'quick': {'section4': (120.0, 5), 'sawtooth': (3000.0, 1)},

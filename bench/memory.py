@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchlib import launch_nodes, node_specs, ros_env
+from bench.benchlib import launcher, node_specs, ros_env
 
 #: Simulated seconds per mode.
 SIZES = {'full': 7200.0, 'quick': 1200.0, 'smoke': 120.0}
@@ -102,13 +102,13 @@ class ClockProbe:
 def fly_and_sample(duration, out_dir):
     """Fly the graph once; returns (samples, finished record): samples are rows of
     (wall [s], simulated time [s], {node: rss bytes}, {node: CPU seconds})."""
-    from benchlib import json_line
+    from bench.benchlib import json_line
     out_dir = Path(out_dir)
     env = ros_env()
     specs = node_specs(duration, out_dir, recorder=True)
-    group = launch_nodes.LaunchGroup(specs, ns='/glider', sim_time=True, env=env,
-                                     log_dir=out_dir / 'logs', stop_timeout=20.0,
-                                     echo=lambda line: None)
+    group = launcher.LaunchGroup(specs, ns='/glider', sim_time=True, env=env,
+                                 log_dir=out_dir / 'logs', stop_timeout=20.0,
+                                 echo=lambda line: None)
     probe = ClockProbe(env)
     samples = []
     try:

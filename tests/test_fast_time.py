@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-import demo
+from glider_bringup import demo
 from glider_sim import fast_time
 from glider_sim.trajectory import read_csv_rows
 

@@ -48,7 +48,7 @@ NODES = ('simulator', 'observer', 'controller', 'mission')
 SAWTOOTH_START = ('initial.glide_angle:=-30.0', 'initial.speed:=0.3', 'initial.ballast:=.nan',
                   'initial.z:=2.0')
 #: Per flight and node: the parameter files (package, file name[, folder]) in the order
-#: the demo gives them, and the ``-p`` overrides it adds (scripts/demo.py ``specs``).
+#: the demo gives them, and the ``-p`` overrides it adds (glider_bringup.demo ``specs``).
 FLIGHTS = {
     'section4': {
         'simulator': ([('glider_sim', 'simulator.yaml')],
