@@ -10,9 +10,10 @@ the keys are the RMS against the DVL on the second half:
   gliderflight 1.2.1's models calibrated the same way in the same run (Cd0 and mg, mask
   10-35 dbar, ah 3.8, Cd1 10.5, rho0 1004; dynamic k1 0.2, k2 0.98, dt 1).
 
-Full and quick run ``scripts/real_flight.py`` (the whole record, both dbdreader flights);
-``quick`` reuses a cached gliderflight dynamic calibration (it takes 5-30 minutes on 2
-cores) when one of the same data and settings exists. ``smoke`` checks the machinery on the
+Full and quick run ``python -m glider_bringup.real_flight`` (what scripts/real_flight.sh
+runs: the whole record, both dbdreader flights); ``quick`` reuses a cached gliderflight
+dynamic calibration (it takes 5-30 minutes on 2 cores) when one of the same data and
+settings exists. ``smoke`` checks the machinery on the
 first 40 minutes, in process: the observer core against gliderflight's models at their
 reference parameters (no calibration), so its numbers are not the benchmark's.
 """
@@ -25,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
 KEYS = ('real_speed_rms_observer_mps', 'real_speed_rms_gliderflight_steady_mps',
         'real_speed_rms_gliderflight_dynamic_mps')
 NS = 1_000_000_000
@@ -75,12 +75,12 @@ def run(mode):
     if mode == 'smoke':
         return _smoke()
     out = Path(tempfile.mkdtemp(prefix='bench_real_flight_'))
-    cmd = [sys.executable, str(ROOT / 'scripts' / 'real_flight.py'), '--out', str(out)]
+    cmd = [sys.executable, '-m', 'glider_bringup.real_flight', '--out', str(out)]
     if mode == 'quick':
         cmd.append('--quick')
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError('scripts/real_flight.py failed: '
+        raise RuntimeError('glider_bringup.real_flight failed: '
                            + (proc.stdout + proc.stderr)[-1500:])
     summary = json.loads((out / 'summary.json').read_text())
     keys = {k: summary['keys'][k] for k in KEYS}

@@ -4,7 +4,7 @@
 # (the demo's flights in one process without DDS), and the speed through water of real
 # Slocum data against a DVL and gliderflight (bench/real_data.py). Prints a table and
 # writes bench/results/latest.json. Sets everything up on first use.
-# Options (see bench/run.py --help): --quick (under 2 minutes), --smoke, --only NAMES,
+# Options (see python -m bench.run --help): --quick (a few minutes), --smoke, --only NAMES,
 # --out FILE.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -13,4 +13,4 @@ cd "$root"
 ./scripts/setup.sh
 # shellcheck source=/dev/null
 source scripts/env.sh
-exec python bench/run.py "$@"
+exec python -m bench.run "$@"

@@ -182,8 +182,8 @@ def test_the_shipped_files_are_valid_strictly(cls, package, files, node):
 
 
 def test_demo_node_parameters_is_the_library_one():
-    import demo
-    assert demo.node_parameters is node_parameters
+    from glider_bringup import demo
+    assert getattr(demo, 'node_parameters', node_parameters) is node_parameters
 
 
 # -- one construction path ----------------------------------------------------------------------

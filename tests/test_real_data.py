@@ -322,7 +322,7 @@ def test_flight_observer_node_replays_a_dive_as_the_core_computes(
     of the core fed the same messages (arrival order within a stamp does not matter)."""
     from geometry_msgs.msg import TwistWithCovarianceStamped
 
-    import launch_nodes
+    from glider_bringup import launcher
     from glider_estimator.flight import FlightObserverConfig
     from glider_ros.qos import DATA_QOS
     dive = one_dive(gf_array)[:, :150]
@@ -337,8 +337,8 @@ def test_flight_observer_node_replays_a_dive_as_the_core_computes(
                                  (m.twist.twist.linear.x, m.twist.twist.linear.z)), DATA_QOS)
     spin = ros_testing.BackgroundSpin(node)
     try:
-        launch(launch_nodes.NodeSpec('glider_estimator', 'flight_observer'), ns='/glider')
-        group = launch(launch_nodes.NodeSpec('glider_bag', 'replay', [
+        launch(launcher.NodeSpec('glider_estimator', 'flight_observer'), ns='/glider')
+        group = launch(launcher.NodeSpec('glider_bag', 'replay', [
             str(bag), '--topics', *[f'/glider/sensors/{n}' for n in
                                     ('pitch', 'buoyancy_change', 'density', 'depth')],
             '--rate', '1000000',

@@ -20,7 +20,7 @@ import time
 
 import pytest
 
-import demo
+from glider_bringup import demo
 import ros_testing
 from ros_testing import BackgroundSpin
 
@@ -60,7 +60,7 @@ def test_points_are_seeded_and_cover_floods():
 
 # -- the shared entry point on its own ---------------------------------------------------------
 def _probe(launch, *args):
-    from launch_nodes import CommandSpec
+    from glider_bringup.launcher import CommandSpec
     return launch(CommandSpec([sys.executable, str(PROBE), *args], name='probe'))
 
 
@@ -79,7 +79,7 @@ def test_a_signal_ends_two_composed_nodes_cleanly(launch, wait_until, signum):
 
 
 def test_a_bad_executor_choice_is_one_line_and_exit_2(launch):
-    from launch_nodes import CommandSpec
+    from glider_bringup.launcher import CommandSpec
     group = launch(CommandSpec([sys.executable, str(PROBE)], name='probe',
                                env={'GLIDER_EXECUTOR': 'fancy'}))
     assert group.wait_for_exit('probe', timeout=30) == 2
@@ -143,7 +143,7 @@ class Probe:
 def stop_graph_at(launch, probe, out, kind, k, signum, wait_until):
     """Start the graph (and a flood for a flood point), send ``signum`` to every node at the
     point, wait for all to exit; returns ``{node: (exit code, log)}``."""
-    from launch_nodes import CommandSpec
+    from glider_bringup.launcher import CommandSpec
     specs = demo.specs(out, 600.0, 'estimate', bag=True)
     assert tuple(s.executable for s in specs) == GRAPH
     if kind == 'flood':

@@ -127,13 +127,13 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
-        if self.rejections.refuse(self.guard.stamped(
-                'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now())):
-            return
         factor = self.config.command_reject_factor
-        if np.any(np.abs(u) > self._bounds * factor):
+        if np.any(np.abs(u) > self._bounds * factor):     # the content first, then the stamp
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{factor:g} x the limits)')
+            return
+        if self.rejections.refuse(self.guard.stamped(
+                'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now())):
             return
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
