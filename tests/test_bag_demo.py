@@ -165,15 +165,18 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
 
 
 class Listener:
-    """Collects estimates in a thread (an executor on its own context)."""
+    """Collects estimates in a thread (an executor on its own context). Transient-local,
+    as the observer offers them: discovery is not symmetric, so the observer's writer may
+    match this reader after the reader saw the writer (and after the first estimates)."""
 
     def __init__(self, node, topic):
         from glider_msgs.msg import GliderState
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         self.messages = []
         self.subscription = node.create_subscription(
             GliderState, topic, self.messages.append,
-            QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE))
+            QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._spin = BackgroundSpin(node)
 
     def stop(self):
@@ -194,9 +197,8 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         '--ros-args', '--params-file', demo.config('glider_estimator', 'observer.yaml')]),
         ns='/glider', sim_time=True)
     try:
-        # The listener is volatile: it must have matched the observer's publisher before the
-        # first estimate (a replay into a fast observer is done with the first 300 estimates
-        # before a late match on a loaded machine).
+        # The listener must have matched the observer's publisher before the replay: with
+        # the writer's history (1000) it then gets every estimate, however late the match.
         wait_until(lambda: listener.subscription.get_publisher_count() >= 1, 60,
                    message='the listener never matched the observer')
         result = subprocess.run(

@@ -344,10 +344,13 @@ def test_control_latency_one_answer_answers_every_message_of_its_stamp():
     assert lat.answered(100, 3_500_000) is None             # a second answer: nothing left
     lat.sent(100, 3_600_000)                                # too late: already answered
     assert lat.answered(100, 4_000_000) is None
+    assert lat.pending == 0
     lat.sent(200, 5_000_000)
     lat.sent(300, 6_000_000)                                # stamp 100 is forgotten
+    assert lat.pending == 2                                 # what the end of a run waits for
     assert lat.answered(100, 7_000_000) is None
     assert lat.answered(300, 7_000_000) == 1_000_000
+    assert lat.pending == 1
     summary = lat.summary()
     assert summary['n'] == 3 and summary['unpaired'] == 3
     assert summary['p50'] == pytest.approx(1.5) and summary['max'] == pytest.approx(2.0)

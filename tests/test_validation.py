@@ -105,11 +105,18 @@ def test_the_stamp_window_of_the_node_clock():
     # Older than the window and than the node's start: late-joiner history, ignored.
     history = w.check('pitch', now - 10 * NS, now)
     assert history.kind == 'history' and history.ignore
+    # Older than the start but inside the window: history too (a restarted node's).
+    assert w.check('pitch', now - NS, now).kind == 'history'
     # Older than the window but after the start: an old stamp, rejected.
     later = now + 60 * NS
     old = w.check('pitch', now + NS, later)
     assert old.kind == 'old stamp' and not old.ignore
     assert w.check('pitch', later - 4 * NS, later) is None
+    # A node outside the lockstep loop (the mission) takes what is inside the window.
+    lagging = StampWindow(NS // 2, 5 * NS, all_history=False)
+    assert lagging.check('depth', now, now) is None
+    assert lagging.check('depth', now - NS, now) is None
+    assert lagging.check('depth', now - 10 * NS, now).kind == 'history'
 
 
 def test_before_the_clock_runs_a_run_starts_at_zero_and_later_stamps_are_history():
@@ -122,8 +129,10 @@ def test_before_the_clock_runs_a_run_starts_at_zero_and_later_stamps_are_history
 
 
 def test_a_zero_bound_turns_its_side_of_the_window_off():
-    w = StampWindow(0, 0)
+    w = StampWindow(0, 0, all_history=False)
     assert w.check('x', 10 ** 18, NS) is None and w.check('x', 0, 10 ** 18) is None
+    # History (older than the node's start) is its own check.
+    assert StampWindow(0, 0).check('x', 10 ** 18, NS) is None
 
 
 def test_a_duplicate_stamp_is_rejected_and_the_first_kept():

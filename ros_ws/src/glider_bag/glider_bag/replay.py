@@ -25,7 +25,8 @@ Options::
                            of the messages), so that nodes on use_sim_time follow the bag
                            (a recorded /clock is then not played)
     --loop                 play again and again until interrupted
-    --wait-for-subscribers wait until every played topic has a subscriber before starting
+    --wait-for-subscribers wait until every played topic (and /clock with --clock) has a
+                           subscriber before starting
     --wait-timeout S       ... for at most S seconds, then play anyway (default 30)
     --qos-depth N          history depth of the publishers (default 1000)
     --lockstep TOPIC       play in lockstep with a node under test: by publish time, one
@@ -33,7 +34,8 @@ Options::
                            --lockstep-inputs), and before the next stamp wait until TOPIC
                            has received one message per input message of the stamp (e.g. an
                            observer's estimate per lockstep/step message); deterministic
-                           whatever the load
+                           whatever the load (TOPIC is read with the QoS the bag offered it,
+                           so an answer published before the match is not lost)
     --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
                            (default: every played topic)
     --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)
@@ -377,7 +379,12 @@ class Player:
             print(f'{PROG}: error: cannot tell the type of --lockstep {topic} (not in the bag, '
                   f'no publisher within {self.args.wait_timeout:g} s)', file=sys.stderr)
             return False
-        qos = self._qos([{'reliability': 'reliable', 'durability': 'volatile'}], 10000)
+        # As the bag offered it (transient-local for our data topics): an answer the node
+        # published before its writer matched this reader (discovery is not symmetric) still
+        # arrives, rather than being waited for until the lockstep timeout.
+        profiles = types[topic].qos_profiles if topic in types else None
+        qos = self._qos(profiles or [{'reliability': 'reliable', 'durability': 'volatile'}],
+                        10000)
         self.lockstep_sub = self.node.create_subscription(cls, topic, self._on_answer, qos,
                                                           raw=True)
         inputs = self.args.lockstep_inputs
@@ -395,6 +402,9 @@ class Player:
         while rclpy.ok(context=self.node.context):
             missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0] \
                 if self.args.wait_for_subscribers else []
+            if self.args.wait_for_subscribers and self.clock_pub is not None \
+                    and self.clock_pub.get_subscription_count() == 0:
+                missing.append('/clock')      # volatile: a stamp before its match is lost
             if self.args.lockstep and self.lockstep_sub.get_publisher_count() == 0:
                 missing.append(f'{self.args.lockstep} (publisher)')
             if not missing:

@@ -39,7 +39,7 @@ class MissionNode(GliderNode):
             return
         self.core = cfg.build()
         self.rp3 = cfg.rp3
-        self.guard = InputGuard(cfg.limits)         # glider_ros.validation
+        self.guard = InputGuard(cfg.limits, all_history=False)   # outside the loop
         self.create_subscription(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         self.publish_leg(self.core.start(), 0, None)
 

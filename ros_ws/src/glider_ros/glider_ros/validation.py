@@ -276,16 +276,20 @@ class StampWindow:
       run starts at 0); later ones are ignored (``before clock``: the history a restarted
       node receives before its first /clock, which cannot be told from a future stamp);
     - ahead of the clock by more than ``max_future``: rejected (``future stamp``);
-    - behind it by more than ``max_age``: ignored when older than the node's start (the
-      clock at the first check with a running clock: ``history``), else rejected (``old
-      stamp``).
+    - older than the node's start (the clock at the first check with a running clock):
+      ignored (``history``: what a restarted node receives of its topics' transient-local
+      history once its clock runs); with ``all_history`` False only when it is also behind
+      the clock by more than ``max_age`` (a node outside the lockstep loop, whose inputs may
+      lag its clock from the start: the mission);
+    - else behind the clock by more than ``max_age``: rejected (``old stamp``).
 
     A side of the window whose bound is 0 is not checked.
     """
 
-    def __init__(self, max_future_ns: int, max_age_ns: int):
+    def __init__(self, max_future_ns: int, max_age_ns: int, all_history: bool = True):
         self.max_future_ns = int(max_future_ns)
         self.max_age_ns = int(max_age_ns)
+        self.all_history = bool(all_history)
         self.start_ns: Optional[int] = None
 
     def check(self, what: str, t_ns: int, now_ns: int) -> Optional[Rejection]:
@@ -302,11 +306,12 @@ class StampWindow:
             return Rejection('future stamp', f'{what} stamped {t_ns / NS:.3f} s is '
                              f'{(t_ns - now_ns) / NS:.3f} s ahead of the clock '
                              f'({now_ns / NS:.3f} s; at most {self.max_future_ns / NS:g} s)')
+        if t_ns < self.start_ns and (self.all_history or (
+                self.max_age_ns and t_ns < now_ns - self.max_age_ns)):
+            return Rejection('history', f'{what} stamped {t_ns / NS:.3f} s, before this '
+                             f'node started ({self.start_ns / NS:.3f} s): late-joiner '
+                             'history', ignore=True)
         if self.max_age_ns and t_ns < now_ns - self.max_age_ns:
-            if t_ns < self.start_ns:
-                return Rejection('history', f'{what} stamped {t_ns / NS:.3f} s, before this '
-                                 f'node started ({self.start_ns / NS:.3f} s): late-joiner '
-                                 'history', ignore=True)
             return Rejection('old stamp', f'{what} stamped {t_ns / NS:.3f} s is '
                              f'{(now_ns - t_ns) / NS:.3f} s behind the clock '
                              f'({now_ns / NS:.3f} s; at most {self.max_age_ns / NS:g} s)')
@@ -344,11 +349,13 @@ class InputGuard:
     Parameters
     ----------
     limits : InputLimits
+    all_history : bool
+        Ignore every input older than the node's start (see :class:`StampWindow`).
     """
 
-    def __init__(self, limits: InputLimits):
+    def __init__(self, limits: InputLimits, all_history: bool = True):
         self.limits = limits
-        self.window = StampWindow(limits.max_future_ns, limits.max_age_ns)
+        self.window = StampWindow(limits.max_future_ns, limits.max_age_ns, all_history)
         self.duplicates = DuplicateStamps()
 
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, t_ns: int,

@@ -51,7 +51,8 @@ SCHEMA = (
     Param('lockstep.ready_topics', ['estimate/state'],
           'topics that need a publisher and a subscriber before start'),
     Param('lockstep.stall_timeout', 5.0,
-          'wall time without an answer before a stall is reported [s]', positive),
+          'wall time without an answer before a stall is reported [s]; in realtime pacing '
+          'the longest the end of a run waits for the answers to its last steps', positive),
     Param('lockstep.stall_action', 'wait',
           'on a stall: wait, hold (step on with the last command) or shutdown',
           one_of('wait', 'hold', 'shutdown')),

@@ -332,6 +332,11 @@ class ControlLatency:
         elif times:
             times.append(wall_ns)
 
+    @property
+    def pending(self):
+        """Stamps sent (among the last ``keep_stamps``) whose answer has not arrived."""
+        return sum(1 for times in self._sent.values() if times)
+
     def _add(self, latency_ns, k):
         i = self.count
         self.count += 1

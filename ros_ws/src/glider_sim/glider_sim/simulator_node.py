@@ -78,6 +78,8 @@ class SimulatorNode(GliderNode):
 
         self._started = False
         self._t_start = None
+        self._t_end = None              # realtime: the wall time the last step was taken
+        self._drain_until = None        # realtime: waiting for the last answers until then
         # Latency is measured from LATENCY_WARMUP steps after the graph is ready, in realtime
         # pacing from LATENCY_WARMUP_WALL seconds after (it starts at once, and the peers
         # first catch up with what was sent before they were there).
@@ -206,13 +208,20 @@ class SimulatorNode(GliderNode):
         duration = self.config.duration
         if duration > 0.0 and core.t_ns >= int(round(duration * NS)):
             self.publish_step(final=True)
+            if self.pacing == 'realtime' and self.latency.pending:
+                # The answers to the last steps are still on their way: the run ends when
+                # they are in (or after lockstep.stall_timeout), not with them lost.
+                self._t_end = time.monotonic()
+                self._drain_until = self._t_end + self.config.stall_timeout
+                return
             self.finish_run()
             return
         if self.pacing == 'lockstep':
             self.publish_step()
 
     def finish_run(self):
-        wall = time.monotonic() - (self._t_start or time.monotonic())
+        end = self._t_end if self._t_end is not None else time.monotonic()
+        wall = end - (self._t_start or end)
         rtf = self.core.t / wall if wall > 0 else math.inf
         self.publish_diagnostics()
         for pub in list(self.sensor_pubs.values()) + [self.truth_pub]:
@@ -234,6 +243,11 @@ class SimulatorNode(GliderNode):
 
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_tick(self):
+        if self._drain_until is not None:
+            if not self.latency.pending or time.monotonic() >= self._drain_until:
+                self._drain_until = None
+                self.finish_run()
+            return
         wait = self.config.realtime_wait_for_graph
         if self._latency_from is None and self.graph_ready():
             self._latency_from = self.core.k + LATENCY_WARMUP
