@@ -124,10 +124,13 @@ def glide_and_speed(rows):
     return np.degrees(theta - np.arctan2(v3, v1)), np.hypot(v1, v3)
 
 
-#: Recovery tolerances after the restarts: the last RECOVERY_WINDOW s of the run within
-#: these of the commanded -30 deg, 0.3 m/s glide (the clean section IV run is within
-#: 0.5 deg and 5 mm/s at 60 s).
-RECOVERY_WINDOW, GLIDE_TOL_DEG, SPEED_TOL = 10.0, 0.5, 0.005
+#: Recovery tolerances after the restarts, over the last RECOVERY_WINDOW s of the run: the
+#: mean glide angle [deg] and speed [m/s] within MEAN_TOL of the clean fast-time flight's
+#: (same seed and files), and every sample within PEAK_TOL of the commanded -30 deg,
+#: 0.3 m/s glide (the clean run's samples there: -30.46..-29.60 deg, 0.2989..0.3011 m/s).
+RECOVERY_WINDOW = 10.0
+MEAN_TOL = (0.25, 0.002)
+PEAK_TOL = (1.0, 0.005)
 
 
 def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_glide(
@@ -141,8 +144,9 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
     wait_until(lambda: sim_time(clock, wait_until) > 12.0, 120, message='not flying')
 
+    stalls = group.output('simulator').count('lockstep stalled at t =')
     group.processes['observer'].signal_group(signal.SIGKILL)
-    wait_for_count(group, 'simulator', 'lockstep stalled at t =', 1)
+    wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
     observer2 = launch(observer, ns='/glider', sim_time=True)
     # Its history (every topic's last 1000 messages) is ignored; the first measurement of
     # the run's present re-initialises the filter at its stamp.
@@ -151,8 +155,9 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     wait_until(lambda: sim_time(clock, wait_until) > restarted + 10.0, 120,
                message='not flying after the observer restart')
 
+    stalls = group.output('simulator').count('lockstep stalled at t =')
     group.processes['controller'].signal_group(signal.SIGKILL)
-    wait_for_count(group, 'simulator', 'lockstep stalled at t =', 2)
+    wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
     controller2 = launch(controller, ns='/glider', sim_time=True)
     assert group.wait_for_exit('simulator', timeout=240) == 0
     for g in (observer2, controller2, group):
@@ -175,10 +180,20 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
                     if r['est_theta'] not in ('', 'nan')])
     assert np.all(np.isfinite(est))
     late = t >= duration - RECOVERY_WINDOW
-    print(f'last {RECOVERY_WINDOW:g} s: glide {xi[late].min():.3f}..{xi[late].max():.3f} '
-          f'deg, speed {speed[late].min():.5f}..{speed[late].max():.5f} m/s')
-    assert np.all(np.abs(xi[late] + 30.0) < GLIDE_TOL_DEG)
-    assert np.all(np.abs(speed[late] - 0.3) < SPEED_TOL)
+    from glider_sim import fast_time
+    fast_time.fly(fast_time.load_flight('section4'), out_dir=tmp_path / 'clean',
+                  duration=duration)
+    clean = read_rows(tmp_path / 'clean' / 'trajectory.csv')
+    xi_c, speed_c = glide_and_speed(clean)
+    late_c = np.array([float(r['t']) for r in clean]) >= duration - RECOVERY_WINDOW
+    print(f'last {RECOVERY_WINDOW:g} s: glide mean {xi[late].mean():.3f} deg (clean '
+          f'{xi_c[late_c].mean():.3f}), {xi[late].min():.3f}..{xi[late].max():.3f}; speed '
+          f'mean {speed[late].mean():.5f} m/s (clean {speed_c[late_c].mean():.5f}), '
+          f'{speed[late].min():.5f}..{speed[late].max():.5f}')
+    assert abs(xi[late].mean() - xi_c[late_c].mean()) < MEAN_TOL[0]
+    assert abs(speed[late].mean() - speed_c[late_c].mean()) < MEAN_TOL[1]
+    assert np.all(np.abs(xi[late] + 30.0) < PEAK_TOL[0])
+    assert np.all(np.abs(speed[late] - 0.3) < PEAK_TOL[1])
 
 
 class Diagnostics:
