@@ -14,6 +14,8 @@
   <exec_depend>glider_ros</exec_depend>
   <exec_depend>glider_bag</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-filterpy-pip</exec_depend>

@@ -15,6 +15,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>glider_msgs</exec_depend>
   <exec_depend>glider_dynamics</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

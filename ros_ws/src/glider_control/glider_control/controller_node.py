@@ -43,10 +43,10 @@ class ControllerNode(GliderNode):
 
         self.command_pub = self.create_publisher(ActuatorCommand, 'control/command', DATA_QOS)
         self.path_pub = self.create_publisher(GlidePath, 'control/glide_path', LATCHED_QOS)
-        self.create_subscription(GlidePath, 'control/glide_path', self.on_glide_path,
-                                 LATCHED_QOS)
+        self.inputs.subscribe(GlidePath, 'control/glide_path', self.on_glide_path,
+                              LATCHED_QOS)
         topic = 'estimate/state' if cfg.feedback == 'estimate' else 'truth/state'
-        self.create_subscription(GliderState, topic, self.on_state, DATA_QOS)
+        self.inputs.subscribe(GliderState, topic, self.on_state, DATA_QOS)
         self.create_service(SetGlidePath, 'set_glide_path', self.on_set_path)
         self.get_logger().info(
             f'LQR for {cfg.vehicle.name}, period {cfg.period:g} s, feedback from {topic}, '

@@ -38,7 +38,7 @@ class MissionNode(GliderNode):
             return
         self.core = cfg.build()
         self.rp3 = cfg.rp3
-        self.create_subscription(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
+        self.inputs.subscribe(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         self.publish_leg(self.core.start(), 0, None)
 
     def publish_leg(self, leg, t_ns, depth):

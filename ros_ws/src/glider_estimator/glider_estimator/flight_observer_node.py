@@ -52,11 +52,11 @@ class FlightObserverNode(GliderNode):
         self.vel_pub = self.create_publisher(
             TwistWithCovarianceStamped, 'estimate/velocity', out_qos)
         self.depth_pub = self.create_publisher(Depth, 'estimate/depth', out_qos)
-        self.create_subscription(Pitch, 'sensors/pitch', self.on_pitch, DATA_QOS)
-        self.create_subscription(BuoyancyChange, 'sensors/buoyancy_change', self.on_volume,
-                                 DATA_QOS)
-        self.create_subscription(WaterDensity, 'sensors/density', self.on_density, DATA_QOS)
-        self.create_subscription(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
+        self.inputs.subscribe(Pitch, 'sensors/pitch', self.on_pitch, DATA_QOS)
+        self.inputs.subscribe(BuoyancyChange, 'sensors/buoyancy_change', self.on_volume,
+                              DATA_QOS)
+        self.inputs.subscribe(WaterDensity, 'sensors/density', self.on_density, DATA_QOS)
+        self.inputs.subscribe(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         self.get_logger().info(
             f'flight observer on {self.config.vehicle.name}: depth_std '
             f'{self.config.depth_std} m, trim noise {self.config.trim_noise} kg/sqrt(s)')

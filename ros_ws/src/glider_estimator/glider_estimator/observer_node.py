@@ -4,11 +4,14 @@ Subscribes: ``sensors/{pitch,moving_mass,ballast,depth}`` (one update each),
 ``sensors/position_fix`` (resets x), ``control/command`` (the process input),
 ``control/glide_path`` (re-linearizes), ``lockstep/step`` (with
 ``lockstep.wait_for_commands``). Publishes: ``estimate/state`` (GliderState with
-covariance), ``estimate/velocity`` (TwistWithCovarianceStamped, body frame) after every
-update, or in lockstep once per step (:class:`glider_estimator.lockstep.StepGate`).
+covariance), ``estimate/velocity`` (TwistWithCovarianceStamped, body frame) and
+``estimate/odometry`` (nav_msgs/Odometry, :mod:`glider_ros.odometry`) after every update,
+or in lockstep once per step (:class:`glider_estimator.lockstep.StepGate`).
 
 Parameters: :data:`glider_estimator.config.SCHEMA` (``model``, ``input_noise``,
-``state_noise``, ``glide_path.*``, ``initial.*``, ``lockstep.*``, ...).
+``state_noise``, ``glide_path.*``, ``initial.*``, ``lockstep.*``, ...) and
+:data:`glider_estimator.standard_inputs.SCHEMA` (``inputs.*``: sensor_msgs/Imu,
+FluidPressure and NavSatFix instead of the native pitch, depth and fix; docs/interop.md).
 """
 
 import math
@@ -19,16 +22,20 @@ import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
     ActuatorCommand, GlidePath, GliderState, PositionFix, StepMeasurements)
+from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 
 from glider_dynamics import GliderError, steady_glide
 from glider_estimator.config import ObserverConfig
 from glider_estimator.core import LateMeasurementError
 from glider_estimator.lockstep import StepGate
+from glider_estimator.standard_inputs import InputsConfig
+from glider_estimator.standard_subscriptions import StandardSubscriptions
 from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
     state_to_msg, time_to_ns, velocity_to_msg)
 from glider_ros.node_tools import GliderNode, spin
+from glider_ros.odometry import odometry_to_msg
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'observer'
@@ -42,8 +49,11 @@ class ObserverNode(GliderNode):
         super().__init__(NODE_NAME, startup_errors, **node_options)
         self.config = cfg = ObserverConfig.from_parameters(
             self.parameters.declare_all(ObserverConfig.SCHEMA))
-        for problem in cfg.problems:
+        self.inputs_config = InputsConfig.from_parameters(
+            self.parameters.declare_all(InputsConfig.SCHEMA))
+        for problem in cfg.problems + self.inputs_config.problems:
             self.rejections.reject('parameter', problem)
+        replaced = self.inputs_config.replaced       # native inputs a standard one replaces
         self.core = cfg.build()
         self.vehicle = cfg.vehicle
         lim = self.vehicle.actuators
@@ -56,17 +66,23 @@ class ObserverNode(GliderNode):
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
             TwistWithCovarianceStamped, 'estimate/velocity', DATA_QOS)
+        self.odometry_pub = self.create_publisher(Odometry, 'estimate/odometry', DATA_QOS)
         for name, (cls, _, _) in SENSOR_MESSAGES.items():
-            self.create_subscription(cls, f'sensors/{name}',
-                                     lambda msg, name=name: self.on_measurement(name, msg),
-                                     DATA_QOS)
-        self.create_subscription(ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
-        self.create_subscription(GlidePath, 'control/glide_path', self.on_glide_path,
-                                 LATCHED_QOS)
-        self.create_subscription(PositionFix, 'sensors/position_fix', self.on_position_fix,
-                                 DATA_QOS)
+            if name in replaced:
+                continue
+            self.inputs.subscribe(cls, f'sensors/{name}',
+                                  lambda msg, name=name: self.on_measurement(name, msg),
+                                  DATA_QOS)
+        self.inputs.subscribe(ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
+        self.inputs.subscribe(GlidePath, 'control/glide_path', self.on_glide_path,
+                              LATCHED_QOS)
+        if 'position_fix' not in replaced:
+            self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
+                                  DATA_QOS)
+        self.standard = StandardSubscriptions(self, self.inputs_config, self.measure,
+                                              self.add_fix)
         if cfg.wait_for_commands:
-            self.create_subscription(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
+            self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -85,6 +101,10 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('measurement', str(exc))
             return
+        self.measure(sensor, t_ns, values, variances)
+
+    def measure(self, sensor, t_ns, values, variances):
+        """A measurement of ``sensor`` (native or converted from a standard message)."""
         self.gate.measurement(t_ns, (sensor, values, variances), time.monotonic_ns())
 
     def on_step(self, msg):
@@ -118,7 +138,11 @@ class ObserverNode(GliderNode):
             self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
                                                    'values and a variance > 0')
             return
-        self._fixes.append((time_to_ns(msg.header.stamp), x, var))
+        self.add_fix(time_to_ns(msg.header.stamp), x, var)
+
+    def add_fix(self, t_ns, x, var):
+        """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
+        self._fixes.append((t_ns, x, var))
 
     def on_glide_path(self, msg):
         try:
@@ -151,6 +175,8 @@ class ObserverNode(GliderNode):
         self.state_pub.publish(state_to_msg(self.core.x, t_ns, cfg.world_frame, self.core.P))
         v, Pv = self.core.velocity()
         self.velocity_pub.publish(velocity_to_msg(v, Pv, t_ns, cfg.body_frame))
+        self.odometry_pub.publish(odometry_to_msg(self.core.x, self.core.P, v, Pv, t_ns,
+                                                  cfg.world_frame, cfg.body_frame))
 
     def _apply_fixes(self, t_ns):
         # A fix is applied before the first measurement newer than it, so the estimate of

@@ -19,6 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
+from glider_ros.inputs import InputSubscriptions
 
 
 class Rejections:
@@ -154,6 +155,7 @@ class GliderNode(Node):
         for error in startup_errors:
             self.rejections.reject('parameters file', error)
         self.parameters = Parameters(self, self.rejections)
+        self.inputs = InputSubscriptions(self)     # subscriptions that hear any driver's QoS
         self.exit_code = None
 
     #: Seconds to go on handling delivered messages after a stop (see :func:`spin`); a

@@ -45,10 +45,10 @@ class MonitorNode(GliderNode):
         self.writer = TrajectoryWriter(out_dir or None, settle_time, report_time,
                                        flush_rows=10)
         self._wall = None                # (first, last) message wall times [s]
-        self.create_subscription(GliderState, 'truth/state', self.on_truth, RECORDING_QOS)
-        self.create_subscription(GliderState, 'estimate/state', self.on_estimate, RECORDING_QOS)
-        self.create_subscription(ActuatorCommand, 'control/command', self.on_command,
-                                 RECORDING_QOS)
+        self.inputs.subscribe(GliderState, 'truth/state', self.on_truth, RECORDING_QOS)
+        self.inputs.subscribe(GliderState, 'estimate/state', self.on_estimate, RECORDING_QOS)
+        self.inputs.subscribe(ActuatorCommand, 'control/command', self.on_command,
+                              RECORDING_QOS)
         self.create_timer(1.0, self.on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _take(self, msg, convert):

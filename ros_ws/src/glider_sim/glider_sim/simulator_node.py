@@ -63,7 +63,7 @@ class SimulatorNode(GliderNode):
         self.truth_pub = self.create_publisher(GliderState, 'truth/state', DATA_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.command_sub = self.create_subscription(
+        self.command_sub = self.inputs.subscribe(
             ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
 
         self._started = False
@@ -103,7 +103,7 @@ class SimulatorNode(GliderNode):
                 return False
         elif self.truth_pub.get_subscription_count() == 0:
             return False
-        if self.command_sub.get_publisher_count() == 0:
+        if self.command_sub.subscription.get_publisher_count() == 0:
             return False
         return all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
                    for t in self.config.ready_topics)

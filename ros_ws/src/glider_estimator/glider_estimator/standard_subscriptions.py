@@ -1,0 +1,103 @@
+"""The observer's standard-message inputs (rclpy wiring of
+:mod:`glider_estimator.standard_inputs`): message -> numbers -> the observer's measurement
+or fix callbacks. Each subscription is an adaptive input (:mod:`glider_ros.inputs`): a
+driver with the default QoS or ``qos_profile_sensor_data`` is heard."""
+
+from glider_msgs.msg import WaterDensity
+from sensor_msgs.msg import FluidPressure, Imu, NavSatFix, NavSatStatus
+
+from glider_estimator.standard_inputs import (
+    InputsConfig, StandardInputError, imu_attitude, navsatfix_to_fix, pressure_to_depth)
+from glider_ros.conversions import time_to_ns
+from glider_ros.qos import DATA_QOS
+
+
+class StandardSubscriptions:
+    """Subscribes ``node`` to the standard inputs ``config`` selects.
+
+    Parameters
+    ----------
+    node : glider_ros.node_tools.GliderNode
+    config : InputsConfig
+    measure : callable
+        ``measure(sensor, t_ns, values, variances)`` with a native sensor name
+        (``pitch``, ``depth``) and numpy arrays.
+    fix : callable
+        ``fix(t_ns, x, variance)``.
+
+    Attributes
+    ----------
+    attitude : tuple or None
+        The last ``(roll, pitch, heading)`` [rad] and variances, for nodes that use roll
+        and heading.
+    density : float
+        The density the pressure conversion uses now [kg/m^3].
+    """
+
+    def __init__(self, node, config: InputsConfig, measure, fix):
+        self.node, self.config = node, config
+        self._measure, self._fix = measure, fix
+        self.attitude = None
+        self.density = config.water_density
+        self.origin = config.origin
+        if config.attitude == 'imu':
+            node.inputs.subscribe(Imu, 'sensors/imu', self.on_imu, DATA_QOS)
+        if config.depth == 'pressure':
+            node.inputs.subscribe(FluidPressure, 'sensors/pressure', self.on_pressure,
+                                  DATA_QOS)
+            if config.density_topic:
+                node.inputs.subscribe(WaterDensity, 'sensors/density', self.on_density,
+                                      DATA_QOS)
+        if config.fix == 'navsatfix':
+            node.inputs.subscribe(NavSatFix, 'sensors/gps_fix', self.on_navsatfix, DATA_QOS)
+
+    def _reject(self, kind, exc):
+        self.node.rejections.reject(kind, str(exc))
+
+    def on_imu(self, msg):
+        try:
+            angles, var = imu_attitude(
+                (msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w),
+                msg.orientation_covariance, self.config.imu_convention,
+                self.config.attitude_std)
+        except StandardInputError as exc:
+            self._reject('imu', exc)
+            return
+        self.attitude = (angles, var)
+        self._measure('pitch', time_to_ns(msg.header.stamp), angles[1:2], var[1:2])
+
+    def on_pressure(self, msg):
+        cfg = self.config
+        try:
+            z, var = pressure_to_depth(msg.fluid_pressure, msg.variance, self.density,
+                                       cfg.atmospheric_pressure, default_std=cfg.depth_std)
+        except StandardInputError as exc:
+            self._reject('pressure', exc)
+            return
+        self._measure('depth', time_to_ns(msg.header.stamp), [z], [var])
+
+    def on_density(self, msg):
+        rho = float(msg.rho)
+        if not (500.0 < rho < 2000.0):
+            self.node.rejections.reject('density', f'rho={rho} kg/m^3 is not a water '
+                                                   f'density; keeping {self.density}')
+            return
+        self.density = rho
+
+    def on_navsatfix(self, msg):
+        if msg.status.status == NavSatStatus.STATUS_NO_FIX:
+            self.node.rejections.reject('gps fix', 'NavSatFix without a fix (STATUS_NO_FIX)')
+            return
+        if self.origin is None:
+            self.origin = (float(msg.latitude), float(msg.longitude))
+            self.node.get_logger().info(f'map_ned origin at the first fix: {self.origin}')
+        known = msg.position_covariance_type != NavSatFix.COVARIANCE_TYPE_UNKNOWN
+        try:
+            x, var, _, _ = navsatfix_to_fix(msg.latitude, msg.longitude,
+                                            msg.position_covariance, self.origin,
+                                            self.config.plane_heading, self.config.fix_std,
+                                            known)
+        except StandardInputError as exc:
+            self._reject('gps fix', exc)
+            return
+        self._fix(time_to_ns(msg.header.stamp), x, var)

@@ -1,0 +1,218 @@
+"""Interop, ROS-free parts: the QoS choice of the adaptive inputs against the DDS matching
+rule, the standard-message conversions against independent answers (scipy's rotations,
+the hydrostatic formula, the haversine distance), the odometry message."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from glider_ros.input_qos import (
+    BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE, advice, choose, mismatches)
+
+POLICIES = list(itertools.product((RELIABLE, BEST_EFFORT), (TRANSIENT_LOCAL, VOLATILE)))
+#: The DDS request/offer rule, written out: an offer matches when it is at least the
+#: request in both policies.
+MATCHES = {
+    ((RELIABLE, TRANSIENT_LOCAL), (RELIABLE, TRANSIENT_LOCAL)): True,
+    ((RELIABLE, VOLATILE), (RELIABLE, TRANSIENT_LOCAL)): False,
+    ((BEST_EFFORT, TRANSIENT_LOCAL), (RELIABLE, TRANSIENT_LOCAL)): False,
+    ((BEST_EFFORT, VOLATILE), (RELIABLE, TRANSIENT_LOCAL)): False,
+    ((RELIABLE, TRANSIENT_LOCAL), (RELIABLE, VOLATILE)): True,
+    ((RELIABLE, VOLATILE), (RELIABLE, VOLATILE)): True,
+    ((BEST_EFFORT, TRANSIENT_LOCAL), (RELIABLE, VOLATILE)): False,
+    ((BEST_EFFORT, VOLATILE), (RELIABLE, VOLATILE)): False,
+    ((RELIABLE, TRANSIENT_LOCAL), (BEST_EFFORT, TRANSIENT_LOCAL)): True,
+    ((RELIABLE, VOLATILE), (BEST_EFFORT, TRANSIENT_LOCAL)): False,
+    ((BEST_EFFORT, TRANSIENT_LOCAL), (BEST_EFFORT, TRANSIENT_LOCAL)): True,
+    ((BEST_EFFORT, VOLATILE), (BEST_EFFORT, TRANSIENT_LOCAL)): False,
+    ((RELIABLE, TRANSIENT_LOCAL), (BEST_EFFORT, VOLATILE)): True,
+    ((RELIABLE, VOLATILE), (BEST_EFFORT, VOLATILE)): True,
+    ((BEST_EFFORT, TRANSIENT_LOCAL), (BEST_EFFORT, VOLATILE)): True,
+    ((BEST_EFFORT, VOLATILE), (BEST_EFFORT, VOLATILE)): True,
+}
+
+
+def test_mismatches_follow_the_dds_rule():
+    for (offered, requested), match in MATCHES.items():
+        assert (not mismatches(offered, requested)) == match, (offered, requested)
+
+
+@pytest.mark.parametrize('n', [0, 1, 2, 3])
+def test_choose_is_the_strongest_request_every_offer_matches(n):
+    preferred = (RELIABLE, TRANSIENT_LOCAL)
+    for offers in itertools.product(POLICIES, repeat=n):
+        chosen = choose(offers, preferred)
+        assert all(MATCHES[(o, chosen)] for o in offers)
+        stronger = [r for r in POLICIES if r != chosen and MATCHES[(chosen, r)] is False
+                    and all(MATCHES[(o, r)] for o in offers)]
+        assert stronger == [], (offers, chosen)
+    assert choose([], preferred) == preferred
+
+
+def test_choose_for_the_usual_drivers():
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+
+    from glider_ros.inputs import qos_names
+    from glider_ros.qos import DATA_QOS
+    ours, default, sensor = (qos_names(q) for q in (DATA_QOS, QoSProfile(depth=10),
+                                                    qos_profile_sensor_data))
+    assert ours == (RELIABLE, TRANSIENT_LOCAL)
+    assert default == (RELIABLE, VOLATILE) and sensor == (BEST_EFFORT, VOLATILE)
+    assert choose([ours, ours], ours) == ours            # our graph: unchanged
+    assert choose([ours, default], ours) == default
+    assert choose([default, sensor], ours) == sensor
+    assert choose([('system_default', 'unknown')], ours) == sensor  # unknown: the weaker
+
+
+def test_advice_names_what_was_offered_and_the_fix():
+    line = advice('/glider/sensors/pitch', [(BEST_EFFORT, VOLATILE)],
+                  (RELIABLE, TRANSIENT_LOCAL), (BEST_EFFORT, VOLATILE))
+    assert 'offers best_effort/volatile' in line and 'subscribing best_effort/volatile' in line
+    assert 'DATA_QOS' in line
+    stuck = advice('/t', [], (BEST_EFFORT, VOLATILE), None)
+    assert 'not heard' in stuck and 'DATA_QOS' in stuck
+
+
+# -- attitude -----------------------------------------------------------------------------------
+def _angles(rng, n=200):
+    return zip(rng.uniform(0, 2 * math.pi, n), rng.uniform(-1.5, 1.5, n),
+               rng.uniform(-3.1, 3.1, n))
+
+
+def test_ned_frd_quaternion_gives_scipys_zyx_euler_angles():
+    from scipy.spatial.transform import Rotation
+
+    from glider_estimator.standard_inputs import ned_euler
+    rng = np.random.default_rng(3)
+    for heading, pitch, roll in _angles(rng):
+        q = Rotation.from_euler('ZYX', [heading, pitch, roll]).as_quat()   # x, y, z, w
+        got = ned_euler(q, 'ned_frd')
+        assert got == pytest.approx((roll, pitch, heading), abs=1e-9)
+
+
+def test_enu_flu_quaternion_of_a_ros_driver():
+    # REP-103: yaw counter-clockwise from east, a FLU body pitching nose-up turns
+    # negatively about its left axis: (yaw_enu, pitch_flu, roll) = (pi/2 - heading,
+    # -pitch, roll).
+    from scipy.spatial.transform import Rotation
+
+    from glider_estimator.standard_inputs import imu_attitude, ned_euler
+    rng = np.random.default_rng(4)
+    for heading, pitch, roll in _angles(rng):
+        q = Rotation.from_euler('ZYX', [math.pi / 2 - heading, -pitch, roll]).as_quat()
+        got = ned_euler(q, 'enu_flu')
+        assert got[:2] == pytest.approx((roll, pitch), abs=1e-9)
+        assert math.cos(got[2] - heading) == pytest.approx(1.0, abs=1e-12)
+    # Nose 10 deg up, heading north: the pitch and its variance.
+    q = Rotation.from_euler('ZYX', [math.pi / 2, -math.radians(10), 0]).as_quat()
+    angles, var = imu_attitude(q, [1e-4, 0, 0, 0, 4e-6, 0, 0, 0, 9e-4])
+    assert np.degrees(angles) == pytest.approx([0.0, 10.0, 0.0], abs=1e-9)
+    assert var.tolist() == [1e-4, 4e-6, 9e-4]
+
+
+def test_imu_without_orientation_or_covariance():
+    from glider_estimator.standard_inputs import StandardInputError, imu_attitude
+    with pytest.raises(StandardInputError, match='no orientation'):
+        imu_attitude([0, 0, 0, 1], [-1.0] + [0.0] * 8)
+    with pytest.raises(StandardInputError, match='unit quaternion'):
+        imu_attitude([0, 0, 0, 0], [0.0] * 9)
+    with pytest.raises(StandardInputError, match='finite'):
+        imu_attitude([0, 0, 0, 1], [math.nan] + [0.0] * 8)
+    _, var = imu_attitude([0, 0, 0, 1], [0.0] * 9, default_std=0.01)
+    assert var.tolist() == pytest.approx([1e-4] * 3)
+
+
+# -- depth, fixes ---------------------------------------------------------------------------
+def test_pressure_to_depth_inverts_the_hydrostatic_pressure():
+    from glider_estimator.standard_inputs import (
+        STANDARD_ATMOSPHERE, StandardInputError, pressure_to_depth)
+    rho, g = 1027.0, 9.81
+    for z in (0.0, 1.5, 30.0, 200.0):
+        p = STANDARD_ATMOSPHERE + rho * g * z          # p = p_atm + rho g z
+        depth, var = pressure_to_depth(p, (rho * g * 0.02) ** 2, rho)
+        assert depth == pytest.approx(z, abs=1e-9) and var == pytest.approx(0.02 ** 2)
+    # 1 dbar of sea water is about 1 m (0.99 m at 1025 kg/m^3).
+    assert pressure_to_depth(STANDARD_ATMOSPHERE + 1e4, 0.0, 1025.0)[0] == \
+        pytest.approx(0.9945, abs=1e-4)
+    assert pressure_to_depth(2e5, 0.0, 1025.0, atmospheric_pressure=2e5,
+                             default_std=0.05) == (0.0, pytest.approx(0.0025))
+    with pytest.raises(StandardInputError):
+        pressure_to_depth(math.inf, 0.0, 1025.0)
+
+
+def _haversine(lat0, lon0, lat1, lon1, r=6_371_000.0):
+    p0, p1, dl = math.radians(lat0), math.radians(lat1), math.radians(lon1 - lon0)
+    a = math.sin((p1 - p0) / 2) ** 2 + math.cos(p0) * math.cos(p1) * math.sin(dl / 2) ** 2
+    return 2 * r * math.asin(math.sqrt(a))
+
+
+def test_navsatfix_projection_along_the_plane():
+    from glider_estimator.standard_inputs import navsatfix_to_fix
+    origin = (44.5, -63.5)
+    cov = [4.0, 0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 25.0]    # east 2 m, north 3 m, up 5 m
+    lat1 = origin[0] + 0.009                                  # about 1 km north
+    x, var, north, east = navsatfix_to_fix(lat1, origin[1], cov, origin, 0.0)
+    d_north = _haversine(*origin, lat1, origin[1])
+    assert x == pytest.approx(d_north, rel=1e-6)
+    assert (north, east, var) == (pytest.approx(x), pytest.approx(0.0), pytest.approx(9.0))
+    lon1 = origin[1] + 0.0126                                 # about 1 km east
+    x, var, north, east = navsatfix_to_fix(origin[0], lon1, cov, origin, math.pi / 2)
+    d_east = _haversine(*origin, origin[0], lon1)
+    assert x == pytest.approx(d_east, rel=1e-4)
+    assert var == pytest.approx(4.0)
+    # North-east of the origin on a plane heading 45 deg: the projection of both.
+    x, var, _, _ = navsatfix_to_fix(lat1, lon1, cov, origin, math.pi / 4)
+    assert x == pytest.approx((d_north + d_east) / math.sqrt(2), rel=1e-4)
+    assert var == pytest.approx(0.5 * 4.0 + 0.5 * 9.0)
+    _, unknown, _, _ = navsatfix_to_fix(lat1, lon1, cov, origin, 0.3, default_std=5.0,
+                                        covariance_known=False)
+    assert unknown == 25.0
+
+
+def test_inputs_config_defaults_and_bad_values():
+    from glider_estimator.standard_inputs import InputsConfig
+    cfg = InputsConfig.from_parameters({})
+    assert (cfg.attitude, cfg.depth, cfg.fix, cfg.imu_convention) == \
+        ('native', 'native', 'native', 'enu_flu')
+    assert cfg.replaced == set() and cfg.origin is None and cfg.problems == ()
+    cfg = InputsConfig.from_parameters({
+        'inputs.attitude': 'imu', 'inputs.depth': 'pressure', 'inputs.fix': 'navsatfix',
+        'inputs.origin': [44.0, -63.0], 'inputs.plane_heading': 90.0, 'model': 'linear'})
+    assert cfg.replaced == {'pitch', 'depth', 'position_fix'}
+    assert cfg.origin == (44.0, -63.0) and cfg.plane_heading == pytest.approx(math.pi / 2)
+    bad = InputsConfig.from_parameters({'inputs.attitude': 'gyro', 'inputs.origin': [95, 0],
+                                        'inputs.water_density': -1.0})
+    assert bad.attitude == 'native' and bad.origin is None and bad.water_density == 1025.0
+    assert len(bad.problems) == 3
+    from glider_ros.config import ConfigError
+    with pytest.raises(ConfigError, match='inputs.depth'):
+        InputsConfig.from_parameters({'inputs.depth': 'sonar'}, strict=True)
+
+
+# -- odometry ---------------------------------------------------------------------------------
+def test_odometry_message_of_an_estimate():
+    from scipy.spatial.transform import Rotation
+
+    from glider_dynamics import IX, STATE_NAMES
+    from glider_ros.odometry import odometry_to_msg
+    rng = np.random.default_rng(5)
+    s = rng.normal(size=len(STATE_NAMES))
+    A = rng.normal(size=(11, 11))
+    P = A @ A.T
+    v, Pv = np.array([0.3, 0.02, -0.01]), np.diag([1e-4, 2e-4, 3e-4])
+    msg = odometry_to_msg(s, P, v, Pv, 12_345_000_000, 'map_ned', 'base_link_frd')
+    assert (msg.header.frame_id, msg.child_frame_id) == ('map_ned', 'base_link_frd')
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345_000_000)
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    assert (p.x, p.y, p.z) == (s[IX['x']], 0.0, s[IX['z']])
+    expected = Rotation.from_euler('ZYX', [0.0, s[IX['theta']], 0.0]).as_quat()
+    assert [o.x, o.y, o.z, o.w] == pytest.approx(expected.tolist(), abs=1e-12)
+    cov = np.asarray(msg.pose.covariance).reshape(6, 6)
+    idx = [IX['x'], IX['z'], IX['theta']]
+    assert cov[np.ix_((0, 2, 4), (0, 2, 4))] == pytest.approx(P[np.ix_(idx, idx)])
+    assert cov[1].tolist() == [0.0] * 6 and cov[:, 5].tolist() == [0.0] * 6
+    t = msg.twist.twist
+    assert (t.linear.x, t.linear.z, t.angular.y) == (0.3, 0.02, -0.01)
+    assert np.asarray(msg.twist.covariance).reshape(6, 6)[4, 4] == 3e-4

@@ -1,0 +1,88 @@
+"""Interop in one process: the observer hears drivers with the default QoS and with
+``qos_profile_sensor_data`` (its inputs relax once, saying so), the inputs our graph uses
+stay reliable and transient-local, and a default-QoS subscriber receives
+``estimate/odometry``."""
+
+import math
+
+import pytest
+
+import ros_testing
+
+NS = 1_000_000_000
+
+
+@pytest.fixture
+def graph(rclpy_context):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    context = rclpy_context()
+    observer = ObserverNode(context=context, parameter_overrides=[
+        Parameter('inputs.depth', value='pressure')])
+    import rclpy
+    driver = rclpy.create_node('driver', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(observer)
+    executor.add_node(driver)
+    yield observer, driver, executor
+    executor.shutdown()
+    driver.destroy_node()
+    observer.destroy_node()
+
+
+def test_default_and_sensor_data_drivers_are_heard_and_odometry_reaches_a_default_subscriber(
+        graph):
+    from glider_msgs.msg import Pitch
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from sensor_msgs.msg import FluidPressure
+
+    from glider_ros.input_qos import BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE
+    observer, driver, executor = graph
+    pitch_pub = driver.create_publisher(Pitch, 'sensors/pitch', QoSProfile(depth=10))
+    pressure_pub = driver.create_publisher(FluidPressure, 'sensors/pressure',
+                                           qos_profile_sensor_data)
+    odometry = []
+    driver.create_subscription(Odometry, 'estimate/odometry', odometry.append,
+                               QoSProfile(depth=10))
+    heard = {'pitch': 0, 'depth': 0}
+    measure = observer.measure
+
+    def counting(sensor, *args):
+        heard[sensor] += 1
+        measure(sensor, *args)
+    observer.standard._measure = counting
+    observer.measure = counting     # the native subscriptions call it through on_measurement
+
+    k = 0
+
+    def publish_and_spin():
+        nonlocal k
+        k += 1
+        stamp = divmod(k * NS // 10, NS)
+        pitch = Pitch(theta=math.radians(-25.0), variance=1e-6)
+        pitch.header.stamp.sec, pitch.header.stamp.nanosec = stamp
+        pitch_pub.publish(pitch)
+        p = FluidPressure(fluid_pressure=101325.0 + 1025.0 * 9.81 * 10.0, variance=1.0e4)
+        p.header.stamp.sec, p.header.stamp.nanosec = stamp
+        pressure_pub.publish(p)
+        for _ in range(5):
+            executor.spin_once(timeout_sec=0.02)
+        return heard['pitch'] and heard['depth'] and odometry
+
+    ros_testing.wait_until(publish_and_spin, timeout=30, interval=0.0,
+                           message=f'heard {heard}, {len(odometry)} odometry messages')
+    relaxed = {topic.rsplit('/', 2)[-2] + '/' + topic.rsplit('/', 1)[-1]: qos
+               for topic, qos in observer.inputs.relaxed().items()}
+    assert relaxed == {'sensors/pitch': (RELIABLE, VOLATILE),
+                       'sensors/pressure': (BEST_EFFORT, VOLATILE)}
+    assert observer.inputs.switches == 2
+    strict = [i for i in observer.inputs.inputs if not i.relaxed]
+    assert {i.topic for i in strict} >= {'control/command', 'sensors/ballast'}
+    assert all(i.requested == (RELIABLE, TRANSIENT_LOCAL) for i in strict
+               if i.topic != 'control/glide_path') and strict
+    msg = odometry[-1]
+    assert (msg.header.frame_id, msg.child_frame_id) == ('map_ned', 'base_link_frd')
+    assert math.isfinite(msg.pose.pose.position.z) and msg.pose.covariance[14] > 0.0
