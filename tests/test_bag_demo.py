@@ -222,17 +222,14 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
     assert 'rejected' not in group.output('observer')
 
 
-def test_plot_bag_renders_figures_8_to_10(demo_run, tmp_path):
-    result = subprocess.run([str(BRINGUP / 'plot_bag'), str(demo_run['bag']), '--out',
-                             str(tmp_path), '--prefix', 'demo'],
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
-    files = [Path(line) for line in result.stdout.split()]
-    assert [f.name for f in files] == ['demo_glide_path.png', 'demo_motion.png',
-                                       'demo_actuators.png']
-    for f in files:
-        data = f.read_bytes()
+def test_the_demo_draws_figures_8_to_10_into_its_run_folder(demo_run, tmp_path):
+    # plot_bag's figures, drawn by the demo from its bag (glider_bringup.demo.draw_figures;
+    # ``plot_bag BAG`` draws the same with the same function).
+    names = ['demo_glide_path.png', 'demo_motion.png', 'demo_actuators.png']
+    for name in names:
+        data = (demo_run['out'] / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20000
+    assert ', '.join(names) in demo_run['stdout'].splitlines()[-1]      # the outputs line
     bad = tmp_path / 'not_a_bag.mcap'
     bad.write_text('hello')
     result = subprocess.run([sys.executable, str(REPO_ROOT / 'scripts' / 'plot_bag.py'),

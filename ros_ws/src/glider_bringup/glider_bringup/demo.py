@@ -9,7 +9,11 @@ under runs/ of the current folder): logs/, trajectory.csv, summary.json and an M
 every topic (the recorder of glider_bag; the simulator starts only once it records, so the
 bag holds the whole run). ``--compose onboard`` runs observer and controller (and the
 mission) in one process, ``--compose all`` every node in one process
-(:mod:`glider_bringup.compose`); the outputs are the same. Run it through
+(:mod:`glider_bringup.compose`); the outputs are the same. The run folder also gets the
+three figures of the paper (Figs. 8-10, :mod:`glider_bringup.plot_bag`; ``--no-plots``
+skips them). ``--live [--speed N]`` flies at N x real time (default 1) with the Foxglove
+live view up (``glider_bag live_view``) and prints the URL to open and the layout to
+import (docs/live_view.md). Run it through
 ./scripts/demo.sh (which sets up the environment first) or ``ros2 run glider_bringup demo``.
 """
 
@@ -54,6 +58,15 @@ def parse_args(argv):
                              'sawtooth: a 3-yo mission between 2 m and 30 m')
     parser.add_argument('--no-bag', action='store_true',
                         help='do not record an MCAP bag of the run')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='do not draw Figs. 8-10 into the run folder')
+    parser.add_argument('--live', action='store_true',
+                        help='serve the run to Foxglove (ws://127.0.0.1:8765), paced at '
+                             '--speed x real time')
+    parser.add_argument('--speed', metavar='N', type=float,
+                        help='with --live: N x real time (default 1)')
+    parser.add_argument('--port', metavar='PORT', type=int,
+                        help='with --live: the WebSocket port (default 8765)')
     parser.add_argument('--compose', choices=COMPOSE_MODES, default='none',
                         help='none: every node in a process of its own (default); onboard: '
                              'observer, controller (and mission) in one process; all: '
@@ -71,6 +84,14 @@ def parse_args(argv):
         parser.error(f'the ROS domain must be in 0..232 (got {args.domain_id})')
     if args.duration is None:
         args.duration = 120.0 if args.mission == 'section4' else 3000.0
+    if (args.speed is not None or args.port is not None) and not args.live:
+        parser.error('--speed and --port go with --live')
+    if args.live:
+        args.speed = 1.0 if args.speed is None else args.speed
+        if not (math.isfinite(args.speed) and args.speed > 0.0):
+            parser.error(f'--speed must be > 0 (got {args.speed})')
+        if args.port is not None and not 0 <= args.port <= 65535:
+            parser.error(f'--port must be in 0..65535 (got {args.port})')
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
     if args.out is None:
@@ -92,9 +113,19 @@ SAWTOOTH = {
 }
 
 
-def graph(out, duration, feedback, mission='section4', bag=True):
+def live_overrides(speed):
+    """``{node: overrides}`` of a live run at ``speed`` x real time: realtime pacing
+    (started once the graph is ready), and an observer that does not wait for the lockstep
+    (docs/live_view.md, "Pacing")."""
+    return {'simulator': {'pacing': 'realtime', 'realtime_factor': repr(float(speed)),
+                          'realtime.wait_for_graph': 'true'},
+            'observer': {'lockstep.wait_for_commands': 'false'}}
+
+
+def graph(out, duration, feedback, mission='section4', bag=True, live=None, port=None):
     """The demo's nodes (:class:`~glider_bringup.layout.GraphNode`), the simulator first;
-    ``bag``: add the recorder."""
+    ``bag``: add the recorder; ``live``: a speed [x real time], add the live view (on
+    ``port``, default its parameter file's) and pace the run (:func:`live_overrides`)."""
     truth = feedback == 'truth'
     sawtooth = mission == 'sawtooth'
     onboard_files = [config(*SAWTOOTH_PARAMS_FILE)] if sawtooth else []
@@ -104,6 +135,8 @@ def graph(out, duration, feedback, mission='section4', bag=True):
         for item in extra.get(node, []):
             key, value = item.split(':=', 1)
             values[key] = value
+        if live is not None:
+            values.update(live_overrides(live).get(node, {}))
         return values
 
     # Start once the observer's estimates have a reader and the monitor reads the truth,
@@ -123,16 +156,40 @@ def graph(out, duration, feedback, mission='section4', bag=True):
     if bag:
         nodes.append(GraphNode('recorder', [config('glider_bag', 'recorder.yaml')],
                                {'output_dir': str(out)}))
+    if live is not None:
+        nodes.append(GraphNode('live_view', [config('glider_bag', 'live_view.yaml')],
+                               {} if port is None else {'port': str(int(port))}))
     if sawtooth:
         nodes.append(GraphNode('mission', [config('glider_control', 'mission.yaml')], {
             'plan_file': config('glider_control', 'sawtooth_plan.yaml', 'plans')}))
     return nodes
 
 
-def specs(out, duration, feedback, mission='section4', bag=True, compose='none'):
+def specs(out, duration, feedback, mission='section4', bag=True, compose='none', live=None,
+          port=None):
     """The launcher specs of the demo (exposed for the tests): :func:`graph` laid out in
     processes as ``compose`` says (:func:`glider_bringup.layout.node_specs`)."""
-    return node_specs(graph(out, duration, feedback, mission, bag), compose)
+    return node_specs(graph(out, duration, feedback, mission, bag, live, port), compose)
+
+
+def live_lines(speed, port=None):
+    """What to open in Foxglove for a live run."""
+    url = f'ws://127.0.0.1:{8765 if port is None else port}'
+    if port == 0:
+        url = 'the URL in the live view\'s log line "serving ws://..." (logs/)'
+    return [f'live view: open {url} in Foxglove (Open connection > Foxglove WebSocket), '
+            f'flying at {speed:g}x real time',
+            f"layout: {config('glider_bag', 'foxglove_layout.json')} (Layouts > Import from "
+            'file...)']
+
+
+def draw_figures(out, bags, prefix='demo'):
+    """Figs. 8-10 of the run into ``out`` (:mod:`glider_bringup.plot_bag`): from its bag,
+    or without one from ``trajectory.csv``; returns the paths."""
+    from glider_bringup import plot_bag
+    data = plot_bag.read_bag(bags[0])[0] if bags else \
+        plot_bag.read_trajectory(Path(out) / 'trajectory.csv')
+    return plot_bag.plot(data, Path(out), prefix, 'demo')
 
 
 def mission_lines(log_dir):
@@ -173,9 +230,13 @@ def free_domain(seed, is_free=domain_free):
 
 def report(summary):
     """Human-readable lines of the monitor's summary."""
+    wall = summary['wall_time']
+    # The monitor's real_time_factor can miss the rows still pending at its shutdown (a
+    # short realtime run): the factor of the two times it reports.
+    factor = summary['t_end'] / wall if wall > 0 else summary['real_time_factor']
     lines = [
-        f"simulated {summary['t_end']:.1f} s in {summary['wall_time']:.1f} s wall "
-        f"(real-time factor {summary['real_time_factor']:.1f})",
+        f"simulated {summary['t_end']:.1f} s in {wall:.1f} s wall "
+        f"(real-time factor {factor:.1f})",
         f"final glide: {summary['glide_angle_deg']:.2f} deg at {summary['speed']:.4f} m/s",
     ]
     if 'depth_max' in summary:
@@ -203,11 +264,15 @@ def main(argv=None):
     try:
         group = launcher.LaunchGroup(
             specs(out, args.duration, args.feedback, args.mission, bag=not args.no_bag,
-                  compose=args.compose),
+                  compose=args.compose, live=args.speed if args.live else None,
+                  port=args.port),
             ns='/glider', sim_time=True, log_dir=out / 'logs', env=env)
     except launcher.LaunchError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
+    if args.live:
+        for line in live_lines(args.speed, args.port):
+            print(f'{PROG}: {line}', flush=True)
     code = group.run()
     summary_path = out / 'summary.json'
     if not summary_path.exists():
@@ -229,7 +294,14 @@ def main(argv=None):
             log = out / 'logs' / f'{process_of(group.specs, "recorder")}.log'
             print(f'{PROG}: error: the run wrote no bag (see {log})', file=sys.stderr)
             code = code or 1
-    names = ['trajectory.csv', 'summary.json'] + [b.name for b in bags] + ['logs/']
+    names = ['trajectory.csv', 'summary.json'] + [b.name for b in bags]
+    if not args.no_plots:
+        try:
+            names += [p.name for p in draw_figures(out, bags)]
+        except Exception as exc:                # a figure is never worth the run's outputs
+            print(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
+            code = code or 1
+    names.append('logs/')
     print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
 

@@ -77,6 +77,25 @@ def read_bag(path):
     return out, info
 
 
+def read_trajectory(path):
+    """The series of :func:`read_bag` from a monitor's ``trajectory.csv`` (truth, estimate
+    and command per step; no measured pitch): for a run without a bag."""
+    import csv
+    with open(path, newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    t = np.array([float(r['t']) for r in rows])
+    columns = {'truth': [f'truth_{f}' for f in STATE_NAMES],
+               'estimate': [f'est_{f}' for f in STATE_NAMES], 'command': list(INPUT_NAMES)}
+    out = {}
+    for key, names in columns.items():
+        if rows and all(n in rows[0] for n in names):
+            values = np.array([[float(r[n] or 'nan') for n in names] for r in rows])
+            ok = np.isfinite(values).all(axis=1)
+            if ok.any():
+                out[key] = (t[ok].tolist(), values[ok].tolist())
+    return out
+
+
 def curves(data):
     """The :class:`glider_dynamics.paper.Curve` of each series of :func:`read_bag`."""
     from glider_dynamics.paper import Curve
