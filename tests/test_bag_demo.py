@@ -125,6 +125,7 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     expected.update({'/glider/truth/state': STEPS, '/clock': STEPS,
                      '/glider/lockstep/step': STEPS,
                      '/glider/estimate/state': STEPS, '/glider/estimate/velocity': STEPS,
+                     '/glider/estimate/odometry': STEPS,
                      '/glider/control/command': STEPS,
                      # published by the controller only on a set_glide_path request
                      '/glider/control/glide_path': 0})

@@ -102,7 +102,8 @@ def test_cli_writes_the_outputs_and_a_bag(tmp_path):
     counts = {name: t.count for name, t in info.topics.items()}
     for topic in ('/clock', '/glider/sensors/pitch', '/glider/sensors/depth',
                   '/glider/lockstep/step', '/glider/truth/state', '/glider/estimate/state',
-                  '/glider/estimate/velocity', '/glider/control/command'):
+                  '/glider/estimate/velocity', '/glider/estimate/odometry',
+                  '/glider/control/command'):
         assert counts[topic] == 101, topic
     assert counts['/glider/sensors/position_fix'] >= 1       # it starts at the surface
 

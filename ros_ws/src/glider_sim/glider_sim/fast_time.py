@@ -389,8 +389,9 @@ class _BagSink:
 
         from glider_bag.writer import BagWriter
         from glider_ros import conversions as conv
+        from glider_ros.odometry import odometry_to_msg
         from glider_ros.qos import CLOCK_QOS, DATA_QOS, LATCHED_QOS
-        self.conv, self.serialize = conv, serialize_message
+        self.conv, self.serialize, self.odometry = conv, serialize_message, odometry_to_msg
         self.Clock, self.Step, self.Fix, self.Path = Clock, StepMeasurements, PositionFix, \
             GlidePath
         self.sim, self.obs, self.ctl = flight.simulator, flight.observer, flight.controller
@@ -403,6 +404,7 @@ class _BagSink:
                   (ns + 'estimate/state', 'glider_msgs/msg/GliderState', DATA_QOS),
                   (ns + 'estimate/velocity', 'geometry_msgs/msg/TwistWithCovarianceStamped',
                    DATA_QOS),
+                  (ns + 'estimate/odometry', 'nav_msgs/msg/Odometry', DATA_QOS),
                   (ns + 'control/command', 'glider_msgs/msg/ActuatorCommand', DATA_QOS),
                   (ns + 'control/glide_path', 'glider_msgs/msg/GlidePath', LATCHED_QOS)]
         for name, (cls, _, _) in conv.SENSOR_MESSAGES.items():
@@ -449,6 +451,8 @@ class _BagSink:
         v, Pv = velocity
         self._write(self.ns + 'estimate/velocity',
                     self.conv.velocity_to_msg(v, Pv, t_ns, self.obs.body_frame), t_ns)
+        self._write(self.ns + 'estimate/odometry', self.odometry(
+            x, P, v, Pv, t_ns, self.obs.world_frame, self.obs.body_frame), t_ns)
 
     def command(self, t_ns, u):
         self._write(self.ns + 'control/command',
