@@ -86,3 +86,39 @@ def test_default_and_sensor_data_drivers_are_heard_and_odometry_reaches_a_defaul
     msg = odometry[-1]
     assert (msg.header.frame_id, msg.child_frame_id) == ('map_ned', 'base_link_frd')
     assert math.isfinite(msg.pose.pose.position.z) and msg.pose.covariance[14] > 0.0
+
+
+def test_the_controller_hears_a_glide_path_from_a_default_qos_publisher(rclpy_context):
+    """``ros2 topic pub control/glide_path ...`` offers the default QoS (volatile): the
+    controller's latched input relaxes to it and takes the path."""
+    import rclpy
+    from glider_msgs.msg import GlidePath
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.input_qos import RELIABLE, VOLATILE
+    context = rclpy_context()
+    controller = ControllerNode(context=context)
+    user = rclpy.create_node('user', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    for node in (controller, user):
+        executor.add_node(node)
+    try:
+        pub = user.create_publisher(GlidePath, 'control/glide_path', QoSProfile(depth=10))
+        path = GlidePath(xi_d=math.radians(-25.0), v_d=0.35, rp3_d=0.04)
+
+        def heard():
+            pub.publish(path)
+            for _ in range(5):
+                executor.spin_once(timeout_sec=0.02)
+            return controller._pending_path is not None
+
+        ros_testing.wait_until(heard, timeout=30, interval=0.0,
+                               message='the controller never heard the glide path')
+        assert controller._pending_path[1:3] == (path.xi_d, path.v_d)
+        assert list(controller.inputs.relaxed().values()) == [(RELIABLE, VOLATILE)]
+    finally:
+        executor.shutdown()
+        user.destroy_node()
+        controller.destroy_node()
