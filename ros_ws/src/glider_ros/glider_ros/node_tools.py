@@ -146,7 +146,9 @@ def init(args=None):
 
 class GliderNode(Node):
     """Base of the glider nodes: ``rejections`` (:class:`Rejections`, with the errors of a
-    malformed parameters file already counted) and ``parameters`` (:class:`Parameters`);
+    malformed parameters file already counted), ``parameters`` (:class:`Parameters`) and
+    ``inputs`` (:class:`glider_ros.inputs.InputSubscriptions`: subscriptions that relax
+    their QoS to hear any publisher);
     ``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
 
     def __init__(self, node_name, startup_errors=(), **node_options):
