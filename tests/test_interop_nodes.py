@@ -122,3 +122,63 @@ def test_the_controller_hears_a_glide_path_from_a_default_qos_publisher(rclpy_co
         executor.shutdown()
         user.destroy_node()
         controller.destroy_node()
+
+
+def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
+    """A sensor-data Imu becomes the pitch measurement, a default-QoS NavSatFix a fix along
+    the plane (1 km north of the origin parameter: x = 1 km on a plane heading north)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from scipy.spatial.transform import Rotation
+    from sensor_msgs.msg import Imu, NavSatFix
+
+    from glider_estimator.observer_node import ObserverNode
+    context = rclpy_context()
+    origin = [44.5, -63.5]
+    observer = ObserverNode(context=context, parameter_overrides=[
+        Parameter('inputs.attitude', value='imu'), Parameter('inputs.fix', value='navsatfix'),
+        Parameter('inputs.origin', value=origin)])
+    driver = rclpy.create_node('driver', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    for node in (observer, driver):
+        executor.add_node(node)
+    seen = []
+    observer.standard._measure = lambda *item: seen.append(item)
+    try:
+        imu_pub = driver.create_publisher(Imu, 'sensors/imu', qos_profile_sensor_data)
+        fix_pub = driver.create_publisher(NavSatFix, 'sensors/gps_fix', QoSProfile(depth=10))
+        imu = Imu()
+        x, y, z, w = Rotation.from_euler('ZYX', [math.pi / 2, math.radians(20.0), 0]).as_quat()
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
+            float(x), float(y), float(z), float(w)
+        imu.orientation_covariance = [1e-5, 0.0, 0.0, 0.0, 2e-5, 0.0, 0.0, 0.0, 3e-5]
+        imu.header.stamp.sec = 7
+        fix = NavSatFix(latitude=origin[0] + 1000.0 / 6_371_000.0 * 180.0 / math.pi,
+                        longitude=origin[1],
+                        position_covariance_type=NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN)
+        fix.position_covariance[4] = 9.0
+        fix.header.stamp.sec = 7
+
+        def heard():
+            imu_pub.publish(imu)
+            fix_pub.publish(fix)
+            for _ in range(5):
+                executor.spin_once(timeout_sec=0.02)
+            return seen and observer._fixes
+
+        ros_testing.wait_until(heard, timeout=30, interval=0.0,
+                               message=f'measurements {seen}, fixes {observer._fixes}')
+        sensor, t_ns, values, variances = seen[0]
+        # ENU/FLU pitch +20 deg about the left axis is 20 deg nose-down.
+        assert (sensor, t_ns) == ('pitch', 7 * NS)
+        assert math.degrees(values[0]) == pytest.approx(-20.0, abs=1e-9)
+        assert variances[0] == 2e-5
+        t_fix, x_fix, var_fix = observer._fixes[0]
+        assert t_fix == 7 * NS and x_fix == pytest.approx(1000.0, abs=1e-6)
+        assert var_fix == 9.0
+    finally:
+        executor.shutdown()
+        driver.destroy_node()
+        observer.destroy_node()
