@@ -153,7 +153,6 @@ def adapted_request(profiles):
     transient_local only when all are; (reliable, volatile) without offers."""
     if not profiles:
         return 'reliable', 'volatile'
-    reliable = all(p['reliability'] == 'reliable' for p in profiles)
-    latched = all(p['durability'] == 'transient_local' for p in profiles)
-    return ('reliable' if reliable else 'best_effort',
-            'transient_local' if latched else 'volatile')
+    # The same rule as the nodes' adaptive inputs (one home: glider_ros.input_qos).
+    from glider_ros.input_qos import choose
+    return choose([(p['reliability'], p['durability']) for p in profiles])
