@@ -2,7 +2,8 @@
 sensor_msgs/Imu and FluidPressure (tests/nodes/sensor_driver.py, its own process) feeds
 the observer (``inputs.attitude: imu``, ``inputs.depth: pressure``) in the lockstep graph;
 its estimate converges as the native-input run's does (the same flight in fast time,
-which equals the native graph bit for bit, tests/test_graph.py)."""
+which equals the native graph bit for bit, tests/test_graph.py). An outside subscriber
+with the default QoS receives the estimate as nav_msgs/Odometry."""
 
 import sys
 
@@ -25,10 +26,28 @@ RMS_FACTOR, RMS_SLACK, EST_TOL = 1.25, 2e-5, 5e-5
 def driver_run(tmp_path_factory, request):
     from glider_bringup import demo, launcher
     from glider_bringup.layout import node_specs
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.qos import QoSProfile
+    from rclpy.signals import SignalHandlerOptions
     request.getfixturevalue('ros_workspace')
-    env = ros_testing.isolated_ros_env(request.getfixturevalue('ros_domain_id'))
+    domain = request.getfixturevalue('ros_domain_id')
+    env = ros_testing.isolated_ros_env(domain)
     out = tmp_path_factory.mktemp('interop')
+    context = Context()
+    rclpy.init(context=context, domain_id=domain,
+               signal_handler_options=SignalHandlerOptions.NO)
+    user = rclpy.create_node('odometry_user', context=context)
+    odometry = []
+    user.create_subscription(Odometry, '/glider/estimate/odometry', odometry.append,
+                             QoSProfile(depth=1000))             # the default QoS, deep
+    spin = ros_testing.BackgroundSpin(user)
     nodes = demo.graph(out, DURATION, 'estimate', bag=False)
+    simulator = nodes[0]
+    # The start also waits for a reader of the odometry (ours).
+    simulator.overrides['lockstep.ready_topics'] = '[estimate/state, truth/state, ' \
+        'estimate/odometry]'
     observer = next(n for n in nodes if n.name == 'observer')
     observer.overrides.update({'inputs.attitude': 'imu', 'inputs.depth': 'pressure'})
     driver = launcher.CommandSpec([sys.executable,
@@ -41,8 +60,11 @@ def driver_run(tmp_path_factory, request):
         code = group.wait_for_exit('simulator', timeout=120)
     finally:
         group.stop()
+        spin.stop()
+        user.destroy_node()
+        context.try_shutdown()
     logs = {name: group.output(name) for name in group.processes}
-    yield dict(out=out, code=code, logs=logs)
+    yield dict(out=out, code=code, logs=logs, odometry=odometry)
 
 
 def test_a_sensor_data_driver_feeds_the_observer_like_native_inputs(driver_run, tmp_path):
@@ -74,3 +96,21 @@ def test_a_sensor_data_driver_feeds_the_observer_like_native_inputs(driver_run, 
         diff = np.max(np.abs(est[:, i] - native.estimate[:, i]))
         print(f'{name}: largest estimate difference {diff * 1e3:.2e} mm/s')
         assert diff <= EST_TOL
+
+
+def test_a_default_qos_subscriber_receives_the_estimate_as_odometry(driver_run):
+    from test_graph import read_trajectory
+    t, _, est, cov, _ = read_trajectory(driver_run['out'] / 'trajectory.csv')
+    by_stamp = {round(float(ti) * 10): i for i, ti in enumerate(t)}
+    received = driver_run['odometry']
+    # Volatile: what was published before its reader matched is not replayed to it; the
+    # start waited for it, so that is at most the first steps.
+    assert len(received) >= len(t) - 5, len(received)
+    for msg in received:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        i = by_stamp[round(stamp * 10)]
+        assert (msg.header.frame_id, msg.child_frame_id) == ('map_ned', 'base_link_frd')
+        p = msg.pose.pose.position
+        assert (p.x, p.z) == (est[i, IX['x']], est[i, IX['z']])
+        assert msg.twist.twist.linear.x == est[i, IX['v1']]
+        assert msg.pose.covariance[14] == cov[i, IX['z'], IX['z']]
