@@ -216,3 +216,17 @@ def test_odometry_message_of_an_estimate():
     t = msg.twist.twist
     assert (t.linear.x, t.linear.z, t.angular.y) == (0.3, 0.02, -0.01)
     assert np.asarray(msg.twist.covariance).reshape(6, 6)[4, 4] == 3e-4
+
+
+def test_a_refilled_odometry_message_equals_a_new_one():
+    from glider_ros.conversions import velocity_to_msg
+    from glider_ros.odometry import OdometryMessage, odometry_to_msg
+    rng = np.random.default_rng(6)
+    template = OdometryMessage('map_ned', 'base_link_frd')
+    for k in range(3):
+        s, A = rng.normal(size=11), rng.normal(size=(11, 11))
+        v, B = rng.normal(size=3), rng.normal(size=(3, 3))
+        t_ns = 10 ** 9 * k + 7
+        filled = template.fill(s, A @ A.T, velocity_to_msg(v, B @ B.T, t_ns, 'base_link_frd'))
+        assert filled == odometry_to_msg(s, A @ A.T, v, B @ B.T, t_ns, 'map_ned',
+                                         'base_link_frd')

@@ -35,7 +35,7 @@ from glider_ros.conversions import (
     SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
     state_to_msg, time_to_ns, velocity_to_msg)
 from glider_ros.node_tools import GliderNode, spin
-from glider_ros.odometry import odometry_to_msg
+from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NODE_NAME = 'observer'
@@ -67,6 +67,7 @@ class ObserverNode(GliderNode):
         self.velocity_pub = self.create_publisher(
             TwistWithCovarianceStamped, 'estimate/velocity', DATA_QOS)
         self.odometry_pub = self.create_publisher(Odometry, 'estimate/odometry', DATA_QOS)
+        self._odometry = OdometryMessage(cfg.world_frame, cfg.body_frame)
         for name, (cls, _, _) in SENSOR_MESSAGES.items():
             if name in replaced:
                 continue
@@ -174,9 +175,9 @@ class ObserverNode(GliderNode):
         cfg = self.config
         self.state_pub.publish(state_to_msg(self.core.x, t_ns, cfg.world_frame, self.core.P))
         v, Pv = self.core.velocity()
-        self.velocity_pub.publish(velocity_to_msg(v, Pv, t_ns, cfg.body_frame))
-        self.odometry_pub.publish(odometry_to_msg(self.core.x, self.core.P, v, Pv, t_ns,
-                                                  cfg.world_frame, cfg.body_frame))
+        velocity = velocity_to_msg(v, Pv, t_ns, cfg.body_frame)
+        self.velocity_pub.publish(velocity)
+        self.odometry_pub.publish(self._odometry.fill(self.core.x, self.core.P, velocity))
 
     def _apply_fixes(self, t_ns):
         # A fix is applied before the first measurement newer than it, so the estimate of
