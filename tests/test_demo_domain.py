@@ -1,5 +1,6 @@
-"""The demo (glider_bringup.demo) runs on a ROS domain of its own: a free one by default (so two demos on
-one machine never cross-talk), printed; --domain-id or $GLIDER_DEMO_DOMAIN_ID forces one."""
+"""The demo (glider_bringup.demo) runs on a ROS domain of its own: a free one by default
+(so two demos on one machine never cross-talk), printed; --domain-id or
+$GLIDER_DEMO_DOMAIN_ID forces one."""
 
 import socket
 

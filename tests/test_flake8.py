@@ -1,4 +1,4 @@
-"""Style: flake8 (config in .flake8, 99 columns) over the workspace sources and scripts."""
+"""Style: flake8 (config in .flake8, 99 columns) over the workspace sources, scripts, benchmarks and tests."""
 
 import configparser
 import subprocess
@@ -15,7 +15,6 @@ def test_flake8_config_is_99_columns():
 
 def test_flake8_clean():
     result = subprocess.run(
-        [sys.executable, '-m', 'flake8', 'ros_ws/src', 'scripts', 'bench', 'tests/conftest.py',
-         'tests/ros_testing.py', 'tests/nodes'],
+        [sys.executable, '-m', 'flake8', 'ros_ws/src', 'scripts', 'bench', 'tests'],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, f'flake8 found problems:\n{result.stdout}{result.stderr}'

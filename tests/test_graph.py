@@ -15,7 +15,6 @@ from glider_dynamics import STATE_NAMES, GlideController, IX, paper_glides, rogu
 from ros_testing import BackgroundSpin
 
 
-
 def read_trajectory(path):
     """(t, truth, estimate, covariance, command) arrays from a monitor trajectory.csv."""
     with open(path, newline='') as stream:
@@ -92,7 +91,7 @@ def experiment(tmp_path_factory, request):
 
     def factory(*specs, **kwargs):
         group = launcher.LaunchGroup(list(specs), env=env, log_dir=out / 'logs',
-                                         stop_timeout=10.0, **kwargs)
+                                     stop_timeout=10.0, **kwargs)
         groups.append(group)
         return group.start()
 

@@ -103,15 +103,15 @@ def test_bad_parameters_and_a_malformed_params_file(launch, tmp_path, ros_node, 
     bad.write_text('/**:\n  ros__parameters:\n    period: [0.1\n')
     group = launch(
         demo.launcher.NodeSpec('glider_control', 'controller',
-                                   ['--ros-args', '--params-file', str(bad)]),
+                               ['--ros-args', '--params-file', str(bad)]),
         demo.launcher.NodeSpec('glider_estimator', 'observer',
-                                   ['--ros-args', '-p', 'input_noise:=[1.0]',
-                                    '-p', 'model:=magic']),
+                               ['--ros-args', '-p', 'input_noise:=[1.0]',
+                                '-p', 'model:=magic']),
         demo.launcher.NodeSpec('glider_sim', 'simulator',
-                                   ['--ros-args', '-p', 'step:=-1.0',
-                                    '-p', 'sensors.depth.rate:=3.0',
-                                    '-p', "vehicle_file:=/no/such.yaml",
-                                    '-p', 'initial.glide_angle:=-5.0']),
+                               ['--ros-args', '-p', 'step:=-1.0',
+                                '-p', 'sensors.depth.rate:=3.0',
+                                '-p', "vehicle_file:=/no/such.yaml",
+                                '-p', 'initial.glide_angle:=-5.0']),
         ns='/glider')
     wait_for_text(group, 'controller', 'malformed parameters file ignored')
     wait_for_text(group, 'observer', 'input_noise=[1.0]: must be 3 finite numbers')

@@ -75,7 +75,7 @@ def test_build_command_uses_ros2_run_when_a_ros2_cli_is_on_path(tmp_path):
     (tmp_path / 'ros2').chmod(0o755)
     spec = NodeSpec('glider_sim', 'simulator', ['--ros-args', '-r', 'a:=b'])
     command = launcher.build_command(spec, LaunchOptions(ns='/glider'),
-                                         env={'PATH': str(tmp_path)})
+                                     env={'PATH': str(tmp_path)})
     assert command == ['ros2', 'run', 'glider_sim', 'simulator', '--ros-args', '-r', 'a:=b',
                        '--ros-args', '-r', '__ns:=/glider']
 
@@ -84,12 +84,12 @@ def test_build_command_resolves_like_ros2_run_without_cli(fake_prefix, tmp_path)
     env = {'PATH': str(tmp_path / 'empty'),
            'AMENT_PREFIX_PATH': os.pathsep.join([str(tmp_path / 'nothing'), str(fake_prefix)])}
     command = launcher.build_command(NodeSpec('pkg', 'exe', ['x']),
-                                         LaunchOptions(sim_time=True), env=env)
+                                     LaunchOptions(sim_time=True), env=env)
     assert command == [str(fake_prefix / 'lib' / 'pkg' / 'exe'), 'x',
                        '--ros-args', '-p', 'use_sim_time:=true']
     # --no-ros2 wins even with a ros2 on PATH; plain commands are left alone
     assert launcher.build_command(CommandSpec(['echo', 'hi']),
-                                      LaunchOptions(ns='/x'), env=env) == ['echo', 'hi']
+                                  LaunchOptions(ns='/x'), env=env) == ['echo', 'hi']
 
 
 def test_build_command_errors_name_the_problem(fake_prefix):
@@ -103,7 +103,7 @@ def test_build_command_errors_name_the_problem(fake_prefix):
 def test_unique_names_for_repeated_executables(fake_prefix):
     env = {'PATH': '', 'AMENT_PREFIX_PATH': str(fake_prefix)}
     group = launcher.LaunchGroup([NodeSpec('pkg', 'exe'), NodeSpec('pkg', 'exe')],
-                                     env=env)
+                                 env=env)
     assert list(group.command_lines) == ['exe', 'exe-2']
 
 

@@ -128,7 +128,7 @@ def sawtooth(tmp_path_factory, request):
 
     def launch(*specs, **kwargs):
         group = launcher.LaunchGroup(list(specs), env=env, stop_timeout=10.0,
-                                         log_dir=out / 'logs', **kwargs)
+                                     log_dir=out / 'logs', **kwargs)
         groups.append(group)
         return group.start()
 
@@ -183,87 +183,11 @@ def test_gps_fix_at_the_surface_resets_x(sawtooth):
     assert abs(est[k + 2, IX['x']] - truth[k + 2, IX['x']]) < 3 * 2.0
 
 
-@LONG
-def test_pure_lqr_switching_does_worse(launch, tmp_path, sawtooth):
-    """The same plan with the LQR switched at once (no feedforward) over the first turn,
-    dive to climb, compared with the feedforward run: it either loses the vehicle (the
-    simulator stops the run when the state leaves the model) or turns much worse."""
-    code, logs, (t, truth, _, _, _) = fly(
-        launch, tmp_path, {'controller': ['transition.feedforward:=false']}, duration=320.0)
-    _, ff_logs, (t_ff, truth_ff, _, _, _) = sawtooth
-    turn = legs_from(logs['mission'])[1][0]
-    turn_ff = legs_from(ff_logs['mission'])[1][0]
-    after = (t >= turn) & (t < turn + 100.0)
-    after_ff = (t_ff >= turn_ff) & (t_ff < turn_ff + 100.0)
-    pitch = np.degrees(np.abs(truth[after, IX['theta']])).max()
-    pitch_ff = np.degrees(np.abs(truth_ff[after_ff, IX['theta']])).max()
-    lost = 'the simulated glider left the model' in logs['simulator']
-    print(f'first turn without feedforward: {"vehicle lost" if lost else "flown"}, max '
-          f'|pitch| {pitch:.1f} deg over {after.sum() / 10:.0f} s; with: {pitch_ff:.1f} deg')
-    if lost:
-        assert code == 4
-        assert t[-1] < turn + 100.0
-    else:
-        # Flown: the turn is much worse. Both settle on the climb afterwards (the sawtooth's
-        # integral action recovers the glide either way), so only the turn is compared.
-        assert code == 0
-        xi = glide_deg(truth[after])[-200:].mean()
-        xi_ff = glide_deg(truth_ff[after_ff])[-200:].mean()
-        print(f'glide angle 80-100 s after the turn: {xi:.2f} vs {xi_ff:.2f} deg')
-        assert pitch > 2 * pitch_ff
-
-
-@LONG
-def test_sawtooth_with_hydrodynamic_mismatch(launch, tmp_path):
-    """+-20 % between the true vehicle and the vehicle file: drag, pitch moment and added
-    mass 20 % high, lift 20 % low. The sawtooth still completes: all legs flown, the depth
-    limits kept within the overshoot stated for this case, no actuator limit exceeded, no
-    travel stop hit; the steady glide within the looser tolerances stated in
-    test_sawtooth_cores.py (the controller knows only the vehicle file and the speed is not
-    measured)."""
-    from test_sawtooth_cores import (
-        MISMATCH_OVERSHOOT, MISMATCH_SPEED, MISMATCH_XI_DEG, MISMATCH_XI_LATE_DEG,
-        late_glide_errors)
-    code, logs, (t, truth, _, _, cmd) = fly(launch, tmp_path, {'simulator': [
-        'mismatch.K_D:=1.2', 'mismatch.K_L:=0.8', 'mismatch.added_mass:=1.2',
-        'mismatch.K_M:=1.2']})
-    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
-    assert 'true vehicle differs from its file' in logs['simulator']
-    legs = legs_from(logs['mission'])
-    assert [(n, y) for _, n, y in legs] == [('dive', 1), ('climb', 1), ('dive', 2),
-                                            ('climb', 2), ('dive', 3), ('climb', 3),
-                                            ('surface', 3)]
-    z = truth[:, IX['z']]
-    print(f'mismatch: depth {z.min():.2f} .. {z.max():.2f} m, {t[-1]:.0f} s')
-    assert z.max() < PLAN['bottom'] + MISMATCH_OVERSHOOT
-    on_yos = t < legs[-1][0]
-    assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - MISMATCH_OVERSHOOT
-    lim = rogue().actuators
-    answered = np.all(np.isfinite(cmd), axis=1)
-    assert answered.sum() >= len(cmd) - 1
-    cmd = cmd[answered]
-    print(f'peak |u| {np.abs(cmd).max(axis=0).round(3).tolist()}')
-    assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 1]) <= lim.u3_max)
-    assert np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
-    for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
-                         ('mb', lim.mb_min, lim.mb_max)):
-        assert lo < truth[:, IX[name]].min() and truth[:, IX[name]].max() < hi   # no stop hit
-    for name, yo, dxi, dv, raw in check_legs(t, truth, legs, feedback_starts(logs['controller'])):
-        print(f'yo {yo} {name}: 10 s means: max |xi - cmd| {dxi:.2f} deg, max |V - cmd| '
-              f'{dv * 1000:.1f} mm/s; instantaneous max |xi - cmd| {raw:.2f} deg')
-        assert dxi < MISMATCH_XI_DEG and dv < MISMATCH_SPEED
-    run = dict(t=t, truth=truth, legs=legs + [(t[-1], 'done', 3)])
-    for name, yo, exi, ev in late_glide_errors(run):
-        print(f'yo {yo} {name}, second half: mean xi - cmd {exi:+.2f} deg, V - cmd '
-              f'{ev * 1000:+.1f} mm/s')
-        assert abs(exi) < MISMATCH_XI_LATE_DEG and abs(ev) < MISMATCH_SPEED
-
-
 def test_a_bad_plan_keeps_the_node_up(launch, tmp_path, ros_node, wait_until):
     bad = tmp_path / 'plan.yaml'
     bad.write_text('top_depth: 30.0\nbottom_depth: 2.0\n')
     group = launch(demo.launcher.NodeSpec('glider_control', 'mission',
-                                              ['--ros-args', '-p', f'plan_file:={bad}']),
+                                          ['--ros-args', '-p', f'plan_file:={bad}']),
                    ns='/glider')
     node = ros_node('plan_checker')
     wait_until(lambda: 'rejected plan (#1): depth limits inverted' in group.output('mission'),

@@ -11,7 +11,9 @@ import pytest
 from glider_dynamics import IX, rogue
 from test_mission import OVERSHOOT, PLAN, check_legs
 
-#: The mismatch of test_mission.test_sawtooth_with_hydrodynamic_mismatch.
+#: +-20 % between the true vehicle and the vehicle file: drag, pitch moment and added mass
+#: 20 % high, lift 20 % low. (Flown here in fast time only: tests/test_fast_time.py shows that
+#: fast time is the lockstep graph bit for bit, so a graph run of it would repeat seed 1.)
 MISMATCH = {'K_D': 1.2, 'K_L': 0.8, 'added_mass': 1.2, 'K_M': 1.2}
 #: Stated tolerances of the steady part of each leg with that mismatch (10 s means): the
 #: observer and the controller know only the vehicle file and the speed is not measured, so
@@ -82,10 +84,11 @@ def late_glide_errors(run):
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize('seed', [1, 2])
+@pytest.mark.parametrize('seed', [2])
 def test_matched_sawtooth_in_process(seed):
     """The shipped sawtooth configuration on the vehicle of its file: the acceptance of the
-    graph test (1 deg, 0.01 m/s, the stated overshoot) holds in-process too."""
+    graph test (1 deg, 0.01 m/s, the stated overshoot) holds in-process too, for another
+    seed than the graph's (seed 1, flown by test_mission.py)."""
     run = fly_sawtooth(seed=seed)
     z_top, z_bottom = check_limits(run, OVERSHOOT)
     for name, yo, dxi, dv, raw in check_legs(run['t'], run['truth'], run['legs'][:-1],
@@ -121,3 +124,32 @@ def test_without_the_fixes_the_mismatch_loses_the_vehicle():
         'controller': ['lqr.integral:=[0.0, 0.0]']})
     assert not run['done']
     assert np.degrees(np.abs(run['truth'][:, IX['theta']])).max() > 90.0   # tumbled
+
+
+def test_pure_lqr_switching_does_worse():
+    """The same plan with the LQR switched at once (no feedforward) over the first turn, dive
+    to climb, compared with the feedforward run of the same seed: it either loses the vehicle
+    (the plant or the estimate leaves the model) or turns much worse."""
+    from test_graph import glide_deg
+    run = fly_sawtooth(duration=320.0, after=0.0,
+                       extra={'controller': ['transition.feedforward:=false']})
+    ff = fly_sawtooth(duration=320.0, after=0.0)
+    turn, turn_ff = run['legs'][1][0], ff['legs'][1][0]
+    assert run['legs'][1][1] == ff['legs'][1][1] == 'climb'
+    t, truth, t_ff, truth_ff = run['t'], run['truth'], ff['t'], ff['truth']
+    after = (t >= turn) & (t < turn + 100.0)
+    after_ff = (t_ff >= turn_ff) & (t_ff < turn_ff + 100.0)
+    pitch = np.degrees(np.abs(truth[after, IX['theta']])).max()
+    pitch_ff = np.degrees(np.abs(truth_ff[after_ff, IX['theta']])).max()
+    print(f'first turn without feedforward: {run["lost"] or "flown"}, max |pitch| '
+          f'{pitch:.1f} deg over {after.sum() / 10:.0f} s; with: {pitch_ff:.1f} deg')
+    assert ff['lost'] is None
+    if run['lost']:
+        assert t[-1] < turn + 100.0
+    else:
+        # Flown: the turn is much worse. Both settle on the climb afterwards (the sawtooth's
+        # integral action recovers the glide either way), so only the turn is compared.
+        xi = glide_deg(truth[after])[-200:].mean()
+        xi_ff = glide_deg(truth_ff[after_ff])[-200:].mean()
+        print(f'glide angle 80-100 s after the turn: {xi:.2f} vs {xi_ff:.2f} deg')
+        assert pitch > 2 * pitch_ff
