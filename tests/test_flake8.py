@@ -1,4 +1,5 @@
-"""Style: flake8 (config in .flake8, 99 columns) over the workspace sources, scripts, benchmarks and tests."""
+"""Style: flake8 (config in .flake8, 99 columns) over the workspace sources, scripts,
+benchmarks and tests."""
 
 import configparser
 import subprocess
