@@ -230,3 +230,81 @@ def test_a_refilled_odometry_message_equals_a_new_one():
         filled = template.fill(s, A @ A.T, velocity_to_msg(v, B @ B.T, t_ns, 'base_link_frd'))
         assert filled == odometry_to_msg(s, A @ A.T, v, B @ B.T, t_ns, 'map_ned',
                                          'base_link_frd')
+
+
+class _FakeNode:
+    """What InputSubscriptions uses of a node, recorded (no rclpy.init, no DDS)."""
+
+    def __init__(self):
+        import types
+        self.offers, self.destroyed, self.lines, self.timers = [], [], [], []
+        self._types = types
+
+    def create_subscription(self, msg_type, topic, callback, qos, event_callbacks=None):
+        return self._types.SimpleNamespace(topic_name='/glider/' + topic, qos=qos,
+                                           events=event_callbacks)
+
+    def destroy_subscription(self, sub):
+        self.destroyed.append(sub)
+
+    def create_timer(self, period, callback, clock=None):
+        node = self
+
+        class Timer:
+            canceled = False
+
+            def cancel(self):
+                self.canceled = True
+
+            def is_canceled(self):
+                return self.canceled
+
+            def reset(self):
+                self.canceled = False
+
+            def tick(self):
+                callback()
+        node.timers.append(Timer())
+        return node.timers[-1]
+
+    def get_publishers_info_by_topic(self, topic):
+        return [self._types.SimpleNamespace(qos_profile=q) for q in self.offers]
+
+    def get_logger(self):
+        return self._types.SimpleNamespace(warning=self.lines.append)
+
+
+def test_input_subscriptions_relax_once_log_once_and_never_tighten():
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+
+    from glider_ros.inputs import MAX_TRIES, InputSubscriptions
+    from glider_ros.qos import DATA_QOS
+    node = _FakeNode()
+    inputs = InputSubscriptions(node)
+    item = inputs.subscribe(object, 'sensors/pitch', print, DATA_QOS)
+    first = item.subscription
+    # A default-QoS driver appears: relaxed to reliable/volatile on the timer's tick.
+    node.offers = [DATA_QOS, QoSProfile(depth=10)]
+    first.events.incompatible_qos(None)
+    assert item.subscription is first and not node.destroyed    # not inside the event
+    node.timers[0].tick()
+    assert node.destroyed == [first] and item.requested == (RELIABLE, VOLATILE)
+    assert item.subscription.qos.depth == DATA_QOS.depth and inputs.switches == 1
+    assert len(node.lines) == 1 and 'subscribing reliable/volatile' in node.lines[0]
+    assert node.timers[0].is_canceled()
+    # Then a sensor-data one: best effort.
+    node.offers.append(qos_profile_sensor_data)
+    item.subscription.events.incompatible_qos(None)
+    assert not node.timers[0].is_canceled() and len(node.timers) == 1
+    node.timers[0].tick()
+    assert item.requested == (BEST_EFFORT, VOLATILE) and inputs.switches == 2
+    assert inputs.relaxed() == {'/glider/sensors/pitch': (BEST_EFFORT, VOLATILE)}
+    # An event with nothing weaker in the graph (the publisher left, or our publishers
+    # only): waits for the graph, then says once that it is not heard; never tightens.
+    node.offers = [DATA_QOS]
+    for _ in range(2):
+        item.subscription.events.incompatible_qos(None)
+        for _ in range(MAX_TRIES + 1):
+            node.timers[0].tick()
+    assert item.requested == (BEST_EFFORT, VOLATILE) and inputs.switches == 2
+    assert len(node.lines) == 3 and 'not heard' in node.lines[2]
