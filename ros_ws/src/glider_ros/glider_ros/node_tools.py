@@ -21,6 +21,7 @@ from glider_ros.config import coerce
 from glider_ros.param_files import params_file_problem
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
+from glider_ros.inputs import InputSubscriptions
 
 
 class Rejections:
@@ -171,7 +172,9 @@ def init(args=None):
 
 class GliderNode(Node):
     """Base of the glider nodes: ``rejections`` (:class:`Rejections`, with the errors of a
-    malformed parameters file already counted) and ``parameters`` (:class:`Parameters`);
+    malformed parameters file already counted), ``parameters`` (:class:`Parameters`) and
+    ``inputs`` (:class:`glider_ros.inputs.InputSubscriptions`: subscriptions that relax
+    their QoS to hear any publisher);
     ``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
 
     def __init__(self, node_name, startup_errors=(), **node_options):
@@ -180,6 +183,7 @@ class GliderNode(Node):
         for error in startup_errors:
             self.rejections.reject('parameters file', error)
         self.parameters = Parameters(self, self.rejections)
+        self.inputs = InputSubscriptions(self)     # subscriptions that hear any driver's QoS
         self.exit_code = None
 
     #: Seconds to go on handling delivered messages after a stop (see :func:`spin`); a
