@@ -61,9 +61,12 @@ def test_default_and_sensor_data_drivers_are_heard_and_odometry_reaches_a_defaul
     def publish_and_spin():
         nonlocal k
         k += 1
-        stamp = divmod(k * NS // 10, NS)
+        # Valid native input (glider_ros.validation): stamped by the observer's clock (wall
+        # time here), in the body frame.
+        stamp = divmod(observer.get_clock().now().nanoseconds, NS)
         pitch = Pitch(theta=math.radians(-25.0), variance=1e-6)
         pitch.header.stamp.sec, pitch.header.stamp.nanosec = stamp
+        pitch.header.frame_id = 'base_link_frd'
         pitch_pub.publish(pitch)
         p = FluidPressure(fluid_pressure=101325.0 + 1025.0 * 9.81 * 10.0, variance=1.0e4)
         p.header.stamp.sec, p.header.stamp.nanosec = stamp

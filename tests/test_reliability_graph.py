@@ -70,6 +70,10 @@ def test_every_bad_message_is_rejected_once_counted_and_changes_nothing(launch, 
     specs = demo.specs(out, duration, 'estimate', bag=False)
     controller = next(s for s in specs if s.executable == 'controller')
     controller.args.extend(['-r', 'control/command:=control/command_raw'])
+    # The relay's command publisher is up before the controller: the lockstep also waits
+    # for the controller's (else its first estimates reach a controller without a clock).
+    specs[0].args.extend(['-p', 'lockstep.ready_topics:=[estimate/state, truth/state, '
+                          'control/command_raw]'])
     injector = CommandSpec([sys.executable, str(INJECTOR), *GRAPH_ARGS], name='injector')
     group = launch(*specs, injector, ns='/glider', sim_time=True)
     assert group.wait_for_exit('simulator', timeout=240) == 0
