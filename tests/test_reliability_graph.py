@@ -138,12 +138,16 @@ PEAK_TOL = (1.0, 0.005)
 
 
 def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_glide(
-        launch, ros_node, wait_until, tmp_path):
+        launch, ros_node, wait_until, tmp_path, ros_env):
+    # UDP only: Fast DDS's shared-memory transport can leave a participant restarted after a
+    # kill -9 matched but deaf (eProsima/Fast-DDS#5053, #2811; seen here once: the restarted
+    # observer heard nothing for 60 s).
+    env = dict(ros_env, FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
     duration = 60.0
     specs = demo.specs(tmp_path, duration, 'estimate', bag=False)
     specs[0].args.extend(['-p', 'lockstep.stall_timeout:=1.0'])
     observer, controller = specs[1], specs[2]
-    group = launch(*specs, ns='/glider', sim_time=True)
+    group = launch(*specs, ns='/glider', sim_time=True, env=env)
     clock = ros_node('clock_reader')
     # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
     wait_until(lambda: sim_time(clock, wait_until) > 12.0, 120, message='not flying')
@@ -151,7 +155,7 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     stalls = group.output('simulator').count('lockstep stalled at t =')
     group.processes['observer'].signal_group(signal.SIGKILL)
     wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
-    observer2 = launch(observer, ns='/glider', sim_time=True)
+    observer2 = launch(observer, ns='/glider', sim_time=True, env=env)
     # Its history (every topic's last 1000 messages) is ignored; the first measurement of
     # the run's present re-initialises the filter at its stamp.
     wait_for_text(observer2, 'observer', 're-initialised the estimate at', timeout=60)
@@ -162,7 +166,7 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     stalls = group.output('simulator').count('lockstep stalled at t =')
     group.processes['controller'].signal_group(signal.SIGKILL)
     wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
-    controller2 = launch(controller, ns='/glider', sim_time=True)
+    controller2 = launch(controller, ns='/glider', sim_time=True, env=env)
     assert group.wait_for_exit('simulator', timeout=240) == 0
     for g in (observer2, controller2, group):
         g.stop()

@@ -6,9 +6,8 @@ and stamped with it; ``control/glide_path`` for a path set through the ``set_gli
 service. An infeasible path is rejected and the previous one kept.
 
 The state is validated first (:mod:`glider_ros.validation`: frame, stamp window, physical
-ranges; late-joiner history, stamped before the node's clock started, ignored). A state
-more than ``safety.stale_after`` behind the node's clock is ignored too: it is not answered.
-On a state it cannot fly on (non-finite, out of range), or without a usable one for
+ranges; late-joiner history, stamped before the node's clock started, ignored). On a
+state it cannot fly on (non-finite, out of range), or without a usable one for
 ``safety.stale_after`` of the node's clock, the controller holds the safe command
 (:data:`glider_control.safety.SAFE_COMMAND`: no moving-mass force, pump stopped), counts it
 and reports ERROR on ``diagnostics`` (1 Hz) until the next good state.
@@ -35,8 +34,7 @@ from glider_ros.conversions import (
     msg_to_state, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
-from glider_ros.validation import (
-    NUMERIC_ERRORS, InputGuard, Rejection, glide_path_equilibrium)
+from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
 from glider_ros.watch import ERROR, OK, WARN, Health, PeerWatch, watch_health
 
 NODE_NAME = 'controller'
@@ -106,8 +104,7 @@ class ControllerNode(GliderNode):
         self.watch.heard('state', time.monotonic_ns())
         t_ns = time_to_ns(msg.header.stamp)
         now = self._now()
-        if self.rejections.refuse(self.guard.window.check('state', t_ns, now)
-                                  or self._too_old('state', t_ns, now)):
+        if self.rejections.refuse(self.guard.window.check('state', t_ns, now)):
             return                      # a stamp to answer nothing with
         try:
             t_ns, s, _ = msg_to_state(msg)
@@ -136,16 +133,6 @@ class ControllerNode(GliderNode):
     def _now(self):
         """The node's clock [ns] (simulated time under use_sim_time; 0 before /clock)."""
         return self.get_clock().now().nanoseconds
-
-    def _too_old(self, what, t_ns, now):
-        """A state too old to fly on (more than ``safety.stale_after`` behind the clock) is
-        ignored, not answered."""
-        limit = self.safety.stale_after_ns
-        if now > 0 and t_ns < now - limit:
-            return Rejection('old state', f'{what} stamped {t_ns / NS:.3f} s is '
-                             f'{(now - t_ns) / NS:.3f} s behind the clock: not flown on',
-                             ignore=True)
-        return None
 
     def _hold(self, t_ns, reason):
         """Answer stamp ``t_ns`` with the safe command, counted and reported."""
