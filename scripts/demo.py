@@ -47,12 +47,14 @@ def parse_args(argv):
                         help='output folder (default: runs/<timestamp>); must be new or empty')
     parser.add_argument('--duration', metavar='S', type=float,
                         help='simulated time [s] (default 120; sawtooth: until the '
-                             'mission ends, at most 3000)')
+                             'mission ends, at most 3000; waypoints: at most 30000)')
     parser.add_argument('--feedback', choices=('estimate', 'truth'), default='estimate',
                         help='controller feedback (default: the observer estimate)')
-    parser.add_argument('--mission', choices=('section4', 'sawtooth'), default='section4',
+    parser.add_argument('--mission', choices=('section4', 'sawtooth', 'waypoints'),
+                        default='section4',
                         help="section4: the paper's 45 to 30 deg experiment (default); "
-                             'sawtooth: a 3-yo mission between 2 m and 30 m')
+                             'sawtooth: a 3-yo mission between 2 m and 30 m; waypoints: the '
+                             'Slocum flies the 4-waypoint box in 3-D (docs/navigation.md)')
     parser.add_argument('--no-bag', action='store_true',
                         help='do not record an MCAP bag of the run')
     parser.add_argument('--domain-id', metavar='N', type=int,
@@ -67,7 +69,7 @@ def parse_args(argv):
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'the ROS domain must be in 0..232 (got {args.domain_id})')
     if args.duration is None:
-        args.duration = 120.0 if args.mission == 'section4' else 3000.0
+        args.duration = {'section4': 120.0, 'sawtooth': 3000.0}.get(args.mission, 30000.0)
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
     if args.out is None:
@@ -89,6 +91,12 @@ SAWTOOTH = {
 }
 
 
+#: The waypoint mission: every node's settings in glider_control's config/waypoints.yaml
+#: (the Slocum in 3-D, the surface, the current, navigation, heading control) and the box.
+WAYPOINTS_PARAMS_FILE = ('glider_control', 'waypoints.yaml')
+WAYPOINTS_PLAN = ('glider_control', 'box.yaml', 'plans')
+
+
 def specs(out, duration, feedback, mission='section4', bag=True):
     """The node specs of the demo (exposed for the tests); ``bag``: add the recorder."""
     truth = feedback == 'truth'
@@ -97,10 +105,14 @@ def specs(out, duration, feedback, mission='section4', bag=True):
     def overrides(node):
         files = (['--params-file', config(*SAWTOOTH_PARAMS_FILE)]
                  if mission == 'sawtooth' and node in ('observer', 'controller') else [])
+        if mission == 'waypoints' and node in ('simulator', 'observer', 'controller',
+                                               'mission'):
+            files = ['--params-file', config(*WAYPOINTS_PARAMS_FILE)]
         return files + [arg for item in extra.get(node, []) for arg in ('-p', item)]
 
-    sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml'),
-                '-p', f'duration:={duration!r}', '-p', f'lockstep.feedback:={feedback}']
+    sim_args = ['--ros-args', '--params-file', config('glider_sim', 'simulator.yaml')]
+    sim_args += overrides('simulator') + ['-p', f'duration:={duration!r}',
+                                          '-p', f'lockstep.feedback:={feedback}']
     # Start once the observer's estimates have a reader and the monitor reads the truth,
     # and (with a bag) once the recorder announces that it records every topic.
     ready = ['estimate/state', 'truth/state'] + (['recorder/ready'] if bag else [])
@@ -109,7 +121,7 @@ def specs(out, duration, feedback, mission='section4', bag=True):
         '--ros-args', '--params-file', config('glider_bag', 'recorder.yaml'),
         '-p', f'output_dir:={out}'])] if bag else []
     nodes = [
-        launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args + overrides('simulator')),
+        launch_nodes.NodeSpec('glider_sim', 'simulator', sim_args),
         launch_nodes.NodeSpec('glider_estimator', 'observer', [
             '--ros-args', '--params-file', config('glider_estimator', 'observer.yaml'),
             '-p', f'lockstep.wait_for_commands:={"false" if truth else "true"}']
@@ -120,10 +132,12 @@ def specs(out, duration, feedback, mission='section4', bag=True):
         launch_nodes.NodeSpec('glider_sim', 'monitor', [
             '--ros-args', '-p', f'out_dir:={out}']),
     ] + recorder
-    if mission == 'sawtooth':
+    if mission in ('sawtooth', 'waypoints'):
+        plan = WAYPOINTS_PLAN if mission == 'waypoints' else (
+            'glider_control', 'sawtooth_plan.yaml', 'plans')
         nodes.append(launch_nodes.NodeSpec('glider_control', 'mission', [
-            '--ros-args', '--params-file', config('glider_control', 'mission.yaml'),
-            '-p', f'plan_file:={config("glider_control", "sawtooth_plan.yaml", "plans")}']))
+            '--ros-args', '--params-file', config('glider_control', 'mission.yaml')]
+            + overrides('mission') + ['-p', f'plan_file:={config(*plan)}']))
     return nodes
 
 
@@ -163,7 +177,7 @@ def report(summary):
     ]
     if 'depth_max' in summary:
         lines.append(f"depth from {summary['depth_min']:.2f} m to {summary['depth_max']:.2f} m")
-    if 'glide_angle_deg_at_report' in summary and summary.get('mission') != 'sawtooth':
+    if 'glide_angle_deg_at_report' in summary and summary.get('mission') == 'section4':
         lines.append(f"at t = {summary['report_time']:.0f} s: "
                      f"{summary['glide_angle_deg_at_report']:.2f} deg at "
                      f"{summary['speed_at_report']:.4f} m/s (target -30 deg, 0.30 m/s)")
@@ -201,7 +215,8 @@ def main(argv=None):
     mission_log = out / 'logs' / 'mission.log'
     if mission_log.exists():
         for line in mission_log.read_text().splitlines():
-            if 'yo ' in line or 'mission complete' in line or 'rejected' in line:
+            if (('yo ' in line and args.mission == 'sawtooth') or 'mission complete' in line
+                    or 'rejected' in line or 'waypoint' in line or 'cannot make way' in line):
                 print(line.split(']: ', 1)[-1])
     for line in report(summary):
         print(line)
@@ -214,9 +229,29 @@ def main(argv=None):
             print(f'{PROG}: error: the run wrote no bag (see {out / "logs" / "recorder.log"})',
                   file=sys.stderr)
             code = code or 1
-    names = ['trajectory.csv', 'summary.json'] + [b.name for b in bags] + ['logs/']
+    plots = plan_view(out, bags) if args.mission == 'waypoints' else []
+    names = (['trajectory.csv', 'summary.json'] + [b.name for b in bags] + plots
+             + ['logs/'])
     print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
+
+
+def plan_view(out, bags):
+    """Plot the waypoint mission's plan view from its bag into ``out``; returns the file
+    names (none without a bag)."""
+    if not bags:
+        return []
+    import plot_plan_view
+    from glider_sim import fast_time
+    from glider_sim.config import SimulatorConfig
+    params = fast_time.flight_parameters('waypoints')
+    field = SimulatorConfig.from_parameters(params['simulator']).field
+    data, _ = plot_plan_view.read_plan_view(bags[0])
+    path = plot_plan_view.plot(
+        data, out / 'plan_view.png', plot_plan_view.plan_waypoints(config(*WAYPOINTS_PLAN)),
+        field.at(0.0) if field is not None else None, 'box mission')
+    print(f'plan view: {path}')
+    return [path.name]
 
 
 if __name__ == '__main__':

@@ -1,0 +1,137 @@
+"""Navigation through the real node graph (issue 16): a one-waypoint mission with one
+surfacing flown by the demo's waypoint graph (the Slocum in 3-D, the surface, the current,
+GPS, the observer's navigation, heading control, the waypoint mission, the recorder), and
+bad navigation input: each rejected or handled with a log line and counted, no node dying.
+The full box is flown in fast time and by ``./scripts/demo.sh --mission waypoints``
+(docs/navigation.md)."""
+
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+import demo
+from test_graph_bad_input import wait_for_text
+
+#: One waypoint 250 m north, yos of 5-30 m surfacing after each: float, dive, climb,
+#: surface (fixes, the DAC from the dive), dive again, the waypoint, the last climb.
+SHORT_PLAN = """\
+start_at_surface: true
+surface: {depth: 0.5, time: 30.0, max_time: 600.0}
+defaults: {capture_radius: 50.0, top_depth: 5.0, bottom_depth: 30.0, dive_angle: -26.0,
+           climb_angle: 26.0, speed: 0.35, surface_every: 1}
+waypoints:
+  - {name: A, x: 250.0, y: 0.0}
+"""
+FREEBOARD = 0.107                           # the Slocum's hull radius (config/waypoints.yaml)
+
+
+def waypoint_specs(out, plan, duration=3000.0, bag=True, sim=(), mission=()):
+    """The demo's waypoint graph on ``plan`` (a path), with extra ``-p`` items."""
+    specs = demo.specs(out, duration, 'estimate', mission='waypoints', bag=bag)
+    for spec in specs:
+        extra = {'simulator': sim, 'mission': (f'plan_file:={plan}', *mission)}.get(
+            spec.executable, ())
+        spec.args.extend(arg for item in extra for arg in ('-p', item))
+    return specs
+
+
+def bag_series(bag, topic, fields):
+    """``(stamps [s], rows)`` of ``fields`` (dotted attribute paths) of a bag's topic."""
+    from glider_bag.reader import BagReader, decoder_for
+    stamps, rows, decode = [], [], None
+    for msg in BagReader(bag).messages(topics={topic}):
+        decode = decode or decoder_for(msg.topic)
+        m = decode(msg.data)
+        stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+        row = []
+        for field in fields:
+            value = m
+            for part in field.split('.'):
+                value = getattr(value, part)
+            row.append(value)
+        rows.append(row)
+    return np.array(stamps), np.array(rows, dtype=float)
+
+
+@pytest.mark.timeout(600)
+def test_a_one_waypoint_mission_through_the_graph(launch, tmp_path):
+    plan = tmp_path / 'plan.yaml'
+    plan.write_text(SHORT_PLAN)
+    out = tmp_path / 'run'
+    out.mkdir()
+    group = launch(*waypoint_specs(out, plan, sim=['sensors.position_fix.ttff:=20.0']),
+                   ns='/glider', sim_time=True)
+    start = time.monotonic()
+    code = group.wait_for_exit('mission', timeout=500)     # it ends the run when done
+    wall = time.monotonic() - start
+    group.stop()
+    assert code == 0 and group.stopped_cleanly, {
+        n: group.output(n)[-3000:] for n in group.processes}
+    log = group.output('mission')
+    assert 'mission complete' in log and 'rejected' not in log
+    reached = re.search(r'waypoint A reached at .* \(t = ([0-9.]+) s\)', log)
+    assert reached, log[-3000:]
+    t_reached = float(reached.group(1))
+
+    bag = next(out.glob('*.mcap'))
+    t, pose = bag_series(bag, '/glider/truth/pose',
+                         ['pose.position.x', 'pose.position.y', 'pose.position.z'])
+    miss = math.hypot(*(pose[np.searchsorted(t, t_reached), :2] - (250.0, 0.0)))
+    tc, current = bag_series(bag, '/glider/estimate/current',
+                             ['twist.twist.linear.x', 'twist.twist.linear.y'])
+    tf, _ = bag_series(bag, '/glider/sensors/position_fix', ['x'])
+    _, rudder = bag_series(bag, '/glider/control/command', ['rudder'])
+    true = 0.15 / math.sqrt(2.0)                            # uniform: towards 045 deg
+    rate = t[-1] / wall
+    print(f'{t[-1]:.0f} s simulated in {wall:.1f} s wall ({rate:.0f}x real time); waypoint A '
+          f'at {t_reached:.0f} s, true distance {miss:.1f} m; {len(tf)} fixes; DAC '
+          f'{current[-1].round(4).tolist()} (true {true:.4f}); min z {pose[:, 2].min():.3f} m; '
+          f'rudder up to {np.degrees(np.abs(rudder).max()):.1f} deg')
+    assert miss <= 50.0
+    assert len(tf) and np.abs(current[-1] - true).max() < 0.02   # the last dive's DAC
+    assert pose[:, 2].min() >= -FREEBOARD
+    assert np.abs(rudder).max() > math.radians(1.0)                     # it steered
+    assert rate > 1.0
+
+
+@pytest.mark.timeout(300)
+def test_bad_navigation_input_is_rejected_and_counted(launch, tmp_path, ros_node,
+                                                      wait_until):
+    """A GPS driver that reports fixes under water, a NaN fix, a current the glider cannot
+    beat, and a plan with a waypoint out of range: each rejected or handled, logged and
+    counted, and every node keeps running."""
+    from glider_msgs.msg import PositionFix
+    from glider_ros.qos import DATA_QOS
+
+    plan = tmp_path / 'plan.yaml'
+    plan.write_text(SHORT_PLAN)
+    group = launch(*waypoint_specs(tmp_path, plan, bag=False, sim=[
+        'sensors.position_fix.ttff:=20.0', 'sensors.position_fix.max_depth:=1000.0',
+        'current.north:=[-0.4]', 'current.east:=[0.0]']), ns='/glider', sim_time=True)
+    # 0.4 m/s against the 0.31 m/s the glide makes through the water: reported once the
+    # surface drift has given the first current estimate; the glider flies on.
+    wait_for_text(group, 'mission', 'cannot make way to A', timeout=120)
+    wait_for_text(group, 'mission', 'rejected cannot make way (#1)')
+    # The bad driver's fixes while the glider is under water.
+    wait_for_text(group, 'observer', 'GPS does not work under water', timeout=120)
+    assert re.search(r'rejected position fix \(#\d+\): fix at', group.output('observer'))
+    # A NaN fix.
+    node = ros_node('bad_gps')
+    pub = node.create_publisher(PositionFix, '/glider/sensors/position_fix', DATA_QOS)
+    wait_until(lambda: pub.get_subscription_count() >= 1, 10, message='no observer')
+    pub.publish(PositionFix(x=math.nan, y=0.0, variance=4.0, variance_y=4.0))
+    wait_for_text(group, 'observer', 'x=nan, y=0.0, variance=4.0, variance_y=4.0: need finite')
+    for name, proc in group.processes.items():
+        assert proc.returncode is None, (name, group.output(name)[-3000:])
+    # A plan with a waypoint 200 km out: rejected at load, the node stays up idle.
+    bad = tmp_path / 'far.yaml'
+    bad.write_text('waypoints:\n  - {name: far, x: 200000.0, y: 0.0}\n')
+    other = launch(demo.launch_nodes.NodeSpec('glider_control', 'mission', [
+        '--ros-args', '-p', 'vehicle_file:=slocum', '-p', f'plan_file:={bad}']),
+        ns='/elsewhere', sim_time=True)
+    wait_for_text(other, 'mission', 'rejected plan (#1)')
+    assert 'out of range' in other.output('mission')
+    assert other.processes['mission'].returncode is None
