@@ -12,8 +12,8 @@ machine is shared, so the ratios to the default executor carry the claims.
 import tempfile
 from pathlib import Path
 
-from benchlib import fly, fmt, median, spread
-from graph_speed import ping_pong
+from bench.benchlib import fly, fmt, median, spread
+from bench.graph_speed import ping_pong
 
 #: Round trips of a ping-pong, simulated seconds of a graph run, repeats.
 SIZES = {'full': (5000, 600.0, 5), 'quick': (2000, 60.0, 3), 'smoke': (100, 3.0, 1)}

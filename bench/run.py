@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Run the benchmarks, print a table and write the results as JSON.
 
-Run it through ``scripts/bench.sh`` (which sets up and sources the environment)::
+Run it through ``scripts/bench.sh`` (which sets up and sources the environment, then runs
+``python -m bench.run`` from the repository root)::
 
-    scripts/bench.sh            # everything at full size (about 30 min on 2 cores)
-    scripts/bench.sh --quick    # reduced sizes, under 2 minutes
+    scripts/bench.sh            # everything at full size (about 45 min on 2 cores)
+    scripts/bench.sh --quick    # reduced sizes, a few minutes
     scripts/bench.sh --smoke    # tiny sizes: checks the machinery and the JSON (seconds)
     scripts/bench.sh --only model,dr --out /tmp/r.json
 
@@ -21,10 +22,9 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+from bench import benchlib
 
-import benchlib  # noqa: E402
+HERE = Path(__file__).resolve().parent
 
 #: Benchmark name -> module, in the order they run (the timing ones first, the in-process
 #: estimation runs, which use both cores, last).
@@ -44,7 +44,8 @@ BENCHMARKS = {
 KEYS = {
     'model': ('model_steps_per_s', 'model_rtf', 'model_vs_solve_ivp'),
     'model3d': ('model3d_steps_per_s', 'model3d_rtf'),
-    'graph': ('graph_rtf', 'graph_rtf_no_recorder'),
+    'graph': ('graph_rtf', 'graph_rtf_onboard_composed', 'graph_rtf_all_composed',
+              'graph_rtf_recorder', 'graph_rtf_all_composed_recorder'),
     'executors': ('executor_pingpong_per_s', 'executor_graph_rtf', 'executor_vs_rclpy_rtf'),
     'memory': ('memory_rss_growth_mib_per_sim_hour', 'memory_wall_per_sim_s_drift',
                'memory_cpu_per_sim_s_drift'),
@@ -62,7 +63,7 @@ DEFAULT_OUT = HERE / 'results' / 'latest.json'
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='bench.sh', description=__doc__.splitlines()[0])
     size = parser.add_mutually_exclusive_group()
-    size.add_argument('--quick', action='store_true', help='reduced sizes (under 2 minutes)')
+    size.add_argument('--quick', action='store_true', help='reduced sizes (a few minutes)')
     size.add_argument('--smoke', action='store_true',
                       help='tiny sizes: only checks that every benchmark runs')
     parser.add_argument('--only', metavar='NAMES',
@@ -124,7 +125,7 @@ def main(argv=None):
         t0 = time.time()
         print(f'bench: {name} ({args.mode}) ...', flush=True)
         try:
-            out = importlib.import_module(BENCHMARKS[name]).run(args.mode)
+            out = importlib.import_module(f'bench.{BENCHMARKS[name]}').run(args.mode)
         except Exception as exc:            # report it, keep going with the others
             failed.append(name)
             print(f'bench: {name} failed: {type(exc).__name__}: {exc}', file=sys.stderr,

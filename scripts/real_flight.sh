@@ -4,7 +4,7 @@
 # calibrates each on the first half by time (depth rate only), replays every bag through the
 # flight observer node as fast as it goes, runs gliderflight's models the same way, and
 # writes DIR/speed_through_water.csv, DIR/summary.json and DIR/speed_through_water.png.
-# Options (see scripts/real_flight.py --help): --out DIR, --quick.
+# Options (see --help): --out DIR, --quick.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -12,4 +12,4 @@ cd "$root"
 ./scripts/setup.sh
 # shellcheck source=/dev/null
 source scripts/env.sh
-exec python scripts/real_flight.py "$@"
+exec python -m glider_bringup.real_flight "$@"

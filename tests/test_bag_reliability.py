@@ -10,7 +10,7 @@ from collections import Counter
 
 import pytest
 
-import demo
+from glider_bringup import demo
 
 TOPIC = '/glider/test/pitch'
 

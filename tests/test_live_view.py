@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import demo
 from glider_bag.ws_client import FoxgloveClient, layout_topics, ros2msg_decoder
+from glider_bringup import demo
 from ros_testing import BackgroundSpin
 
 NS = 1_000_000_000
@@ -146,7 +146,7 @@ def flight(launch, ros_node, tmp_path, wait_until):
     controller's -30 deg, 0.3 m/s, but not the live view's default angle) has come back
     through the live view; then 60 s of simulated flight."""
     from glider_msgs.msg import GlidePath
-    from launch_nodes import NodeSpec
+    from glider_bringup.launcher import NodeSpec
     from std_msgs.msg import String
 
     from glider_ros.conversions import glide_path_to_msg
@@ -280,7 +280,7 @@ def test_live_view_serves_what_the_bag_holds(flight, tmp_path):
             assert fields <= names, topic
 
     # The live-view figure renders from what the client received.
-    import live_view_figure
+    from glider_bringup import live_view_figure
     live_view_figure.draw(client, 'ws://test', tmp_path / 'live_view.png')
     data = (tmp_path / 'live_view.png').read_bytes()
     assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 50000

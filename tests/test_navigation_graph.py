@@ -12,7 +12,8 @@ import time
 import numpy as np
 import pytest
 
-import demo
+from glider_bringup import demo
+from glider_bringup.launcher import NodeSpec
 from test_graph_bad_input import wait_for_text
 
 #: One waypoint 250 m north, yos of 5-30 m surfacing after each: float, dive, climb,
@@ -129,7 +130,7 @@ def test_bad_navigation_input_is_rejected_and_counted(launch, tmp_path, ros_node
     # A plan with a waypoint 200 km out: rejected at load, the node stays up idle.
     bad = tmp_path / 'far.yaml'
     bad.write_text('waypoints:\n  - {name: far, x: 200000.0, y: 0.0}\n')
-    other = launch(demo.launch_nodes.NodeSpec('glider_control', 'mission', [
+    other = launch(NodeSpec('glider_control', 'mission', [
         '--ros-args', '-p', 'vehicle_file:=slocum', '-p', f'plan_file:={bad}']),
         ns='/elsewhere', sim_time=True)
     wait_for_text(other, 'mission', 'rejected plan (#1)')

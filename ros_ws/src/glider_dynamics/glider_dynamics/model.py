@@ -184,14 +184,14 @@ class GliderModel:
             ``d(ds/dt)/du``.
         """
         s = as_state(s)
-        u1, u3, _ = as_input(u)
+        u1, u3, _ = as_input(u).tolist()
         p = self.vehicle
         if self.environment is not None:
             # The water at the current depth; its change with z is not differentiated.
             m_disp, k = self._water(s[IX['z']])
             p = p.replace(m=m_disp, K_D0=k * p.K_D0, K_D=k * p.K_D, K_L0=k * p.K_L0,
                           K_L=k * p.K_L, K_M0=k * p.K_M0, K_M=k * p.K_M)
-        _, _, th, w, v1, v3, r1, r3, p1, p3, mb = s
+        _, _, th, w, v1, v3, r1, r3, p1, p3, mb = s.tolist()
         m1 = p.m_h + mb + p.m_f1
         m3 = p.m_h + mb + p.m_f3
         m0 = p.m_h + mb + p.m_bar - p.m
@@ -216,55 +216,40 @@ class GliderModel:
         F3_v3 = -L_v3 * ca + L * sa * a_v3 - D_v3 * sa - D * ca * a_v3
         num1 = -m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1
         num3 = m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3
+        J2, m_bar = p.J2, p.m_bar
 
-        i = IX
-        A = np.zeros((N_STATE, N_STATE))
-        A[i['x'], i['theta']] = -v1 * st + v3 * ct
-        A[i['x'], i['v1']] = ct
-        A[i['x'], i['v3']] = st
-        A[i['z'], i['theta']] = -v1 * ct - v3 * st
-        A[i['z'], i['v1']] = -st
-        A[i['z'], i['v3']] = ct
-        A[i['theta'], i['omega2']] = 1.0
-        row = i['omega2']
-        A[row, i['theta']] = p.m_bar * g * (r1 * st - r3 * ct) / p.J2
-        A[row, i['v1']] = ((m3 - m1) * v3 + M_v1) / p.J2
-        A[row, i['v3']] = ((m3 - m1) * v1 + M_v3) / p.J2
-        A[row, i['rp1']] = (-p.m_bar * g * ct + u3) / p.J2
-        A[row, i['rp3']] = (-p.m_bar * g * st - u1) / p.J2
-        row = i['v1']
-        A[row, i['theta']] = -m0 * g * ct / m1
-        A[row, i['omega2']] = (-m3 * v3 - p3) / m1
-        A[row, i['v1']] = F1_v1 / m1
-        A[row, i['v3']] = (-m3 * w + F1_v3) / m1
-        A[row, i['pp3']] = -w / m1
-        A[row, i['mb']] = (-v3 * w - g * st) / m1 - num1 / m1 ** 2
-        row = i['v3']
-        A[row, i['theta']] = -m0 * g * st / m3
-        A[row, i['omega2']] = (m1 * v1 + p1) / m3
-        A[row, i['v1']] = (m1 * w + F3_v1) / m3
-        A[row, i['v3']] = F3_v3 / m3
-        A[row, i['pp1']] = w / m3
-        A[row, i['mb']] = (v1 * w + g * ct) / m3 - num3 / m3 ** 2
-        row = i['rp1']
-        A[row, i['omega2']] = -r3
-        A[row, i['v1']] = -1.0
-        A[row, i['rp3']] = -w
-        A[row, i['pp1']] = 1.0 / p.m_bar
-        row = i['rp3']
-        A[row, i['omega2']] = r1
-        A[row, i['v3']] = -1.0
-        A[row, i['rp1']] = w
-        A[row, i['pp3']] = 1.0 / p.m_bar
-
-        B = np.zeros((N_STATE, N_INPUT))
-        B[i['omega2'], 0] = -r3 / p.J2
-        B[i['omega2'], 1] = r1 / p.J2
-        B[i['v1'], 0] = -1.0 / m1
-        B[i['v3'], 1] = -1.0 / m3
-        B[i['pp1'], 0] = 1.0
-        B[i['pp3'], 1] = 1.0
-        B[i['mb'], 2] = 1.0
+        # Rows of A in the state order (x, z, theta, omega2, v1, v3, rp1, rp3, pp1, pp3, mb).
+        A = np.array([
+            [0.0, 0.0, -v1 * st + v3 * ct, 0.0, ct, st, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, -v1 * ct - v3 * st, 0.0, -st, ct, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, m_bar * g * (r1 * st - r3 * ct) / J2, 0.0, ((m3 - m1) * v3 + M_v1) / J2,
+             ((m3 - m1) * v1 + M_v3) / J2, (-m_bar * g * ct + u3) / J2,
+             (-m_bar * g * st - u1) / J2, 0.0, 0.0, 0.0],
+            [0.0, 0.0, -m0 * g * ct / m1, (-m3 * v3 - p3) / m1, F1_v1 / m1,
+             (-m3 * w + F1_v3) / m1, 0.0, 0.0, 0.0, -w / m1,
+             (-v3 * w - g * st) / m1 - num1 / m1 ** 2],
+            [0.0, 0.0, -m0 * g * st / m3, (m1 * v1 + p1) / m3, (m1 * w + F3_v1) / m3,
+             F3_v3 / m3, 0.0, 0.0, w / m3, 0.0, (v1 * w + g * ct) / m3 - num3 / m3 ** 2],
+            [0.0, 0.0, 0.0, -r3, -1.0, 0.0, 0.0, -w, 1.0 / m_bar, 0.0, 0.0],
+            [0.0, 0.0, 0.0, r1, 0.0, -1.0, w, 0.0, 0.0, 1.0 / m_bar, 0.0],
+            [0.0] * N_STATE,
+            [0.0] * N_STATE,
+            [0.0] * N_STATE,
+        ])
+        B = np.array([
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [-r3 / J2, r1 / J2, 0.0],
+            [-1.0 / m1, 0.0, 0.0],
+            [0.0, -1.0 / m3, 0.0],
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ])
         return A, B
 
     # -- integration -------------------------------------------------------------------------
@@ -305,17 +290,28 @@ class GliderModel:
         h = duration / n if n else 0.0
         return np.array(self._rk4(s.tolist(), float(u[0]), float(u[1]), float(u[2]), h, n))
 
-    def _rk4(self, s, u1, u3, u4, h, n=1):
-        """``n`` RK4 steps of ``h`` from the state list ``s``; returns a list."""
+    def _rk4(self, s, u1, u3, u4, h, n=1, hits=None):
+        """``n`` RK4 steps of ``h`` from the state list ``s``; returns a list (with ``hits``,
+        the plant's limits at every step: see :func:`rk4_kernel`)."""
         if self.environment is not None:
+            lim = self.vehicle.actuators
             for _ in range(n):
-                s = self._rk4_reference(s, u1, u3, u4, h)
+                v4 = u4
+                if hits is not None:
+                    mb = s[IX['mb']]
+                    if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
+                        v4 = 0.0
+                        hits.extend(() if 'mb' in hits else ('mb',))
+                s = self._rk4_reference(s, u1, u3, v4, h)
+                if hits is not None:
+                    s, stops = apply_limits_list(self.vehicle, s)
+                    hits.extend(name for name in stops if name not in hits)
             return s
         cache = self._kernel_cache
         if cache is None or cache[0] is not self.vehicle or cache[1] != self.current:
             cache = self._kernel_cache = (self.vehicle, self.current,
                                           rk4_kernel(self.vehicle, self.current))
-        return cache[2](s, u1, u3, u4, h, n)
+        return cache[2](s, u1, u3, u4, h, n, hits)
 
     def _rk4_reference(self, s, u1, u3, u4, h):
         """One RK4 step written over :meth:`_rhs` (the definition :meth:`_rk4` reproduces
@@ -333,11 +329,20 @@ class GliderModel:
 def rk4_kernel(vehicle, current=(0.0, 0.0)):
     """RK4 of eqs. (19)-(29) for one vehicle and current, as a fast closure.
 
-    Returns ``rk4(s, u1, u3, u4, h, n)``: ``n`` steps of ``h`` [s] from the state ``s``
-    (a sequence of 11 floats) with the input held; a list of 11 floats. Every operation is
-    the one of :meth:`GliderModel._rhs` and the classical RK4 stages, in the same order
-    (only the constants ``0.5 h``, ``h / 6`` and ``m_bar g`` are computed once), so the
-    result is bitwise that of :meth:`GliderModel._rk4_reference` applied ``n`` times.
+    Returns ``rk4(s, u1, u3, u4, h, n, hits=None)``: ``n`` steps of ``h`` [s] from the
+    state ``s`` (a sequence of 11 floats) with the input held; a list of 11 floats. Every
+    operation is the one of :meth:`GliderModel._rhs` and the classical RK4 stages, in the
+    same order, written inline (only the constants ``0.5 h``, ``h / 6`` and ``m_bar g`` are
+    computed once per call, and the masses of (23)-(24) once per value of the ballast:
+    the two middle stages share it), so the result is bitwise that of
+    :meth:`GliderModel._rk4_reference` applied ``n`` times.
+
+    With a list ``hits``, the plant's limits act at every step, as the simulator applies
+    them: the pump stops (``u4 = 0`` for that step) when the ballast is at the end of its
+    range it would be driven beyond, and after the step the state is held in range by
+    :func:`apply_limits_list`; the names of the limited states (``'mb'``, ``'rp1'``,
+    ``'rp3'``) are appended to ``hits`` on their first occurrence. Bitwise the same as
+    those operations around single steps.
     """
     p = vehicle
     m_h, m_f1, m_f3, m_bar, m = p.m_h, p.m_f1, p.m_f3, p.m_bar, p.m
@@ -347,50 +352,116 @@ def rk4_kernel(vehicle, current=(0.0, 0.0)):
     c1, c3 = float(current[0]), float(current[1])
     atan2, sin, cos = math.atan2, math.sin, math.cos
 
-    def f(th, w, v1, v3, r1, r3, p1, p3, mb, u1, u3):
-        # Derivatives of (x, z, omega2, v1, v3, rp1, rp3); theta' = omega2 and the
-        # momenta and ballast derivatives are the inputs.
-        m1 = m_h + mb + m_f1
-        m3 = m_h + mb + m_f3
-        m0 = m_h + mb + m_bar - m
-        alpha = atan2(v3, v1)
-        V2 = v1 * v1 + v3 * v3
-        D = (K_D0 + K_D * alpha * alpha) * V2
-        L = (K_L0 + K_L * alpha) * V2
-        M = (K_M0 + K_M * alpha) * V2
-        sa, ca = sin(alpha), cos(alpha)
-        st, ct = sin(th), cos(th)
-        return (v1 * ct + v3 * st + c1,
-                -v1 * st + v3 * ct + c3,
-                ((m3 - m1) * v1 * v3 - mbg * (r1 * ct + r3 * st) + M - r3 * u1 + r1 * u3) / J2,
-                (-m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1) / m1,
-                (m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3) / m3,
-                p1 / m_bar - v1 - r3 * w,
-                p3 / m_bar - v3 + r1 * w)
+    lim = vehicle.actuators
+    rp1_min, rp1_max, rp3_min, rp3_max = lim.rp1_min, lim.rp1_max, lim.rp3_min, lim.rp3_max
+    mb_min, mb_max = lim.mb_min, lim.mb_max
 
-    def rk4(s, u1, u3, u4, h, n):
+    def rk4(s, u1, u3, u4, h, n, hits=None):
         x, z, th, w, v1, v3, r1, r3, p1, p3, mb = s
         hh = 0.5 * h
         h6 = h / 6.0
         # The momenta and the ballast have constant derivatives (the inputs).
         dp1 = u1 + 2.0 * u1 + 2.0 * u1 + u1
         dp3 = u3 + 2.0 * u3 + 2.0 * u3 + u3
+        a4 = u4
         dmb = u4 + 2.0 * u4 + 2.0 * u4 + u4
         for _ in range(n):
+            if hits is not None:
+                if (mb >= mb_max and a4 > 0.0) or (mb <= mb_min and a4 < 0.0):
+                    u4, dmb = 0.0, 0.0      # the pump stops at the end of the tank
+                    if 'mb' not in hits:
+                        hits.append('mb')
+                elif u4 != a4:
+                    u4 = a4
+                    dmb = u4 + 2.0 * u4 + 2.0 * u4 + u4
+            # The four stages of (19)-(26), the masses of (23)-(24) once per ballast value.
             p1h, p3h, mbh = p1 + hh * u1, p3 + hh * u3, mb + hh * u4
-            ax, az, aw, av1, av3, ar1, ar3 = f(th, w, v1, v3, r1, r3, p1, p3, mb, u1, u3)
-            bx, bz, bw, bv1, bv3, br1, br3 = f(
-                th + hh * w, w + hh * aw, v1 + hh * av1, v3 + hh * av3, r1 + hh * ar1,
-                r3 + hh * ar3, p1h, p3h, mbh, u1, u3)
+            mh = m_h + mb
+            m1a = mh + m_f1
+            m3a = mh + m_f3
+            m0ga = (mh + m_bar - m) * g
+            alpha = atan2(v3, v1)
+            V2 = v1 * v1 + v3 * v3
+            D = (K_D0 + K_D * alpha * alpha) * V2
+            L = (K_L0 + K_L * alpha) * V2
+            sa, ca = sin(alpha), cos(alpha)
+            st, ct = sin(th), cos(th)
+            ax = v1 * ct + v3 * st + c1
+            az = -v1 * st + v3 * ct + c3
+            aw = ((m3a - m1a) * v1 * v3 - mbg * (r1 * ct + r3 * st)
+                  + (K_M0 + K_M * alpha) * V2 - r3 * u1 + r1 * u3) / J2
+            av1 = (-m3a * v3 * w - p3 * w - m0ga * st + L * sa - D * ca
+                   - u1) / m1a
+            av3 = (m1a * v1 * w + p1 * w + m0ga * ct - L * ca - D * sa
+                   - u3) / m3a
+            ar1 = p1 / m_bar - v1 - r3 * w
+            ar3 = p3 / m_bar - v3 + r1 * w
             bth = w + hh * aw
-            cx, cz, cw, cv1, cv3, cr1, cr3 = f(
-                th + hh * bth, w + hh * bw, v1 + hh * bv1, v3 + hh * bv3, r1 + hh * br1,
-                r3 + hh * br3, p1h, p3h, mbh, u1, u3)
+            s1, s2, s3, s4, s5 = (v1 + hh * av1, v3 + hh * av3, r1 + hh * ar1, r3 + hh * ar3,
+                                  th + hh * w)
+            mh = m_h + mbh
+            m1b = mh + m_f1
+            m3b = mh + m_f3
+            m0gb = (mh + m_bar - m) * g
+            alpha = atan2(s2, s1)
+            V2 = s1 * s1 + s2 * s2
+            D = (K_D0 + K_D * alpha * alpha) * V2
+            L = (K_L0 + K_L * alpha) * V2
+            sa, ca = sin(alpha), cos(alpha)
+            st, ct = sin(s5), cos(s5)
+            bx = s1 * ct + s2 * st + c1
+            bz = -s1 * st + s2 * ct + c3
+            bw = ((m3b - m1b) * s1 * s2 - mbg * (s3 * ct + s4 * st)
+                  + (K_M0 + K_M * alpha) * V2 - s4 * u1 + s3 * u3) / J2
+            bv1 = (-m3b * s2 * bth - p3h * bth - m0gb * st + L * sa - D * ca
+                   - u1) / m1b
+            bv3 = (m1b * s1 * bth + p1h * bth + m0gb * ct - L * ca - D * sa
+                   - u3) / m3b
+            br1 = p1h / m_bar - s1 - s4 * bth
+            br3 = p3h / m_bar - s2 + s3 * bth
             cth = w + hh * bw
+            s1, s2, s3, s4, s5 = (v1 + hh * bv1, v3 + hh * bv3, r1 + hh * br1, r3 + hh * br3,
+                                  th + hh * bth)
+            alpha = atan2(s2, s1)
+            V2 = s1 * s1 + s2 * s2
+            D = (K_D0 + K_D * alpha * alpha) * V2
+            L = (K_L0 + K_L * alpha) * V2
+            sa, ca = sin(alpha), cos(alpha)
+            st, ct = sin(s5), cos(s5)
+            cx = s1 * ct + s2 * st + c1
+            cz = -s1 * st + s2 * ct + c3
+            cw = ((m3b - m1b) * s1 * s2 - mbg * (s3 * ct + s4 * st)
+                  + (K_M0 + K_M * alpha) * V2 - s4 * u1 + s3 * u3) / J2
+            cv1 = (-m3b * s2 * cth - p3h * cth - m0gb * st + L * sa - D * ca
+                   - u1) / m1b
+            cv3 = (m1b * s1 * cth + p1h * cth + m0gb * ct - L * ca - D * sa
+                   - u3) / m3b
+            cr1 = p1h / m_bar - s1 - s4 * cth
+            cr3 = p3h / m_bar - s2 + s3 * cth
             dth = w + h * cw
-            dx, dz, dw, dv1, dv3, dr1, dr3 = f(
-                th + h * cth, dth, v1 + h * cv1, v3 + h * cv3, r1 + h * cr1, r3 + h * cr3,
-                p1 + h * u1, p3 + h * u3, mb + h * u4, u1, u3)
+            s1, s2, s3, s4, s5 = (v1 + h * cv1, v3 + h * cv3, r1 + h * cr1, r3 + h * cr3,
+                                  th + h * cth)
+            s6, s7 = p1 + h * u1, p3 + h * u3
+            mh = m_h + (mb + h * u4)
+            m1a = mh + m_f1
+            m3a = mh + m_f3
+            m0ga = (mh + m_bar - m) * g
+            alpha = atan2(s2, s1)
+            V2 = s1 * s1 + s2 * s2
+            D = (K_D0 + K_D * alpha * alpha) * V2
+            L = (K_L0 + K_L * alpha) * V2
+            sa, ca = sin(alpha), cos(alpha)
+            st, ct = sin(s5), cos(s5)
+            dx = s1 * ct + s2 * st + c1
+            dz = -s1 * st + s2 * ct + c3
+            dw = ((m3a - m1a) * s1 * s2 - mbg * (s3 * ct + s4 * st)
+                  + (K_M0 + K_M * alpha) * V2 - s4 * u1 + s3 * u3) / J2
+            dv1 = (-m3a * s2 * dth - s7 * dth - m0ga * st + L * sa - D * ca
+                   - u1) / m1a
+            dv3 = (m1a * s1 * dth + s6 * dth + m0ga * ct - L * ca - D * sa
+                   - u3) / m3a
+            dr1 = s6 / m_bar - s1 - s4 * dth
+            dr3 = s7 / m_bar - s2 + s3 * dth
             x = x + h6 * (ax + 2.0 * bx + 2.0 * cx + dx)
             z = z + h6 * (az + 2.0 * bz + 2.0 * cz + dz)
             th = th + h6 * (w + 2.0 * bth + 2.0 * cth + dth)
@@ -402,6 +473,26 @@ def rk4_kernel(vehicle, current=(0.0, 0.0)):
             p1 = p1 + h6 * dp1
             p3 = p3 + h6 * dp3
             mb = mb + h6 * dmb
+            if hits is not None:
+                # apply_limits_list, inline (the same operations).
+                rel1 = p1 / m_bar - v1 - r3 * w
+                if (r1 <= rp1_min and rel1 < 0.0) or (r1 >= rp1_max and rel1 > 0.0) \
+                        or not rp1_min <= r1 <= rp1_max:
+                    r1 = min(max(r1, rp1_min), rp1_max)
+                    p1 = m_bar * (v1 + r3 * w)
+                    if 'rp1' not in hits:
+                        hits.append('rp1')
+                rel3 = p3 / m_bar - v3 + r1 * w
+                if (r3 <= rp3_min and rel3 < 0.0) or (r3 >= rp3_max and rel3 > 0.0) \
+                        or not rp3_min <= r3 <= rp3_max:
+                    r3 = min(max(r3, rp3_min), rp3_max)
+                    p3 = m_bar * (v3 - r1 * w)
+                    if 'rp3' not in hits:
+                        hits.append('rp3')
+                if not mb_min <= mb <= mb_max:
+                    mb = min(max(mb, mb_min), mb_max)
+                    if 'mb' not in hits:
+                        hits.append('mb')
         return [x, z, th, w, v1, v3, r1, r3, p1, p3, mb]
 
     return rk4

@@ -401,6 +401,11 @@ class SimulatorCore3D:
             values = np.mod(values, 2.0 * math.pi)
         return values, self._variances[name].copy()
 
+    def sample(self, name):
+        """:meth:`measure` as lists of floats (the same numbers)."""
+        values, variances = self.measure(name)
+        return values.tolist(), variances.tolist()
+
     def position_fix(self):
         """A GPS fix ``(x, y [m], variance [m^2])`` when one is due at the surface, else
         None."""
