@@ -18,6 +18,8 @@ from glider_estimator.navigation import NavigationConfig, NavigationError
 from glider_sim import fast_time
 from glider_sim.config import SimulatorConfig
 
+import navigation_figures as figures
+
 SLOCUM = shipped_vehicle('slocum')
 RATES = {f'sensors.{n}.rate': 2.0 for n in ('pitch', 'moving_mass', 'ballast', 'depth',
                                             'heading', 'roll')}
@@ -296,57 +298,67 @@ def test_mission_cli_checks_a_waypoint_plan(tmp_path):
     assert 'out of range' in out.stderr
 
 
-# -- the box mission in fast time --------------------------------------------------------------
-def cross_track(nav, t_reached):
-    """Largest true cross-track distance [m] of each leg (to its waypoint)."""
-    wps = [(0.0, 0.0), (1000.0, 0.0), (1000.0, 1000.0), (0.0, 1000.0), (0.0, 0.0)]
-    t, pose = nav['t'], nav['pose']
-    out, start = [], 0.0
-    for k, end in enumerate(t_reached):
-        (x0, y0), (x1, y1) = wps[k], wps[k + 1]
-        sel = (t >= start) & (t <= end)
-        lx, ly = x1 - x0, y1 - y0
-        d = ((pose[sel, 0] - x0) * ly - (pose[sel, 1] - y0) * lx) / math.hypot(lx, ly)
-        out.append(float(np.abs(d).max()))
-        start = end
-    return out
+# -- a small box in fast time ----------------------------------------------------------------
+#: The box mission's settings (config/waypoints.yaml, plans/box.yaml) on a 300 m box with yos
+#: of 5-30 m: the same checks as the full box (which tests/test_navigation_box.py flies, opt
+#: in) for a quarter of its cost.
+SMALL_BOX = """\
+start_at_surface: true
+surface: {depth: 0.5, time: 120.0, max_time: 1200.0}
+defaults: {capture_radius: 50.0, top_depth: 5.0, bottom_depth: 30.0, dive_angle: -26.0,
+           climb_angle: 26.0, speed: 0.35, surface_every: 2}
+waypoints:
+  - {name: A, x: 300.0, y: 0.0}
+  - {name: B, x: 300.0, y: 300.0}
+  - {name: C, x: 0.0, y: 300.0}
+  - {name: D, x: 0.0, y: 0.0}
+"""
+SMALL_WAYPOINTS = [(0.0, 0.0), (300.0, 0.0), (300.0, 300.0), (0.0, 300.0), (0.0, 0.0)]
 
 
 @pytest.fixture(scope='module')
-def box():
-    flight = fast_time.load_flight('waypoints')
-    return fast_time.fly(flight, duration=30000.0, after=300.0), flight
+def small_box(tmp_path_factory):
+    plan = tmp_path_factory.mktemp('plan') / 'small_box.yaml'
+    plan.write_text(SMALL_BOX)
+    flight = fast_time.load_flight('waypoints', overrides=[f'mission:plan_file:={plan}'])
+    return fast_time.fly(flight, duration=12000.0, after=300.0), flight
 
 
-@pytest.mark.timeout(1800)
-def test_box_mission_in_fast_time(box):
-    run, flight = box
+@pytest.mark.timeout(900)
+def test_a_small_box_in_fast_time(small_box):
+    """Every waypoint reached within its 50 m capture radius (the true position when the
+    mission declares it), the DAC within 2 cm/s of the true depth average from the second
+    surfacing on, the hull never above its freeboard, and the heading held within 2 deg
+    (10 s means) in the steady part of every glide (navigation_figures.heading_hold)."""
+    run, flight = small_box
     nav = run.nav
     print(f'{run.t[-1]:.0f} s simulated in {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU '
           f'(real-time factor {run.real_time_factor:.0f}, {run.t[-1] / run.cpu_s:.0f} per CPU s)')
     assert run.done and run.lost is None
-    # every waypoint reached within its capture radius (the true position then)
-    wps = {'A': (1000.0, 0.0), 'B': (1000.0, 1000.0), 'C': (0.0, 1000.0), 'D': (0.0, 0.0)}
     reached = nav['reached']
-    assert [name for _, name, _, _ in reached] == list(wps)
-    for t, name, _, _ in reached:
+    assert [name for _, name, _, _ in reached] == list('ABCD')
+    for (t, name, _, _), wp in zip(reached, SMALL_WAYPOINTS[1:]):
         k = int(np.searchsorted(nav['t'], t))
-        miss = math.hypot(*(nav['pose'][k, :2] - wps[name]))
+        miss = math.hypot(*(nav['pose'][k, :2] - wp))
         print(f'waypoint {name} at {t:.0f} s: true distance {miss:.1f} m')
         assert miss <= 50.0
-    # the current estimate after the second surfacing
     dives = [e for e in nav['estimates'] if e[1] == 'dive']
-    for t, _, c, P, T in dives:
-        k = int(np.searchsorted(nav['t'], t))
+    assert len(dives) >= 3
+    for t, _, c, P, T in dives[1:]:                  # from the second surfacing on
         sel = (nav['t'] >= t - T) & (nav['t'] <= t)
-        true = nav['true_current'][sel].mean(axis=0)
-        print(f'DAC at {t:.0f} s: ({c[0]:.4f}, {c[1]:.4f}) m/s, true ({true[0]:.4f}, '
-              f'{true[1]:.4f}), error {np.abs(c - true).max() * 100:.2f} cm/s')
-    for t, _, c, P, T in dives[1:]:
-        sel = (nav['t'] >= t - T) & (nav['t'] <= t)
-        assert np.abs(c - nav['true_current'][sel].mean(axis=0)).max() < 0.02
-    # the surface
-    freeboard = flight.simulator.surface.freeboard
-    assert run.truth[:, 1].min() >= -freeboard
-    print('cross-track per leg (with correction):',
-          [f'{d:.1f}' for d in cross_track(nav, [r[0] for r in reached])])
+        error = np.abs(c - nav['true_current'][sel].mean(axis=0)).max()
+        print(f'DAC at {t:.0f} s: ({c[0]:.4f}, {c[1]:.4f}) m/s, error {error * 100:.2f} cm/s')
+        assert error < 0.02
+    assert run.truth[:, 1].min() >= -flight.simulator.surface.freeboard
+    hold = figures.heading_hold(nav['t'], nav['pose'][:, 5], nav['heading_cmd'][:, 0],
+                                figures.glides_of(run.legs, run.t[-1]))
+    steady = [h for h in hold if h is not None]
+    print(f'heading: {len(steady)} of {len(hold)} glides with a steady part, 10 s means '
+          f'within {math.degrees(max(h[0] for h in steady)):.2f} deg; the longest turn '
+          f'{max(h[2] for h in steady):.0f} s')
+    # The yos of 25 m are short: a 90 deg turn can take a whole glide (the full box's 95 m
+    # glides have a steady part each).
+    assert len(steady) >= len(hold) // 2
+    assert max(h[0] for h in steady) < math.radians(2.0)
+    print('cross-track per leg (with correction):', [f'{d:.1f}' for d in figures.cross_track(
+        nav['t'], nav['pose'], [r[0] for r in reached], SMALL_WAYPOINTS)])

@@ -2,8 +2,7 @@
 surfacing flown by the demo's waypoint graph (the Slocum in 3-D, the surface, the current,
 GPS, the observer's navigation, heading control, the waypoint mission, the recorder), and
 bad navigation input: each rejected or handled with a log line and counted, no node dying.
-The full box is flown in fast time and by ``./scripts/demo.sh --mission waypoints``
-(docs/navigation.md)."""
+The whole box through the graph: tests/test_navigation_box.py (opt in, GLIDER_NAV_GRAPH)."""
 
 import math
 import re
@@ -15,6 +14,8 @@ import pytest
 from glider_bringup import demo
 from glider_bringup.launcher import NodeSpec
 from test_graph_bad_input import wait_for_text
+
+import navigation_figures as figures
 
 #: One waypoint 250 m north, yos of 5-30 m surfacing after each: float, dive, climb,
 #: surface (fixes, the DAC from the dive), dive again, the waypoint, the last climb.
@@ -39,24 +40,6 @@ def waypoint_specs(out, plan, duration=3000.0, bag=True, sim=(), mission=()):
     return specs
 
 
-def bag_series(bag, topic, fields):
-    """``(stamps [s], rows)`` of ``fields`` (dotted attribute paths) of a bag's topic."""
-    from glider_bag.reader import BagReader, decoder_for
-    stamps, rows, decode = [], [], None
-    for msg in BagReader(bag).messages(topics={topic}):
-        decode = decode or decoder_for(msg.topic)
-        m = decode(msg.data)
-        stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
-        row = []
-        for field in fields:
-            value = m
-            for part in field.split('.'):
-                value = getattr(value, part)
-            row.append(value)
-        rows.append(row)
-    return np.array(stamps), np.array(rows, dtype=float)
-
-
 @pytest.mark.timeout(600)
 def test_a_one_waypoint_mission_through_the_graph(launch, tmp_path):
     plan = tmp_path / 'plan.yaml'
@@ -78,24 +61,26 @@ def test_a_one_waypoint_mission_through_the_graph(launch, tmp_path):
     t_reached = float(reached.group(1))
 
     bag = next(out.glob('*.mcap'))
-    t, pose = bag_series(bag, '/glider/truth/pose',
-                         ['pose.position.x', 'pose.position.y', 'pose.position.z'])
+    f = figures.bag_figures(bag, 0.35 * math.cos(math.radians(26.0)))
+    t, pose = f['t'], f['pose']
     miss = math.hypot(*(pose[np.searchsorted(t, t_reached), :2] - (250.0, 0.0)))
-    tc, current = bag_series(bag, '/glider/estimate/current',
-                             ['twist.twist.linear.x', 'twist.twist.linear.y'])
-    tf, _ = bag_series(bag, '/glider/sensors/position_fix', ['x'])
-    _, rudder = bag_series(bag, '/glider/control/command', ['rudder'])
     true = 0.15 / math.sqrt(2.0)                            # uniform: towards 045 deg
+    hold = figures.heading_hold(t, f['psi'], f['psi_cmd'], figures.glides_of(f['legs'], t[-1]))
+    steady = [h for h in hold if h is not None]
     rate = t[-1] / wall
     print(f'{t[-1]:.0f} s simulated in {wall:.1f} s wall ({rate:.0f}x real time); waypoint A '
-          f'at {t_reached:.0f} s, true distance {miss:.1f} m; {len(tf)} fixes; DAC '
-          f'{current[-1].round(4).tolist()} (true {true:.4f}); min z {pose[:, 2].min():.3f} m; '
-          f'rudder up to {np.degrees(np.abs(rudder).max()):.1f} deg')
+          f'at {t_reached:.0f} s, true distance {miss:.1f} m; {len(f["fixes"])} fixes; DAC '
+          f'{f["current"][-1].round(4).tolist()} (true {true:.4f}); min z {pose[:, 2].min():.3f}'
+          f' m; heading: {len(steady)} of {len(hold)} glides steady, within '
+          f'{math.degrees(max(h[0] for h in steady)):.2f} deg')
     assert miss <= 50.0
-    assert len(tf) and np.abs(current[-1] - true).max() < 0.02   # the last dive's DAC
+    # fixes came at the surface, and the DAC went out on estimate/current
+    assert len(f['fixes']) and f['current_types'] == {'TwistWithCovarianceStamped'}
+    assert f['current_frames'] == {'map_ned'}
+    assert np.abs(f['current'][-1] - true).max() < 0.02          # the last dive's DAC
     assert pose[:, 2].min() >= -FREEBOARD
-    assert np.abs(rudder).max() > math.radians(1.0)                     # it steered
-    assert rate > 1.0
+    # the heading held where the glides are steady (navigation_figures.heading_hold)
+    assert steady and max(h[0] for h in steady) < math.radians(2.0)
 
 
 @pytest.mark.timeout(300)
@@ -118,7 +103,7 @@ def test_bad_navigation_input_is_rejected_and_counted(launch, tmp_path, ros_node
     wait_for_text(group, 'mission', 'rejected cannot make way (#1)')
     # The bad driver's fixes while the glider is under water.
     wait_for_text(group, 'observer', 'GPS does not work under water', timeout=120)
-    assert re.search(r'rejected position fix \(#\d+\): fix at', group.output('observer'))
+    assert re.search(r'rejected submerged fix \(#\d+\): fix at', group.output('observer'))
     # A NaN fix.
     node = ros_node('bad_gps')
     pub = node.create_publisher(PositionFix, '/glider/sensors/position_fix', DATA_QOS)

@@ -30,7 +30,7 @@ distance within :data:`MAX_RANGE` (100 km) of the origin, which every waypoint m
 ``bottom_depth``, climb until ``top_depth``; after ``surface_every`` yos the climb goes on
 to ``surface.depth`` and the glider floats); the navigation estimate (position, fixes) ends
 the float (``surface.time`` after the first fix) and reaches the waypoints (within the
-capture radius by two standard deviations of the estimated position: the next one's leg
+capture radius by three standard deviations of the estimated position: the next one's leg
 starts; after the last the glider surfaces and floats:
 ``done``). The course to steer over the ground is the bearing from the estimated position
 to the waypoint; progress: leg, distance to go, cross-track, speed made good and ETA (from
@@ -59,7 +59,7 @@ WAYPOINT_DEFAULTS = dict(capture_radius=50.0, top_depth=5.0, bottom_depth=100.0,
 #: A waypoint is reached when the estimated distance plus this many standard deviations of
 #: the estimated position is within the capture radius (the true position is then inside it
 #: with about 95 % probability, not only the dead reckoning's).
-CAPTURE_SIGMAS = 2.0
+CAPTURE_SIGMAS = 3.0
 SURFACE_DEFAULTS = dict(depth=0.5, time=300.0, max_time=1800.0)
 PLAN_KEYS = ('origin', 'start_at_surface', 'surface', 'defaults', 'waypoints')
 

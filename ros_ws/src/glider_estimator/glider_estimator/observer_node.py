@@ -236,8 +236,8 @@ class ObserverNode(GliderNode):
                     continue
                 try:
                     what = self.nav.fix(stamp, x, y, var)
-                except NavigationError as exc:
-                    self.rejections.reject('position fix', str(exc))
+                except NavigationError as exc:          # while submerged (a bad driver)
+                    self.rejections.reject('submerged fix', str(exc))
                     continue
                 self.fixes_applied += 1
                 if what == 'current from the dive' or self.fixes_applied == 1:

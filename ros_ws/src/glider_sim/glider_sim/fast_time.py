@@ -332,8 +332,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                         for stamp, x, y, var in fixes:
                             try:
                                 nav.fix(stamp, x, y, var)
-                            except ValueError:
-                                rejected['position fix'] = rejected.get('position fix', 0) + 1
+                            except ValueError:      # (the observer node's kind)
+                                rejected['submerged fix'] = rejected.get('submerged fix', 0) + 1
                     fixes = []
                 if name == 'heading':
                     nav.measure_heading(t_ns, float(values[0]), float(variances[0]))
