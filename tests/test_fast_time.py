@@ -29,11 +29,11 @@ def _spec_parameters(spec):
     return files, items
 
 
-@pytest.mark.parametrize('mission', ['section4', 'sawtooth'])
+@pytest.mark.parametrize('mission', ['section4', 'sawtooth', 'waypoints'])
 def test_the_flights_are_the_demo_specs(tmp_path, mission):
     """Fast time reads the files the demo launches each node with, and the same overrides
     (the graph-only ones aside: readiness topics, the monitor's folder)."""
-    duration = 120.0 if mission == 'section4' else 3000.0
+    duration = {'section4': 120.0, 'sawtooth': 3000.0}.get(mission, 30000.0)
     specs = {s.executable: s for s in demo.specs(tmp_path, duration, 'estimate', mission,
                                                  bag=False)}
     for node, (files, items) in fast_time.FLIGHTS[mission].items():

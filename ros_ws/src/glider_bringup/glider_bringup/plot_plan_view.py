@@ -8,13 +8,15 @@ Reads an MCAP bag written by the recorder (glider_bag) and draws, north up and e
 right (map_ned): the true track (``truth/pose``), the observer's dead-reckoned track
 (``estimate/navigation``), the GPS fixes (``sensors/position_fix``), the waypoints of the
 plan with their capture circles, an arrow of the estimated depth-averaged current
-(``estimate/current``) at the fix that ended each dive, and the true current (given) as one
-arrow in the corner. Writes ``<bag stem>_plan_view.png`` beside the bag unless --out is
-given, and prints its path. Exit status 2 with one line on stderr for a bad argument, a bag
-without ``truth/pose`` or a bad plan.
+(``estimate/current``) at the last fix of each surfacing (the estimate the next dive
+starts with), and the true current (given) as one arrow in the corner. Writes
+``<bag stem>_plan_view.png`` beside the bag unless --out is given, and prints its path.
+Exit status 2 with one line on stderr for a bad argument, a bag without ``truth/pose`` or a
+bad plan.
 """
 
 import argparse
+import bisect
 import math
 import sys
 from pathlib import Path
@@ -23,6 +25,8 @@ PROG = 'plot_plan_view'
 NS = 1_000_000_000
 #: Metres of arrow per m/s of current.
 ARROW_SCALE = 1000.0
+#: Fixes further apart than this [s] belong to different surfacings.
+SURFACING_GAP = 300.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,19 +96,28 @@ def plot(data, path, waypoints=(), true_current=None, title='waypoint mission'):
         ax.plot(we, wn, '+', color='tab:blue', ms=10)
         ax.annotate(name, (we, wn), textcoords='offset points', xytext=(6, 6),
                     color='tab:blue')
-    # The current estimate at the fixes: one arrow per new estimate, at the last fix.
+    # The current estimate of each surfacing (its fixes: no gap of SURFACING_GAP), drawn at
+    # its last fix: the estimate the next dive starts with.
     fixes = data['fixes']
-    last = None
-    for t, cn, ce in data['current']:
-        if last is not None and math.hypot(cn - last[0], ce - last[1]) < 1e-6:
+    current = data['current']
+    groups = []
+    for fix in fixes:
+        if groups and fix[0] - groups[-1][-1][0] <= SURFACING_GAP:
+            groups[-1].append(fix)
+        else:
+            groups.append([fix])
+    stamps = [c[0] for c in current]
+    for group in groups:
+        t_last, fn, fe = group[-1]
+        k = bisect.bisect_right(stamps, t_last + 1.0) - 1
+        if k < 0:
             continue
-        last = (cn, ce)
-        before = [f for f in fixes if f[0] <= t + 1e-9]
-        if not before:
-            continue
-        _, fn, fe = before[-1]
-        ax.annotate('', xy=(fe + ARROW_SCALE * ce, fn + ARROW_SCALE * cn), xytext=(fe, fn),
+        _, cn, ce = current[k]
+        tip = (fe + ARROW_SCALE * ce, fn + ARROW_SCALE * cn)
+        ax.annotate('', xy=tip, xytext=(fe, fn),
                     arrowprops=dict(arrowstyle='->', color='tab:orange', lw=1.2))
+        ax.update_datalim([tip])                    # the arrows inside the axes
+    ax.autoscale_view()
     ax.plot([], [], color='tab:orange', label=f'current estimate ({ARROW_SCALE:g} m per m/s)')
     if true_current is not None:
         x0, x1 = ax.get_xlim()
@@ -120,7 +133,7 @@ def plot(data, path, waypoints=(), true_current=None, title='waypoint mission'):
     ax.set_ylabel('north [m]')
     ax.set_title(f'{title}: plan view')
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc='upper left')
+    ax.legend(fontsize=8, loc='center')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

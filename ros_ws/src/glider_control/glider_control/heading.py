@@ -18,10 +18,9 @@ Nelder-Mead from the gain that gives a ``tau0`` time constant on the turn-rate g
 and for the climb at the mirrored angle; a glide whose linearization shows that the
 actuator hardly turns the vehicle in steady flight (``|turn rate per rad| < min_turn_gain``,
 or no stabilising gain) gets no gains, and the controller holds the setting at zero there
-(the shipped Slocum's rudder turns it 0.18 rad/s per rad in a 26 deg dive and -0.002 in the
-climb: its strong dihedral, ``K_MR``, cancels the rudder's yaw, so it steers in the dives
-and holds its heading open loop in the climbs). It also holds zero in transitions and
-while floating (the controller's mode).
+(the shipped Slocum's rudder turns it about 0.04 rad/s per rad in the 26 deg dive and
+climb alike, as real Slocum logs show: docs/vehicles.md). It also holds zero in transitions
+and while floating (the controller's mode).
 
 **Crab.** With a current estimate ``c`` and the course over the ground ``chi`` that the
 mission asks for, the commanded heading is ``psi_cmd = chi - asin(c_perp / u)``, with

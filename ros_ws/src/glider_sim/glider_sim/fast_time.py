@@ -70,7 +70,7 @@ FLIGHTS = {
     },
     'waypoints': {
         'simulator': ([('glider_sim', 'simulator.yaml'), ('glider_control', 'waypoints.yaml')],
-                      ['lockstep.feedback:=estimate']),
+                      ['duration:=30000.0', 'lockstep.feedback:=estimate']),
         'observer': ([('glider_estimator', 'observer.yaml'),
                       ('glider_control', 'waypoints.yaml')],
                      ['lockstep.wait_for_commands:=true']),
