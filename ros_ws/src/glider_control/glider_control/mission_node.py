@@ -46,13 +46,13 @@ class MissionNode(GliderNode):
             return
         self.core = cfg.build()
         self.rp3 = cfg.rp3
-        self.create_subscription(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
+        self.inputs.subscribe(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         if cfg.waypoints:
             self.course_pub = self.create_publisher(Course, 'control/course', DATA_QOS)
             self.progress_pub = self.create_publisher(MissionProgress, 'mission/progress',
                                                       DATA_QOS)
-            self.create_subscription(Navigation, 'estimate/navigation', self.on_navigation,
-                                     DATA_QOS)
+            self.inputs.subscribe(Navigation, 'estimate/navigation', self.on_navigation,
+                                  DATA_QOS)
             self._events = 0
         self.publish_leg(self.core.start(), 0, None)
 
