@@ -3,7 +3,12 @@
 Subscribes: ``estimate/state`` (or ``truth/state`` with ``feedback: truth``),
 ``control/glide_path`` (latched). Publishes: ``control/command``, one per feedback message
 and stamped with it; ``control/glide_path`` for a path set through the ``set_glide_path``
-service. An infeasible path is rejected and the previous one kept.
+service. An infeasible path is rejected and the previous one kept. A path with mode FLOAT
+holds the glider at the surface.
+
+With ``heading.enabled`` (:mod:`glider_control.heading`) it also takes ``control/course``
+(glider_msgs/Course) and ``estimate/navigation`` (glider_msgs/Navigation: heading, its
+rate, the current estimate) and commands the rudder or roll-mass angle in the command.
 
 The state is validated first (:mod:`glider_ros.validation`: frame, stamp window, physical
 ranges; late-joiner history, stamped before the node's clock started, ignored). On a
@@ -23,7 +28,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from glider_msgs.msg import ActuatorCommand, GlidePath, GliderState
+from glider_msgs.msg import ActuatorCommand, Course, GlidePath, GliderState, Navigation
 from glider_msgs.srv import SetGlidePath
 from rclpy.clock import Clock, ClockType
 
@@ -57,11 +62,17 @@ class ControllerNode(GliderNode):
         self.guard = InputGuard(cfg.limits)
         self.safety = CommandGuard(int(cfg.stale_after * NS))
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
+        self.steer = cfg.build_heading()
+        self._heading = (math.nan, 0.0)
 
         self.command_pub = self.create_publisher(ActuatorCommand, 'control/command', DATA_QOS)
         self.path_pub = self.create_publisher(GlidePath, 'control/glide_path', LATCHED_QOS)
         self.inputs.subscribe(GlidePath, 'control/glide_path', self.on_glide_path,
                               LATCHED_QOS)
+        if self.steer is not None:
+            self.inputs.subscribe(Course, 'control/course', self.on_course, DATA_QOS)
+            self.inputs.subscribe(Navigation, 'estimate/navigation', self.on_navigation,
+                                  DATA_QOS)
         topic = 'estimate/state' if cfg.feedback == 'estimate' else 'truth/state'
         self.inputs.subscribe(GliderState, topic, self.on_state, DATA_QOS)
         self.create_service(SetGlidePath, 'set_glide_path', self.on_set_path)
@@ -88,6 +99,12 @@ class ControllerNode(GliderNode):
         self._log_path(eq)
         return ''
 
+    def _apply_pending(self, xi, v, rp3):
+        if xi is None:                          # FLOAT
+            self.core.set_float()
+        elif not self.apply_glide_path(xi, v, rp3) and self.steer is not None:
+            self.steer.set_glide(xi, v)
+
     def _log_path(self, eq):
         self.get_logger().info(
             f'flying the {math.degrees(eq.xi):.2f} deg, {eq.speed:.3f} m/s glide '
@@ -95,10 +112,13 @@ class ControllerNode(GliderNode):
             f'{eq.rp1 * 100:.3f} cm)')
 
     #: A glide path from control/glide_path waiting for its step: ``(stamp [ns], xi, v,
-    #: rp3)``. It takes effect from the first feedback stamped after it, whichever of the
-    #: two arrives first: the mission's path for the depth sample of step t and the
-    #: observer's estimate of t race to the controller, the step after is deterministic.
+    #: rp3)``, ``xi`` None for FLOAT. It takes effect from the first feedback stamped after
+    #: it, whichever of the two arrives first: the mission's path for the depth sample of
+    #: step t and the observer's estimate of t race to the controller, the step after is
+    #: deterministic.
     _pending_path = None
+    #: A course from control/course waiting for its step: ``(stamp [ns], course or None)``.
+    _pending_course = None
 
     def on_state(self, msg):
         self.watch.heard('state', time.monotonic_ns())
@@ -114,7 +134,11 @@ class ControllerNode(GliderNode):
             pending = self._pending_path
             if pending is not None and t_ns > pending[0]:
                 self._pending_path = None
-                self.apply_glide_path(*pending[1:])
+                self._apply_pending(*pending[1:])
+            course = self._pending_course
+            if course is not None and t_ns > course[0]:
+                self._pending_course = None
+                self.steer.set_course(course[1])
             u, mode = self.core.command(t_ns, s)
             if not np.all(np.isfinite(u)):
                 raise BadMessageError(f'the command for it is not finite: {u.tolist()}')
@@ -128,7 +152,29 @@ class ControllerNode(GliderNode):
             self.get_logger().info(f'flying on the estimate again at {t_ns / NS:.3f} s '
                                    f'(after: {ended})')
         self._last = u
-        self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame))
+        turn = None
+        if self.steer is not None:
+            self.steer.active = mode in ('feedback', 'blend')
+            out = self.steer.command(*self._heading)
+            turn = (out.roll_angle, out.rudder)
+        self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame, turn))
+
+    def on_navigation(self, msg):
+        values = (msg.heading, msg.heading_rate, msg.current_x, msg.current_y)
+        if not all(math.isfinite(v) for v in values[2:]):
+            self.rejections.reject('navigation', f'non-finite current {list(values[2:])}')
+            return
+        self._heading = (float(msg.heading), float(msg.heading_rate))
+        self.steer.set_current((msg.current_x, msg.current_y), bool(msg.current_valid))
+
+    def on_course(self, msg):
+        course = float(msg.course) if msg.active else None
+        if course is not None and not math.isfinite(course):
+            self.rejections.reject('course', f'course must be finite (got {course})')
+            return
+        # As a glide path: from the first feedback stamped after it (the mission's course
+        # for the navigation of step t races the observer's estimate of t + 1).
+        self._pending_course = (time_to_ns(msg.header.stamp), course)
 
     def _now(self):
         """The node's clock [ns] (simulated time under use_sim_time; 0 before /clock)."""
@@ -185,6 +231,9 @@ class ControllerNode(GliderNode):
             self.get_logger().info(f'{mode} from t = {t:.1f} s')
 
     def on_glide_path(self, msg):
+        if msg.mode == GlidePath.FLOAT:
+            self._pending_path = (time_to_ns(msg.header.stamp), None, 0.0, 0.0)
+            return
         try:
             xi, v, rp3 = msg_to_glide_path(msg)
         except BadMessageError as exc:

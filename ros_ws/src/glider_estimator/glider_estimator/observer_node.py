@@ -14,6 +14,14 @@ history is ignored), and the estimate is checked before it is published
 (:mod:`glider_estimator.health`: an unhealthy one is reset, counted and reported as ERROR on
 ``diagnostics``, 1 Hz, which also names a silent peer).
 
+With ``navigation.enabled`` (:mod:`glider_estimator.navigation`) it also takes
+``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step), fixes of (x, y),
+and publishes, before each estimate, ``estimate/navigation`` (glider_msgs/Navigation: the
+dead-reckoned position, heading and the current in use) and, at each new current estimate,
+``estimate/current`` (geometry_msgs/TwistWithCovarianceStamped, map_ned: linear.x north,
+linear.y east [m/s]). A fix that is not finite, or comes while the glider is submerged, is
+rejected and counted.
+
 Parameters: :data:`glider_estimator.config.SCHEMA` (``model``, ``input_noise``,
 ``state_noise``, ``glide_path.*``, ``initial.*``, ``lockstep.*``, ``validation.*``,
 ``health.*``, ...) and :data:`glider_estimator.standard_inputs.SCHEMA` (``inputs.*``:
@@ -28,7 +36,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
-    ActuatorCommand, GlidePath, GliderState, PositionFix, StepMeasurements)
+    ActuatorCommand, GlidePath, GliderState, Navigation, PositionFix, StepMeasurements)
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 
@@ -37,12 +45,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from glider_estimator.config import ObserverConfig
 from glider_estimator.core import LateMeasurementError
 from glider_estimator.health import EstimatorHealth
+from glider_estimator.navigation import NavigationError
 from glider_estimator.lockstep import StepGate
 from glider_estimator.standard_inputs import InputsConfig
 from glider_estimator.standard_subscriptions import StandardSubscriptions
 from glider_ros.conversions import (
-    SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command, msg_to_glide_path,
-    msg_to_measurement, state_to_msg, time_to_ns, velocity_to_msg)
+    PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command,
+    msg_to_glide_path, msg_to_measurement, ns_to_time, state_to_msg, time_to_ns,
+    velocity_to_msg)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
@@ -77,14 +87,20 @@ class ObserverNode(GliderNode):
         self.health = EstimatorHealth(cfg.limits, self.core.P, cfg.max_variance)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
+        self.nav = cfg.build_navigator()
+        self._current_updates = 0
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
             TwistWithCovarianceStamped, 'estimate/velocity', DATA_QOS)
+        if self.nav is not None:
+            self.nav_pub = self.create_publisher(Navigation, 'estimate/navigation', DATA_QOS)
+            self.current_pub = self.create_publisher(
+                TwistWithCovarianceStamped, 'estimate/current', DATA_QOS)
         self.odometry_pub = self.create_publisher(Odometry, 'estimate/odometry', DATA_QOS)
         self._odometry = OdometryMessage(cfg.world_frame, cfg.body_frame)
         for name, (cls, _, _) in SENSOR_MESSAGES.items():
-            if name in replaced:
+            if name in replaced or (name not in PLANAR_SENSORS and self.nav is None):
                 continue
             self.inputs.subscribe(cls, f'sensors/{name}',
                                   lambda msg, name=name: self.on_measurement(name, msg),
@@ -169,6 +185,17 @@ class ObserverNode(GliderNode):
         self.gate.command(t_ns, time.monotonic_ns())
 
     def on_position_fix(self, msg):
+        if self.nav is not None:
+            x, y = float(msg.x), float(msg.y)
+            var, var_y = float(msg.variance), float(msg.variance_y)
+            if not all(math.isfinite(v) for v in (x, y, var, var_y)) or not (
+                    var > 0.0 and var_y > 0.0):
+                self.rejections.reject('position fix', f'x={x}, y={y}, variance={var}, '
+                                       f'variance_y={var_y}: need finite values and variances '
+                                       '> 0')
+                return
+            self._fixes.append((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
+            return
         x, var = float(msg.x), float(msg.variance)
         if not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
             self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
@@ -182,9 +209,16 @@ class ObserverNode(GliderNode):
 
     def add_fix(self, t_ns, x, var):
         """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
+        if self.nav is not None:            # navigating: (x, y) fixes on sensors/position_fix
+            self.rejections.reject('gps fix', 'a fix along the glide plane only; with '
+                                   'navigation.enabled the observer takes (x, y) fixes on '
+                                   'sensors/position_fix')
+            return
         self._fixes.append((t_ns, x, var))
 
     def on_glide_path(self, msg):
+        if msg.mode == GlidePath.FLOAT:
+            return                      # floating: no glide to linearize about
         old = self.core.eq
         try:
             xi, v, rp3 = msg_to_glide_path(msg)
@@ -207,6 +241,15 @@ class ObserverNode(GliderNode):
                               '(a restart or an outage)', reinit=True)
         if self._fixes and (last is None or t_ns > last):
             self._apply_fixes(t_ns)
+        if item[0] in ('heading', 'roll'):
+            try:
+                fuse = self.nav.measure_heading if item[0] == 'heading' \
+                    else self.nav.measure_roll
+                fuse(t_ns, float(item[1][0]), float(item[2][0]))
+            except NavigationError as exc:
+                self.rejections.reject('measurement', str(exc))
+                return False
+            return True
         try:
             self.core.update(t_ns, *item)
         except LateMeasurementError as exc:
@@ -248,6 +291,8 @@ class ObserverNode(GliderNode):
         cfg = self.config
         x, P = self._check_health(t_ns)
         self.health.good(t_ns, x, P)
+        if self.nav is not None:
+            self._publish_navigation(t_ns)
         self.state_pub.publish(state_to_msg(x, t_ns, cfg.world_frame, P))
         v, Pv = self.core.velocity()
         velocity = velocity_to_msg(v, Pv, t_ns, cfg.body_frame)
@@ -271,9 +316,58 @@ class ObserverNode(GliderNode):
             f'{self.get_fully_qualified_name()}: estimate', 'glider_estimator', health.level,
             health.message if health.level > OK else 'running', health.values, self._now()))
 
+    def _publish_navigation(self, t_ns):
+        nav, cfg = self.nav, self.config
+        x, y = nav.step(t_ns, self.core.x).tolist()
+        msg = Navigation(x=x, y=y, z=nav.z, variance_x=nav.position_var,
+                         variance_y=nav.position_var, roll=nav.roll, speed=nav.speed,
+                         current_x=float(nav.current[0]), current_y=float(nav.current[1]),
+                         current_valid=nav.current_valid, fixes=nav.fixes,
+                         at_surface=nav.at_surface)
+        if nav.heading is not None:
+            msg.heading, msg.heading_rate = nav.heading, nav.heading_rate
+            msg.variance_heading = nav.heading_variance
+        else:
+            msg.heading = msg.heading_rate = math.nan
+        msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), cfg.world_frame
+        self.nav_pub.publish(msg)
+        if nav.current_updates != self._current_updates:
+            first = self._current_updates == 0
+            self._current_updates = nav.current_updates
+            cur = TwistWithCovarianceStamped()
+            cur.header.stamp, cur.header.frame_id = msg.header.stamp, cfg.world_frame
+            cur.twist.twist.linear.x = float(nav.current[0])
+            cur.twist.twist.linear.y = float(nav.current[1])
+            cov = np.zeros((6, 6))
+            cov[:2, :2] = nav.current_P
+            cur.twist.covariance = cov.reshape(-1)
+            self.current_pub.publish(cur)
+            if first or nav.current_kind == 'dive':
+                self.get_logger().info(
+                    f'current estimate ({nav.current_kind}) at {t_ns / NS:.1f} s: '
+                    f'({nav.current[0]:.4f}, {nav.current[1]:.4f}) m/s +- '
+                    f'{math.sqrt(nav.current_P[0, 0]):.4f}')
+
     def _apply_fixes(self, t_ns):
         # A fix is applied before the first measurement newer than it, so the estimate of
         # every stamp is the same whatever the fix's arrival order among that stamp's data.
+        if self.nav is not None:
+            keep = []
+            for stamp, x, y, var in self._fixes:
+                if stamp >= t_ns:
+                    keep.append((stamp, x, y, var))
+                    continue
+                try:
+                    what = self.nav.fix(stamp, x, y, var)
+                except NavigationError as exc:          # while submerged (a bad driver)
+                    self.rejections.reject('submerged fix', str(exc))
+                    continue
+                self.fixes_applied += 1
+                if what == 'current from the dive' or self.fixes_applied == 1:
+                    self.get_logger().info(f'position fix at {stamp / NS:.1f} s ({x:.1f}, '
+                                           f'{y:.1f}) m: {what}')
+            self._fixes = keep
+            return
         keep = []
         for stamp, x, var in self._fixes:
             if stamp < t_ns:

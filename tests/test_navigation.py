@@ -1,0 +1,364 @@
+"""Navigation (issue 16) and the 3-D simulator (issue 15): the sea surface, GPS at the
+surface, the current field, the navigator's dead reckoning and current estimate, heading
+gains from the 3-D linearization, waypoint plans, and the box mission in fast time."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from glider_control.heading import design_heading_gains, lateral_model, turn_gain
+from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
+from glider_dynamics import steady_glide
+from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
+from glider_dynamics.vehicle import shipped_vehicle
+from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_sim import fast_time
+from glider_sim.config import SimulatorConfig
+
+import navigation_figures as figures
+
+SLOCUM = shipped_vehicle('slocum')
+RATES = {f'sensors.{n}.rate': 2.0 for n in ('pitch', 'moving_mass', 'ballast', 'depth',
+                                            'heading', 'roll')}
+
+
+# -- the surface -------------------------------------------------------------------------------
+def test_the_hull_floats_where_its_displaced_mass_carries_it():
+    surface = HullSurface(0.107)
+    assert surface.submerged_fraction(0.2) == 1.0 and surface.submerged_fraction(-0.2) == 0.0
+    assert surface.submerged_fraction(0.0) == pytest.approx(0.5)
+    z = surface.floating_depth(SLOCUM, SLOCUM.actuators.mb_min)
+    carried = (SLOCUM.m_h + SLOCUM.m_bar + SLOCUM.actuators.mb_min) / SLOCUM.m
+    assert surface.submerged_fraction(z) == pytest.approx(carried, abs=1e-12)
+    assert 0.0 < z < surface.hull_radius
+
+
+def test_surface_model_jacobian_matches_central_differences():
+    surface = HullSurface(0.107)
+    model = SurfaceGliderModel(SLOCUM, surface)
+    u = np.array([0.3, -0.2, 0.001])
+    for s in (floating_state(SLOCUM, surface) + np.array([0, 0.05, 0.1, 0.01, 0.02, 0.01, 0.01,
+                                                          0, 0.1, 0.05, 0.05]),
+              steady_glide(SLOCUM, 0.4, speed=0.3).state(z=0.05)):
+        A, _ = model.jacobian(s, u)
+        An = np.zeros_like(A)
+        for j in range(11):
+            e = np.zeros(11)
+            e[j] = 1e-6
+            An[:, j] = (model.derivatives(s + e, u) - model.derivatives(s - e, u)) / 2e-6
+        assert np.abs(A - An).max() < 1e-7 * max(1.0, np.abs(A).max())
+
+
+def test_deep_water_is_bitwise_the_planar_model():
+    s = steady_glide(SLOCUM, -0.45, speed=0.35).state(z=50.0)
+    from glider_dynamics import GliderModel
+    a = GliderModel(SLOCUM).integrate(s, [0.1, 0.0, 0.001], 10.0, 0.02)
+    b = SurfaceGliderModel(SLOCUM, HullSurface(0.107)).integrate(s, [0.1, 0.0, 0.001],
+                                                                 10.0, 0.02)
+    assert np.array_equal(a, b)
+
+
+def test_sawtooth_stays_in_the_water_after_mission_complete(tmp_path):
+    """A 1-yo sawtooth with the surface: the glider floats after "mission complete" (5 min)
+    and never rises above -freeboard."""
+    plan = tmp_path / 'plan.yaml'
+    plan.write_text('yos: 1\n')
+    flight = fast_time.load_flight('sawtooth', overrides=[
+        f'mission:plan_file:={plan}', 'simulator:surface.enabled:=true',
+        'simulator:surface.hull_radius:=0.08', 'observer:surface.enabled:=true',
+        'observer:surface.hull_radius:=0.08'])
+    run = fast_time.fly(flight, duration=3000.0, after=300.0)
+    assert run.done and run.lost is None
+    z = run.truth[:, 1]
+    done = next(t for t, name, _ in run.legs if name == 'done')
+    after = run.t > done + 100.0
+    print(f'min z {z.min():.4f} m (freeboard 0.08 m); after done: z {z[after].min():.3f} .. '
+          f'{z[after].max():.3f} m, |w| max {np.abs(np.diff(z[after])).max() / 0.1:.4f} m/s')
+    assert z.min() >= -0.08
+    assert ('float' in [m for _, m in run.modes])
+    assert np.ptp(z[after]) < 0.05 and z[after].max() < 0.08 + 0.05   # floating there
+
+
+# -- GPS, current field, 3-D core --------------------------------------------------------------
+def test_gps_only_at_the_surface_after_the_time_to_first_fix():
+    cfg = SimulatorConfig.from_parameters(dict(RATES, **{
+        'model': '3d', 'vehicle_file': 'slocum', 'initial.float': True, 'surface.enabled': True,
+        'surface.hull_radius': 0.107, 'step': 0.5, 'substep': 0.1,
+        'sensors.position_fix.ttff': 30.0}), strict=True)
+    core = cfg.build()
+    times = []
+    for _ in range(120):
+        core.advance()
+        if core.position_fix() is not None:
+            times.append(core.t)
+    # surfaced (first polled) at 0.5 s: the first fix 30 s later, on the 1 Hz grid
+    assert times[0] == 31.0 and np.allclose(np.diff(times), 1.0) and times[-1] == 60.0
+    deep = SimulatorConfig.from_parameters(dict(RATES, **{
+        'model': '3d', 'vehicle_file': 'slocum', 'initial.z': 20.0, 'initial.glide_angle':
+        -26.0, 'initial.speed': 0.35, 'step': 0.5, 'substep': 0.1}), strict=True).build()
+    for _ in range(60):
+        deep.advance()
+        assert deep.position_fix() is None
+
+
+def test_the_3d_core_publishes_heading_and_roll_and_drifts_with_the_current():
+    cfg = SimulatorConfig.from_parameters(dict(RATES, **{
+        'model': '3d', 'vehicle_file': 'slocum', 'initial.glide_angle': -26.0,
+        'initial.speed': 0.35, 'initial.z': 30.0, 'initial.heading': 90.0,
+        'current.east': [0.0], 'current.north': [0.2], 'step': 0.5, 'substep': 0.1}),
+        strict=True)
+    core = cfg.build()
+    assert set(core.sensors) >= {'heading', 'roll'}
+    values, var = core.measure('heading')
+    assert values[0] == pytest.approx(math.pi / 2, abs=0.05) and var[0] > 0
+    x0 = core.pose()[0]
+    for _ in range(20):
+        core.advance()
+    moved = core.pose()[0] - x0
+    assert moved[0] == pytest.approx(0.2 * 10.0, rel=0.02)       # the current carries it north
+
+
+def test_a_planar_vehicle_cannot_fly_3d():
+    from glider_ros.config import ConfigError
+    with pytest.raises(ConfigError, match='no three_d'):
+        SimulatorConfig.from_parameters({'model': '3d', 'vehicle_file': str(
+            __import__('ros_testing').REPO_ROOT / 'tests' / 'data' / 'testglider.yaml')},
+            strict=True)
+
+
+# -- the navigator -----------------------------------------------------------------------------
+def _glide(v1=0.35, theta=-0.42, z=50.0):
+    s = np.zeros(11)
+    s[1], s[2], s[4] = z, theta, v1
+    return s
+
+
+def test_navigator_estimates_the_current_from_a_dive_and_rejects_bad_fixes():
+    nav = NavigationConfig(enabled=True).build()
+    NS = 1_000_000_000
+    c = np.array([0.05, -0.12])
+    nav.measure_heading(0, 0.0, 1e-4)
+    nav.step(0, _glide(z=0.1))
+    nav.fix(0, 0.0, 0.0, 4.0)
+    true = np.zeros(2)
+    for k in range(1, 2001):                 # 1000 s at 0.5 s, heading north
+        nav.measure_heading(k * NS // 2, 0.0, 1e-4)
+        nav.step(k * NS // 2, _glide())
+        true += (np.array([0.35 * math.cos(-0.42), 0.0]) + c) * 0.5
+    with pytest.raises(NavigationError, match='under water'):
+        nav.fix(1000 * NS, *true, 4.0)
+    with pytest.raises(NavigationError, match='finite'):
+        nav.fix(1000 * NS, math.nan, 0.0, 4.0)
+    nav.step(1000 * NS + NS // 2, _glide(z=0.2))
+    assert nav.fix(1000 * NS + NS // 2, *true, 4.0) == 'current from the dive'
+    assert np.abs(nav.current - c).max() < 0.005
+    assert np.allclose(nav.position, true)
+
+
+# -- heading control ---------------------------------------------------------------------------
+def test_heading_gains_stabilise_the_3d_linearization():
+    for xi in (-26.0, 26.0):                       # the Slocum steers its dives and climbs
+        eq = steady_glide(SLOCUM, math.radians(xi), speed=0.35)
+        K_psi, K_r, eig = design_heading_gains(SLOCUM, eq.rp1, eq.mb, 0.5, 'rudder')
+        assert K_psi > 0 and np.all(eig.real < 0)
+    rogue = shipped_vehicle('rogue')
+    eq = steady_glide(rogue, math.radians(-26.0), speed=0.3)
+    _, _, eig = design_heading_gains(rogue, eq.rp1, eq.mb, 0.1, 'roll')
+    assert np.all(eig.real < 0)
+
+
+def fin_response(t, heading, fin, pitch, roll, depth):
+    """Least-squares slopes of the heading rate [rad/s] and of the roll [rad] on the fin
+    angle [rad] of a Slocum log, in its dives and in its climbs (deeper than 3 m)."""
+    rate = np.gradient(np.unwrap(heading), t)
+    out = {}
+    for glide, sel in (('dive', pitch < math.radians(-15)), ('climb', pitch > math.radians(15))):
+        sel = sel & (depth > 3.0)
+        A = np.vstack([fin[sel], np.ones(sel.sum())]).T
+        out[glide] = (np.linalg.lstsq(A, rate[sel], rcond=None)[0][0],
+                      np.linalg.lstsq(A, roll[sel], rcond=None)[0][0])
+    return out
+
+
+def test_the_slocum_rudder_turns_dives_and_climbs_as_real_slocums_do():
+    """The shipped Slocum's rudder against two real Slocum flights (dbdreader's logs: m_fin,
+    m_heading, m_roll at 4.5 s): the turn rate per fin angle has the same sign in the dives
+    and the climbs, and the model's is within a factor 3 of the logs' in both (the logs'
+    are closed-loop slopes); the roll per fin angle (what K_MR was chosen from,
+    docs/vehicles.md) has the logs' signs: to port in the dives, to starboard in the climbs."""
+    import os
+
+    import dbdreader
+
+    from glider_bag import datasets
+    try:
+        data = datasets.dbdreader_data()
+    except datasets.DatasetError as exc:
+        pytest.fail(f'the real data sets could not be fetched: {exc}')
+    logs = []
+    for name in datasets.DBD_FLIGHTS:
+        log = dbdreader.DBD(os.path.join(data, name), cacheDir=os.path.join(data, 'cac'))
+        try:
+            logs.append(fin_response(*log.get_sync('m_heading', 'm_fin', 'm_pitch', 'm_roll',
+                                                   'm_depth')))
+        finally:
+            log.close()
+    for glide, xi in (('dive', -24.0), ('climb', 24.0)):    # the logs' mean pitch: 22-24 deg
+        eq = steady_glide(SLOCUM, math.radians(xi), speed=0.35)
+        A, B, _ = lateral_model(SLOCUM, eq.rp1, eq.mb, 'rudder')
+        rate = turn_gain(A, B)
+        roll = -np.linalg.solve(A[:4, :4], B[:4, 0])[0]
+        real = [log[glide] for log in logs]
+        print(f'{glide}: model {rate:.4f} rad/s and {roll:.4f} rad per rad; logs '
+              + ', '.join(f'{r:.4f} rad/s and {p:.4f} rad' for r, p in real))
+        for real_rate, real_roll in real:
+            assert real_rate > 0.0 and rate > 0.0
+            assert real_rate / 3.0 < rate < 3.0 * real_rate
+            assert np.sign(real_roll) == np.sign(roll) == (-1.0 if glide == 'dive' else 1.0)
+
+
+def test_the_heading_holds_through_the_compass_filter():
+    """The shipped heading design, fed by the navigator's filtered compass (0.5 deg noise)
+    and driving the rate-limited rudder of the full 3-D model: a 90 deg turn on the dive and
+    on the climb, then the heading within 2 deg (10 s means) for the last 300 s."""
+    from glider_control.config import ControllerConfig
+    from glider_dynamics.model3d import GliderModel3D, MassServo, roll_pitch_heading
+    from glider_dynamics.spiral import straight_glide3d
+    from glider_estimator.navigation import NavigationConfig
+    cfg = ControllerConfig.from_parameters({
+        'vehicle_file': 'slocum', 'period': 0.5, 'glide_path.angle': -26.0,
+        'glide_path.speed': 0.35, 'heading.enabled': True, 'heading.max_angle': 25.0},
+        strict=True)
+    model = GliderModel3D(SLOCUM)
+    rng = np.random.default_rng(3)
+    rudder = SLOCUM.three_d.rudder
+    for xi in (-26.0, 26.0):
+        steer = cfg.build_heading()
+        steer.set_glide(math.radians(xi), 0.35)
+        steer.set_course(math.radians(90.0))
+        eq = steady_glide(SLOCUM, math.radians(xi), speed=0.35)
+        s = straight_glide3d(model, eq.rp1, eq.mb).state().tolist()
+        servo = MassServo.for_settings(SLOCUM, eq.rp1, 0.0, 0.05).packed()
+        nav = NavigationConfig(enabled=True).build()
+        delta, errors = 0.0, []
+        for k in range(1400):                              # 700 s at 2 Hz
+            heading = roll_pitch_heading(np.array(s))[2]
+            errors.append(math.remainder(heading - math.radians(90.0), 2 * math.pi))
+            nav.measure_heading(k * 500_000_000, heading + math.radians(0.5) *
+                                rng.standard_normal(), math.radians(0.5) ** 2)
+            cmd = steer.command(nav.heading, nav.heading_rate).rudder
+            for _ in range(5):                             # 0.1 s steps, rate-limited
+                delta += max(-rudder.rate_max * 0.1, min(rudder.rate_max * 0.1, cmd - delta))
+                s = model.step_list(s, [0.0, 0.0, 0.0, 0.0, delta], 0.1, 1, servo)
+        means = np.degrees(np.array(errors[-600:]).reshape(-1, 20).mean(axis=1))
+        print(f'{xi:+.0f} deg glide: last 300 s, 10 s means within '
+              f'{np.abs(means).max():.2f} deg')
+        assert np.abs(means).max() < 2.0
+
+
+# -- waypoint plans ----------------------------------------------------------------------------
+BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
+
+
+@pytest.mark.parametrize('change, match', [
+    ({'waypoints': [{'x': 2e5, 'y': 0.0}]}, 'out of range'),
+    ({'waypoints': [{'lat': 95.0, 'lon': 0.0}], 'origin': {'lat': 0.0, 'lon': 0.0}},
+     'out of range'),
+    ({'waypoints': [{'lat': 1.0, 'lon': 0.0}]}, 'need an origin'),
+    ({'waypoints': [{'x': math.nan, 'y': 0.0}]}, 'must be finite'),
+    ({'waypoints': [{'x': 1.0}]}, 'give x and y'),
+    ({'defaults': {'top_depth': 200.0}}, 'top_depth'),
+    ({'defaults': {'dive_angle': -80.0}}, 'dive_angle'),
+    ({'waypoints': []}, 'non-empty'),
+])
+def test_bad_waypoint_plans_are_rejected_at_load(change, match):
+    with pytest.raises(WaypointPlanError, match=match):
+        WaypointPlan.from_mapping(dict(BOX, **change), SLOCUM)
+
+
+def test_flat_earth_projection_round_trips():
+    x, y = project(41.51, -70.69, 41.50, -70.70)
+    assert x == pytest.approx(1111.95, abs=0.1) and y == pytest.approx(832.9, abs=0.5)
+    assert unproject(x, y, 41.50, -70.70) == pytest.approx((41.51, -70.69))
+
+
+def test_mission_cli_checks_a_waypoint_plan(tmp_path):
+    good = fast_time.share_file('glider_control', 'box.yaml', 'plans')
+    out = subprocess.run([sys.executable, '-m', 'glider_control.mission', good, '--vehicle',
+                          'slocum'], capture_output=True, text=True, check=False)
+    assert out.returncode == 0 and out.stdout.count('leg ') == 4
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('waypoints:\n  - {x: 500000.0, y: 0.0}\n')
+    out = subprocess.run([sys.executable, '-m', 'glider_control.mission', str(bad)],
+                         capture_output=True, text=True, check=False)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert 'out of range' in out.stderr
+
+
+# -- a small box in fast time ----------------------------------------------------------------
+#: The box mission's settings (config/waypoints.yaml, plans/box.yaml) on a 300 m box with yos
+#: of 5-30 m: the same checks as the full box (which tests/test_navigation_box.py flies, opt
+#: in) for a quarter of its cost.
+SMALL_BOX = """\
+start_at_surface: true
+surface: {depth: 0.5, time: 120.0, max_time: 1200.0}
+defaults: {capture_radius: 50.0, top_depth: 5.0, bottom_depth: 30.0, dive_angle: -26.0,
+           climb_angle: 26.0, speed: 0.35, surface_every: 2}
+waypoints:
+  - {name: A, x: 300.0, y: 0.0}
+  - {name: B, x: 300.0, y: 300.0}
+  - {name: C, x: 0.0, y: 300.0}
+  - {name: D, x: 0.0, y: 0.0}
+"""
+SMALL_WAYPOINTS = [(0.0, 0.0), (300.0, 0.0), (300.0, 300.0), (0.0, 300.0), (0.0, 0.0)]
+
+
+@pytest.fixture(scope='module')
+def small_box(tmp_path_factory):
+    plan = tmp_path_factory.mktemp('plan') / 'small_box.yaml'
+    plan.write_text(SMALL_BOX)
+    flight = fast_time.load_flight('waypoints', overrides=[f'mission:plan_file:={plan}'])
+    return fast_time.fly(flight, duration=12000.0, after=300.0), flight
+
+
+@pytest.mark.timeout(900)
+def test_a_small_box_in_fast_time(small_box):
+    """Every waypoint reached within its 50 m capture radius (the true position when the
+    mission declares it), the DAC within 2 cm/s of the true depth average from the second
+    surfacing on, the hull never above its freeboard, and the heading held within 2 deg
+    (10 s means) in the steady part of every glide (navigation_figures.heading_hold)."""
+    run, flight = small_box
+    nav = run.nav
+    print(f'{run.t[-1]:.0f} s simulated in {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU '
+          f'(real-time factor {run.real_time_factor:.0f}, {run.t[-1] / run.cpu_s:.0f} per CPU s)')
+    assert run.done and run.lost is None
+    reached = nav['reached']
+    assert [name for _, name, _, _ in reached] == list('ABCD')
+    for (t, name, _, _), wp in zip(reached, SMALL_WAYPOINTS[1:]):
+        k = int(np.searchsorted(nav['t'], t))
+        miss = math.hypot(*(nav['pose'][k, :2] - wp))
+        print(f'waypoint {name} at {t:.0f} s: true distance {miss:.1f} m')
+        assert miss <= 50.0
+    dives = [e for e in nav['estimates'] if e[1] == 'dive']
+    assert len(dives) >= 3
+    for t, _, c, P, T in dives[1:]:                  # from the second surfacing on
+        sel = (nav['t'] >= t - T) & (nav['t'] <= t)
+        error = np.abs(c - nav['true_current'][sel].mean(axis=0)).max()
+        print(f'DAC at {t:.0f} s: ({c[0]:.4f}, {c[1]:.4f}) m/s, error {error * 100:.2f} cm/s')
+        assert error < 0.02
+    assert run.truth[:, 1].min() >= -flight.simulator.surface.freeboard
+    hold = figures.heading_hold(nav['t'], nav['pose'][:, 5], nav['heading_cmd'][:, 0],
+                                figures.glides_of(run.legs, run.t[-1]))
+    steady = [h for h in hold if h is not None]
+    print(f'heading: {len(steady)} of {len(hold)} glides with a steady part, 10 s means '
+          f'within {math.degrees(max(h[0] for h in steady)):.2f} deg; the longest turn '
+          f'{max(h[2] for h in steady):.0f} s')
+    # The yos of 25 m are short: a 90 deg turn can take a whole glide (the full box's 95 m
+    # glides have a steady part each).
+    assert len(steady) >= len(hold) // 2
+    assert max(h[0] for h in steady) < math.radians(2.0)
+    print('cross-track per leg (with correction):', [f'{d:.1f}' for d in figures.cross_track(
+        nav['t'], nav['pose'], [r[0] for r in reached], SMALL_WAYPOINTS)])
