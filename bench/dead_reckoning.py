@@ -34,9 +34,10 @@ reckoning's.
     ``default`` (observer.yaml alone, for the matched section IV experiment: the linear
     model, no state noise) and ``model_noise_0.01`` (the mission's with more state noise);
     the full mode adds a sweep.
-(b) Slocum/Spray: x_k = x_(k-1) + dx with dx/dt = -(dz/dt) / tan(theta - alpha_assumed):
-    z positive down and the glide angle xi = theta - alpha negative downward (the paper's
-    conventions: dz/dt = -V sin(xi), dx/dt = V cos(xi)); theta from the pitch sensor
+(b) Slocum/Spray (``glider_estimator.dead_reckoning``, also the campaigns' metric):
+    x_k = x_(k-1) + dx with dx/dt = -(dz/dt) / tan(theta - alpha_assumed): z positive down
+    and the glide angle xi = theta - alpha negative downward (the paper's conventions:
+    dz/dt = -V sin(xi), dx/dt = V cos(xi)); theta from the pitch sensor
     (mean of the two samples of the interval), dz from successive depth-sensor samples,
     alpha_assumed the angle of attack of the design glide of the vehicle file (the 30 deg,
     0.30 m/s glide of the observer's glide path), which an operator would configure.
@@ -126,6 +127,7 @@ def build(scenario, observer_tunings):
 def fly(scenario, duration, observer_tunings):
     """One run; returns the errors of every observer and of the Slocum method."""
     from glider_dynamics import IX
+    from glider_estimator.dead_reckoning import ConstantAoaDeadReckoning
     sim, observers, ctl, assumed, eq = build(scenario, observer_tunings)
     lim = assumed.actuators
     bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
@@ -135,8 +137,7 @@ def fly(scenario, duration, observer_tunings):
     x_true = np.empty(n + 1)
     x_obs = {name: np.empty(n + 1) for name in observers}
     x_slocum = np.empty(n + 1)
-    pitch = depth = None
-    xs = 0.0
+    slocum = ConstantAoaDeadReckoning(alpha_assumed)
     diverged = None
     fixes = []
     fixes_applied = 0
@@ -152,7 +153,7 @@ def fly(scenario, duration, observer_tunings):
             for _, x, var in fixes:
                 for obs in observers.values():
                     obs.reset_x(x, var)
-                xs = x
+                slocum.fix(x)
                 fixes_applied += 1
             fixes = []
         for name in due:
@@ -160,12 +161,9 @@ def fly(scenario, duration, observer_tunings):
             for obs in observers.values():
                 obs.update(t, name, z, R)
             if name == 'pitch':
-                pitch = (float(z[0]), pitch[0] if pitch else float(z[0]))
+                slocum.pitch(z[0])
             elif name == 'depth':
-                if depth is not None and pitch is not None:
-                    theta = 0.5 * (pitch[0] + pitch[1])
-                    xs -= (float(z[0]) - depth) / math.tan(theta - alpha_assumed)
-                depth = float(z[0])
+                slocum.depth(z[0])
         found = sim.position_fix()
         if found is not None:
             fixes.append((t, *found))
@@ -176,7 +174,7 @@ def fly(scenario, duration, observer_tunings):
         x_true[k] = sim.state[IX['x']]
         for name, obs in observers.items():
             x_obs[name][k] = obs.x[IX['x']]
-        x_slocum[k] = xs
+        x_slocum[k] = slocum.x
         if not np.all(np.isfinite(sim.state)) or abs(sim.state[IX['theta']]) > 2 * math.pi:
             diverged = k * sim.step_ns / 1e9
             break

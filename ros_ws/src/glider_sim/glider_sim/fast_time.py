@@ -136,11 +136,19 @@ def load_flight(mission: str = 'section4', params_files: Iterable = (),
                 overrides: Iterable[str] = (), strict: bool = True) -> Flight:
     """The :class:`Flight` of a mission from the installed parameter files (see
     :func:`flight_parameters`); ``strict``: the first bad value raises ConfigError."""
-    params = flight_parameters(mission, params_files, overrides)
-    sim = SimulatorConfig.from_parameters(params['simulator'], strict=strict)
-    obs = ObserverConfig.from_parameters(params['observer'], strict=strict)
-    ctl = ControllerConfig.from_parameters(params['controller'], strict=strict)
-    plan = (MissionConfig.from_parameters(params['mission'], strict=strict)
+    return flight_from_parameters(mission, flight_parameters(mission, params_files, overrides),
+                                  strict=strict)
+
+
+def flight_from_parameters(mission: str, params: Dict[str, dict], strict: bool = True,
+                           vehicle: Optional[Vehicle] = None) -> Flight:
+    """The :class:`Flight` of ``{node: flat parameters}`` (as :func:`flight_parameters`
+    gives them; a campaign changes some first); ``vehicle``: every config's vehicle instead
+    of its ``vehicle_file``."""
+    sim = SimulatorConfig.from_parameters(params['simulator'], strict=strict, vehicle=vehicle)
+    obs = ObserverConfig.from_parameters(params['observer'], strict=strict, vehicle=vehicle)
+    ctl = ControllerConfig.from_parameters(params['controller'], strict=strict, vehicle=vehicle)
+    plan = (MissionConfig.from_parameters(params['mission'], strict=strict, vehicle=vehicle)
             if 'mission' in params else None)
     if ctl.feedback != sim.feedback:
         raise ConfigError(f'controller feedback {ctl.feedback!r} differs from the '
@@ -202,7 +210,8 @@ class FlightResult:
 
 def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float] = None,
         vehicle: Optional[Vehicle] = None, after: float = 0.0, out_dir=None,
-        bag: Optional[str] = None, covariance: bool = False) -> FlightResult:
+        bag: Optional[str] = None, covariance: bool = False,
+        on_measurement=None) -> FlightResult:
     """Fly ``flight`` in fast time (see the module docstring); deterministic per seed.
 
     Parameters
@@ -222,6 +231,10 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         Write an MCAP bag of the graph's topics to this file.
     covariance : bool
         Keep the estimate covariances in the result.
+    on_measurement : callable, optional
+        ``on_measurement(t_ns, name, values)`` for every sensor sample as it is measured,
+        and ``(t_ns, 'position_fix', [x, variance])`` for every position fix (a campaign's
+        metrics that need the sensor data, e.g. the Slocum dead reckoning).
 
     Raises
     ------
@@ -291,6 +304,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 values, variances = measure(name)
                 if recorder:
                     recorder.measurement(t_ns, name, values, variances)
+                if on_measurement is not None:
+                    on_measurement(t_ns, name, values)
                 if fixes and (last_fused is None or t_ns > last_fused):
                     for _, x, var in fixes:
                         obs.reset_x(x, var)
@@ -313,6 +328,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         found = sim.position_fix()
         if found is not None:
             fixes.append((t_ns, *found))
+            if on_measurement is not None:
+                on_measurement(t_ns, 'position_fix', np.array(found, dtype=float))
             if recorder:
                 recorder.fix(t_ns, *found)
         state = sim.state
