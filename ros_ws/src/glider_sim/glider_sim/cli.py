@@ -1,4 +1,5 @@
-"""Command line of ``python -m glider_sim``: ``fly`` (fast time, one process, no DDS).
+"""Command line of ``python -m glider_sim``: ``fly`` (fast time, one process, no DDS),
+``campaign`` (Monte Carlo campaigns of fast-time flights on Dask) and ``campaign-plot``.
 
 ``python -m glider_sim fly [--mission section4|sawtooth] [--params-file F ...]
 [-p node:key:=value ...] [--seed N] [--duration S] [--after S] [--bag] --out DIR`` flies
@@ -6,6 +7,13 @@ the demo's flight with the demo's parameter files in fast time and writes trajec
 and summary.json (and with ``--bag`` an MCAP bag of the graph's topics) into DIR. Exit
 status: 0 when the flight completed, 1 when the vehicle was lost, 2 for a usage error or a
 bad parameter (one line on stderr).
+
+``python -m glider_sim campaign SPEC.yaml --out DIR [--workers N | --scheduler ADDRESS]
+[--batch N] [--no-progress]`` flies the campaign of SPEC (docs/campaigns.md) and writes
+results.parquet and summary.json into DIR; rerun into the same DIR, it computes only the
+runs missing. Exit status: 0 when every run is stored, 1 when a batch failed, 2 for a bad
+spec, a DIR holding another campaign or a scheduler that cannot be reached (one line).
+``python -m glider_sim campaign-plot DIR [DIR ...] [--out PNG]`` draws the campaigns' plot.
 """
 
 import argparse
@@ -53,13 +61,107 @@ def build_parser():
                                                         "graph's topics")
     fly.add_argument('--out', metavar='DIR', required=True,
                      help='output folder (must be new or empty)')
+    camp = sub.add_parser('campaign', help='a Monte Carlo campaign of fast-time flights on '
+                                           'Dask',
+                          description='Fly the runs of a campaign spec on an embedded Dask '
+                                      'LocalCluster or a Dask scheduler; resume into the same '
+                                      'DIR (docs/campaigns.md).')
+    camp.add_argument('spec', metavar='SPEC.yaml', help='the campaign spec')
+    camp.add_argument('--out', metavar='DIR', required=True,
+                      help='results folder (new, empty, or this campaign\'s: resumed)')
+    where = camp.add_mutually_exclusive_group()
+    where.add_argument('--workers', metavar='N', type=int,
+                       help='worker processes of the embedded LocalCluster, one thread each '
+                            '(default: the CPU count)')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='a running Dask scheduler, e.g. tcp://host:8786')
+    camp.add_argument('--batch', metavar='N', type=int,
+                      help='runs per task (default: about 4 tasks per worker, at most 10)')
+    camp.add_argument('--no-progress', action='store_true', help='no progress bar')
+    cplot = sub.add_parser('campaign-plot', help="plot campaigns' results",
+                           description="Draw the plot of the campaigns' specs (overlaid "
+                                       'envelopes for several DIRs).')
+    cplot.add_argument('dirs', metavar='DIR', nargs='+', help='results folders')
+    cplot.add_argument('--out', metavar='PNG', help='image file (default: DIR/plot.png)')
     return parser
+
+
+def _one_line(exc):
+    return ' '.join(str(exc).split())
+
+
+def _campaign(args):
+    from glider_ros.config import ConfigError
+    from glider_sim.campaign.runner import CampaignDirError, CampaignError, run_campaign
+    from glider_sim.campaign.spec import CampaignSpec
+    if args.workers is not None and args.workers < 1:
+        print(f'{PROG}: error: --workers must be >= 1 (got {args.workers})', file=sys.stderr)
+        return 2
+    if args.batch is not None and args.batch < 1:
+        print(f'{PROG}: error: --batch must be >= 1 (got {args.batch})', file=sys.stderr)
+        return 2
+    try:
+        spec = CampaignSpec.from_yaml(args.spec)
+        text = Path(args.spec).read_text(encoding='utf-8')
+    except ConfigError as exc:
+        print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    try:
+        summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                               batch=args.batch, progress=not args.no_progress,
+                               spec_text=text)
+    except CampaignDirError as exc:
+        print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f'scheduler {args.scheduler}' if args.scheduler else 'the local cluster'
+        print(f'{PROG}: error: cannot use {where}: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    except CampaignError as exc:
+        print(f'{PROG}: campaign failed: {_one_line(exc)} (the runs stored are kept: rerun '
+              'to resume)', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted: the runs stored in {args.out} are kept; rerun the same '
+              'command to resume', file=sys.stderr)
+        return 130
+    s = summary['success']
+    now = summary['this_invocation']
+    lo, hi = s['ci95']
+    rate = f"{100 * s['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] (95 %)" \
+        if s['flown'] else 'n/a'
+    print(f"{spec.name}: {summary['runs']} runs, {s['successes']} of {s['flown']} flown "
+          f"succeeded: {rate}" + (f"; {summary['not_flown']} could not be flown"
+                                  if summary['not_flown'] else ''))
+    if summary['failed_by']:
+        print('failed: ' + ', '.join(f'{k} {v}' for k, v in sorted(summary['failed_by'].items())))
+    print(f"computed {now['computed']} runs in {now['wall_s']:.1f} s on {now['workers'] or 0} "
+          f"worker(s) ({now['scheduler']}); {now['stored_before']} were stored before")
+    names = ['results.parquet', 'summary.json'] + (['plot.png'] if spec.plot else [])
+    print(f'outputs: {args.out}/ ({", ".join(names)})')
+    return 0
+
+
+def _campaign_plot(args):
+    from glider_ros.config import ConfigError
+    from glider_sim.campaign.plot import plot_campaigns
+    try:
+        path = plot_campaigns(args.dirs, args.out)
+    except (ConfigError, OSError, ValueError) as exc:
+        print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    print(path)
+    return 0
 
 
 def main(argv=None):
     parser = build_parser()
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+        if args.command == 'campaign':
+            return _campaign(args)
+        if args.command == 'campaign-plot':
+            return _campaign_plot(args)
         if args.duration is not None and not (math.isfinite(args.duration)
                                               and args.duration > 0.0):
             raise _UsageError(f'--duration must be > 0 (got {args.duration})')
