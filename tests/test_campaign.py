@@ -1,0 +1,395 @@
+"""Campaigns (``python -m glider_sim campaign``): the spec's validation, the runs against
+independent fast-time flights, the table against a real Dask cluster (``dask scheduler`` and
+two ``dask worker`` processes on localhost) and against ``--workers 1``, a worker killed
+mid-campaign, resume, and the statistics against scipy.
+
+The runs are short section IV flights (20 s), so that the whole module costs about a
+minute on the shared machine; the standard studies are in share/glider_sim/campaigns and
+their figures in docs/campaigns.md.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ros_testing import wait_until
+
+SPEC = {
+    'name': 'test-small',
+    'mission': 'section4',
+    'runs': 10,
+    'seed': 2024,
+    'duration': 20.0,
+    'grid': {'delta': [0.0, 0.2]},
+    'draw': {
+        'simulator:mismatch.K_L': {'uniform': ['1 - delta', '1 + delta']},
+        'simulator:mismatch.K_D': {'normal': [1.0, 'delta'], 'truncate': [0.7, 1.3]},
+        'current': {'uniform': [-0.005, 0.005], 'sets': ['simulator:disturbance.current[1]']},
+        'pump_bias': {'choice': [0.0, 1.0e-5], 'sets': ['simulator:actuator.bias[2]']},
+    },
+    'success': {'glide_within': 2.0, 'speed_within': 0.02, 'by': 15.0},
+    'metrics': ['glide_angle_deg', 'speed', 'glide_error_deg', 'speed_error',
+                'steady_glide_error_deg', 'max_pump_rate', 'stop_mb', 'dr_error_observer_m',
+                'dr_error_slocum_m', 't_end', 'lost'],
+}
+TOTAL = 20
+
+
+def write_spec(folder, data=SPEC, name='spec.yaml'):
+    path = Path(folder) / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def campaign_cli(*args, timeout=240):
+    return subprocess.run([sys.executable, '-m', 'glider_sim', 'campaign', *map(str, args),
+                           '--no-progress'], capture_output=True, text=True, timeout=timeout)
+
+
+def read_rows(folder):
+    import pyarrow.parquet as pq
+    return pq.read_table(Path(folder) / 'results.parquet').to_pylist()
+
+
+def same(a, b):
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def assert_rows_equal(rows, expected, skip=('wall_s',)):
+    assert [r['run'] for r in rows] == list(range(TOTAL))
+    assert len(rows) == len(expected)
+    for got, want in zip(rows, expected):
+        assert set(got) == set(want)
+        diff = {k: (got[k], want[k]) for k in got if k not in skip and not same(got[k], want[k])}
+        assert not diff, (got['run'], diff)
+
+
+@pytest.fixture(scope='module')
+def spec_file(tmp_path_factory):
+    return write_spec(tmp_path_factory.mktemp('spec'))
+
+
+@pytest.fixture(scope='module')
+def expected_rows(spec_file):
+    """The rows computed in this process, one run after another, without Dask."""
+    from glider_sim.campaign.spec import CampaignSpec
+    from glider_sim.campaign.worker import run_one
+    spec = CampaignSpec.from_yaml(spec_file)
+    rows = [run_one(spec, i) for i in range(spec.total)]
+    # Through Parquet, as the table stores them (the same types).
+    import pyarrow as pa
+    from glider_sim.campaign.runner import arrow_schema
+    return pa.Table.from_pylist(rows, schema=arrow_schema(spec)).to_pylist()
+
+
+class DaskCluster:
+    """A ``dask scheduler`` and ``dask worker`` processes on localhost (ports chosen by the
+    OS), each in its own process group; readiness from the scheduler file and the
+    scheduler's own count of workers."""
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.file = self.folder / 'scheduler.json'
+        self.dask = str(Path(sys.executable).with_name('dask'))
+        self.workers = {}
+        self.logs = []
+        self.scheduler = self._start('scheduler', [
+            'scheduler', '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
+            '--scheduler-file', str(self.file), '--idle-timeout', '600'])
+        wait_until(lambda: self.file.is_file() and self.file.stat().st_size > 0, 60,
+                   message='the dask scheduler wrote no scheduler file')
+        self.address = json.loads(self.file.read_text())['address']
+        from distributed import Client
+        self.client = Client(self.address, timeout='30s')
+
+    def _start(self, name, args):
+        log = open(self.folder / f'{name}.log', 'w')
+        self.logs.append(log)
+        return subprocess.Popen([self.dask, *args], stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+    def add_worker(self, name):
+        self.workers[name] = self._start(name, [
+            'worker', self.address, '--nthreads', '1', '--no-nanny', '--name', name,
+            '--no-dashboard', '--local-directory', str(self.folder / name),
+            '--death-timeout', '60'])
+
+    def wait_for_workers(self, n):
+        self.client.wait_for_workers(n, timeout=120)
+
+    def names(self):
+        """``{worker address: name}`` as the scheduler knows them."""
+        return {addr: w['name'] for addr, w in self.client.scheduler_info()['workers'].items()}
+
+    def close(self):
+        self.client.close()
+        for proc in list(self.workers.values()) + [self.scheduler]:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in list(self.workers.values()) + [self.scheduler]:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        for log in self.logs:
+            log.close()
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory):
+    c = DaskCluster(tmp_path_factory.mktemp('dask'))
+    try:
+        for name in ('wA', 'wB'):
+            c.add_worker(name)
+        c.wait_for_workers(2)
+        yield c
+    finally:
+        c.close()
+
+
+# -- the spec ---------------------------------------------------------------------------------
+@pytest.mark.parametrize('change, message', [
+    ({'bogus': 1}, "unknown key 'bogus'"),
+    ({'runs': -3}, 'runs=-3: must be a whole number >= 1'),
+    ({'seed': -1}, 'seed=-1: must be a whole number >= 0'),
+    ({'runs': 2.5}, 'runs=2.5'),
+    ({'draw': {'simulator:mismatch.K_L': {'gauss': [1.0, 0.1]}}},
+     "draw.simulator:mismatch.K_L: unknown distribution 'gauss'"),
+    ({'draw': {'simulator:mismatch.K_L': {'uniform': [1.2, 0.8]}}}, 'lo > hi'),
+    ({'draw': {'simulator:mismatch.K_L': {'uniform': [0.8]}}}, 'needs two values'),
+    ({'draw': {'simulator:mismatch.K_L': {'normal': [1.0, -0.1]}}}, 'std -0.1: must be >= 0'),
+    ({'draw': {'simulator:mismatch.K_L': {'uniform': [-0.5, 1.5]}}},
+     '-0.5 for simulator:mismatch.K_L: must be a finite number > 0'),
+    ({'draw': {'simulator:mismatch.K_X': {'uniform': [0.8, 1.2]}}},
+     "the simulator has no parameter 'mismatch.K_X'"),
+    ({'draw': {'x': {'uniform': ['1 - nolevel', 1.2], 'sets': ['simulator:mismatch.K_L']}}},
+     "'nolevel' is not a grid axis"),
+    ({'grid': {'simulator:disturbance.current[5]': [0.0]}}, 'has 2 values'),
+    ({'grid': {'simulator:initial.glide_angle': []}}, 'non-empty list'),
+    ({'parameters': {'observer:model': 'kalman'}}, 'must be one of linear, extended'),
+    ({'mission': 'loop'}, "mission: 'loop' is not one of"),
+    ({'success': {'glide_within': 0}}, 'success.glide_within'),
+    ({'metrics': ['nope']}, "unknown metric 'nope'"),
+])
+def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, change, message):
+    from glider_sim.cli import main
+    data = dict(SPEC, **change)
+    status = main(['campaign', str(write_spec(tmp_path, data)), '--out', str(tmp_path / 'o')])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1 and message in err, err
+    assert not (tmp_path / 'o').exists()          # nothing written for a bad spec
+
+
+def test_bad_spec_through_the_module_entry_point(tmp_path):
+    result = campaign_cli(write_spec(tmp_path, dict(SPEC, runs=-1)), '--out', tmp_path / 'o')
+    assert result.returncode == 2
+    assert result.stderr.strip() == ('python -m glider_sim: error: runs=-1: must be a whole '
+                                     'number >= 1')
+
+
+def test_the_draws_of_a_run_depend_on_its_index_only(spec_file):
+    from glider_sim.campaign.spec import CampaignSpec
+    spec = CampaignSpec.from_yaml(spec_file)
+    forward = [spec.draw_run(i) for i in range(spec.total)]
+    backward = [spec.draw_run(i) for i in reversed(range(spec.total))][::-1]
+    assert forward == backward
+    # delta = 0 for the first ten (the grid's first point): the mismatch is exactly 1.
+    assert all(levels['delta'] == 0.0 and drawn['simulator:mismatch.K_L'] == 1.0
+               for levels, drawn, _ in forward[:10])
+    kl = [d['simulator:mismatch.K_L'] for _, d, _ in forward[10:]]
+    kd = [d['simulator:mismatch.K_D'] for _, d, _ in forward[10:]]
+    assert all(0.8 <= v <= 1.2 for v in kl) and all(0.7 <= v <= 1.3 for v in kd)
+    assert len({seed for _, _, seed in forward}) == spec.total
+
+
+def test_a_run_is_the_shipped_files_plus_its_overrides(spec_file, expected_rows):
+    """Run 13's row against fast time flown directly with the values as ``-p`` overrides
+    (load_flight reads the shipped files itself)."""
+    from glider_dynamics import IX
+    from glider_sim import fast_time
+    row = expected_rows[13]
+    over = [f'simulator:mismatch.K_L:={row["simulator:mismatch.K_L"]!r}',
+            f'simulator:mismatch.K_D:={row["simulator:mismatch.K_D"]!r}',
+            f'simulator:disturbance.current:=[0.0, {row["current"]!r}]',
+            f'simulator:actuator.bias:=[0.0, 0.0, {row["pump_bias"]!r}]']
+    result = fast_time.fly(fast_time.load_flight('section4', overrides=over),
+                           seed=row['seed'], duration=20.0)
+    s = result.truth[-1]
+    assert row['glide_angle_deg'] == math.degrees(s[IX['theta']]
+                                                  - math.atan2(s[IX['v3']], s[IX['v1']]))
+    assert row['speed'] == math.hypot(s[IX['v1']], s[IX['v3']])
+    glide = np.degrees(result.truth[:, IX['theta']]
+                       - np.arctan2(result.truth[:, IX['v3']], result.truth[:, IX['v1']]))
+    late = result.t >= 15.0
+    assert row['glide_error_deg'] == pytest.approx(np.max(np.abs(glide[late] + 30.0)),
+                                                   rel=1e-12)
+    assert row['success'] == (row['glide_error_deg'] <= 2.0 and row['speed_error'] <= 0.02
+                              and row['stop_mb'] == 0 and not row['lost'])
+    assert row['dr_error_observer_m'] == pytest.approx(
+        abs(result.estimate[-1, IX['x']] - s[IX['x']]), rel=1e-12)
+
+
+def test_an_infeasible_run_is_a_row_with_its_error(tmp_path):
+    """A glide angle with no steady glide (2 deg: below ROGUE's feasible range) is not
+    flown: its row says why and counts apart from the success rate."""
+    from glider_sim.campaign.runner import summarize
+    from glider_sim.campaign.spec import CampaignSpec
+    from glider_sim.campaign.worker import run_one
+    import pyarrow as pa
+    from glider_sim.campaign.runner import arrow_schema
+    spec = CampaignSpec.from_parameters({
+        'mission': 'glide_step', 'runs': 1, 'seed': 1, 'duration': 10.0,
+        'grid': {'simulator:initial.glide_angle': [-45.0, -2.0]}})
+    rows = [run_one(spec, i) for i in range(spec.total)]
+    assert rows[0]['error'] == '' and rows[1]['error'].startswith('initial glide')
+    assert rows[1]['glide_angle_deg'] is None and rows[1]['success'] is False
+    summary = summarize(spec, pa.Table.from_pylist(rows, schema=arrow_schema(spec)))
+    assert summary['not_flown'] == 1 and summary['success']['flown'] == 1
+
+
+def test_wilson_interval_against_scipy():
+    from scipy.stats import binomtest
+    from glider_sim.campaign.metrics import wilson_interval
+    for k, n in ((0, 10), (3, 10), (10, 10), (57, 200), (999, 1000)):
+        ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method='wilson')
+        assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+def test_slocum_dead_reckoning_on_a_steady_glide():
+    """On a steady 30 deg dive at 0.3 m/s with the true angle of attack, the
+    constant-angle-of-attack method integrates dx = V cos(xi) dt exactly; with the angle
+    of attack 1 deg off, the error is the known cot difference."""
+    from glider_estimator.dead_reckoning import ConstantAoaDeadReckoning
+    xi, v, alpha = math.radians(-30.0), 0.3, math.radians(2.0)
+    theta = xi + alpha
+    depth = -v * math.sin(xi) * 100.0                # [m] descended in 100 s
+    off = alpha + math.radians(1.0)
+    for assumed, expected in ((alpha, v * math.cos(xi) * 100.0),
+                              (off, -depth / math.tan(theta - off))):
+        dr = ConstantAoaDeadReckoning(assumed, x=5.0)
+        for k in range(1001):
+            dr.pitch(theta)
+            dr.depth(-v * math.sin(xi) * k * 0.1)
+        assert dr.x - 5.0 == pytest.approx(expected, rel=1e-9)
+    dr.fix(1.5)
+    assert dr.x == 1.5
+
+
+# -- Dask ---------------------------------------------------------------------------------------
+def test_the_table_on_a_dask_cluster_equals_one_worker_row_for_row(
+        tmp_path, spec_file, cluster, expected_rows):
+    """20 runs through --scheduler on a real scheduler with two worker processes, and the
+    same with --workers 1 (an embedded LocalCluster): every column but the wall time is
+    equal, and equal to the runs computed here one by one."""
+    on_cluster = campaign_cli(spec_file, '--out', tmp_path / 'cluster', '--scheduler',
+                              cluster.address, '--batch', '2')
+    assert on_cluster.returncode == 0, on_cluster.stderr
+    one = campaign_cli(spec_file, '--out', tmp_path / 'one', '--workers', '1')
+    assert one.returncode == 0, one.stderr
+    rows_cluster, rows_one = read_rows(tmp_path / 'cluster'), read_rows(tmp_path / 'one')
+    assert_rows_equal(rows_cluster, rows_one)
+    assert_rows_equal(rows_cluster, expected_rows)
+    # Both workers flew runs, and the runs differ (the draws are not all the same).
+    assert len({r['simulator:mismatch.K_L'] for r in rows_cluster}) == 11
+    summary = json.loads((tmp_path / 'cluster' / 'summary.json').read_text())
+    assert summary['runs'] == TOTAL and summary['this_invocation']['workers'] == 2
+    k = sum(r['success'] for r in rows_cluster)
+    assert summary['success']['successes'] == k and summary['success']['flown'] == TOTAL
+    assert summary['success']['ci95'][0] <= k / TOTAL <= summary['success']['ci95'][1]
+    assert [g['delta'] for g in summary['groups']] == [0.0, 0.2]
+    p50 = np.percentile([r['glide_error_deg'] for r in rows_cluster], 50)
+    assert summary['metrics']['glide_error_deg']['p50'] == pytest.approx(p50)
+    assert 'succeeded' in on_cluster.stdout
+
+
+def test_resume_computes_only_the_missing_runs(tmp_path, spec_file, cluster, expected_rows):
+    from glider_sim.campaign.runner import CampaignDirError, run_campaign
+    from glider_sim.campaign.spec import CampaignSpec
+    spec = CampaignSpec.from_yaml(spec_file)
+    out = tmp_path / 'out'
+    first = run_campaign(spec, out, scheduler=cluster.address, batch=3, progress=False,
+                         log=lambda m: None)
+    assert first['this_invocation']['computed'] == TOTAL
+    parts = sorted((out / 'parts').glob('part-*.parquet'))
+    assert len(parts) == 7                          # 20 runs in batches of 3
+    removed = [parts[1], parts[4]]                  # runs 3-5 and 12-14
+    kept = {p: p.read_bytes() for p in parts if p not in removed}
+    for p in removed:
+        p.unlink()
+    again = run_campaign(spec, out, scheduler=cluster.address, batch=3, progress=False,
+                         log=lambda m: None)
+    now = again['this_invocation']
+    assert now['computed'] == 6 and now['stored_before'] == 14
+    assert all(p.read_bytes() == data for p, data in kept.items())   # not recomputed
+    import pyarrow.parquet as pq
+    new = set(p for p in (out / 'parts').glob('part-*.parquet')) - set(kept)
+    assert sorted(r for p in new for r in pq.read_table(p).column('run').to_pylist()) == \
+        [3, 4, 5, 12, 13, 14]
+    assert_rows_equal(read_rows(out), expected_rows)
+    # Complete: a third run computes nothing.
+    assert run_campaign(spec, out, scheduler=cluster.address, progress=False,
+                        log=lambda m: None)['this_invocation']['computed'] == 0
+    # Another spec into the same folder is refused (the CLI: one line, exit 2).
+    with pytest.raises(CampaignDirError, match='holds another campaign'):
+        run_campaign(CampaignSpec.from_parameters(dict(SPEC, seed=1)), out,
+                     scheduler=cluster.address, progress=False)
+    other = write_spec(tmp_path, dict(SPEC, seed=1), 'other.yaml')
+    result = campaign_cli(other, '--out', out, '--scheduler', cluster.address)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert 'holds another campaign' in result.stderr
+
+
+def test_a_worker_killed_mid_campaign_loses_nothing(tmp_path, spec_file, cluster,
+                                                    expected_rows):
+    """SIGKILL to a worker that holds runs, once 4 runs are stored: the campaign completes
+    on the other worker, with every run stored exactly once and the same rows."""
+    out = tmp_path / 'killed'
+    proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign', str(spec_file),
+                             '--out', str(out), '--scheduler', cluster.address, '--batch',
+                             '1', '--no-progress'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        def stored():
+            return len(list((out / 'parts').glob('part-*.parquet'))) \
+                if (out / 'parts').is_dir() else 0
+
+        victim = {}
+
+        def busy_worker():
+            if stored() < 4:
+                return False
+            names = cluster.names()
+            for addr, keys in cluster.client.processing().items():
+                if keys and names.get(addr) in cluster.workers:
+                    victim['name'], victim['stored'] = names[addr], stored()
+                    return True
+            return False
+
+        wait_until(busy_worker, 120, message='no worker was busy after 4 runs were stored')
+        assert victim['stored'] < TOTAL
+        cluster.workers[victim['name']].kill()
+        cluster.workers[victim['name']].wait(timeout=30)
+        stdout, stderr = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    import pyarrow.parquet as pq
+    runs = sorted(r for p in (out / 'parts').glob('part-*.parquet')
+                  for r in pq.read_table(p).column('run').to_pylist())
+    assert runs == list(range(TOTAL))               # none missing, none twice
+    assert_rows_equal(read_rows(out), expected_rows)
+    assert victim['name'] not in cluster.names().values()
