@@ -119,11 +119,19 @@ class Value:
 @dataclasses.dataclass(frozen=True)
 class Axis:
     """A grid axis: its name (the table column), values and the targets it sets (none: a
-    level only)."""
+    level only). An axis of named cases has labels for values and, per label, its own
+    ``((target, value), ...)`` in ``cases``."""
 
     name: str
     values: Tuple[Any, ...]
     sets: Tuple[Target, ...] = ()
+    cases: Optional[Tuple[Tuple[Tuple[Target, Any], ...], ...]] = None
+
+    def settings(self, value):
+        """``((target, value), ...)`` that the axis value ``value`` sets."""
+        if self.cases is not None:
+            return self.cases[self.values.index(value)]
+        return tuple((target, value) for target in self.sets)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,10 +299,12 @@ class CampaignSpec:
         the run's values set, and ``{dotted vehicle key: value}``."""
         params = {node: dict(p) for node, p in self.params.items()}
         vehicle = {}
-        for entries, values in ((self.grid, levels), (self.draw, drawn)):
-            for entry in entries:
-                for target in entry.sets:
-                    _set(params, vehicle, target, values[entry.name])
+        for axis in self.grid:
+            for target, value in axis.settings(levels[axis.name]):
+                _set(params, vehicle, target, value)
+        for entry in self.draw:
+            for target in entry.sets:
+                _set(params, vehicle, target, drawn[entry.name])
         return params, vehicle
 
     def columns(self) -> Tuple[str, ...]:
@@ -658,6 +668,9 @@ def _grid(grid, params, vehicle):
     axes = []
     for name, value in grid.items():
         where = f'grid.{name}'
+        if isinstance(value, dict) and set(value) == {'cases'}:
+            axes.append(_cases(name, where, value['cases'], params, vehicle))
+            continue
         sets, value = _entry(name, where, value, params)
         if isinstance(value, dict):
             if set(value) == {'values'}:
@@ -671,7 +684,8 @@ def _grid(grid, params, vehicle):
                 value = [float(v) for v in np.linspace(ls[0], ls[1], ls[2])]
             else:
                 _fail(where, f'{sorted(value)!r}: give values: [...] or linspace: '
-                      '[start, stop, count] (and sets: [...])')
+                      '[start, stop, count] (and sets: [...]), or cases: {label: '
+                      '{target: value, ...}, ...}')
         if not isinstance(value, list) or not value:
             _fail(where, 'must be a non-empty list of values')
         if not (all(_finite(v) for v in value) or all(isinstance(v, str) for v in value)
@@ -686,6 +700,37 @@ def _grid(grid, params, vehicle):
                 _check_value(target, v, params, vehicle, where)
         axes.append(Axis(name, tuple(value), sets))
     return tuple(axes)
+
+
+def _cases(name, where, cases, params, vehicle):
+    """An axis of named cases: ``{label: {target: value, ...}, ...}``."""
+    if ':' in name or not _NAME.match(name):
+        _fail(where, f'{name!r}: an axis of cases needs a level name (letters, digits, _)')
+    if not isinstance(cases, dict) or not cases:
+        _fail(f'{where}.cases', 'must be a mapping of labels to {target: value} mappings')
+    labels, settings, sets = [], [], []
+    for label, given in cases.items():
+        if not isinstance(label, str):
+            _fail(f'{where}.cases', f'{label!r}: the labels must be strings')
+        if given is None:
+            given = {}
+        if not isinstance(given, dict):
+            _fail(f'{where}.cases.{label}', 'must be a mapping of targets to values')
+        case = []
+        for key, v in given.items():
+            target = _target(key, f'{where}.cases.{label}', params)
+            _check_value(target, v, params, vehicle, f'{where}.cases.{label}')
+            case.append((target, v))
+            if target not in sets:
+                sets.append(target)
+        labels.append(label)
+        settings.append(tuple(case))
+    if vehicle is not None:
+        for label, case in zip(labels, settings):
+            changes = {t.key: v for t, v in case if t.node == 'vehicle'}
+            if changes:
+                _changed_vehicle(vehicle, changes, f'{where}.cases.{label}')
+    return Axis(name, tuple(labels), tuple(sets), tuple(settings))
 
 
 def _value(arg, where, levels):

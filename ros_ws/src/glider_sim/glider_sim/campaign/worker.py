@@ -36,6 +36,21 @@ def _vehicle(spec, changes):
     return vehicle
 
 
+def _check_initial(sim):
+    """A steady initial glide outside the true vehicle's actuator ranges is no glide the
+    vehicle can fly (the simulator would clamp it at the first step)."""
+    from glider_dynamics import IX
+    lim = sim.true_vehicle.actuators
+    s = sim.initial_state
+    for name, lo, hi, unit in (('rp1', lim.rp1_min, lim.rp1_max, 'm'),
+                               ('rp3', lim.rp3_min, lim.rp3_max, 'm'),
+                               ('mb', lim.mb_min, lim.mb_max, 'kg')):
+        if not lo <= s[IX[name]] <= hi:
+            raise ConfigError(f'initial glide ({sim.initial.describe()}) outside the actuator '
+                              f'ranges: {name} = {s[IX[name]]:.4g} {unit} not in '
+                              f'[{lo:g}, {hi:g}]')
+
+
 def run_one(spec, index: int) -> Dict:
     """The results row of run ``index`` (the columns of ``spec.columns()``)."""
     from glider_sim import fast_time
@@ -49,6 +64,7 @@ def run_one(spec, index: int) -> Dict:
         vehicle = _vehicle(spec, changes)
         flight = fast_time.flight_from_parameters(spec.flight, params, strict=True,
                                                   vehicle=vehicle)
+        _check_initial(flight.simulator)
         slocum = None
         if any(m in spec.metrics for m in SLOCUM_METRICS):
             slocum = SlocumTrack(flight.observer.glide.alpha)
