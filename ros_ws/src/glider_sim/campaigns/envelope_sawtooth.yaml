@@ -7,10 +7,10 @@
 campaign: 1
 name: sawtooth with integral action
 mission: sawtooth
-runs: 12
+runs: 8
 seed: 12
 grid:
-  delta: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5]
+  delta: [0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5]
 draw:
   simulator:mismatch.K_L: {uniform: [1 - delta, 1 + delta]}
   simulator:mismatch.K_D: {uniform: [1 - delta, 1 + delta]}

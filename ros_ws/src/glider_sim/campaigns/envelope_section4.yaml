@@ -10,7 +10,7 @@ runs: 40
 seed: 11
 duration: 120.0
 grid:
-  delta: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5]
+  delta: [0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5]
 draw:
   simulator:mismatch.K_L: {uniform: [1 - delta, 1 + delta]}
   simulator:mismatch.K_D: {uniform: [1 - delta, 1 + delta]}

@@ -21,7 +21,7 @@ grid:
     linspace: [-70.0, 70.0, 29]
     sets: [simulator:initial.glide_angle]
   initial_speed:
-    values: [0.2, 0.3, 0.4, 0.5]
+    values: [0.2, 0.3, 0.4]
     sets: [simulator:initial.speed]
   target:
     values: [-30.0, 30.0]
