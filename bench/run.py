@@ -36,6 +36,7 @@ BENCHMARKS = {
     'recorder': 'recorder_throughput',
     'dr': 'dead_reckoning',
     'fast': 'fast_time_speed',
+    'campaign': 'campaign_speed',
 }
 #: The keys of the results file, by benchmark.
 KEYS = {
@@ -46,6 +47,7 @@ KEYS = {
     'recorder': ('recorder_msgs_per_s', 'recorder_lost'),
     'dr': ('dr_error_observer_m', 'dr_error_slocum_m'),
     'fast': ('fast_time_rtf', 'fast_time_rtf_sawtooth'),
+    'campaign': ('campaign_runs_per_min', 'campaign_scaling_2_workers', 'campaign_1000_wall_s'),
 }
 ALL_KEYS = tuple(k for keys in KEYS.values() for k in keys)
 DEFAULT_OUT = HERE / 'results' / 'latest.json'

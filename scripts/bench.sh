@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The benchmarks (bench/): model speed, node-graph speed, control latency, recorder
-# throughput, the observer's dead reckoning against the Slocum/Spray method, and fast time
-# (the demo's flights in one process without DDS). Prints a
+# throughput, the observer's dead reckoning against the Slocum/Spray method, fast time
+# (the demo's flights in one process without DDS) and Monte Carlo campaigns on Dask. Prints a
 # table and writes bench/results/latest.json. Sets everything up on first use.
 # Options (see bench/run.py --help): --quick (under 2 minutes), --smoke, --only NAMES,
 # --out FILE.

@@ -1,5 +1,5 @@
 # The observer's dead reckoning against the Slocum/Spray constant-angle-of-attack method
-# over 200 mismatched runs (bench/dead_reckoning.py's mismatch run as a distribution): 15
+# over 200 mismatched runs (bench/dead_reckoning.py's mismatch run as a distribution): 10
 # min of ROGUE from the 45 deg dive on the 30 deg dive with the sawtooth's onboard settings
 # (the extended observer with state noise, integral action, the LQR from t = 0), the
 # controller on the true state so that both methods judge the same flight; the true
@@ -11,7 +11,7 @@ name: dead reckoning, 20 % mismatch
 mission: section4
 runs: 200
 seed: 5
-duration: 900.0
+duration: 600.0
 params_files: ['{glider_control/config/sawtooth.yaml}']
 parameters:
   simulator:lockstep.feedback: truth
@@ -33,7 +33,7 @@ draw:
 success:
   glide_within: 1.0
   speed_within: 0.01
-  by: 600.0
+  by: 400.0
 metrics: [glide_angle_deg, speed, glide_error_deg, speed_error, dr_error_observer_m,
           dr_rms_observer_m, dr_error_slocum_m, dr_rms_slocum_m, x_travelled_m, t_end, lost]
 plot:

@@ -18,7 +18,7 @@ parameters:
   controller:enable_time: 0.0
 grid:
   initial_angle:
-    linspace: [-70.0, 70.0, 29]
+    linspace: [-70.0, 70.0, 15]
     sets: [simulator:initial.glide_angle]
   initial_speed:
     values: [0.2, 0.3, 0.4]

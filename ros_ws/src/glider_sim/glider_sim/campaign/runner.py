@@ -45,6 +45,12 @@ RESUBMIT = 3
 RETRIES = 1
 
 
+#: The embedded cluster's options besides the workers: no dashboard, and the scheduler's
+#: HTTP server on a free port (its default 8787 may be taken by another cluster).
+LOCAL_CLUSTER_OPTIONS = {'dashboard_address': None,
+                         'scheduler_kwargs': {'dashboard_address': ':0'}}
+
+
 class CampaignDirError(ConfigError):
     """The results folder holds another campaign, or is not a campaign folder."""
 
@@ -174,7 +180,8 @@ def default_batch(missing: int, workers: int) -> int:
 
 def run_campaign(spec, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None,
                  batch: Optional[int] = None, progress: bool = True,
-                 spec_text: Optional[str] = None, log: Callable[[str], None] = None) -> Dict:
+                 spec_text: Optional[str] = None, log: Callable[[str], None] = None,
+                 client=None) -> Dict:
     """Fly the runs of ``spec`` missing from ``out`` and write the table and the summary.
 
     Parameters
@@ -194,6 +201,8 @@ def run_campaign(spec, out, *, workers: Optional[int] = None, scheduler: Optiona
         The spec file's text, kept as ``spec.yaml``.
     log : callable, optional
         Receives one-line messages (default: print to stderr).
+    client : distributed.Client, optional
+        An open client to use (left open) instead of ``workers`` or ``scheduler``.
 
     Returns
     -------
@@ -219,7 +228,7 @@ def run_campaign(spec, out, *, workers: Optional[int] = None, scheduler: Optiona
             'stored_before': len(done)}
     if missing:
         _compute(spec, out, missing, len(done), workers, scheduler, batch, progress, log,
-                 info)
+                 info, client)
     else:
         log(f'all {spec.total} runs of {spec.name!r} are already stored in {out}')
     table = stored_table(spec, out)
@@ -250,11 +259,12 @@ def _client(workers, scheduler):
         return client, None, max(1, sum(client.nthreads().values()))
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           **LOCAL_CLUSTER_OPTIONS, silence_logs=logging.ERROR)
     return Client(cluster), cluster, n
 
 
-def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, log, info):
+def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, log, info,
+             given=None):
     from distributed import CancelledError, as_completed
     from distributed.scheduler import KilledWorker
     from tqdm import tqdm
@@ -264,7 +274,10 @@ def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, lo
     import pyarrow.parquet as pq
 
     schema = arrow_schema(spec)
-    client, cluster, n = _client(workers, scheduler)
+    if given is not None:
+        client, cluster, n = given, None, max(1, sum(given.nthreads().values()))
+    else:
+        client, cluster, n = _client(workers, scheduler)
     info['workers'] = n
     size = batch or default_batch(len(missing), n)
     bar = tqdm(total=spec.total, initial=stored, unit='run', desc=spec.name,
@@ -307,7 +320,8 @@ def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, lo
             future.release()
     finally:
         bar.close()
-        client.close()
+        if given is None:
+            client.close()
         if cluster is not None:
             cluster.close()
 

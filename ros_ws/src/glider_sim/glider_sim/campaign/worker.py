@@ -89,6 +89,21 @@ def run_batch(spec, indices: Iterable[int]) -> List[Dict]:
     return [run_one(spec, int(i)) for i in indices]
 
 
+def warm_up() -> bool:
+    """A first short flight in this process (imports and first-call costs), e.g. on every
+    worker before a timed campaign: ``client.run(warm_up)``."""
+    from glider_sim import fast_time
+    fast_time.fly(fast_time.load_flight('section4'), seed=0, duration=1.0)
+    return True
+
+
+def process_cpu_seconds() -> float:
+    """CPU time of this process so far [s] (user + system)."""
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def nan_equal(a, b) -> bool:
     """Row values equal, NaN equal to NaN (for comparing tables)."""
     if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
