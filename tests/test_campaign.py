@@ -338,9 +338,15 @@ def test_resume_computes_only_the_missing_runs(tmp_path, spec_file, cluster, exp
     assert sorted(r for p in new for r in pq.read_table(p).column('run').to_pylist()) == \
         [3, 4, 5, 12, 13, 14]
     assert_rows_equal(read_rows(out), expected_rows)
-    # Complete: a third run computes nothing.
-    assert run_campaign(spec, out, scheduler=cluster.address, progress=False,
+    # Complete: a third run computes nothing, also under another name and plot (they do
+    # not change the runs).
+    renamed = CampaignSpec.from_parameters(dict(SPEC, name='renamed', plot={
+        'kind': 'envelope', 'x': 'delta'}))
+    assert renamed.key == spec.key
+    assert run_campaign(renamed, out, scheduler=cluster.address, progress=False,
                         log=lambda m: None)['this_invocation']['computed'] == 0
+    assert json.loads((out / 'campaign.json').read_text())['name'] == 'renamed'
+    assert (out / 'plot.png').stat().st_size > 0
     # Another spec into the same folder is refused (the CLI: one line, exit 2).
     with pytest.raises(CampaignDirError, match='holds another campaign'):
         run_campaign(CampaignSpec.from_parameters(dict(SPEC, seed=1)), out,

@@ -28,3 +28,4 @@ plot:
   x: delta
   metrics: [leg_glide_error_deg]
   label: sawtooth, integral action
+  xlabel: 'delta: K_L, K_D, K_M and the added masses each scaled by U(1 - delta, 1 + delta)'

@@ -55,3 +55,5 @@ plot:
   x: initial_angle
   y: initial_speed
   panels: [target, feedback, limits]
+  xlabel: initial glide angle [deg]
+  ylabel: initial speed [m/s]

@@ -135,8 +135,11 @@ def _campaign(args):
                                   if summary['not_flown'] else ''))
     if summary['failed_by']:
         print('failed: ' + ', '.join(f'{k} {v}' for k, v in sorted(summary['failed_by'].items())))
-    print(f"computed {now['computed']} runs in {now['wall_s']:.1f} s on {now['workers'] or 0} "
-          f"worker(s) ({now['scheduler']}); {now['stored_before']} were stored before")
+    if now['computed']:
+        print(f"computed {now['computed']} runs in {now['wall_s']:.1f} s on {now['workers']} "
+              f"worker(s) ({now['scheduler']}); {now['stored_before']} were stored before")
+    else:
+        print(f"nothing to compute: all {now['stored_before']} runs were stored")
     names = ['results.parquet', 'summary.json'] + (['plot.png'] if spec.plot else [])
     print(f'outputs: {args.out}/ ({", ".join(names)})')
     return 0

@@ -87,6 +87,7 @@ def _envelope(plt, loaded):
         x = plot['x']
         label = plot.get('label') or record['name']
         groups = _groups(record, cols, [x])
+        lost = cols.get('lost') or [''] * len(cols['run'])
         xs, rate, lo, hi = [], [], [], []
         for (value,), rows in sorted(groups.items()):
             flown = [i for i in rows if not cols['error'][i]]
@@ -106,7 +107,7 @@ def _envelope(plt, loaded):
                 med, q1, q3 = [], [], []
                 for (value,), rows in sorted(groups.items()):
                     v = np.abs(np.asarray([cols[metric][i] for i in rows
-                                           if not cols['error'][i]
+                                           if not cols['error'][i] and not lost[i]
                                            and cols[metric][i] is not None], float))
                     v = v[np.isfinite(v)]
                     med.append(np.median(v) if len(v) else math.nan)
@@ -123,11 +124,11 @@ def _envelope(plt, loaded):
     ax.set_title('Robustness envelope: success rate against ' + x_name)
     last = axes[-1, 0]
     if with_metrics:
-        last.set_ylabel('median and IQR over the runs flown')
+        last.set_ylabel('median and IQR (runs not lost)')
         last.set_yscale('log')
         last.grid(alpha=0.3, which='both')
         last.legend(fontsize=7)
-    last.set_xlabel(_axis_label(loaded[0][0], x_name))
+    last.set_xlabel(loaded[0][0]['plot'].get('xlabel') or _axis_label(loaded[0][0], x_name))
     fig.tight_layout()
     return fig
 
@@ -190,9 +191,9 @@ def _region(plt, loaded):
             ax.axvline(value, color='k', ls='--', lw=0.8)
         ax.set_title(', '.join(f'{p} = {v}' for p, v in zip(panels, combo)), fontsize=9)
         if n // ncols == nrows - 1:
-            ax.set_xlabel(_axis_label(record, x), fontsize=8)
+            ax.set_xlabel(plot.get('xlabel') or _axis_label(record, x), fontsize=8)
         if n % ncols == 0:
-            ax.set_ylabel(_axis_label(record, y), fontsize=8)
+            ax.set_ylabel(plot.get('ylabel') or _axis_label(record, y), fontsize=8)
     for n in range(len(combos), nrows * ncols):
         axs[n // ncols, n % ncols].set_visible(False)
     fig.suptitle(f'{record["name"]}: green recovered, orange not within the tolerances, red '

@@ -133,6 +133,11 @@ def prepare(spec, out, spec_text: Optional[str] = None) -> Path:
                 f'{out} holds another campaign ({held.get("name")!r}, key '
                 f'{str(held.get("key"))[:12]}; this one {spec.key[:12]}: {what}): use a new '
                 '--out folder')
+        record_now = json.loads(json.dumps(_json_safe(spec.record())))
+        if held != record_now:              # the same runs, a new name or plot
+            _write_json(record, spec.record())
+            if spec_text is not None:
+                (out / 'spec.yaml').write_text(spec_text)
         return out
     if out.exists() and any(out.iterdir()):
         raise CampaignDirError(f'--out {out} exists, is not empty and holds no campaign '

@@ -49,6 +49,9 @@ MISSIONS = {'section4': 'section4', 'sawtooth': 'sawtooth', 'glide_step': 'secti
 #: The top-level keys of a spec.
 KEYS = ('campaign', 'name', 'mission', 'runs', 'seed', 'duration', 'vehicle', 'glide_step',
         'params_files', 'parameters', 'grid', 'draw', 'success', 'metrics', 'plot')
+#: Keys that do not change the runs (left out of the campaign's key: a resumed campaign
+#: may rename itself or change its plot).
+PRESENTATION = ('name', 'plot')
 #: The spec format this code reads (``campaign: 1``).
 FORMAT = 1
 NODES = ('simulator', 'observer', 'controller', 'mission')
@@ -57,7 +60,8 @@ GLIDE_STEP = {'start': {'glide_angle': -45.0, 'speed': 0.3},
               'target': {'glide_angle': -30.0, 'speed': 0.3}}
 SUCCESS_KEYS = ('glide_within', 'speed_within', 'by', 'window', 'no_actuator_stops',
                 'no_loss', 'mission_done')
-PLOT_KINDS = {'envelope': ('x', 'metrics', 'label'), 'region': ('x', 'y', 'panels'),
+PLOT_KINDS = {'envelope': ('x', 'metrics', 'label', 'xlabel'),
+              'region': ('x', 'y', 'panels', 'xlabel', 'ylabel'),
               'histogram': ('columns', 'bins')}
 #: Columns every results table has, besides the axes, the draws and the metrics.
 RUN_COLUMNS = ('run', 'seed')
@@ -207,6 +211,8 @@ class PlotSpec:
     columns: Tuple[str, ...] = ()
     bins: int = 30
     label: Optional[str] = None
+    xlabel: Optional[str] = None
+    ylabel: Optional[str] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,8 +240,8 @@ class CampaignSpec:
     source : dict
         The spec as given (for the record and the identity).
     key : str
-        The campaign's identity: a hash of the spec, the parameters it resolved to and the
-        vehicle (a resumed campaign must have the same).
+        The campaign's identity: a hash of the spec (but its name and plot), the parameters
+        it resolved to and the vehicle (a resumed campaign must have the same).
     """
 
     name: str
@@ -434,8 +440,9 @@ class CampaignSpec:
         spec = cls(name=name, mission=mission, flight=flight, runs=runs, seed=seed,
                    duration=duration, vehicle=vehicle, params=params, grid=grid, draw=draw,
                    success=success, metrics=tuple(metrics), plot=plot, source=source)
+        runs_only = {k: v for k, v in source.items() if k not in PRESENTATION}
         key = hashlib.sha256(json.dumps(
-            {'spec': source, 'resolved': _resolved(spec)}, sort_keys=True,
+            {'spec': runs_only, 'resolved': _resolved(spec)}, sort_keys=True,
             default=repr).encode()).hexdigest()
         return dataclasses.replace(spec, key=key)
 
@@ -904,6 +911,7 @@ def _plot(value, grid, metrics, names):
                 or value['bins'] < 1:
             _fail('plot.bins', 'must be a whole number >= 1')
         out['bins'] = value['bins']
-    if 'label' in value:
-        out['label'] = str(value['label'])
+    for key in ('label', 'xlabel', 'ylabel'):
+        if key in value:
+            out[key] = str(value[key])
     return PlotSpec(**out)
