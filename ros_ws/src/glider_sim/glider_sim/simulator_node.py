@@ -129,7 +129,7 @@ class SimulatorNode(GliderNode):
         if action == 'hold':
             self.finish_step()
         elif action == 'shutdown':
-            raise SystemExit(3)
+            self.end_run(3)
 
     def publish_step(self, final=False):
         """Publish /clock, the sensors due and the truth at the current time; unless
@@ -177,7 +177,8 @@ class SimulatorNode(GliderNode):
         except PlantDivergedError as exc:
             self.get_logger().error(f'{exc}: stopping the run')
             self.publish_diagnostics()
-            raise SystemExit(4)
+            self.end_run(4)
+            return
         if report.saturated and core.k % 50 == 1:
             self.get_logger().warn(f'saturated at t = {core.t:.2f} s: '
                                    + ', '.join(report.saturated))
@@ -208,7 +209,7 @@ class SimulatorNode(GliderNode):
             'feedback': self.feedback, 'latency_ms': lat, 'stalls': self.stalls,
             'saturation_steps': dict(self.core.saturation_counts),
             'rejected': dict(self.rejections.counts)}), flush=True)
-        raise SystemExit(0)
+        self.end_run(0)
 
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_tick(self):
@@ -225,7 +226,8 @@ class SimulatorNode(GliderNode):
             self.publish_step()
             return
         self.finish_step()
-        self.publish_step()
+        if self.exit_code is None:
+            self.publish_step()
 
     # -- commands -----------------------------------------------------------------------------
     def on_command(self, msg):
@@ -269,7 +271,7 @@ class SimulatorNode(GliderNode):
         values.update({f'saturated_steps.{k}': str(v) for k, v in
                        self.core.saturation_counts.items()})
         values.update({f'rejected.{k}': str(v) for k, v in self.rejections.counts.items()})
-        lat = self.latency.summary(last=10000) if self.latency.samples_ns else {'n': 0}
+        lat = self.latency.summary(last=10000) if self.latency.count else {'n': 0}
         if lat['n']:
             values.update({'latency_p50_ms': f'{lat["p50"]:.3f}',
                            'latency_p99_ms': f'{lat["p99"]:.3f}',
