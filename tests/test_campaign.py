@@ -138,7 +138,7 @@ class DaskCluster:
                 os.killpg(proc.pid, signal.SIGTERM)
         for proc in list(self.workers.values()) + [self.scheduler]:
             try:
-                proc.wait(timeout=20)
+                proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()

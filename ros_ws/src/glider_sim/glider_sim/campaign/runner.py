@@ -22,6 +22,8 @@ thread each) or on the Dask scheduler at ``scheduler``, in batches of runs
     percentiles of the metrics, the same per grid point, and this invocation's times.
 ``plot.png``
     The spec's plot (:mod:`glider_sim.campaign.plot`), when it has one.
+``invocations.jsonl``
+    One line per invocation: the runs it computed, its wall time, the workers.
 
 A worker that dies loses only the batches it held: the scheduler runs them again on
 another worker (and a batch that killed workers too often, ``KilledWorker``, is
@@ -243,7 +245,12 @@ def run_campaign(spec, out, *, workers: Optional[int] = None, scheduler: Optiona
     import pyarrow.parquet as pq
     _fsync_write(out / 'results.parquet', lambda p: pq.write_table(table, p))
     info['wall_s'] = time.perf_counter() - started
+    info['finished'] = time.strftime('%Y-%m-%dT%H:%M:%S%z')
+    with open(out / 'invocations.jsonl', 'a') as stream:
+        stream.write(json.dumps(_json_safe(info)) + '\n')
     summary = summarize(spec, table, info)
+    summary['invocations'] = [json.loads(line) for line in
+                              (out / 'invocations.jsonl').read_text().splitlines() if line]
     _write_json(out / 'summary.json', summary)
     if spec.plot is not None:
         from glider_sim.campaign.plot import plot_campaigns
