@@ -106,6 +106,7 @@ def big_campaign(runs, duration, folder):
     """The campaign through the command line, niced, 2 workers; its wall time [s]."""
     import yaml
     data, _ = _spec_data(runs, duration)
+    Path(folder).mkdir(parents=True, exist_ok=True)
     spec = Path(folder) / 'spec.yaml'
     spec.write_text(yaml.safe_dump(data, sort_keys=False))
     out = Path(folder) / 'out'
