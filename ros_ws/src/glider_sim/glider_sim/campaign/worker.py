@@ -10,7 +10,6 @@ with ``error`` set and no metrics; the vehicle lost in flight is a failed run wi
 ``lost`` set.
 """
 
-import math
 import time
 from collections import OrderedDict
 from typing import Dict, Iterable, List
@@ -102,10 +101,3 @@ def process_cpu_seconds() -> float:
     import resource
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
-
-
-def nan_equal(a, b) -> bool:
-    """Row values equal, NaN equal to NaN (for comparing tables)."""
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    return a == b
