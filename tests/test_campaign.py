@@ -357,6 +357,39 @@ def test_resume_computes_only_the_missing_runs(tmp_path, spec_file, cluster, exp
     assert 'holds another campaign' in result.stderr
 
 
+def test_the_plots_of_the_three_kinds(tmp_path, cluster):
+    """A small region of attraction on the cluster, then the same runs (the plot is not part
+    of the key) drawn as a histogram and, through campaign-plot, as an envelope."""
+    from glider_sim.campaign.runner import run_campaign
+    from glider_sim.campaign.spec import CampaignSpec
+    from glider_sim.cli import main
+    data = {'mission': 'glide_step', 'runs': 1, 'seed': 3, 'duration': 8.0,
+            'grid': {'angle': {'values': [-50.0, -40.0], 'sets':
+                               ['simulator:initial.glide_angle']},
+                     'v0': {'values': [0.25, 0.3], 'sets': ['simulator:initial.speed']},
+                     'feedback': {'values': ['truth', 'estimate'], 'sets': [
+                         'simulator:lockstep.feedback', 'controller:feedback']}},
+            'success': {'by': 6.0, 'glide_within': 15.0, 'speed_within': 0.1},
+            'plot': {'kind': 'region', 'x': 'angle', 'y': 'v0'}}
+    out = tmp_path / 'roa'
+    summary = run_campaign(CampaignSpec.from_parameters(data), out, scheduler=cluster.address,
+                           progress=False, log=lambda m: None)
+    assert summary['runs'] == 8 and len(summary['groups']) == 8
+    region = (out / 'plot.png').read_bytes()
+    assert region[:8] == b'\x89PNG\r\n\x1a\n'
+    data['plot'] = {'kind': 'histogram', 'columns': ['glide_error_deg', 'speed_error']}
+    again = run_campaign(CampaignSpec.from_parameters(data), out, scheduler=cluster.address,
+                         progress=False, log=lambda m: None)
+    assert again['this_invocation']['computed'] == 0
+    assert (out / 'plot.png').read_bytes() != region
+    data['plot'] = {'kind': 'envelope', 'x': 'v0', 'metrics': ['glide_error_deg']}
+    run_campaign(CampaignSpec.from_parameters(data), out, scheduler=cluster.address,
+                 progress=False, log=lambda m: None)
+    assert main(['campaign-plot', str(out), '--out', str(tmp_path / 'e.png')]) == 0
+    assert (tmp_path / 'e.png').stat().st_size > 0
+    assert main(['campaign-plot', str(tmp_path)]) == 2      # not a campaign folder
+
+
 def test_a_worker_killed_mid_campaign_loses_nothing(tmp_path, spec_file, cluster,
                                                     expected_rows):
     """SIGKILL to a worker that holds runs, once 4 runs are stored: the campaign completes
