@@ -19,7 +19,7 @@ interleaved run by run.
 import math
 import time
 
-from benchlib import fmt, median, spread
+from bench.benchlib import fmt, median, spread
 
 SIZES = {'full': (3600.0, 3), 'quick': (600.0, 3), 'smoke': (20.0, 1)}
 PERIOD = 0.1

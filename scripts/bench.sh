@@ -5,7 +5,7 @@
 # Slocum data against a DVL and gliderflight (bench/real_data.py), and Monte Carlo
 # campaigns on Dask (bench/campaign_speed.py). Prints a table and writes
 # bench/results/latest.json. Sets everything up on first use.
-# Options (see bench/run.py --help): --quick (under 2 minutes), --smoke, --only NAMES,
+# Options (see python -m bench.run --help): --quick (a few minutes), --smoke, --only NAMES,
 # --out FILE.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,4 +14,4 @@ cd "$root"
 ./scripts/setup.sh
 # shellcheck source=/dev/null
 source scripts/env.sh
-exec python bench/run.py "$@"
+exec python -m bench.run "$@"

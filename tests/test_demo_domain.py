@@ -1,11 +1,11 @@
-"""scripts/demo.py runs on a ROS domain of its own: a free one by default (so two demos on
+"""The demo (glider_bringup.demo) runs on a ROS domain of its own: a free one by default (so two demos on
 one machine never cross-talk), printed; --domain-id or $GLIDER_DEMO_DOMAIN_ID forces one."""
 
 import socket
 
 import pytest
 
-import demo
+from glider_bringup import demo
 
 
 def test_a_free_domain_is_picked_from_the_seed_skipping_used_ones():

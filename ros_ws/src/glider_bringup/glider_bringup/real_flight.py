@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Real flight data end to end: Slocum logs in, speed through water out, scored against a
 DVL and against gliderflight's models (``scripts/real_flight.sh``; docs/real_gliders.md).
 
@@ -20,8 +19,9 @@ Steps (one run):
 
 The DVL speed is read only to score (second half: held out; first half: calibration).
 
-Usage: ``scripts/real_flight.sh [--out DIR] [--quick]`` (``--quick`` reuses a cached
-gliderflight dynamic calibration of the same data and settings).
+Usage: ``scripts/real_flight.sh [--out DIR] [--quick]`` (it runs ``python -m
+glider_bringup.real_flight``, also ``ros2 run glider_bringup real_flight``; ``--quick``
+reuses a cached gliderflight dynamic calibration of the same data and settings).
 """
 
 import argparse
@@ -37,11 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-sys.path.insert(0, str(HERE))
-
-from launch_nodes import LaunchGroup, NodeSpec  # noqa: E402
+from glider_bringup.launcher import LaunchGroup, NodeSpec
 
 NS = 1_000_000_000
 TOPIC_NS = '/glider'
@@ -374,7 +370,7 @@ def main(argv=None):
     parser.add_argument('--quick', action='store_true',
                         help='reuse a cached gliderflight dynamic calibration')
     args = parser.parse_args(argv)
-    out = Path(args.out or ROOT / 'runs' / time.strftime('real_flight-%Y%m%d-%H%M%S'))
+    out = Path(args.out or Path('runs') / time.strftime('real_flight-%Y%m%d-%H%M%S'))
     out.mkdir(parents=True, exist_ok=True)
     isolate_domain()
     started = time.monotonic()
