@@ -35,7 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchlib import fmt, median
+from bench.benchlib import fmt, median
 
 SIZES = {'full': {'runs': 120, 'reps': 2, 'big': 1000, 'duration': None},
          'quick': {'runs': 40, 'reps': 1, 'big': 100, 'duration': None},

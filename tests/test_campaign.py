@@ -38,7 +38,7 @@ SPEC = {
     'success': {'glide_within': 2.0, 'speed_within': 0.02, 'by': 15.0},
     'metrics': ['glide_angle_deg', 'speed', 'glide_error_deg', 'speed_error',
                 'steady_glide_error_deg', 'max_pump_rate', 'stop_mb', 'dr_error_observer_m',
-                'dr_error_slocum_m', 't_end', 'lost'],
+                'dr_error_slocum_m', 'dr_error_ratio', 't_end', 'lost'],
 }
 TOTAL = 20
 
@@ -239,6 +239,7 @@ def test_a_run_is_the_shipped_files_plus_its_overrides(spec_file, expected_rows)
                               and row['stop_mb'] == 0 and not row['lost'])
     assert row['dr_error_observer_m'] == pytest.approx(
         abs(result.estimate[-1, IX['x']] - s[IX['x']]), rel=1e-12)
+    assert row['dr_error_ratio'] == row['dr_error_observer_m'] / row['dr_error_slocum_m']
 
 
 def test_an_infeasible_run_is_a_row_with_its_error(tmp_path):
@@ -377,7 +378,8 @@ def test_the_plots_of_the_three_kinds(tmp_path, cluster):
     assert summary['runs'] == 8 and len(summary['groups']) == 8
     region = (out / 'plot.png').read_bytes()
     assert region[:8] == b'\x89PNG\r\n\x1a\n'
-    data['plot'] = {'kind': 'histogram', 'columns': ['glide_error_deg', 'speed_error']}
+    data['plot'] = {'kind': 'histogram', 'columns': ['dr_error_observer_m', 'dr_error_slocum_m'],
+                    'ratio': 'dr_error_ratio'}
     again = run_campaign(CampaignSpec.from_parameters(data), out, scheduler=cluster.address,
                          progress=False, log=lambda m: None)
     assert again['this_invocation']['computed'] == 0

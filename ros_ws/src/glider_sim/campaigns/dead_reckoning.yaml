@@ -35,8 +35,10 @@ success:
   speed_within: 0.01
   by: 400.0
 metrics: [glide_angle_deg, speed, glide_error_deg, speed_error, dr_error_observer_m,
-          dr_rms_observer_m, dr_error_slocum_m, dr_rms_slocum_m, x_travelled_m, t_end, lost]
+          dr_rms_observer_m, dr_error_slocum_m, dr_rms_slocum_m, dr_error_ratio, x_travelled_m,
+          t_end, lost]
 plot:
   kind: histogram
   columns: [dr_error_observer_m, dr_error_slocum_m]
+  ratio: dr_error_ratio
   bins: 40

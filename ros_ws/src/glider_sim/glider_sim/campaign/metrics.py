@@ -53,12 +53,14 @@ METRICS = {
     'dr_rms_observer_m': (float, SINGLE, 'its RMS over the run [m]'),
     'dr_error_slocum_m': (float, SINGLE, '|Slocum dead-reckoned x - true x| at the end [m]'),
     'dr_rms_slocum_m': (float, SINGLE, 'its RMS over the run [m]'),
+    'dr_error_ratio': (float, SINGLE, 'dr_error_observer_m / dr_error_slocum_m (below 1: '
+                                      'the observer is closer) [-]'),
     'x_travelled_m': (float, ALL, 'final true x [m]'),
     't_end': (float, ALL, 'simulated time flown [s]'),
     'lost': (str, ALL, "why the vehicle was lost ('' when it was not)"),
 }
 #: Metrics that need the sensor samples (the fly() measurement hook).
-SLOCUM_METRICS = ('dr_error_slocum_m', 'dr_rms_slocum_m')
+SLOCUM_METRICS = ('dr_error_slocum_m', 'dr_rms_slocum_m', 'dr_error_ratio')
 
 
 def metric_names(mission: str) -> tuple:
@@ -179,6 +181,9 @@ def flight_metrics(result, flight, spec, slocum: Optional[SlocumTrack] = None) -
                                                                        T[:, IX['x']])
         else:
             out['dr_error_slocum_m'] = out['dr_rms_slocum_m'] = math.nan
+        slocum_error = out['dr_error_slocum_m']
+        out['dr_error_ratio'] = (out['dr_error_observer_m'] / slocum_error
+                                 if slocum_error > 0.0 else math.nan)
     else:
         plan = flight.plan.plan
         targets = {'dive': plan.dive_angle, 'climb': plan.climb_angle}

@@ -206,12 +206,17 @@ def _histogram(plt, loaded):
     record, cols = loaded[0]
     plot = record['plot']
     columns = plot['columns']
+    ratio = plot.get('ratio')
     flown = [i for i in range(len(cols['run'])) if not cols['error'][i]]
-    data = {}
-    for c in columns:
+
+    def finite(c):
         v = np.asarray([cols[c][i] for i in flown if cols[c][i] is not None], float)
-        data[c] = v[np.isfinite(v)]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        return v[np.isfinite(v)]
+
+    data = {c: finite(c) for c in columns}
+    fig, axs = plt.subplots(1, 3 if ratio else 2, figsize=(15 if ratio else 11, 4.2),
+                            squeeze=False)
+    ax1, ax2 = axs[0, 0], axs[0, 1]
     every = np.concatenate([v for v in data.values() if len(v)]) if data else np.array([])
     bins = np.linspace(every.min(), every.max(), plot.get('bins', 30) + 1) if len(every) \
         else plot.get('bins', 30)
@@ -229,6 +234,21 @@ def _histogram(plt, loaded):
     ax2.legend(fontsize=8)
     for ax in (ax1, ax2):
         ax.set_xlabel(', '.join(columns))
+    if ratio:
+        ax3 = axs[0, 2]
+        v = np.sort(finite(ratio))
+        if len(v):
+            p10, med, p90 = np.percentile(v, [10, 50, 90])
+            ax3.step(v, np.arange(1, len(v) + 1) / len(v), where='post', color='k',
+                     label=f'median {med:.3g}, p10 {p10:.3g}, p90 {p90:.3g}; '
+                           f'{np.mean(v < 1):.0%} below 1')
+            ax3.axvline(1.0, color='r', ls='--', lw=0.8)
+            if v[0] > 0:
+                ax3.set_xscale('log')
+        ax3.set_xlabel(ratio)
+        ax3.set_ylabel('fraction of runs <= value')
+        ax3.grid(alpha=0.3, which='both')
+        ax3.legend(fontsize=8)
     fig.suptitle(f'{record["name"]}: {len(flown)} runs flown', fontsize=10)
     fig.tight_layout()
     return fig

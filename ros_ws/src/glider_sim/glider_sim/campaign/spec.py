@@ -62,7 +62,7 @@ SUCCESS_KEYS = ('glide_within', 'speed_within', 'by', 'window', 'no_actuator_sto
                 'no_loss', 'mission_done')
 PLOT_KINDS = {'envelope': ('x', 'metrics', 'label', 'xlabel'),
               'region': ('x', 'y', 'panels', 'xlabel', 'ylabel'),
-              'histogram': ('columns', 'bins')}
+              'histogram': ('columns', 'bins', 'ratio')}
 #: Columns every results table has, besides the axes, the draws and the metrics.
 RUN_COLUMNS = ('run', 'seed')
 OUTCOME_COLUMNS = ('success', 'failed', 'error', 'wall_s')
@@ -201,7 +201,7 @@ class PlotSpec:
     """The standard plot of a campaign: ``envelope`` (the success rate, with its confidence
     interval, and ``metrics`` against the level ``x``), ``region`` (success over the grid
     ``x`` by ``y``, one panel per combination of ``panels``) or ``histogram`` (the
-    distributions of ``columns``)."""
+    distributions of ``columns``, and of a dimensionless metric ``ratio`` beside them)."""
 
     kind: str
     x: Optional[str] = None
@@ -210,6 +210,7 @@ class PlotSpec:
     metrics: Tuple[str, ...] = ()
     columns: Tuple[str, ...] = ()
     bins: int = 30
+    ratio: Optional[str] = None
     label: Optional[str] = None
     xlabel: Optional[str] = None
     ylabel: Optional[str] = None
@@ -902,6 +903,10 @@ def _plot(value, grid, metrics, names):
             out[key] = tuple(given)
     if kind == 'histogram' and not out['columns']:
         _fail('plot.columns', 'a histogram needs columns')
+    if 'ratio' in value:
+        if value['ratio'] not in metrics:
+            _fail('plot.ratio', f'{value["ratio"]!r}: must be a kept metric')
+        out['ratio'] = value['ratio']
     if kind == 'region':
         rest = [a for a in axes if a not in (out['x'], out['y'])]
         if sorted(rest) != sorted(out.get('panels', ())):
