@@ -24,7 +24,9 @@ U(0.9, 1.1) of the file and a vertical current, every run its own noise.
   -n 10 python -m glider_sim campaign ... --workers 2`` (start-up, cluster, the runs, the
   table), wall time. Full mode only runs all 1,000; quick runs 100 and reports the figure
   scaled to 1,000 runs (``measured_runs`` says how many); smoke scales the 2-worker
-  measurement (4 runs of 10 s: only the machinery).
+  measurement (4 runs of 10 s: only the machinery). ``GLIDER_BENCH_CAMPAIGN_RUNS=1000``
+  runs that many in the quick mode too (the measurements at quick size, the whole
+  campaign measured).
 """
 
 import json
@@ -139,7 +141,8 @@ def run(mode):
             big = {'runs': size['runs'], 'wall_s': results[2][-1]['wall_s'],
                    'note': 'smoke: the 2-worker measurement, without the CLI start-up'}
         else:
-            big = big_campaign(size['big'], size['duration'], Path(tmp) / 'big')
+            runs = int(os.environ.get('GLIDER_BENCH_CAMPAIGN_RUNS', size['big']))
+            big = big_campaign(runs, size['duration'], Path(tmp) / 'big')
         big['load_before'] = load
     one, two = results[1], results[2]
     raw = median(a['wall_s'] for a in one) / median(b['wall_s'] for b in two)
