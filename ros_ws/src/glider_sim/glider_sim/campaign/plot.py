@@ -218,8 +218,13 @@ def _histogram(plt, loaded):
                             squeeze=False)
     ax1, ax2 = axs[0, 0], axs[0, 1]
     every = np.concatenate([v for v in data.values() if len(v)]) if data else np.array([])
-    bins = np.linspace(every.min(), every.max(), plot.get('bins', 30) + 1) if len(every) \
-        else plot.get('bins', 30)
+    nbins = plot.get('bins', 30)
+    # Positive values over more than two decades: log-spaced bins and log axes.
+    log = bool(len(every)) and every.min() > 0 and every.max() > 100 * every.min()
+    if log:
+        bins = np.geomspace(every.min(), every.max(), nbins + 1)
+    else:
+        bins = np.linspace(every.min(), every.max(), nbins + 1) if len(every) else nbins
     for c, v in data.items():
         if not len(v):
             continue
@@ -233,7 +238,9 @@ def _histogram(plt, loaded):
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
     for ax in (ax1, ax2):
-        ax.set_xlabel(', '.join(columns))
+        ax.set_xlabel(', '.join(columns) + (' (log scale)' if log else ''))
+        if log:
+            ax.set_xscale('log')
     if ratio:
         ax3 = axs[0, 2]
         v = np.sort(finite(ratio))
