@@ -22,7 +22,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 
 from glider_bringup import demo
 from glider_bringup.launcher import CommandSpec
@@ -137,44 +136,71 @@ MEAN_TOL = (0.25, 0.002)
 PEAK_TOL = (1.0, 0.005)
 
 
+class ClockListener:
+    """The latest /clock value [s] heard by ``node``, spun in a thread."""
+
+    def __init__(self, node):
+        from rosgraph_msgs.msg import Clock
+        self.t = -1.0
+        node.create_subscription(Clock, '/clock', self._on, 10)
+        self._spin = ros_testing.BackgroundSpin(node)
+
+    def _on(self, msg):
+        self.t = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def stop(self):
+        self._spin.stop()
+
+
+#: Sim time flown after the controller's restart before the run is stopped [s]: the
+#: recovery, then RECOVERY_WINDOW of steady glide.
+AFTER_RESTART = 40.0
+
+
 def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_glide(
         launch, ros_node, wait_until, tmp_path, ros_env):
     # UDP only: Fast DDS's shared-memory transport can leave a participant restarted after a
     # kill -9 matched but deaf (eProsima/Fast-DDS#5053, #2811; seen here once: the restarted
     # observer heard nothing for 60 s).
     env = dict(ros_env, FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
-    duration = 60.0
+    # Long enough never to end by itself: the test stops the run AFTER_RESTART s of sim time
+    # after the second restart (the kills are placed by the sim time heard on /clock, and a
+    # dead node stalls the lockstep, so no wall-clock margin decides where they land).
+    duration = 3600.0
     specs = demo.specs(tmp_path, duration, 'estimate', bag=False)
     specs[0].args.extend(['-p', 'lockstep.stall_timeout:=1.0'])
     observer, controller = specs[1], specs[2]
     group = launch(*specs, ns='/glider', sim_time=True, env=env)
-    clock = ros_node('clock_reader')
-    # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
-    wait_until(lambda: sim_time(clock, wait_until) > 12.0, 120, message='not flying')
+    clock = ClockListener(ros_node('clock_reader'))
+    try:
+        # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
+        wait_until(lambda: clock.t > 12.0, 120, message='not flying')
+        stalls = group.output('simulator').count('lockstep stalled at t =')
+        group.processes['observer'].signal_group(signal.SIGKILL)
+        wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
+        observer2 = launch(observer, ns='/glider', sim_time=True, env=env)
+        # Its history (every topic's last 1000 messages) is ignored; the first measurement of
+        # the run's present re-initialises the filter at its stamp.
+        wait_for_text(observer2, 'observer', 're-initialised the estimate at', timeout=60)
+        restarted = clock.t
+        wait_until(lambda: clock.t > restarted + 10.0, 120,
+                   message='not flying after the observer restart')
 
-    stalls = group.output('simulator').count('lockstep stalled at t =')
-    group.processes['observer'].signal_group(signal.SIGKILL)
-    wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
-    observer2 = launch(observer, ns='/glider', sim_time=True, env=env)
-    # Its history (every topic's last 1000 messages) is ignored; the first measurement of
-    # the run's present re-initialises the filter at its stamp.
-    wait_for_text(observer2, 'observer', 're-initialised the estimate at', timeout=60)
-    restarted = sim_time(clock, wait_until)
-    wait_until(lambda: sim_time(clock, wait_until) > restarted + 10.0, 120,
-               message='not flying after the observer restart')
-
-    stalls = group.output('simulator').count('lockstep stalled at t =')
-    group.processes['controller'].signal_group(signal.SIGKILL)
-    wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
-    controller2 = launch(controller, ns='/glider', sim_time=True, env=env)
-    assert group.wait_for_exit('simulator', timeout=240) == 0
-    for g in (observer2, controller2, group):
+        stalls = group.output('simulator').count('lockstep stalled at t =')
+        group.processes['controller'].signal_group(signal.SIGKILL)
+        wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
+        killed = clock.t
+        controller2 = launch(controller, ns='/glider', sim_time=True, env=env)
+        wait_until(lambda: clock.t > killed + AFTER_RESTART, 240,
+                   message='not flying after the controller restart')
+    finally:
+        clock.stop()
+    group.stop()                # simulator and monitor first: no stall on the way out
+    for g in (observer2, controller2):
         g.stop()
-    assert group.processes['monitor'].returncode == 0
-    assert observer2.processes['observer'].returncode == 0
-    assert controller2.processes['controller'].returncode == 0
-    for g, name in ((observer2, 'observer'), (controller2, 'controller'),
-                    (group, 'simulator'), (group, 'monitor')):
+    for g, name in ((group, 'simulator'), (group, 'monitor'), (observer2, 'observer'),
+                    (controller2, 'controller')):
+        assert g.processes[name].returncode == 0, (name, g.output(name)[-3000:])
         text = g.output(name)
         assert not any(marker in text for marker in CRASH_MARKERS), (name, text[-3000:])
     assert 'ignored' in observer2.output('observer')           # the late-joiner history
@@ -182,19 +208,21 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
 
     rows = read_rows(tmp_path / 'trajectory.csv')
     t = np.array([float(r['t']) for r in rows])
-    assert t[-1] == pytest.approx(duration)
+    assert killed + AFTER_RESTART <= t[-1] < duration
     xi, speed = glide_and_speed(rows)
     est = np.array([[float(r[f'est_{f}']) for f in ('theta', 'v1', 'v3')] for r in rows
                     if r['est_theta'] not in ('', 'nan')])
     assert np.all(np.isfinite(est))
-    late = t >= duration - RECOVERY_WINDOW
+    late = t >= t[-1] - RECOVERY_WINDOW
     from glider_sim import fast_time
+    clean_duration = 60.0       # the clean flight is on its steady glide from ~40 s on
     fast_time.fly(fast_time.load_flight('section4'), out_dir=tmp_path / 'clean',
-                  duration=duration)
+                  duration=clean_duration)
     clean = read_rows(tmp_path / 'clean' / 'trajectory.csv')
     xi_c, speed_c = glide_and_speed(clean)
-    late_c = np.array([float(r['t']) for r in clean]) >= duration - RECOVERY_WINDOW
-    print(f'last {RECOVERY_WINDOW:g} s: glide mean {xi[late].mean():.3f} deg (clean '
+    late_c = np.array([float(r['t']) for r in clean]) >= clean_duration - RECOVERY_WINDOW
+    print(f'killed the controller at {killed:.1f} s, stopped at {t[-1]:.1f} s; last '
+          f'{RECOVERY_WINDOW:g} s: glide mean {xi[late].mean():.3f} deg (clean '
           f'{xi_c[late_c].mean():.3f}), {xi[late].min():.3f}..{xi[late].max():.3f}; speed '
           f'mean {speed[late].mean():.5f} m/s (clean {speed_c[late_c].mean():.5f}), '
           f'{speed[late].min():.5f}..{speed[late].max():.5f}')
