@@ -134,8 +134,8 @@ def load_plan(path, vehicle):
     try:
         with open(path, encoding='utf-8') as stream:
             data = yaml.safe_load(stream)
-    except (OSError, yaml.YAMLError):
-        data = None                     # from_yaml names the problem
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = None                     # YoPlan.from_yaml names the problem
     if isinstance(data, dict) and 'waypoints' in data:
         return WaypointPlan.from_yaml(path, vehicle)
     return YoPlan.from_yaml(path, vehicle)
