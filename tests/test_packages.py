@@ -11,8 +11,8 @@ SRC = REPO_ROOT / 'ros_ws' / 'src'
 NODE_PACKAGES = {'glider_sim': 'simulator', 'glider_estimator': 'observer',
                  'glider_control': 'controller'}
 MY_PACKAGES = ['glider_msgs', *NODE_PACKAGES, 'glider_bringup']
-BRINGUP_EXECUTABLES = ('launch', 'compose', 'demo', 'plot_bag', 'live_view_figure',
-                       'real_flight')
+BRINGUP_EXECUTABLES = ('launch', 'compose', 'demo', 'plot_bag', 'plot_plan_view',
+                       'live_view_figure', 'real_flight')
 
 
 def manifest(pkg):
