@@ -104,7 +104,10 @@ def bag_series(bag, topic, fields):
         for field in fields:
             value = m
             for part in field.split('.'):
-                value = getattr(value, part)
+                name, _, index = part.partition('[')
+                value = getattr(value, name)
+                if index:                               # e.g. twist.covariance[7]
+                    value = value[int(index.rstrip(']'))]
             row.append(value)
         rows.append(row)
     return np.array(stamps), np.array(rows, dtype=float), frames, types
@@ -124,13 +127,16 @@ def bag_figures(bag, speed, ns='/glider'):
     control/course less the crab angle ``asin(c_perp / u)``, ``u = speed`` [m/s] through
     the water, from estimate/navigation's current once valid: issue 16's definition),
     ``legs`` (control/glide_path: ``(t, 'dive'|'climb'|'float', 0)``), ``tc``,
-    ``current``, ``current_frames``, ``current_types`` (estimate/current), ``fixes``
+    ``current``, ``current_std`` (its standard deviations from the covariance),
+    ``current_frames``, ``current_types`` (estimate/current), ``fixes``
     (sensors/position_fix stamps)."""
     t, pose, _, _ = bag_series(bag, f'{ns}/truth/pose', [
         'pose.position.x', 'pose.position.y', 'pose.position.z', 'pose.orientation.w',
         'pose.orientation.x', 'pose.orientation.y', 'pose.orientation.z'])
     tc, current, frames, types = bag_series(bag, f'{ns}/estimate/current', [
-        'twist.twist.linear.x', 'twist.twist.linear.y'])
+        'twist.twist.linear.x', 'twist.twist.linear.y', 'twist.covariance[0]',
+        'twist.covariance[7]'])
+    current, current_std = current[:, :2], np.sqrt(current[:, 2:])
     tg, glide, _, _ = bag_series(bag, f'{ns}/control/glide_path', ['xi_d', 'mode'])
     tk, course, _, _ = bag_series(bag, f'{ns}/control/course', ['course', 'active'])
     tn, navc, _, _ = bag_series(bag, f'{ns}/estimate/navigation',
@@ -143,5 +149,6 @@ def bag_figures(bag, speed, ns='/glider'):
     legs = [(s, 'float' if mode else ('dive' if xi < 0 else 'climb'), 0)
             for s, (xi, mode) in zip(tg, glide)]
     return dict(t=t, pose=pose, psi=quaternion_yaw(pose[:, 3:7]), psi_cmd=chi + crab,
-                legs=legs, tc=tc, current=current, current_frames=frames,
+                legs=legs, tc=tc, current=current, current_std=current_std,
+                current_frames=frames,
                 current_types=types, fixes=tf)

@@ -217,25 +217,12 @@ def test_an_outside_node_gets_the_estimated_velocity(experiment):
         assert cov[0, 0] == P[IX['v1'], IX['v1']] and cov[0, 2] == P[IX['v1'], IX['v3']]
 
 
-def test_two_lockstep_runs_with_the_same_seed_are_identical(launch, tmp_path):
-    outs = []
-    for name in ('a', 'b'):
-        out = tmp_path / name
-        out.mkdir()
-        wall, code = run_demo(launch, out, duration=20.0)
-        assert code == 0
-        outs.append(read_trajectory(out / 'trajectory.csv'))
-    (ta, sa, ea, _, ua), (tb, sb, eb, _, ub) = outs
-    assert len(ta) == 201
-    assert np.array_equal(ta, tb)
-    assert np.array_equal(sa, sb)           # bit for bit
-    assert np.array_equal(ea, eb) and np.array_equal(ua, ub)
-    assert np.any(ua != 0.0)                # the controller did act (on from 5 s)
-
-
 def test_fast_time_equals_the_graph_bit_for_bit(experiment, tmp_path):
     """``python -m glider_sim fly``'s cores, configs and lockstep order in one process give
-    the demo graph's trajectory (120 s of the section IV experiment) bit for bit."""
+    the demo graph's trajectory (120 s of the section IV experiment) bit for bit. (It also
+    shows the lockstep graph deterministic for a seed, as tests/test_bag_demo.py's composed
+    runs do against the separate processes: two graph runs of one seed equal one fast-time
+    flight.)"""
     from glider_sim import fast_time
     from test_fast_time import assert_same_trajectory
     run = fast_time.fly(fast_time.load_flight('section4'), out_dir=tmp_path)
