@@ -194,8 +194,17 @@ class SimulatorNode(GliderNode):
         wall = time.monotonic() - (self._t_start or time.monotonic())
         rtf = self.core.t / wall if wall > 0 else math.inf
         self.publish_diagnostics()
-        for pub in list(self.sensor_pubs.values()) + [self.truth_pub]:
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        # Exit once every reliable reader has acknowledged every message of every writer
+        # (a reader drops what it has not yet acknowledged when the writer goes: the
+        # recorder lost the last /clock ticks). Small samples are acknowledged only on the
+        # writer's periodic heartbeat (3 s in Fast DDS): bounded by the stall timeout.
+        deadline = time.monotonic() + self.config.stall_timeout
+        unacked = [pub.topic_name for pub in list(self.sensor_pubs.values()) + [
+            self.truth_pub, self.step_pub, self.fix_pub, self.clock_pub, self.diag_pub]
+            if not pub.wait_for_all_acked(rclpy.duration.Duration(
+                seconds=max(0.0, deadline - time.monotonic())))]
+        if unacked:
+            self.get_logger().warn(f'not acknowledged by every reader: {", ".join(unacked)}')
         lat = self.latency.summary()
         lat_text = (f'; control latency p50 {lat["p50"]:.3f} ms, p99 {lat["p99"]:.3f} ms over '
                     f'{lat["n"]} cycles' if lat['n'] else '')
