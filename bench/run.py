@@ -39,6 +39,7 @@ BENCHMARKS = {
     'dr': 'dead_reckoning',
     'fast': 'fast_time_speed',
     'real': 'real_data',
+    'campaign': 'campaign_speed',
 }
 #: The keys of the results file, by benchmark.
 KEYS = {
@@ -55,6 +56,7 @@ KEYS = {
     'fast': ('fast_time_rtf', 'fast_time_rtf_sawtooth'),
     'real': ('real_speed_rms_observer_mps', 'real_speed_rms_gliderflight_steady_mps',
              'real_speed_rms_gliderflight_dynamic_mps'),
+    'campaign': ('campaign_runs_per_min', 'campaign_scaling_2_workers', 'campaign_1000_wall_s'),
 }
 ALL_KEYS = tuple(k for keys in KEYS.values() for k in keys)
 DEFAULT_OUT = HERE / 'results' / 'latest.json'

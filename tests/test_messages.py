@@ -14,13 +14,20 @@ EXPECTED_MESSAGES = {
     'MovingMass': ['header', 'rp1', 'rp3', 'variance_rp1', 'variance_rp3'],
     'Ballast': ['header', 'mb', 'variance'],
     'Depth': ['header', 'z', 'variance'],
-    'ActuatorCommand': ['header', 'u1', 'u3', 'u4'],
-    'GlidePath': ['header', 'xi_d', 'v_d', 'rp3_d'],
+    'ActuatorCommand': ['header', 'u1', 'u3', 'u4', 'roll_angle', 'rudder'],
+    'GlidePath': ['header', 'xi_d', 'v_d', 'rp3_d', 'mode'],
     'GliderState': ['header', 'x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1',
                     'pp3', 'mb', 'covariance'],
-    'PositionFix': ['header', 'x', 'variance'],
+    'PositionFix': ['header', 'x', 'variance', 'y', 'variance_y'],
     'StepMeasurements': ['header', 'measurements'],
     'Heading': ['header', 'heading', 'variance'],
+    'Roll': ['header', 'roll', 'variance'],
+    'Course': ['header', 'course', 'active'],
+    'Navigation': ['header', 'x', 'y', 'z', 'variance_x', 'variance_y', 'heading',
+                   'heading_rate', 'variance_heading', 'roll', 'speed', 'current_x',
+                   'current_y', 'current_valid', 'fixes', 'at_surface'],
+    'MissionProgress': ['header', 'leg', 'waypoint', 'phase', 'distance_to_go', 'bearing',
+                        'cross_track', 'speed_made_good', 'eta'],
     'WaterDensity': ['header', 'rho', 'variance'],
     'BuoyancyChange': ['header', 'volume', 'variance'],
 }
@@ -45,8 +52,10 @@ def test_message_fields_and_types(samples, name):
     assert list(fields) == EXPECTED_MESSAGES[name]
     assert fields['header'] == 'std_msgs/Header'
     for field in EXPECTED_MESSAGES[name][1:]:
-        expected = {'covariance': 'sequence<double>', 'measurements': 'uint32'}.get(
-            field, 'double')
+        expected = {'covariance': 'sequence<double>', 'measurements': 'uint32',
+                    'mode': 'uint8', 'active': 'boolean', 'current_valid': 'boolean',
+                    'at_surface': 'boolean', 'fixes': 'uint32', 'leg': 'uint32',
+                    'waypoint': 'string', 'phase': 'string'}.get(field, 'double')
         assert fields[field] == expected, field
 
 

@@ -25,6 +25,7 @@ setup(
             'compose = glider_bringup.compose:main',
             'demo = glider_bringup.demo:main',
             'plot_bag = glider_bringup.plot_bag:main',
+            'plot_plan_view = glider_bringup.plot_plan_view:main',
             'live_view_figure = glider_bringup.live_view_figure:main',
             'real_flight = glider_bringup.real_flight:main',
         ],

@@ -50,12 +50,14 @@ def parse_args(argv):
                         help='output folder (default: runs/<timestamp>); must be new or empty')
     parser.add_argument('--duration', metavar='S', type=float,
                         help='simulated time [s] (default 120; sawtooth: until the '
-                             'mission ends, at most 3000)')
+                             'mission ends, at most 3000; waypoints: at most 30000)')
     parser.add_argument('--feedback', choices=('estimate', 'truth'), default='estimate',
                         help='controller feedback (default: the observer estimate)')
-    parser.add_argument('--mission', choices=('section4', 'sawtooth'), default='section4',
+    parser.add_argument('--mission', choices=('section4', 'sawtooth', 'waypoints'),
+                        default='section4',
                         help="section4: the paper's 45 to 30 deg experiment (default); "
-                             'sawtooth: a 3-yo mission between 2 m and 30 m')
+                             'sawtooth: a 3-yo mission between 2 m and 30 m; waypoints: the '
+                             'Slocum flies the 4-waypoint box in 3-D (docs/navigation.md)')
     parser.add_argument('--no-bag', action='store_true',
                         help='do not record an MCAP bag of the run')
     parser.add_argument('--no-plots', action='store_true',
@@ -83,7 +85,7 @@ def parse_args(argv):
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'the ROS domain must be in 0..232 (got {args.domain_id})')
     if args.duration is None:
-        args.duration = 120.0 if args.mission == 'section4' else 3000.0
+        args.duration = {'section4': 120.0, 'sawtooth': 3000.0}.get(args.mission, 30000.0)
     if (args.speed is not None or args.port is not None) and not args.live:
         parser.error('--speed and --port go with --live')
     if args.live:
@@ -113,6 +115,14 @@ SAWTOOTH = {
 }
 
 
+#: The waypoint mission: every node's settings in glider_control's config/waypoints.yaml
+#: (the Slocum in 3-D, the surface, the current, navigation, heading control) and the box.
+WAYPOINTS_PARAMS_FILE = ('glider_control', 'waypoints.yaml')
+WAYPOINTS_PLAN = ('glider_control', 'box.yaml', 'plans')
+#: The nodes that read WAYPOINTS_PARAMS_FILE.
+WAYPOINTS_NODES = ('simulator', 'observer', 'controller', 'mission')
+
+
 def live_overrides(speed):
     """``{node: overrides}`` of a live run at ``speed`` x real time: realtime pacing
     (started once the graph is ready), and an observer that does not wait for the lockstep
@@ -139,18 +149,27 @@ def graph(out, duration, feedback, mission='section4', bag=True, live=None, port
             values.update(live_overrides(live).get(node, {}))
         return values
 
+    def files(node, own):
+        """The node's own files, then the mission's."""
+        if mission == 'waypoints' and node in WAYPOINTS_NODES:
+            return own + [config(*WAYPOINTS_PARAMS_FILE)]
+        if sawtooth and node in ('observer', 'controller'):
+            return own + onboard_files
+        return own
+
     # Start once the observer's estimates have a reader and the monitor reads the truth,
     # and (with a bag) once the recorder announces that it records every topic.
     ready = ['estimate/state', 'truth/state'] + (['recorder/ready'] if bag else [])
     nodes = [
-        GraphNode('simulator', [config('glider_sim', 'simulator.yaml')], overrides(
-            'simulator', {'duration': repr(float(duration)), 'lockstep.feedback': feedback,
-                          'lockstep.ready_topics': f'[{", ".join(ready)}]'})),
-        GraphNode('observer', [config('glider_estimator', 'observer.yaml')] + onboard_files,
+        GraphNode('simulator', files('simulator', [config('glider_sim', 'simulator.yaml')]),
+                  overrides('simulator', {
+                      'duration': repr(float(duration)), 'lockstep.feedback': feedback,
+                      'lockstep.ready_topics': f'[{", ".join(ready)}]'})),
+        GraphNode('observer', files('observer', [config('glider_estimator', 'observer.yaml')]),
                   overrides('observer', {
                       'lockstep.wait_for_commands': 'false' if truth else 'true'})),
-        GraphNode('controller', [config('glider_control', 'controller.yaml')]
-                  + onboard_files, overrides('controller', {'feedback': feedback})),
+        GraphNode('controller', files('controller', [config('glider_control', 'controller.yaml')]),
+                  overrides('controller', {'feedback': feedback})),
         GraphNode('monitor', [], {'out_dir': str(out)}),
     ]
     if bag:
@@ -159,9 +178,11 @@ def graph(out, duration, feedback, mission='section4', bag=True, live=None, port
     if live is not None:
         nodes.append(GraphNode('live_view', [config('glider_bag', 'live_view.yaml')],
                                {} if port is None else {'port': str(int(port))}))
-    if sawtooth:
-        nodes.append(GraphNode('mission', [config('glider_control', 'mission.yaml')], {
-            'plan_file': config('glider_control', 'sawtooth_plan.yaml', 'plans')}))
+    if mission in ('sawtooth', 'waypoints'):
+        plan = WAYPOINTS_PLAN if mission == 'waypoints' else (
+            'glider_control', 'sawtooth_plan.yaml', 'plans')
+        nodes.append(GraphNode('mission', files('mission', [
+            config('glider_control', 'mission.yaml')]), {'plan_file': config(*plan)}))
     return nodes
 
 
@@ -192,15 +213,17 @@ def draw_figures(out, bags, prefix='demo'):
     return plot_bag.plot(data, Path(out), prefix, 'demo')
 
 
-def mission_lines(log_dir):
-    """The mission's log lines worth showing (legs, completion, rejections), from the log
-    of the process that ran it."""
+def mission_lines(log_dir, mission='sawtooth'):
+    """The mission's log lines worth showing (yos of a sawtooth, waypoints, completion,
+    rejections, "cannot make way"), from the log of the process that ran it."""
+    words = ('mission complete', 'rejected') + (
+        ('yo ',) if mission == 'sawtooth' else ('waypoint', 'cannot make way'))
     lines = []
     for path in sorted(Path(log_dir).glob('*.log')):
         for line in path.read_text(errors='replace').splitlines():
             if '.mission]: ' not in line and not path.name.startswith('mission'):
                 continue
-            if 'yo ' in line or 'mission complete' in line or 'rejected' in line:
+            if any(word in line for word in words):
                 lines.append(line.split(']: ', 1)[-1])
     return lines
 
@@ -241,7 +264,7 @@ def report(summary):
     ]
     if 'depth_max' in summary:
         lines.append(f"depth from {summary['depth_min']:.2f} m to {summary['depth_max']:.2f} m")
-    if 'glide_angle_deg_at_report' in summary and summary.get('mission') != 'sawtooth':
+    if 'glide_angle_deg_at_report' in summary and summary.get('mission') == 'section4':
         lines.append(f"at t = {summary['report_time']:.0f} s: "
                      f"{summary['glide_angle_deg_at_report']:.2f} deg at "
                      f"{summary['speed_at_report']:.4f} m/s (target -30 deg, 0.30 m/s)")
@@ -281,7 +304,7 @@ def main(argv=None):
     summary = json.loads(summary_path.read_text())
     summary['mission'] = args.mission
     print()
-    for line in mission_lines(out / 'logs'):
+    for line in mission_lines(out / 'logs', args.mission):
         print(line)
     for line in report(summary):
         print(line)
@@ -298,12 +321,32 @@ def main(argv=None):
     if not args.no_plots:
         try:
             names += [p.name for p in draw_figures(out, bags)]
+            if args.mission == 'waypoints':
+                names += plan_view(out, bags)
         except Exception as exc:                # a figure is never worth the run's outputs
             print(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
             code = code or 1
     names.append('logs/')
     print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
+
+
+def plan_view(out, bags):
+    """Plot the waypoint mission's plan view from its bag into ``out``; returns the file
+    names (none without a bag)."""
+    if not bags:
+        return []
+    from glider_bringup import plot_plan_view
+    from glider_sim import fast_time
+    from glider_sim.config import SimulatorConfig
+    params = fast_time.flight_parameters('waypoints')
+    field = SimulatorConfig.from_parameters(params['simulator']).field
+    data, _ = plot_plan_view.read_plan_view(bags[0])
+    path = plot_plan_view.plot(
+        data, out / 'plan_view.png', plot_plan_view.plan_waypoints(config(*WAYPOINTS_PLAN)),
+        field.at(0.0) if field is not None else None, 'box mission')
+    print(f'plan view: {path}')
+    return [path.name]
 
 
 if __name__ == '__main__':

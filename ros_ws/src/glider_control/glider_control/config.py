@@ -16,13 +16,21 @@ from typing import Mapping, Optional, Tuple
 import numpy as np
 
 from glider_control.core import ControllerCore
-from glider_control.mission import PLAN_DEFAULTS, MissionCore, MissionPlanError, YoPlan
+from glider_control.heading import (
+    HeadingController, HeadingDesignError, actuator_of, design_heading_gains)
+from glider_control.mission import (
+    PLAN_DEFAULTS, MissionCore, MissionPlanError, YoPlan, load_plan)
+from glider_control.waypoints import WaypointMission, WaypointPlan, WaypointPlanError
 from glider_dynamics import (
     PAPER_Q, PAPER_R, GlideEquilibrium, GliderError, InfeasibleGlideError, Vehicle,
     steady_glide)
+from glider_control.safety import SAFETY_SCHEMA
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
     non_negative, number_list, one_of, positive)
+from glider_ros.validation import (
+    VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
+from glider_ros.watch import WATCH_SCHEMA
 
 CONTROLLER_SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
@@ -47,25 +55,44 @@ CONTROLLER_SCHEMA = (
     Param('transition.rate_fraction', 0.8, 'fraction of the pump limit a transition uses',
           lambda v: positive(v) or (None if v <= 1.0 else 'must be <= 1')),
     Param('transition.blend', 10.0, 'feedforward-to-LQR blend time [s]', non_negative),
+    Param('transition.servo_frequency', 4.0, 'natural frequency of the moving-mass servo of '
+          'transitions and of the float [rad/s] (at most about 1 / period)', positive),
+    Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m]',
+          finite),
+    Param('heading.enabled', False, 'heading control (3-D): rudder or roll mass, from the '
+          'course (control/course) and the navigation estimate'),
+    Param('heading.actuator', 'auto', 'auto (the vehicle file: rudder, else roll mass), '
+          'rudder or roll', one_of('auto', 'rudder', 'roll')),
+    Param('heading.max_angle', 15.0, 'largest rudder or roll-mass angle commanded [deg]',
+          positive),
+    Param('heading.crab', True, 'correct the heading for the current estimate (crab angle)'),
+    Param('heading.max_crab', 60.0, 'largest crab angle [deg]', positive),
+    Param('heading.weights', [5.0, 2.0], 'LQ design: heading error and setting that cost '
+          'alike [deg, deg] (a costly setting: the heading and its rate come from a filtered '
+          'compass; docs/navigation.md)', number_list(2, 0.0, inclusive=False)),
     Param('body_frame', 'base_link_frd', 'body frame id of the command'),
-)
+    Param('world_frame', 'map_ned', 'inertial frame id of the state it takes'),
+) + VALIDATION_SCHEMA + SAFETY_SCHEMA + WATCH_SCHEMA
 
 MISSION_SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
-    Param('plan_file', '', 'yo plan YAML (empty: the plan.* parameters)'),
+    Param('plan_file', '', 'yo or waypoint plan YAML (empty: the plan.* yo parameters)'),
+    Param('world_frame', 'map_ned', 'inertial frame id of the depth it takes'),
+    Param('start', [0.0, 0.0], 'waypoint plans: the start position (north, east) [m], where '
+          'the first leg begins', number_list(2)),
 ) + tuple(Param(f'plan.{key}', default, f'yo plan: {key}')
-          for key, default in PLAN_DEFAULTS.items())
+          for key, default in PLAN_DEFAULTS.items()) + VALIDATION_SCHEMA
 
 
 def feasible_path(vehicle: Vehicle, xi: float, speed: float,
                   rp3: Optional[float]) -> GlideEquilibrium:
-    """The glide of a path the controller can fly; raise GliderError (infeasible, or
-    outside the actuator limits)."""
-    eq = steady_glide(vehicle, xi, speed=speed, rp3=rp3)
-    bad = eq.limit_violations(vehicle)
-    if bad:
-        raise InfeasibleGlideError('glide path outside the actuator limits: ' + '; '.join(bad))
-    return eq
+    """The glide of a path the controller can fly; raise GliderError (infeasible, outside
+    the envelope or the actuator limits: :func:`glider_ros.validation.glide_path_equilibrium`,
+    the observer's check too)."""
+    try:
+        return glide_path_equilibrium(vehicle, xi, speed, rp3)
+    except RejectedInput as exc:
+        raise InfeasibleGlideError(str(exc)) from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,7 +112,14 @@ class ControllerConfig:
     transition_threshold: float = math.radians(15.0)
     rate_fraction: float = 0.8
     blend: float = 10.0
+    servo_frequency: float = 4.0
+    float_rp1: float = 0.0
+    heading: Optional[Tuple] = None       # (actuator, max_angle, crab, max_crab, weights)
     body_frame: str = 'base_link_frd'
+    world_frame: str = 'map_ned'
+    limits: InputLimits = InputLimits()     # the input checks (glider_ros.validation)
+    stale_after: float = 1.0                # glider_control.safety
+    peer_timeout: float = 1.0
     problems: Tuple[str, ...] = ()
 
     SCHEMA = CONTROLLER_SCHEMA
@@ -113,6 +147,26 @@ class ControllerConfig:
                       f'glide_path.rp3={r["glide_path.rp3"]!r}): {exc}; using the 30 deg '
                       'dive at 0.3 m/s')
             path = (-math.pi / 6, 0.3, None)
+        heading = None
+        if r['heading.enabled']:
+            actuator = r['heading.actuator']
+            found = actuator_of(vehicle)
+            if actuator == 'auto':
+                actuator = found
+            elif actuator == 'rudder' and (vehicle.three_d is None or
+                                           vehicle.three_d.rudder is None) or \
+                    actuator == 'roll' and (vehicle.three_d is None or
+                                            vehicle.three_d.roll_mass is None):
+                actuator = r.fallback('heading.actuator', actuator,
+                                      f'vehicle {vehicle.name} has no such actuator', found,
+                                      f'using {found}')
+            if actuator is None:
+                r.fallback('heading.enabled', True, f'vehicle {vehicle.name} has no rudder or '
+                           'roll mass (three_d)', False, 'no heading control')
+            else:
+                heading = (actuator, math.radians(r['heading.max_angle']), r['heading.crab'],
+                           math.radians(r['heading.max_crab']),
+                           tuple(math.radians(w) for w in r['heading.weights']))
         return cls(vehicle=vehicle, glide_path=path, period=r['period'],
                    enable_time=r['enable_time'], feedback=r['feedback'], Q=tuple(r['lqr.Q']),
                    R=tuple(r['lqr.R']),
@@ -120,7 +174,12 @@ class ControllerConfig:
                    feedforward=r['transition.feedforward'],
                    transition_threshold=math.radians(r['transition.threshold']),
                    rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
-                   body_frame=r['body_frame'], problems=tuple(r.problems))
+                   servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
+                   heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
+                   limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
+                                                  r['world_frame']),
+                   stale_after=r['safety.stale_after'],
+                   peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
 
     def build(self, vehicle: Optional[Vehicle] = None) -> ControllerCore:
         """The controller core designed for the initial glide path, on the configured
@@ -129,12 +188,44 @@ class ControllerConfig:
         core = ControllerCore(vehicle, self.period, np.diag(self.Q), np.diag(self.R),
                               self.enable_time, self.feedforward, self.transition_threshold,
                               self.rate_fraction, self.blend,
-                              None if self.integral is None else list(self.integral))
+                              None if self.integral is None else list(self.integral),
+                              self.servo_frequency, self.float_rp1)
         try:
             core.set_glide_path(*self.glide_path)
         except GliderError as exc:
             raise ConfigError(f'glide_path on {vehicle.name}: {exc}') from exc
         return core
+
+    def build_heading(self, vehicle: Optional[Vehicle] = None) -> Optional[HeadingController]:
+        """The heading controller (None without ``heading.enabled``), its gains designed on
+        the 3-D linearization about the straight glide of the initial glide path
+        (:func:`~glider_control.heading.design_heading_gains`).
+
+        Raises
+        ------
+        ConfigError
+            When the gains cannot be designed for the vehicle.
+        """
+        if self.heading is None:
+            return None
+        vehicle = self.vehicle if vehicle is None else vehicle
+        actuator, max_angle, crab, max_crab, (w_psi, w_a) = self.heading
+        xi, v, rp3 = self.glide_path
+        gains = {}
+        for name, angle in (('dive', -abs(xi)), ('climb', abs(xi))):
+            try:
+                eq = steady_glide(vehicle, angle, speed=v, rp3=rp3)
+                K_psi, K_r, _ = design_heading_gains(
+                    vehicle, eq.rp1, eq.mb, self.period, actuator, q_heading=1.0 / w_psi ** 2,
+                    q_input=1.0 / w_a ** 2)
+                gains[name] = (K_psi, K_r)
+            except (GliderError, HeadingDesignError) as exc:
+                if name == 'dive':
+                    raise ConfigError(f'heading controller for {vehicle.name}: {exc}') from exc
+                gains[name] = None              # held at zero on the climbs
+        out = HeadingController(actuator, gains, max_angle, v, crab, max_crab)
+        out.set_glide(xi, v)
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,6 +237,8 @@ class MissionConfig:
     plan: Optional[YoPlan]
     plan_file: str = ''
     plan_error: str = ''
+    limits: InputLimits = InputLimits()     # the input checks (glider_ros.validation)
+    start: Tuple[float, float] = (0.0, 0.0)
     problems: Tuple[str, ...] = ()
 
     SCHEMA = MISSION_SCHEMA
@@ -161,12 +254,11 @@ class MissionConfig:
         plan = None
         try:
             if vehicle is None:
-                from glider_dynamics import load_vehicle
-                vehicle = load_vehicle(r['vehicle_file'] or None)
+                vehicle = load_vehicle_parameter(r)
             plan_file = r['plan_file']
-            plan = (YoPlan.from_yaml(plan_file, vehicle) if plan_file else
+            plan = (load_plan(plan_file, vehicle) if plan_file else
                     YoPlan.from_mapping({k: r[f'plan.{k}'] for k in PLAN_DEFAULTS}, vehicle))
-        except (MissionPlanError, GliderError) as exc:
+        except (MissionPlanError, WaypointPlanError, GliderError) as exc:
             if strict:
                 key = 'plan_file' if r['plan_file'] else 'plan'
                 raise ConfigError(f'{key}: {exc}') from exc
@@ -175,17 +267,27 @@ class MissionConfig:
                 from glider_dynamics import rogue
                 vehicle = rogue()
         return cls(vehicle=vehicle, plan=plan, plan_file=r['plan_file'], plan_error=error,
-                   problems=tuple(r.problems))
+                   limits=InputLimits.from_reader(r, vehicle, world_frame=r['world_frame']),
+                   start=tuple(r['start']), problems=tuple(r.problems))
 
     @property
     def rp3(self) -> float:
         """The r_p3 [m] of the legs' glide paths (the plan's, or the vehicle's nominal)."""
-        if self.plan is not None and math.isfinite(self.plan.rp3):
+        if isinstance(self.plan, YoPlan) and math.isfinite(self.plan.rp3):
             return self.plan.rp3
         return self.vehicle.actuators.rp3_nominal
 
-    def build(self) -> MissionCore:
-        """The leg sequencer of the plan; raise ConfigError without a valid plan."""
+    @property
+    def waypoints(self) -> bool:
+        """The plan is a waypoint plan."""
+        return isinstance(self.plan, WaypointPlan)
+
+    def build(self):
+        """The leg sequencer of the plan (:class:`~glider_control.mission.MissionCore` for a
+        yo plan, :class:`~glider_control.waypoints.WaypointMission` for a waypoint plan);
+        raise ConfigError without a valid plan."""
         if self.plan is None:
             raise ConfigError(f'no valid plan: {self.plan_error}')
+        if isinstance(self.plan, WaypointPlan):
+            return WaypointMission(self.plan, self.start)
         return MissionCore(self.plan)

@@ -126,14 +126,19 @@ class GlideObserver:
         Initial standard deviations (default :data:`DEFAULT_P0_STD`).
     t0_ns : int
         Time of the initial estimate [ns].
+    model : str
+        ``'linear'`` or ``'extended'``.
+    plant : GliderModel, optional
+        The model the extended filter propagates (default: the vehicle's planar model).
     """
 
     def __init__(self, vehicle, eq, input_noise=(0.01, 0.01, 1e-4), noise_period=0.1,
-                 state_noise=None, x0=None, p0_std=None, t0_ns=0, model='linear'):
+                 state_noise=None, x0=None, p0_std=None, t0_ns=0, model='linear', plant=None):
         if model not in ('linear', 'extended'):
             raise ValueError(f"model must be 'linear' or 'extended' (got {model!r})")
         self.model = model
-        self._plant = GliderModel(vehicle)
+        # The extended model's plant (e.g. a SurfaceGliderModel: the sea surface).
+        self._plant = GliderModel(vehicle) if plant is None else plant
         self.vehicle = vehicle
         self.input_noise = np.asarray(input_noise, dtype=float)
         self.noise_period = float(noise_period)
@@ -374,3 +379,26 @@ class GlideObserver:
         s = self._x.copy()
         s[i] = x
         self._x, self._P = s, P
+
+    def restore(self, t_ns, x, P):
+        """Re-initialise the filter: estimate ``x`` (11) with covariance ``P`` (11 x 11) at
+        ``t_ns`` [ns] (a reset after a failure, or a restarted observer rejoining a run).
+        The current stamp's batch is dropped; the inputs held from ``t_ns`` on are kept.
+
+        Raises
+        ------
+        ValueError
+            For a wrongly shaped or non-finite ``x`` or ``P``.
+        """
+        x = np.array(x, dtype=float)
+        P = np.array(P, dtype=float)
+        if x.shape != (N_STATE,) or P.shape != (N_STATE, N_STATE) \
+                or not (np.isfinite(x).all() and np.isfinite(P).all()):
+            raise ValueError('restore needs a finite state (11) and covariance (11 x 11)')
+        t_ns = int(t_ns)
+        u = self._input_at(t_ns)
+        self._inputs = [(t_ns, u)] + [item for item in self._inputs if item[0] > t_ns]
+        self.t_ns = t_ns
+        self._x, self._P = x, P
+        self._batch_prior, self._batch = None, {}
+        self._stale = False

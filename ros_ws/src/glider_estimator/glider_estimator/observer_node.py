@@ -8,10 +8,25 @@ covariance), ``estimate/velocity`` (TwistWithCovarianceStamped, body frame) and
 ``estimate/odometry`` (nav_msgs/Odometry, :mod:`glider_ros.odometry`) after every update,
 or in lockstep once per step (:class:`glider_estimator.lockstep.StepGate`).
 
+Every input is validated first (:mod:`glider_ros.validation`: frames, stamps within
+``validation.*`` of the node's clock, duplicates, the vehicle's physical ranges; late-joiner
+history is ignored), and the estimate is checked before it is published
+(:mod:`glider_estimator.health`: an unhealthy one is reset, counted and reported as ERROR on
+``diagnostics``, 1 Hz, which also names a silent peer).
+
+With ``navigation.enabled`` (:mod:`glider_estimator.navigation`) it also takes
+``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step), fixes of (x, y),
+and publishes, before each estimate, ``estimate/navigation`` (glider_msgs/Navigation: the
+dead-reckoned position, heading and the current in use) and, at each new current estimate,
+``estimate/current`` (geometry_msgs/TwistWithCovarianceStamped, map_ned: linear.x north,
+linear.y east [m/s]). A fix that is not finite, or comes while the glider is submerged, is
+rejected and counted.
+
 Parameters: :data:`glider_estimator.config.SCHEMA` (``model``, ``input_noise``,
-``state_noise``, ``glide_path.*``, ``initial.*``, ``lockstep.*``, ...) and
-:data:`glider_estimator.standard_inputs.SCHEMA` (``inputs.*``: sensor_msgs/Imu,
-FluidPressure and NavSatFix instead of the native pitch, depth and fix; docs/interop.md).
+``state_noise``, ``glide_path.*``, ``initial.*``, ``lockstep.*``, ``validation.*``,
+``health.*``, ...) and :data:`glider_estimator.standard_inputs.SCHEMA` (``inputs.*``:
+sensor_msgs/Imu, FluidPressure and NavSatFix instead of the native pitch, depth and fix;
+docs/interop.md).
 """
 
 import math
@@ -21,22 +36,28 @@ import time
 import numpy as np
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
-    ActuatorCommand, GlidePath, GliderState, PositionFix, StepMeasurements)
+    ActuatorCommand, GlidePath, GliderState, Navigation, PositionFix, StepMeasurements)
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 
-from glider_dynamics import GliderError, steady_glide
+from diagnostic_msgs.msg import DiagnosticArray
+
 from glider_estimator.config import ObserverConfig
 from glider_estimator.core import LateMeasurementError
+from glider_estimator.health import EstimatorHealth
+from glider_estimator.navigation import NavigationError
 from glider_estimator.lockstep import StepGate
 from glider_estimator.standard_inputs import InputsConfig
 from glider_estimator.standard_subscriptions import StandardSubscriptions
 from glider_ros.conversions import (
-    SENSOR_MESSAGES, BadMessageError, msg_to_command, msg_to_glide_path, msg_to_measurement,
-    state_to_msg, time_to_ns, velocity_to_msg)
+    PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command,
+    msg_to_glide_path, msg_to_measurement, ns_to_time, state_to_msg, time_to_ns,
+    velocity_to_msg)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
+from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
+from glider_ros.watch import ERROR, OK, WARN, Health, PeerWatch, watch_health
 
 NODE_NAME = 'observer'
 NS = 1_000_000_000
@@ -62,14 +83,24 @@ class ObserverNode(GliderNode):
                              cfg.wait_for_commands, int(cfg.wait_timeout * NS))
         self._fixes = []
         self.fixes_applied = 0
+        self.guard = InputGuard(cfg.limits)
+        self.health = EstimatorHealth(cfg.limits, self.core.P, cfg.max_variance)
+        self.watch = PeerWatch(int(cfg.peer_timeout * NS))
+        self._reset_wall = None
+        self.nav = cfg.build_navigator()
+        self._current_updates = 0
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
             TwistWithCovarianceStamped, 'estimate/velocity', DATA_QOS)
+        if self.nav is not None:
+            self.nav_pub = self.create_publisher(Navigation, 'estimate/navigation', DATA_QOS)
+            self.current_pub = self.create_publisher(
+                TwistWithCovarianceStamped, 'estimate/current', DATA_QOS)
         self.odometry_pub = self.create_publisher(Odometry, 'estimate/odometry', DATA_QOS)
         self._odometry = OdometryMessage(cfg.world_frame, cfg.body_frame)
         for name, (cls, _, _) in SENSOR_MESSAGES.items():
-            if name in replaced:
+            if name in replaced or (name not in PLANAR_SENSORS and self.nav is None):
                 continue
             self.inputs.subscribe(cls, f'sensors/{name}',
                                   lambda msg, name=name: self.on_measurement(name, msg),
@@ -86,6 +117,9 @@ class ObserverNode(GliderNode):
             self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_timer(1.0, self.publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'observing {self.vehicle.name} ({cfg.model} model) about the '
             f'{math.degrees(cfg.glide.xi):.1f} deg, {cfg.glide.speed:.3f} m/s glide')
@@ -96,31 +130,48 @@ class ObserverNode(GliderNode):
         return self.gate.updates
 
     # -- inputs -------------------------------------------------------------------------------
+    def _now(self):
+        """The node's clock [ns] (simulated time under use_sim_time; 0 before /clock)."""
+        return self.get_clock().now().nanoseconds
+
     def on_measurement(self, sensor, msg):
+        self.watch.heard('sensors', time.monotonic_ns())
         try:
             t_ns, values, variances = msg_to_measurement(sensor, msg)
         except BadMessageError as exc:
             self.rejections.reject('measurement', str(exc))
             return
+        if self.rejections.refuse(self.guard.measurement(
+                sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values,
+                variances, self._now())):
+            return
         self.measure(sensor, t_ns, values, variances)
 
     def measure(self, sensor, t_ns, values, variances):
-        """A measurement of ``sensor`` (native or converted from a standard message)."""
+        """A measurement of ``sensor`` (native, validated, or converted from a standard
+        message)."""
         self.gate.measurement(t_ns, (sensor, values, variances), time.monotonic_ns())
 
     def on_step(self, msg):
-        self.gate.step(time_to_ns(msg.header.stamp), msg.measurements, time.monotonic_ns())
+        t_ns = time_to_ns(msg.header.stamp)
+        if not self.rejections.refuse(self.guard.stamped('lockstep step', None, None, t_ns,
+                                                         self._now())):
+            self.gate.step(t_ns, msg.measurements, time.monotonic_ns())
 
     def on_command(self, msg):
+        self.watch.heard('control/command', time.monotonic_ns())
         try:
             t_ns, u = msg_to_command(msg)
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
         factor = self.config.command_reject_factor
-        if np.any(np.abs(u) > self._bounds * factor):
+        if np.any(np.abs(u) > self._bounds * factor):     # the content first, then the stamp
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{factor:g} x the limits)')
+            return
+        if self.rejections.refuse(self.guard.stamped(
+                'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now())):
             return
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
@@ -134,54 +185,189 @@ class ObserverNode(GliderNode):
         self.gate.command(t_ns, time.monotonic_ns())
 
     def on_position_fix(self, msg):
+        if self.nav is not None:
+            x, y = float(msg.x), float(msg.y)
+            var, var_y = float(msg.variance), float(msg.variance_y)
+            if not all(math.isfinite(v) for v in (x, y, var, var_y)) or not (
+                    var > 0.0 and var_y > 0.0):
+                self.rejections.reject('position fix', f'x={x}, y={y}, variance={var}, '
+                                       f'variance_y={var_y}: need finite values and variances '
+                                       '> 0')
+                return
+            self._fixes.append((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
+            return
         x, var = float(msg.x), float(msg.variance)
         if not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
             self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
                                                    'values and a variance > 0')
             return
+        if self.rejections.refuse(self.guard.stamped(
+                'position fix', msg.header.frame_id, self.config.world_frame,
+                time_to_ns(msg.header.stamp), self._now(), source='position_fix')):
+            return
         self.add_fix(time_to_ns(msg.header.stamp), x, var)
 
     def add_fix(self, t_ns, x, var):
         """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
+        if self.nav is not None:            # navigating: (x, y) fixes on sensors/position_fix
+            self.rejections.reject('gps fix', 'a fix along the glide plane only; with '
+                                   'navigation.enabled the observer takes (x, y) fixes on '
+                                   'sensors/position_fix')
+            return
         self._fixes.append((t_ns, x, var))
 
     def on_glide_path(self, msg):
+        if msg.mode == GlidePath.FLOAT:
+            return                      # floating: no glide to linearize about
+        old = self.core.eq
         try:
             xi, v, rp3 = msg_to_glide_path(msg)
-            eq = steady_glide(self.vehicle, xi, speed=v, rp3=rp3 if math.isfinite(rp3) else None)
-        except (BadMessageError, GliderError) as exc:
+            eq = glide_path_equilibrium(self.vehicle, xi, v, rp3, self.config.limits)
+            self.core.set_glide(eq)
+        except NUMERIC_ERRORS as exc:           # BadMessageError and RejectedInput too
             self.rejections.reject('glide path', f'{exc}; keeping the previous glide path')
+            if self.core.eq is not old:
+                self.core.set_glide(old)
             return
-        self.core.set_glide(eq)
         self.get_logger().info(f're-linearized about the {math.degrees(xi):.1f} deg, '
                                f'{v:.3f} m/s glide')
 
     # -- the gate's callbacks -----------------------------------------------------------------
     def _fuse(self, t_ns, item):
         last = self.gate.last_stamp
+        gap = t_ns - self.core.t_ns
+        if gap > self.config.reinit_gap * NS:
+            self._reset(t_ns, f'a measurement {gap / NS:.1f} s newer than the estimate '
+                              '(a restart or an outage)', reinit=True)
         if self._fixes and (last is None or t_ns > last):
             self._apply_fixes(t_ns)
+        if item[0] in ('heading', 'roll'):
+            try:
+                fuse = self.nav.measure_heading if item[0] == 'heading' \
+                    else self.nav.measure_roll
+                fuse(t_ns, float(item[1][0]), float(item[2][0]))
+            except NavigationError as exc:
+                self.rejections.reject('measurement', str(exc))
+                return False
+            return True
         try:
             self.core.update(t_ns, *item)
         except LateMeasurementError as exc:
             self.rejections.reject('late measurement', str(exc))
             return False
-        except ValueError as exc:
+        except NUMERIC_ERRORS as exc:
             self.rejections.reject('measurement', str(exc))
+            self._check_health(t_ns)
             return False
         return True
 
+    def _check_health(self, t_ns):
+        """Reset the filter when its estimate is unhealthy; returns (x, P) to publish."""
+        try:
+            x, P = self.core.x, self.core.P
+            problem = self.health.check(x, P)
+        except NUMERIC_ERRORS as exc:
+            problem = f'{type(exc).__name__}: {exc}'
+        if problem is None:
+            return x, P
+        self._reset(t_ns, problem)
+        return self.core.x, self.core.P
+
+    def _reset(self, t_ns, problem, reinit=False):
+        x, P, source = self.health.recovery(self.core.eq.state(x=self.config.x0),
+                                            None if reinit else problem)
+        self.core.restore(t_ns, x, P)
+        self.guard.duplicates.forget()
+        self._reset_wall = time.monotonic()
+        if reinit:
+            self.get_logger().warn(f're-initialised the estimate at {t_ns / NS:.3f} s to '
+                                   f'{source}: {problem}')
+            return
+        self.rejections.reject('estimator health', f'{problem} at {t_ns / NS:.3f} s: '
+                                                   f'estimate reset to {source}')
+        self.publish_diagnostics()
+
     def _publish(self, t_ns):
         cfg = self.config
-        self.state_pub.publish(state_to_msg(self.core.x, t_ns, cfg.world_frame, self.core.P))
+        x, P = self._check_health(t_ns)
+        self.health.good(t_ns, x, P)
+        if self.nav is not None:
+            self._publish_navigation(t_ns)
+        self.state_pub.publish(state_to_msg(x, t_ns, cfg.world_frame, P))
         v, Pv = self.core.velocity()
         velocity = velocity_to_msg(v, Pv, t_ns, cfg.body_frame)
         self.velocity_pub.publish(velocity)
-        self.odometry_pub.publish(self._odometry.fill(self.core.x, self.core.P, velocity))
+        self.odometry_pub.publish(self._odometry.fill(x, P, velocity))
+
+    def publish_diagnostics(self):
+        """Health on ``diagnostics``: ERROR after a reset (for 5 s) or with a silent peer,
+        WARN with rejected inputs, else OK."""
+        health = Health(values={'t': f'{self.core.t_ns / NS:.3f}', 'updates': self.updates,
+                                'resets': self.health.resets})
+        if self._reset_wall is not None and time.monotonic() - self._reset_wall < 5.0:
+            health.raise_to(ERROR, f'estimate reset: {self.health.last_problem}')
+        watch_health(health, self.watch, time.monotonic_ns(),
+                     {'sensors': 'simulator', 'control/command': 'controller'})
+        if self.rejections.total:
+            health.raise_to(WARN, f'{self.rejections.total} inputs rejected')
+        health.values.update({f'rejected.{k}': v for k, v in self.rejections.counts.items()})
+        health.values.update({f'ignored.{k}': v for k, v in self.rejections.ignored.items()})
+        self.diag_pub.publish(diagnostics_to_msg(
+            f'{self.get_fully_qualified_name()}: estimate', 'glider_estimator', health.level,
+            health.message if health.level > OK else 'running', health.values, self._now()))
+
+    def _publish_navigation(self, t_ns):
+        nav, cfg = self.nav, self.config
+        x, y = nav.step(t_ns, self.core.x).tolist()
+        msg = Navigation(x=x, y=y, z=nav.z, variance_x=nav.position_var,
+                         variance_y=nav.position_var, roll=nav.roll, speed=nav.speed,
+                         current_x=float(nav.current[0]), current_y=float(nav.current[1]),
+                         current_valid=nav.current_valid, fixes=nav.fixes,
+                         at_surface=nav.at_surface)
+        if nav.heading is not None:
+            msg.heading, msg.heading_rate = nav.heading, nav.heading_rate
+            msg.variance_heading = nav.heading_variance
+        else:
+            msg.heading = msg.heading_rate = math.nan
+        msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), cfg.world_frame
+        self.nav_pub.publish(msg)
+        if nav.current_updates != self._current_updates:
+            first = self._current_updates == 0
+            self._current_updates = nav.current_updates
+            cur = TwistWithCovarianceStamped()
+            cur.header.stamp, cur.header.frame_id = msg.header.stamp, cfg.world_frame
+            cur.twist.twist.linear.x = float(nav.current[0])
+            cur.twist.twist.linear.y = float(nav.current[1])
+            cov = np.zeros((6, 6))
+            cov[:2, :2] = nav.current_P
+            cur.twist.covariance = cov.reshape(-1)
+            self.current_pub.publish(cur)
+            if first or nav.current_kind == 'dive':
+                self.get_logger().info(
+                    f'current estimate ({nav.current_kind}) at {t_ns / NS:.1f} s: '
+                    f'({nav.current[0]:.4f}, {nav.current[1]:.4f}) m/s +- '
+                    f'{math.sqrt(nav.current_P[0, 0]):.4f}')
 
     def _apply_fixes(self, t_ns):
         # A fix is applied before the first measurement newer than it, so the estimate of
         # every stamp is the same whatever the fix's arrival order among that stamp's data.
+        if self.nav is not None:
+            keep = []
+            for stamp, x, y, var in self._fixes:
+                if stamp >= t_ns:
+                    keep.append((stamp, x, y, var))
+                    continue
+                try:
+                    what = self.nav.fix(stamp, x, y, var)
+                except NavigationError as exc:          # while submerged (a bad driver)
+                    self.rejections.reject('submerged fix', str(exc))
+                    continue
+                self.fixes_applied += 1
+                if what == 'current from the dive' or self.fixes_applied == 1:
+                    self.get_logger().info(f'position fix at {stamp / NS:.1f} s ({x:.1f}, '
+                                           f'{y:.1f}) m: {what}')
+            self._fixes = keep
+            return
         keep = []
         for stamp, x, var in self._fixes:
             if stamp < t_ns:

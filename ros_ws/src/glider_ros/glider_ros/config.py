@@ -87,7 +87,7 @@ def number_list(n: int, minimum: Optional[float] = None,
 
 
 # -- types ------------------------------------------------------------------------------------
-def _coerce(value, default):
+def coerce(value, default):
     """``value`` in the type of ``default`` (an integer for a float is taken, as ROS does
     for parameter files written by hand), or raise TypeError."""
     if isinstance(default, bool):
@@ -154,7 +154,7 @@ class ParameterReader:
 
     def _check(self, p, value):
         try:
-            value = _coerce(value, p.default)
+            value = coerce(value, p.default)
         except TypeError as exc:
             return self.fallback(p.name, value, str(exc))
         error = p.check(value) if p.check is not None else None
@@ -189,11 +189,15 @@ class ParameterReader:
 
 
 def load_vehicle_parameter(reader: ParameterReader, key='vehicle_file', role='assuming'):
-    """The vehicle of ``reader[key]`` (empty: ROGUE); a file that cannot be loaded is a
+    """The vehicle of ``reader[key]`` (a file, or a shipped vehicle's name such as
+    ``slocum``; empty: ROGUE); a file that cannot be loaded is a
     problem (ROGUE is used) or, strict, a :class:`ConfigError` naming the key."""
     from glider_dynamics import GliderError, load_vehicle
+    from glider_dynamics.vehicle import SHIPPED_VEHICLES, shipped_vehicle
     path = reader[key]
     try:
+        if path in SHIPPED_VEHICLES:            # a shipped vehicle's name: 'slocum'
+            return shipped_vehicle(path)
         return load_vehicle(path or None)
     except GliderError as exc:
         reader.problem(f'{key}: {exc}; {role} ROGUE')

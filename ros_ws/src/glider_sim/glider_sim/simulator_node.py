@@ -5,9 +5,21 @@ Gaussian noise), ``sensors/position_fix`` (near the surface), ``lockstep/step`` 
 of sensor messages of a step), ``truth/state``, ``diagnostics`` (saturation counts, stalls,
 rejected inputs, control latency; 1 Hz). Subscribes: ``control/command``.
 
+With ``model: 3d`` (:class:`glider_sim.core3d.SimulatorCore3D`) also ``sensors/heading``
+(glider_msgs/Heading) and ``sensors/roll`` (glider_msgs/Roll), ``truth/pose``
+(geometry_msgs/PoseStamped, map_ned) and ``truth/transform`` (geometry_msgs/TransformStamped
+map_ned -> base_link_frd: tf2_msgs has no PyPI wheel, so there is no /tf); the position fixes
+carry y; the command's ``roll_angle`` and ``rudder`` turn the vehicle; ``truth/state`` is the
+vertical-plane view of the glide (x the distance through the water along the heading).
+
 Pacing ``lockstep`` (default) steps once the step's command has arrived
-(:class:`glider_sim.lockstep.StepBarrier`); ``realtime`` steps on a wall timer with the
-latest command. A run with a ``duration`` ends with one ``finished: {json}`` line on stdout.
+(:class:`glider_sim.lockstep.StepBarrier`); after a stall (``lockstep.stall_action: wait``)
+it asks again: the step's /clock, sensor messages and ``lockstep/step`` are published once
+more, so that a restarted observer or controller rejoins the run. ``realtime`` steps on a
+wall timer with the latest command, and reports a controller silent for
+``diagnostics.peer_timeout`` as ERROR on diagnostics. A command in another frame than
+``body_frame``, or stamped beyond ``validation.max_future`` ahead of the step, is rejected.
+A run with a ``duration`` ends with one ``finished: {json}`` line on stdout.
 
 Parameters: :data:`glider_sim.config.SCHEMA` (``pacing``, ``duration``, ``seed``,
 ``initial.*``, ``sensors.*``, ``actuator.*``, ``disturbance.current``, ``mismatch.*``,
@@ -22,15 +34,18 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from glider_msgs.msg import ActuatorCommand, GliderState, PositionFix, StepMeasurements
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_ros.conversions import (
-    SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command, ns_to_time,
-    state_to_msg)
+    PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command,
+    msg_to_turn, ns_to_time, state_to_msg)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
+from glider_ros.validation import Rejection
+from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
 from glider_sim.lockstep import COMPLETE, EXTRA, IGNORED, StepBarrier
@@ -55,12 +70,20 @@ class SimulatorNode(GliderNode):
         self.pacing, self.feedback = cfg.pacing, cfg.feedback
         self.barrier = StepBarrier(int(cfg.stall_timeout * NS))
         self.latency = ControlLatency()
+        self.watch = PeerWatch(int(cfg.peer_timeout * NS))
+        self._asked = []                # the messages of the step waiting for its answer
+        self.reasks = 0
 
+        self.three_d = cfg.model == '3d'
         self.sensor_pubs = {name: self.create_publisher(cls, f'sensors/{name}', DATA_QOS)
-                            for name, (cls, _, _) in SENSOR_MESSAGES.items()}
+                            for name, (cls, _, _) in SENSOR_MESSAGES.items()
+                            if name in PLANAR_SENSORS or name in self.core.sensors}
         self.fix_pub = self.create_publisher(PositionFix, 'sensors/position_fix', DATA_QOS)
         self.step_pub = self.create_publisher(StepMeasurements, 'lockstep/step', DATA_QOS)
         self.truth_pub = self.create_publisher(GliderState, 'truth/state', DATA_QOS)
+        if self.three_d:
+            self.pose_pub = self.create_publisher(PoseStamped, 'truth/pose', DATA_QOS)
+            self.tf_pub = self.create_publisher(TransformStamped, 'truth/transform', DATA_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.command_sub = self.inputs.subscribe(
@@ -68,6 +91,8 @@ class SimulatorNode(GliderNode):
 
         self._started = False
         self._t_start = None
+        self._t_end = None              # realtime: the wall time the last step was taken
+        self._drain_until = None        # realtime: waiting for the last answers until then
         # Latency is measured from LATENCY_WARMUP steps after the graph is ready, in realtime
         # pacing from LATENCY_WARMUP_WALL seconds after (it starts at once, and the peers
         # first catch up with what was sent before they were there).
@@ -83,7 +108,7 @@ class SimulatorNode(GliderNode):
             self.get_logger().warn('true vehicle differs from its file: ' + ', '.join(
                 f'{k} x{v:g}' for k, v in cfg.mismatch))
         self.get_logger().info(
-            f'simulating {cfg.true_vehicle.name} from a '
+            f'simulating {cfg.true_vehicle.name}{" in 3-D" if self.three_d else ""} from a '
             f'{math.degrees(cfg.initial_glide_angle):.1f} deg glide, {self.pacing} pacing, '
             f'step {self.core.step_ns / NS:g} s, feedback {self.feedback}, sensors '
             + ', '.join(f'{n} {NS / (per * self.core.step_ns):g} Hz'
@@ -121,11 +146,17 @@ class SimulatorNode(GliderNode):
         if stall is None:
             return
         action = self.config.stall_action
+        again = action == 'wait' and bool(self._asked)
         self.get_logger().error(
             f'lockstep stalled at t = {stall.t_ns / NS:.3f} s: {stall.answers} of '
             f'{stall.expected} commands received after {stall.waited_ns / NS:.1f} s '
-            f'(is the controller running?); action: {action}')
+            f'(is the controller running?); action: {action}'
+            + ('; the step is asked again' if again else ''))
         self.publish_diagnostics()
+        if again:
+            self.reasks += 1
+            for pub, msg in self._asked:
+                pub.publish(msg)
         if action == 'hold':
             self.finish_step()
         elif action == 'shutdown':
@@ -136,7 +167,9 @@ class SimulatorNode(GliderNode):
         ``final``, wait for the answers (lockstep)."""
         core, cfg = self.core, self.config
         t_ns = core.t_ns
-        self.clock_pub.publish(ClockMsg(clock=ns_to_time(t_ns)))
+        clock = ClockMsg(clock=ns_to_time(t_ns))
+        self.clock_pub.publish(clock)
+        asked = [(self.clock_pub, clock)]
         due = core.sensors_due()
         by_estimate = self.feedback == 'estimate'
         latency = self.latency if self._latency_from is not None \
@@ -150,15 +183,24 @@ class SimulatorNode(GliderNode):
             if by_estimate and latency:
                 latency.sent(t_ns, time.monotonic_ns())
             self.sensor_pubs[name].publish(msg)
+            asked.append((self.sensor_pubs[name], msg))
         if by_estimate and due:
             step = StepMeasurements(measurements=len(due))
             step.header.stamp = ns_to_time(t_ns)
             self.step_pub.publish(step)
+            asked.append((self.step_pub, step))
+        self._asked = asked if by_estimate else []
         fix = core.position_fix()
         if fix is not None:
-            msg = PositionFix(x=float(fix[0]), variance=float(fix[1]))
+            if len(fix) == 3:
+                msg = PositionFix(x=float(fix[0]), y=float(fix[1]), variance=float(fix[2]),
+                                  variance_y=float(fix[2]))
+            else:
+                msg = PositionFix(x=float(fix[0]), variance=float(fix[1]))
             msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), cfg.world_frame
             self.fix_pub.publish(msg)
+        if self.three_d:
+            self.publish_pose(t_ns)
         msg = state_to_msg(core.state, t_ns, cfg.world_frame)
         if not by_estimate and latency:
             latency.sent(t_ns, time.monotonic_ns())
@@ -167,6 +209,22 @@ class SimulatorNode(GliderNode):
             expected = (1 if due else 0) if by_estimate else 1
             if not self.barrier.ask(t_ns, expected, time.monotonic_ns()):
                 self.finish_step()
+
+    def publish_pose(self, t_ns):
+        """truth/pose and truth/transform of the 3-D plant."""
+        cfg = self.config
+        (x, y, z), (qw, qx, qy, qz) = (v.tolist() for v in self.core.pose())
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = ns_to_time(t_ns), cfg.world_frame
+        p, q = pose.pose.position, pose.pose.orientation
+        p.x, p.y, p.z, q.w, q.x, q.y, q.z = x, y, z, qw, qx, qy, qz
+        self.pose_pub.publish(pose)
+        tf = TransformStamped()
+        tf.header.stamp, tf.header.frame_id = pose.header.stamp, cfg.world_frame
+        tf.child_frame_id = cfg.body_frame
+        tr, r = tf.transform.translation, tf.transform.rotation
+        tr.x, tr.y, tr.z, r.w, r.x, r.y, r.z = x, y, z, qw, qx, qy, qz
+        self.tf_pub.publish(tf)
 
     def finish_step(self):
         """Integrate one step with the held command, then publish the next or stop."""
@@ -185,13 +243,20 @@ class SimulatorNode(GliderNode):
         duration = self.config.duration
         if duration > 0.0 and core.t_ns >= int(round(duration * NS)):
             self.publish_step(final=True)
+            if self.pacing == 'realtime' and self.latency.pending:
+                # The answers to the last steps are still on their way: the run ends when
+                # they are in (or after lockstep.stall_timeout), not with them lost.
+                self._t_end = time.monotonic()
+                self._drain_until = self._t_end + self.config.stall_timeout
+                return
             self.finish_run()
             return
         if self.pacing == 'lockstep':
             self.publish_step()
 
     def finish_run(self):
-        wall = time.monotonic() - (self._t_start or time.monotonic())
+        end = self._t_end if self._t_end is not None else time.monotonic()
+        wall = end - (self._t_start or end)
         rtf = self.core.t / wall if wall > 0 else math.inf
         self.publish_diagnostics()
         # Exit once every reliable reader has acknowledged every message of every writer
@@ -222,6 +287,11 @@ class SimulatorNode(GliderNode):
 
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_tick(self):
+        if self._drain_until is not None:
+            if not self.latency.pending or time.monotonic() >= self._drain_until:
+                self._drain_until = None
+                self.finish_run()
+            return
         wait = self.config.realtime_wait_for_graph
         if self._latency_from is None and self.graph_ready():
             self._latency_from = self.core.k + LATENCY_WARMUP
@@ -252,9 +322,30 @@ class SimulatorNode(GliderNode):
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{factor:g} x the limits)')
             return
+        limits = self.config.limits
+        bad = limits.frame('command', msg.header.frame_id, limits.body_frame)
+        if bad is None and limits.max_future_ns and t_ns > self.core.t_ns + limits.max_future_ns:
+            bad = Rejection('future stamp', f'command stamped {t_ns / NS:.3f} s, ahead of the '
+                            f'simulation ({self.core.t:.3f} s)')
+        if self.rejections.refuse(bad):
+            return
+        self.watch.heard('control/command', arrival)
+        turn = None
+        if self.three_d:
+            try:
+                turn = msg_to_turn(msg)
+            except BadMessageError as exc:
+                self.rejections.reject('command', str(exc))
+                return
+            if max(abs(turn[0]), abs(turn[1])) > math.pi:
+                self.rejections.reject('command', f'absurd turn settings {list(turn)} (more '
+                                                  'than pi rad)')
+                return
         self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
             self.core.set_command(u)
+            if turn is not None:
+                self.core.set_turn(*turn)
             return
         verdict = self.barrier.answer(t_ns)
         if verdict == EXTRA:
@@ -265,6 +356,8 @@ class SimulatorNode(GliderNode):
         if verdict == IGNORED:
             return          # an answer to an earlier step, or to nothing we asked
         self.core.set_command(u)
+        if turn is not None:
+            self.core.set_turn(*turn)
         if verdict == COMPLETE:
             self.finish_step()
 
@@ -276,7 +369,13 @@ class SimulatorNode(GliderNode):
         status.level = DiagnosticStatus.ERROR if self.barrier.stalled \
             else (DiagnosticStatus.WARN if sat or self.rejections.total else DiagnosticStatus.OK)
         status.message = 'stalled' if status.level == DiagnosticStatus.ERROR else 'running'
-        values = {'t': f'{self.core.t:.3f}', 'stalls': str(self.stalls)}
+        silent = self.watch.silent(time.monotonic_ns()) if self.pacing == 'realtime' else []
+        if silent:
+            status.level = DiagnosticStatus.ERROR
+            status.message = '; '.join(f'no {name} for {s:.1f} s (is the controller running?)'
+                                       for name, s in silent)
+        values = {'t': f'{self.core.t:.3f}', 'stalls': str(self.stalls),
+                  'reasks': str(self.reasks)}
         values.update({f'saturated_steps.{k}': str(v) for k, v in
                        self.core.saturation_counts.items()})
         values.update({f'rejected.{k}': str(v) for k, v in self.rejections.counts.items()})

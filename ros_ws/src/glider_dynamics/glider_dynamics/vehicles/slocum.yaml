@@ -28,12 +28,18 @@ actuators:
   rp3_nominal: 0.05  # [m] offset of the battery below the e1 axis
   u1_max: 20.0       # [N] chosen
   u3_max: 20.0       # [N] chosen
+
+# Operating envelope (glider_ros.validation): the 1000 m Slocum, gliding below 1 m/s.
+envelope:
+  depth_max: 1000.0  # [m]
+  speed_max: 1.0     # [m/s]
 three_d:
   m_f2: 60.0         # [kg] added mass along e2
   J1: 4.0            # [kg m^2] roll inertia, body plus added
   J3: 11.0           # [kg m^2] yaw inertia, body plus added
   K_beta: -20.0      # [N (s/m)^2 / rad] side force (the source prints +20; docs/vehicles.md)
-  K_MR: -60.0        # [N m (s/m)^2 / rad] roll moment from sideslip
+  K_MR: -1.0         # [N m (s/m)^2 / rad] roll moment from sideslip (the source: -60;
+                     # chosen from real Slocum logs' roll per fin angle, docs/vehicles.md)
   K_p: -20.0         # [N m s (s/m)^2 / rad] roll damping
   K_q: -60.0         # [N m s (s/m)^2 / rad] pitch damping
   K_MY: 100.0        # [N m (s/m)^2 / rad] yaw moment from sideslip
