@@ -42,15 +42,14 @@ def stamp(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def read_bag(path):
-    """``{'truth', 'estimate', 'command', 'pitch'}``: each ``(t [s], rows)`` sorted by stamp,
-    the last message of each stamp; missing topics are absent."""
+def bag_messages(path, wanted):
+    """``(info, messages)`` of a bag: its scan, and an iterator of ``(key, decoded message)``
+    in log order over the topics ``wanted`` maps from a suffix (``'truth/state'`` matches
+    ``.../truth/state`` in any namespace; the first such topic) to a key."""
     from glider_bag.reader import BagReader, decoder_for
 
     reader = BagReader(path)
     info = reader.scan()
-    wanted = {'truth/state': 'truth', 'estimate/state': 'estimate',
-              'control/command': 'command', 'sensors/pitch': 'pitch'}
     topics = {}
     for name, topic in info.topics.items():
         for suffix, key in wanted.items():
@@ -58,10 +57,22 @@ def read_bag(path):
                 topics[key] = topic
     decoders = {key: decoder_for(topic) for key, topic in topics.items()}
     by_name = {topic.topic: key for key, topic in topics.items()}
-    series = {key: {} for key in topics}
-    for msg in reader.messages(set(by_name)):
-        key = by_name[msg.topic.topic]
-        decoded = decoders[key](msg.data)
+
+    def messages():
+        for msg in reader.messages(set(by_name)):
+            key = by_name[msg.topic.topic]
+            yield key, decoders[key](msg.data)
+    return info, messages()
+
+
+def read_bag(path):
+    """``{'truth', 'estimate', 'command', 'pitch'}``: each ``(t [s], rows)`` sorted by stamp,
+    the last message of each stamp; missing topics are absent."""
+    wanted = {'truth/state': 'truth', 'estimate/state': 'estimate',
+              'control/command': 'command', 'sensors/pitch': 'pitch'}
+    series = {key: {} for key in wanted.values()}
+    info, messages = bag_messages(path, wanted)
+    for key, decoded in messages:
         if key in ('truth', 'estimate'):
             row = [getattr(decoded, f) for f in STATE_NAMES]
         elif key == 'command':

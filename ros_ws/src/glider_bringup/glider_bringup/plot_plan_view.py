@@ -42,23 +42,13 @@ def _stamp(msg):
 def read_plan_view(path):
     """``{'pose': [(t, n, e)], 'nav': [(t, n, e)], 'fixes': [(t, n, e)], 'current': [(t, n,
     e)]}`` from the bag (each sorted by stamp; missing topics give empty lists)."""
-    from glider_bag.reader import BagReader, decoder_for
+    from glider_bringup.plot_bag import bag_messages
 
-    reader = BagReader(path)
-    info = reader.scan()
     wanted = {'truth/pose': 'pose', 'estimate/navigation': 'nav',
               'sensors/position_fix': 'fixes', 'estimate/current': 'current'}
-    topics = {}
-    for name, topic in info.topics.items():
-        for suffix, key in wanted.items():
-            if name.endswith('/' + suffix) and key not in topics:
-                topics[key] = topic
-    decoders = {key: decoder_for(topic) for key, topic in topics.items()}
-    by_name = {topic.topic: key for key, topic in topics.items()}
     out = {key: [] for key in wanted.values()}
-    for msg in reader.messages(set(by_name)):
-        key = by_name[msg.topic.topic]
-        m = decoders[key](msg.data)
+    info, messages = bag_messages(path, wanted)
+    for key, m in messages:
         if key == 'pose':
             row = (m.pose.position.x, m.pose.position.y)
         elif key == 'nav':

@@ -290,23 +290,29 @@ class GliderModel:
         h = duration / n if n else 0.0
         return np.array(self._rk4(s.tolist(), float(u[0]), float(u[1]), float(u[2]), h, n))
 
+    def _rk4_stepwise(self, s, u1, u3, u4, h, n=1, hits=None):
+        """``n`` RK4 steps of :meth:`_rk4_reference` one by one (with ``hits``: the pump cut
+        at the tank's ends and the hard stops at every step): the path of a model whose
+        right-hand side the fused kernel does not cover (an environment, a surface)."""
+        lim = self.vehicle.actuators
+        for _ in range(n):
+            v4 = u4
+            if hits is not None:
+                mb = s[IX['mb']]
+                if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
+                    v4 = 0.0
+                    hits.extend(() if 'mb' in hits else ('mb',))
+            s = self._rk4_reference(s, u1, u3, v4, h)
+            if hits is not None:
+                s, stops = apply_limits_list(self.vehicle, s)
+                hits.extend(name for name in stops if name not in hits)
+        return s
+
     def _rk4(self, s, u1, u3, u4, h, n=1, hits=None):
         """``n`` RK4 steps of ``h`` from the state list ``s``; returns a list (with ``hits``,
         the plant's limits at every step: see :func:`rk4_kernel`)."""
         if self.environment is not None:
-            lim = self.vehicle.actuators
-            for _ in range(n):
-                v4 = u4
-                if hits is not None:
-                    mb = s[IX['mb']]
-                    if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
-                        v4 = 0.0
-                        hits.extend(() if 'mb' in hits else ('mb',))
-                s = self._rk4_reference(s, u1, u3, v4, h)
-                if hits is not None:
-                    s, stops = apply_limits_list(self.vehicle, s)
-                    hits.extend(name for name in stops if name not in hits)
-            return s
+            return self._rk4_stepwise(s, u1, u3, u4, h, n, hits)
         cache = self._kernel_cache
         if cache is None or cache[0] is not self.vehicle or cache[1] != self.current:
             cache = self._kernel_cache = (self.vehicle, self.current,

@@ -35,7 +35,7 @@ from typing import Callable, Optional, Tuple
 
 import numpy as np
 
-from .model import IX, GliderModel, apply_limits_list, as_input, as_state
+from .model import IX, GliderModel, as_input, as_state
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,21 +182,9 @@ class SurfaceGliderModel(GliderModel):
         return super().integrate(s, u, duration, max(dt, self.min_step))
 
     def _rk4(self, s, u1, u3, u4, h, n=1, hits=None):
-        """``n`` RK4 steps of :meth:`_rhs` (with ``hits``: the pump cut at the tank's ends
-        and the hard stops at every step, as :meth:`GliderModel._rk4` does)."""
-        lim = self.vehicle.actuators
-        for _ in range(n):
-            v4 = u4
-            if hits is not None:
-                mb = s[IX['mb']]
-                if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
-                    v4 = 0.0
-                    hits.extend(() if 'mb' in hits else ('mb',))
-            s = self._rk4_reference(s, u1, u3, v4, h)
-            if hits is not None:
-                s, stops = apply_limits_list(self.vehicle, s)
-                hits.extend(name for name in stops if name not in hits)
-        return s
+        """``n`` RK4 steps of :meth:`_rhs`, one by one (the fused kernel of the planar model
+        does not know the surface)."""
+        return self._rk4_stepwise(s, u1, u3, u4, h, n, hits)
 
     def jacobian(self, s, u):
         """The planar Jacobian at the displaced mass of depth z, with the derivative of the
