@@ -163,9 +163,16 @@ def test_sawtooth_completes_within_limits(sawtooth):
     cmd = cmd[answered]
     assert np.all(np.abs(cmd[:, 0]) <= lim.u1_max) and np.all(np.abs(cmd[:, 1]) <= lim.u3_max)
     assert np.all(np.abs(cmd[:, 2]) <= lim.u4_max)
+    # No travel stop hit while the mission flies. After "mission complete" the glider floats
+    # at the surface, most buoyant: the pump runs to the tank's end by design (and the graph
+    # flies on until the launch has stopped it, a wall-clock dependent time).
+    done = re.search(r'mission complete: 3 yos at [\d.]+ m, t = ([\d.]+) s', logs['mission'])
+    assert done, logs['mission'][-2000:]
+    flying = t <= float(done.group(1))
     for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
                          ('mb', lim.mb_min, lim.mb_max)):
-        assert lo < truth[:, IX[name]].min() and truth[:, IX[name]].max() < hi   # no stop hit
+        values = truth[flying, IX[name]]
+        assert lo < values.min() and values.max() < hi                  # no stop hit
     assert logs['controller'].count('transition to the') == 5
 
 

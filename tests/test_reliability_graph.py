@@ -292,7 +292,7 @@ def test_in_realtime_pacing_a_dead_peer_is_reported_on_diagnostics(launch, ros_n
             assert status.level == DiagnosticStatus.ERROR
             assert f'(is the {victim} running?)' in status.message
             silence = float(re.search(re.escape(text) + r' ([\d.]+) s', status.message)[1])
-            assert silence > PEER_TIMEOUT                              # never before
+            assert silence >= PEER_TIMEOUT      # never before (the message rounds to 0.1 s)
             print(f'{reporter} reported the dead {victim} {arrival - killed:.2f} s after the '
                   f'kill (silent for {silence:.1f} s; stated bound '
                   f'{PEER_TIMEOUT + DIAGNOSTICS_PERIOD:g} s): {status.message}')
