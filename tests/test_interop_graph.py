@@ -40,14 +40,25 @@ def driver_run(tmp_path_factory, request):
                signal_handler_options=SignalHandlerOptions.NO)
     user = rclpy.create_node('odometry_user', context=context)
     odometry = []
-    user.create_subscription(Odometry, '/glider/estimate/odometry', odometry.append,
-                             QoSProfile(depth=1000))             # the default QoS, deep
+    sub = user.create_subscription(Odometry, '/glider/estimate/odometry', odometry.append,
+                                   QoSProfile(depth=1000))       # the default QoS, deep
     spin = ros_testing.BackgroundSpin(user)
     nodes = demo.graph(out, DURATION, 'estimate', bag=False)
     simulator = nodes[0]
-    # The start also waits for a reader of the odometry (ours).
+    # The start also waits for our reader of the odometry to be matched with the observer's
+    # writer (graph discovery comes before the match, and an idle machine flies the whole
+    # run before a late match): once it is, we announce it on test/odometry_ready, a topic
+    # we publish and read ourselves, as the recorder announces recorder/ready.
     simulator.overrides['lockstep.ready_topics'] = '[estimate/state, truth/state, ' \
-        'estimate/odometry]'
+        'estimate/odometry, test/odometry_ready]'
+    from std_msgs.msg import Empty
+
+    def announce():
+        if sub.get_publisher_count() >= 1 and not ready:
+            ready.append(user.create_publisher(Empty, '/glider/test/odometry_ready', 1))
+            user.create_subscription(Empty, '/glider/test/odometry_ready', lambda m: None, 1)
+    ready = []
+    user.create_timer(0.05, announce)
     observer = next(n for n in nodes if n.name == 'observer')
     observer.overrides.update({'inputs.attitude': 'imu', 'inputs.depth': 'pressure'})
     driver = launcher.CommandSpec([sys.executable,
