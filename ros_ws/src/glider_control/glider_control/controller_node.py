@@ -40,7 +40,8 @@ from glider_ros.conversions import (
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
-from glider_ros.watch import ERROR, OK, WARN, Health, PeerWatch, watch_health
+from glider_ros.watch import (
+    ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
 NODE_NAME = 'controller'
 NS = 1_000_000_000
@@ -209,10 +210,7 @@ class ControllerNode(GliderNode):
         if self.safety.holding:
             health.raise_to(ERROR, f'holding the safe command: {self.safety.holding}')
         watch_health(health, self.watch, time.monotonic_ns(), {'state': 'observer'})
-        if self.rejections.total:
-            health.raise_to(WARN, f'{self.rejections.total} inputs rejected')
-        health.values.update({f'rejected.{k}': v for k, v in self.rejections.counts.items()})
-        health.values.update({f'ignored.{k}': v for k, v in self.rejections.ignored.items()})
+        rejections_health(health, self.rejections)
         self.diag_pub.publish(diagnostics_to_msg(
             f'{self.get_fully_qualified_name()}: control', 'glider_control', health.level,
             health.message if health.level > OK else 'running', health.values, self._now()))

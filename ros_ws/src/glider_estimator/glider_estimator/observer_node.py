@@ -57,7 +57,8 @@ from glider_ros.node_tools import GliderNode, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
-from glider_ros.watch import ERROR, OK, WARN, Health, PeerWatch, watch_health
+from glider_ros.watch import (
+    ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
 NODE_NAME = 'observer'
 NS = 1_000_000_000
@@ -308,10 +309,7 @@ class ObserverNode(GliderNode):
             health.raise_to(ERROR, f'estimate reset: {self.health.last_problem}')
         watch_health(health, self.watch, time.monotonic_ns(),
                      {'sensors': 'simulator', 'control/command': 'controller'})
-        if self.rejections.total:
-            health.raise_to(WARN, f'{self.rejections.total} inputs rejected')
-        health.values.update({f'rejected.{k}': v for k, v in self.rejections.counts.items()})
-        health.values.update({f'ignored.{k}': v for k, v in self.rejections.ignored.items()})
+        rejections_health(health, self.rejections)
         self.diag_pub.publish(diagnostics_to_msg(
             f'{self.get_fully_qualified_name()}: estimate', 'glider_estimator', health.level,
             health.message if health.level > OK else 'running', health.values, self._now()))

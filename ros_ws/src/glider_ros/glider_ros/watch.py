@@ -72,3 +72,14 @@ def watch_health(health: Health, watch: PeerWatch, now_ns: int,
                         + (f' (is the {who} running?)' if who else ''))
         health.values[f'silent.{name}'] = f'{seconds:.1f}'
     return health
+
+
+def rejections_health(health: Health, rejections) -> Health:
+    """Add a node's input rejections (:class:`glider_ros.node_tools.Rejections`) to
+    ``health``: WARN with any, and their counts by kind (``rejected.<kind>``,
+    ``ignored.<kind>``) as values."""
+    if rejections.total:
+        health.raise_to(WARN, f'{rejections.total} inputs rejected')
+    health.values.update({f'rejected.{k}': v for k, v in rejections.counts.items()})
+    health.values.update({f'ignored.{k}': v for k, v in rejections.ignored.items()})
+    return health
