@@ -291,9 +291,13 @@ class MassServo:
         return self.omega ** 2, 2.0 * self.zeta * self.omega
 
     def packed(self):
-        """The tuple the RK4 kernel takes."""
-        kp, kd = self.gains()
-        return (tuple(self.target), kp, kd, tuple(bool(a) for a in self.axes))
+        """The tuple the RK4 kernel takes (built once: the servo is immutable)."""
+        pack = self.__dict__.get('_packed')
+        if pack is None:
+            kp, kd = self.gains()
+            pack = (tuple(self.target), kp, kd, tuple(bool(a) for a in self.axes))
+            object.__setattr__(self, '_packed', pack)
+        return pack
 
 
 def _skew(x):
@@ -585,214 +589,92 @@ class _Kernel:
         self.rk4 = rk4
 
 
+#: Entries ``(i, j)`` of the mass matrix's block ``C`` (``v_i`` with ``Omega_j``) that couple
+#: the longitudinal motion ``(v1, v3, Omega2)`` with the lateral one ``(v2, Omega1, Omega3)``.
+_CROSS_C = ((0, 0), (0, 2), (1, 1), (2, 0), (2, 2))
+#: The entries of the row-major 6 x 6 ``K^-1`` (order v1 v2 v3 Omega1 Omega2 Omega3) inside
+#: those two blocks: when ``C`` has no cross entry, every other entry is exactly zero.
+_BLOCK_KINV = (0, 2, 4, 7, 9, 11, 12, 14, 16, 19, 21, 23, 24, 26, 28, 31, 33, 35)
+
+
 def _make_kernel(model):
-    """Build the plain-float right-hand side and RK4 of one model (closures over constants)."""
+    """Build the plain-float right-hand side and RK4 of one model (closures over constants).
+
+    What makes it fast, each kept to the old kernel's bits (tests/model3d_reference.py is that
+    kernel, tests/test_dynamics_model3d_kernel.py compares them): everything that depends
+    on the ballast alone (masses, weight, ``K^-1``, the servo's mass terms) is computed once
+    per ballast value, not per call; terms that are exactly zero are not computed (the
+    inputs the servo replaces, a zero current, an absent rudder or hull offset); and a
+    general mass matrix that is block diagonal in the longitudinal and lateral motions (a
+    vehicle symmetric about its e1-e3 plane, such as Seawing) is inverted and applied by
+    blocks: 18 of the 36 entries of ``K^-1`` are zero. Dropping a product with an exact
+    zero from a sum, in the same order, leaves the sum's bits unchanged (up to the sign of a
+    zero result).
+    """
     p, td = model.vehicle, model.three_d
     sqrt, atan2 = math.sqrt, math.atan2
     m_h, m_bar, g = p.m_h, p.m_bar, p.g
     mf1, mf2, mf3 = p.m_f1, td.m_f2, p.m_f3
     J1, J2, J3 = td.J1, p.J2, td.J3
     K_D0, K_D, K_L0, K_L, K_M0, K_M = p.K_D0, p.K_D, p.K_L0, p.K_L, p.K_M0, p.K_M
+    nK_D0 = -K_D0
     K_b, K_MR, K_p, K_q, K_MY, K_r = td.K_beta, td.K_MR, td.K_p, td.K_q, td.K_MY, td.K_r
     rud = td.rudder
     K_SFd, K_MYd = (rud.K_SF_delta, rud.K_MY_delta) if rud is not None else (0.0, 0.0)
+    rudder = K_SFd != 0.0 or K_MYd != 0.0
     exact = model.form == 'exact'
     hydro = model.hydrodynamics
     law = model.displaced_mass
     m_const = p.m
     cur = model.current
     cur_fn = cur if callable(cur) else None
-    c1, c2, c3 = (0.0, 0.0, 0.0) if cur_fn is not None else cur
+    cc = (0.0, 0.0, 0.0) if cur_fn is not None else tuple(cur)
+    still = cur_fn is None and not any(cc)                # no current: nothing to add
     hx, hy, hz = (m_h * c for c in td.hull_cg)           # first moment of the hull mass
+    offset = any(td.hull_cg)
     general = td.has_hull_offset
     C = (np.array(td.D_f, dtype=float).T - p.m_h * _skew(td.hull_cg)).tolist()
     (C00, C01, C02), (C10, C11, C12), (C20, C21, C22) = C
+    split = general and all(C[i][j] == 0.0 for i, j in _CROSS_C)
     inv_mbar = 1.0 / m_bar
     iJ1, iJ2, iJ3 = 1.0 / J1, 1.0 / J2, 1.0 / J3
+    niJ1, niJ2, niJ3 = -iJ1, -iJ2, -iJ3
 
-    def core(z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb,
-             u1, u2, u3, dl, servo):
-        # Derivatives of every state but m_b (whose rate is u4); the last three are u_bar.
-        # moving-mass velocity relative to the body, (14)
-        rd1 = p1 * inv_mbar - v1 - (w2 * r3 - w3 * r2)
-        rd2 = p2 * inv_mbar - v2 - (w3 * r1 - w1 * r3)
-        rd3 = p3 * inv_mbar - v3 - (w1 * r2 - w2 * r1)
-        if servo is not None:                    # the servo's axes: u_bar found below
-            (t1, t2, t3), kp, kd, (a1, a2, a3) = servo
-            if a1:
-                u1 = 0.0
-            if a2:
-                u2 = 0.0
-            if a3:
-                u3 = 0.0
-        # attitude
-        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
-        ni = 1.0 / (q00 + q11 + q22 + q33)
-        n2 = 2.0 * ni
-        q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
-        q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
-        R00 = (q00 + q11 - q22 - q33) * ni
-        R01 = (q12 - q03) * n2
-        R02 = (q13 + q02) * n2
-        R10 = (q12 + q03) * n2
-        R11 = (q00 - q11 + q22 - q33) * ni
-        R12 = (q23 - q01) * n2
-        z1 = (q13 - q02) * n2                            # zeta = R^T k, the third row
-        z2 = (q23 + q01) * n2
-        z3 = (q00 - q11 - q22 + q33) * ni
-        if cur_fn is not None:
-            c1, c2, c3 = cur_fn(z)
-        else:
-            c1, c2, c3 = cc
-        xd = R00 * v1 + R01 * v2 + R02 * v3 + c1
-        yd = R10 * v1 + R11 * v2 + R12 * v3 + c2
-        zd = z1 * v1 + z2 * v2 + z3 * v3 + c3
-        q0d = 0.5 * (-q1 * w1 - q2 * w2 - q3 * w3)
-        q1d = 0.5 * (q0 * w1 + q2 * w3 - q3 * w2)
-        q2d = 0.5 * (q0 * w2 + q3 * w1 - q1 * w3)
-        q3d = 0.5 * (q0 * w3 + q1 * w2 - q2 * w1)
-        # water forces and moments in the current frame, rotated to the body
-        vxz2 = v1 * v1 + v3 * v3
-        V2 = vxz2 + v2 * v2
-        if vxz2 > 0.0 and hydro:
-            vxz = sqrt(vxz2)
-            V = sqrt(V2)
-            alpha = atan2(v3, v1)
-            beta = atan2(v2, vxz)
-            ca, sa = v1 / vxz, v3 / vxz
-            cb, sb = vxz / V, v2 / V
-            D = (K_D0 + K_D * alpha * alpha) * V2
-            SF = (K_b * beta + K_SFd * dl) * V2
-            L = (K_L0 + K_L * alpha) * V2
-            T1 = (K_MR * beta + K_p * w1) * V2
-            T2 = (K_M0 + K_M * alpha + K_q * w2) * V2
-            T3 = (K_MY * beta + K_r * w3 + K_MYd * dl) * V2
-            cacb, casb, sacb, sasb = ca * cb, ca * sb, sa * cb, sa * sb
-            Fh1 = -D * cacb - SF * casb + L * sa
-            Fh2 = -D * sb + SF * cb
-            Fh3 = -D * sacb - SF * sasb - L * ca
-            Th1 = T1 * cacb - T2 * casb - T3 * sa
-            Th2 = T1 * sb + T2 * cb
-            Th3 = T1 * sacb - T2 * sasb + T3 * ca
-        else:
-            Fh1 = Fh2 = Fh3 = Th1 = Th2 = Th3 = 0.0
+    # What depends on the ballast alone, for the last value seen (it changes only with the
+    # pump); K^-1 flat (kinv) or, by blocks, its 18 nonzero entries.
+    bm = None
+    m1 = m2 = m3 = m0g = d1 = d2 = d3 = 0.0
+    kinv = None
+    k00 = k02 = k04 = k11 = k13 = k15 = k20 = k22 = k24 = 0.0
+    k31 = k33 = k35 = k40 = k42 = k44 = k51 = k53 = k55 = 0.0
+    nk04 = nk15 = nk24 = nk44 = nk55 = 0.0
+
+    def ballast(mb):
+        nonlocal bm, m1, m2, m3, m0g, d1, d2, d3, kinv, split
+        nonlocal k00, k02, k04, k11, k13, k15, k20, k22, k24
+        nonlocal k31, k33, k35, k40, k42, k44, k51, k53, k55, nk04, nk15, nk24, nk44, nk55
         ms = m_h + mb
         m1, m2, m3 = ms + mf1, ms + mf2, ms + mf3
-        m0 = ms + m_bar - (m_const if law is None else law(z))
-        # momenta of the vehicle-fluid system: P = M v + C Omega + P_p, Pi = C' v + J Omega
-        # + r_p x P_p
+        if law is None:
+            m0g = (ms + m_bar - m_const) * g
+        d1, d2, d3 = inv_mbar + 1.0 / m1, inv_mbar + 1.0 / m2, inv_mbar + 1.0 / m3
         if general:
-            Pv1 = m1 * v1 + C00 * w1 + C01 * w2 + C02 * w3
-            Pv2 = m2 * v2 + C10 * w1 + C11 * w2 + C12 * w3
-            Pv3 = m3 * v3 + C20 * w1 + C21 * w2 + C22 * w3
-            Pi1 = C00 * v1 + C10 * v2 + C20 * v3 + J1 * w1 + (r2 * p3 - r3 * p2)
-            Pi2 = C01 * v1 + C11 * v2 + C21 * v3 + J2 * w2 + (r3 * p1 - r1 * p3)
-            Pi3 = C02 * v1 + C12 * v2 + C22 * v3 + J3 * w3 + (r1 * p2 - r2 * p1)
-        else:
-            Pv1, Pv2, Pv3 = m1 * v1, m2 * v2, m3 * v3
-            Pi1 = J1 * w1 + (r2 * p3 - r3 * p2)
-            Pi2 = J2 * w2 + (r3 * p1 - r1 * p3)
-            Pi3 = J3 * w3 + (r1 * p2 - r2 * p1)
-        P1, P2, P3 = Pv1 + p1, Pv2 + p2, Pv3 + p3
-        m0g = m0 * g
-        F1 = (P2 * w3 - P3 * w2) + m0g * z1 + Fh1 - u1
-        F2 = (P3 * w1 - P1 * w3) + m0g * z2 + Fh2 - u2
-        F3 = (P1 * w2 - P2 * w1) + m0g * z3 + Fh3 - u3
-        gc1 = g * (m_bar * r1 + hx)
-        gc2 = g * (m_bar * r2 + hy)
-        gc3 = g * (m_bar * r3 + hz)
-        if exact:
-            Q1, Q2, Q3 = P1, P2, P3
-        else:
-            Q1, Q2, Q3 = Pv1, Pv2, Pv3
-        T1b = ((Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + (gc2 * z3 - gc3 * z2) + Th1
-               - (r2 * u3 - r3 * u2))
-        T2b = ((Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + (gc3 * z1 - gc1 * z3) + Th2
-               - (r3 * u1 - r1 * u3))
-        T3b = ((Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + (gc1 * z2 - gc2 * z1) + Th3
-               - (r1 * u2 - r2 * u1))
-        if exact:
-            T1b -= rd2 * p3 - rd3 * p2
-            T2b -= rd3 * p1 - rd1 * p3
-            T3b -= rd1 * p2 - rd2 * p1
-        if general:
-            v1d, v2d, v3d, w1d, w2d, w3d = solve(F1, F2, F3, T1b, T2b, T3b, m1, m2, m3)
-        else:
-            v1d, v2d, v3d = F1 / m1, F2 / m2, F3 / m3
-            w1d, w2d, w3d = T1b / J1, T2b / J2, T3b / J3
-        if servo is not None:
-            # Relative acceleration of the mass without the servo's force, and its response
-            # to that force: d2r_p/dt2 = e + A_c u_S, A_c = I/m_bar + Y K^-1 Y',
-            # Y (a, b) = a - r_p x b.
-            e1 = u1 * inv_mbar - v1d - (w2d * r3 - w3d * r2) - (w2 * rd3 - w3 * rd2)
-            e2 = u2 * inv_mbar - v2d - (w3d * r1 - w1d * r3) - (w3 * rd1 - w1 * rd3)
-            e3 = u3 * inv_mbar - v3d - (w1d * r2 - w2d * r1) - (w1 * rd2 - w2 * rd1)
-            g1 = -kp * (r1 - t1) - kd * rd1 - e1
-            g2 = -kp * (r2 - t2) - kd * rd2 - e2
-            g3 = -kp * (r3 - t3) - kd * rd3 - e3
-            if general:
-                (A00, A01, A02), (_, A11, A12), (_, _, A22) = response(r1, r2, r3, m1, m2, m3)
-                A00, A11, A22 = A00 + inv_mbar, A11 + inv_mbar, A22 + inv_mbar
-            else:
-                # A_c = I/m_bar + M^-1 + hat(r) J^-1 hat(r)': symmetric
-                r11, r22, r33 = r1 * r1, r2 * r2, r3 * r3
-                A00 = inv_mbar + 1.0 / m1 + iJ2 * r33 + iJ3 * r22
-                A11 = inv_mbar + 1.0 / m2 + iJ1 * r33 + iJ3 * r11
-                A22 = inv_mbar + 1.0 / m3 + iJ1 * r22 + iJ2 * r11
-                A01, A02, A12 = -iJ3 * r1 * r2, -iJ2 * r1 * r3, -iJ1 * r2 * r3
-            if a1 and a2 and a3:
-                i00 = A11 * A22 - A12 * A12
-                i01 = A02 * A12 - A01 * A22
-                i02 = A01 * A12 - A02 * A11
-                i11 = A00 * A22 - A02 * A02
-                i12 = A01 * A02 - A00 * A12
-                i22 = A00 * A11 - A01 * A01
-                di = 1.0 / (A00 * i00 + A01 * i01 + A02 * i02)
-                s1 = (i00 * g1 + i01 * g2 + i02 * g3) * di
-                s2 = (i01 * g1 + i11 * g2 + i12 * g3) * di
-                s3 = (i02 * g1 + i12 * g2 + i22 * g3) * di
-            else:
-                s1, s2, s3 = _solve_axes([[A00, A01, A02], [A01, A11, A12], [A02, A12, A22]],
-                                         (g1, g2, g3), (a1, a2, a3))
-            u1, u2, u3 = u1 + s1, u2 + s2, u3 + s3
-            if general:
-                d1, d2, d3, d4, d5, d6 = solve(s1, s2, s3, r2 * s3 - r3 * s2, r3 * s1 - r1 * s3,
-                                               r1 * s2 - r2 * s1, m1, m2, m3)
-                v1d -= d1
-                v2d -= d2
-                v3d -= d3
-                w1d -= d4
-                w2d -= d5
-                w3d -= d6
-            else:
-                v1d -= s1 / m1
-                v2d -= s2 / m2
-                v3d -= s3 / m3
-                w1d -= (r2 * s3 - r3 * s2) * iJ1
-                w2d -= (r3 * s1 - r1 * s3) * iJ2
-                w3d -= (r1 * s2 - r2 * s1) * iJ3
-        return (xd, yd, zd, q0d, q1d, q2d, q3d, w1d, w2d, w3d, v1d, v2d, v3d,
-                rd1, rd2, rd3, u1, u2, u3)
+            # K^-1 for K = [[M, C], [C', J]] (M changes only with m_b)
+            K = np.block([[np.diag([m1, m2, m3]), np.array(C)],
+                          [np.array(C).T, np.diag([J1, J2, J3])]])
+            kinv = tuple(float(x) for x in np.linalg.inv(K).ravel())
+            if split and any(kinv[i] for i in range(36) if i not in _BLOCK_KINV):
+                split = False                    # not exactly block diagonal: all 36
+            if split:
+                (k00, k02, k04, k11, k13, k15, k20, k22, k24,
+                 k31, k33, k35, k40, k42, k44, k51, k53, k55) = (kinv[i] for i in _BLOCK_KINV)
+                nk04, nk15, nk24, nk44, nk55 = -k04, -k15, -k24, -k44, -k55
+        bm = mb
 
-    cc = (c1, c2, c3)
-
-    cache = [None, None]
-
-    def inverse(m1, m2, m3):
-        # K^-1 for K = [[M, C], [C', J]], from the Schur complement S = J - C' M^-1 C; kept
-        # for the last ballast (M changes only with m_b).
-        if cache[0] == m1:
-            return cache[1]
-        Kinv = np.linalg.inv(np.block([[np.diag([m1, m2, m3]), np.array(C)],
-                                       [np.array(C).T, np.diag([J1, J2, J3])]]))
-        flat = tuple(float(x) for x in Kinv.ravel())
-        cache[0], cache[1] = m1, flat
-        return flat
-
-    def solve(F1, F2, F3, T1, T2, T3, m1, m2, m3):
+    def solve(F1, F2, F3, T1, T2, T3):
         (k00, k01, k02, k03, k04, k05, k10, k11, k12, k13, k14, k15,
          k20, k21, k22, k23, k24, k25, k30, k31, k32, k33, k34, k35,
-         k40, k41, k42, k43, k44, k45, k50, k51, k52, k53, k54, k55) = inverse(m1, m2, m3)
+         k40, k41, k42, k43, k44, k45, k50, k51, k52, k53, k54, k55) = kinv
         return (k00 * F1 + k01 * F2 + k02 * F3 + k03 * T1 + k04 * T2 + k05 * T3,
                 k10 * F1 + k11 * F2 + k12 * F3 + k13 * T1 + k14 * T2 + k15 * T3,
                 k20 * F1 + k21 * F2 + k22 * F3 + k23 * T1 + k24 * T2 + k25 * T3,
@@ -800,12 +682,12 @@ def _make_kernel(model):
                 k40 * F1 + k41 * F2 + k42 * F3 + k43 * T1 + k44 * T2 + k45 * T3,
                 k50 * F1 + k51 * F2 + k52 * F3 + k53 * T1 + k54 * T2 + k55 * T3)
 
-    def response(r1, r2, r3, m1, m2, m3):
+    def response(r1, r2, r3):
         # A_c - I/m_bar = Y K^-1 Y' with Y = [I, -hat(r_p)]: for K^-1 = [[A, B], [B', C]]
         # that is A + G + G' - hat(r) C hat(r), G = B hat(r).
         (a00, a01, a02, b00, b01, b02, _, a11, a12, b10, b11, b12,
          _, _, a22, b20, b21, b22, _, _, _, c00, c01, c02,
-         _, _, _, _, c11, c12, _, _, _, _, _, c22) = inverse(m1, m2, m3)
+         _, _, _, _, c11, c12, _, _, _, _, _, c22) = kinv
         g00, g01, g02 = b01 * r3 - b02 * r2, b02 * r1 - b00 * r3, b00 * r2 - b01 * r1
         g10, g11, g12 = b11 * r3 - b12 * r2, b12 * r1 - b10 * r3, b10 * r2 - b11 * r1
         g20, g21, g22 = b21 * r3 - b22 * r2, b22 * r1 - b20 * r3, b20 * r2 - b21 * r1
@@ -818,41 +700,271 @@ def _make_kernel(model):
         y01 = a01 + g01 + g10 - h01
         y02 = a02 + g02 + g20 - h02
         y12 = a12 + g12 + g21 - h12
-        return ((a00 + 2.0 * g00 - h00, y01, y02), (y01, a11 + 2.0 * g11 - h11, y12),
-                (y02, y12, a22 + 2.0 * g22 - h22))
+        return (a00 + 2.0 * g00 - h00, y01, y02, a11 + 2.0 * g11 - h11, y12,
+                a22 + 2.0 * g22 - h22)
+
+    def core(z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb,
+             u1, u2, u3, sfd, myd, servo):
+        # Derivatives of every state but m_b (whose rate is u4); the last three are u_bar.
+        # sfd, myd: the rudder's side-force and yaw-moment coefficients K_SFd delta, K_MYd
+        # delta (constant over a call of rk4).
+        if mb != bm:
+            ballast(mb)
+        # moving-mass velocity relative to the body, (14)
+        rd1 = p1 * inv_mbar - v1 - (w2 * r3 - w3 * r2)
+        rd2 = p2 * inv_mbar - v2 - (w3 * r1 - w1 * r3)
+        rd3 = p3 * inv_mbar - v3 - (w1 * r2 - w2 * r1)
+        if servo is not None:                    # the servo's axes: u_bar found below
+            (t1, t2, t3), kp, kd, (a1, a2, a3) = servo
+            if a1:
+                u1 = 0.0
+            if a2:
+                u2 = 0.0
+            if a3:
+                u3 = 0.0
+        forced = u1 != 0.0 or u2 != 0.0 or u3 != 0.0     # else u_bar's terms are all zero
+        # attitude
+        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+        ni = 1.0 / (q00 + q11 + q22 + q33)
+        n2 = 2.0 * ni
+        q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+        q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+        z1 = (q13 - q02) * n2                            # zeta = R^T k, the third row
+        z2 = (q23 + q01) * n2
+        z3 = (q00 - q11 - q22 + q33) * ni
+        # b' = R v (+ c): the first two rows of R written out
+        xd = (q00 + q11 - q22 - q33) * ni * v1 + (q12 - q03) * n2 * v2 + (q13 + q02) * n2 * v3
+        yd = (q12 + q03) * n2 * v1 + (q00 - q11 + q22 - q33) * ni * v2 + (q23 - q01) * n2 * v3
+        zd = z1 * v1 + z2 * v2 + z3 * v3
+        if not still:
+            c1, c2, c3 = cc if cur_fn is None else cur_fn(z)
+            xd += c1
+            yd += c2
+            zd += c3
+        q0d = -0.5 * (q1 * w1 + q2 * w2 + q3 * w3)      # = 0.5 (-q1 w1 - q2 w2 - q3 w3)
+        q1d = 0.5 * (q0 * w1 + q2 * w3 - q3 * w2)
+        q2d = 0.5 * (q0 * w2 + q3 * w1 - q1 * w3)
+        q3d = 0.5 * (q0 * w3 + q1 * w2 - q2 * w1)
+        # water forces and moments in the current frame, rotated to the body
+        vxz2 = v1 * v1 + v3 * v3
+        if vxz2 > 0.0 and hydro:
+            V2 = vxz2 + v2 * v2
+            vxz = sqrt(vxz2)
+            V = sqrt(V2)
+            alpha = atan2(v3, v1)
+            beta = atan2(v2, vxz)
+            ca, sa = v1 / vxz, v3 / vxz
+            cb, sb = vxz / V, v2 / V
+            nD = (nK_D0 - K_D * alpha * alpha) * V2      # minus the drag
+            L = (K_L0 + K_L * alpha) * V2
+            T1 = (K_MR * beta + K_p * w1) * V2
+            T2 = (K_M0 + K_M * alpha + K_q * w2) * V2
+            if rudder:
+                SF = (K_b * beta + sfd) * V2
+                T3 = (K_MY * beta + K_r * w3 + myd) * V2
+            else:
+                SF = K_b * beta * V2
+                T3 = (K_MY * beta + K_r * w3) * V2
+            cacb, casb, sacb, sasb = ca * cb, ca * sb, sa * cb, sa * sb
+            Fh1 = nD * cacb - SF * casb + L * sa
+            Fh2 = nD * sb + SF * cb
+            Fh3 = nD * sacb - SF * sasb - L * ca
+            Th1 = T1 * cacb - T2 * casb - T3 * sa
+            Th2 = T1 * sb + T2 * cb
+            Th3 = T1 * sacb - T2 * sasb + T3 * ca
+        else:
+            Fh1 = Fh2 = Fh3 = Th1 = Th2 = Th3 = 0.0
+        if law is None:
+            w0 = m0g
+        else:
+            w0 = (m_h + mb + m_bar - law(z)) * g
+        # momenta of the vehicle-fluid system: P = M v + C Omega + P_p, Pi = C' v + J Omega
+        # + r_p x P_p
+        if split:
+            Pv1 = m1 * v1 + C01 * w2
+            Pv2 = m2 * v2 + C10 * w1 + C12 * w3
+            Pv3 = m3 * v3 + C21 * w2
+            Pi1 = C10 * v2 + J1 * w1 + (r2 * p3 - r3 * p2)
+            Pi2 = C01 * v1 + C21 * v3 + J2 * w2 + (r3 * p1 - r1 * p3)
+            Pi3 = C12 * v2 + J3 * w3 + (r1 * p2 - r2 * p1)
+        elif general:
+            Pv1 = m1 * v1 + C00 * w1 + C01 * w2 + C02 * w3
+            Pv2 = m2 * v2 + C10 * w1 + C11 * w2 + C12 * w3
+            Pv3 = m3 * v3 + C20 * w1 + C21 * w2 + C22 * w3
+            Pi1 = C00 * v1 + C10 * v2 + C20 * v3 + J1 * w1 + (r2 * p3 - r3 * p2)
+            Pi2 = C01 * v1 + C11 * v2 + C21 * v3 + J2 * w2 + (r3 * p1 - r1 * p3)
+            Pi3 = C02 * v1 + C12 * v2 + C22 * v3 + J3 * w3 + (r1 * p2 - r2 * p1)
+        else:
+            Pv1, Pv2, Pv3 = m1 * v1, m2 * v2, m3 * v3
+            Pi1 = J1 * w1 + (r2 * p3 - r3 * p2)
+            Pi2 = J2 * w2 + (r3 * p1 - r1 * p3)
+            Pi3 = J3 * w3 + (r1 * p2 - r2 * p1)
+        P1, P2, P3 = Pv1 + p1, Pv2 + p2, Pv3 + p3
+        F1 = (P2 * w3 - P3 * w2) + w0 * z1 + Fh1
+        F2 = (P3 * w1 - P1 * w3) + w0 * z2 + Fh2
+        F3 = (P1 * w2 - P2 * w1) + w0 * z3 + Fh3
+        if offset:
+            gc1 = g * (m_bar * r1 + hx)
+            gc2 = g * (m_bar * r2 + hy)
+            gc3 = g * (m_bar * r3 + hz)
+        else:
+            gc1, gc2, gc3 = g * (m_bar * r1), g * (m_bar * r2), g * (m_bar * r3)
+        if exact:
+            Q1, Q2, Q3 = P1, P2, P3
+        else:
+            Q1, Q2, Q3 = Pv1, Pv2, Pv3
+        T1b = (Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + (gc2 * z3 - gc3 * z2) + Th1
+        T2b = (Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + (gc3 * z1 - gc1 * z3) + Th2
+        T3b = (Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + (gc1 * z2 - gc2 * z1) + Th3
+        if forced:
+            F1 -= u1
+            F2 -= u2
+            F3 -= u3
+            T1b -= r2 * u3 - r3 * u2
+            T2b -= r3 * u1 - r1 * u3
+            T3b -= r1 * u2 - r2 * u1
+        if exact:
+            T1b -= rd2 * p3 - rd3 * p2
+            T2b -= rd3 * p1 - rd1 * p3
+            T3b -= rd1 * p2 - rd2 * p1
+        if split:
+            v1d = k00 * F1 + k02 * F3 + k04 * T2b
+            v2d = k11 * F2 + k13 * T1b + k15 * T3b
+            v3d = k20 * F1 + k22 * F3 + k24 * T2b
+            w1d = k31 * F2 + k33 * T1b + k35 * T3b
+            w2d = k40 * F1 + k42 * F3 + k44 * T2b
+            w3d = k51 * F2 + k53 * T1b + k55 * T3b
+        elif general:
+            v1d, v2d, v3d, w1d, w2d, w3d = solve(F1, F2, F3, T1b, T2b, T3b)
+        else:
+            v1d, v2d, v3d = F1 / m1, F2 / m2, F3 / m3
+            w1d, w2d, w3d = T1b / J1, T2b / J2, T3b / J3
+        if servo is not None:
+            # Relative acceleration of the mass without the servo's force, and its response
+            # to that force: d2r_p/dt2 = e + A_c u_S, A_c = I/m_bar + Y K^-1 Y',
+            # Y (a, b) = a - r_p x b.
+            if forced:
+                e1 = u1 * inv_mbar - v1d - (w2d * r3 - w3d * r2) - (w2 * rd3 - w3 * rd2)
+                e2 = u2 * inv_mbar - v2d - (w3d * r1 - w1d * r3) - (w3 * rd1 - w1 * rd3)
+                e3 = u3 * inv_mbar - v3d - (w1d * r2 - w2d * r1) - (w1 * rd2 - w2 * rd1)
+                nkp = -kp
+                g1 = nkp * (r1 - t1) - kd * rd1 - e1
+                g2 = nkp * (r2 - t2) - kd * rd2 - e2
+                g3 = nkp * (r3 - t3) - kd * rd3 - e3
+            else:
+                # -e (u_bar's own term is zero), so that g = ... - e adds it
+                nkp = -kp
+                g1 = (nkp * (r1 - t1) - kd * rd1
+                      + (v1d + (w2d * r3 - w3d * r2) + (w2 * rd3 - w3 * rd2)))
+                g2 = (nkp * (r2 - t2) - kd * rd2
+                      + (v2d + (w3d * r1 - w1d * r3) + (w3 * rd1 - w1 * rd3)))
+                g3 = (nkp * (r3 - t3) - kd * rd3
+                      + (v3d + (w1d * r2 - w2d * r1) + (w1 * rd2 - w2 * rd1)))
+            if split:
+                # response() by blocks: of its G, E, H only these entries are nonzero
+                G00, G02, G10, G12 = k04 * r3, nk04 * r1, nk15 * r2, k13 * r2
+                G11, G20, G22 = k15 * r1 - k13 * r3, k24 * r3, nk24 * r1
+                E01, E02, E10, E12 = k35 * r1 - k33 * r3, k33 * r2, k44 * r3, nk44 * r1
+                E20, E21, E22 = nk55 * r2, k55 * r1 - k35 * r3, k35 * r2
+                H01, H12 = r2 * E21, r3 * E02 - r1 * E22
+                A00 = k00 + 2.0 * G00 - (r2 * E20 - r3 * E10) + inv_mbar
+                A11 = k11 + 2.0 * G11 - (r3 * E01 - r1 * E21) + inv_mbar
+                A22 = k22 + 2.0 * G22 - (r1 * E12 - r2 * E02) + inv_mbar
+                A01 = G10 - H01
+                A02 = k02 + G02 + G20 - (r2 * E22 - r3 * E12)
+                A12 = G12 - H12
+            elif general:
+                A00, A01, A02, A11, A12, A22 = response(r1, r2, r3)
+                A00, A11, A22 = A00 + inv_mbar, A11 + inv_mbar, A22 + inv_mbar
+            else:
+                # A_c = I/m_bar + M^-1 + hat(r) J^-1 hat(r)': symmetric
+                r11, r22, r33 = r1 * r1, r2 * r2, r3 * r3
+                A00 = d1 + iJ2 * r33 + iJ3 * r22
+                A11 = d2 + iJ1 * r33 + iJ3 * r11
+                A22 = d3 + iJ1 * r22 + iJ2 * r11
+                A01, A02, A12 = niJ3 * r1 * r2, niJ2 * r1 * r3, niJ1 * r2 * r3
+            if a1 and a2 and a3:
+                i00 = A11 * A22 - A12 * A12
+                i01 = A02 * A12 - A01 * A22
+                i02 = A01 * A12 - A02 * A11
+                i11 = A00 * A22 - A02 * A02
+                i12 = A01 * A02 - A00 * A12
+                i22 = A00 * A11 - A01 * A01
+                di = 1.0 / (A00 * i00 + A01 * i01 + A02 * i02)
+                s1 = (i00 * g1 + i01 * g2 + i02 * g3) * di
+                s2 = (i01 * g1 + i11 * g2 + i12 * g3) * di
+                s3 = (i02 * g1 + i12 * g2 + i22 * g3) * di
+            elif a2 and a3 and not a1:            # the roll mass's axes (the simulator)
+                det = A11 * A22 - A12 * A12
+                s1, s2, s3 = 0.0, (A22 * g2 - A12 * g3) / det, (A11 * g3 - A12 * g2) / det
+            else:
+                s1, s2, s3 = _solve_axes([[A00, A01, A02], [A01, A11, A12], [A02, A12, A22]],
+                                         (g1, g2, g3), (a1, a2, a3))
+            if forced:
+                u1, u2, u3 = u1 + s1, u2 + s2, u3 + s3
+            else:
+                u1, u2, u3 = s1, s2, s3
+            T1s, T2s, T3s = r2 * s3 - r3 * s2, r3 * s1 - r1 * s3, r1 * s2 - r2 * s1
+            if split:
+                v1d -= k00 * s1 + k02 * s3 + k04 * T2s
+                v2d -= k11 * s2 + k13 * T1s + k15 * T3s
+                v3d -= k20 * s1 + k22 * s3 + k24 * T2s
+                w1d -= k31 * s2 + k33 * T1s + k35 * T3s
+                w2d -= k40 * s1 + k42 * s3 + k44 * T2s
+                w3d -= k51 * s2 + k53 * T1s + k55 * T3s
+            elif general:
+                c1, c2, c3, c4, c5, c6 = solve(s1, s2, s3, T1s, T2s, T3s)
+                v1d -= c1
+                v2d -= c2
+                v3d -= c3
+                w1d -= c4
+                w2d -= c5
+                w3d -= c6
+            else:
+                v1d -= s1 / m1
+                v2d -= s2 / m2
+                v3d -= s3 / m3
+                w1d -= T1s * iJ1
+                w2d -= T2s * iJ2
+                w3d -= T3s * iJ3
+        return (xd, yd, zd, q0d, q1d, q2d, q3d, w1d, w2d, w3d, v1d, v2d, v3d,
+                rd1, rd2, rd3, u1, u2, u3)
 
     def rhs(s, u1, u2, u3, u4, dl, servo=None):
-        d = core(*s[2:], u1, u2, u3, dl, servo)
+        d = core(*s[2:], u1, u2, u3, K_SFd * dl, K_MYd * dl, servo)
         return list(d) + [u4]
 
     def rk4(s, u1, u2, u3, u4, dl, h, n, servo=None):
         (x, y, z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb) = s
         hh = 0.5 * h
         h6 = h / 6.0
+        hhu4, hu4 = hh * u4, h * u4
+        dmb = h6 * (u4 + 2.0 * u4 + 2.0 * u4 + u4)
+        sfd, myd = K_SFd * dl, K_MYd * dl
         f = core
         for _ in range(n):
             (ax, ay, az, aq0, aq1, aq2, aq3, aw1, aw2, aw3, av1, av2, av3, ar1, ar2, ar3,
              ap1, ap2, ap3) = f(z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3,
-                                p1, p2, p3, mb, u1, u2, u3, dl, servo)
-            mbh = mb + hh * u4
+                                p1, p2, p3, mb, u1, u2, u3, sfd, myd, servo)
+            mbh = mb + hhu4
             (bx, by, bz, bq0, bq1, bq2, bq3, bw1, bw2, bw3, bv1, bv2, bv3, br1, br2, br3,
              bp1, bp2, bp3) = f(z + hh * az, q0 + hh * aq0, q1 + hh * aq1, q2 + hh * aq2,
                                 q3 + hh * aq3, w1 + hh * aw1, w2 + hh * aw2, w3 + hh * aw3,
                                 v1 + hh * av1, v2 + hh * av2, v3 + hh * av3, r1 + hh * ar1,
                                 r2 + hh * ar2, r3 + hh * ar3, p1 + hh * ap1, p2 + hh * ap2,
-                                p3 + hh * ap3, mbh, u1, u2, u3, dl, servo)
+                                p3 + hh * ap3, mbh, u1, u2, u3, sfd, myd, servo)
             (cx, cy, cz, cq0, cq1, cq2, cq3, cw1, cw2, cw3, cv1, cv2, cv3, cr1, cr2, cr3,
              cp1, cp2, cp3) = f(z + hh * bz, q0 + hh * bq0, q1 + hh * bq1, q2 + hh * bq2,
                                 q3 + hh * bq3, w1 + hh * bw1, w2 + hh * bw2, w3 + hh * bw3,
                                 v1 + hh * bv1, v2 + hh * bv2, v3 + hh * bv3, r1 + hh * br1,
                                 r2 + hh * br2, r3 + hh * br3, p1 + hh * bp1, p2 + hh * bp2,
-                                p3 + hh * bp3, mbh, u1, u2, u3, dl, servo)
+                                p3 + hh * bp3, mbh, u1, u2, u3, sfd, myd, servo)
             (dx, dy, dz, dq0, dq1, dq2, dq3, dw1, dw2, dw3, dv1, dv2, dv3, dr1, dr2, dr3,
              dp1, dp2, dp3) = f(z + h * cz, q0 + h * cq0, q1 + h * cq1, q2 + h * cq2,
                                 q3 + h * cq3, w1 + h * cw1, w2 + h * cw2, w3 + h * cw3,
                                 v1 + h * cv1, v2 + h * cv2, v3 + h * cv3, r1 + h * cr1,
                                 r2 + h * cr2, r3 + h * cr3, p1 + h * cp1, p2 + h * cp2,
-                                p3 + h * cp3, mb + h * u4, u1, u2, u3, dl, servo)
+                                p3 + h * cp3, mb + hu4, u1, u2, u3, sfd, myd, servo)
             x = x + h6 * (ax + 2.0 * bx + 2.0 * cx + dx)
             y = y + h6 * (ay + 2.0 * by + 2.0 * cy + dy)
             z = z + h6 * (az + 2.0 * bz + 2.0 * cz + dz)
@@ -872,7 +984,7 @@ def _make_kernel(model):
             p1 = p1 + h6 * (ap1 + 2.0 * bp1 + 2.0 * cp1 + dp1)
             p2 = p2 + h6 * (ap2 + 2.0 * bp2 + 2.0 * cp2 + dp2)
             p3 = p3 + h6 * (ap3 + 2.0 * bp3 + 2.0 * cp3 + dp3)
-            mb = mb + h6 * (u4 + 2.0 * u4 + 2.0 * u4 + u4)
+            mb = mb + dmb
             nq = 1.0 / sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
             q0, q1, q2, q3 = q0 * nq, q1 * nq, q2 * nq, q3 * nq
         return [x, y, z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb]

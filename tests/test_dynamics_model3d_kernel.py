@@ -1,0 +1,110 @@
+"""The fast 3-D kernel (glider_dynamics.model3d._make_kernel) against the kernel it replaced
+(tests/model3d_reference.py, the code of main b7e6a44 kept as the oracle): the same flights,
+to the last bit.
+
+Each shipped vehicle flies 300 s at the simulator's 0.02 s substep in 0.1 s periods, from a
+straight start into a turn (its own turning actuator, the mass servo on all three axes as in
+bench/model3d_speed.py), and shorter runs cover the kernel's other paths: the printed form,
+the simulator's servo on the roll mass's axes with the e1 force from the input, the pump
+running (the ballast terms recomputed every stage), a depth-dependent current with a
+displaced-mass law, no water forces, and the paper's force inputs without a servo.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from glider_dynamics.model3d import GliderModel3D, MassServo, mass_position, quaternion_from_euler
+from glider_dynamics.vehicle import shipped_vehicle
+
+from model3d_reference import reference_kernel
+
+PERIOD, SUBSTEP = 0.1, 0.02
+
+
+def _start(vehicle):
+    lim = vehicle.actuators
+    rp1 = 0.5 * (lim.rp1_min + lim.rp1_max)
+    s0 = np.zeros(20)
+    s0[2] = 30.0
+    s0[3:7] = quaternion_from_euler(0.0, -0.5, 0.3)
+    s0[10] = 0.3
+    s0[13:16] = mass_position(vehicle, rp1)
+    s0[16:19] = vehicle.m_bar * s0[10:13]
+    s0[19] = vehicle.neutral_ballast + 0.6 * (lim.mb_max - vehicle.neutral_ballast)
+    return s0, rp1
+
+
+def _fly(kernel, s0, u, pack, duration):
+    """States at the end of each 0.1 s period (five 0.02 s RK4 steps)."""
+    s = s0.tolist()
+    out = [s]
+    for _ in range(int(round(duration / PERIOD))):
+        s = kernel.rk4(s, *u, SUBSTEP, int(round(PERIOD / SUBSTEP)), pack)
+        out.append(s)
+    return np.array(out)
+
+
+def _same_flight(model, s0, u, pack, duration):
+    new = _fly(model._kernel, s0, u, pack, duration)
+    old = _fly(reference_kernel(model), s0, u, pack, duration)
+    assert np.all(np.isfinite(old))
+    assert np.array_equal(new, old), np.max(np.abs(new - old))
+    return new
+
+
+@pytest.mark.parametrize('name, turn', [('slocum', 'rudder'), ('seawing', 'roll'),
+                                        ('rogue', 'roll')])
+def test_300_s_turn_is_the_reference_kernels_to_the_bit(name, turn):
+    vehicle = shipped_vehicle(name)
+    model = GliderModel3D(vehicle)
+    s0, rp1 = _start(vehicle)
+    if turn == 'roll':
+        servo, u = model.servo(rp1, 0.5), [0.0] * 5
+    else:
+        servo, u = model.servo(rp1), [0.0, 0.0, 0.0, 0.0, 0.2]
+    traj = _same_flight(model, s0, u, servo.packed(), 300.0)
+    heading = [math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+               for q in traj[:, 3:7]]
+    assert np.ptp(np.unwrap(heading)) > 1.0                     # it did turn
+
+
+def _current(z):
+    return (0.1 + 0.001 * z, -0.05, 0.0)
+
+
+def _displaced(z):
+    return 65.28 * (1.0 + 2e-6 * z) if z > 0 else 65.28
+
+
+@pytest.mark.parametrize('name', ['slocum', 'seawing', 'rogue'])
+@pytest.mark.parametrize('case', ['paper', 'roll_axes', 'pump', 'water', 'no_hydro', 'forces'])
+def test_other_paths_are_the_reference_kernels_to_the_bit(name, case):
+    vehicle = shipped_vehicle(name)
+    td = vehicle.three_d
+    s0, rp1 = _start(vehicle)
+    kw = {}
+    if case == 'paper':
+        kw['form'] = 'paper'
+    elif case == 'water':
+        kw['current'] = _current
+        kw['displaced_mass'] = (lambda z: vehicle.m * _displaced(z) / 65.28)
+    elif case == 'no_hydro':
+        kw['hydrodynamics'] = False
+    model = GliderModel3D(vehicle, **kw)
+    delta = 0.15 if td.rudder is not None else 0.0
+    gamma = 0.4 if td.roll_mass is not None else 0.0
+    u = [0.0, 0.0, 0.0, 0.0, delta]
+    pack = model.servo(rp1, gamma).packed()
+    if case == 'roll_axes':              # the simulator's servo: e1 driven by the input force
+        target = mass_position(vehicle, rp1, gamma)
+        pack = MassServo(tuple(target), td.servo_omega, td.servo_zeta,
+                         (False, True, True)).packed()
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = -0.5 * vehicle.actuators.u4_max
+    elif case == 'forces':
+        pack = None
+        u[0], u[2] = 0.02, -0.01
+    _same_flight(model, s0, u, pack, 10.0)
