@@ -1,6 +1,12 @@
 """The fast 3-D kernel (glider_dynamics.model3d._make_kernel) against the kernel it replaced
-(tests/model3d_reference.py, the code of main b7e6a44 kept as the oracle): the same flights,
-to the last bit.
+(tests/model3d_reference.py, the code of main b7e6a44 kept as the oracle): the same flights
+within 1e-12 of each entry's size (1 m, 1 rad, ... at least).
+
+The kernels differ in rounding only: the fast one solves the servo's 3 x 3 system by L D L'
+instead of cofactors, writes the weights' moment as ``g m_bar (r_p x zeta)`` and sums the
+RK4 stages as ``(k1 + k4) + 2 (k2 + k3)``; everything else gives the same bits. Measured
+differences (2026-12-17): 3e-13 on ROGUE's 300 s turn, 6e-14 on Seawing's, 4e-15 on the
+Slocum's, 1e-13 or less on the other paths.
 
 Each shipped vehicle flies 300 s at the simulator's 0.02 s substep in 0.1 s periods, from a
 straight start into a turn (its own turning actuator, the mass servo on all three axes as in
@@ -50,13 +56,15 @@ def _same_flight(model, s0, u, pack, duration):
     new = _fly(model._kernel, s0, u, pack, duration)
     old = _fly(reference_kernel(model), s0, u, pack, duration)
     assert np.all(np.isfinite(old))
-    assert np.array_equal(new, old), np.max(np.abs(new - old))
+    # relative to the size of each entry, 1 m (1 rad, ...) at least
+    err = np.max(np.abs(new - old) / np.maximum(1.0, np.abs(old)))
+    assert err <= 1e-12
     return new
 
 
 @pytest.mark.parametrize('name, turn', [('slocum', 'rudder'), ('seawing', 'roll'),
                                         ('rogue', 'roll')])
-def test_300_s_turn_is_the_reference_kernels_to_the_bit(name, turn):
+def test_300_s_turn_flies_the_reference_kernels_trajectory(name, turn):
     vehicle = shipped_vehicle(name)
     model = GliderModel3D(vehicle)
     s0, rp1 = _start(vehicle)
@@ -80,7 +88,7 @@ def _displaced(z):
 
 @pytest.mark.parametrize('name', ['slocum', 'seawing', 'rogue'])
 @pytest.mark.parametrize('case', ['paper', 'roll_axes', 'pump', 'water', 'no_hydro', 'forces'])
-def test_other_paths_are_the_reference_kernels_to_the_bit(name, case):
+def test_other_paths_fly_the_reference_kernels_trajectories(name, case):
     vehicle = shipped_vehicle(name)
     td = vehicle.three_d
     s0, rp1 = _start(vehicle)
@@ -107,4 +115,6 @@ def test_other_paths_are_the_reference_kernels_to_the_bit(name, case):
     elif case == 'forces':
         pack = None
         u[0], u[2] = 0.02, -0.01
-    _same_flight(model, s0, u, pack, 10.0)
+    # Without water forces the vehicles tumble, and a tumble amplifies any rounding
+    # difference exponentially (ROGUE: 7e-13 after 10 s): 5 s of it.
+    _same_flight(model, s0, u, pack, 5.0 if case == 'no_hydro' else 10.0)

@@ -600,16 +600,17 @@ _BLOCK_KINV = (0, 2, 4, 7, 9, 11, 12, 14, 16, 19, 21, 23, 24, 26, 28, 31, 33, 35
 def _make_kernel(model):
     """Build the plain-float right-hand side and RK4 of one model (closures over constants).
 
-    What makes it fast, each kept to the old kernel's bits (tests/model3d_reference.py is that
-    kernel, tests/test_dynamics_model3d_kernel.py compares them): everything that depends
-    on the ballast alone (masses, weight, ``K^-1``, the servo's mass terms) is computed once
-    per ballast value, not per call; terms that are exactly zero are not computed (the
-    inputs the servo replaces, a zero current, an absent rudder or hull offset); and a
-    general mass matrix that is block diagonal in the longitudinal and lateral motions (a
-    vehicle symmetric about its e1-e3 plane, such as Seawing) is inverted and applied by
-    blocks: 18 of the 36 entries of ``K^-1`` are zero. Dropping a product with an exact
-    zero from a sum, in the same order, leaves the sum's bits unchanged (up to the sign of a
-    zero result).
+    The cost is the number of float operations of the interpreter (docs/model3d.md, Speed).
+    What keeps it low: everything that depends on the ballast alone (masses, weight,
+    ``K^-1``, the servo's mass terms) is computed once per ballast value, not per call;
+    terms that are exactly zero are not computed (the inputs the servo replaces, a zero
+    current, an absent rudder or hull offset; dropping a product with an exact zero from a
+    sum, in the same order, leaves the sum's bits unchanged); a general mass matrix that is
+    block diagonal in the longitudinal and lateral motions (a vehicle symmetric about its
+    e1-e3 plane, such as Seawing) is inverted and applied by blocks: 18 of the 36 entries of
+    ``K^-1`` are zero; the servo's 3 x 3 system is solved by ``L D L'``. The kernel this one
+    replaced is tests/model3d_reference.py; tests/test_dynamics_model3d_kernel.py flies both
+    (the same trajectories within 1e-12).
     """
     p, td = model.vehicle, model.three_d
     sqrt, atan2 = math.sqrt, math.atan2
@@ -630,7 +631,8 @@ def _make_kernel(model):
     cur_fn = cur if callable(cur) else None
     cc = (0.0, 0.0, 0.0) if cur_fn is not None else tuple(cur)
     still = cur_fn is None and not any(cc)                # no current: nothing to add
-    hx, hy, hz = (m_h * c for c in td.hull_cg)           # first moment of the hull mass
+    gm = g * m_bar
+    ghx, ghy, ghz = (g * m_h * c for c in td.hull_cg)    # the hull's weight off the CB
     offset = any(td.hull_cg)
     general = td.has_hull_offset
     C = (np.array(td.D_f, dtype=float).T - p.m_h * _skew(td.hull_cg)).tolist()
@@ -803,19 +805,20 @@ def _make_kernel(model):
         F1 = (P2 * w3 - P3 * w2) + w0 * z1 + Fh1
         F2 = (P3 * w1 - P1 * w3) + w0 * z2 + Fh2
         F3 = (P1 * w2 - P2 * w1) + w0 * z3 + Fh3
-        if offset:
-            gc1 = g * (m_bar * r1 + hx)
-            gc2 = g * (m_bar * r2 + hy)
-            gc3 = g * (m_bar * r3 + hz)
-        else:
-            gc1, gc2, gc3 = g * (m_bar * r1), g * (m_bar * r2), g * (m_bar * r3)
         if exact:
             Q1, Q2, Q3 = P1, P2, P3
         else:
             Q1, Q2, Q3 = Pv1, Pv2, Pv3
-        T1b = (Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + (gc2 * z3 - gc3 * z2) + Th1
-        T2b = (Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + (gc3 * z1 - gc1 * z3) + Th2
-        T3b = (Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + (gc1 * z2 - gc2 * z1) + Th3
+        # the moment of the weights, g (m_bar r_p + m_h r_w) x zeta
+        if offset:
+            gc1, gc2, gc3 = gm * r1 + ghx, gm * r2 + ghy, gm * r3 + ghz
+            T1b = (Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + (gc2 * z3 - gc3 * z2) + Th1
+            T2b = (Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + (gc3 * z1 - gc1 * z3) + Th2
+            T3b = (Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + (gc1 * z2 - gc2 * z1) + Th3
+        else:
+            T1b = (Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + gm * (r2 * z3 - r3 * z2) + Th1
+            T2b = (Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + gm * (r3 * z1 - r1 * z3) + Th2
+            T3b = (Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + gm * (r1 * z2 - r2 * z1) + Th3
         if forced:
             F1 -= u1
             F2 -= u2
@@ -884,16 +887,16 @@ def _make_kernel(model):
                 A22 = d3 + iJ1 * r22 + iJ2 * r11
                 A01, A02, A12 = niJ3 * r1 * r2, niJ2 * r1 * r3, niJ1 * r2 * r3
             if a1 and a2 and a3:
-                i00 = A11 * A22 - A12 * A12
-                i01 = A02 * A12 - A01 * A22
-                i02 = A01 * A12 - A02 * A11
-                i11 = A00 * A22 - A02 * A02
-                i12 = A01 * A02 - A00 * A12
-                i22 = A00 * A11 - A01 * A01
-                di = 1.0 / (A00 * i00 + A01 * i01 + A02 * i02)
-                s1 = (i00 * g1 + i01 * g2 + i02 * g3) * di
-                s2 = (i01 * g1 + i11 * g2 + i12 * g3) * di
-                s3 = (i02 * g1 + i12 * g2 + i22 * g3) * di
+                # A_c u_S = g by A_c = L D L' (A_c is symmetric positive definite)
+                l10 = A01 / A00
+                l20 = A02 / A00
+                d11 = A11 - l10 * A01
+                c21 = A12 - l20 * A01
+                l21 = c21 / d11
+                y2 = g2 - l10 * g1
+                s3 = (g3 - l20 * g1 - l21 * y2) / (A22 - l20 * A02 - l21 * c21)
+                s2 = y2 / d11 - l21 * s3
+                s1 = g1 / A00 - l10 * s2 - l20 * s3
             elif a2 and a3 and not a1:            # the roll mass's axes (the simulator)
                 det = A11 * A22 - A12 * A12
                 s1, s2, s3 = 0.0, (A22 * g2 - A12 * g3) / det, (A11 * g3 - A12 * g2) / det
@@ -965,25 +968,25 @@ def _make_kernel(model):
                                 v1 + h * cv1, v2 + h * cv2, v3 + h * cv3, r1 + h * cr1,
                                 r2 + h * cr2, r3 + h * cr3, p1 + h * cp1, p2 + h * cp2,
                                 p3 + h * cp3, mb + hu4, u1, u2, u3, sfd, myd, servo)
-            x = x + h6 * (ax + 2.0 * bx + 2.0 * cx + dx)
-            y = y + h6 * (ay + 2.0 * by + 2.0 * cy + dy)
-            z = z + h6 * (az + 2.0 * bz + 2.0 * cz + dz)
-            q0 = q0 + h6 * (aq0 + 2.0 * bq0 + 2.0 * cq0 + dq0)
-            q1 = q1 + h6 * (aq1 + 2.0 * bq1 + 2.0 * cq1 + dq1)
-            q2 = q2 + h6 * (aq2 + 2.0 * bq2 + 2.0 * cq2 + dq2)
-            q3 = q3 + h6 * (aq3 + 2.0 * bq3 + 2.0 * cq3 + dq3)
-            w1 = w1 + h6 * (aw1 + 2.0 * bw1 + 2.0 * cw1 + dw1)
-            w2 = w2 + h6 * (aw2 + 2.0 * bw2 + 2.0 * cw2 + dw2)
-            w3 = w3 + h6 * (aw3 + 2.0 * bw3 + 2.0 * cw3 + dw3)
-            v1 = v1 + h6 * (av1 + 2.0 * bv1 + 2.0 * cv1 + dv1)
-            v2 = v2 + h6 * (av2 + 2.0 * bv2 + 2.0 * cv2 + dv2)
-            v3 = v3 + h6 * (av3 + 2.0 * bv3 + 2.0 * cv3 + dv3)
-            r1 = r1 + h6 * (ar1 + 2.0 * br1 + 2.0 * cr1 + dr1)
-            r2 = r2 + h6 * (ar2 + 2.0 * br2 + 2.0 * cr2 + dr2)
-            r3 = r3 + h6 * (ar3 + 2.0 * br3 + 2.0 * cr3 + dr3)
-            p1 = p1 + h6 * (ap1 + 2.0 * bp1 + 2.0 * cp1 + dp1)
-            p2 = p2 + h6 * (ap2 + 2.0 * bp2 + 2.0 * cp2 + dp2)
-            p3 = p3 + h6 * (ap3 + 2.0 * bp3 + 2.0 * cp3 + dp3)
+            x = x + h6 * (ax + dx + 2.0 * (bx + cx))
+            y = y + h6 * (ay + dy + 2.0 * (by + cy))
+            z = z + h6 * (az + dz + 2.0 * (bz + cz))
+            q0 = q0 + h6 * (aq0 + dq0 + 2.0 * (bq0 + cq0))
+            q1 = q1 + h6 * (aq1 + dq1 + 2.0 * (bq1 + cq1))
+            q2 = q2 + h6 * (aq2 + dq2 + 2.0 * (bq2 + cq2))
+            q3 = q3 + h6 * (aq3 + dq3 + 2.0 * (bq3 + cq3))
+            w1 = w1 + h6 * (aw1 + dw1 + 2.0 * (bw1 + cw1))
+            w2 = w2 + h6 * (aw2 + dw2 + 2.0 * (bw2 + cw2))
+            w3 = w3 + h6 * (aw3 + dw3 + 2.0 * (bw3 + cw3))
+            v1 = v1 + h6 * (av1 + dv1 + 2.0 * (bv1 + cv1))
+            v2 = v2 + h6 * (av2 + dv2 + 2.0 * (bv2 + cv2))
+            v3 = v3 + h6 * (av3 + dv3 + 2.0 * (bv3 + cv3))
+            r1 = r1 + h6 * (ar1 + dr1 + 2.0 * (br1 + cr1))
+            r2 = r2 + h6 * (ar2 + dr2 + 2.0 * (br2 + cr2))
+            r3 = r3 + h6 * (ar3 + dr3 + 2.0 * (br3 + cr3))
+            p1 = p1 + h6 * (ap1 + dp1 + 2.0 * (bp1 + cp1))
+            p2 = p2 + h6 * (ap2 + dp2 + 2.0 * (bp2 + cp2))
+            p3 = p3 + h6 * (ap3 + dp3 + 2.0 * (bp3 + cp3))
             mb = mb + dmb
             nq = 1.0 / sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
             q0, q1, q2, q3 = q0 * nq, q1 * nq, q2 * nq, q3 * nq
