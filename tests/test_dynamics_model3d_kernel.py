@@ -3,10 +3,11 @@
 within 1e-12 of each entry's size (1 m, 1 rad, ... at least).
 
 The kernels differ in rounding only: the fast one solves the servo's 3 x 3 system by L D L'
-instead of cofactors, writes the weights' moment as ``g m_bar (r_p x zeta)`` and sums the
-RK4 stages as ``(k1 + k4) + 2 (k2 + k3)``; everything else gives the same bits. Measured
-differences (2026-12-17): 3e-13 on ROGUE's 300 s turn, 6e-14 on Seawing's, 4e-15 on the
-Slocum's, 1e-13 or less on the other paths.
+instead of cofactors, writes the weights' moment as ``g m_bar (r_p x zeta)``, the diagonal
+of R as ``1 - 2 (q_j^2 + q_k^2) / |q|^2`` and sums the RK4 stages as ``(k1 + k4) + 2 (k2 +
+k3)``; everything else gives the same bits. Measured differences (2026-12-17): 4.2e-13 on
+ROGUE's 300 s turn (its moving mass is 18 % of it), 5.6e-14 on Seawing's, 4.9e-15 on the
+Slocum's, 8.4e-14 or less on the other paths.
 
 Each shipped vehicle flies 300 s at the simulator's 0.02 s substep in 0.1 s periods, from a
 straight start into a turn (its own turning actuator, the mass servo on all three axes as in
@@ -116,5 +117,5 @@ def test_other_paths_fly_the_reference_kernels_trajectories(name, case):
         pack = None
         u[0], u[2] = 0.02, -0.01
     # Without water forces the vehicles tumble, and a tumble amplifies any rounding
-    # difference exponentially (ROGUE: 7e-13 after 10 s): 5 s of it.
+    # difference exponentially (ROGUE: 7e-13 after 10 s, 3e-14 after 5 s): 5 s of it.
     _same_flight(model, s0, u, pack, 5.0 if case == 'no_hydro' else 10.0)

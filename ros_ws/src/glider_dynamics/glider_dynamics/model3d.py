@@ -727,26 +727,27 @@ def _make_kernel(model):
         forced = u1 != 0.0 or u2 != 0.0 or u3 != 0.0     # else u_bar's terms are all zero
         # attitude
         q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
-        ni = 1.0 / (q00 + q11 + q22 + q33)
-        n2 = 2.0 * ni
+        n2 = 2.0 / (q00 + q11 + q22 + q33)               # R = R(q / |q|)
         q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
         q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
         z1 = (q13 - q02) * n2                            # zeta = R^T k, the third row
         z2 = (q23 + q01) * n2
-        z3 = (q00 - q11 - q22 + q33) * ni
+        z3 = 1.0 - (q11 + q22) * n2                      # = (q00 - q11 - q22 + q33) / |q|^2
         # b' = R v (+ c): the first two rows of R written out
-        xd = (q00 + q11 - q22 - q33) * ni * v1 + (q12 - q03) * n2 * v2 + (q13 + q02) * n2 * v3
-        yd = (q12 + q03) * n2 * v1 + (q00 - q11 + q22 - q33) * ni * v2 + (q23 - q01) * n2 * v3
+        xd = (1.0 - (q22 + q33) * n2) * v1 + (q12 - q03) * n2 * v2 + (q13 + q02) * n2 * v3
+        yd = (q12 + q03) * n2 * v1 + (1.0 - (q11 + q33) * n2) * v2 + (q23 - q01) * n2 * v3
         zd = z1 * v1 + z2 * v2 + z3 * v3
         if not still:
             c1, c2, c3 = cc if cur_fn is None else cur_fn(z)
             xd += c1
             yd += c2
             zd += c3
-        q0d = -0.5 * (q1 * w1 + q2 * w2 + q3 * w3)      # = 0.5 (-q1 w1 - q2 w2 - q3 w3)
-        q1d = 0.5 * (q0 * w1 + q2 * w3 - q3 * w2)
-        q2d = 0.5 * (q0 * w2 + q3 * w1 - q1 * w3)
-        q3d = 0.5 * (q0 * w3 + q1 * w2 - q2 * w1)
+        # q' = q (0, Omega) / 2, with Omega / 2 first
+        hw1, hw2, hw3 = 0.5 * w1, 0.5 * w2, 0.5 * w3
+        q0d = -(q1 * hw1 + q2 * hw2 + q3 * hw3)
+        q1d = q0 * hw1 + q2 * hw3 - q3 * hw2
+        q2d = q0 * hw2 + q3 * hw1 - q1 * hw3
+        q3d = q0 * hw3 + q1 * hw2 - q2 * hw1
         # water forces and moments in the current frame, rotated to the body
         vxz2 = v1 * v1 + v3 * v3
         if vxz2 > 0.0 and hydro:
