@@ -452,6 +452,11 @@ class GliderModel3D:
         ``u`` 5 floats, ``servo_pack`` from :meth:`MassServo.packed` or None."""
         return self._kernel.rk4(s, u[0], u[1], u[2], u[3], u[4], h, n, servo_pack)
 
+    def derivatives_list(self, s, u, servo_pack=None):
+        """:meth:`derivatives` on plain lists, as :meth:`step_list` (with a servo, entries
+        16-18 are its force ``u_bar``)."""
+        return self._kernel.rhs(s, u[0], u[1], u[2], u[3], u[4], servo_pack)
+
     # -- invariants (tests, diagnostics) -----------------------------------------------------
     def energy(self, s) -> float:
         """Kinetic plus potential energy [J] of vehicle, moving mass and fluid:

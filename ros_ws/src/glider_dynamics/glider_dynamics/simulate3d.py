@@ -150,7 +150,11 @@ def simulate3d(model: GliderModel3D, s0, t_final: float, dt: float = 0.02,
             if limits:
                 cmd = saturate3d(vehicle, s, cmd).tolist()
         if k % keep == 0:
-            U[j] = cmd if servo is None else model.servo_input(np.array(s), cmd, servo)
+            if servo is None:
+                U[j] = cmd
+            else:                                # model.servo_input, on lists
+                d = model.derivatives_list(s, cmd, pack)
+                U[j] = (d[16], d[17], d[18], cmd[3], cmd[4])
         s = model.step_list(s, cmd, dt, 1, pack)
         if limits:
             s = apply_limits3d(vehicle, s)[0].tolist()
