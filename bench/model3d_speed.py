@@ -1,19 +1,23 @@
 """Benchmark: speed of the 3-D model's RK4 (glider_dynamics.model3d) at the simulator's 0.02 s
-substep.
+substep, in process CPU time.
 
-The run the key measures: the Slocum (rudder, moving mass held by the mass servo at its
-setting) flying a steady spiral with the rudder at 12 deg, integrated in 0.1 s control
-periods of five 0.02 s steps (``GliderModel3D.integrate``), as a simulator would with
-commands held over a period: the configuration the heading controller of the navigation
-issue flies. The other rows, for comparison, are ROGUE in the force form (the planar
-restriction's inputs, no servo; restarted at its glide every period, since a free moving
-mass drifts off an open-loop glide) and Seawing (hull offset and added-mass cross term: the
-general 6 x 6 mass matrix) with its roll mass held by the servo. The planar model
-(``GliderModel.integrate``, ROGUE on its -30 deg glide) runs interleaved with them: the ratio
-of the step costs does not depend on how loaded the machine is, the real-time factors do.
+The runs: each vehicle on a steady spiral, integrated in 0.1 s control periods of five 0.02 s
+steps (``GliderModel3D.integrate``), as a simulator would with commands held over a period.
+The key configuration is the Slocum (rudder at 12 deg, moving mass held by the mass servo at
+its setting): the one the heading controller of the navigation issue flies. Seawing (hull
+offset and added-mass cross term: the general 6 x 6 mass matrix) has its roll mass at -45
+deg held by the servo; ROGUE flies in the force form (the planar restriction's inputs, no
+servo; restarted at its glide every period, since a free moving mass drifts off an open-loop
+glide). The planar model (``GliderModel.integrate``, ROGUE on its -30 deg glide) runs
+interleaved with them, for the ratio of the step costs.
 
-Timed: only the integration calls. Figures are medians over repeated runs, the vehicles
-interleaved run by run.
+Measured: the process CPU time (``time.process_time``) of the integration calls only, best
+of the repeats, the vehicles interleaved run by run. CPU time, not wall time, because the
+machine is shared: wall time counts the time other processes hold the core, CPU time does
+not (it still grows somewhat with contention for the core's caches, so the best of the runs
+is kept). The wall times are in the details. Each vehicle gets ``<vehicle>`` keys of steps
+per CPU second and the real-time factor (simulated seconds per CPU second); the target is
+500x real time for every vehicle.
 """
 
 import math
@@ -21,7 +25,9 @@ import time
 
 from bench.benchlib import fmt, median, spread
 
-SIZES = {'full': (3600.0, 3), 'quick': (600.0, 3), 'smoke': (20.0, 1)}
+SIZES = {'full': (3600.0, 3), 'quick': (300.0, 3), 'smoke': (20.0, 1)}
+TARGET_RTF = 500.0
+VEHICLES = ('slocum', 'seawing', 'rogue')
 PERIOD = 0.1
 SUBSTEP = 0.02
 
@@ -50,21 +56,22 @@ def _fly_planar(periods):
     from glider_dynamics import GliderModel, paper_glides, rogue
     model = GliderModel(rogue())
     s = paper_glides(rogue())[-30].state()
-    clock = time.perf_counter
-    t0 = clock()
+    cpu, wall = time.process_time, time.perf_counter
+    c0, w0 = cpu(), wall()
     for _ in range(periods):
         s = model.integrate(s, (0.0, 0.0, 0.0), PERIOD, SUBSTEP)
-    return clock() - t0
+    return cpu() - c0, wall() - w0
 
 
 def _fly(model, s0, u, servo, periods):
+    """CPU and wall time [s] of ``periods`` 0.1 s periods, and the final state."""
     s = s0
-    clock = time.perf_counter
+    cpu, wall = time.process_time, time.perf_counter
     restart = servo is None
-    t0 = clock()
+    c0, w0 = cpu(), wall()
     for _ in range(periods):
         s = model.integrate(s0 if restart else s, u, PERIOD, SUBSTEP, servo)
-    return clock() - t0, s
+    return cpu() - c0, wall() - w0, s
 
 
 def run(mode):
@@ -72,13 +79,17 @@ def run(mode):
     periods = int(round(duration / PERIOD))
     steps = periods * int(round(PERIOD / SUBSTEP))
     cases = _cases()
+    cpus = {name: [] for name in cases}
     walls = {name: [] for name in cases}
-    planar = []
+    planar_cpu, planar_wall = [], []
     for _ in range(repeats):
-        planar.append(_fly_planar(periods))
+        c, w = _fly_planar(periods)
+        planar_cpu.append(c)
+        planar_wall.append(w)
         for name, (model, s0, u, servo, _) in cases.items():
-            wall, s = _fly(model, s0, u, servo, periods)
-            walls[name].append(wall)
+            c, w, s = _fly(model, s0, u, servo, periods)
+            cpus[name].append(c)
+            walls[name].append(w)
             # The spiral is steady: the body state must not have moved (a wrong integration
             # would not be timed as a fast one).
             drift = max(abs(a - b) for a, b in zip(s[7:19], s0[7:19]))
@@ -86,27 +97,33 @@ def run(mode):
                 raise RuntimeError(f'model3d {name}: the steady spiral drifted by {drift:.2e}')
     results = {}
     for name in cases:
-        wall = median(walls[name])
-        results[name] = {'wall_s': wall, 'wall_s_range': spread(walls[name]),
-                         'steps_per_s': steps / wall, 'rtf': duration / wall,
-                         'runs': len(walls[name])}
-    key = results['slocum']
-    keys = {'model3d_steps_per_s': key['steps_per_s'], 'model3d_rtf': key['rtf']}
-    rows = [
-        ('model3d: RK4 steps per second', fmt(keys['model3d_steps_per_s']),
-         f'GliderModel3D.integrate, {SUBSTEP} s substep, {cases["slocum"][4]}'),
-        ('model3d: real-time factor', fmt(keys['model3d_rtf']), 'target >= 500'),
-    ]
-    for name in ('rogue', 'seawing'):
-        rows.append((f'model3d: real-time factor, {name}', fmt(results[name]['rtf']),
-                     cases[name][4]))
-    ratio = key['wall_s'] / median(planar)
+        cpu = min(cpus[name])
+        results[name] = {'cpu_s': cpu, 'cpu_s_all': cpus[name], 'wall_s': median(walls[name]),
+                         'wall_s_range': spread(walls[name]), 'steps_per_s': steps / cpu,
+                         'rtf': duration / cpu, 'wall_rtf': duration / median(walls[name]),
+                         'runs': len(cpus[name])}
+    keys = {'model3d_steps_per_s': results['slocum']['steps_per_s'],
+            'model3d_rtf': results['slocum']['rtf']}
+    for name in VEHICLES[1:]:
+        keys[f'model3d_steps_per_s_{name}'] = results[name]['steps_per_s']
+        keys[f'model3d_rtf_{name}'] = results[name]['rtf']
+    rows = []
+    for name in VEHICLES:
+        r = results[name]
+        met = 'met' if r['rtf'] >= TARGET_RTF else 'MISSED'
+        rows.append((f'model3d: {name}, RK4 steps per CPU second', fmt(r['steps_per_s']),
+                     f'{SUBSTEP} s substep, {cases[name][4]}'))
+        rows.append((f'model3d: {name}, real-time factor (CPU)', fmt(r['rtf']),
+                     f'target >= {TARGET_RTF:g}: {met}; wall clock {fmt(r["wall_rtf"])}x'))
+    planar = min(planar_cpu)
+    ratio = results['slocum']['cpu_s'] / planar
     rows.append(('model3d: step cost / planar model', fmt(ratio),
-                 f'interleaved; planar model {fmt(duration / median(planar))}x real time here'))
-    notes = [f'model3d: {duration / 3600:g} h of a steady spiral per vehicle in '
-             f'{PERIOD} s periods, median of {repeats} runs; Slocum {fmt(key["wall_s"])} s.']
+                 f'CPU, Slocum; planar model {fmt(duration / planar)}x real time here'))
+    notes = [f'model3d: {duration:g} s of a steady spiral per vehicle in {PERIOD} s periods, '
+             f'best CPU time of {repeats} runs; Slocum {fmt(results["slocum"]["cpu_s"])} s.']
     return {'keys': keys, 'rows': rows,
             'details': {'duration_s': duration, 'periods': periods, 'repeats': repeats,
-                        'vehicles': results, 'planar_wall_s': median(planar),
-                        'cost_vs_planar': ratio},
+                        'clock': 'process CPU time, best of the runs',
+                        'vehicles': results, 'planar_cpu_s': planar,
+                        'planar_wall_s': median(planar_wall), 'cost_vs_planar': ratio},
             'notes': notes}

@@ -44,7 +44,8 @@ BENCHMARKS = {
 #: The keys of the results file, by benchmark.
 KEYS = {
     'model': ('model_steps_per_s', 'model_rtf', 'model_vs_solve_ivp'),
-    'model3d': ('model3d_steps_per_s', 'model3d_rtf'),
+    'model3d': ('model3d_steps_per_s', 'model3d_rtf', 'model3d_steps_per_s_seawing',
+                'model3d_rtf_seawing', 'model3d_steps_per_s_rogue', 'model3d_rtf_rogue'),
     'graph': ('graph_rtf', 'graph_rtf_onboard_composed', 'graph_rtf_all_composed',
               'graph_rtf_recorder', 'graph_rtf_all_composed_recorder'),
     'executors': ('executor_pingpong_per_s', 'executor_graph_rtf', 'executor_vs_rclpy_rtf'),
