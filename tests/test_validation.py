@@ -128,6 +128,18 @@ def test_before_the_clock_runs_a_run_starts_at_zero_and_later_stamps_are_history
     assert w.start_ns is None
 
 
+def test_a_node_that_took_the_first_step_before_its_clock_ran_is_no_late_joiner():
+    """The observer fused the sensors of t = 0 (its /clock not heard yet: a clock of 0 does
+    not run) and heard /clock = 0.1 s before the command answering t = 0: that command is
+    the run's, not history (seen once in a loaded graph run: 'missing command' at 0 s)."""
+    w = StampWindow(NS // 2, 5 * NS)
+    assert w.check('pitch', 0, 0) is None
+    assert w.check('command', 0, NS // 10) is None and w.start_ns == 0
+    # A restarted node whose clock runs at once still ignores what came before it.
+    late = StampWindow(NS // 2, 5 * NS)
+    assert late.check('command', 0, NS // 10).kind == 'history'
+
+
 def test_a_zero_bound_turns_its_side_of_the_window_off():
     w = StampWindow(0, 0, all_history=False)
     assert w.check('x', 10 ** 18, NS) is None and w.check('x', 0, 10 ** 18) is None

@@ -276,8 +276,9 @@ class StampWindow:
       run starts at 0); later ones are ignored (``before clock``: the history a restarted
       node receives before its first /clock, which cannot be told from a future stamp);
     - ahead of the clock by more than ``max_future``: rejected (``future stamp``);
-    - older than the node's start (the clock at the first check with a running clock):
-      ignored (``history``: what a restarted node receives of its topics' transient-local
+    - older than the node's start (the clock at the first check with a running clock, or
+      the earliest stamp taken before it ran: a node that took the run's first step before
+      its first /clock was there from the start): ignored (``history``: what a restarted node receives of its topics' transient-local
       history once its clock runs); with ``all_history`` False only when it is also behind
       the clock by more than ``max_age`` (a node outside the lockstep loop, whose inputs may
       lag its clock from the start: the mission);
@@ -291,6 +292,7 @@ class StampWindow:
         self.max_age_ns = int(max_age_ns)
         self.all_history = bool(all_history)
         self.start_ns: Optional[int] = None
+        self._early_ns: Optional[int] = None    # the earliest stamp taken before the clock ran
 
     def check(self, what: str, t_ns: int, now_ns: int) -> Optional[Rejection]:
         """None when ``t_ns`` is inside the window, else a :class:`Rejection`."""
@@ -299,9 +301,11 @@ class StampWindow:
                 return Rejection('before clock', f'{what} stamped {t_ns / NS:.3f} s before '
                                  "the node's clock runs (no /clock yet): late-joiner "
                                  'history', ignore=True)
+            if self.start_ns is None and (self._early_ns is None or t_ns < self._early_ns):
+                self._early_ns = t_ns
             return None
         if self.start_ns is None:
-            self.start_ns = now_ns
+            self.start_ns = now_ns if self._early_ns is None else min(now_ns, self._early_ns)
         if self.max_future_ns and t_ns > now_ns + self.max_future_ns:
             return Rejection('future stamp', f'{what} stamped {t_ns / NS:.3f} s is '
                              f'{(t_ns - now_ns) / NS:.3f} s ahead of the clock '
