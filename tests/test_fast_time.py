@@ -32,14 +32,16 @@ def _spec_parameters(spec):
 @pytest.mark.parametrize('mission', ['section4', 'sawtooth', 'waypoints'])
 def test_the_flights_are_the_demo_specs(tmp_path, mission):
     """Fast time reads the files the demo launches each node with, and the same overrides
-    (the graph-only ones aside: readiness topics, the monitor's folder)."""
+    (the graph-only ones aside: readiness topics, the mission's lockstep answers, the
+    monitor's folder)."""
     duration = {'section4': 120.0, 'sawtooth': 3000.0}.get(mission, 30000.0)
     specs = {s.executable: s for s in demo.specs(tmp_path, duration, 'estimate', mission,
                                                  bag=False)}
     for node, (files, items) in fast_time.FLIGHTS[mission].items():
         demo_files, demo_items = _spec_parameters(specs[node])
         assert [fast_time.share_file(*f) for f in files] == demo_files
-        demo_items = [i for i in demo_items if not i.startswith('lockstep.ready_topics')]
+        demo_items = [i for i in demo_items if not i.startswith(
+            ('lockstep.ready_topics', 'lockstep.mission_answers'))]
         assert [fast_time._expand(i) for i in items] == demo_items, node
 
 

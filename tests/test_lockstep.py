@@ -4,7 +4,8 @@ sleeps): the observer's StepGate and the simulator's StepBarrier."""
 import pytest
 
 from glider_estimator.lockstep import StepGate
-from glider_sim.lockstep import ACCEPTED, COMPLETE, EXTRA, IGNORED, StepBarrier
+from glider_sim.lockstep import (
+    ACCEPTED, COMMAND, COMPLETE, EXTRA, IGNORED, MISSION, StepBarrier)
 
 NS = 1_000_000_000
 T0, T1, T2 = 10 * NS, 10 * NS + NS // 10, 10 * NS + 2 * NS // 10
@@ -148,6 +149,34 @@ def test_stall_detection_reports_once_per_timeout():
     assert not b.stalled and b.poll(60 * NS) is None     # not waiting any more
     b.ask(T1, 1, 60 * NS)
     assert b.poll(64 * NS) is None
+
+
+@pytest.mark.parametrize('order', [(COMMAND, MISSION, MISSION), (MISSION, COMMAND, MISSION),
+                                   (MISSION, MISSION, COMMAND)])
+def test_the_barrier_waits_for_the_mission_as_for_the_command(order):
+    """The step is answered once the command and both mission answers (its depth sample
+    and its navigation) are in, whatever their order; a third mission answer is extra."""
+    b = StepBarrier()
+    assert b.ask(T0, {COMMAND: 1, MISSION: 2}, 0) is True
+    verdicts = [b.answer(T0, kind) for kind in order]
+    assert verdicts == [ACCEPTED, ACCEPTED, COMPLETE]
+    assert b.answer(T0, MISSION) == EXTRA and b.answer(T0, COMMAND) == EXTRA
+    b.stepped()
+    assert b.ask(T1, {COMMAND: 1, MISSION: 1}, 0) is True
+    assert b.answer(T0, MISSION) == EXTRA and b.answer(T1, COMMAND) == ACCEPTED
+    stall = b.poll(5 * NS + 1)
+    assert stall.missing == {MISSION: 1} and (stall.answers, stall.expected) == (1, 2)
+
+
+def test_a_mission_that_leaves_is_not_waited_for():
+    b = StepBarrier()
+    b.ask(T0, {COMMAND: 1, MISSION: 1}, 0)
+    assert b.answer(T0) == ACCEPTED
+    assert b.leave(MISSION) == COMPLETE            # the mission ended: the step is answered
+    b.stepped()
+    assert b.ask(T1, {COMMAND: 1, MISSION: 1}, 0) is True and b.expected == {COMMAND: 1}
+    assert b.answer(T1, MISSION) == IGNORED and b.answer(T1) == COMPLETE
+    assert b.leave(MISSION) == IGNORED             # not waiting: nothing to complete
 
 
 @pytest.mark.parametrize('order', [('pitch', 'depth', 'step'), ('step', 'depth', 'pitch'),

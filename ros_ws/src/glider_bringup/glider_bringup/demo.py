@@ -123,6 +123,11 @@ WAYPOINTS_PLAN = ('glider_control', 'box.yaml', 'plans')
 WAYPOINTS_NODES = ('simulator', 'observer', 'controller', 'mission')
 
 
+#: What each mission answers in the lockstep (the simulator waits for it at each step:
+#: docs/lockstep.md).
+MISSION_ANSWERS = {'sawtooth': 'depth', 'waypoints': 'depth_and_navigation'}
+
+
 def live_overrides(speed):
     """``{node: overrides}`` of a live run at ``speed`` x real time: realtime pacing
     (started once the graph is ready), and an observer that does not wait for the lockstep
@@ -164,7 +169,9 @@ def graph(out, duration, feedback, mission='section4', bag=True, live=None, port
         GraphNode('simulator', files('simulator', [config('glider_sim', 'simulator.yaml')]),
                   overrides('simulator', {
                       'duration': repr(float(duration)), 'lockstep.feedback': feedback,
-                      'lockstep.ready_topics': f'[{", ".join(ready)}]'})),
+                      'lockstep.ready_topics': f'[{", ".join(ready)}]',
+                      **({'lockstep.mission_answers': MISSION_ANSWERS[mission]}
+                         if mission in MISSION_ANSWERS else {})})),
         GraphNode('observer', files('observer', [config('glider_estimator', 'observer.yaml')]),
                   overrides('observer', {
                       'lockstep.wait_for_commands': 'false' if truth else 'true'})),

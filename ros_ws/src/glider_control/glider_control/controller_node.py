@@ -114,9 +114,9 @@ class ControllerNode(GliderNode):
 
     #: A glide path from control/glide_path waiting for its step: ``(stamp [ns], xi, v,
     #: rp3)``, ``xi`` None for FLOAT. It takes effect from the first feedback stamped after
-    #: it, whichever of the two arrives first: the mission's path for the depth sample of
-    #: step t and the observer's estimate of t race to the controller, the step after is
-    #: deterministic.
+    #: it: the mission's path for the depth sample of step t may reach the controller before
+    #: or after the estimate of t, and before the estimate of t + 1, as the mission is in
+    #: the lockstep (docs/lockstep.md).
     _pending_path = None
     #: A course from control/course waiting for its step: ``(stamp [ns], course or None)``.
     _pending_course = None
@@ -174,7 +174,7 @@ class ControllerNode(GliderNode):
             self.rejections.reject('course', f'course must be finite (got {course})')
             return
         # As a glide path: from the first feedback stamped after it (the mission's course
-        # for the navigation of step t races the observer's estimate of t + 1).
+        # for the navigation of step t comes before the estimate of t + 1).
         self._pending_course = (time_to_ns(msg.header.stamp), course)
 
     def _now(self):

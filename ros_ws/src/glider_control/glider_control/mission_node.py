@@ -10,6 +10,12 @@ publishes ``control/course`` (glider_msgs/Course) and ``mission/progress``
 (glider_msgs/MissionProgress) at each navigation estimate; at the surface it floats (a FLOAT
 glide path). A yo plan floats the glider when it ends.
 
+In the lockstep (the simulator's ``lockstep.mission_answers``) it answers each depth sample
+and each navigation estimate on ``lockstep/mission`` (glider_msgs/StepMeasurements stamped
+with the input, ``measurements`` 1) once its glide path or course for it is published, so
+that the step after it carries them, whatever the timing of the processes; when it ends,
+or has no plan to fly, it says it left the lockstep (``measurements`` 0).
+
 Parameters: :data:`glider_control.config.MISSION_SCHEMA` (``plan_file``, or ``plan.*``; see
 :mod:`glider_control.mission`).
 """
@@ -19,7 +25,8 @@ import sys
 
 import rclpy
 
-from glider_msgs.msg import Course, Depth, GlidePath, MissionProgress, Navigation
+from glider_msgs.msg import (
+    Course, Depth, GlidePath, MissionProgress, Navigation, StepMeasurements)
 
 from glider_control.config import MissionConfig
 from glider_ros.conversions import (
@@ -41,9 +48,11 @@ class MissionNode(GliderNode):
         for problem in cfg.problems:
             self.rejections.reject('parameter', problem)
         self.path_pub = self.create_publisher(GlidePath, 'control/glide_path', LATCHED_QOS)
+        self.answer_pub = self.create_publisher(StepMeasurements, 'lockstep/mission', DATA_QOS)
         self.core = None
         if cfg.plan is None:
             self.rejections.reject('plan', f'{cfg.plan_error}; not flying')
+            self.leave_lockstep(0)
             return
         self.core = cfg.build()
         self.rp3 = cfg.rp3
@@ -58,6 +67,17 @@ class MissionNode(GliderNode):
             self._events = 0
         self.publish_leg(self.core.start(), 0, None)
 
+    def answer(self, t_ns, measurements=1):
+        """Answer the input stamped ``t_ns`` on lockstep/mission."""
+        msg = StepMeasurements(measurements=measurements)
+        msg.header.stamp = ns_to_time(t_ns)
+        self.answer_pub.publish(msg)
+
+    def leave_lockstep(self, t_ns):
+        """Tell the simulator not to wait for this mission any more."""
+        self.answer(t_ns, 0)
+        self.answer_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+
     def publish_leg(self, leg, t_ns, depth):
         name, yo, xi, speed, _ = leg
         where = '' if depth is None else f' at {depth:.2f} m, t = {t_ns / 1e9:.1f} s'
@@ -69,6 +89,7 @@ class MissionNode(GliderNode):
             self.get_logger().info(f'mission complete: {yo} yos{where}')
             # The FLOAT path is latched: let the controller have it before the process ends.
             self.path_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+            self.leave_lockstep(t_ns)
             self.end_run(0)
             return
         if name == 'float':
@@ -81,6 +102,13 @@ class MissionNode(GliderNode):
 
     def on_navigation(self, msg):
         t_ns = time_to_ns(msg.header.stamp)
+        try:
+            self._navigate(t_ns, msg)
+        finally:
+            if self.exit_code is None:
+                self.answer(t_ns)
+
+    def _navigate(self, t_ns, msg):
         values = (msg.x, msg.y, msg.current_x, msg.current_y)
         if not all(math.isfinite(v) for v in values):
             self.rejections.reject('navigation', f'non-finite navigation {list(values)}')
@@ -109,6 +137,13 @@ class MissionNode(GliderNode):
             self.progress_pub.publish(out)
 
     def on_depth(self, msg):
+        try:
+            self._depth(msg)
+        finally:
+            if self.exit_code is None:
+                self.answer(time_to_ns(msg.header.stamp))
+
+    def _depth(self, msg):
         try:
             t_ns, values, variances = msg_to_measurement('depth', msg)
         except BadMessageError as exc:

@@ -63,6 +63,11 @@ SCHEMA = (
           one_of('estimate', 'truth')),
     Param('lockstep.ready_topics', ['estimate/state'],
           'topics that need a publisher and a subscriber before start'),
+    Param('lockstep.mission_answers', 'none',
+          'what a mission in the lockstep answers on lockstep/mission, and the step waits '
+          'for: none, depth (each depth sample: a yo mission) or depth_and_navigation (also '
+          'each estimate/navigation: a waypoint mission)',
+          one_of('none', 'depth', 'depth_and_navigation')),
     Param('lockstep.stall_timeout', 5.0,
           'wall time without an answer before a stall is reported [s]; in realtime pacing '
           'the longest the end of a run waits for the answers to its last steps', positive),
@@ -216,6 +221,7 @@ class SimulatorConfig:
     realtime_wait_for_graph: bool = False
     feedback: str = 'estimate'
     ready_topics: Tuple[str, ...] = ('estimate/state',)
+    mission_answers: str = 'none'
     stall_timeout: float = 5.0
     stall_action: str = 'wait'
     command_reject_factor: float = 100.0
@@ -298,6 +304,7 @@ class SimulatorConfig:
             duration=r['duration'], pacing=r['pacing'], realtime_factor=r['realtime_factor'],
             realtime_wait_for_graph=r['realtime.wait_for_graph'],
             feedback=r['lockstep.feedback'], ready_topics=tuple(r['lockstep.ready_topics']),
+            mission_answers=r['lockstep.mission_answers'],
             stall_timeout=r['lockstep.stall_timeout'], stall_action=r['lockstep.stall_action'],
             command_reject_factor=r['command_reject_factor'], body_frame=r['body_frame'],
             world_frame=r['world_frame'], model=model, form=r['form'], surface=surface,

@@ -1,35 +1,43 @@
 """The simulator's side of the lockstep protocol, ROS-free: the step barrier.
 
-At each step t the simulator publishes what asks for a command (the sensor messages and
+At each step t the simulator publishes what asks for answers (the sensor messages and
 ``lockstep/step`` with estimate feedback, ``truth/state`` with truth feedback) and then
-waits for the answers: :meth:`StepBarrier.ask` says how many (one command stamped t, or
-none when nothing was asked), :meth:`StepBarrier.answer` takes each command and says when
-the step may be integrated. A second command stamped with an already answered stamp is an
-``extra`` one (an observer publishing per measurement is misconfigured in lockstep); an
-answer to any other stamp is ignored. :meth:`StepBarrier.poll` reports a stall once no
-answer came for ``stall_timeout``, and again every ``stall_timeout`` while it lasts.
+waits for them: :meth:`StepBarrier.ask` says how many of each kind (one command stamped t,
+or none when nothing was asked; with a mission in the lockstep, one mission answer per
+depth sample and per navigation estimate of t), :meth:`StepBarrier.answer` takes each
+answer and says when the step may be integrated. A second answer of a kind to an already
+answered stamp is an ``extra`` one (an observer publishing per measurement is misconfigured
+in lockstep); an answer to any other stamp is ignored. :meth:`StepBarrier.leave` stops
+waiting for a kind for good (a mission that ended). :meth:`StepBarrier.poll` reports a stall
+once the answers did not all come within ``stall_timeout``, and again every
+``stall_timeout`` while it lasts.
 
 Times are integer nanoseconds; the wall time is passed in (``now_ns``), so the class is
 tested without sleeps.
 """
 
 import dataclasses
-from typing import Optional
+from typing import Dict, Mapping, Optional, Set, Union
 
 NS = 1_000_000_000
 #: Verdicts of :meth:`StepBarrier.answer`.
 COMPLETE, ACCEPTED, EXTRA, IGNORED = 'complete', 'accepted', 'extra', 'ignored'
 
 
+#: The kinds of answer: the controller's command, the mission's answer.
+COMMAND, MISSION = 'command', 'mission'
+
+
 @dataclasses.dataclass(frozen=True)
 class Stall:
-    """A stall report: at step ``t_ns``, ``answers`` of ``expected`` commands received
-    after ``waited_ns`` of wall time."""
+    """A stall report: at step ``t_ns``, ``answers`` of ``expected`` answers received
+    after ``waited_ns`` of wall time; ``missing``: the kinds still short (``{kind: count}``)."""
 
     t_ns: int
     answers: int
     expected: int
     waited_ns: int
+    missing: Dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 class StepBarrier:
@@ -44,37 +52,60 @@ class StepBarrier:
     def __init__(self, stall_timeout_ns: int = 5 * NS):
         self.stall_timeout_ns = int(stall_timeout_ns)
         self.t_ns: Optional[int] = None         # the step waiting for its answers
-        self.expected = 0
-        self.answers = 0
+        self.expected: Dict[str, int] = {}
+        self.received: Dict[str, int] = {}
         self.waiting = False
-        self.answered_stamp: Optional[int] = None
+        self.answered: Dict[str, int] = {}      # kind -> the last stamp it fully answered
+        self.left: Set[str] = set()
         self.stalled = False
         self.stalls = 0
         self._asked_ns = 0
         self._reported_ns: Optional[int] = None
 
-    def ask(self, t_ns: int, expected: int, now_ns: int) -> bool:
-        """Step ``t_ns`` was published and asks for ``expected`` commands; True when it
-        must wait for them (False: nothing asked, step on at once)."""
+    @property
+    def answers(self) -> int:
+        """Answers received for the current step, all kinds [count]."""
+        return sum(self.received.values())
+
+    def ask(self, t_ns: int, expected: Union[int, Mapping[str, int]], now_ns: int) -> bool:
+        """Step ``t_ns`` was published and asks for ``expected`` answers (a count of
+        commands, or ``{kind: count}``); True when it must wait for them (False: nothing
+        asked, step on at once). Kinds that :meth:`leave` stopped are not waited for."""
+        if not isinstance(expected, Mapping):
+            expected = {COMMAND: expected}
         self.t_ns = int(t_ns)
-        self.expected = int(expected)
-        self.answers = 0
+        self.expected = {k: int(n) for k, n in expected.items() if n > 0 and k not in self.left}
+        self.received = {k: 0 for k in self.expected}
         self._asked_ns = now_ns
-        self.waiting = self.expected > 0
+        self.waiting = bool(self.expected)
         return self.waiting
 
-    def answer(self, t_ns: int) -> str:
-        """A command stamped ``t_ns`` arrived: :data:`COMPLETE` (take it, the step is
-        answered: integrate), :data:`ACCEPTED` (take it, more are expected), :data:`EXTRA`
-        (reject it: its stamp was already answered) or :data:`IGNORED` (an answer to
-        an earlier step, or to nothing asked)."""
-        if t_ns == self.answered_stamp:
+    def answer(self, t_ns: int, kind: str = COMMAND) -> str:
+        """An answer of ``kind`` stamped ``t_ns`` arrived: :data:`COMPLETE` (take it, the
+        step is answered: integrate), :data:`ACCEPTED` (take it, more are expected),
+        :data:`EXTRA` (reject it: its stamp was already answered by that kind) or
+        :data:`IGNORED` (an answer to an earlier step, or to nothing asked)."""
+        if t_ns == self.answered.get(kind):
             return EXTRA
-        if not self.waiting or t_ns != self.t_ns:
+        if not self.waiting or t_ns != self.t_ns or kind not in self.expected:
             return IGNORED
-        self.answers += 1
-        if self.answers >= self.expected:
-            self.answered_stamp = t_ns
+        self.received[kind] += 1
+        if self.received[kind] >= self.expected[kind]:
+            self.answered[kind] = t_ns
+        return self._verdict()
+
+    def leave(self, kind: str) -> str:
+        """Stop waiting for ``kind`` from now on: :data:`COMPLETE` when that answers the
+        current step, else :data:`IGNORED`."""
+        self.left.add(kind)
+        if not self.waiting or kind not in self.expected:
+            return IGNORED
+        del self.expected[kind]
+        del self.received[kind]
+        return self._verdict()
+
+    def _verdict(self) -> str:
+        if all(self.received[k] >= n for k, n in self.expected.items()):
             return COMPLETE
         return ACCEPTED
 
@@ -96,4 +127,6 @@ class StepBarrier:
         self._reported_ns = now_ns
         self.stalled = True
         self.stalls += 1
-        return Stall(self.t_ns, self.answers, self.expected, waited)
+        missing = {k: n - self.received[k] for k, n in self.expected.items()
+                   if self.received[k] < n}
+        return Stall(self.t_ns, self.answers, sum(self.expected.values()), waited, missing)

@@ -12,7 +12,8 @@ map_ned -> base_link_frd: tf2_msgs has no PyPI wheel, so there is no /tf); the p
 carry y; the command's ``roll_angle`` and ``rudder`` turn the vehicle; ``truth/state`` is the
 vertical-plane view of the glide (x the distance through the water along the heading).
 
-Pacing ``lockstep`` (default) steps once the step's command has arrived
+Pacing ``lockstep`` (default) steps once the step's command has arrived, and with
+``lockstep.mission_answers`` the mission's answers on ``lockstep/mission`` too
 (:class:`glider_sim.lockstep.StepBarrier`); after a stall (``lockstep.stall_action: wait``)
 it asks again: the step's /clock, sensor messages and ``lockstep/step`` are published once
 more, so that a restarted observer or controller rejoins the run. ``realtime`` steps on a
@@ -41,14 +42,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_ros.conversions import (
     PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command,
-    msg_to_turn, ns_to_time, state_to_msg)
+    msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
 from glider_ros.validation import Rejection
 from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
-from glider_sim.lockstep import COMPLETE, EXTRA, IGNORED, StepBarrier
+from glider_sim.lockstep import COMMAND, COMPLETE, EXTRA, IGNORED, MISSION, StepBarrier
 
 NODE_NAME = 'simulator'
 #: Steps after the graph is ready before the control latency is measured.
@@ -88,6 +89,9 @@ class SimulatorNode(GliderNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.command_sub = self.inputs.subscribe(
             ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
+        if cfg.mission_answers != 'none' and self.pacing == 'lockstep':
+            self.inputs.subscribe(StepMeasurements, 'lockstep/mission', self.on_mission_answer,
+                                  DATA_QOS)
 
         self._started = False
         self._t_start = None
@@ -130,6 +134,9 @@ class SimulatorNode(GliderNode):
             return False
         if self.command_sub.subscription.get_publisher_count() == 0:
             return False
+        if self.config.mission_answers != 'none' and self.count_publishers(
+                'lockstep/mission') == 0:
+            return False
         return all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
                    for t in self.config.ready_topics)
 
@@ -147,10 +154,13 @@ class SimulatorNode(GliderNode):
             return
         action = self.config.stall_action
         again = action == 'wait' and bool(self._asked)
+        who = ' and '.join(f'the {kind}' for kind in (
+            'controller' if COMMAND in stall.missing else None,
+            'mission' if MISSION in stall.missing else None) if kind)
         self.get_logger().error(
             f'lockstep stalled at t = {stall.t_ns / NS:.3f} s: {stall.answers} of '
-            f'{stall.expected} commands received after {stall.waited_ns / NS:.1f} s '
-            f'(is the controller running?); action: {action}'
+            f'{stall.expected} answers received after {stall.waited_ns / NS:.1f} s '
+            f'(is {who or "the controller"} running?); action: {action}'
             + ('; the step is asked again' if again else ''))
         self.publish_diagnostics()
         if again:
@@ -206,9 +216,21 @@ class SimulatorNode(GliderNode):
             latency.sent(t_ns, time.monotonic_ns())
         self.truth_pub.publish(msg)
         if self.pacing == 'lockstep' and not final:
-            expected = (1 if due else 0) if by_estimate else 1
+            expected = {COMMAND: (1 if due else 0) if by_estimate else 1,
+                        MISSION: self._mission_expected(due, by_estimate)}
             if not self.barrier.ask(t_ns, expected, time.monotonic_ns()):
                 self.finish_step()
+
+    def _mission_expected(self, due, by_estimate):
+        """The mission's answers the step waits for: one per depth sample of the step,
+        and with ``depth_and_navigation`` one for the step's navigation estimate."""
+        answers = self.config.mission_answers
+        if answers == 'none':
+            return 0
+        n = 1 if 'depth' in due else 0
+        if answers == 'depth_and_navigation' and by_estimate and due:
+            n += 1
+        return n
 
     def publish_pose(self, t_ns):
         """truth/pose and truth/transform of the 3-D plant."""
@@ -347,7 +369,7 @@ class SimulatorNode(GliderNode):
             if turn is not None:
                 self.core.set_turn(*turn)
             return
-        verdict = self.barrier.answer(t_ns)
+        verdict = self.barrier.answer(t_ns, COMMAND)
         if verdict == EXTRA:
             self.rejections.reject('extra command', f'a second command stamped '
                                    f'{t_ns / NS:.3f} s: one per step is expected (does the '
@@ -359,6 +381,21 @@ class SimulatorNode(GliderNode):
         if turn is not None:
             self.core.set_turn(*turn)
         if verdict == COMPLETE:
+            self.finish_step()
+
+    def on_mission_answer(self, msg):
+        """The mission answered an input stamped header.stamp (measurements 1), or left the
+        lockstep (measurements 0: it ended, the steps no longer wait for it)."""
+        t_ns = time_to_ns(msg.header.stamp)
+        if msg.measurements == 0:
+            self.get_logger().info(f'the mission left the lockstep at {t_ns / NS:.3f} s')
+            verdict = self.barrier.leave(MISSION)
+        else:
+            verdict = self.barrier.answer(t_ns, MISSION)
+        if verdict == EXTRA:
+            self.rejections.reject('extra mission answer', f'a mission answer stamped '
+                                   f'{t_ns / NS:.3f} s beyond the step\'s inputs')
+        elif verdict == COMPLETE:
             self.finish_step()
 
     # -- diagnostics --------------------------------------------------------------------------
