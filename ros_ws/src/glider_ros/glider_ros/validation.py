@@ -279,9 +279,9 @@ class StampWindow:
     - older than the node's start (the clock at the first check with a running clock, or
       the earliest stamp taken before it ran: a node that took the run's first step before
       its first /clock was there from the start): ignored (``history``: what a restarted
-      node receives of its topics' transient-local history once its clock runs); with ``all_history`` False only when it is also behind
-      the clock by more than ``max_age`` (a node outside the lockstep loop, whose inputs may
-      lag its clock from the start: the mission);
+      node receives of its topics' transient-local history once its clock runs); with
+      ``all_history`` False only when it is also behind the clock by more than ``max_age``
+      (a node whose inputs may lag its clock from the start);
     - else behind the clock by more than ``max_age``: rejected (``old stamp``).
 
     A side of the window whose bound is 0 is not checked.
