@@ -37,7 +37,6 @@ from typing import Optional, Tuple
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from glider_dynamics.linearization import c2d
 from glider_dynamics.model3d import GliderModel3D
@@ -118,8 +117,9 @@ def design_heading_gains(vehicle, rp1: float, mb: float, period: float, actuator
         return float(np.trace(P @ X0))
 
     start = np.array([1.0 / (k * tau0), 0.0])
-    best = scipy.optimize.minimize(cost, start, method='Nelder-Mead',
-                                   options={'xatol': 1e-6, 'fatol': 1e-9, 'maxiter': 2000})
+    from scipy.optimize import minimize     # here: a 2-D controller never needs it
+    best = minimize(cost, start, method='Nelder-Mead',
+                    options={'xatol': 1e-6, 'fatol': 1e-9, 'maxiter': 2000})
     K = best.x
     if cost(K) >= 1e12:
         raise HeadingDesignError(f'no stabilising heading gain for {vehicle.name}')

@@ -27,7 +27,6 @@ import math
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import brentq, root
 
 from . import buoyancy
 from .equilibrium import _force_coefficient, angle_of_attack, feasible_glide_angles
@@ -220,6 +219,7 @@ def _newton(fun, x0):
     """Solve ``fun(x) = 0`` (scipy hybr with a central-difference Jacobian); the root or
     None."""
     try:
+        from scipy.optimize import root     # imported here: the nodes never need it
         sol = root(fun, x0, jac=lambda x: _jac(fun, x), method='hybr',
                    options={'xtol': 1e-13, 'maxfev': 400})
     except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
@@ -247,6 +247,7 @@ def straight_glide3d(model, rp1, mb, rp3=None, depth=0.0):
     InfeasibleSpiralError
         At neutral buoyancy, or when no glide angle trims the pitch moment.
     """
+    from scipy.optimize import brentq
     _check_model(model)
     p = model.vehicle
     rp = mass_position(p, rp1, 0.0, rp3)

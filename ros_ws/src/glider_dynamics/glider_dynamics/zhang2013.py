@@ -27,7 +27,6 @@ import math
 import os
 
 import numpy as np
-from scipy.optimize import root
 
 from .model3d import GliderModel3D
 from .spiral import SpiralEquilibrium, sweep_spirals
@@ -105,6 +104,7 @@ def reference_spiral(gamma_deg, r_rx=LISTED_SPIRAL['r_rx'], m_b=LISTED_SPIRAL['m
     if x0 is None:
         x0 = [L['speed'], math.radians(L['alpha']), math.radians(L['beta']),
               math.radians(L['roll']), math.radians(L['pitch']), 0.005]
+    from scipy.optimize import root
     sol = root(reference_residual, x0, args=(math.radians(gamma_deg), r_rx, m_b),
                method='hybr', options={'xtol': 1e-13})
     if not sol.success or np.max(np.abs(reference_residual(sol.x, math.radians(gamma_deg),
