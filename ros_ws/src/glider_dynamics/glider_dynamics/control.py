@@ -16,7 +16,6 @@ import functools
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .exceptions import DimensionError
 from .linearization import PAPER_STATE_NAMES, c2d, linearize, paper_state
@@ -56,6 +55,7 @@ def lqr(A, B, Q, R):
         Closed-loop eigenvalues, ``eig(A - B K)``.
     """
     A, B, Q, R = _check_weights(A, B, Q, R)
+    import scipy.linalg     # here: a node that never designs a controller need not
     S = scipy.linalg.solve_continuous_are(A, B, Q, R)
     K = np.linalg.solve(R, B.T @ S)
     return K, S, np.linalg.eigvals(A - B @ K)
@@ -70,6 +70,7 @@ def dlqr(F, G, Q, R):
         Gain, discrete Riccati solution and closed-loop eigenvalues ``eig(F - G K)``.
     """
     F, G, Q, R = _check_weights(F, G, Q, R)
+    import scipy.linalg
     S = scipy.linalg.solve_discrete_are(F, G, Q, R)
     K = np.linalg.solve(R + G.T @ S @ G, G.T @ S @ F)
     return K, S, np.linalg.eigvals(F - G @ K)

@@ -9,7 +9,6 @@ B has the signs of the ``1/m1`` and ``1/m3`` entries reversed with respect to (2
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .exceptions import DimensionError
 from .model import IX, STATE_NAMES_1DOF, GliderModel, GliderModel1DOF
@@ -196,5 +195,6 @@ def c2d(A, B, dt):
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
     block[:n, n:] = B
+    import scipy.linalg     # here: the simulator and the monitor never discretize
     E = scipy.linalg.expm(block * dt)
     return E[:n, :n], E[:n, n:]

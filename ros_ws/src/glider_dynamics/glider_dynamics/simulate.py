@@ -4,7 +4,6 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from .linearization import linearize, paper_state
 from .control import saturate
@@ -117,6 +116,7 @@ def simulate_linear(vehicle, eq, K, x0, t_final, dt=0.02, t0=0.0, origin=(0.0, 0
     n = int(round(t_final / dt))
     t = t0 + np.arange(n + 1) * dt
     # Exact discretization of the closed loop.
+    from scipy.linalg import expm
     Phi = expm(Acl * dt)
     xs = np.empty((n + 1, len(dx)))
     xs[0] = dx
