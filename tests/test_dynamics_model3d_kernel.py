@@ -14,7 +14,8 @@ straight start into a turn (its own turning actuator, the mass servo on all thre
 bench/model3d_speed.py), and shorter runs cover the kernel's other paths: the printed form,
 the simulator's servo on the roll mass's axes with the e1 force from the input, the pump
 running (the ballast terms recomputed every stage), a depth-dependent current with a
-displaced-mass law, no water forces, and the paper's force inputs without a servo.
+displaced-mass law, no water forces, and the paper's force inputs without a servo; a Seawing
+made asymmetric (its hull's centre of mass 2 mm to starboard) flies the full 6 x 6 path.
 """
 
 import math
@@ -23,7 +24,7 @@ import numpy as np
 import pytest
 
 from glider_dynamics.model3d import GliderModel3D, MassServo, mass_position, quaternion_from_euler
-from glider_dynamics.vehicle import shipped_vehicle
+from glider_dynamics.vehicle import Vehicle, shipped_vehicle
 
 from model3d_reference import reference_kernel
 
@@ -119,3 +120,25 @@ def test_other_paths_fly_the_reference_kernels_trajectories(name, case):
     # Without water forces the vehicles tumble, and a tumble amplifies any rounding
     # difference exponentially (ROGUE: 7e-13 after 10 s, 3e-14 after 5 s): 5 s of it.
     _same_flight(model, s0, u, pack, 5.0 if case == 'no_hydro' else 10.0)
+
+
+def _asymmetric_seawing():
+    data = shipped_vehicle('seawing').to_mapping()
+    data['three_d']['hull_cg'] = [-0.0821568, 0.002, 0.0032297]
+    return Vehicle.from_mapping(data)
+
+
+@pytest.mark.parametrize('case', ['servo', 'roll_axes', 'pump'])
+def test_full_mass_matrix_path_flies_the_reference_kernels_trajectory(case):
+    vehicle = _asymmetric_seawing()
+    model = GliderModel3D(vehicle)
+    s0, rp1 = _start(vehicle)
+    u = [0.0] * 5
+    pack = model.servo(rp1, 0.4).packed()
+    if case == 'roll_axes':
+        pack = MassServo(tuple(mass_position(vehicle, rp1, 0.4)), vehicle.three_d.servo_omega,
+                         vehicle.three_d.servo_zeta, (False, True, True)).packed()
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = -0.5 * vehicle.actuators.u4_max
+    _same_flight(model, s0, u, pack, 10.0)
