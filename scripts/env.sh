@@ -15,6 +15,8 @@
 #                                      to AMENT_PREFIX_PATH, PYTHONPATH, LD_LIBRARY_PATH
 #   GLIDER_ROOT                        the repository root
 #   OPENBLAS_NUM_THREADS=1             unless already set: the models' matrices are tiny
+#   FASTRTPS_DEFAULT_PROFILES_FILE     unless already set: the Fast DDS timing of
+#                                      glider_bringup's config/fastdds.xml
 
 if [ -n "${BASH_VERSION:-}" ]; then
     _glider_env_file="${BASH_SOURCE[0]}"
@@ -62,4 +64,11 @@ fi
 export GLIDER_ROOT="$_glider_root"
 # Small matrices everywhere: OpenBLAS threads only contend on 2 cores (see README).
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
-unset _glider_root _glider_nounset
+# Fast DDS timing for the nodes started from this shell (`ros2 run`-style), unless the shell
+# has a profiles file of its own: 100 ms heartbeats, quick participant announcements
+# (ros_ws/src/glider_bringup/config/fastdds.xml says why).
+_glider_dds="$_glider_root/ros_ws/install/glider_bringup/share/glider_bringup/config/fastdds.xml"
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -f "$_glider_dds" ]; then
+    export FASTRTPS_DEFAULT_PROFILES_FILE="$_glider_dds"
+fi
+unset _glider_root _glider_nounset _glider_dds

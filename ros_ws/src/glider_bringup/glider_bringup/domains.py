@@ -1,9 +1,10 @@
 """A DDS domain of one's own: for test sessions and benchmarks that start ROS processes on a
-shared machine (standard library only, nothing imports rclpy).
+shared machine (nothing imports rclpy).
 
 Each session picks a ``ROS_DOMAIN_ID`` from its process id, skipping domains that a local
 participant already uses, and discovers on localhost only, so that two runs on one machine
-neither see nor disturb each other.
+neither see nor disturb each other. Its processes use the Fast DDS timing of
+share/glider_bringup/config/fastdds.xml (:data:`DDS_PROFILES`; the file says why).
 """
 
 import os
@@ -78,12 +79,32 @@ def choose_domain_id(seed: int, environ: Mapping[str, str] = os.environ,
     return first
 
 
+#: The Fast DDS profiles file of a session (installed as share/glider_bringup/config).
+DDS_PROFILES = ('glider_bringup', 'config', 'fastdds.xml')
+#: The variables naming it (Fast DDS 2.x reads the first, 3.x the second).
+DDS_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def dds_profiles_file() -> Optional[str]:
+    """The installed :data:`DDS_PROFILES` file, or None when glider_bringup is not installed."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory(DDS_PROFILES[0]), *DDS_PROFILES[1:])
+    except (ImportError, LookupError, ValueError):
+        return None
+    return path if os.path.isfile(path) else None
+
+
 def isolated_ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None) -> dict:
-    """Environment for the ROS processes of a session: own domain, localhost discovery."""
+    """Environment for the ROS processes of a session: own domain, localhost discovery, the
+    session's Fast DDS timing (:func:`dds_profiles_file`)."""
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     for name in CLEARED_ROS_VARS:
         env.pop(name, None)
+    profiles = dds_profiles_file()
+    if profiles is not None:
+        env.update({name: profiles for name in DDS_PROFILE_VARS})
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
