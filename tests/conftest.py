@@ -37,9 +37,9 @@ _SESSION = {}
 def pytest_configure(config):
     domain_id = ros_testing.choose_domain_id(os.getpid())
     _SESSION['domain_id'] = domain_id
-    os.environ.update(ros_testing.isolated_ros_env(domain_id))
     for name in ros_testing.CLEARED_ROS_VARS:
         os.environ.pop(name, None)
+    os.environ.update(ros_testing.isolated_ros_env(domain_id))     # (its own DDS profiles)
 
 
 def pytest_report_header(config):

@@ -35,6 +35,23 @@ def test_session_environment_is_isolated(ros_domain_id, ros_env):
     assert 'ROS_STATIC_PEERS' not in ros_env
 
 
+def test_the_session_uses_the_installed_fast_dds_timing(ros_env, monkeypatch):
+    """Every session's processes read glider_bringup's profiles file (the timing it sets
+    is measured in docs/performance.md), and a profiles file from outside is replaced."""
+    import xml.etree.ElementTree as ET
+    from glider_bringup import domains
+    path = domains.dds_profiles_file()
+    assert path and path.endswith('share/glider_bringup/config/fastdds.xml')
+    assert all(ros_env[name] == path for name in domains.DDS_PROFILE_VARS)
+    assert os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] == path      # this process's nodes
+    ns = {'d': 'http://www.eprosima.com'}
+    root = ET.parse(path).getroot()
+    beat = root.find('d:profiles/d:data_writer/d:times/d:heartbeatPeriod', ns)
+    assert (beat.find('d:sec', ns).text, beat.find('d:nanosec', ns).text) == ('0', '100000000')
+    outside = domains.isolated_ros_env(5, {'FASTRTPS_DEFAULT_PROFILES_FILE': '/elsewhere.xml'})
+    assert outside['FASTRTPS_DEFAULT_PROFILES_FILE'] == path
+
+
 # --- for real -------------------------------------------------------------------------------
 
 def node_names(node):
