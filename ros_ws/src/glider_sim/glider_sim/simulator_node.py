@@ -284,7 +284,8 @@ class SimulatorNode(GliderNode):
         # Exit once every reliable reader has acknowledged every message of every writer
         # (a reader drops what it has not yet acknowledged when the writer goes: the
         # recorder lost the last /clock ticks). Small samples are acknowledged only on the
-        # writer's periodic heartbeat (3 s in Fast DDS): bounded by the stall timeout.
+        # writer's periodic heartbeat (3 s by Fast DDS's default, 0.1 s with the sessions'
+        # glider_bringup config/fastdds.xml): bounded by the stall timeout.
         deadline = time.monotonic() + self.config.stall_timeout
         unacked = [pub.topic_name for pub in list(self.sensor_pubs.values()) + [
             self.truth_pub, self.step_pub, self.fix_pub, self.clock_pub, self.diag_pub]
