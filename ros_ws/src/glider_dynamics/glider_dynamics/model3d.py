@@ -657,7 +657,7 @@ def _make_kernel(model):
     nk04 = nk15 = nk24 = nk44 = nk55 = 0.0
 
     def ballast(mb):
-        nonlocal bm, m1, m2, m3, m0g, d1, d2, d3, kinv, split
+        nonlocal bm, m1, m2, m3, m0g, d1, d2, d3, kinv
         nonlocal k00, k02, k04, k11, k13, k15, k20, k22, k24
         nonlocal k31, k33, k35, k40, k42, k44, k51, k53, k55, nk04, nk15, nk24, nk44, nk55
         ms = m_h + mb
@@ -670,13 +670,22 @@ def _make_kernel(model):
             K = np.block([[np.diag([m1, m2, m3]), np.array(C)],
                           [np.array(C).T, np.diag([J1, J2, J3])]])
             kinv = tuple(float(x) for x in np.linalg.inv(K).ravel())
-            if split and any(kinv[i] for i in range(36) if i not in _BLOCK_KINV):
-                split = False                    # not exactly block diagonal: all 36
             if split:
                 (k00, k02, k04, k11, k13, k15, k20, k22, k24,
                  k31, k33, k35, k40, k42, k44, k51, k53, k55) = (kinv[i] for i in _BLOCK_KINV)
                 nk04, nk15, nk24, nk44, nk55 = -k04, -k15, -k24, -k44, -k55
         bm = mb
+
+    if split:
+        # The other 18 entries of K^-1 are structurally zero (the LU of the inverse keeps the
+        # blocks apart): check that they come out exactly zero across the ballast range, else
+        # take the full path.
+        lim = p.actuators
+        for mb in (lim.mb_min, 0.5 * (lim.mb_min + lim.mb_max), lim.mb_max):
+            ballast(mb)
+            if any(kinv[i] for i in range(36) if i not in _BLOCK_KINV):
+                split = False
+        bm = None
 
     def solve(F1, F2, F3, T1, T2, T3):
         (k00, k01, k02, k03, k04, k05, k10, k11, k12, k13, k14, k15,
