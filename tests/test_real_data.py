@@ -260,11 +260,35 @@ def test_calibration_refuses_more_than_three_constants_and_empty_windows(
     bag = import_bag([src], tmp_path)
     for args, words in ((['--fit', 'mass', 'drag', 'volume', 'mass'], 'at most three'),
                         (['--window', '5000', '6000'], 'holds 0 depth samples'),
-                        (['--fit', 'lift'], 'one to three of')):
+                        (['--fit', 'pitch'], 'one to three of')):
         code = flight_calibrate.main([str(bag), '--out', str(tmp_path / 'v.yaml'), *args])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1, err
     assert not (tmp_path / 'v.yaml').exists()
+
+
+def test_noise_levels_recover_a_known_depth_noise_and_never_read_innovations(gf_array):
+    """The observer's noise from the calibration window's own evidence: on one real dive
+    replaced by the model's own depth plus white noise of 5 cm (a known answer), the depth
+    spread gives depth_std 5 cm and the depth-rate residual, now only the differenced
+    noise, a small accel_noise; on the real dive the levels are those of the record."""
+    from glider_dynamics import slocum_shallow
+    from glider_estimator import flight_calibrate as fc
+    from glider_estimator.flight import FlightObserverConfig
+    t, P, pitch, vb, rho, _ = one_dive(gf_array)
+    z = P * 1e5 / (rho.mean() * G)
+    config = FlightObserverConfig.from_parameters({}, strict=True, vehicle=slocum_shallow())
+    inputs = (pitch, vb * 1e-6, rho)
+    w = fc.simulate(config, t, z, *inputs)
+    model_z = z[0] + np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+    noisy = model_z + np.random.default_rng(1).normal(0.0, 0.05, t.shape)
+    window = (t[0], t[-1])
+    known = fc.noise_levels(config, t, noisy, *inputs, window=window, sensor_variance=0.0)
+    assert known['depth_std'] == pytest.approx(0.05, rel=0.15)
+    assert known['accel_noise'] < 1e-3
+    real = fc.noise_levels(config, t, z, *inputs, window=window)
+    assert 0.02 < real['depth_std'] < 0.1 and 3e-4 < real['accel_noise'] < 1e-2
+    assert real['spread_samples'] > 100 and real['slow_pairs'] > 100
 
 
 # -- the flight observer ---------------------------------------------------------------------

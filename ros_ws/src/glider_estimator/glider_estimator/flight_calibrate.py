@@ -15,7 +15,11 @@ the depth limits:
 
 - ``mass``: the glider mass ``m_g`` (written as ``m_h = m_g - m_bar``) [kg];
 - ``drag``: the parasitic drag ``K_D0 = 1/2 rho0 S Cd0`` [N (s/m)^2];
-- ``volume``: the displaced mass ``m`` (hull volume ``m / rho0``) [kg].
+- ``volume``: the displaced mass ``m`` (hull volume ``m / rho0``) [kg];
+- ``induced``: the induced drag ``K_D = 1/2 rho0 S Cd1`` [N (s/m)^2 / rad^2];
+- ``lift``: the lift slope ``K_L = 1/2 rho0 S (aw + ah)`` [N (s/m)^2 / rad];
+- ``compressibility``: the hull compressibility ``epsilon`` [1/Pa] (a start of 0 is
+  replaced by gliderflight's 5e-10).
 
 Only the depth rate is used: a speed sensor (DVL) in the log is never read.
 
@@ -31,9 +35,10 @@ Options::
                            'auto': the median in-situ density of the window, when it
                            differs from the vehicle's rho0 by more than 5 kg/m^3; default
                            'none')
-    --observer-params FILE also fit the flight observer's noise levels to the window
-                           (one factor on depth_std and accel_noise: average NIS 1) and
-                           write them as a ROS parameter file for the node
+    --observer-params FILE also derive the flight observer's noise levels from the
+                           window (noise_levels: depth_std from the depth's own spread,
+                           accel_noise from the slow depth-rate residual; never from the
+                           innovations) and write them as a ROS parameter file
     --ns NS                namespace of the topics (default /glider)
 
 Exit status 0 when written, 2 with one line on stderr for bad usage or unusable data.
@@ -53,7 +58,10 @@ from glider_estimator.flight import FlightObserverConfig
 
 PROG = 'calibrate_flight'
 NS = 1_000_000_000
-FIT_NAMES = ('mass', 'drag', 'volume')
+FIT_NAMES = ('mass', 'drag', 'volume', 'induced', 'lift', 'compressibility')
+#: The vehicle key each trim constant sets.
+FIT_KEYS = {'drag': 'K_D0', 'volume': 'm', 'induced': 'K_D', 'lift': 'K_L',
+            'compressibility': 'epsilon'}
 
 
 class CalibrationError(ValueError):
@@ -144,13 +152,9 @@ def depth_rate(t, depth):
 
 def apply_trim(vehicle, values):
     """The vehicle with trim constants ``{'mass': m_g, 'drag': K_D0, 'volume': m}``."""
-    changes = {}
+    changes = {FIT_KEYS[name]: float(v) for name, v in values.items() if name != 'mass'}
     if 'mass' in values:
         changes['m_h'] = float(values['mass']) - vehicle.m_bar
-    if 'drag' in values:
-        changes['K_D0'] = float(values['drag'])
-    if 'volume' in values:
-        changes['m'] = float(values['volume'])
     return vehicle.replace(**changes)
 
 
@@ -172,7 +176,9 @@ def rereference(vehicle, rho0):
 
 def trim_of(vehicle):
     """Current trim constants of a vehicle."""
-    return {'mass': vehicle.m_h + vehicle.m_bar, 'drag': vehicle.K_D0, 'volume': vehicle.m}
+    out = {name: getattr(vehicle, key) for name, key in FIT_KEYS.items()}
+    out['mass'] = vehicle.m_h + vehicle.m_bar
+    return out
 
 
 def calibrate(vehicle, t, depth, pitch, volume, density, fit=('mass', 'drag'),
@@ -207,7 +213,8 @@ def calibrate(vehicle, t, depth, pitch, volume, density, fit=('mass', 'drag'),
                                f'{depth_range[1]} m in the window: nothing to calibrate on')
     config = config or FlightObserverConfig.from_parameters({}, strict=True, vehicle=vehicle)
     start = trim_of(vehicle)
-    scale = np.array([start[name] or 1.0 for name in fit])
+    scale = np.array([start[name] or (5e-10 if name == 'compressibility' else 1.0)
+                      for name in fit])
 
     def model(x):
         values = dict(zip(fit, x * scale))
@@ -280,42 +287,84 @@ def run_observer(config, series, t_end=None):
     return out
 
 
-def fit_noise_scale(config, series, t_end, bounds=(0.25, 8.0), iterations=6):
-    """The factor k on ``depth_std`` and ``accel_noise`` that makes the average normalized
-    squared depth innovation 1 on the calibration window (up to ``t_end``): the noise
-    levels of a log sampled differently from the data they were chosen on (secant steps on
-    log NIS against log k, NIS falling about as 1/k^2).
+def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(10.0, 35.0),
+                 sensor_variance=0.01 ** 2, spread_window=30.0, slow_window=30.0):
+    """The flight observer's ``depth_std`` and ``accel_noise`` from evidence of the
+    calibration window alone (never from the innovations they will be judged by, nor from
+    a speed sensor):
+
+    - ``depth_std``: the high-frequency spread of the depth signal itself, the RMS of each
+      depth about a quadratic in time fitted to the samples within ``spread_window`` / 2
+      [s] of it (at least 5, corrected for the 3 fitted parameters), where the glider
+      flies steadily (pitch within 1 deg, pump within 1 cc over the window, deeper than
+      2 m): sensor, timing jitter and the heave of surface waves, which the model does not
+      hold. The ``sensor_variance`` each depth message carries is subtracted (the observer
+      adds it back).
+    - ``accel_noise``: the slow part of the open-loop depth-rate residual of the calibrated
+      model (``measured - modelled``, within ``depth_range``), its running mean over
+      ``slow_window`` [s] (which leaves the wave band to ``depth_std``), read as a random
+      walk: ``accel_noise^2 = <(r(t + T) - r(t))^2> / T`` with ``T`` = ``slow_window``.
 
     Returns
     -------
-    k : float
-    nis : float
-        The window's average at k.
+    dict
+        ``depth_std`` [m], ``accel_noise`` [m/s/sqrt(s)] and the evidence: ``spread_std``
+        [m] and its ``spread_samples``, ``residual_rms`` and ``slow_residual_rms`` [m/s],
+        ``slow_pairs``.
     """
-    def mean_nis(k):
-        cfg = dataclasses.replace(config, depth_std=config.depth_std * k,
-                                  accel_noise=config.accel_noise * k)
-        run = run_observer(cfg, series, t_end)
-        return float(np.mean(run['nis'][run['flying']]))
-    k, value = 1.0, mean_nis(1.0)
-    for _ in range(iterations):
-        if abs(math.log(value)) < 0.02:
-            break
-        step = math.exp(0.5 * math.log(value))        # NIS ~ 1 / k^2
-        k = min(max(k * step, bounds[0]), bounds[1])
-        value = mean_nis(k)
-    return k, value
+    inside = (t >= window[0]) & (t <= window[1])
+    t, depth, pitch, volume, density = (a[inside] for a in (t, depth, pitch, volume, density))
+    squares = []
+    for k in np.flatnonzero(depth > 2.0):
+        sel = np.abs(t - t[k]) <= 0.5 * spread_window
+        n = int(sel.sum())
+        if n < 5 or np.any(depth[sel] < 2.0) or np.ptp(pitch[sel]) > math.radians(1.0) or \
+                np.ptp(volume[sel]) > 1e-6:
+            continue
+        tt = t[sel] - t[k]
+        coef = np.polyfit(tt, depth[sel], 2)
+        squares.append((depth[k] - np.polyval(coef, 0.0)) ** 2 * n / (n - 3))
+    if len(squares) < 10:
+        raise CalibrationError(f'only {len(squares)} depths in steady flight in the window: '
+                               'too few for the depth noise')
+    spread = math.sqrt(float(np.mean(squares)))
+    depth_std = math.sqrt(max(spread ** 2 - sensor_variance, 1e-6))
+    residual = depth_rate(t, depth) - simulate(config, t, depth, pitch, volume, density)
+    use = (depth >= depth_range[0]) & (depth <= depth_range[1]) & np.isfinite(residual)
+    slow = np.full(t.shape, np.nan)
+    half = 0.5 * slow_window
+    starts = np.searchsorted(t, t - half, side='left')
+    ends = np.searchsorted(t, t + half, side='right')
+    for k in np.flatnonzero(use):
+        if t[k] - t[starts[k]] >= 0.7 * half and t[ends[k] - 1] - t[k] >= 0.7 * half and \
+                use[starts[k]:ends[k]].all():
+            slow[k] = float(np.mean(residual[starts[k]:ends[k]]))
+    later = np.searchsorted(t, t + slow_window, side='left')
+    ok = (later < len(t)) & np.isfinite(slow)
+    ok[ok] &= np.isfinite(slow[later[ok]])
+    if ok.sum() < 10:
+        raise CalibrationError('the window holds too little steady flight within the depth '
+                               'range for the process noise')
+    lag = t[later[ok]] - t[ok]
+    increments = slow[later[ok]] - slow[ok]
+    accel_noise = math.sqrt(float(np.mean(increments ** 2)) / float(np.mean(lag)))
+    return {'depth_std': depth_std, 'accel_noise': accel_noise, 'spread_std': spread,
+            'spread_samples': len(squares), 'residual_rms': float(np.sqrt(np.mean(
+                residual[use] ** 2))), 'slow_residual_rms': float(np.sqrt(np.nanmean(
+                    slow[np.isfinite(slow)] ** 2))), 'slow_pairs': int(ok.sum())}
 
 
-def write_observer_parameters(config, path, k, nis, source, vehicle_file=''):
-    """A ROS parameter file for the flight observer node with the fitted noise levels
-    (and ``vehicle_file``, the calibrated vehicle)."""
-    params = {'vehicle_file': str(vehicle_file), 'depth_std': float(config.depth_std * k),
-              'accel_noise': float(config.accel_noise * k)}
+def write_observer_parameters(path, noise, source, vehicle_file=''):
+    """A ROS parameter file for the flight observer node with the noise levels of
+    :func:`noise_levels` (and ``vehicle_file``, the calibrated vehicle)."""
+    params = {'vehicle_file': str(vehicle_file), 'depth_std': float(noise['depth_std']),
+              'accel_noise': float(noise['accel_noise'])}
     with open(path, 'w', encoding='utf-8') as stream:
-        stream.write(f'# Flight observer noise for {source}: depth_std and accel_noise scaled '
-                     f'by {k:.3f} so that the depth innovations average NIS {nis:.3f} on the '
-                     'calibration window\n')
+        stream.write(f'# Flight observer noise for {source}, from the calibration window: '
+                     f'depth_std from the depth spread {noise["spread_std"]:.4f} m about '
+                     f'30-s quadratics ({noise["spread_samples"]} samples), accel_noise '
+                     f'from the 30-s depth-rate residual (RMS '
+                     f'{noise["slow_residual_rms"]:.4f} m/s)\n')
         yaml.safe_dump({'/**/flight_observer': {'ros__parameters': params}}, stream,
                        sort_keys=False)
 
@@ -400,10 +449,11 @@ def main(argv=None):
         write_vehicle(fitted, args.out, report, os.path.basename(args.bag))
         if args.observer_params:
             config = FlightObserverConfig.from_parameters({}, strict=True, vehicle=fitted)
-            k, nis = fit_noise_scale(config, series, report['window'][1])
-            write_observer_parameters(config, args.observer_params, k, nis,
-                                      os.path.basename(args.bag), os.path.abspath(args.out))
-            report['noise_scale'], report['noise_nis'] = k, nis
+            noise = noise_levels(config, *arrays, window=report['window'],
+                                 depth_range=tuple(args.depth_range))
+            write_observer_parameters(args.observer_params, noise, os.path.basename(args.bag),
+                                      os.path.abspath(args.out))
+            report['noise'] = noise
     except (CalibrationError, OSError) as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
@@ -411,8 +461,8 @@ def main(argv=None):
                                               report['fitted'].items())
           + f'; depth-rate RMS {report["rms_before"]:.4f} -> {report["rms_after"]:.4f} m/s '
           f'on {report["samples"]} samples'
-          + (f'; observer noise x{report["noise_scale"]:.3f} (NIS {report["noise_nis"]:.3f})'
-             if 'noise_scale' in report else ''))
+          + (f'; observer depth_std {report["noise"]["depth_std"]:.4f} m, accel_noise '
+             f'{report["noise"]["accel_noise"]:.2e} m/s/sqrt(s)' if 'noise' in report else ''))
     return 0
 
 
