@@ -327,7 +327,7 @@ def test_flight_observer_core_on_the_first_hour_against_the_dvl(gf_array):
 def test_flight_observer_config_defaults_and_checks():
     from glider_estimator.flight import FlightConfigError, FlightObserverConfig
     c = FlightObserverConfig.from_parameters({'depth_std': -1.0, 'bogus': 1})
-    assert c.depth_std == 0.06 and len(c.problems) == 2
+    assert c.depth_std == 0.052 and len(c.problems) == 2
     assert any('bogus' in p for p in c.problems)
     with pytest.raises(FlightConfigError, match='depth_std'):
         FlightObserverConfig.from_parameters({'depth_std': -1.0}, strict=True)

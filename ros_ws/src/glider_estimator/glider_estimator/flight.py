@@ -66,8 +66,8 @@ def _history(value):
 #: The flight observer's parameters (flat names, defaults, descriptions, checks).
 SCHEMA = (
     Param('vehicle_file', '', 'vehicle YAML (empty: the shipped shallow Slocum)'),
-    Param('depth_std', 0.06, 'depth noise [m]: sensor, timing jitter and waves', positive),
-    Param('accel_noise', 3e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
+    Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', positive),
+    Param('accel_noise', 1.1e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
           non_negative),
     Param('trim_noise', 1e-3, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
           non_negative),
@@ -100,8 +100,8 @@ class FlightObserverConfig:
     """
 
     vehicle: Vehicle
-    depth_std: float = 0.06
-    accel_noise: float = 3e-3
+    depth_std: float = 0.052
+    accel_noise: float = 1.1e-3
     trim_noise: float = 1e-3
     trim_std: float = 0.05
     speed_rel_std: float = 0.037
