@@ -1,7 +1,7 @@
 # Flight observer for real glider logs (glider_estimator flight_observer): speed through the
-# water from pitch, buoyancy change, density and depth. depth_std and accel_noise are those
-# calibrate_flight --observer-params derives from the first half of the gliderflight data set
-# (the depth's own spread, the slow depth-rate residual; docs/real_gliders.md).
+# water from pitch, buoyancy change, density and depth. depth_std, accel_noise, trim_noise:
+# what calibrate_flight --observer-params derives from the first half of the gliderflight data
+# (the depth's own spread, the slow depth-rate residual, the legs' trims; docs/real_gliders.md).
 # Use: ros2 run glider_estimator flight_observer --ros-args --params-file <this file>
 /**/flight_observer:
   ros__parameters:
@@ -9,7 +9,7 @@
     vehicle_file: ""          # calibrated vehicle YAML (empty: the shipped shallow Slocum)
     depth_std: 0.052          # [m] depth noise: sensor, timing jitter, waves
     accel_noise: 0.0011       # [m/s/sqrt(s)] white acceleration noise on v1, v3
-    trim_noise: 0.001         # [kg/sqrt(s)] random walk of the net-buoyancy trim
+    trim_noise: 0.00021       # [kg/sqrt(s)] random walk of the net-buoyancy trim
     trim_std: 0.05            # [kg] initial trim uncertainty
     speed_rel_std: 0.037      # relative speed error of the glide angle model (1 deg prior)
     surface_depth: 0.5        # [m] shallower: at the surface, not flying

@@ -69,7 +69,7 @@ SCHEMA = (
     Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', positive),
     Param('accel_noise', 1.1e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
           non_negative),
-    Param('trim_noise', 1e-3, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
+    Param('trim_noise', 2.1e-4, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
           non_negative),
     Param('trim_std', 0.05, 'initial standard deviation of dm [kg]', positive),
     Param('speed_rel_std', 0.037, 'relative speed error of the glide-angle model (1 deg at '
@@ -102,7 +102,7 @@ class FlightObserverConfig:
     vehicle: Vehicle
     depth_std: float = 0.052
     accel_noise: float = 1.1e-3
-    trim_noise: float = 1e-3
+    trim_noise: float = 2.1e-4
     trim_std: float = 0.05
     speed_rel_std: float = 0.037
     input_change_noise: float = 0.5

@@ -304,11 +304,15 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
       model (``measured - modelled``, within ``depth_range``), its running mean over
       ``slow_window`` [s] (which leaves the wave band to ``depth_std``), read as a random
       walk: ``accel_noise^2 = <(r(t + T) - r(t))^2> / T`` with ``T`` = ``slow_window``.
+    - ``trim_noise``: the trim each dive or climb leg's residual asks for
+      (:func:`leg_trims`), read as a random walk from leg to leg:
+      ``trim_noise^2 = <(dm_(i+1) - dm_i)^2 / (t_(i+1) - t_i)>``.
 
     Returns
     -------
     dict
-        ``depth_std`` [m], ``accel_noise`` [m/s/sqrt(s)] and the evidence: ``spread_std``
+        ``depth_std`` [m], ``accel_noise`` [m/s/sqrt(s)], ``trim_noise`` [kg/sqrt(s)] and
+        the evidence: ``legs`` and ``leg_trim_rms`` [kg], ``spread_std``
         [m] and its ``spread_samples``, ``residual_rms`` and ``slow_residual_rms`` [m/s],
         ``slow_pairs``.
     """
@@ -348,23 +352,54 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
     lag = t[later[ok]] - t[ok]
     increments = slow[later[ok]] - slow[ok]
     accel_noise = math.sqrt(float(np.mean(increments ** 2)) / float(np.mean(lag)))
-    return {'depth_std': depth_std, 'accel_noise': accel_noise, 'spread_std': spread,
+    trim = leg_trims(config, t, depth, pitch, volume, density, residual, use)
+    if len(trim) < 2:
+        raise CalibrationError(f'the window holds {len(trim)} dive or climb legs within the '
+                               'depth range: too few for the trim noise')
+    trim_t, trim_dm = np.array(trim).T
+    trim_noise = math.sqrt(float(np.mean(np.diff(trim_dm) ** 2 / np.diff(trim_t))))
+    return {'depth_std': depth_std, 'accel_noise': accel_noise, 'trim_noise': trim_noise,
+            'legs': len(trim), 'leg_trim_rms': float(np.sqrt(np.mean(trim_dm ** 2))),
+            'spread_std': spread,
             'spread_samples': len(squares), 'residual_rms': float(np.sqrt(np.mean(
                 residual[use] ** 2))), 'slow_residual_rms': float(np.sqrt(np.nanmean(
                     slow[np.isfinite(slow)] ** 2))), 'slow_pairs': int(ok.sum())}
+
+
+def leg_trims(config, t, depth, pitch, volume, density, residual, use, delta=0.01):
+    """``[(t [s], dm [kg])]``: the net-buoyancy trim each dive or climb leg's depth-rate
+    ``residual`` asks for (samples ``use``, at least 10 a leg), by least squares on the
+    model's sensitivity ``dw/dm`` (the open-loop model with ``delta`` [kg] more mass)."""
+    from glider_estimator.flight_analysis import segments
+    heavier = dataclasses.replace(config, vehicle=apply_trim(
+        config.vehicle, {'mass': trim_of(config.vehicle)['mass'] + delta}))
+    sensitivity = (simulate(heavier, t, depth, pitch, volume, density)
+                   - simulate(config, t, depth, pitch, volume, density)) / delta
+    out = []
+    for i0, i1 in segments(use):
+        for sign in (pitch[i0:i1] < 0.0, pitch[i0:i1] >= 0.0):
+            for j0, j1 in segments(sign):
+                if j1 - j0 >= 10:
+                    k = slice(i0 + j0, i0 + j1)
+                    dm = float(np.sum(residual[k] * sensitivity[k])
+                               / np.sum(sensitivity[k] ** 2))
+                    out.append((float(np.mean(t[k])), dm))
+    return sorted(out)
 
 
 def write_observer_parameters(path, noise, source, vehicle_file=''):
     """A ROS parameter file for the flight observer node with the noise levels of
     :func:`noise_levels` (and ``vehicle_file``, the calibrated vehicle)."""
     params = {'vehicle_file': str(vehicle_file), 'depth_std': float(noise['depth_std']),
-              'accel_noise': float(noise['accel_noise'])}
+              'accel_noise': float(noise['accel_noise']),
+              'trim_noise': float(noise['trim_noise'])}
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write(f'# Flight observer noise for {source}, from the calibration window: '
                      f'depth_std from the depth spread {noise["spread_std"]:.4f} m about '
                      f'30-s quadratics ({noise["spread_samples"]} samples), accel_noise '
                      f'from the 30-s depth-rate residual (RMS '
-                     f'{noise["slow_residual_rms"]:.4f} m/s)\n')
+                     f'{noise["slow_residual_rms"]:.4f} m/s), trim_noise from the trims of '
+                     f'{noise["legs"]} legs (RMS {noise["leg_trim_rms"]:.4f} kg)\n')
         yaml.safe_dump({'/**/flight_observer': {'ros__parameters': params}}, stream,
                        sort_keys=False)
 
@@ -462,7 +497,8 @@ def main(argv=None):
           + f'; depth-rate RMS {report["rms_before"]:.4f} -> {report["rms_after"]:.4f} m/s '
           f'on {report["samples"]} samples'
           + (f'; observer depth_std {report["noise"]["depth_std"]:.4f} m, accel_noise '
-             f'{report["noise"]["accel_noise"]:.2e} m/s/sqrt(s)' if 'noise' in report else ''))
+             f'{report["noise"]["accel_noise"]:.2e} m/s/sqrt(s), trim_noise '
+             f'{report["noise"]["trim_noise"]:.2e} kg/sqrt(s)' if 'noise' in report else ''))
     return 0
 
 
