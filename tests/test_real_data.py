@@ -233,10 +233,15 @@ def test_calibration_on_ten_minutes_matches_gliderflights_steady_fit(gf_array, t
     src = tmp_path / 'dive.npy'
     np.save(src, dive)
     bag = import_bag([src], tmp_path)
-    out = tmp_path / 'calibrated.yaml'
+    out, params = tmp_path / 'calibrated.yaml', tmp_path / 'observer.yaml'
     assert flight_calibrate.main([str(bag), '--out', str(out), '--window', '0', '660',
-                                  '--fit', 'mass', 'drag']) == 0
+                                  '--fit', 'mass', 'drag', '--observer-params',
+                                  str(params)]) == 0
     fitted = yaml.safe_load(out.read_text())
+    noise = yaml.safe_load(params.read_text())['/**/flight_observer']['ros__parameters']
+    assert noise['vehicle_file'] == str(out) and \
+        {'depth_std', 'accel_noise', 'trim_noise'} <= set(noise)
+    assert 'NIS' not in params.read_text()
     mass = fitted['m_h'] + fitted['m_bar']
     cd0 = fitted['K_D0'] / (0.5 * fitted['rho0'] * 0.1)
     t, P, pitch, vb, rho, _ = dive

@@ -320,6 +320,13 @@ def slocum_current(name):
     return [[float(a), float(b), float(c)] for a, b, c in zip(tx, vx, vy)]
 
 
+def _observer_noise(path):
+    """The noise levels calibrate_flight derived for a log (its observer parameter file)."""
+    import yaml
+    params = yaml.safe_load(Path(path).read_text())['/**/flight_observer']['ros__parameters']
+    return {k: params[k] for k in ('depth_std', 'accel_noise', 'trim_noise') if k in params}
+
+
 # -- outputs ----------------------------------------------------------------------------------
 def write_csv(path, t, speed, std):
     with open(path, 'w', newline='') as stream:
@@ -431,6 +438,7 @@ def main(argv=None):
         'dbdreader': {k: score_dbd(k, bags[k], flown[k][0], surface)
                       for k in bags if k != 'gliderflight'},
         'vehicles': {k: str(v) for k, v in vehicles.items()},
+        'observer_noise': {k: _observer_noise(v) for k, v in observer_params.items()},
         'wall_s': time.monotonic() - started,
     }
     keys = {'real_speed_rms_observer_mps': summary['observer']['second_half']['rms_mps'],
