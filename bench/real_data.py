@@ -97,7 +97,8 @@ def run(mode):
                  f'{100 * o["whole"]["within_2sigma"]:.1f} %',
                  f'second half {100 * o["second_half"]["within_2sigma"]:.1f} %, first half '
                  f'{100 * o["first_half"]["within_2sigma"]:.1f} %'))
-    notes = []
+    notes = [f'real: gliderflight (Baltic): depth NIS {summary["observer_nis_mean"]:.2f} with '
+             'the noise levels derived from the calibration half (never fitted to the NIS)']
     for name, s in summary['dbdreader'].items():
         lo, hi = s['nis_band_95']
         notes.append(f'real: {name}: depth NIS {s["nis_mean"]:.2f} (95 % band {lo:.2f}-'
