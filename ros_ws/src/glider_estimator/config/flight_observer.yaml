@@ -8,7 +8,7 @@
     use_sim_time: true
     vehicle_file: ""          # calibrated vehicle YAML (empty: the shipped shallow Slocum)
     depth_std: 0.052          # [m] depth noise: sensor, timing jitter, waves
-    accel_noise: 0.0011       # [m/s/sqrt(s)] white acceleration noise on v1, v3
+    accel_noise: 0.0015       # [m/s/sqrt(s)] white acceleration noise on v1, v3
     trim_noise: 0.00021       # [kg/sqrt(s)] random walk of the net-buoyancy trim
     trim_std: 0.05            # [kg] initial trim uncertainty
     speed_rel_std: 0.037      # relative speed error of the glide angle model (1 deg prior)

@@ -67,7 +67,7 @@ def _history(value):
 SCHEMA = (
     Param('vehicle_file', '', 'vehicle YAML (empty: the shipped shallow Slocum)'),
     Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', positive),
-    Param('accel_noise', 1.1e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
+    Param('accel_noise', 1.5e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
           non_negative),
     Param('trim_noise', 2.1e-4, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
           non_negative),
@@ -101,7 +101,7 @@ class FlightObserverConfig:
 
     vehicle: Vehicle
     depth_std: float = 0.052
-    accel_noise: float = 1.1e-3
+    accel_noise: float = 1.5e-3
     trim_noise: float = 2.1e-4
     trim_std: float = 0.05
     speed_rel_std: float = 0.037

@@ -54,7 +54,7 @@ import numpy as np
 import yaml
 
 from glider_dynamics import GliderError, load_vehicle, slocum_shallow_path
-from glider_estimator.flight import FlightObserverConfig
+from glider_estimator.flight import FlightObserverConfig, Hull
 
 PROG = 'calibrate_flight'
 NS = 1_000_000_000
@@ -118,15 +118,17 @@ def on_depth_stamps(series, rho0):
 
 
 # -- model ------------------------------------------------------------------------------------
-def simulate(config, t, depth, pitch, volume, density):
+def simulate(config, t, depth, pitch, volume, density, body=False):
     """Open-loop vertical speed through the water [m/s, down] of the flight model at each
     sample: the velocity is integrated from sample to sample with the inputs held, the depth
-    taken from the measurement, and set to rest at the surface."""
+    taken from the measurement, and set to rest at the surface. ``body``: also return the
+    body velocities ``v1, v3`` [m/s] (three arrays)."""
     obs = config.build()
     step = obs._step
     surface = config.surface_depth
     max_gap = config.max_pitch_rate_gap
     w = np.zeros(t.shape)
+    b1, b3 = np.zeros(t.shape), np.zeros(t.shape)
     v1 = v3 = 0.0
     tl, zl, pl, vl, rl = t.tolist(), depth.tolist(), pitch.tolist(), volume.tolist(), \
         density.tolist()
@@ -142,7 +144,8 @@ def simulate(config, t, depth, pitch, volume, density):
                                 vl[k - 1])
         th = pl[k]
         w[k] = -v1 * math.sin(th) + v3 * math.cos(th)
-    return w
+        b1[k], b3[k] = v1, v3
+    return (w, b1, b3) if body else w
 
 
 def depth_rate(t, depth):
@@ -302,8 +305,14 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
       adds it back).
     - ``accel_noise``: the slow part of the open-loop depth-rate residual of the calibrated
       model (``measured - modelled``, within ``depth_range``), its running mean over
-      ``slow_window`` [s] (which leaves the wave band to ``depth_std``), read as a random
-      walk: ``accel_noise^2 = <(r(t + T) - r(t))^2> / T`` with ``T`` = ``slow_window``.
+      ``slow_window`` [s] (which leaves the wave band to ``depth_std``), read as the
+      stationary error of a velocity the model itself damps (Gauss-Markov):
+      ``accel_noise^2 = 2 sigma^2 / tau``, sigma the standard deviation of that running
+      mean (its mean is a trim, the ``dm`` state's) and tau the
+      model's relaxation time of the speed along the path, ``(m_g + m_f1) / (2 (K_D0 + K_D
+      alpha^2) V rho / rho0)`` (median over the same samples). (Read as a random walk over
+      ``T`` = ``slow_window``, ``<(r(t + T) - r(t))^2> / T``, reported as
+      ``random_walk_accel_noise``, it would ignore that damping.)
     - ``trim_noise``: the trim each dive or climb leg's residual asks for
       (:func:`leg_trims`), read as a random walk from leg to leg:
       ``trim_noise^2 = <(dm_(i+1) - dm_i)^2 / (t_(i+1) - t_i)>``.
@@ -333,7 +342,8 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
                                'too few for the depth noise')
     spread = math.sqrt(float(np.mean(squares)))
     depth_std = math.sqrt(max(spread ** 2 - sensor_variance, 1e-6))
-    residual = depth_rate(t, depth) - simulate(config, t, depth, pitch, volume, density)
+    modelled, v1, v3 = simulate(config, t, depth, pitch, volume, density, body=True)
+    residual = depth_rate(t, depth) - modelled
     use = (depth >= depth_range[0]) & (depth <= depth_range[1]) & np.isfinite(residual)
     slow = np.full(t.shape, np.nan)
     half = 0.5 * slow_window
@@ -351,7 +361,15 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
                                'range for the process noise')
     lag = t[later[ok]] - t[ok]
     increments = slow[later[ok]] - slow[ok]
-    accel_noise = math.sqrt(float(np.mean(increments ** 2)) / float(np.mean(lag)))
+    random_walk = math.sqrt(float(np.mean(increments ** 2)) / float(np.mean(lag)))
+    hull = Hull(config.vehicle)
+    speed = np.hypot(v1, v3)
+    alpha = np.arctan2(v3, v1)
+    flying = use & (speed > 0.05)
+    tau = float(np.median(hull.m1 / (2.0 * (hull.K_D0 + hull.K_D * alpha[flying] ** 2)
+                                     * speed[flying] * density[flying] / hull.rho0)))
+    sigma = float(np.std(slow[np.isfinite(slow)]))     # its mean is the trim's
+    accel_noise = math.sqrt(2.0 * sigma ** 2 / tau)
     trim = leg_trims(config, t, depth, pitch, volume, density, residual, use)
     if len(trim) < 2:
         raise CalibrationError(f'the window holds {len(trim)} dive or climb legs within the '
@@ -359,6 +377,7 @@ def noise_levels(config, t, depth, pitch, volume, density, window, depth_range=(
     trim_t, trim_dm = np.array(trim).T
     trim_noise = math.sqrt(float(np.mean(np.diff(trim_dm) ** 2 / np.diff(trim_t))))
     return {'depth_std': depth_std, 'accel_noise': accel_noise, 'trim_noise': trim_noise,
+            'relaxation_time': tau, 'random_walk_accel_noise': random_walk,
             'legs': len(trim), 'leg_trim_rms': float(np.sqrt(np.mean(trim_dm ** 2))),
             'spread_std': spread,
             'spread_samples': len(squares), 'residual_rms': float(np.sqrt(np.mean(
@@ -398,7 +417,8 @@ def write_observer_parameters(path, noise, source, vehicle_file=''):
                      f'depth_std from the depth spread {noise["spread_std"]:.4f} m about '
                      f'30-s quadratics ({noise["spread_samples"]} samples), accel_noise '
                      f'from the 30-s depth-rate residual (RMS '
-                     f'{noise["slow_residual_rms"]:.4f} m/s), trim_noise from the trims of '
+                     f'{noise["slow_residual_rms"]:.4f} m/s, relaxation time '
+                     f'{noise["relaxation_time"]:.1f} s), trim_noise from the trims of '
                      f'{noise["legs"]} legs (RMS {noise["leg_trim_rms"]:.4f} kg)\n')
         yaml.safe_dump({'/**/flight_observer': {'ros__parameters': params}}, stream,
                        sort_keys=False)
