@@ -455,6 +455,10 @@ def main(argv=None):
             f'{100 * summary["gliderflight_steady"][label]["rms_mps"]:.2f}, dynamic '
             f'{100 * summary["gliderflight_dynamic"][label]["rms_mps"]:.2f} cm/s '
             f'(n = {o["n"]})')
+    log(f'gliderflight: depth NIS {summary["observer_nis_mean"]:.2f} (noise levels from the '
+        'calibration half: ' + ', '.join(f'{k} {v:.3g}' for k, v in
+                                         summary['observer_noise']['gliderflight'].items())
+        + ')')
     for name, s in summary['dbdreader'].items():
         dr = s['dead_reckoning']
         log(f'{name}: NIS {s["nis_mean"]:.2f} (95 % band {s["nis_band_95"][0]:.2f}-'
