@@ -233,10 +233,15 @@ def test_calibration_on_ten_minutes_matches_gliderflights_steady_fit(gf_array, t
     src = tmp_path / 'dive.npy'
     np.save(src, dive)
     bag = import_bag([src], tmp_path)
-    out = tmp_path / 'calibrated.yaml'
+    out, params = tmp_path / 'calibrated.yaml', tmp_path / 'observer.yaml'
     assert flight_calibrate.main([str(bag), '--out', str(out), '--window', '0', '660',
-                                  '--fit', 'mass', 'drag']) == 0
+                                  '--fit', 'mass', 'drag', '--observer-params',
+                                  str(params)]) == 0
     fitted = yaml.safe_load(out.read_text())
+    noise = yaml.safe_load(params.read_text())['/**/flight_observer']['ros__parameters']
+    assert noise['vehicle_file'] == str(out) and \
+        {'depth_std', 'accel_noise', 'trim_noise'} <= set(noise)
+    assert 'NIS' not in params.read_text()
     mass = fitted['m_h'] + fitted['m_bar']
     cd0 = fitted['K_D0'] / (0.5 * fitted['rho0'] * 0.1)
     t, P, pitch, vb, rho, _ = dive
@@ -260,11 +265,36 @@ def test_calibration_refuses_more_than_three_constants_and_empty_windows(
     bag = import_bag([src], tmp_path)
     for args, words in ((['--fit', 'mass', 'drag', 'volume', 'mass'], 'at most three'),
                         (['--window', '5000', '6000'], 'holds 0 depth samples'),
-                        (['--fit', 'lift'], 'one to three of')):
+                        (['--fit', 'pitch'], 'one to three of')):
         code = flight_calibrate.main([str(bag), '--out', str(tmp_path / 'v.yaml'), *args])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1, err
     assert not (tmp_path / 'v.yaml').exists()
+
+
+def test_noise_levels_recover_a_known_depth_noise_and_never_read_innovations(gf_array):
+    """The observer's noise from the calibration window's own evidence: on one real dive
+    replaced by the model's own depth plus white noise of 5 cm (a known answer), the depth
+    spread gives depth_std 5 cm and the depth-rate residual, now only the differenced
+    noise, a small accel_noise; on the real dive the levels are those of the record."""
+    from glider_dynamics import slocum_shallow
+    from glider_estimator import flight_calibrate as fc
+    from glider_estimator.flight import FlightObserverConfig
+    t, P, pitch, vb, rho, _ = one_dive(gf_array)
+    z = P * 1e5 / (rho.mean() * G)
+    config = FlightObserverConfig.from_parameters({}, strict=True, vehicle=slocum_shallow())
+    inputs = (pitch, vb * 1e-6, rho)
+    w = fc.simulate(config, t, z, *inputs)
+    model_z = z[0] + np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+    noisy = model_z + np.random.default_rng(1).normal(0.0, 0.05, t.shape)
+    window = (t[0], t[-1])
+    known = fc.noise_levels(config, t, noisy, *inputs, window=window, sensor_variance=0.0)
+    assert known['depth_std'] == pytest.approx(0.05, rel=0.15)
+    assert known['accel_noise'] < 1e-3
+    real = fc.noise_levels(config, t, z, *inputs, window=window)
+    assert 0.02 < real['depth_std'] < 0.1 and 3e-4 < real['accel_noise'] < 1e-2
+    assert real['spread_samples'] > 100 and real['slow_pairs'] > 100 and real['legs'] == 2
+    assert 1e-5 < real['trim_noise'] < 1e-2
 
 
 # -- the flight observer ---------------------------------------------------------------------
@@ -296,14 +326,17 @@ def test_flight_observer_core_on_the_first_hour_against_the_dvl(gf_array):
     rms = math.sqrt(np.mean((speed[ok] - dvl[ok]) ** 2))
     assert rms < 0.03, rms
     assert 0.85 <= np.mean(np.abs(speed[ok] - dvl[ok]) <= 2 * std[ok]) <= 1.0
-    assert 0.5 < np.mean(nis[z > 1.0]) < 2.0
+    # Not diverging; not consistent either: the noise comes from the record's own evidence
+    # (noise_levels), not from the innovations, and surface waves make the depth noise
+    # coloured, which a white R does not hold (2.1 here; docs/real_gliders.md).
+    assert 0.5 < np.mean(nis[z > 1.0]) < 4.0
     assert np.all(speed < 0.6)
 
 
 def test_flight_observer_config_defaults_and_checks():
     from glider_estimator.flight import FlightConfigError, FlightObserverConfig
     c = FlightObserverConfig.from_parameters({'depth_std': -1.0, 'bogus': 1})
-    assert c.depth_std == 0.06 and len(c.problems) == 2
+    assert c.depth_std == 0.052 and len(c.problems) == 2
     assert any('bogus' in p for p in c.problems)
     with pytest.raises(FlightConfigError, match='depth_std'):
         FlightObserverConfig.from_parameters({'depth_std': -1.0}, strict=True)

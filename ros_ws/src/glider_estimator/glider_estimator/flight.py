@@ -66,10 +66,10 @@ def _history(value):
 #: The flight observer's parameters (flat names, defaults, descriptions, checks).
 SCHEMA = (
     Param('vehicle_file', '', 'vehicle YAML (empty: the shipped shallow Slocum)'),
-    Param('depth_std', 0.06, 'depth noise [m]: sensor, timing jitter and waves', positive),
-    Param('accel_noise', 3e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
+    Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', positive),
+    Param('accel_noise', 1.5e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
           non_negative),
-    Param('trim_noise', 1e-3, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
+    Param('trim_noise', 2.1e-4, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
           non_negative),
     Param('trim_std', 0.05, 'initial standard deviation of dm [kg]', positive),
     Param('speed_rel_std', 0.037, 'relative speed error of the glide-angle model (1 deg at '
@@ -100,9 +100,9 @@ class FlightObserverConfig:
     """
 
     vehicle: Vehicle
-    depth_std: float = 0.06
-    accel_noise: float = 3e-3
-    trim_noise: float = 1e-3
+    depth_std: float = 0.052
+    accel_noise: float = 1.5e-3
+    trim_noise: float = 2.1e-4
     trim_std: float = 0.05
     speed_rel_std: float = 0.037
     input_change_noise: float = 0.5
