@@ -45,19 +45,31 @@ def driver_run(tmp_path_factory, request):
     spin = ros_testing.BackgroundSpin(user)
     nodes = demo.graph(out, DURATION, 'estimate', bag=False)
     simulator = nodes[0]
-    # The start also waits for our reader of the odometry to be matched with the observer's
-    # writer (graph discovery comes before the match, and an idle machine flies the whole
-    # run before a late match): once it is, we announce it on test/odometry_ready, a topic
-    # we publish and read ourselves, as the recorder announces recorder/ready.
+    # The start also waits until the observer's writer of the odometry has matched our
+    # (volatile) reader: what it publishes before is not for us. Our side's match is not
+    # that (the two participants match each other's endpoints separately; a fresh clone
+    # lost the first 43 estimates). So once our reader sees the writer, we call one of the
+    # observer's parameter services: its answer reaches us only after the observer matched
+    # our response reader, announced after the odometry reader on the same reliable
+    # discovery channel. Then we announce it on test/odometry_ready, a topic we publish and
+    # read ourselves, as the recorder announces recorder/ready.
     simulator.overrides['lockstep.ready_topics'] = '[estimate/state, truth/state, ' \
         'estimate/odometry, test/odometry_ready]'
+    from rcl_interfaces.srv import ListParameters
     from std_msgs.msg import Empty
+    client = user.create_client(ListParameters, '/glider/observer/list_parameters')
+    ready, calls, ticks = [], [], [0]
 
     def announce():
-        if sub.get_publisher_count() >= 1 and not ready:
+        if ready or sub.get_publisher_count() < 1 or not client.service_is_ready():
+            return
+        if any(call.done() for call in calls):
             ready.append(user.create_publisher(Empty, '/glider/test/odometry_ready', 1))
             user.create_subscription(Empty, '/glider/test/odometry_ready', lambda m: None, 1)
-    ready = []
+            return
+        if ticks[0] % 20 == 0:          # again every 20 ticks: a request sent before the
+            calls.append(client.call_async(ListParameters.Request()))   # match is lost
+        ticks[0] += 1
     user.create_timer(0.05, announce)
     observer = next(n for n in nodes if n.name == 'observer')
     observer.overrides.update({'inputs.attitude': 'imu', 'inputs.depth': 'pressure'})
