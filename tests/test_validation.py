@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from glider_dynamics import rogue, steady_glide
+from glider_dynamics import IX, rogue, steady_glide
 from glider_dynamics.vehicle import Envelope, Vehicle, VehicleParameterError
 from glider_ros.validation import (
     DuplicateStamps, InputGuard, InputLimits, RejectedInput, StampWindow,
@@ -74,6 +74,33 @@ def test_good_measurements_pass_including_noise_beyond_the_travel(limits):
         is None
     # A sensor the planar ranges do not know (the 3-D heading) is only checked to be finite.
     assert limits.measurement('heading', ('heading',), 'base_link_frd', [12.0], [1e-4]) is None
+
+
+def test_a_narrow_travel_is_widened_by_five_sigma_of_the_measurement_and_the_estimate():
+    """The 3-D Slocum's r_p3 travels 2 mm (margin 0.2 mm) and its sensor's noise is 1 mm:
+    the 3-D graph rejected a sample in five as out of range and waited 2 s for it each
+    time (10x real time, and not the fast-time flight). 5 sigma of the message's own
+    noise, or of the estimate's covariance, is allowed beyond the range; more is not."""
+    from glider_dynamics import shipped_vehicle
+    from glider_estimator.health import EstimatorHealth
+    slocum = InputLimits.for_vehicle(shipped_vehicle('slocum'))
+    lo, hi = slocum.ranges['rp3']
+    sigma = 1e-3
+    assert slocum.measurement('moving_mass', MM, 'base_link_frd', [0.0, lo - 4.9 * sigma],
+                              [1e-6, sigma ** 2]) is None
+    bad = slocum.measurement('moving_mass', MM, 'base_link_frd', [0.0, lo - 5.1 * sigma],
+                             [1e-6, sigma ** 2])
+    assert bad.kind == 'out of range' and '(+- 5 sigma)' in bad.message
+    eq = steady_glide(shipped_vehicle('slocum'), -math.radians(26.0), speed=0.35)
+    x = eq.state()
+    x[IX['rp3']] = hi + 3 * sigma
+    P = np.eye(11) * 1e-8
+    health = EstimatorHealth(slocum, P)
+    assert 'rp3' in health.check(x, P)                  # a confident estimate beyond: bad
+    assert 'rp3' in slocum.state('map_ned', x, P).message      # the controller's check
+    P[IX['rp3'], IX['rp3']] = sigma ** 2
+    assert health.check(x, P) is None                   # 3 sigma of its own covariance
+    assert slocum.state('map_ned', x, P) is None
 
 
 def test_a_state_is_checked_for_frame_ranges_and_speed(limits):

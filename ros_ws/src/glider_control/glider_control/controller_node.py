@@ -128,8 +128,8 @@ class ControllerNode(GliderNode):
         if self.rejections.refuse(self.guard.window.check('state', t_ns, now)):
             return                      # a stamp to answer nothing with
         try:
-            t_ns, s, _ = msg_to_state(msg)
-            bad = self.config.limits.state(msg.header.frame_id, s)
+            t_ns, s, P = msg_to_state(msg)
+            bad = self.config.limits.state(msg.header.frame_id, s, P)
             if bad:
                 raise BadMessageError(bad.message)
             pending = self._pending_path

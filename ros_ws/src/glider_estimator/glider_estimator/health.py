@@ -91,7 +91,7 @@ class EstimatorHealth:
         std = np.sqrt(var)
         if np.any(np.abs(P) > np.outer(std, std) * (1.0 + 1e-6) + 1e-300):
             return 'covariance is not positive semi-definite (a correlation above 1)'
-        bad = self.limits.in_range('estimate', _NAMES, x)
+        bad = self.limits.in_range('estimate', _NAMES, x, std)
         if bad:
             return bad.message
         return None

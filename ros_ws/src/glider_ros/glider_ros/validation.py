@@ -51,6 +51,9 @@ VALIDATION_SCHEMA = (
 
 #: The frame of each sensor's messages: ``world`` (map_ned) or ``body`` (base_link_frd).
 SENSOR_FRAMES = {'depth': 'world'}
+#: Standard deviations by which a measured or estimated value may lie beyond its physical
+#: range (a Gaussian lies beyond 5 sigma once in 1.7 million samples).
+NOISE_SIGMAS = 5.0
 #: Errors of numerical code that are a rejection of the input that caused them.
 NUMERIC_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 
@@ -157,18 +160,29 @@ class InputLimits:
         """The expected frame of ``sensor``'s messages."""
         return self.world_frame if SENSOR_FRAMES.get(sensor) == 'world' else self.body_frame
 
-    def in_range(self, what: str, names: Sequence[str], values) -> Optional[Rejection]:
+    def in_range(self, what: str, names: Sequence[str], values,
+                 stds: Optional[Sequence[float]] = None) -> Optional[Rejection]:
         """A :class:`Rejection` (kind ``out of range``) for the first value outside its
-        range; names without a range are only checked to be finite."""
-        for name, value in zip(names, values):
+        range, widened by :data:`NOISE_SIGMAS` times the value's standard deviation ``stds``
+        when given (a noisy measurement, or an estimate, of a quantity at the end of its
+        range lies beyond it half of the time: the Slocum's r_p3 travels 2 mm against a
+        1 mm sensor noise); names without a range are only checked to be finite."""
+        for k, (name, value) in enumerate(zip(names, values)):
             value = float(value)
             if not math.isfinite(value):
                 return Rejection('measurement', f'{what}: {name}={value} is not finite')
             bounds = self.ranges.get(name)
-            if bounds is not None and not bounds[0] <= value <= bounds[1]:
+            if bounds is None:
+                continue
+            lo, hi = bounds
+            if stds is not None:
+                widen = NOISE_SIGMAS * float(stds[k])
+                lo, hi = lo - widen, hi + widen
+            if not lo <= value <= hi:
+                noise = '' if stds is None else f' (+- {NOISE_SIGMAS:g} sigma)'
                 return Rejection('out of range', f'{what}: {name}={value:.6g} outside the '
-                                 f'physical range [{bounds[0]:.6g}, {bounds[1]:.6g}] of the '
-                                 'vehicle file')
+                                 f'physical range [{bounds[0]:.6g}, {bounds[1]:.6g}]{noise} '
+                                 'of the vehicle file')
         return None
 
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, values,
@@ -182,11 +196,12 @@ class InputLimits:
         if not all(math.isfinite(v) and v > 0.0 for v in variances):
             return Rejection('measurement', f'{sensor}: variance must be finite and > 0 '
                                             f'(got {variances})')
-        return self.in_range(sensor, names, values)
+        return self.in_range(sensor, names, values, [math.sqrt(v) for v in variances])
 
-    def state(self, frame_id: str, s) -> Optional[Rejection]:
+    def state(self, frame_id: str, s, P=None) -> Optional[Rejection]:
         """Frame and physical bounds of a GliderState (11 entries: x, z, theta, omega2, v1,
-        v3, rp1, rp3, pp1, pp3, mb), speed included."""
+        v3, rp1, rp3, pp1, pp3, mb), speed included; an estimate's covariance ``P`` widens
+        the bounds as in :meth:`in_range`."""
         bad = self.frame('state', frame_id, self.world_frame)
         if bad:
             return bad
@@ -194,7 +209,10 @@ class InputLimits:
         if not all(math.isfinite(v) for v in s):
             return Rejection('state', f'state has non-finite values: {s}')
         names = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
-        bad = self.in_range('state', names, s)
+        stds = None
+        if P is not None:
+            stds = [math.sqrt(max(float(P[k][k]), 0.0)) for k in range(len(names))]
+        bad = self.in_range('state', names, s, stds)
         if bad:
             return Rejection('state', bad.message)
         speed = math.hypot(s[4], s[5])
