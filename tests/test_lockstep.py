@@ -5,7 +5,8 @@ import pytest
 
 from glider_estimator.lockstep import StepGate
 from glider_sim.lockstep import (
-    ACCEPTED, COMMAND, COMPLETE, EXTRA, IGNORED, MISSION, StepBarrier)
+    ACCEPTED, COMMAND, COMPLETE, EXTRA, IGNORED, MISSION_DEPTH, MISSION_NAVIGATION, StepBarrier,
+    expected_answers)
 
 NS = 1_000_000_000
 T0, T1, T2 = 10 * NS, 10 * NS + NS // 10, 10 * NS + 2 * NS // 10
@@ -151,32 +152,77 @@ def test_stall_detection_reports_once_per_timeout():
     assert b.poll(64 * NS) is None
 
 
-@pytest.mark.parametrize('order', [(COMMAND, MISSION, MISSION), (MISSION, COMMAND, MISSION),
-                                   (MISSION, MISSION, COMMAND)])
+@pytest.mark.parametrize('order', [(COMMAND, MISSION_DEPTH, MISSION_NAVIGATION),
+                                   (MISSION_NAVIGATION, COMMAND, MISSION_DEPTH),
+                                   (MISSION_DEPTH, MISSION_NAVIGATION, COMMAND)])
 def test_the_barrier_waits_for_the_mission_as_for_the_command(order):
     """The step is answered once the command and both mission answers (its depth sample
-    and its navigation) are in, whatever their order; a third mission answer is extra."""
+    and its navigation) are in, whatever their order; a second one of a kind is extra."""
     b = StepBarrier()
-    assert b.ask(T0, {COMMAND: 1, MISSION: 2}, 0) is True
+    assert b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1, MISSION_NAVIGATION: 1}, 0) is True
     verdicts = [b.answer(T0, kind) for kind in order]
     assert verdicts == [ACCEPTED, ACCEPTED, COMPLETE]
-    assert b.answer(T0, MISSION) == EXTRA and b.answer(T0, COMMAND) == EXTRA
+    assert b.answer(T0, MISSION_DEPTH) == EXTRA and b.answer(T0, COMMAND) == EXTRA
     b.stepped()
-    assert b.ask(T1, {COMMAND: 1, MISSION: 1}, 0) is True
-    assert b.answer(T0, MISSION) == EXTRA and b.answer(T1, COMMAND) == ACCEPTED
+    assert b.ask(T1, {COMMAND: 1, MISSION_DEPTH: 1}, 0) is True
+    assert b.answer(T1, COMMAND) == ACCEPTED
     stall = b.poll(5 * NS + 1)
-    assert stall.missing == {MISSION: 1} and (stall.answers, stall.expected) == (1, 2)
+    assert stall.missing == {MISSION_DEPTH: 1} and (stall.answers, stall.expected) == (1, 2)
 
 
-def test_a_mission_that_leaves_is_not_waited_for():
+def test_one_kind_twice_does_not_answer_another():
+    """A repeated depth answer is not the navigation answer (the course of t would reach
+    the controller after the estimate of t + 1)."""
     b = StepBarrier()
-    b.ask(T0, {COMMAND: 1, MISSION: 1}, 0)
-    assert b.answer(T0) == ACCEPTED
-    assert b.leave(MISSION) == COMPLETE            # the mission ended: the step is answered
+    b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1, MISSION_NAVIGATION: 1}, 0)
+    assert b.answer(T0, MISSION_DEPTH) == ACCEPTED and b.answer(T0, MISSION_DEPTH) == EXTRA
+    assert b.answer(T0, COMMAND) == ACCEPTED
+    assert b.answer(T0, MISSION_NAVIGATION) == COMPLETE
+
+
+def test_a_step_asked_again_after_a_stall_takes_its_second_answers_as_ignored():
+    b = StepBarrier(NS)
+    b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1}, 0)
+    assert b.answer(T0, COMMAND) == ACCEPTED
+    assert b.poll(NS + 1) is not None
+    b.reask()                                   # the simulator publishes the step again
+    assert b.answer(T0, COMMAND) == IGNORED     # the controller answers the repeat
+    assert b.answer(T0, MISSION_DEPTH) == COMPLETE
     b.stepped()
-    assert b.ask(T1, {COMMAND: 1, MISSION: 1}, 0) is True and b.expected == {COMMAND: 1}
-    assert b.answer(T1, MISSION) == IGNORED and b.answer(T1) == COMPLETE
-    assert b.leave(MISSION) == IGNORED             # not waiting: nothing to complete
+    b.ask(T1, {COMMAND: 1}, 0)
+    assert b.answer(T1) == COMPLETE and b.answer(T1) == EXTRA      # no re-ask: extra
+
+
+def test_a_mission_that_leaves_is_not_waited_for_until_it_answers_again():
+    b = StepBarrier()
+    b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1}, 0)
+    assert b.answer(T0) == ACCEPTED
+    assert b.leave(MISSION_DEPTH) == COMPLETE      # the mission ended: the step is answered
+    b.stepped()
+    assert b.ask(T1, {COMMAND: 1, MISSION_DEPTH: 1}, 0) is True and b.expected == {COMMAND: 1}
+    assert b.answer(T1, MISSION_DEPTH) == IGNORED  # relaunched: waited for from the next step
+    assert b.answer(T1) == COMPLETE
+    b.stepped()
+    assert b.ask(T2, {COMMAND: 1, MISSION_DEPTH: 1}, 0) is True
+    assert b.expected == {COMMAND: 1, MISSION_DEPTH: 1}
+    assert b.leave(MISSION_NAVIGATION) == IGNORED      # not asked: nothing to complete
+
+
+@pytest.mark.parametrize('due, by_estimate, mission, expected', [
+    (['pitch', 'depth'], True, 'none', {COMMAND: 1}),
+    ([], True, 'depth_and_navigation', {COMMAND: 0}),          # nothing asked: step on
+    (['pitch', 'depth'], True, 'depth', {COMMAND: 1, MISSION_DEPTH: 1}),
+    (['pitch'], True, 'depth', {COMMAND: 1}),                  # no depth sample at this step
+    (['pitch', 'depth'], True, 'depth_and_navigation',
+     {COMMAND: 1, MISSION_DEPTH: 1, MISSION_NAVIGATION: 1}),
+    (['pitch'], True, 'depth_and_navigation', {COMMAND: 1, MISSION_NAVIGATION: 1}),
+    # Truth feedback: the command answers the truth of every step; the observer publishes
+    # its navigation per measurement, outside the step: not waited for.
+    ([], False, 'depth_and_navigation', {COMMAND: 1}),
+    (['depth'], False, 'depth_and_navigation', {COMMAND: 1, MISSION_DEPTH: 1}),
+])
+def test_what_a_step_waits_for(due, by_estimate, mission, expected):
+    assert expected_answers(due, by_estimate, mission) == expected
 
 
 @pytest.mark.parametrize('order', [('pitch', 'depth', 'step'), ('step', 'depth', 'pitch'),

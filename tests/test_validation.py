@@ -162,9 +162,13 @@ def test_a_node_that_took_the_first_step_before_its_clock_ran_is_no_late_joiner(
     w = StampWindow(NS // 2, 5 * NS)
     assert w.check('pitch', 0, 0) is None
     assert w.check('command', 0, NS // 10) is None and w.start_ns == 0
-    # A restarted node whose clock runs at once still ignores what came before it.
+    # A restarted node whose clock runs at once still ignores what came before it,
     late = StampWindow(NS // 2, 5 * NS)
     assert late.check('command', 0, NS // 10).kind == 'history'
+    # and so does one that took the early history of a young run before its clock ran.
+    young = StampWindow(NS // 2, 5 * NS)
+    assert young.check('pitch', 0, 0) is None
+    assert young.check('pitch', 26 * NS, 30 * NS).kind == 'history' and young.start_ns == 30 * NS
 
 
 def test_a_zero_bound_turns_its_side_of_the_window_off():

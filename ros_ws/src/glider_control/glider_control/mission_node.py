@@ -12,7 +12,8 @@ glide path). A yo plan floats the glider when it ends.
 
 In the lockstep (the simulator's ``lockstep.mission_answers``) it answers each depth sample
 and each navigation estimate on ``lockstep/mission`` (glider_msgs/StepMeasurements stamped
-with the input, ``measurements`` 1) once its glide path or course for it is published, so
+with the input, ``header.frame_id`` ``depth`` or ``navigation``, ``measurements`` 1) once
+its glide path (delivered) or course for it is published, so
 that the step after it carries them, whatever the timing of the processes; when it ends,
 or has no plan to fly, it says it left the lockstep (``measurements`` 0).
 
@@ -49,6 +50,7 @@ class MissionNode(GliderNode):
             self.rejections.reject('parameter', problem)
         self.path_pub = self.create_publisher(GlidePath, 'control/glide_path', LATCHED_QOS)
         self.answer_pub = self.create_publisher(StepMeasurements, 'lockstep/mission', DATA_QOS)
+        self._path_sent = False
         self.core = None
         if cfg.plan is None:
             self.rejections.reject('plan', f'{cfg.plan_error}; not flying')
@@ -56,7 +58,8 @@ class MissionNode(GliderNode):
             return
         self.core = cfg.build()
         self.rp3 = cfg.rp3
-        self.guard = InputGuard(cfg.limits, all_history=False)   # outside the loop
+        # (history within the window taken: run outside the lockstep, its inputs may lag)
+        self.guard = InputGuard(cfg.limits, all_history=False)
         self.inputs.subscribe(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         if cfg.waypoints:
             self.course_pub = self.create_publisher(Course, 'control/course', DATA_QOS)
@@ -67,15 +70,21 @@ class MissionNode(GliderNode):
             self._events = 0
         self.publish_leg(self.core.start(), 0, None)
 
-    def answer(self, t_ns, measurements=1):
-        """Answer the input stamped ``t_ns`` on lockstep/mission."""
+    def answer(self, t_ns, kind, measurements=1):
+        """Answer the input of ``kind`` (``depth``, ``navigation``) stamped ``t_ns`` on
+        lockstep/mission. A glide path published for it is delivered first: the controller
+        takes it with the estimate after the step this answer completes (one lost sample and
+        its resend would arrive after that estimate)."""
+        if self._path_sent:
+            self._path_sent = False
+            self.path_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
         msg = StepMeasurements(measurements=measurements)
-        msg.header.stamp = ns_to_time(t_ns)
+        msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), kind
         self.answer_pub.publish(msg)
 
     def leave_lockstep(self, t_ns):
         """Tell the simulator not to wait for this mission any more."""
-        self.answer(t_ns, 0)
+        self.answer(t_ns, '', 0)
         self.answer_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
 
     def publish_leg(self, leg, t_ns, depth):
@@ -85,6 +94,7 @@ class MissionNode(GliderNode):
             msg = glide_path_to_msg(0.0, 0.0, self.rp3, t_ns)
             msg.mode = GlidePath.FLOAT
             self.path_pub.publish(msg)
+            self._path_sent = True
         if name == 'done':
             self.get_logger().info(f'mission complete: {yo} yos{where}')
             # The FLOAT path is latched: let the controller have it before the process ends.
@@ -99,6 +109,7 @@ class MissionNode(GliderNode):
                                f'{speed:.2f} m/s{where}')
         if name != 'surface':           # the surface leg goes on at the climb angle
             self.path_pub.publish(glide_path_to_msg(xi, speed, self.rp3, t_ns))
+            self._path_sent = True
 
     def on_navigation(self, msg):
         t_ns = time_to_ns(msg.header.stamp)
@@ -106,7 +117,7 @@ class MissionNode(GliderNode):
             self._navigate(t_ns, msg)
         finally:
             if self.exit_code is None:
-                self.answer(t_ns)
+                self.answer(t_ns, 'navigation')
 
     def _navigate(self, t_ns, msg):
         values = (msg.x, msg.y, msg.current_x, msg.current_y)
@@ -137,25 +148,29 @@ class MissionNode(GliderNode):
             self.progress_pub.publish(out)
 
     def on_depth(self, msg):
+        history = False
         try:
-            self._depth(msg)
+            history = self._depth(msg)
         finally:
-            if self.exit_code is None:
-                self.answer(time_to_ns(msg.header.stamp))
+            if self.exit_code is None and not history:
+                self.answer(time_to_ns(msg.header.stamp), 'depth')
 
     def _depth(self, msg):
+        """Take a depth sample; True when it was ignored as history (not answered: the
+        simulator asks its current step again after a stall)."""
         try:
             t_ns, values, variances = msg_to_measurement('depth', msg)
         except BadMessageError as exc:
             self.rejections.reject('depth', str(exc))
-            return
-        if self.rejections.refuse(self.guard.measurement(
-                'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
-                self.get_clock().now().nanoseconds)):
-            return
+            return False
+        bad = self.guard.measurement('depth', ('z',), msg.header.frame_id, t_ns, values,
+                                     variances, self.get_clock().now().nanoseconds)
+        if self.rejections.refuse(bad):
+            return bad.ignore
         leg = self.core.update(float(values[0]))
         if leg is not None:
             self.publish_leg(leg, t_ns, float(values[0]))
+        return False
 
 
 def main(args=None):

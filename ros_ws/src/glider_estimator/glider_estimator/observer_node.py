@@ -100,15 +100,18 @@ class ObserverNode(GliderNode):
                 TwistWithCovarianceStamped, 'estimate/current', DATA_QOS)
         self.odometry_pub = self.create_publisher(Odometry, 'estimate/odometry', DATA_QOS)
         self._odometry = OdometryMessage(cfg.world_frame, cfg.body_frame)
+        # The glide path and the command first: an executor that serves ready subscriptions
+        # in creation order (rclpy's SingleThreadedExecutor) then takes a path before the
+        # next step's sensors waiting with it.
+        self.inputs.subscribe(GlidePath, 'control/glide_path', self.on_glide_path,
+                              LATCHED_QOS)
+        self.inputs.subscribe(ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
         for name, (cls, _, _) in SENSOR_MESSAGES.items():
             if name in replaced or (name not in PLANAR_SENSORS and self.nav is None):
                 continue
             self.inputs.subscribe(cls, f'sensors/{name}',
                                   lambda msg, name=name: self.on_measurement(name, msg),
                                   DATA_QOS)
-        self.inputs.subscribe(ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
-        self.inputs.subscribe(GlidePath, 'control/glide_path', self.on_glide_path,
-                              LATCHED_QOS)
         if 'position_fix' not in replaced:
             self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
                                   DATA_QOS)

@@ -323,7 +323,11 @@ class StampWindow:
                 self._early_ns = t_ns
             return None
         if self.start_ns is None:
-            self.start_ns = now_ns if self._early_ns is None else min(now_ns, self._early_ns)
+            # The early stamps count only when the clock starts near them (a node of the
+            # run's first step), not for a restarted node's history of a young run.
+            early = self._early_ns
+            self.start_ns = now_ns if early is None or now_ns - early > max(
+                self.max_future_ns, 0) else min(now_ns, early)
         if self.max_future_ns and t_ns > now_ns + self.max_future_ns:
             return Rejection('future stamp', f'{what} stamped {t_ns / NS:.3f} s is '
                              f'{(t_ns - now_ns) / NS:.3f} s ahead of the clock '

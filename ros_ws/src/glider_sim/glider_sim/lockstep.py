@@ -2,30 +2,63 @@
 
 At each step t the simulator publishes what asks for answers (the sensor messages and
 ``lockstep/step`` with estimate feedback, ``truth/state`` with truth feedback) and then
-waits for them: :meth:`StepBarrier.ask` says how many of each kind (one command stamped t,
-or none when nothing was asked; with a mission in the lockstep, one mission answer per
-depth sample and per navigation estimate of t), :meth:`StepBarrier.answer` takes each
-answer and says when the step may be integrated. A second answer of a kind to an already
-answered stamp is an ``extra`` one (an observer publishing per measurement is misconfigured
-in lockstep); an answer to any other stamp is ignored. :meth:`StepBarrier.leave` stops
-waiting for a kind for good (a mission that ended). :meth:`StepBarrier.poll` reports a stall
-once the answers did not all come within ``stall_timeout``, and again every
-``stall_timeout`` while it lasts.
+waits for them: :meth:`StepBarrier.ask` says how many of each kind (:func:`expected_answers`:
+one command stamped t, or none when nothing was asked; with a mission in the lockstep, its
+answer to the depth sample and to the navigation estimate of t), :meth:`StepBarrier.answer`
+takes each answer and says when the step may be integrated. A second answer of a kind to
+an already answered stamp is an ``extra`` one (an observer publishing per measurement is
+misconfigured in lockstep), unless the step was asked again after a stall
+(:meth:`StepBarrier.reask`); an answer to any other stamp is ignored.
+:meth:`StepBarrier.leave` stops waiting for a kind (a mission that ended) until it answers
+a step again. :meth:`StepBarrier.poll` reports a stall once the answers did not all come
+within ``stall_timeout``, and again every ``stall_timeout`` while it lasts.
 
 Times are integer nanoseconds; the wall time is passed in (``now_ns``), so the class is
 tested without sleeps.
 """
 
 import dataclasses
-from typing import Dict, Mapping, Optional, Set, Union
+from typing import Dict, Mapping, Optional, Sequence, Set, Union
 
 NS = 1_000_000_000
 #: Verdicts of :meth:`StepBarrier.answer`.
 COMPLETE, ACCEPTED, EXTRA, IGNORED = 'complete', 'accepted', 'extra', 'ignored'
 
 
-#: The kinds of answer: the controller's command, the mission's answer.
-COMMAND, MISSION = 'command', 'mission'
+#: The kinds of answer: the controller's command, the mission's answer to the step's depth
+#: sample and to its navigation estimate (the ``header.frame_id`` of its answer).
+COMMAND, MISSION_DEPTH, MISSION_NAVIGATION = 'command', 'depth', 'navigation'
+#: The mission's kinds.
+MISSION_KINDS = (MISSION_DEPTH, MISSION_NAVIGATION)
+#: What a mission answers in the lockstep (``lockstep.mission_answers``) -> its kinds.
+MISSION_ANSWERS = {'none': (), 'depth': (MISSION_DEPTH,),
+                   'depth_and_navigation': (MISSION_DEPTH, MISSION_NAVIGATION)}
+
+
+def expected_answers(due: Sequence[str], by_estimate: bool, mission: str = 'none'
+                     ) -> Dict[str, int]:
+    """The answers a step waits for: ``{kind: count}``.
+
+    Parameters
+    ----------
+    due : sequence of str
+        The sensors published at the step.
+    by_estimate : bool
+        Estimate feedback (the command answers the estimate, published when a sensor is
+        due, as is the navigation estimate); else truth feedback (the command answers the
+        truth, published every step).
+    mission : str
+        ``lockstep.mission_answers``: the mission answers the step's depth sample, and with
+        ``depth_and_navigation`` its navigation estimate (estimate feedback only: with truth
+        feedback the observer publishes one per measurement, outside the step).
+    """
+    expected = {COMMAND: (1 if due else 0) if by_estimate else 1}
+    kinds = MISSION_ANSWERS[mission]
+    if MISSION_DEPTH in kinds and 'depth' in due:
+        expected[MISSION_DEPTH] = 1
+    if MISSION_NAVIGATION in kinds and by_estimate and due:
+        expected[MISSION_NAVIGATION] = 1
+    return expected
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +90,7 @@ class StepBarrier:
         self.waiting = False
         self.answered: Dict[str, int] = {}      # kind -> the last stamp it fully answered
         self.left: Set[str] = set()
+        self.reasked: Optional[int] = None      # the step asked again (after a stall)
         self.stalled = False
         self.stalls = 0
         self._asked_ns = 0
@@ -74,6 +108,7 @@ class StepBarrier:
         if not isinstance(expected, Mapping):
             expected = {COMMAND: expected}
         self.t_ns = int(t_ns)
+        self.reasked = None
         self.expected = {k: int(n) for k, n in expected.items() if n > 0 and k not in self.left}
         self.received = {k: 0 for k in self.expected}
         self._asked_ns = now_ns
@@ -86,13 +121,21 @@ class StepBarrier:
         :data:`EXTRA` (reject it: its stamp was already answered by that kind) or
         :data:`IGNORED` (an answer to an earlier step, or to nothing asked)."""
         if t_ns == self.answered.get(kind):
-            return EXTRA
+            # A step asked again is answered again by those that had answered it.
+            return IGNORED if t_ns == self.reasked else EXTRA
         if not self.waiting or t_ns != self.t_ns or kind not in self.expected:
+            if kind in self.left and self.waiting and t_ns == self.t_ns:
+                self.left.discard(kind)         # back (relaunched): waited for from the next
             return IGNORED
         self.received[kind] += 1
         if self.received[kind] >= self.expected[kind]:
             self.answered[kind] = t_ns
         return self._verdict()
+
+    def reask(self):
+        """The current step was published again (after a stall): its second answers from
+        those that had answered it are ignored, not extra."""
+        self.reasked = self.t_ns
 
     def leave(self, kind: str) -> str:
         """Stop waiting for ``kind`` from now on: :data:`COMPLETE` when that answers the

@@ -49,7 +49,8 @@ from glider_ros.validation import Rejection
 from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
-from glider_sim.lockstep import COMMAND, COMPLETE, EXTRA, IGNORED, MISSION, StepBarrier
+from glider_sim.lockstep import (
+    COMMAND, COMPLETE, EXTRA, IGNORED, MISSION_KINDS, StepBarrier, expected_answers)
 
 NODE_NAME = 'simulator'
 #: Steps after the graph is ready before the control latency is measured.
@@ -94,6 +95,7 @@ class SimulatorNode(GliderNode):
                                   DATA_QOS)
 
         self._started = False
+        self._said_no_mission = False
         self._t_start = None
         self._t_end = None              # realtime: the wall time the last step was taken
         self._drain_until = None        # realtime: waiting for the last answers until then
@@ -136,6 +138,11 @@ class SimulatorNode(GliderNode):
             return False
         if self.config.mission_answers != 'none' and self.count_publishers(
                 'lockstep/mission') == 0:
+            if not self._said_no_mission:
+                self._said_no_mission = True
+                self.get_logger().info(
+                    'waiting for a mission on lockstep/mission (lockstep.mission_answers: '
+                    f'{self.config.mission_answers})')
             return False
         return all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
                    for t in self.config.ready_topics)
@@ -156,7 +163,7 @@ class SimulatorNode(GliderNode):
         again = action == 'wait' and bool(self._asked)
         who = ' and '.join(f'the {kind}' for kind in (
             'controller' if COMMAND in stall.missing else None,
-            'mission' if MISSION in stall.missing else None) if kind)
+            'mission' if set(MISSION_KINDS) & set(stall.missing) else None) if kind)
         self.get_logger().error(
             f'lockstep stalled at t = {stall.t_ns / NS:.3f} s: {stall.answers} of '
             f'{stall.expected} answers received after {stall.waited_ns / NS:.1f} s '
@@ -165,6 +172,7 @@ class SimulatorNode(GliderNode):
         self.publish_diagnostics()
         if again:
             self.reasks += 1
+            self.barrier.reask()
             for pub, msg in self._asked:
                 pub.publish(msg)
         if action == 'hold':
@@ -216,21 +224,9 @@ class SimulatorNode(GliderNode):
             latency.sent(t_ns, time.monotonic_ns())
         self.truth_pub.publish(msg)
         if self.pacing == 'lockstep' and not final:
-            expected = {COMMAND: (1 if due else 0) if by_estimate else 1,
-                        MISSION: self._mission_expected(due, by_estimate)}
+            expected = expected_answers(due, by_estimate, cfg.mission_answers)
             if not self.barrier.ask(t_ns, expected, time.monotonic_ns()):
                 self.finish_step()
-
-    def _mission_expected(self, due, by_estimate):
-        """The mission's answers the step waits for: one per depth sample of the step,
-        and with ``depth_and_navigation`` one for the step's navigation estimate."""
-        answers = self.config.mission_answers
-        if answers == 'none':
-            return 0
-        n = 1 if 'depth' in due else 0
-        if answers == 'depth_and_navigation' and by_estimate and due:
-            n += 1
-        return n
 
     def publish_pose(self, t_ns):
         """truth/pose and truth/transform of the 3-D plant."""
@@ -385,17 +381,24 @@ class SimulatorNode(GliderNode):
             self.finish_step()
 
     def on_mission_answer(self, msg):
-        """The mission answered an input stamped header.stamp (measurements 1), or left the
-        lockstep (measurements 0: it ended, the steps no longer wait for it)."""
+        """The mission answered its input of kind header.frame_id (``depth`` or
+        ``navigation``) stamped header.stamp (measurements 1), or left the lockstep
+        (measurements 0: it ended, the steps no longer wait for it)."""
         t_ns = time_to_ns(msg.header.stamp)
         if msg.measurements == 0:
             self.get_logger().info(f'the mission left the lockstep at {t_ns / NS:.3f} s')
-            verdict = self.barrier.leave(MISSION)
+            verdicts = [self.barrier.leave(kind) for kind in MISSION_KINDS]
+            verdict = COMPLETE if COMPLETE in verdicts else IGNORED
+        elif msg.header.frame_id not in MISSION_KINDS:
+            self.rejections.reject('mission answer', f'a mission answer to '
+                                   f'{msg.header.frame_id!r}: expected one of '
+                                   f'{", ".join(MISSION_KINDS)}')
+            return
         else:
-            verdict = self.barrier.answer(t_ns, MISSION)
+            verdict = self.barrier.answer(t_ns, msg.header.frame_id)
         if verdict == EXTRA:
-            self.rejections.reject('extra mission answer', f'a mission answer stamped '
-                                   f'{t_ns / NS:.3f} s beyond the step\'s inputs')
+            self.rejections.reject('extra mission answer', f'a second mission answer to the '
+                                   f'{msg.header.frame_id} stamped {t_ns / NS:.3f} s')
         elif verdict == COMPLETE:
             self.finish_step()
 
