@@ -171,13 +171,17 @@ def json_line(text, prefix):
 
 
 def graph(duration, out_dir, *, recorder=False, pacing='lockstep', realtime_factor=1.0,
-          executor=None, sim_overrides=None, feedback='estimate', controller_overrides=None):
+          executor=None, sim_overrides=None, feedback='estimate', controller_overrides=None,
+          monitor=False):
     """The benchmark graph: simulator, observer and controller with their shipped configs
-    (the demo's), and the recorder of glider_bag when ``recorder``; no monitor. A list of
+    (the demo's), the recorder of glider_bag when ``recorder`` and the monitor (writing
+    trajectory.csv into ``out_dir``) when ``monitor``. A list of
     :class:`glider_bringup.layout.GraphNode`, the simulator first."""
     ready = ['estimate/state'] if feedback == 'estimate' else ['truth/state']
     if recorder:
         ready.append('recorder/ready')
+    if monitor and 'truth/state' not in ready:
+        ready.append('truth/state')
     env = {'GLIDER_EXECUTOR': executor} if executor else None
     sim = {'duration': repr(float(duration)), 'lockstep.feedback': feedback,
            'lockstep.ready_topics': f'[{", ".join(ready)}]', 'pacing': pacing,
@@ -193,6 +197,8 @@ def graph(duration, out_dir, *, recorder=False, pacing='lockstep', realtime_fact
     if recorder:
         nodes.append(GraphNode('recorder', [config('glider_bag', 'recorder.yaml')], {
             'output_dir': str(out_dir), 'file_name': 'bench.mcap'}, env))
+    if monitor:
+        nodes.append(GraphNode('monitor', [], {'out_dir': str(out_dir)}, env))
     return nodes
 
 

@@ -1,10 +1,10 @@
 """Benchmark: bounded memory and flat speed over a long lockstep run.
 
-The lockstep graph of benchlib.node_specs (simulator, observer, controller and the MCAP
-recorder as processes; the section IV experiment, then the commanded 30 deg dive held)
-flies ``SIZES[mode]`` simulated seconds. Every ``SAMPLE_PERIOD`` wall seconds this process
-reads each node's resident set size (VmRSS of /proc/<pid>/status) and the simulated time
-(the last /clock it received, best effort, so it never slows the lockstep).
+The lockstep graph of benchlib.node_specs (simulator, observer, controller, the MCAP
+recorder and the monitor as processes; the section IV experiment, then the commanded 30 deg
+dive held) flies ``SIZES[mode]`` simulated seconds. Every ``SAMPLE_PERIOD`` wall seconds
+this process reads each node's resident set size (VmRSS of /proc/<pid>/status) and the
+simulated time (the last /clock it received, best effort, so it never slows the lockstep).
 
 Reported, after the first ``WARMUP`` of the run (imports, discovery, the transient):
 
@@ -17,7 +17,8 @@ Reported, after the first ``WARMUP`` of the run (imports, discovery, the transie
   largest in size over the nodes: on a shared machine the wall time also follows the others' load,
   the CPU time per simulated second follows only the nodes' own work.
 
-The monitor is not in this graph: until its CSV is streamed it keeps every row by design.
+The monitor streams its trajectory.csv (flushed every 1000 rows), so it is in the graph:
+it was the node that grew by 96 MiB per simulated hour while it kept every row.
 """
 
 import os
@@ -105,7 +106,7 @@ def fly_and_sample(duration, out_dir):
     from bench.benchlib import json_line
     out_dir = Path(out_dir)
     env = ros_env()
-    specs = node_specs(duration, out_dir, recorder=True)
+    specs = node_specs(duration, out_dir, recorder=True, monitor=True)
     group = launcher.LaunchGroup(specs, ns='/glider', sim_time=True, env=env,
                                  log_dir=out_dir / 'logs', stop_timeout=20.0,
                                  echo=lambda line: None)
@@ -199,8 +200,8 @@ def run(mode):
              + ', '.join(f'{n} {v["first_ms_per_sim_s"]:.1f} -> {v["last_ms_per_sim_s"]:.1f} ms'
                          for n, v in speed['cpu'].items()))]
     notes = [f'memory: one run of {duration:g} s simulated, RSS sampled every '
-             f'{SAMPLE_PERIOD:g} s; the first {100 * WARMUP:g} % left out; the monitor is '
-             'not in the graph (its CSV is not streamed yet).']
+             f'{SAMPLE_PERIOD:g} s; the first {100 * WARMUP:g} % left out; the monitor (its '
+             'CSV streamed) in the graph.']
     details = {'nodes': slopes, 'speed': speed, 'samples': len(samples),
                'real_time_factor': finished['real_time_factor'], 'duration_s': duration}
     return {'keys': keys, 'rows': rows, 'details': details, 'notes': notes}
