@@ -1,0 +1,86 @@
+"""The mission node's side of the lockstep (docs/lockstep.md, "The mission in the
+lockstep"), on a node built directly (no spinning, its publishers recorded): each depth
+sample is answered on lockstep/mission after the glide path it caused, what it ignores as
+history is not answered, and a mission without a plan leaves the lockstep at once."""
+
+import pytest
+
+
+def _mission(rclpy_context, **parameters):
+    from rclpy.parameter import Parameter
+
+    from glider_control.mission_node import MissionNode
+    return MissionNode(context=rclpy_context(), parameter_overrides=[
+        Parameter(name, value=value) for name, value in parameters.items()])
+
+
+def _record(node, sent):
+    """Record what the node publishes on its glide-path and answer publishers, in order."""
+    node.path_pub.publish = lambda msg: sent.append(('path', msg))
+    node.answer_pub.publish = lambda msg: sent.append(('answer', msg))
+
+
+def _depth(node, z, t_ns):
+    from glider_ros.conversions import measurement_to_msg
+    node.on_depth(measurement_to_msg('depth', [z], [1e-4], t_ns, 'map_ned'))
+
+
+def _stamp(msg):
+    from glider_ros.conversions import time_to_ns
+    return time_to_ns(msg.header.stamp)
+
+
+def test_each_depth_sample_is_answered_after_the_glide_path_it_causes(rclpy_context):
+    node = _mission(rclpy_context, **{'plan.yos': 1, 'plan.top_depth': 2.0,
+                                      'plan.bottom_depth': 10.0})
+    try:
+        sent = []
+        _record(node, sent)
+        now = node.get_clock().now().nanoseconds
+        _depth(node, 5.0, now)                  # mid-dive: nothing changes
+        _depth(node, 10.5, now + 10 ** 8)       # past the bottom: the climb
+        kinds = [(kind, msg.header.frame_id if kind == 'answer' else '') for kind, msg in sent]
+        assert kinds == [('answer', 'depth'), ('path', ''), ('answer', 'depth')]
+        assert [_stamp(m) for _, m in sent] == [now, now + 10 ** 8, now + 10 ** 8]
+        assert all(m.measurements == 1 for k, m in sent if k == 'answer')
+        assert sent[1][1].xi_d > 0.0                    # the climb's path
+    finally:
+        node.destroy_node()
+
+
+def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
+    node = _mission(rclpy_context)
+    try:
+        sent = []
+        _record(node, sent)
+        now = node.get_clock().now().nanoseconds
+        _depth(node, 5.0, now)                                  # starts the node's window
+        _depth(node, 5.0, now - 3600 * 10 ** 9)                 # an hour old: history
+        assert node.rejections.ignored.get('history', 0) == 1
+        _depth(node, 1e300, now + 10 ** 8)                      # rejected, still answered
+        assert node.rejections.counts['out of range'] == 1
+        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == [
+            (now, 'depth'), (now + 10 ** 8, 'depth')]
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('plan', [{'plan.top_depth': 30.0, 'plan.bottom_depth': 2.0}])
+def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, plan):
+    from glider_control.mission_node import MissionNode
+    sent = []
+    original = MissionNode.answer
+
+    def answer(self, t_ns, kind, measurements=1):
+        self.answer_pub.publish = lambda msg: sent.append(msg)
+        original(self, t_ns, kind, measurements)
+    MissionNode.answer = answer
+    try:
+        node = _mission(rclpy_context, **plan)
+    finally:
+        MissionNode.answer = original
+    try:
+        assert node.core is None and node.rejections.counts['plan'] == 1
+        assert [(m.measurements, m.header.frame_id) for m in sent] == [(0, '')]
+    finally:
+        node.destroy_node()
