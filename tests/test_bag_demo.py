@@ -44,7 +44,8 @@ def demo_run(tmp_path_factory, request):
 
 
 def stamp(msg):
-    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+    from glider_ros.conversions import time_to_ns
+    return time_to_ns(msg.header.stamp)
 
 
 def state_values(msg):

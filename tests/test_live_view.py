@@ -29,7 +29,8 @@ LINE_DEFAULT = -10.0                    # [deg] the live view's line angle until
 
 
 def stamp(msg):
-    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+    from glider_ros.conversions import time_to_ns
+    return time_to_ns(msg.header.stamp)
 
 
 def proto_stamp(ts):

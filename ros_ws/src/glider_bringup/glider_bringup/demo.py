@@ -17,7 +17,6 @@ import (docs/live_view.md). Run it through
 ./scripts/demo.sh (which sets up the environment first) or ``ros2 run glider_bringup demo``.
 """
 
-import argparse
 import datetime
 import json
 import math
@@ -26,16 +25,11 @@ import sys
 from pathlib import Path
 
 from glider_bringup import launcher
+from glider_bringup.cli import ArgumentParser
 from glider_bringup.domains import domain_port_free
 from glider_bringup.layout import COMPOSE_MODES, GraphNode, node_specs, process_of
 
 PROG = 'demo.sh'
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f'{PROG}: error: {message}', file=sys.stderr)
-        sys.exit(2)
 
 
 def config(package, name, folder='config'):
@@ -45,7 +39,7 @@ def config(package, name, folder='config'):
 
 
 def parse_args(argv):
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument('--out', metavar='DIR',
                         help='output folder (default: runs/<timestamp>); must be new or empty')
     parser.add_argument('--duration', metavar='S', type=float,

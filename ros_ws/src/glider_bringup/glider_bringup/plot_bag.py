@@ -20,26 +20,17 @@ paths of the files. Exit status 2 with one line on stderr for a bad argument or 
 without glider state topics.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from glider_bringup.cli import ArgumentParser
 from glider_dynamics import INPUT_NAMES, STATE_NAMES
+from glider_ros.conversions import time_to_ns
 
 PROG = 'plot_bag'
 NS = 1e9
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f'{PROG}: error: {message}', file=sys.stderr)
-        sys.exit(2)
-
-
-def stamp(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def bag_messages(path, wanted):
@@ -79,7 +70,7 @@ def read_bag(path):
             row = [decoded.u1, decoded.u3, decoded.u4]
         else:
             row = [decoded.theta]
-        series[key][stamp(decoded)] = row            # the last one of a stamp wins
+        series[key][time_to_ns(decoded.header.stamp)] = row     # the last one of a stamp wins
     out = {}
     for key, rows in series.items():
         if rows:
@@ -144,8 +135,8 @@ def plot(data, out_dir, prefix, title):
 
 
 def main(argv=None):
-    parser = _Parser(prog=PROG, description='Figs. 8-10 of Leonard & Graver (2001) from a '
-                     'glider bag.')
+    parser = ArgumentParser(prog=PROG, description='Figs. 8-10 of Leonard & Graver (2001) '
+                            'from a glider bag.')
     parser.add_argument('bag', metavar='BAG')
     parser.add_argument('--out', metavar='DIR', help="output folder (default: the bag's)")
     parser.add_argument('--prefix', metavar='NAME', help='file name prefix (default: the '

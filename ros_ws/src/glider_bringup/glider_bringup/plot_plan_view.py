@@ -15,11 +15,12 @@ Exit status 2 with one line on stderr for a bad argument, a bag without ``truth/
 bad plan.
 """
 
-import argparse
 import bisect
 import math
 import sys
 from pathlib import Path
+
+from glider_bringup.cli import ArgumentParser
 
 PROG = 'plot_plan_view'
 NS = 1_000_000_000
@@ -29,20 +30,11 @@ ARROW_SCALE = 1000.0
 SURFACING_GAP = 300.0
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f'{PROG}: error: {message}', file=sys.stderr)
-        sys.exit(2)
-
-
-def _stamp(msg):
-    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-
-
 def read_plan_view(path):
     """``{'pose': [(t, n, e)], 'nav': [(t, n, e)], 'fixes': [(t, n, e)], 'current': [(t, n,
     e)]}`` from the bag (each sorted by stamp; missing topics give empty lists)."""
     from glider_bringup.plot_bag import bag_messages
+    from glider_ros.conversions import time_to_ns
 
     wanted = {'truth/pose': 'pose', 'estimate/navigation': 'nav',
               'sensors/position_fix': 'fixes', 'estimate/current': 'current'}
@@ -57,7 +49,7 @@ def read_plan_view(path):
             row = (m.x, m.y)
         else:
             row = (m.twist.twist.linear.x, m.twist.twist.linear.y)
-        out[key].append((_stamp(m) / NS, *row))
+        out[key].append((time_to_ns(m.header.stamp) / NS, *row))
     for rows in out.values():
         rows.sort()
     return out, info
@@ -138,7 +130,7 @@ def plan_waypoints(plan_file, vehicle='slocum'):
 
 
 def main(argv=None):
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument('bag', metavar='BAG')
     parser.add_argument('--plan', metavar='PLAN', help='waypoint plan YAML (its waypoints)')
     parser.add_argument('--vehicle', default='slocum', help='vehicle of the plan check')

@@ -71,6 +71,7 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
     from glider_msgs.msg import Depth
     from rclpy.qos import QoSProfile
 
+    from glider_ros.conversions import time_to_ns
     from glider_ros.qos import DATA_QOS
 
     velocity, depth = {}, {}
@@ -78,16 +79,13 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
     rclpy.init(context=context)
     node = rclpy.create_node(f'real_flight_{name}', context=context)
 
-    def stamp(msg):
-        return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-
     def on_velocity(msg):
         c = np.asarray(msg.twist.covariance).reshape(6, 6)
-        velocity[stamp(msg)] = (msg.twist.twist.linear.x, msg.twist.twist.linear.z,
-                                c[0, 0], c[0, 2], c[2, 2])
+        velocity[time_to_ns(msg.header.stamp)] = (
+            msg.twist.twist.linear.x, msg.twist.twist.linear.z, c[0, 0], c[0, 2], c[2, 2])
 
     def on_depth(msg):
-        depth[stamp(msg)] = (msg.z, msg.variance)
+        depth[time_to_ns(msg.header.stamp)] = (msg.z, msg.variance)
 
     # A reader history as deep as the record: the collector may lag behind the lockstep.
     qos = QoSProfile(depth=1_000_000, reliability=DATA_QOS.reliability,
