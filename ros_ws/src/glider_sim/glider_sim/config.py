@@ -24,6 +24,7 @@ from glider_ros.validation import VALIDATION_SCHEMA, InputLimits
 from glider_ros.watch import WATCH_SCHEMA
 from glider_sim.core import NS, SensorConfig, SimConfigError, SimulatorCore, period_in_steps
 from glider_sim.core3d import SimulatorCore3D, SurfaceSimulatorCore
+from glider_sim.lockstep import MISSION_ANSWERS
 from glider_sim.water import CurrentField, CurrentFieldError
 
 #: Default rate [Hz] and noise standard deviations [SI] of each sensor.
@@ -67,7 +68,7 @@ SCHEMA = (
           'what a mission in the lockstep answers on lockstep/mission, and the step waits '
           'for: none, depth (each depth sample: a yo mission) or depth_and_navigation (also '
           'each estimate/navigation: a waypoint mission)',
-          one_of('none', 'depth', 'depth_and_navigation')),
+          one_of(*MISSION_ANSWERS)),
     Param('lockstep.stall_timeout', 5.0,
           'wall time without an answer before a stall is reported [s]; in realtime pacing '
           'the longest the end of a run waits for the answers to its last steps', positive),
