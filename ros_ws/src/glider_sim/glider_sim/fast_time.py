@@ -284,34 +284,37 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     rejected = {}
 
     pending = []                            # the controller's next glide path
+    legs = []
 
     def publish(leg, t_ns):
+        """A new leg of the mission at ``t_ns``: recorded in ``legs``, its glide path to
+        the observer at once and to the controller from the next step; True when it is the
+        end (``done``)."""
+        legs.append((t_ns / NS, leg[0], leg[1]))
         if leg[0] == 'surface':                 # the surface leg goes on at the climb angle
-            return
+            return False
         pending[:] = [leg]                      # the controller's from the next step on
         if leg[0] in ('float', 'done'):         # at the surface: float there
             if recorder:
                 recorder.glide_path(t_ns, 0.0, 0.0, rp3, mode=1)
-            return
+            return leg[0] == 'done'
         if recorder:
             recorder.glide_path(t_ns, leg[2], leg[3], rp3)
         try:
             obs.set_glide(steady_glide(assumed, leg[2], speed=leg[3], rp3=rp3))
         except GliderError:
             rejected['observer glide path'] = rejected.get('observer glide path', 0) + 1
+        return False
 
     n = int(round(duration * NS / sim.step_ns))
     T = np.full((n + 1, 11), math.nan)
     E = np.full((n + 1, 11), math.nan)
     U = np.full((n + 1, 3), math.nan)
     P = np.full((n + 1, 11, 11), math.nan) if covariance or writer else None
-    legs = []
-    leg = None
     if mission is not None:
-        leg = mission.start()
-        legs.append((0.0, leg[0], leg[1]))
-        publish(leg, 0)
+        publish(mission.start(), 0)
     done_at = None
+    after_ns = int(round(after * NS))
     end_ns = n * sim.step_ns
     lost = None
     fixes = []
@@ -359,12 +362,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 last_fused = t_ns
                 if mission is not None and name == 'depth' and done_at is None:
                     new = mission.update(float(values[0]))
-                    if new is not None:
-                        leg = new
-                        legs.append((t_ns / NS, leg[0], leg[1]))
-                        publish(leg, t_ns)
-                        if leg[0] == 'done':
-                            done_at = t_ns + int(round(after * NS))
+                    if new is not None and publish(new, t_ns):
+                        done_at = t_ns + after_ns
         except ValueError as exc:                   # the estimate left the model
             lost = f'observer: {exc}'
             break
@@ -433,12 +432,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             new = mission.navigate(t_ns, *nav.position, nav.fixes, nav.current,
                                    nav.current_valid, nav.position_var)
             steer.set_course(mission.course)
-            if new is not None:
-                leg = new
-                legs.append((t_ns / NS, leg[0], leg[1]))
-                publish(leg, t_ns)
-                if leg[0] == 'done':
-                    done_at = t_ns + int(round(after * NS))
+            if new is not None and publish(new, t_ns):
+                done_at = t_ns + after_ns
         if pending:                                 # the new leg's path, from the next step
             new = pending.pop()
             if new[0] in ('float', 'done'):
@@ -466,7 +461,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     result = FlightResult(t=t, truth=T[:m], estimate=E[:m], command=U[:m],
                           covariance=P[:m] if covariance else None,
                           saturation=dict(sim.saturation_counts), legs=legs, modes=modes,
-                          done=leg is not None and leg[0] == 'done', lost=lost, wall_s=wall,
+                          done=bool(legs) and legs[-1][1] == 'done', lost=lost, wall_s=wall,
                           cpu_s=cpu, rejected=rejected)
     if nav is not None:
         result.nav = {key: value[:m] for key, value in N.items()}
