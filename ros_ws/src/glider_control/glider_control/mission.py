@@ -35,6 +35,21 @@ PLAN_DEFAULTS = dict(dive_angle=-30.0, climb_angle=30.0, speed=0.3, rp3=math.nan
                      surface_depth=0.3)
 
 
+def checked_glide(solve, vehicle, what: str, speed: float, error: type):
+    """The steady glide ``solve()`` of a plan's leg, checked: ``error(message)`` (a plan
+    error class) when it has no solution or breaks the vehicle's actuator limits; ``what``
+    names the leg's angle in the message, ``speed`` [m/s] its speed."""
+    try:
+        eq = solve()
+    except GliderError as exc:
+        raise error(f'{what}: {exc}') from exc
+    bad = eq.limit_violations(vehicle)
+    if bad:
+        raise error(f'{what} at {speed:g} m/s is outside the actuator limits: '
+                    + '; '.join(bad))
+    return eq
+
+
 @dataclasses.dataclass(frozen=True)
 class YoPlan:
     """A validated yo plan; see the module docstring for the fields and units."""
@@ -85,14 +100,8 @@ class YoPlan:
             raise MissionPlanError(f"speed must be > 0 m/s (got {values['speed']})")
         plan = cls(**values)
         for name in ('dive_angle', 'climb_angle'):
-            try:
-                eq = plan.glide(name, vehicle)
-            except GliderError as exc:
-                raise MissionPlanError(f'{name} {values[name]:g} deg: {exc}') from exc
-            bad = eq.limit_violations(vehicle)
-            if bad:
-                raise MissionPlanError(f'{name} {values[name]:g} deg at {plan.speed:g} m/s is '
-                                       'outside the actuator limits: ' + '; '.join(bad))
+            checked_glide(lambda: plan.glide(name, vehicle), vehicle,
+                          f'{name} {values[name]:g} deg', plan.speed, MissionPlanError)
         return plan
 
     @classmethod

@@ -48,6 +48,7 @@ from typing import List, Optional, Tuple
 
 import yaml
 
+from glider_control.mission import checked_glide
 from glider_dynamics import GliderError, load_vehicle, steady_glide
 
 #: Mean Earth radius [m] of the flat-earth projection.
@@ -161,16 +162,9 @@ class WaypointPlan:
                 key = (getattr(wp, name), wp.speed)
                 if key in glides:
                     continue
-                where = f'waypoint {wp.name}'
-                try:
-                    eq = steady_glide(vehicle, math.radians(key[0]), speed=key[1])
-                except GliderError as exc:
-                    raise WaypointPlanError(f'{where}: {name} {key[0]:g} deg: {exc}') from exc
-                bad = eq.limit_violations(vehicle)
-                if bad:
-                    raise WaypointPlanError(f'{where}: {name} {key[0]:g} deg at {key[1]:g} m/s '
-                                            'is outside the actuator limits: ' + '; '.join(bad))
-                glides[key] = eq
+                glides[key] = checked_glide(
+                    lambda: steady_glide(vehicle, math.radians(key[0]), speed=key[1]), vehicle,
+                    f'waypoint {wp.name}: {name} {key[0]:g} deg', key[1], WaypointPlanError)
         return cls(tuple(points), origin, start, surface['depth'], surface['time'],
                    surface['max_time'])
 
