@@ -3,8 +3,6 @@ lockstep"), on a node built directly (no spinning, its publishers recorded): eac
 sample is answered on lockstep/mission after the glide path it caused, what it ignores as
 history is not answered, and a mission without a plan leaves the lockstep at once."""
 
-import pytest
-
 
 def _mission(rclpy_context, **parameters):
     from rclpy.parameter import Parameter
@@ -65,20 +63,16 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         node.destroy_node()
 
 
-@pytest.mark.parametrize('plan', [{'plan.top_depth': 30.0, 'plan.bottom_depth': 2.0}])
-def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, plan):
+def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, monkeypatch):
     from glider_control.mission_node import MissionNode
     sent = []
     original = MissionNode.answer
 
-    def answer(self, t_ns, kind, measurements=1):
-        self.answer_pub.publish = lambda msg: sent.append(msg)
+    def answer(self, t_ns, kind, measurements=1):     # recorded from the constructor on
+        self.answer_pub.publish = sent.append
         original(self, t_ns, kind, measurements)
-    MissionNode.answer = answer
-    try:
-        node = _mission(rclpy_context, **plan)
-    finally:
-        MissionNode.answer = original
+    monkeypatch.setattr(MissionNode, 'answer', answer)
+    node = _mission(rclpy_context, **{'plan.top_depth': 30.0, 'plan.bottom_depth': 2.0})
     try:
         assert node.core is None and node.rejections.counts['plan'] == 1
         assert [(m.measurements, m.header.frame_id) for m in sent] == [(0, '')]
