@@ -266,7 +266,7 @@ PEER_TIMEOUT, DIAGNOSTICS_PERIOD = 1.0, 1.0
 
 def test_in_realtime_pacing_a_dead_peer_is_reported_on_diagnostics(launch, ros_node,
                                                                    wait_until, tmp_path):
-    """The observer killed: the controller names it (and holds the safe command); then the
+    """The observer killed: the controller names it (and then holds the safe command); then the
     controller killed: the simulator names it. Each report comes from the node's own
     PeerWatch, at most PEER_TIMEOUT + DIAGNOSTICS_PERIOD after the last message heard (on
     a machine that keeps the timers' pace; the latency seen is printed, not asserted)."""
@@ -297,7 +297,14 @@ def test_in_realtime_pacing_a_dead_peer_is_reported_on_diagnostics(launch, ros_n
                   f'kill (silent for {silence:.1f} s; stated bound '
                   f'{PEER_TIMEOUT + DIAGNOSTICS_PERIOD:g} s): {status.message}')
             if victim == 'observer':
-                assert 'holding the safe command' in status.message
+                # The safe hold runs on the node's clock (simulated time), the peer report on
+                # wall time: their order is not fixed, so the hold is waited for on its own.
+                wait_until(lambda: diagnostics.first(
+                    killed, reporter, 'holding the safe command') is not None, 30,
+                    message='the controller did not hold the safe command')
+                _, held = diagnostics.first(killed, reporter, 'holding the safe command')
+                assert held.level == DiagnosticStatus.ERROR
+                assert 'no usable estimate for' in held.message
         assert group.processes['simulator'].returncode is None          # still flying
     finally:
         diagnostics.stop()
