@@ -142,3 +142,45 @@ def test_full_mass_matrix_path_flies_the_reference_kernels_trajectory(case):
     elif case == 'pump':
         u[3] = -0.5 * vehicle.actuators.u4_max
     _same_flight(model, s0, u, pack, 10.0)
+
+
+@pytest.mark.parametrize('name', ['slocum', 'seawing'])
+@pytest.mark.parametrize('axes', [(True, False, False), (False, True, False),
+                                  (False, False, True), (True, True, False),
+                                  (True, False, True)])
+def test_other_servo_axes_fly_the_reference_kernels_trajectory(name, axes):
+    """The generated kernel writes each pattern of the servo's axes as its own variant (the
+    reference solves them in _solve_axes): the axes off the servo take the input's force."""
+    vehicle = shipped_vehicle(name)
+    model = GliderModel3D(vehicle)
+    s0, rp1 = _start(vehicle)
+    target = mass_position(vehicle, rp1, 0.3 if vehicle.three_d.roll_mass else 0.0)
+    pack = MassServo(tuple(target), vehicle.three_d.servo_omega, vehicle.three_d.servo_zeta,
+                     axes).packed()
+    u = [0.0 if a else f for a, f in zip(axes, (0.3, 0.02, -0.01))] + [0.0, 0.0]
+    _same_flight(model, s0, u, pack, 5.0)
+
+
+@pytest.mark.parametrize('name', ['slocum', 'seawing', 'rogue', 'asymmetric'])
+def test_ballast_terms_are_the_inverse_of_the_mass_matrix(name):
+    """The generated ballast code (K^-1 by blocks, in closed form) against numpy's inverse of
+    GliderModel3D.mass_matrix over the ballast range: the entries between two blocks, which
+    the kernel never writes, are zero in numpy's inverse too."""
+    from glider_dynamics.kernel3d import _Spec, _ballast_cache
+    vehicle = _asymmetric_seawing() if name == 'asymmetric' else shipped_vehicle(name)
+    model = GliderModel3D(vehicle)
+    spec = _Spec(model)
+    ballast = _ballast_cache(spec)
+    lim = vehicle.actuators
+    for mb in np.linspace(lim.mb_min, lim.mb_max, 5):
+        values = dict(zip(spec.ballast_names(), ballast(float(mb))))
+        kinv = np.linalg.inv(model.mass_matrix(mb))
+        got = np.zeros((6, 6))
+        for i, j in spec.kinv:
+            got[i, j] = values[f'k{i}{j}']
+        assert np.max(np.abs(got - kinv)) <= 1e-14 * np.max(np.abs(kinv))
+        for i, j in spec.ka:
+            expected = kinv[i, j] + (i == j) / vehicle.m_bar
+            assert values[f'ka{i}{j}'] == pytest.approx(expected, rel=1e-14)
+        assert values['m1'] == model.mass_matrix(mb)[0, 0]
+    assert len(spec.blocks) == {'slocum': 6, 'rogue': 6, 'seawing': 2, 'asymmetric': 1}[name]
