@@ -29,6 +29,7 @@ flies both (the same trajectories within 1e-12). The generated source of a varia
 
 import linecache
 import math
+import re
 
 import numpy as np
 
@@ -412,12 +413,12 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
     fh = ('Fh1', 'Fh2', 'Fh3', 'Th1', 'Th2', 'Th3')
     if sp.hydro:
         k = sp.coef
-        L('vxz2', [(1, 'v1', 'v1'), (1, 'v3', 'v3')], positive=True)
-        w.line('if vxz2 > 0.0:')
+        w.line(f'vxz = hypot_({inp["v1"]}, {inp["v3"]})')
+        w.line('if vxz > 0.0:')
         w.depth += 1
-        L('V2', [(1, 'vxz2'), (1, 'v2', 'v2')], positive=True)
-        w.line('vxz = sqrt_(vxz2)')
-        w.line('V = sqrt_(V2)')
+        w.line(f'V = hypot_(vxz, {inp["v2"]})')
+        w.line('V2 = V * V')
+        w.bind('V2', 'V2')
         w.line(f'alpha = atan2_({inp["v3"]}, {inp["v1"]})')
         w.line(f'beta = atan2_({inp["v2"]}, vxz)')
         w.line('iv = 1.0 / vxz')
@@ -465,25 +466,35 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
         w.line(f'w0 = ({_lit(sp.m_h)} + {inp["mb"]} + {_lit(sp.m_bar)} - law({inp["z"]}))'
                f' * {_lit(sp.g)}')
         w.bind('w0', 'w0')
+    # Pv = M v + C Omega, Pi' = C' v + J Omega: the momenta P = Pv + P_p and
+    # Pi = Pi' + r_p x P_p without the moving mass's parts.
+    # 'paper': F_bar = P x Omega + ..., T_bar = Pi x Omega + Pv x v + ... (the printed (18));
+    # 'exact': T_bar = Pi x Omega + P x v - dr_p/dt x P_p + ..., which with (14) and the
+    # Jacobi identity is Pi' x Omega + Pv x v + r_p x (P_p x Omega) + ...: r_p x P_p and
+    # dr_p/dt x P_p are not formed. F_bar = P x Omega + ... in both forms.
     C = sp.C
     v, om = ('v1', 'v2', 'v3'), ('w1', 'w2', 'w3')
+    cyc = ((1, 2), (2, 0), (0, 1))
     for i in range(3):
         L(f'Pv{i + 1}', [(1, f'm{i + 1}', v[i])] + [(C[i][j], om[j]) for j in range(3)])
     rxp = [[(1, 'r2', 'p3'), (-1, 'r3', 'p2')], [(1, 'r3', 'p1'), (-1, 'r1', 'p3')],
            [(1, 'r1', 'p2'), (-1, 'r2', 'p1')]]
     for j in range(3):
-        L(f'Pi{j + 1}', [(C[i][j], v[i]) for i in range(3)] + [(sp.J[j], om[j])] + rxp[j])
+        L(f'Pi{j + 1}', [(C[i][j], v[i]) for i in range(3)] + [(sp.J[j], om[j])]
+          + ([] if sp.exact else rxp[j]))
+    if sp.exact:
+        for i, (b, c) in enumerate(cyc):
+            L(f'pO{i + 1}', [(1, f'p{b + 1}', om[c]), (-1, f'p{c + 1}', om[b])])
     for i in range(3):
         L(f'P{i + 1}', [(1, f'Pv{i + 1}'), (1, f'p{i + 1}')])
-    Q = 'P' if sp.exact else 'Pv'
     u_on = [f'u{i + 1}' for i in range(3) if forced and not axes[i]]
     for i in range(3):
         if f'u{i + 1}' in u_on:
             w.bind(f'u{i + 1}', f'u{i + 1}')
         else:
             w.zero(f'u{i + 1}')
-    cyc = ((1, 2), (2, 0), (0, 1))
     for i, (b, c) in enumerate(cyc):
+        # the same expression in both forms (their v' agree to the bit)
         L(f'F{i + 1}', [(1, f'P{b + 1}', om[c]), (-1, f'P{c + 1}', om[b]),
                         (1, 'w0', f'z{i + 1}'), (1, f'Fh{i + 1}'), (-1, f'u{i + 1}')])
     offset = any(sp.hull_cg)
@@ -494,14 +505,14 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
     for i, (b, c) in enumerate(cyc):
         B, Cc = str(b + 1), str(c + 1)
         terms = [(1, 'Pi' + B, om[c]), (-1, 'Pi' + Cc, om[b]),
-                 (1, Q + B, v[c]), (-1, Q + Cc, v[b])]
+                 (1, 'Pv' + B, v[c]), (-1, 'Pv' + Cc, v[b])]
+        if sp.exact:
+            terms += [(1, 'r' + B, 'pO' + Cc), (-1, 'r' + Cc, 'pO' + B)]
         if offset:
             terms += [(1, 'gc' + B, 'z' + Cc), (-1, 'gc' + Cc, 'z' + B)]
         else:
             terms.append((gm, grp([(1, 'r' + B, 'z' + Cc), (-1, 'r' + Cc, 'z' + B)])))
         terms += [(1, f'Th{i + 1}'), (-1, 'r' + B, 'u' + Cc), (1, 'r' + Cc, 'u' + B)]
-        if sp.exact:
-            terms += [(-1, 'rd' + B, 'p' + Cc), (1, 'rd' + Cc, 'p' + B)]
         L(f'T{i + 1}', terms)
     # -- (v', Omega') = K^-1 (F_bar, T_bar)
     w.line("# -- (v', Omega') = K^-1 (F_bar, T_bar)")
@@ -696,7 +707,8 @@ class Kernel:
             if len(_code_cache) >= 512:
                 _code_cache.clear()
             _code_cache[ckey] = code
-        env = {'sqrt': math.sqrt, 'atan2': math.atan2, 'ballast': self._ballast,
+        env = {'sqrt': math.sqrt, 'atan2': math.atan2, 'hypot': math.hypot,
+               'ballast': self._ballast,
                'inverse': _inverse,
                'law': sp.law, 'cur': sp.cur_fn}
         exec(code, env)
@@ -721,6 +733,69 @@ def _ballast_cache(sp):
     return ballast
 
 
+_IDENT = re.compile(r'(?<![\w.])[A-Za-z_]\w*')
+_ASSIGN = re.compile(r'^(\s*)([A-Za-z_]\w*) = (.*)$')
+
+
+def _inline_once(lines):
+    """Inline the temporaries that are read once, in the same block of the same stage (a
+    section starting at a ``# -- stage`` marker; the set-up, the RK4 sum and the loop are left
+    alone): ``t = a * b`` and ``c = t + d`` become ``c = (a * b) + d``, the same operations in
+    the same order without the store and load of ``t``. Within a stage every temporary is
+    assigned once, so the operands of ``t`` are unchanged at its use."""
+    lines = list(lines)
+    starts = [i for i, t in enumerate(lines)
+              if t.strip().startswith('# -- stage') or t.strip().startswith('# -- dr_p/dt')]
+    ends = [i for i, t in enumerate(lines) if t.strip().startswith('# -- the RK4 sum')
+            or t.strip().startswith('return [')]
+    regions = []
+    for s in starts:
+        end = min(i for i in starts + ends if i > s)
+        regions.append((s, end + 1 if lines[end].strip().startswith('return') else end))
+    keep = [True] * len(lines)
+    for lo, hi in regions:
+        changed = True
+        while changed:
+            changed = False
+            assigned = {}
+            for i in range(lo, hi):
+                if not keep[i]:
+                    continue
+                m = _ASSIGN.match(lines[i])
+                if m:
+                    assigned.setdefault(m.group(2), []).append(i)
+            for name, where in assigned.items():
+                if len(where) != 1:
+                    continue
+                i = where[0]
+                indent, _, expr = _ASSIGN.match(lines[i]).groups()
+                if ' = ' in expr:
+                    continue                     # a chained assignment
+                if '(' in expr and any(expr[k.end():].lstrip().startswith('(')
+                                       for k in _IDENT.finditer(expr)):
+                    continue                     # a call: keep it where it is
+                # its reads up to its next assignment (in the next stage, or none)
+                uses = []
+                for j in range(i + 1, len(lines)):
+                    if not keep[j]:
+                        continue
+                    m = _ASSIGN.match(lines[j])
+                    first = m.start(3) if m else 0           # the right-hand side's reads
+                    uses += [(j, k) for k in _IDENT.finditer(lines[j])
+                             if k.group() == name and k.start() >= first]
+                    if m and m.group(2) == name:
+                        break
+                if len(uses) != 1 or uses[0][0] >= hi:
+                    continue
+                j, k = uses[0]
+                if not lines[j].startswith(indent) or lines[j][len(indent)] == ' ':
+                    continue                     # another block (the water forces' branch)
+                lines[j] = lines[j][:k.start()] + f'({expr})' + lines[j][k.end():]
+                keep[i] = False
+                changed = True
+    return [t for t, k in zip(lines, keep) if k]
+
+
 def _source(sp, key):
     kind, axes, forced, pumping = key
     servo = any(axes)
@@ -734,7 +809,7 @@ def _source(sp, key):
     w.depth = 0
     w.line(f'def kernel({args}):')
     w.depth = 1
-    w.line('sqrt_, atan2_ = sqrt, atan2')
+    w.line('sqrt_, atan2_, hypot_ = sqrt, atan2, hypot')
     w.line('(x, y, z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb) = s')
     bal_line = f'({", ".join(bal)},) = ballast'
     for name in bal:
@@ -773,7 +848,7 @@ def _source(sp, key):
                     f'{_lit(-_SCALE[n])} * {s[0]}'
             vals.append(text)
         w.line(f'return [{", ".join(vals)}, u4]')
-        return '\n'.join(w.lines) + '\n'
+        return '\n'.join(_inline_once(w.lines)) + '\n'
 
     w.line('hh = 0.5 * h')
     w.line('h6 = h / 6.0')
@@ -835,7 +910,7 @@ def _source(sp, key):
     w.line('q0, q1, q2, q3 = q0 * nq, q1 * nq, q2 * nq, q3 * nq')
     w.depth = 1
     w.line('return [x, y, z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb]')
-    return '\n'.join(w.lines) + '\n'
+    return '\n'.join(_inline_once(w.lines)) + '\n'
 
 
 def make_kernel(model):
