@@ -103,12 +103,26 @@ def main(argv=None):
         forced = any(c != 0.0 for c, a in zip(u[:3], axes) if not a)
         print(model._kernel.source('rk4', axes, forced, u[3] != 0.0), end='')
         return 0
+    import glider_dynamics.kernel3d as k3
+    from glider_dynamics import GliderModel3D
     for name, (model, s0, u, servo, label) in cases.items():
         pack = None if servo is None else servo.packed()
         result = count(model, s0, u, pack)
         ops = sum(c for c, _ in result.values())
         flo = sum(f for _, f in result.values())
         print(f'{name} ({label}): {ops} bytecodes, {flo} float operations per RK4 step')
+        # by section, on the kernel without the inlining of temporaries (which moves a
+        # temporary's operations into the section that reads it)
+        k3.INLINE = False
+        try:
+            plain = GliderModel3D(model.vehicle, current=model.current,
+                                  displaced_mass=model.displaced_mass, form=model.form,
+                                  hydrodynamics=model.hydrodynamics)
+            result = count(plain, s0, u, pack)
+        finally:
+            k3.INLINE = True
+        print(f'  by section (temporaries not inlined: '
+              f'{sum(c for c, _ in result.values())} bytecodes):')
         for sec, (c, f) in sorted(result.items(), key=lambda kv: -kv[1][1]):
             print(f'  {f:5d} {100 * f / flo:5.1f} %  {c:5d} bytecodes  {sec}')
     return 0

@@ -1,13 +1,12 @@
-"""The fast 3-D kernel (glider_dynamics.model3d._make_kernel) against the kernel it replaced
-(tests/model3d_reference.py, the code of main b7e6a44 kept as the oracle): the same flights
-within 1e-12 of each entry's size (1 m, 1 rad, ... at least).
+"""The generated 3-D kernel (glider_dynamics.kernel3d) against the kernel of main b7e6a44
+(tests/model3d_reference.py, kept as the oracle): the same flights within 1e-12 of each
+entry's size (1 m, 1 rad, ... at least).
 
-The kernels differ in rounding only: the fast one solves the servo's 3 x 3 system by L D L'
-instead of cofactors, writes the weights' moment as ``g m_bar (r_p x zeta)``, the diagonal
-of R as ``1 - 2 (q_j^2 + q_k^2) / |q|^2`` and sums the RK4 stages as ``(k1 + k4) + 2 (k2 +
-k3)``; everything else gives the same bits. Measured differences (2026-12-17): 4.2e-13 on
-ROGUE's 300 s turn (its moving mass is 18 % of it), 5.6e-14 on Seawing's, 4.9e-15 on the
-Slocum's, 8.4e-14 or less on the other paths.
+The kernels differ in rounding only: the generated one folds constants, takes K^-1 by blocks
+in closed form, writes the servo through W = K^-1 Y' and solves it by L D L', writes the exact
+form's moment with the Jacobi identity, and sums the RK4 stages as ``(k1 + k4) + 2 (k2 +
+k3)``. Measured differences (2026-12-17): 2.3e-13 on ROGUE's 300 s turn (its moving mass is
+18 % of it), 1.0e-14 on Seawing's, 4.6e-15 on the Slocum's.
 
 Each shipped vehicle flies 300 s at the simulator's 0.02 s substep in 0.1 s periods, from a
 straight start into a turn (its own turning actuator, the mass servo on all three axes as in

@@ -45,6 +45,9 @@ _SCALE = {'q0': 0.5, 'q1': 0.5, 'q2': 0.5, 'q3': 0.5}
 _NU = ('v1', 'v2', 'v3', 'w1', 'w2', 'w3')          # order of K's rows and columns
 
 _code_cache = {}
+#: Inline the temporaries read once (:func:`_inline_once`); bench/model3d_profile.py turns it
+#: off to count the work by section (the float operations are the same).
+INLINE = True
 
 
 def _lit(x):
@@ -696,7 +699,7 @@ class Kernel:
 
     def _build(self, key):
         sp = self._spec
-        ckey = (sp.key, key)
+        ckey = (sp.key, key, INLINE)
         code = _code_cache.get(ckey)
         if code is None:
             text = _source(sp, key)
@@ -848,7 +851,7 @@ def _source(sp, key):
                     f'{_lit(-_SCALE[n])} * {s[0]}'
             vals.append(text)
         w.line(f'return [{", ".join(vals)}, u4]')
-        return '\n'.join(_inline_once(w.lines)) + '\n'
+        return '\n'.join(_inline_once(w.lines) if INLINE else w.lines) + '\n'
 
     w.line('hh = 0.5 * h')
     w.line('h6 = h / 6.0')
@@ -910,7 +913,7 @@ def _source(sp, key):
     w.line('q0, q1, q2, q3 = q0 * nq, q1 * nq, q2 * nq, q3 * nq')
     w.depth = 1
     w.line('return [x, y, z, q0, q1, q2, q3, w1, w2, w3, v1, v2, v3, r1, r2, r3, p1, p2, p3, mb]')
-    return '\n'.join(_inline_once(w.lines)) + '\n'
+    return '\n'.join(_inline_once(w.lines) if INLINE else w.lines) + '\n'
 
 
 def make_kernel(model):
