@@ -30,3 +30,46 @@ def test_both_integral_weights_turn_the_integral_action_on(rclpy_context):
         assert list(node.core.integral) == [1.0, 1.0]
     finally:
         node.destroy_node()
+
+
+def test_a_state_before_the_first_clock_is_answered_once_the_clock_runs(rclpy_context):
+    """A lockstep step's state can come before the controller's /clock (rclpy's time source
+    takes /clock best effort: a tick sent before its subscription matched is lost). The
+    state is held, not dropped: the tick that makes the clock run (the simulator sends the
+    step's clock again while it waits) gets it answered, stamped with the step."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from glider_control.controller_node import ControllerNode
+    from glider_msgs.msg import ActuatorCommand
+    from glider_ros.conversions import ns_to_time, state_to_msg, time_to_ns
+    from glider_ros.qos import DATA_QOS
+
+    context = rclpy_context()
+    node = ControllerNode(context=context, parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    peer = Node('clock_peer', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        commands = []
+        peer.create_subscription(ActuatorCommand, 'control/command',
+                                 lambda m: commands.append(time_to_ns(m.header.stamp)), DATA_QOS)
+        clock_pub = peer.create_publisher(Clock, '/clock', 10)
+        executor.add_node(node)
+        executor.add_node(peer)
+        t_ns = 600_000_000                  # beyond the window a clock-less node takes
+        node.on_state(state_to_msg(node.core.eq.state(), t_ns, node.config.world_frame))
+        assert len(node.held) == 1 and node.rejections.total == 0
+        assert node.rejections.ignored['before clock'] == 1
+        for _ in range(1200):               # until the peers match and the tick arrives
+            clock_pub.publish(Clock(clock=ns_to_time(t_ns)))
+            executor.spin_once(timeout_sec=0.05)
+            if commands:
+                break
+        assert commands == [t_ns] and len(node.held) == 0 and node.rejections.total == 0
+    finally:
+        executor.shutdown()
+        peer.destroy_node()
+        node.destroy_node()

@@ -241,3 +241,21 @@ def test_gate_and_barrier_run_a_step_in_any_delivery_order(order):
     # The controller answers the estimate: the observer hears the command, the simulator steps.
     o.gate.command(T0, 0)
     assert b.answer(T0) == COMPLETE
+
+
+def test_a_waiting_step_sends_its_clock_again_at_the_stated_interval():
+    """For a node whose /clock matched after the tick: the step's clock again every
+    ``clock_again_ns`` of waiting, never when nothing waits, never with 0."""
+    b = StepBarrier(5 * NS, NS // 5)
+    assert not b.clock_again(10 * NS)                   # nothing asked
+    b.ask(0, 1, 10 * NS)
+    assert not b.clock_again(10 * NS + NS // 10)
+    assert b.clock_again(10 * NS + NS // 5)
+    assert not b.clock_again(10 * NS + NS // 4)         # not again before the interval
+    assert b.clock_again(10 * NS + 2 * NS // 5)
+    assert b.answer(0) == COMPLETE
+    b.stepped()
+    assert not b.clock_again(20 * NS)                   # answered: nothing waits
+    never = StepBarrier(5 * NS, 0)
+    never.ask(0, 1, 0)
+    assert not never.clock_again(10 * NS)

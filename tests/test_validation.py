@@ -11,8 +11,8 @@ import pytest
 from glider_dynamics import IX, rogue, steady_glide
 from glider_dynamics.vehicle import Envelope, Vehicle, VehicleParameterError
 from glider_ros.validation import (
-    DuplicateStamps, InputGuard, InputLimits, RejectedInput, StampWindow,
-    glide_path_equilibrium, numeric)
+    BEFORE_CLOCK, ClockWait, DuplicateStamps, InputGuard, InputLimits, RejectedInput,
+    StampWindow, glide_path_equilibrium, numeric)
 
 NS = 1_000_000_000
 PITCH, DEPTH, MM = ('theta',), ('z',), ('rp1', 'rp3')
@@ -187,6 +187,28 @@ def test_a_duplicate_stamp_is_rejected_and_the_first_kept():
     assert d.check('depth', 5) is None and d.check('pitch', 6) is None
     d.forget()
     assert d.check('pitch', 5) is None
+    # The same message again (a lockstep step asked again) is a repeat: ignored, no error.
+    d.taken('pitch', 7, ((0.1,), (1e-6,)))
+    again = d.check('pitch', 7, ((0.1,), (1e-6,)))
+    assert again.kind == 'repeat' and again.ignore
+    assert d.check('pitch', 7, ((0.2,), (1e-6,))).kind == 'duplicate'
+
+
+def test_inputs_before_the_clock_are_held_and_given_back_in_order():
+    w = StampWindow(NS // 2, 0)
+    wait = ClockWait(depth=2)
+    calls = []
+    early = w.check('state', NS // 10, 0)
+    assert early is None and wait.keep(early, calls.append, 'a') is None and len(wait) == 0
+    for name, t in (('b', 6 * NS // 10), ('c', 7 * NS // 10), ('d', 8 * NS // 10)):
+        bad = w.check('state', t, 0)
+        assert wait.keep(bad, calls.append, name) is bad and bad.kind == BEFORE_CLOCK
+    assert len(wait) == 2                               # the newest two
+    for callback, args in wait.release():
+        callback(*args)
+    assert calls == ['c', 'd'] and len(wait) == 0 and wait.release() == []
+    # Judged again once the clock runs at their step: inside the window.
+    assert w.check('state', 8 * NS // 10, 8 * NS // 10) is None
 
 
 def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
@@ -195,6 +217,7 @@ def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
     ok = ('pitch', PITCH, 'base_link_frd', now)
     assert g.measurement(*ok, [0.1], [1e-6], now) is None
     assert g.measurement(*ok, [0.2], [1e-6], now).kind == 'duplicate'
+    assert g.measurement(*ok, [0.1], [1e-6], now).kind == 'repeat'
     # A bad message does not take its stamp: the good one that follows is not a duplicate.
     t = now + NS // 10
     assert g.measurement('pitch', PITCH, 'base_link', t, [0.1], [1e-6], now).kind == 'frame'

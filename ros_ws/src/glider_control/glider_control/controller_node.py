@@ -37,7 +37,7 @@ from glider_control.safety import SAFE_COMMAND, CommandGuard
 from glider_ros.conversions import (
     BadMessageError, command_to_msg, diagnostics_to_msg, glide_path_to_msg, msg_to_glide_path,
     msg_to_state, time_to_ns)
-from glider_ros.node_tools import GliderNode, spin
+from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
 from glider_ros.watch import (
@@ -61,6 +61,7 @@ class ControllerNode(GliderNode):
         self._mode = None
         self._last = np.zeros(3)
         self.guard = InputGuard(cfg.limits)
+        self.held = clock_wait(self)
         self.safety = CommandGuard(int(cfg.stale_after * NS))
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self.steer = cfg.build_heading()
@@ -125,7 +126,8 @@ class ControllerNode(GliderNode):
         self.watch.heard('state', time.monotonic_ns())
         t_ns = time_to_ns(msg.header.stamp)
         now = self._now()
-        if self.rejections.refuse(self.guard.window.check('state', t_ns, now)):
+        if self.rejections.refuse(self.held.keep(self.guard.window.check('state', t_ns, now),
+                                                 self.on_state, msg)):
             return                      # a stamp to answer nothing with
         try:
             t_ns, s, P = msg_to_state(msg)

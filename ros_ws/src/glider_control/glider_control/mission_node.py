@@ -32,7 +32,7 @@ from glider_msgs.msg import (
 from glider_control.config import MissionConfig
 from glider_ros.conversions import (
     BadMessageError, glide_path_to_msg, msg_to_measurement, ns_to_time, time_to_ns)
-from glider_ros.node_tools import GliderNode, spin
+from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import InputGuard
 
@@ -60,6 +60,7 @@ class MissionNode(GliderNode):
         self.rp3 = cfg.rp3
         # (history within the window taken: run outside the lockstep, its inputs may lag)
         self.guard = InputGuard(cfg.limits, all_history=False)
+        self.held = clock_wait(self)
         self.inputs.subscribe(Depth, 'sensors/depth', self.on_depth, DATA_QOS)
         if cfg.waypoints:
             self.course_pub = self.create_publisher(Course, 'control/course', DATA_QOS)
@@ -163,8 +164,9 @@ class MissionNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('depth', str(exc))
             return False
-        bad = self.guard.measurement('depth', ('z',), msg.header.frame_id, t_ns, values,
-                                     variances, self.get_clock().now().nanoseconds)
+        bad = self.held.keep(self.guard.measurement(
+            'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
+            self.get_clock().now().nanoseconds), self.on_depth, msg)
         if self.rejections.refuse(bad):
             return bad.ignore
         leg = self.core.update(float(values[0]))

@@ -53,7 +53,7 @@ from glider_ros.conversions import (
     PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command,
     msg_to_glide_path, msg_to_measurement, ns_to_time, state_to_msg, time_to_ns,
     velocity_to_msg)
-from glider_ros.node_tools import GliderNode, spin
+from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
@@ -85,6 +85,7 @@ class ObserverNode(GliderNode):
         self._fixes = []
         self.fixes_applied = 0
         self.guard = InputGuard(cfg.limits)
+        self.held = clock_wait(self)
         self.health = EstimatorHealth(cfg.limits, self.core.P, cfg.max_variance)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
@@ -145,9 +146,9 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('measurement', str(exc))
             return
-        if self.rejections.refuse(self.guard.measurement(
+        if self.rejections.refuse(self.held.keep(self.guard.measurement(
                 sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values,
-                variances, self._now())):
+                variances, self._now()), self.on_measurement, sensor, msg)):
             return
         self.measure(sensor, t_ns, values, variances)
 
@@ -158,8 +159,8 @@ class ObserverNode(GliderNode):
 
     def on_step(self, msg):
         t_ns = time_to_ns(msg.header.stamp)
-        if not self.rejections.refuse(self.guard.stamped('lockstep step', None, None, t_ns,
-                                                         self._now())):
+        if not self.rejections.refuse(self.held.keep(self.guard.stamped(
+                'lockstep step', None, None, t_ns, self._now()), self.on_step, msg)):
             self.gate.step(t_ns, msg.measurements, time.monotonic_ns())
 
     def on_command(self, msg):
@@ -174,8 +175,9 @@ class ObserverNode(GliderNode):
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{factor:g} x the limits)')
             return
-        if self.rejections.refuse(self.guard.stamped(
-                'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now())):
+        if self.rejections.refuse(self.held.keep(self.guard.stamped(
+                'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),
+                self.on_command, msg)):
             return
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
@@ -205,9 +207,10 @@ class ObserverNode(GliderNode):
             self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
                                                    'values and a variance > 0')
             return
-        if self.rejections.refuse(self.guard.stamped(
+        if self.rejections.refuse(self.held.keep(self.guard.stamped(
                 'position fix', msg.header.frame_id, self.config.world_frame,
-                time_to_ns(msg.header.stamp), self._now(), source='position_fix')):
+                time_to_ns(msg.header.stamp), self._now(), source='position_fix'),
+                self.on_position_fix, msg)):
             return
         self.add_fix(time_to_ns(msg.header.stamp), x, var)
 

@@ -12,6 +12,8 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -22,6 +24,7 @@ from glider_ros.param_files import params_file_problem
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
 from glider_ros.inputs import InputSubscriptions
+from glider_ros.validation import ClockWait
 
 
 class Rejections:
@@ -62,6 +65,27 @@ class Rejections:
     @property
     def total(self):
         return sum(self.counts.values())
+
+
+def clock_wait(node, depth: int = 64) -> ClockWait:
+    """A :class:`glider_ros.validation.ClockWait` whose held inputs go to their callbacks
+    again at the first tick of ``node``'s clock that makes it run (a clock jump callback)."""
+    wait = ClockWait(depth)
+    clock = node.get_clock()
+
+    def released(_jump):
+        if not wait or clock.now().nanoseconds <= 0:
+            return
+        for callback, args in wait.release():
+            try:
+                callback(*args)
+            except Exception as exc:        # noqa: BLE001 (a jump callback must not raise)
+                node.get_logger().error(f'an input held until the clock ran failed: {exc!r}')
+
+    wait.handle = clock.create_jump_callback(
+        JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None),
+        post_callback=released)
+    return wait
 
 
 class Parameters:

@@ -27,10 +27,11 @@ for the node to count and log; the parameters are in :data:`VALIDATION_SCHEMA`, 
 each node's config by :meth:`InputLimits.from_reader`.
 """
 
+import collections
 import contextlib
 import dataclasses
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -284,6 +285,10 @@ def glide_path_equilibrium(vehicle, xi: float, speed: float, rp3: Optional[float
 
 
 # -- stamps ---------------------------------------------------------------------------------
+#: The kind of :class:`StampWindow`'s rejection of a stamp that came before the clock ran.
+BEFORE_CLOCK = 'before clock'
+
+
 class StampWindow:
     """Stamps within a window of the node's clock; late-joiner history is ignored.
 
@@ -316,9 +321,9 @@ class StampWindow:
         """None when ``t_ns`` is inside the window, else a :class:`Rejection`."""
         if now_ns <= 0:
             if self.max_future_ns and t_ns > self.max_future_ns:
-                return Rejection('before clock', f'{what} stamped {t_ns / NS:.3f} s before '
-                                 "the node's clock runs (no /clock yet): late-joiner "
-                                 'history', ignore=True)
+                return Rejection(BEFORE_CLOCK, f'{what} stamped {t_ns / NS:.3f} s before '
+                                 "the node's clock runs (no /clock yet): held until it runs, "
+                                 'then taken or ignored as late-joiner history', ignore=True)
             if self.start_ns is None and (self._early_ns is None or t_ns < self._early_ns):
                 self._early_ns = t_ns
             return None
@@ -344,24 +349,62 @@ class StampWindow:
         return None
 
 
+class ClockWait:
+    """The inputs that came before the node's clock ran (:data:`BEFORE_CLOCK`), the newest
+    ``depth`` of them, kept to be judged again once it runs.
+
+    rclpy's time source takes /clock best effort: a tick sent before the node's subscription
+    matched is lost, so a lockstep step's inputs (reliable) can come before the node's
+    clock runs. Taken again once the clock runs, they are inside the window (the clock
+    started at their step) or late-joiner history (a restarted node's clock starts later).
+    """
+
+    def __init__(self, depth: int = 64):
+        self._held: collections.deque = collections.deque(maxlen=int(depth))
+
+    def keep(self, rejection: Optional[Rejection], callback: Callable[..., Any],
+             *args) -> Optional[Rejection]:
+        """Hold ``callback(*args)`` when ``rejection`` is :data:`BEFORE_CLOCK`; returns
+        ``rejection`` (so that it is counted as before)."""
+        if rejection is not None and rejection.kind == BEFORE_CLOCK:
+            self._held.append((callback, args))
+        return rejection
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def release(self) -> List[Tuple[Callable[..., Any], tuple]]:
+        """The held ``(callback, args)`` in arrival order; none are held after."""
+        held = list(self._held)
+        self._held.clear()
+        return held
+
+
 class DuplicateStamps:
     """The last stamp taken from each source: a repeat of it is a duplicate (the first
-    message is kept: a duplicate never replaces it)."""
+    message is kept: a duplicate never replaces it). The same stamp with the same content
+    is a ``repeat`` (a lockstep step asked again after a stall): ignored, not an error."""
 
     def __init__(self):
-        self._last: Dict[str, int] = {}
+        self._last: Dict[str, Tuple[int, Optional[tuple]]] = {}
 
-    def check(self, source: str, t_ns: int) -> Optional[Rejection]:
-        """A :class:`Rejection` (kind ``duplicate``) when ``t_ns`` is the last stamp taken
-        from ``source``."""
-        if self._last.get(source) == t_ns:
-            return Rejection('duplicate', f'{source} stamped {t_ns / NS:.3f} s again: the '
-                                          'first one is kept')
-        return None
+    def check(self, source: str, t_ns: int, content: Optional[tuple] = None
+              ) -> Optional[Rejection]:
+        """A :class:`Rejection` when ``t_ns`` is the last stamp taken from ``source``: kind
+        ``repeat`` (ignored) when ``content`` is given and equals that message's, else
+        ``duplicate``."""
+        last = self._last.get(source)
+        if last is None or last[0] != t_ns:
+            return None
+        if content is not None and content == last[1]:
+            return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
+                                       'message (a step asked again)', ignore=True)
+        return Rejection('duplicate', f'{source} stamped {t_ns / NS:.3f} s again: the '
+                                      'first one is kept')
 
-    def taken(self, source: str, t_ns: int):
-        """``source``'s message stamped ``t_ns`` passed every check."""
-        self._last[source] = t_ns
+    def taken(self, source: str, t_ns: int, content: Optional[tuple] = None):
+        """``source``'s message stamped ``t_ns`` (with ``content``) passed every check."""
+        self._last[source] = (t_ns, content)
 
     def forget(self):
         """Start afresh (after a re-initialisation)."""
@@ -387,11 +430,12 @@ class InputGuard:
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, t_ns: int,
                     values, variances, now_ns: int) -> Optional[Rejection]:
         """Check one sensor message (``names``: the measured quantity of each value)."""
+        content = (tuple(values), tuple(variances))
         bad = (self.window.check(sensor, t_ns, now_ns)
                or self.limits.measurement(sensor, names, frame_id, values, variances)
-               or self.duplicates.check(sensor, t_ns))
+               or self.duplicates.check(sensor, t_ns, content))
         if bad is None:
-            self.duplicates.taken(sensor, t_ns)
+            self.duplicates.taken(sensor, t_ns, content)
         return bad
 
     def stamped(self, what: str, frame_id: Optional[str], expected: Optional[str], t_ns: int,

@@ -72,6 +72,9 @@ SCHEMA = (
     Param('lockstep.stall_timeout', 5.0,
           'wall time without an answer before a stall is reported [s]; in realtime pacing '
           'the longest the end of a run waits for the answers to its last steps', positive),
+    Param('lockstep.clock_again', 0.2,
+          'wall time a step waits before its /clock is sent again, for a node whose /clock '
+          'subscription matched after the tick [s]; 0: never', non_negative),
     Param('lockstep.stall_action', 'wait',
           'on a stall: wait, hold (step on with the last command) or shutdown',
           one_of('wait', 'hold', 'shutdown')),
@@ -224,6 +227,7 @@ class SimulatorConfig:
     ready_topics: Tuple[str, ...] = ('estimate/state',)
     mission_answers: str = 'none'
     stall_timeout: float = 5.0
+    clock_again: float = 0.2
     stall_action: str = 'wait'
     command_reject_factor: float = 100.0
     body_frame: str = 'base_link_frd'
@@ -306,7 +310,8 @@ class SimulatorConfig:
             realtime_wait_for_graph=r['realtime.wait_for_graph'],
             feedback=r['lockstep.feedback'], ready_topics=tuple(r['lockstep.ready_topics']),
             mission_answers=r['lockstep.mission_answers'],
-            stall_timeout=r['lockstep.stall_timeout'], stall_action=r['lockstep.stall_action'],
+            stall_timeout=r['lockstep.stall_timeout'], clock_again=r['lockstep.clock_again'],
+            stall_action=r['lockstep.stall_action'],
             command_reject_factor=r['command_reject_factor'], body_frame=r['body_frame'],
             world_frame=r['world_frame'], model=model, form=r['form'], surface=surface,
             field=field, ttff=r['sensors.position_fix.ttff'], initial_state3d=s3,

@@ -82,8 +82,9 @@ class StepBarrier:
         Wall time without the answers before a stall is reported [ns].
     """
 
-    def __init__(self, stall_timeout_ns: int = 5 * NS):
+    def __init__(self, stall_timeout_ns: int = 5 * NS, clock_again_ns: int = NS // 5):
         self.stall_timeout_ns = int(stall_timeout_ns)
+        self.clock_again_ns = int(clock_again_ns)
         self.t_ns: Optional[int] = None         # the step waiting for its answers
         self.expected: Dict[str, int] = {}
         self.received: Dict[str, int] = {}
@@ -95,6 +96,7 @@ class StepBarrier:
         self.stalls = 0
         self._asked_ns = 0
         self._reported_ns: Optional[int] = None
+        self._clock_ns = 0                      # when the step's clock was last (re)sent
 
     @property
     def answers(self) -> int:
@@ -111,7 +113,7 @@ class StepBarrier:
         self.reasked = None
         self.expected = {k: int(n) for k, n in expected.items() if n > 0 and k not in self.left}
         self.received = {k: 0 for k in self.expected}
-        self._asked_ns = now_ns
+        self._asked_ns = self._clock_ns = now_ns
         self.waiting = bool(self.expected)
         return self.waiting
 
@@ -156,6 +158,18 @@ class StepBarrier:
         """The step was integrated (answered, or stepped past after a stall)."""
         self.waiting = False
         self.stalled = False
+
+    def clock_again(self, now_ns: int) -> bool:
+        """True when the step's /clock should be sent again: it has waited ``clock_again_ns``
+        since the clock was last sent. A node whose /clock subscription matched after the
+        step's tick was sent (/clock is best effort for rclpy's time source) holds the
+        step's inputs until its clock runs (:class:`glider_ros.validation.ClockWait`); the
+        same time again moves no clock."""
+        if not self.waiting or not self.clock_again_ns \
+                or now_ns - self._clock_ns < self.clock_again_ns:
+            return False
+        self._clock_ns = now_ns
+        return True
 
     def poll(self, now_ns: int) -> Optional[Stall]:
         """A :class:`Stall` when the current step has waited longer than the stall timeout

@@ -70,10 +70,11 @@ class SimulatorNode(GliderNode):
             self.rejections.reject('parameter', problem)
         self.core = cfg.build()
         self.pacing, self.feedback = cfg.pacing, cfg.feedback
-        self.barrier = StepBarrier(int(cfg.stall_timeout * NS))
+        self.barrier = StepBarrier(int(cfg.stall_timeout * NS), int(cfg.clock_again * NS))
         self.latency = ControlLatency()
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._asked = []                # the messages of the step waiting for its answer
+        self._clock_msg = None          # the /clock of the current step
         self.reasks = 0
 
         self.three_d = cfg.model == '3d'
@@ -156,7 +157,10 @@ class SimulatorNode(GliderNode):
                 self.get_logger().info('graph ready: lockstep starts')
                 self.publish_step()
             return
-        stall = self.barrier.poll(time.monotonic_ns())
+        now = time.monotonic_ns()
+        if self.barrier.clock_again(now):
+            self.clock_pub.publish(self._clock_msg)
+        stall = self.barrier.poll(now)
         if stall is None:
             return
         action = self.config.stall_action
@@ -185,7 +189,7 @@ class SimulatorNode(GliderNode):
         ``final``, wait for the answers (lockstep)."""
         core, cfg = self.core, self.config
         t_ns = core.t_ns
-        clock = ClockMsg(clock=ns_to_time(t_ns))
+        clock = self._clock_msg = ClockMsg(clock=ns_to_time(t_ns))
         self.clock_pub.publish(clock)
         asked = [(self.clock_pub, clock)]
         due = core.sensors_due()
