@@ -1,7 +1,7 @@
 """Fast time (glider_sim.fast_time, ``python -m glider_sim fly``): the demo's flights in one
 process without DDS, from the demo's parameter files; deterministic per seed; the same
-trajectory as the lockstep graph bit for bit (the section IV demo in test_graph.py, one
-sawtooth yo here); the outputs and the bag of the CLI."""
+trajectory as the lockstep graph bit for bit (the section IV demo in test_graph.py, the
+3-yo sawtooth here); the outputs and the bag of the CLI."""
 
 import json
 import subprocess
@@ -136,26 +136,19 @@ def assert_same_trajectory(graph_csv, fast_csv, what):
     return len(graph)
 
 
-@pytest.mark.timeout(600)
-def test_one_sawtooth_yo_equals_the_graph_bit_for_bit(launch, tmp_path):
-    """A 1-yo sawtooth (dive, climb, surface) through real processes with the launcher, and
-    in fast time with the same seed and files: the same trajectory (transitions, the
-    mission's glide paths, the GPS fix at the surface included)."""
-    plan = tmp_path / 'plan.yaml'
-    plan.write_text('yos: 1\n')
-    graph = tmp_path / 'graph'
-    specs = demo.specs(graph, 3000.0, 'estimate', mission='sawtooth', bag=False)
-    next(s for s in specs if s.executable == 'mission').args.extend(
-        ['-p', f'plan_file:={plan}'])
-    group = launch(*specs, ns='/glider', sim_time=True)
-    assert group.wait_for_exit('mission', timeout=500) == 0
-    group.stop()                          # the monitor writes the rest on SIGINT
-    assert 'mission complete: 1 yos' in group.output('mission')
+def test_the_sawtooth_mission_equals_the_graph_bit_for_bit(sawtooth_flight, tmp_path):
+    """The demo's 3-yo sawtooth through real processes with the launcher (the session's
+    flight, also read by test_mission.py), and in fast time with the same seed and files:
+    the same trajectory (transitions, the mission's glide paths, the GPS fixes at the
+    surfaces, and the float after "mission complete" until the launch stopped it)."""
+    code, logs, graph = sawtooth_flight
+    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
     t_end = float(read_csv_rows(graph / 'trajectory.csv')[-1][0])
-    flight = fast_time.load_flight('sawtooth', overrides=[f'mission:plan_file:={plan}'])
+    flight = fast_time.load_flight('sawtooth')
     run = fast_time.fly(flight, duration=t_end, after=t_end, out_dir=tmp_path / 'fast')
-    assert [(n, y) for _, n, y in run.legs] == [('dive', 1), ('climb', 1), ('surface', 1),
-                                                ('done', 1)]
+    assert [(n, y) for _, n, y in run.legs] == [
+        ('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('dive', 3), ('climb', 3),
+        ('surface', 3), ('done', 3)]
     n = assert_same_trajectory(graph / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
                                'sawtooth')
     print(f'{n} rows equal, {run.legs}')

@@ -71,19 +71,6 @@ PLAN = dict(top=2.0, bottom=30.0, angle=30.0, speed=0.30)
 OVERSHOOT = 2.0
 
 
-def fly(launch, out, extra=None, duration=3000.0, timeout=900):
-    specs = demo.specs(out, duration, 'estimate', mission='sawtooth')
-    for name, args in (extra or {}).items():
-        spec = next(s for s in specs if s.executable == name)
-        spec.args.extend(a for item in args for a in ('-p', item))
-    group = launch(*specs, ns='/glider', sim_time=True)
-    who = 'mission' if duration >= 3000.0 else 'simulator'
-    code = group.wait_for_exit(who, timeout=timeout)
-    logs = {n: group.output(n) for n in group.processes}
-    group.stop()
-    return code, logs, read_trajectory(out / 'trajectory.csv')
-
-
 def legs_from(log):
     """[(t_start, name, yo)] from the mission log."""
     legs = [(0.0, 'dive', 1)]
@@ -119,24 +106,10 @@ def check_legs(t, truth, legs, feedback):
 
 
 @pytest.fixture(scope='module')
-def sawtooth(tmp_path_factory, request):
-    from glider_bringup import launcher
-    import ros_testing
-    request.getfixturevalue('ros_workspace')
-    env = ros_testing.isolated_ros_env(request.getfixturevalue('ros_domain_id'))
-    groups = []
-
-    def launch(*specs, **kwargs):
-        group = launcher.LaunchGroup(list(specs), env=env, stop_timeout=10.0,
-                                     log_dir=out / 'logs', **kwargs)
-        groups.append(group)
-        return group.start()
-
-    out = tmp_path_factory.mktemp('sawtooth')
-    result = fly(launch, out)
-    yield result
-    for group in groups:
-        group.stop()
+def sawtooth(sawtooth_flight):
+    """(exit code, logs, trajectory arrays) of the session's sawtooth through the graph."""
+    code, logs, out = sawtooth_flight
+    return code, logs, read_trajectory(out / 'trajectory.csv')
 
 
 @LONG

@@ -1,6 +1,6 @@
 """The sawtooth mission flown in fast time (glider_sim.fast_time): the ROS-free cores built
-by their configs from the shipped parameter files with the sawtooth settings (what ``fly()``
-in test_mission.py launches), called in the lockstep order of the graph (the trajectory
+by their configs from the shipped parameter files with the sawtooth settings (what the
+``sawtooth_flight`` fixture launches), called in the lockstep order of the graph (the trajectory
 equals the graph's bit for bit: tests/test_fast_time.py). A 3-yo run takes seconds instead
 of the graph's ~2 min, so several seeds fit.
 """
@@ -32,7 +32,7 @@ MISMATCH_OVERSHOOT = 2.5
 
 def fly_sawtooth(mismatch=None, seed=1, duration=3000.0, extra=None, after=10.0):
     """Fly the shipped sawtooth in fast time (glider_sim.fast_time: the configs built from
-    the demo's parameter files); ``extra``: more overrides per node, as ``fly()``'s;
+    the demo's parameter files); ``extra``: more overrides per node (``{node: [items]}``);
     ``after``: seconds flown on after the mission ends (as the graph does until the launch
     has stopped it), at most ``duration`` in all. Returns a dict of arrays t, truth, est,
     cmd, and legs, feedback (the controller's feedback start times), saturation (the
