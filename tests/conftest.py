@@ -15,7 +15,7 @@ Fixtures
     ros_node         factory: ros_node(name=None, domain_id=None) -> rclpy Node in its own
                      context, destroyed at teardown.
     wait_until       ros_testing.wait_until(predicate, timeout, interval, message).
-    sawtooth_flight  the demo's 3-yo sawtooth flown once by the real graph (with its bag):
+    sawtooth_flight  the demo's 3-yo sawtooth flown once by the real graph (no bag):
                      SawtoothFlight(code, logs, out). Shared by test_mission.py (limits,
                      GPS fix) and test_fast_time.py (fast time equals it bit for bit).
 
@@ -159,7 +159,7 @@ def sawtooth_flight(tmp_path_factory, ros_workspace, ros_domain_id):
     simulated time: the suite's longest graph run, read by more than one test)."""
     from glider_bringup import demo, launcher
     out = tmp_path_factory.mktemp('sawtooth')
-    specs = demo.specs(out, 3000.0, 'estimate', mission='sawtooth')
+    specs = demo.specs(out, 3000.0, 'estimate', mission='sawtooth', bag=False)
     group = launcher.LaunchGroup(specs, env=ros_testing.isolated_ros_env(ros_domain_id),
                                  stop_timeout=10.0, log_dir=out / 'logs', ns='/glider',
                                  sim_time=True).start()
