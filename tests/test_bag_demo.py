@@ -249,7 +249,8 @@ def test_composed_demo_gives_the_same_outputs(demo_run, compose, tmp_path_factor
     has the same messages (but the diagnostics, published on a wall-clock timer)."""
     from glider_bag.reader import BagReader
     out = tmp_path_factory.mktemp(f'demo_{compose}') / 'run'
-    result = run_demo(out, request, '--compose', compose)
+    # Without the figures (7 s of a 18 s run): they are drawn from the bag, checked above.
+    result = run_demo(out, request, '--compose', compose, '--no-plots')
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert (out / 'trajectory.csv').read_bytes() == \
         (demo_run['out'] / 'trajectory.csv').read_bytes()
