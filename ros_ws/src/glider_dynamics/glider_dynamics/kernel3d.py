@@ -747,55 +747,56 @@ def _inline_once(lines):
     the same order without the store and load of ``t``. Within a stage every temporary is
     assigned once, so the operands of ``t`` are unchanged at its use."""
     lines = list(lines)
+    n = len(lines)
     starts = [i for i, t in enumerate(lines)
               if t.strip().startswith('# -- stage') or t.strip().startswith('# -- dr_p/dt')]
     ends = [i for i, t in enumerate(lines) if t.strip().startswith('# -- the RK4 sum')
             or t.strip().startswith('return [')]
-    regions = []
+    region = [None] * n
     for s in starts:
         end = min(i for i in starts + ends if i > s)
-        regions.append((s, end + 1 if lines[end].strip().startswith('return') else end))
-    keep = [True] * len(lines)
-    for lo, hi in regions:
-        changed = True
-        while changed:
-            changed = False
-            assigned = {}
-            for i in range(lo, hi):
-                if not keep[i]:
-                    continue
-                m = _ASSIGN.match(lines[i])
-                if m:
-                    assigned.setdefault(m.group(2), []).append(i)
-            for name, where in assigned.items():
-                if len(where) != 1:
-                    continue
-                i = where[0]
-                indent, _, expr = _ASSIGN.match(lines[i]).groups()
-                if ' = ' in expr:
-                    continue                     # a chained assignment
-                if '(' in expr and any(expr[k.end():].lstrip().startswith('(')
-                                       for k in _IDENT.finditer(expr)):
-                    continue                     # a call: keep it where it is
-                # its reads up to its next assignment (in the next stage, or none)
-                uses = []
-                for j in range(i + 1, len(lines)):
-                    if not keep[j]:
-                        continue
-                    m = _ASSIGN.match(lines[j])
-                    first = m.start(3) if m else 0           # the right-hand side's reads
-                    uses += [(j, k) for k in _IDENT.finditer(lines[j])
-                             if k.group() == name and k.start() >= first]
-                    if m and m.group(2) == name:
-                        break
-                if len(uses) != 1 or uses[0][0] >= hi:
-                    continue
-                j, k = uses[0]
-                if not lines[j].startswith(indent) or lines[j][len(indent)] == ' ':
-                    continue                     # another block (the water forces' branch)
-                lines[j] = lines[j][:k.start()] + f'({expr})' + lines[j][k.end():]
-                keep[i] = False
-                changed = True
+        end = end + 1 if lines[end].strip().startswith('return') else end
+        for i in range(s, end):
+            region[i] = s
+    assigns, reads = {}, {}
+    parsed = []
+    for i, text in enumerate(lines):
+        m = _ASSIGN.match(text)
+        first = m.start(3) if m else 0
+        if m:
+            assigns.setdefault(m.group(2), []).append(i)
+        for k in _IDENT.finditer(text):
+            if k.start() >= first:
+                reads.setdefault(k.group(), []).append(i)
+        parsed.append(m)
+    keep = [True] * n
+    for i in range(n):
+        m = parsed[i]
+        if m is None or region[i] is None:
+            continue
+        indent, name, _ = m.groups()
+        mine = [j for j in assigns[name] if region[j] == region[i]]
+        if len(mine) != 1:
+            continue
+        expr = _ASSIGN.match(lines[i]).group(3)
+        if ' = ' in expr or any(expr[k.end():].lstrip().startswith('(')
+                                for k in _IDENT.finditer(expr)):
+            continue                     # a chained assignment, or a call: keep it
+        later = [j for j in assigns[name] if j > i]
+        stop = later[0] if later else n - 1
+        uses = [j for j in reads.get(name, ()) if i < j <= stop]
+        if len(uses) != 1:
+            continue
+        j = uses[0]
+        if region[j] != region[i] or not lines[j].startswith(indent) \
+                or lines[j][len(indent)] == ' ':
+            continue                     # another block (the water forces' branch)
+        mj = _ASSIGN.match(lines[j])
+        first = mj.start(3) if mj else 0
+        k = next(k for k in _IDENT.finditer(lines[j]) if k.group() == name and
+                 k.start() >= first)
+        lines[j] = lines[j][:k.start()] + f'({expr})' + lines[j][k.end():]
+        keep[i] = False
     return [t for t, k in zip(lines, keep) if k]
 
 
