@@ -9,12 +9,14 @@ import sys
 import numpy as np
 import pytest
 
+from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
 from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
 from glider_dynamics import steady_glide
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
 from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_ros.config import ConfigError
 from glider_sim import fast_time
 from glider_sim.config import SimulatorConfig
 
@@ -277,6 +279,36 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
 def test_bad_waypoint_plans_are_rejected_at_load(change, match):
     with pytest.raises(WaypointPlanError, match=match):
         WaypointPlan.from_mapping(dict(BOX, **change), SLOCUM)
+
+
+def test_the_course_follows_the_track_line_and_homing_does_not(tmp_path):
+    """Line following steers back to the line (leg A: north, 0 -> 1000 m) by the bounded
+    intercept ``-atan(e / L)``; homing points at the waypoint; past it, both home."""
+    plan = tmp_path / 'a.yaml'
+    plan.write_text('waypoints:\n  - {name: A, x: 1000.0, y: 0.0}\n')
+
+    def mission(**track):
+        params = {'plan_file': str(plan), **{f'track.{k}': v for k, v in track.items()}}
+        m = MissionConfig.from_parameters(params, strict=True, vehicle=SLOCUM).build()
+        m.start()
+        m.phase = 'dive'
+        return m
+    follow = mission(follow=True, look_ahead=150.0, max_intercept=30.0)
+    home = mission(follow=False)
+    for (x, y), expected in (((500.0, 20.0), -math.atan(20.0 / 150.0)),    # starboard
+                             ((500.0, -20.0), math.atan(20.0 / 150.0)),    # port
+                             ((500.0, 400.0), -math.radians(30.0)),        # the bound
+                             ((300.0, 0.0), 0.0)):
+        follow.navigate(0, x, y)
+        home.navigate(0, x, y)
+        assert follow.progress.cross_track == pytest.approx(y)
+        assert follow.course == pytest.approx(expected, abs=1e-12)
+        assert home.course == pytest.approx(math.atan2(-y, 1000.0 - x), abs=1e-12)
+    follow.navigate(0, 1060.0, 60.0)                         # past A, outside its radius
+    assert follow.course == pytest.approx(math.atan2(-60.0, -60.0))
+    with pytest.raises(ConfigError, match='track.look_ahead'):
+        MissionConfig.from_parameters({'plan_file': str(plan), 'track.look_ahead': 0.0},
+                                      strict=True, vehicle=SLOCUM)
 
 
 def test_flat_earth_projection_round_trips():

@@ -4,8 +4,9 @@
 flies the box through the real process graph into a temporary folder; ``GLIDER_NAV_GRAPH=
 DIR``: the figures of a run the demo already wrote into DIR (``./scripts/demo.sh --mission
 waypoints --out DIR``). The graph run is the corrected one (crab angle from the DAC
-estimate); the uncorrected box (``controller:heading.crab:=false``) and a corrected one
-fly in fast time. Checked, each as the issue states it:
+estimate and line following); the uncorrected box (``controller:heading.crab:=false``,
+``mission:track.follow:=false``: homing without crab) and a corrected one fly in fast
+time. Checked, each as the issue states it:
 
 - every waypoint reached within its 50 m capture radius (the true position when the
   mission declares it reached);
@@ -41,6 +42,11 @@ FREEBOARD = 0.107
 U = 0.35 * math.cos(math.radians(26.0))
 
 
+#: Without current correction: no crab angle and no line following (homing on the bearing
+#: to the waypoint), the whole correction off (docs/navigation.md).
+UNCORRECTED = ['controller:heading.crab:=false', 'mission:track.follow:=false']
+
+
 def graph_run(tmp_path_factory):
     if SETTING != '1':
         return Path(SETTING)
@@ -69,7 +75,7 @@ def graph_figures(out):
 def runs(tmp_path_factory):
     graph = graph_figures(graph_run(tmp_path_factory))
     flights = {}
-    for name, over in (('corrected', []), ('uncorrected', ['controller:heading.crab:=false'])):
+    for name, over in (('corrected', []), ('uncorrected', UNCORRECTED)):
         flights[name] = fast_time.fly(fast_time.load_flight('waypoints', overrides=over),
                                       duration=30000.0, after=300.0)
     return graph, flights

@@ -20,7 +20,8 @@ from glider_control.heading import (
     HeadingController, HeadingDesignError, actuator_of, design_heading_gains)
 from glider_control.mission import (
     PLAN_DEFAULTS, MissionCore, MissionPlanError, YoPlan, load_plan)
-from glider_control.waypoints import WaypointMission, WaypointPlan, WaypointPlanError
+from glider_control.waypoints import (
+    LOOK_AHEAD, MAX_INTERCEPT, WaypointMission, WaypointPlan, WaypointPlanError)
 from glider_dynamics import (
     PAPER_Q, PAPER_R, GlideEquilibrium, GliderError, InfeasibleGlideError, Vehicle,
     steady_glide)
@@ -80,6 +81,14 @@ MISSION_SCHEMA = (
     Param('world_frame', 'map_ned', 'inertial frame id of the depth it takes'),
     Param('start', [0.0, 0.0], 'waypoint plans: the start position (north, east) [m], where '
           'the first leg begins', number_list(2)),
+    Param('track.follow', True, 'waypoint plans: follow the track line between waypoints '
+          '(the leg bearing less an intercept angle atan(cross-track / look_ahead)); false: '
+          'home on the bearing to the waypoint'),
+    Param('track.look_ahead', LOOK_AHEAD, 'waypoint plans: look-ahead distance of the '
+          'intercept course [m]', positive),
+    Param('track.max_intercept', math.degrees(MAX_INTERCEPT), 'waypoint plans: largest '
+          'intercept angle [deg] (at most 90)',
+          lambda v: positive(v) or (None if v <= 90.0 else 'must be <= 90')),
 ) + tuple(Param(f'plan.{key}', default, f'yo plan: {key}')
           for key, default in PLAN_DEFAULTS.items()) + VALIDATION_SCHEMA
 
@@ -239,6 +248,8 @@ class MissionConfig:
     plan_error: str = ''
     limits: InputLimits = InputLimits()     # the input checks (glider_ros.validation)
     start: Tuple[float, float] = (0.0, 0.0)
+    #: Waypoint plans: (line following, look-ahead [m], largest intercept [rad]).
+    track: Tuple[bool, float, float] = (True, LOOK_AHEAD, MAX_INTERCEPT)
     problems: Tuple[str, ...] = ()
 
     SCHEMA = MISSION_SCHEMA
@@ -268,7 +279,10 @@ class MissionConfig:
                 vehicle = rogue()
         return cls(vehicle=vehicle, plan=plan, plan_file=r['plan_file'], plan_error=error,
                    limits=InputLimits.from_reader(r, vehicle, world_frame=r['world_frame']),
-                   start=tuple(r['start']), problems=tuple(r.problems))
+                   start=tuple(r['start']),
+                   track=(bool(r['track.follow']), float(r['track.look_ahead']),
+                          math.radians(r['track.max_intercept'])),
+                   problems=tuple(r.problems))
 
     @property
     def rp3(self) -> float:
@@ -289,5 +303,6 @@ class MissionConfig:
         if self.plan is None:
             raise ConfigError(f'no valid plan: {self.plan_error}')
         if isinstance(self.plan, WaypointPlan):
-            return WaypointMission(self.plan, self.start)
+            follow, look_ahead, max_intercept = self.track
+            return WaypointMission(self.plan, self.start, follow, look_ahead, max_intercept)
         return MissionCore(self.plan)

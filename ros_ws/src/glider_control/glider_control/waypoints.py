@@ -32,9 +32,21 @@ to ``surface.depth`` and the glider floats); the navigation estimate (position, 
 the float (``surface.time`` after the first fix) and reaches the waypoints (within the
 capture radius by three standard deviations of the estimated position: the next one's leg
 starts; after the last the glider surfaces and floats:
-``done``). The course to steer over the ground is the bearing from the estimated position
-to the waypoint; progress: leg, distance to go, cross-track, speed made good and ETA (from
-the current estimate and the glide's horizontal speed). A current that the glider cannot
+``done``).
+
+**Course** (over the ground; the heading controller adds the crab angle for the current).
+Line following (``follow``, the default): the leg's bearing ``chi_leg`` (from the previous
+waypoint, or the start, to this one) less a bounded intercept angle from the cross-track
+distance ``e`` (positive to starboard of the track line), ``chi = chi_leg - clip(atan(e /
+L), +-max_intercept)`` with the look-ahead ``L`` (:data:`LOOK_AHEAD`, 150 m) and
+:data:`MAX_INTERCEPT` (30 deg), as a glider's goto with line following does: small offsets
+decay along the leg with the distance constant ``L``. Once the estimated position is past
+the waypoint along the leg (or the leg has no length) the course is the bearing to the
+waypoint (homing). ``follow=False``: always homing (the course is the bearing from the
+estimated position to the waypoint, which never steers back to the line).
+
+Progress: leg, distance to go, cross-track, speed made good and ETA (from the current
+estimate and the glide's horizontal speed). A current that the glider cannot
 beat on a leg is reported as ``cannot make way`` (counted in ``no_way``).
 
 Run ``python -m glider_control.waypoints PLAN.yaml [--vehicle FILE]`` to check a plan: it
@@ -60,6 +72,10 @@ WAYPOINT_DEFAULTS = dict(capture_radius=50.0, top_depth=5.0, bottom_depth=100.0,
 #: the estimated position is within the capture radius (the true position is then inside it
 #: with about 95 % probability, not only the dead reckoning's).
 CAPTURE_SIGMAS = 3.0
+#: Line following: the look-ahead distance [m] of the intercept course and its largest
+#: intercept angle [rad] (the module docstring; docs/navigation.md gives the reasons).
+LOOK_AHEAD = 150.0
+MAX_INTERCEPT = math.radians(30.0)
 SURFACE_DEFAULTS = dict(depth=0.5, time=300.0, max_time=1800.0)
 PLAN_KEYS = ('origin', 'start_at_surface', 'surface', 'defaults', 'waypoints')
 
@@ -286,8 +302,16 @@ class WaypointMission:
     (climbing on to the surface), ``float`` or ``done`` (floating after the last waypoint).
     """
 
-    def __init__(self, plan: WaypointPlan, start: Tuple[float, float] = (0.0, 0.0)):
+    def __init__(self, plan: WaypointPlan, start: Tuple[float, float] = (0.0, 0.0),
+                 follow: bool = True, look_ahead: float = LOOK_AHEAD,
+                 max_intercept: float = MAX_INTERCEPT):
+        if not (math.isfinite(look_ahead) and look_ahead > 0.0):
+            raise ValueError(f'look_ahead must be > 0 m (got {look_ahead})')
+        if not 0.0 < max_intercept <= math.pi / 2:
+            raise ValueError(f'max_intercept must be in (0, pi/2] rad (got {max_intercept})')
         self.plan = plan
+        self.follow = bool(follow)
+        self.look_ahead, self.max_intercept = float(look_ahead), float(max_intercept)
         self.index = 0                              # the waypoint the leg goes to
         self.leg_start = tuple(start)
         self.phase = None
@@ -418,7 +442,13 @@ class WaypointMission:
                     self.events.append((t, f'cannot make way to {wp.name}: current '
                                         f'({cn:.3f}, {ce:.3f}) m/s against {u:.3f} m/s through '
                                         'the water'))
-        self.course = bearing if self.phase in ('dive', 'climb', 'surface') else None
+        course = bearing
+        along_to_go = (dx * lx + dy * ly) / norm if norm > 0 else 0.0
+        if self.follow and norm > 0 and along_to_go > 0.0:
+            intercept = math.atan(cross / self.look_ahead)
+            intercept = max(-self.max_intercept, min(self.max_intercept, intercept))
+            course = math.remainder(math.atan2(ly, lx) - intercept, 2 * math.pi)
+        self.course = course if self.phase in ('dive', 'climb', 'surface') else None
         eta = dist / made_good if made_good > 0.0 else math.inf
         self.progress = Progress(self.index + 1, wp.name, self.phase or '', dist, bearing,
                                  cross, made_good, eta)
