@@ -164,9 +164,10 @@ def test_the_box_in_fast_time(runs):
             assert max(h[0] for h in steady) < math.radians(2.0)
 
 
-@pytest.mark.xfail(reason='leg B: 2.0x in fast time (seed 1; 3.7x through the graph): the '
-                   'surface drift of the surfacings adds cross-track the homing course does '
-                   'not remove (docs/navigation.md)', strict=False)
+@pytest.mark.xfail(reason='with line following the corrected fast-time flight is lost at '
+                   '9161 s (a dive that does not leave the surface: the floating-pitch '
+                   'defect; observer estimate non-finite) after 4.50x and 3.25x on legs A, B '
+                   '(docs/navigation.md)', strict=False)
 def test_the_cross_track_ratio_in_fast_time(runs):
     """The acceptance's 3x on each leg with both flights in fast time."""
     _, flights = runs
