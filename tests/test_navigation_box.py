@@ -4,8 +4,9 @@
 flies the box through the real process graph into a temporary folder; ``GLIDER_NAV_GRAPH=
 DIR``: the figures of a run the demo already wrote into DIR (``./scripts/demo.sh --mission
 waypoints --out DIR``). The graph run is the corrected one (crab angle from the DAC
-estimate); the uncorrected box (``controller:heading.crab:=false``) and a corrected one
-fly in fast time. Checked, each as the issue states it:
+estimate and line following); the uncorrected box (``controller:heading.crab:=false``,
+``mission:track.follow:=false``: homing without crab) and a corrected one fly in fast
+time. Checked, each as the issue states it:
 
 - every waypoint reached within its 50 m capture radius (the true position when the
   mission declares it reached);
@@ -41,6 +42,11 @@ FREEBOARD = 0.107
 U = 0.35 * math.cos(math.radians(26.0))
 
 
+#: Without current correction: no crab angle and no line following (homing on the bearing
+#: to the waypoint), the whole correction off (docs/navigation.md).
+UNCORRECTED = ['controller:heading.crab:=false', 'mission:track.follow:=false']
+
+
 def graph_run(tmp_path_factory):
     if SETTING != '1':
         return Path(SETTING)
@@ -69,7 +75,7 @@ def graph_figures(out):
 def runs(tmp_path_factory):
     graph = graph_figures(graph_run(tmp_path_factory))
     flights = {}
-    for name, over in (('corrected', []), ('uncorrected', ['controller:heading.crab:=false'])):
+    for name, over in (('corrected', []), ('uncorrected', UNCORRECTED)):
         flights[name] = fast_time.fly(fast_time.load_flight('waypoints', overrides=over),
                                       duration=30000.0, after=300.0)
     return graph, flights
@@ -158,9 +164,10 @@ def test_the_box_in_fast_time(runs):
             assert max(h[0] for h in steady) < math.radians(2.0)
 
 
-@pytest.mark.xfail(reason='leg B: 2.0x in fast time (seed 1; 3.7x through the graph): the '
-                   'surface drift of the surfacings adds cross-track the homing course does '
-                   'not remove (docs/navigation.md)', strict=False)
+@pytest.mark.xfail(reason='with line following the corrected fast-time flight is lost at '
+                   '9161 s (a dive that does not leave the surface: the floating-pitch '
+                   'defect; observer estimate non-finite) after 4.50x and 3.25x on legs A, B '
+                   '(docs/navigation.md)', strict=False)
 def test_the_cross_track_ratio_in_fast_time(runs):
     """The acceptance's 3x on each leg with both flights in fast time."""
     _, flights = runs
