@@ -13,6 +13,8 @@ from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
 from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
 from glider_dynamics import steady_glide
+from glider_dynamics.model3d import (
+    GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
 from glider_estimator.navigation import NavigationConfig, NavigationError
@@ -36,6 +38,160 @@ def test_the_hull_floats_where_its_displaced_mass_carries_it():
     carried = (SLOCUM.m_h + SLOCUM.m_bar + SLOCUM.actuators.mb_min) / SLOCUM.m
     assert surface.submerged_fraction(z) == pytest.approx(carried, abs=1e-12)
     assert 0.0 < z < surface.hull_radius
+
+
+def _hull_by_quadrature(surface, z, roll, pitch):
+    """The displaced mass and its first moment by numerical integration over the hull's
+    slices (scipy.integrate.quad along the axis of quad across each slice's chord), for the
+    independent answer: a point at body (xi, y, w) of the cylinder is at depth z + zeta .
+    (xi, y, w)."""
+    from scipy.integrate import quad
+    r, length = surface.hull_radius, surface.hull_length(SLOCUM)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    rho = SLOCUM.m / (math.pi * r * r * length)
+    # in each slice, the unit vector n across the axis along zeta's part in the slice plane
+    ct = math.hypot(zeta[1], zeta[2])
+    n = np.array([0.0, zeta[1], zeta[2]]) / ct
+    out = np.zeros(4)
+    for j, weight in enumerate((lambda xi, e: 1.0, lambda xi, e: xi, lambda xi, e: e)):
+        def slice_integral(xi):
+            d = (z + zeta[0] * xi) / ct           # the centre's distance below the water line
+            lo = max(-r, -d)                    # e along n: submerged where e > -d
+            if lo >= r:
+                return 0.0
+            return quad(lambda e: weight(xi, e) * 2.0 * math.sqrt(max(r * r - e * e, 0.0)),
+                        lo, r, epsabs=1e-13)[0]
+        half = 0.5 * length
+        cuts = sorted(c for c in ((-r * ct - z) / zeta[0], (r * ct - z) / zeta[0])
+                      if -half < c < half) if zeta[0] else []
+        value = quad(slice_integral, -half, half, points=cuts or None, epsabs=1e-12,
+                     limit=200)[0]
+        out[j] = rho * value
+    return out[0], out[1], out[2] * n[1], out[2] * n[2]
+
+
+@pytest.mark.parametrize('z, roll, pitch', [
+    (0.063, 0.0, 0.0), (0.063, 0.0, 0.03), (0.0, 0.4, -0.2), (0.1, 1.0, 0.5),
+    (-0.05, 0.0, -0.45), (0.3, 0.0, 0.45), (0.02, 0.2, 1e-7)])
+def test_hull_hydrostatics_match_integration_over_the_slices(z, roll, pitch):
+    """The closed form of the submerged hull's displaced mass and first moment against
+    quadrature over its slices, awash, tilted and rolled (the level and nearly level
+    branches too)."""
+    surface = HullSurface(0.107)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    got = surface.hydrostatics(SLOCUM)(z, *zeta)
+    want = _hull_by_quadrature(surface, z, roll, pitch)
+    assert got[0] == pytest.approx(want[0], rel=1e-8)
+    assert np.abs(np.array(got[1:]) - want[1:]).max() < 1e-8 * SLOCUM.m * 0.1
+    assert surface.hydrostatics(SLOCUM)(0.5, *zeta) == (SLOCUM.m, 0.0, 0.0, 0.0)
+
+
+def test_floating_pitch_period_is_the_waterplane_one():
+    """Small pitch oscillations of the floating Slocum (3-D model, moving mass held by its
+    servo, no water damping) against the textbook restoring moment of a waterplane:
+    ``C = rho g I_T - g m a + m_bar g r_p3`` (I_T = b L^3 / 12 the waterplane's second
+    moment about the pitch axis, b its breadth, a the submerged centroid's depth below the
+    axis), ``T = 2 pi sqrt(J / C)`` with J the pitch inertia of the body and the held mass,
+    its surge coupling removed."""
+    surface = HullSurface(0.107)
+    mb = SLOCUM.actuators.mb_min
+    z = surface.floating_depth(SLOCUM, mb)
+    r, length, rho = surface.hull_radius, surface.hull_length(SLOCUM), surface.density
+    b = 2.0 * math.sqrt(r * r - z * z)
+    area = r * r * (math.acos(-z / r) + z / r * math.sqrt(1 - (z / r) ** 2))
+    a = 2.0 / 3.0 * (r * r - z * z) ** 1.5 / area
+    m = rho * area * length
+    r3 = SLOCUM.actuators.rp3_nominal
+    g = SLOCUM.g
+    C = rho * g * b * length ** 3 / 12.0 - g * m * a + SLOCUM.m_bar * g * r3
+    M1 = SLOCUM.m_h + mb + SLOCUM.m_f1 + SLOCUM.m_bar
+    J = SLOCUM.J2 + SLOCUM.m_bar * r3 ** 2 - (SLOCUM.m_bar * r3) ** 2 / M1
+    period = 2.0 * math.pi * math.sqrt(J / C)
+    model = GliderModel3D(SLOCUM, hydrostatics=surface.hydrostatics(SLOCUM),
+                          hydrodynamics=False)
+    s = embed_planar(floating_state(SLOCUM, surface))
+    s[3:7] = quaternion_from_euler(0.0, math.radians(0.05), 0.0)
+    s[16:19] = SLOCUM.m_bar * np.cross(s[7:10], s[13:16])        # the mass at rest
+    servo = model.servo(0.0)
+    dt, pitch = 0.005, []
+    for _ in range(2000):                                         # 10 s
+        s = model.step(s, np.zeros(5), dt, servo)
+        pitch.append(roll_pitch_heading(s)[1])
+    pitch = np.array(pitch)
+    up = np.nonzero((pitch[:-1] < 0.0) & (pitch[1:] >= 0.0))[0]
+    t_up = (up + pitch[up] / (pitch[up] - pitch[up + 1])) * dt   # upward zero crossings
+    measured = np.diff(t_up).mean()
+    print(f'floating pitch period {measured:.4f} s, waterplane {period:.4f} s (C {C:.1f} '
+          f'N m/rad, I_T {b * length ** 3 / 12:.4f} m^4)')
+    assert measured == pytest.approx(period, rel=0.003)
+
+
+def _float_servo_spectral_radius(servo_frequency):
+    """Spectral radius of the sampled loop of the floating Slocum (the planar surface model's
+    linearization at the float, ZOH at the waypoint mission's 0.5 s period) with the
+    controller's float command, its gain by central differences of the controller itself;
+    without the exact integrators (eigenvalue 1: x, which nothing feeds back)."""
+    from scipy.linalg import expm
+    flight = fast_time.load_flight('waypoints', overrides=[
+        f'controller:float.servo_frequency:={servo_frequency}'])
+    ctl = flight.controller.build()
+    surface = HullSurface(0.107)
+    s0 = floating_state(SLOCUM, surface)
+    ctl.set_float()
+    t_ns = 10 ** 12                                      # long after the float hold began
+    ctl.command(0, s0)
+    K = np.zeros((3, 11))
+    for j in range(11):
+        e = np.zeros(11)
+        e[j] = 1e-6
+        K[:, j] = (ctl.command(t_ns, s0 + e)[0] - ctl.command(t_ns, s0 - e)[0]) / 2e-6
+    A, B = SurfaceGliderModel(SLOCUM, surface).jacobian(s0, np.zeros(3))
+    M = np.zeros((14, 14))
+    M[:11, :11], M[:11, 11:] = A, B
+    E = expm(M * ctl.period)
+    eig = np.linalg.eigvals(E[:11, :11] + E[:11, 11:] @ K)
+    return float(np.abs(eig[np.abs(eig - 1.0) > 1e-6]).max())
+
+
+def test_the_float_servo_is_stable_sampled_at_the_mission_period():
+    """Floating, the hull's pitch is in the moving-mass servo's loop: at the mission's 0.5 s
+    period the transitions' 1 rad/s makes that loop unstable (the tumbling floats), the
+    float's 0.5 rad/s (glider_control/config/waypoints.yaml) does not."""
+    shipped = fast_time.load_flight('waypoints').controller.float_servo_frequency
+    assert shipped == 0.5
+    stable, unstable = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
+    print(f'spectral radius: 0.5 rad/s {stable:.4f}, 1 rad/s {unstable:.4f}')
+    assert stable < 0.99 and unstable > 1.0
+
+
+def test_the_floating_glider_settles():
+    """The 3-D Slocum at the surface from a tumble (pitch -30 deg, roll 20 deg, the moving
+    mass 4 cm forward), the controller's float hold on the true state: it settles level at
+    its floating depth (without the waterplane's moment it swings to +-85 deg for minutes,
+    docs/navigation.md)."""
+    flight = fast_time.load_flight('waypoints')
+    sim, ctl = flight.simulator.build(), flight.controller.build()
+    s = sim.state3d.copy()
+    z_float = s[2]
+    s[3:7] = quaternion_from_euler(math.radians(20.0), math.radians(-30.0), 1.0)
+    s[13] = 0.04
+    sim.state3d = s
+    ctl.set_float()
+    late = []
+    while sim.t < 300.0:
+        u, mode = ctl.command(sim.t_ns, sim.state)
+        assert mode == 'float'
+        sim.set_command(u)
+        sim.advance()
+        if sim.t > 150.0:
+            roll, pitch, _ = sim.euler()
+            late.append((roll, pitch, sim.state3d[2]))
+    late = np.array(late)
+    print(f'after 150 s: |roll| <= {np.degrees(np.abs(late[:, 0]).max()):.3f} deg, |pitch| <= '
+          f'{np.degrees(np.abs(late[:, 1]).max()):.3f} deg, z {late[:, 2].min():.4f} .. '
+          f'{late[:, 2].max():.4f} m (floating depth {z_float:.4f} m)')
+    assert np.abs(late[:, :2]).max() < math.radians(0.5)
+    assert np.abs(late[:, 2] - z_float).max() < 0.01
 
 
 def test_surface_model_jacobian_matches_central_differences():

@@ -60,6 +60,9 @@ CONTROLLER_SCHEMA = (
           'transitions and of the float [rad/s] (at most about 1 / period)', positive),
     Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m]',
           finite),
+    Param('float.servo_frequency', 0.0, 'natural frequency of the moving-mass servo while '
+          "floating [rad/s] (0: the transitions'; the floating hull's pitch is in its loop, "
+          'docs/navigation.md)', non_negative),
     Param('heading.enabled', False, 'heading control (3-D): rudder or roll mass, from the '
           'course (control/course) and the navigation estimate'),
     Param('heading.actuator', 'auto', 'auto (the vehicle file: rudder, else roll mass), '
@@ -123,6 +126,7 @@ class ControllerConfig:
     blend: float = 10.0
     servo_frequency: float = 4.0
     float_rp1: float = 0.0
+    float_servo_frequency: float = 0.0
     heading: Optional[Tuple] = None       # (actuator, max_angle, crab, max_crab, weights)
     body_frame: str = 'base_link_frd'
     world_frame: str = 'map_ned'
@@ -184,6 +188,7 @@ class ControllerConfig:
                    transition_threshold=math.radians(r['transition.threshold']),
                    rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
                    servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
+                   float_servo_frequency=r['float.servo_frequency'],
                    heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
                    limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
                                                   r['world_frame']),
@@ -198,7 +203,8 @@ class ControllerConfig:
                               self.enable_time, self.feedforward, self.transition_threshold,
                               self.rate_fraction, self.blend,
                               None if self.integral is None else list(self.integral),
-                              self.servo_frequency, self.float_rp1)
+                              self.servo_frequency, self.float_rp1,
+                              self.float_servo_frequency)
         try:
             core.set_glide_path(*self.glide_path)
         except GliderError as exc:

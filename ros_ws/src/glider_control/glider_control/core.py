@@ -74,11 +74,14 @@ class ControllerCore:
         control rate: at most about 1 / period).
     float_rp1 : float
         Moving-mass position along e1 while floating [m].
+    float_servo_frequency : float
+        Natural frequency [rad/s] of the moving-mass servo while floating; 0 (default):
+        ``servo_frequency``. The floating hull's pitch is in this loop (docs/navigation.md).
     """
 
     def __init__(self, vehicle, period, Q=None, R=None, enable_time=0.0, feedforward=True,
                  transition_threshold=math.radians(15.0), rate_fraction=0.8, blend=10.0,
-                 integral=None, servo_frequency=4.0, float_rp1=0.0):
+                 integral=None, servo_frequency=4.0, float_rp1=0.0, float_servo_frequency=0.0):
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f'the control period must be > 0 s (got {period})')
         self.vehicle = vehicle
@@ -110,6 +113,9 @@ class ControllerCore:
         self.position_jumps = 0
         self.servo_frequency = float(servo_frequency)
         self.float_rp1 = float(float_rp1)
+        if not (math.isfinite(float_servo_frequency) and float_servo_frequency >= 0.0):
+            raise ValueError(f'float_servo_frequency must be >= 0 (got {float_servo_frequency})')
+        self.float_servo_frequency = float(float_servo_frequency) or self.servo_frequency
         self.floating = False
         self._float_hold = None
 
@@ -225,7 +231,7 @@ class ControllerCore:
                 target = _Setting(lim.mb_min, self.float_rp1, s[IX['rp3']])
                 self._float_hold = GlideTransition(self.vehicle, s, target, t,
                                                    rate_fraction=self.rate_fraction,
-                                                   servo_frequency=self.servo_frequency)
+                                                   servo_frequency=self.float_servo_frequency)
             self._position_jump(t, s)
             return saturate(self.vehicle, s, self._float_hold.command(s, t)), mode
         if self._pending:

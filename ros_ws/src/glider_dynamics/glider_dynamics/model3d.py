@@ -316,6 +316,14 @@ class GliderModel3D:
         constant ``vehicle.m``.
     form : str
         ``'exact'`` or ``'paper'`` (module docstring).
+    hydrostatics : callable, optional
+        ``h(z, zeta1, zeta2, zeta3)`` -> (displaced mass [kg], its first moment about the CB
+        in body coordinates [kg m], 3 floats), e.g.
+        :meth:`~glider_dynamics.surface.HullSurface.hydrostatics`: a hull breaking the
+        surface, whose buoyancy acts at the centre of its submerged part (the moment ``-g h x
+        zeta``). It replaces ``displaced_mass`` in the equations of motion (the right-hand
+        side and RK4); :meth:`jacobian`-type linearisations and :meth:`energy` keep
+        ``displaced_mass``.
     hydrodynamics : bool
         False switches the water's viscous forces and moments off (drag, lift, side force,
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
@@ -324,7 +332,7 @@ class GliderModel3D:
 
     def __init__(self, vehicle, current: Current = None,
                  displaced_mass: Optional[buoyancy.DisplacedMass] = None, form: str = 'exact',
-                 hydrodynamics: bool = True):
+                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None):
         self.three_d = vehicle.require_3d()
         if form not in FORMS:
             raise ValueError(f'form must be one of {FORMS} (got {form!r})')
@@ -332,6 +340,7 @@ class GliderModel3D:
         self.form = form
         self.hydrodynamics = bool(hydrodynamics)
         self.displaced_mass = displaced_mass
+        self.hydrostatics = hydrostatics
         if current is None:
             current = (0.0, 0.0, 0.0)
         if callable(current):
@@ -599,6 +608,7 @@ def _make_kernel(model):
     exact = model.form == 'exact'
     hydro = model.hydrodynamics
     law = model.displaced_mass
+    hull = model.hydrostatics
     m_const = p.m
     cur = model.current
     cur_fn = cur if callable(cur) else None
@@ -678,7 +688,11 @@ def _make_kernel(model):
             Fh1 = Fh2 = Fh3 = Th1 = Th2 = Th3 = 0.0
         ms = m_h + mb
         m1, m2, m3 = ms + mf1, ms + mf2, ms + mf3
-        m0 = ms + m_bar - (m_const if law is None else law(z))
+        if hull is not None:                     # buoyancy at the submerged part's centre
+            m_disp, b1, b2, b3 = hull(z, z1, z2, z3)
+            m0 = ms + m_bar - m_disp
+        else:
+            m0 = ms + m_bar - (m_const if law is None else law(z))
         # momenta of the vehicle-fluid system: P = M v + C Omega + P_p, Pi = C' v + J Omega
         # + r_p x P_p
         if general:
@@ -701,6 +715,10 @@ def _make_kernel(model):
         gc1 = g * (m_bar * r1 + hx)
         gc2 = g * (m_bar * r2 + hy)
         gc3 = g * (m_bar * r3 + hz)
+        if hull is not None and (b1 or b2 or b3):
+            gc1 -= g * b1
+            gc2 -= g * b2
+            gc3 -= g * b3
         if exact:
             Q1, Q2, Q3 = P1, P2, P3
         else:

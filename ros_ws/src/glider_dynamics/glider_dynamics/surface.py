@@ -38,15 +38,46 @@ import numpy as np
 from .model import IX, GliderModel, as_input, as_state
 
 
+#: Density of sea water [kg/m^3] that sizes the hull: its length is ``m / (rho pi r^2)``.
+SEA_WATER_DENSITY = 1025.0
+#: Below this change of the slice parameter ``c`` along the hull the hull counts as level
+#: (the closed form's first moment would lose digits to cancellation; the level formulas'
+#: error is of the order of its square).
+_LEVEL = 1e-4
+
+#: Hydrostatics of a hull: ``(z, zeta1, zeta2, zeta3)`` -> (displaced mass [kg], its first
+#: moment about the CB in body coordinates [kg m], 3 floats).
+Hydrostatics = Callable[[float, float, float, float], Tuple[float, float, float, float]]
+
+
+def _g0(p):
+    # int A dc, c = -cos(p), A = r^2 (p - sin p cos p): the antiderivative / r^2
+    sp = math.sin(p)
+    return sp - p * math.cos(p) - sp * sp * sp / 3.0
+
+
+def _g1(p):
+    # int c A dc / r^2
+    return (p * math.cos(2.0 * p) / 4.0 - math.sin(2.0 * p) / 8.0 + p / 8.0
+            - math.sin(4.0 * p) / 32.0)
+
+
+def _g2(p):
+    # int S dc / r^3, S = (2/3) r^3 (1 - c^2)^(3/2) the first moment of the submerged segment
+    return (2.0 / 3.0) * (3.0 * p / 8.0 - math.sin(2.0 * p) / 4.0 + math.sin(4.0 * p) / 32.0)
+
+
 @dataclasses.dataclass(frozen=True)
 class HullSurface:
-    """A hull of radius ``hull_radius`` [m] at the sea surface ``z = 0``."""
+    """A hull of radius ``hull_radius`` [m] at the sea surface ``z = 0``; ``density``
+    [kg/m^3] of the water sizes its length (:meth:`hull_length`)."""
 
     hull_radius: float = 0.1
     damping_time: float = 5.0
+    density: float = SEA_WATER_DENSITY
 
     def __post_init__(self):
-        for name in ('hull_radius', 'damping_time'):
+        for name in ('hull_radius', 'damping_time', 'density'):
             r = getattr(self, name)
             if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0.0):
                 raise ValueError(f'{name} must be a finite number > 0 (got {r!r})')
@@ -91,6 +122,86 @@ class HullSurface:
             return m * fraction(z)
         return displaced
 
+    def hull_length(self, vehicle) -> float:
+        """Length [m] of the cylinder of radius ``r`` that displaces ``vehicle.m``:
+        ``m / (rho pi r^2)`` (the Slocum's 50 kg at r = 0.107 m: 1.356 m)."""
+        r = self.hull_radius
+        return vehicle.m / (self.density * math.pi * r * r)
+
+    def hydrostatics(self, vehicle) -> Hydrostatics:
+        """The hull's hydrostatics ``h(z, zeta1, zeta2, zeta3)`` for ``vehicle``: the
+        displaced mass [kg] and its first moment ``m_disp r_B`` [kg m] about the CB (the body
+        origin, the hull's centre) in body coordinates, for the CB at depth ``z`` [m] and
+        gravity's direction ``zeta`` in the body (a unit vector).
+
+        The hull is the cylinder of radius ``r`` and length :meth:`hull_length` along e1,
+        centred on the CB. A slice at ``xi`` along the axis has its centre at depth ``z + xi
+        zeta1``; in its plane the water line is at the distance ``c r`` above the centre,
+        ``c = (z + xi zeta1) / (r cos(t))``, ``cos(t) = sqrt(zeta2^2 + zeta3^2)``; the
+        submerged segment has the area ``A(c) = r^2 (acos(-c) + c sqrt(1 - c^2))`` and its
+        centroid lies ``(2/3) r^3 (1 - c^2)^(3/2) / A`` below the centre along the slice's
+        downward direction ``(0, zeta2, zeta3) / cos(t)``. The integrals over the slices are
+        in closed form (``c = -cos(p)``; docs/navigation.md). Fully submerged: ``(m, 0, 0,
+        0)``; the buoyancy ``-g m_disp zeta`` acts at ``r_B``, its moment is ``-g h x zeta``.
+        """
+        r = self.hull_radius
+        m = float(vehicle.m)
+        length = self.hull_length(vehicle)
+        half = 0.5 * length
+        area = math.pi * r * r
+        per_volume = m / (area * length)                 # = density
+        sqrt, acos = math.sqrt, math.acos
+
+        def seg(c):
+            # area / r^2 and the segment's first moment / r^3 at slice parameter c
+            if c >= 1.0:
+                return math.pi, 0.0
+            if c <= -1.0:
+                return 0.0, 0.0
+            q = sqrt(1.0 - c * c)
+            return acos(-c) + c * q, (2.0 / 3.0) * q * q * q
+
+        def hydro(z, z1, z2, z3):
+            ct = sqrt(z2 * z2 + z3 * z3)
+            k = r * ct
+            reach = half * abs(z1)
+            if z - reach >= k:                           # every slice under water
+                return m, 0.0, 0.0, 0.0
+            if z + reach <= -k:                          # every slice dry
+                return 0.0, 0.0, 0.0, 0.0
+            if k <= 1e-12 * r:                           # upright: slices are dry or wet
+                a = max(-half, min(half, -z / z1)) if z1 != 0.0 else -half
+                lo, hi = (a, half) if z1 > 0.0 else (-half, a)
+                vol = area * (hi - lo)
+                return per_volume * vol, per_volume * area * 0.5 * (hi * hi - lo * lo), 0.0, 0.0
+            if 2.0 * reach < _LEVEL * k:                 # level: c nearly constant
+                c0 = z / k
+                a0, s0 = seg(c0)
+                slope = 2.0 * sqrt(max(0.0, 1.0 - c0 * c0)) if abs(c0) < 1.0 else 0.0
+                vol = r * r * a0 * length
+                first = r * r * slope * (z1 / k) * length ** 3 / 12.0
+                side = r ** 3 * s0 * length
+            else:
+                cuts = sorted(x for x in ((-k - z) / z1, (k - z) / z1) if -half < x < half)
+                edges = [-half] + cuts + [half]
+                vol = first = side = 0.0
+                for lo, hi in zip(edges[:-1], edges[1:]):
+                    cm = (z + 0.5 * (lo + hi) * z1) / k
+                    if cm >= 1.0:                        # the whole piece under water
+                        vol += area * (hi - lo)
+                        first += area * 0.5 * (hi * hi - lo * lo)
+                    elif cm > -1.0:
+                        ca = max(-1.0, min(1.0, (z + lo * z1) / k))
+                        cb = max(-1.0, min(1.0, (z + hi * z1) / k))
+                        pa, pb = acos(-ca), acos(-cb)
+                        d0 = _g0(pb) - _g0(pa)
+                        vol += r * r * k / z1 * d0
+                        first += r * r * k / (z1 * z1) * (k * (_g1(pb) - _g1(pa)) - z * d0)
+                        side += r ** 3 * k / z1 * (_g2(pb) - _g2(pa))
+            f = per_volume
+            return f * vol, f * first, f * side * z2 / ct, f * side * z3 / ct
+        return hydro
+
     def floating_depth(self, vehicle, mb: float) -> float:
         """Depth [m] where the glider with ballast ``mb`` [kg] floats, still in the water;
         ``r`` (just submerged) when it is not lighter than the water it displaces."""
@@ -106,6 +217,9 @@ class HullSurface:
                 hi = mid
         return 0.5 * (lo + hi)
 
+
+#: Step [m, rad] of the central differences of the hydrostatics in the planar Jacobian.
+_HYDRO_STEP = 1e-6
 
 #: A horizontal current of the planar model: ``c(z, t)`` -> (horizontal, vertical) [m/s].
 PlanarCurrent = Callable[[float, float], Tuple[float, float]]
@@ -137,18 +251,31 @@ class SurfaceGliderModel(GliderModel):
         self._current_fn = current if callable(current) else None
         super().__init__(vehicle, (0.0, 0.0) if callable(current) else current)
         self.surface = surface
-        self._fraction = surface.submerged_fraction if surface is not None else None
+        self._hull = surface.hydrostatics(vehicle) if surface is not None else None
         self.time = 0.0
 
-    def _water(self, z):
+    def _water(self, z, th=0.0):
         c = self.current if self._current_fn is None else self._current_fn(z, self.time)
-        m = self.vehicle.m if self._fraction is None else self.vehicle.m * self._fraction(z)
-        return m, c
+        if self._hull is None:
+            return self.vehicle.m, c
+        return self._hull(z, -math.sin(th), 0.0, math.cos(th))[0], c
+
+    def buoyancy_moment(self, z: float, th: float) -> Tuple[float, float]:
+        """The displaced mass [kg] and the pitch moment [N m] of the buoyancy about the CB
+        at depth ``z`` [m] and pitch ``th`` [rad]: ``g (h1 cos(th) + h3 sin(th))``, h the
+        displaced mass's first moment (:meth:`HullSurface.hydrostatics`); (m, 0) without a
+        surface."""
+        if self._hull is None:
+            return self.vehicle.m, 0.0
+        st, ct = math.sin(th), math.cos(th)
+        m, h1, _, h3 = self._hull(z, -st, 0.0, ct)
+        return m, self.vehicle.g * (h1 * ct + h3 * st)
 
     def _rhs(self, s, u1, u3, u4):
         p = self.vehicle
         _, z, th, w, v1, v3, r1, r3, p1, p3, mb = s
-        m_disp, (c1, c3) = self._water(z)
+        c1, c3 = self.current if self._current_fn is None else self._current_fn(z, self.time)
+        m_disp, t_b = self.buoyancy_moment(z, th)
         k = self.surface.damping_rate(z) if self.surface is not None else 0.0
         m1 = p.m_h + mb + p.m_f1
         m3 = p.m_h + mb + p.m_f3
@@ -166,7 +293,7 @@ class SurfaceGliderModel(GliderModel):
             -v1 * st + v3 * ct + c3,
             w,
             ((m3 - m1) * v1 * v3 - p.m_bar * g * (r1 * ct + r3 * st) + M
-             - r3 * u1 + r1 * u3) / p.J2 - k * w,
+             - r3 * u1 + r1 * u3 + t_b) / p.J2 - k * w,
             (-m3 * v3 * w - p3 * w - m0 * g * st + L * sa - D * ca - u1) / m1 - k * v1,
             (m1 * v1 * w + p1 * w + m0 * g * ct - L * ca - D * sa - u3) / m3 - k * v3,
             p1 / p.m_bar - v1 - r3 * w,
@@ -194,8 +321,8 @@ class SurfaceGliderModel(GliderModel):
         as_input(u)
         if s[IX['v1']] == 0.0 and s[IX['v3']] == 0.0:
             s[IX['v1']] = 1e-12          # at rest: the water's forces and slopes vanish
-        z = float(s[IX['z']])
-        m_disp, _ = self._water(z)
+        z, th = float(s[IX['z']]), float(s[IX['theta']])
+        m_disp, _ = self.buoyancy_moment(z, th)
         p = self.vehicle
         A, B = GliderModel(p).jacobian(s, u)
         dm = p.m - m_disp                    # the excess mass m_0 is larger by this
@@ -214,11 +341,17 @@ class SurfaceGliderModel(GliderModel):
             for name in ('omega2', 'v1', 'v3'):
                 A[IX[name], IX[name]] -= k
                 A[IX[name], IX['z']] += dk * s[IX[name]]
-            dm0 = -p.m * self.surface.fraction_slope(z)
-            if dm0:
-                th, mb = s[IX['theta']], s[IX['mb']]
-                A[IX['v1'], IX['z']] -= dm0 * p.g * math.sin(th) / (p.m_h + mb + p.m_f1)
-                A[IX['v3'], IX['z']] += dm0 * p.g * math.cos(th) / (p.m_h + mb + p.m_f3)
+            # the displaced mass and the buoyancy's moment vary with depth and pitch:
+            # central differences of the closed form (HullSurface.hydrostatics)
+            h = _HYDRO_STEP
+            mb = s[IX['mb']]
+            for j, (dz, dth) in ((IX['z'], (h, 0.0)), (IX['theta'], (0.0, h))):
+                mp, tp = self.buoyancy_moment(z + dz, th + dth)
+                mn, tn = self.buoyancy_moment(z - dz, th - dth)
+                dm, dt = (mp - mn) / (2 * h), (tp - tn) / (2 * h)
+                A[IX['v1'], j] += dm * p.g * math.sin(th) / (p.m_h + mb + p.m_f1)
+                A[IX['v3'], j] -= dm * p.g * math.cos(th) / (p.m_h + mb + p.m_f3)
+                A[IX['omega2'], j] += dt / p.J2
         return A, B
 
 

@@ -171,7 +171,9 @@ class SimulatorCore3D:
                 n, e = fld.at(z, self._time)
                 return (n, e, 0.0)
         law = surface.law(vehicle) if surface is not None else None
-        self.model = GliderModel3D(vehicle, current=current, displaced_mass=law, form=form)
+        hull = surface.hydrostatics(vehicle) if surface is not None else None
+        self.model = GliderModel3D(vehicle, current=current, displaced_mass=law, form=form,
+                                   hydrostatics=hull)
         self.step_ns = int(round(step * NS))
         self.n_sub = max(1, math.ceil(step / substep - 1e-9))
         self.state3d = as_state3d(s0).copy()
