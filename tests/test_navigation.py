@@ -153,45 +153,16 @@ def _float_servo_spectral_radius(servo_frequency):
     return float(np.abs(eig[np.abs(eig - 1.0) > 1e-6]).max())
 
 
-def test_the_float_servo_is_stable_sampled_at_the_mission_period():
-    """Floating, the hull's pitch is in the moving-mass servo's loop: at the mission's 0.5 s
-    period the transitions' 1 rad/s makes that loop unstable (the tumbling floats), the
-    float's 0.5 rad/s (glider_control/config/waypoints.yaml) does not."""
-    shipped = fast_time.load_flight('waypoints').controller.float_servo_frequency
-    assert shipped == 0.5
-    stable, unstable = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
-    print(f'spectral radius: 0.5 rad/s {stable:.4f}, 1 rad/s {unstable:.4f}')
-    assert stable < 0.99 and unstable > 1.0
-
-
-def test_the_floating_glider_settles():
-    """The 3-D Slocum at the surface from a tumble (pitch -30 deg, roll 20 deg, the moving
-    mass 4 cm forward), the controller's float hold on the true state: it settles level at
-    its floating depth (without the waterplane's moment it swings to +-85 deg for minutes,
-    docs/navigation.md)."""
-    flight = fast_time.load_flight('waypoints')
-    sim, ctl = flight.simulator.build(), flight.controller.build()
-    s = sim.state3d.copy()
-    z_float = s[2]
-    s[3:7] = quaternion_from_euler(math.radians(20.0), math.radians(-30.0), 1.0)
-    s[13] = 0.04
-    sim.state3d = s
-    ctl.set_float()
-    late = []
-    while sim.t < 300.0:
-        u, mode = ctl.command(sim.t_ns, sim.state)
-        assert mode == 'float'
-        sim.set_command(u)
-        sim.advance()
-        if sim.t > 150.0:
-            roll, pitch, _ = sim.euler()
-            late.append((roll, pitch, sim.state3d[2]))
-    late = np.array(late)
-    print(f'after 150 s: |roll| <= {np.degrees(np.abs(late[:, 0]).max()):.3f} deg, |pitch| <= '
-          f'{np.degrees(np.abs(late[:, 1]).max()):.3f} deg, z {late[:, 2].min():.4f} .. '
-          f'{late[:, 2].max():.4f} m (floating depth {z_float:.4f} m)')
-    assert np.abs(late[:, :2]).max() < math.radians(0.5)
-    assert np.abs(late[:, 2] - z_float).max() < 0.01
+def test_the_sampled_float_servo_is_unstable_about_the_level_float():
+    """The open defect (docs/navigation.md), measured: floating, the hull's pitch is in the
+    moving-mass servo's loop, and sampled at the box's 0.5 s period the shipped 1 rad/s
+    servo makes the level float unstable (0.5 rad/s would be stable in the small, but not
+    for the disturbances a dive's end brings: that is not shipped)."""
+    ctl = fast_time.load_flight('waypoints').controller
+    assert ctl.float_servo_frequency == 0.0 and ctl.servo_frequency == 1.0    # the same
+    small, shipped = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
+    print(f'spectral radius: 0.5 rad/s {small:.4f}, 1 rad/s {shipped:.4f}')
+    assert small < 0.99 and shipped > 1.0
 
 
 def test_surface_model_jacobian_matches_central_differences():

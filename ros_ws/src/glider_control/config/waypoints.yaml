@@ -47,11 +47,6 @@
     lqr:
       integral: [1.0, 1.0]
     transition: {servo_frequency: 1.0}
-    # Floating, the hull's pitch is in the mass servo's loop: sampled every 0.5 s, the loop
-    # at 1 rad/s is unstable (the discrete linearization's spectral radius 1.0034: the
-    # floating glider tumbles), at 0.5 rad/s (omega T = 0.25) stable (0.9845);
-    # docs/navigation.md, tests/test_navigation.py.
-    float: {servo_frequency: 0.5}
     heading: {enabled: true, max_angle: 25.0, crab: true}   # the Slocum fin's 25 deg
 /**/mission:
   ros__parameters:
