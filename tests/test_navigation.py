@@ -165,8 +165,9 @@ def test_the_sampled_float_servo_is_unstable_about_the_level_float():
     assert small < 0.99 and shipped > 1.0
 
 
-def test_surface_model_jacobian_matches_central_differences():
-    surface = HullSurface(0.107)
+@pytest.mark.parametrize('waterplane', [True, False])
+def test_surface_model_jacobian_matches_central_differences(waterplane):
+    surface = HullSurface(0.107, waterplane=waterplane)
     model = SurfaceGliderModel(SLOCUM, surface)
     u = np.array([0.3, -0.2, 0.001])
     for s in (floating_state(SLOCUM, surface) + np.array([0, 0.05, 0.1, 0.01, 0.02, 0.01, 0.01,

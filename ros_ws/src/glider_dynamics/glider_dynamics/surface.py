@@ -70,17 +70,22 @@ def _g2(p):
 @dataclasses.dataclass(frozen=True)
 class HullSurface:
     """A hull of radius ``hull_radius`` [m] at the sea surface ``z = 0``; ``density``
-    [kg/m^3] of the water sizes its length (:meth:`hull_length`)."""
+    [kg/m^3] of the water sizes its length (:meth:`hull_length`). ``waterplane``: the models
+    take the buoyancy at the centre of the submerged part (:meth:`hydrostatics`); False: at
+    the CB, from the depth only (``m f(z)``, no moment)."""
 
     hull_radius: float = 0.1
     damping_time: float = 5.0
     density: float = SEA_WATER_DENSITY
+    waterplane: bool = True
 
     def __post_init__(self):
         for name in ('hull_radius', 'damping_time', 'density'):
             r = getattr(self, name)
             if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0.0):
                 raise ValueError(f'{name} must be a finite number > 0 (got {r!r})')
+        if not isinstance(self.waterplane, bool):
+            raise ValueError(f'waterplane must be true or false (got {self.waterplane!r})')
 
     def damping_weight(self, z: float) -> float:
         """Weight ``w(z)`` of the surface damping (module docstring)."""
@@ -251,7 +256,16 @@ class SurfaceGliderModel(GliderModel):
         self._current_fn = current if callable(current) else None
         super().__init__(vehicle, (0.0, 0.0) if callable(current) else current)
         self.surface = surface
-        self._hull = surface.hydrostatics(vehicle) if surface is not None else None
+        self._hull = None
+        if surface is not None:
+            if surface.waterplane:
+                self._hull = surface.hydrostatics(vehicle)
+            else:
+                m, fraction = vehicle.m, surface.submerged_fraction
+
+                def level(z, z1, z2, z3):
+                    return m * fraction(z), 0.0, 0.0, 0.0
+                self._hull = level
         self.time = 0.0
 
     def _water(self, z, th=0.0):
@@ -341,10 +355,16 @@ class SurfaceGliderModel(GliderModel):
             for name in ('omega2', 'v1', 'v3'):
                 A[IX[name], IX[name]] -= k
                 A[IX[name], IX['z']] += dk * s[IX[name]]
+            mb = s[IX['mb']]
+            if not self.surface.waterplane:              # m f(z): its slope in closed form
+                dm0 = -p.m * self.surface.fraction_slope(z)
+                if dm0:
+                    A[IX['v1'], IX['z']] -= dm0 * p.g * math.sin(th) / (p.m_h + mb + p.m_f1)
+                    A[IX['v3'], IX['z']] += dm0 * p.g * math.cos(th) / (p.m_h + mb + p.m_f3)
+                return A, B
             # the displaced mass and the buoyancy's moment vary with depth and pitch:
             # central differences of the closed form (HullSurface.hydrostatics)
             h = _HYDRO_STEP
-            mb = s[IX['mb']]
             for j, (dz, dth) in ((IX['z'], (h, 0.0)), (IX['theta'], (0.0, h))):
                 mp, tp = self.buoyancy_moment(z + dz, th + dth)
                 mn, tn = self.buoyancy_moment(z - dz, th - dth)

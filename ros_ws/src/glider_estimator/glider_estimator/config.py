@@ -55,6 +55,8 @@ SCHEMA = (
     Param('surface.enabled', False, 'the extended model has the sea surface (the hull '
           'loses buoyancy above z = hull_radius)'),
     Param('surface.hull_radius', 0.1, 'radius of the hull cross-section [m]', positive),
+    Param('surface.waterplane', False, 'the buoyancy acts at the centre of the submerged part '
+          '(the waterplane\'s restoring moment; docs/navigation.md)'),
     Param('navigation.enabled', False, 'dead-reckon x, y from the heading, take (x, y) fixes, '
           'estimate the depth-averaged current (sensors/heading, sensors/roll)'),
     Param('navigation.heading_accel', 0.005, 'heading filter: std of the heading '
@@ -126,7 +128,8 @@ class ObserverConfig:
                       'dive at 0.3 m/s')
             path = (-math.pi / 6, 0.3, None)
             eq = steady_glide(vehicle, path[0], speed=path[1])
-        surface = HullSurface(r['surface.hull_radius']) if r['surface.enabled'] else None
+        surface = (HullSurface(r['surface.hull_radius'], waterplane=r['surface.waterplane'])
+                   if r['surface.enabled'] else None)
         initial_float = r['initial.float']
         if initial_float and surface is None:
             initial_float = r.fallback('initial.float', True, 'needs surface.enabled', False,

@@ -84,6 +84,9 @@ SCHEMA = (
           'its submerged volume and floats (off: the paper\'s unbounded water)'),
     Param('surface.hull_radius', 0.1, 'radius of the hull cross-section [m]: the freeboard',
           positive),
+    Param('surface.waterplane', False, 'the buoyancy acts at the centre of the submerged part '
+          '(the waterplane\'s restoring moment; off: at the CB, from the depth only; '
+          'docs/navigation.md)'),
     Param('actuator.bias', [0.0, 0.0, 0.0], 'bias of applied (u1, u3, u4)', number_list(3)),
     Param('actuator.noise', [0.001, 0.001, 1e-5],
           'std of applied (u1, u3, u4) errors, held per step', number_list(3, 0.0)),
@@ -270,7 +273,8 @@ class SimulatorConfig:
                                         'must be finite'),)
         scales = tuple((key, r[f'mismatch.{key}']) for key in MISMATCH)
         true_vehicle = mismatched(vehicle, dict(scales))
-        surface = HullSurface(r['surface.hull_radius']) if r['surface.enabled'] else None
+        surface = (HullSurface(r['surface.hull_radius'], waterplane=r['surface.waterplane'])
+                   if r['surface.enabled'] else None)
         field = _field(r)
         if model == '2d' and any(field.east) or field.drift[1] != 0.0 and model == '2d':
             r.problem('current.east, current.drift: the planar simulator flies along north; '

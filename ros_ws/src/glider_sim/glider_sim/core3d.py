@@ -171,7 +171,8 @@ class SimulatorCore3D:
                 n, e = fld.at(z, self._time)
                 return (n, e, 0.0)
         law = surface.law(vehicle) if surface is not None else None
-        hull = surface.hydrostatics(vehicle) if surface is not None else None
+        hull = surface.hydrostatics(vehicle) if surface is not None and surface.waterplane \
+            else None
         self.model = GliderModel3D(vehicle, current=current, displaced_mass=law, form=form,
                                    hydrostatics=hull)
         self.step_ns = int(round(step * NS))
