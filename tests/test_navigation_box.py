@@ -165,9 +165,10 @@ def test_the_box_in_fast_time(runs):
 
 
 @pytest.mark.xfail(reason='with line following the corrected fast-time flight is lost at '
-                   '9161 s (a dive that does not leave the surface: the floating-pitch '
-                   'defect; observer estimate non-finite) after 4.50x and 3.25x on legs A, B '
-                   '(docs/navigation.md)', strict=False)
+                   '9161 s (a dive that does not leave the surface: the floating tumble; '
+                   'observer estimate non-finite) after 4.50x and 3.25x on legs A, B; with '
+                   'surface.waterplane both finish at 2.91, 2.93, 3.70, 4.48x: the float '
+                   'servo (docs/navigation.md)', strict=False)
 def test_the_cross_track_ratio_in_fast_time(runs):
     """The acceptance's 3x on each leg with both flights in fast time."""
     _, flights = runs
