@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from glider_dynamics import rogue, steady_glide
+from glider_dynamics import IX, rogue, steady_glide
 from glider_dynamics.vehicle import Envelope, Vehicle, VehicleParameterError
 from glider_ros.validation import (
     DuplicateStamps, InputGuard, InputLimits, RejectedInput, StampWindow,
@@ -76,6 +76,33 @@ def test_good_measurements_pass_including_noise_beyond_the_travel(limits):
     assert limits.measurement('heading', ('heading',), 'base_link_frd', [12.0], [1e-4]) is None
 
 
+def test_a_narrow_travel_is_widened_by_five_sigma_of_the_measurement_and_the_estimate():
+    """The 3-D Slocum's r_p3 travels 2 mm (margin 0.2 mm) and its sensor's noise is 1 mm:
+    the 3-D graph rejected a sample in five as out of range and waited 2 s for it each
+    time (10x real time, and not the fast-time flight). 5 sigma of the message's own
+    noise, or of the estimate's covariance, is allowed beyond the range; more is not."""
+    from glider_dynamics import shipped_vehicle
+    from glider_estimator.health import EstimatorHealth
+    slocum = InputLimits.for_vehicle(shipped_vehicle('slocum'))
+    lo, hi = slocum.ranges['rp3']
+    sigma = 1e-3
+    assert slocum.measurement('moving_mass', MM, 'base_link_frd', [0.0, lo - 4.9 * sigma],
+                              [1e-6, sigma ** 2]) is None
+    bad = slocum.measurement('moving_mass', MM, 'base_link_frd', [0.0, lo - 5.1 * sigma],
+                             [1e-6, sigma ** 2])
+    assert bad.kind == 'out of range' and '(+- 5 sigma)' in bad.message
+    eq = steady_glide(shipped_vehicle('slocum'), -math.radians(26.0), speed=0.35)
+    x = eq.state()
+    x[IX['rp3']] = hi + 3 * sigma
+    P = np.eye(11) * 1e-8
+    health = EstimatorHealth(slocum, P)
+    assert 'rp3' in health.check(x, P)                  # a confident estimate beyond: bad
+    assert 'rp3' in slocum.state('map_ned', x, P).message      # the controller's check
+    P[IX['rp3'], IX['rp3']] = sigma ** 2
+    assert health.check(x, P) is None                   # 3 sigma of its own covariance
+    assert slocum.state('map_ned', x, P) is None
+
+
 def test_a_state_is_checked_for_frame_ranges_and_speed(limits):
     eq = steady_glide(rogue(), -math.pi / 6, speed=0.3)
     s = eq.state(x=5.0, z=20.0)
@@ -126,6 +153,22 @@ def test_before_the_clock_runs_a_run_starts_at_zero_and_later_stamps_are_history
     bad = w.check('pitch', 5000 * NS, 0)                    # a restarted node's history
     assert bad.kind == 'before clock' and bad.ignore
     assert w.start_ns is None
+
+
+def test_a_node_that_took_the_first_step_before_its_clock_ran_is_no_late_joiner():
+    """The observer fused the sensors of t = 0 (its /clock not heard yet: a clock of 0 does
+    not run) and heard /clock = 0.1 s before the command answering t = 0: that command is
+    the run's, not history (seen once in a loaded graph run: 'missing command' at 0 s)."""
+    w = StampWindow(NS // 2, 5 * NS)
+    assert w.check('pitch', 0, 0) is None
+    assert w.check('command', 0, NS // 10) is None and w.start_ns == 0
+    # A restarted node whose clock runs at once still ignores what came before it,
+    late = StampWindow(NS // 2, 5 * NS)
+    assert late.check('command', 0, NS // 10).kind == 'history'
+    # and so does one that took the early history of a young run before its clock ran.
+    young = StampWindow(NS // 2, 5 * NS)
+    assert young.check('pitch', 0, 0) is None
+    assert young.check('pitch', 26 * NS, 30 * NS).kind == 'history' and young.start_ns == 30 * NS
 
 
 def test_a_zero_bound_turns_its_side_of_the_window_off():

@@ -12,7 +12,8 @@ map_ned -> base_link_frd: tf2_msgs has no PyPI wheel, so there is no /tf); the p
 carry y; the command's ``roll_angle`` and ``rudder`` turn the vehicle; ``truth/state`` is the
 vertical-plane view of the glide (x the distance through the water along the heading).
 
-Pacing ``lockstep`` (default) steps once the step's command has arrived
+Pacing ``lockstep`` (default) steps once the step's command has arrived, and with
+``lockstep.mission_answers`` the mission's answers on ``lockstep/mission`` too
 (:class:`glider_sim.lockstep.StepBarrier`); after a stall (``lockstep.stall_action: wait``)
 it asks again: the step's /clock, sensor messages and ``lockstep/step`` are published once
 more, so that a restarted observer or controller rejoins the run. ``realtime`` steps on a
@@ -41,14 +42,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_ros.conversions import (
     PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command,
-    msg_to_turn, ns_to_time, state_to_msg)
+    msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
 from glider_ros.validation import Rejection
 from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
-from glider_sim.lockstep import COMPLETE, EXTRA, IGNORED, StepBarrier
+from glider_sim.lockstep import (
+    COMMAND, COMPLETE, EXTRA, IGNORED, MISSION_KINDS, StepBarrier, expected_answers)
 
 NODE_NAME = 'simulator'
 #: Steps after the graph is ready before the control latency is measured.
@@ -88,8 +90,12 @@ class SimulatorNode(GliderNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.command_sub = self.inputs.subscribe(
             ActuatorCommand, 'control/command', self.on_command, DATA_QOS)
+        if cfg.mission_answers != 'none' and self.pacing == 'lockstep':
+            self.inputs.subscribe(StepMeasurements, 'lockstep/mission', self.on_mission_answer,
+                                  DATA_QOS)
 
         self._started = False
+        self._said_no_mission = False
         self._t_start = None
         self._t_end = None              # realtime: the wall time the last step was taken
         self._drain_until = None        # realtime: waiting for the last answers until then
@@ -130,6 +136,14 @@ class SimulatorNode(GliderNode):
             return False
         if self.command_sub.subscription.get_publisher_count() == 0:
             return False
+        if self.config.mission_answers != 'none' and self.count_publishers(
+                'lockstep/mission') == 0:
+            if not self._said_no_mission:
+                self._said_no_mission = True
+                self.get_logger().info(
+                    'waiting for a mission on lockstep/mission (lockstep.mission_answers: '
+                    f'{self.config.mission_answers})')
+            return False
         return all(self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
                    for t in self.config.ready_topics)
 
@@ -147,14 +161,18 @@ class SimulatorNode(GliderNode):
             return
         action = self.config.stall_action
         again = action == 'wait' and bool(self._asked)
+        who = ' and '.join(f'the {kind}' for kind in (
+            'controller' if COMMAND in stall.missing else None,
+            'mission' if set(MISSION_KINDS) & set(stall.missing) else None) if kind)
         self.get_logger().error(
             f'lockstep stalled at t = {stall.t_ns / NS:.3f} s: {stall.answers} of '
-            f'{stall.expected} commands received after {stall.waited_ns / NS:.1f} s '
-            f'(is the controller running?); action: {action}'
+            f'{stall.expected} answers received after {stall.waited_ns / NS:.1f} s '
+            f'(is {who or "the controller"} running?); action: {action}'
             + ('; the step is asked again' if again else ''))
         self.publish_diagnostics()
         if again:
             self.reasks += 1
+            self.barrier.reask()
             for pub, msg in self._asked:
                 pub.publish(msg)
         if action == 'hold':
@@ -206,7 +224,7 @@ class SimulatorNode(GliderNode):
             latency.sent(t_ns, time.monotonic_ns())
         self.truth_pub.publish(msg)
         if self.pacing == 'lockstep' and not final:
-            expected = (1 if due else 0) if by_estimate else 1
+            expected = expected_answers(due, by_estimate, cfg.mission_answers)
             if not self.barrier.ask(t_ns, expected, time.monotonic_ns()):
                 self.finish_step()
 
@@ -262,7 +280,8 @@ class SimulatorNode(GliderNode):
         # Exit once every reliable reader has acknowledged every message of every writer
         # (a reader drops what it has not yet acknowledged when the writer goes: the
         # recorder lost the last /clock ticks). Small samples are acknowledged only on the
-        # writer's periodic heartbeat (3 s in Fast DDS): bounded by the stall timeout.
+        # writer's periodic heartbeat (3 s by Fast DDS's default, 0.1 s with the sessions'
+        # glider_bringup config/fastdds.xml): bounded by the stall timeout.
         deadline = time.monotonic() + self.config.stall_timeout
         unacked = [pub.topic_name for pub in list(self.sensor_pubs.values()) + [
             self.truth_pub, self.step_pub, self.fix_pub, self.clock_pub, self.diag_pub]
@@ -347,7 +366,7 @@ class SimulatorNode(GliderNode):
             if turn is not None:
                 self.core.set_turn(*turn)
             return
-        verdict = self.barrier.answer(t_ns)
+        verdict = self.barrier.answer(t_ns, COMMAND)
         if verdict == EXTRA:
             self.rejections.reject('extra command', f'a second command stamped '
                                    f'{t_ns / NS:.3f} s: one per step is expected (does the '
@@ -359,6 +378,28 @@ class SimulatorNode(GliderNode):
         if turn is not None:
             self.core.set_turn(*turn)
         if verdict == COMPLETE:
+            self.finish_step()
+
+    def on_mission_answer(self, msg):
+        """The mission answered its input of kind header.frame_id (``depth`` or
+        ``navigation``) stamped header.stamp (measurements 1), or left the lockstep
+        (measurements 0: it ended, the steps no longer wait for it)."""
+        t_ns = time_to_ns(msg.header.stamp)
+        if msg.measurements == 0:
+            self.get_logger().info(f'the mission left the lockstep at {t_ns / NS:.3f} s')
+            verdicts = [self.barrier.leave(kind) for kind in MISSION_KINDS]
+            verdict = COMPLETE if COMPLETE in verdicts else IGNORED
+        elif msg.header.frame_id not in MISSION_KINDS:
+            self.rejections.reject('mission answer', f'a mission answer to '
+                                   f'{msg.header.frame_id!r}: expected one of '
+                                   f'{", ".join(MISSION_KINDS)}')
+            return
+        else:
+            verdict = self.barrier.answer(t_ns, msg.header.frame_id)
+        if verdict == EXTRA:
+            self.rejections.reject('extra mission answer', f'a second mission answer to the '
+                                   f'{msg.header.frame_id} stamped {t_ns / NS:.3f} s')
+        elif verdict == COMPLETE:
             self.finish_step()
 
     # -- diagnostics --------------------------------------------------------------------------

@@ -1,0 +1,144 @@
+"""The fast 3-D kernel (glider_dynamics.model3d._make_kernel) against the kernel it replaced
+(tests/model3d_reference.py, the code of main b7e6a44 kept as the oracle): the same flights
+within 1e-12 of each entry's size (1 m, 1 rad, ... at least).
+
+The kernels differ in rounding only: the fast one solves the servo's 3 x 3 system by L D L'
+instead of cofactors, writes the weights' moment as ``g m_bar (r_p x zeta)``, the diagonal
+of R as ``1 - 2 (q_j^2 + q_k^2) / |q|^2`` and sums the RK4 stages as ``(k1 + k4) + 2 (k2 +
+k3)``; everything else gives the same bits. Measured differences (2026-12-17): 4.2e-13 on
+ROGUE's 300 s turn (its moving mass is 18 % of it), 5.6e-14 on Seawing's, 4.9e-15 on the
+Slocum's, 8.4e-14 or less on the other paths.
+
+Each shipped vehicle flies 300 s at the simulator's 0.02 s substep in 0.1 s periods, from a
+straight start into a turn (its own turning actuator, the mass servo on all three axes as in
+bench/model3d_speed.py), and shorter runs cover the kernel's other paths: the printed form,
+the simulator's servo on the roll mass's axes with the e1 force from the input, the pump
+running (the ballast terms recomputed every stage), a depth-dependent current with a
+displaced-mass law, no water forces, and the paper's force inputs without a servo; a Seawing
+made asymmetric (its hull's centre of mass 2 mm to starboard) flies the full 6 x 6 path.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from glider_dynamics.model3d import GliderModel3D, MassServo, mass_position, quaternion_from_euler
+from glider_dynamics.vehicle import Vehicle, shipped_vehicle
+
+from model3d_reference import reference_kernel
+
+PERIOD, SUBSTEP = 0.1, 0.02
+
+
+def _start(vehicle):
+    lim = vehicle.actuators
+    rp1 = 0.5 * (lim.rp1_min + lim.rp1_max)
+    s0 = np.zeros(20)
+    s0[2] = 30.0
+    s0[3:7] = quaternion_from_euler(0.0, -0.5, 0.3)
+    s0[10] = 0.3
+    s0[13:16] = mass_position(vehicle, rp1)
+    s0[16:19] = vehicle.m_bar * s0[10:13]
+    s0[19] = vehicle.neutral_ballast + 0.6 * (lim.mb_max - vehicle.neutral_ballast)
+    return s0, rp1
+
+
+def _fly(kernel, s0, u, pack, duration):
+    """States at the end of each 0.1 s period (five 0.02 s RK4 steps)."""
+    s = s0.tolist()
+    out = [s]
+    for _ in range(int(round(duration / PERIOD))):
+        s = kernel.rk4(s, *u, SUBSTEP, int(round(PERIOD / SUBSTEP)), pack)
+        out.append(s)
+    return np.array(out)
+
+
+def _same_flight(model, s0, u, pack, duration):
+    new = _fly(model._kernel, s0, u, pack, duration)
+    old = _fly(reference_kernel(model), s0, u, pack, duration)
+    assert np.all(np.isfinite(old))
+    # relative to the size of each entry, 1 m (1 rad, ...) at least
+    err = np.max(np.abs(new - old) / np.maximum(1.0, np.abs(old)))
+    assert err <= 1e-12
+    return new
+
+
+@pytest.mark.parametrize('name, turn', [('slocum', 'rudder'), ('seawing', 'roll'),
+                                        ('rogue', 'roll')])
+def test_300_s_turn_flies_the_reference_kernels_trajectory(name, turn):
+    vehicle = shipped_vehicle(name)
+    model = GliderModel3D(vehicle)
+    s0, rp1 = _start(vehicle)
+    if turn == 'roll':
+        servo, u = model.servo(rp1, 0.5), [0.0] * 5
+    else:
+        servo, u = model.servo(rp1), [0.0, 0.0, 0.0, 0.0, 0.2]
+    traj = _same_flight(model, s0, u, servo.packed(), 300.0)
+    heading = [math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+               for q in traj[:, 3:7]]
+    assert np.ptp(np.unwrap(heading)) > 1.0                     # it did turn
+
+
+def _current(z):
+    return (0.1 + 0.001 * z, -0.05, 0.0)
+
+
+def _displaced(z):
+    return 65.28 * (1.0 + 2e-6 * z) if z > 0 else 65.28
+
+
+@pytest.mark.parametrize('name', ['slocum', 'seawing', 'rogue'])
+@pytest.mark.parametrize('case', ['paper', 'roll_axes', 'pump', 'water', 'no_hydro', 'forces'])
+def test_other_paths_fly_the_reference_kernels_trajectories(name, case):
+    vehicle = shipped_vehicle(name)
+    td = vehicle.three_d
+    s0, rp1 = _start(vehicle)
+    kw = {}
+    if case == 'paper':
+        kw['form'] = 'paper'
+    elif case == 'water':
+        kw['current'] = _current
+        kw['displaced_mass'] = (lambda z: vehicle.m * _displaced(z) / 65.28)
+    elif case == 'no_hydro':
+        kw['hydrodynamics'] = False
+    model = GliderModel3D(vehicle, **kw)
+    delta = 0.15 if td.rudder is not None else 0.0
+    gamma = 0.4 if td.roll_mass is not None else 0.0
+    u = [0.0, 0.0, 0.0, 0.0, delta]
+    pack = model.servo(rp1, gamma).packed()
+    if case == 'roll_axes':              # the simulator's servo: e1 driven by the input force
+        target = mass_position(vehicle, rp1, gamma)
+        pack = MassServo(tuple(target), td.servo_omega, td.servo_zeta,
+                         (False, True, True)).packed()
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = -0.5 * vehicle.actuators.u4_max
+    elif case == 'forces':
+        pack = None
+        u[0], u[2] = 0.02, -0.01
+    # Without water forces the vehicles tumble, and a tumble amplifies any rounding
+    # difference exponentially (ROGUE: 7e-13 after 10 s, 3e-14 after 5 s): 5 s of it.
+    _same_flight(model, s0, u, pack, 5.0 if case == 'no_hydro' else 10.0)
+
+
+def _asymmetric_seawing():
+    data = shipped_vehicle('seawing').to_mapping()
+    data['three_d']['hull_cg'] = [-0.0821568, 0.002, 0.0032297]
+    return Vehicle.from_mapping(data)
+
+
+@pytest.mark.parametrize('case', ['servo', 'roll_axes', 'pump'])
+def test_full_mass_matrix_path_flies_the_reference_kernels_trajectory(case):
+    vehicle = _asymmetric_seawing()
+    model = GliderModel3D(vehicle)
+    s0, rp1 = _start(vehicle)
+    u = [0.0] * 5
+    pack = model.servo(rp1, 0.4).packed()
+    if case == 'roll_axes':
+        pack = MassServo(tuple(mass_position(vehicle, rp1, 0.4)), vehicle.three_d.servo_omega,
+                         vehicle.three_d.servo_zeta, (False, True, True)).packed()
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = -0.5 * vehicle.actuators.u4_max
+    _same_flight(model, s0, u, pack, 10.0)
