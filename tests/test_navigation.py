@@ -9,12 +9,16 @@ import sys
 import numpy as np
 import pytest
 
+from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
 from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
 from glider_dynamics import steady_glide
+from glider_dynamics.model3d import (
+    GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
 from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_ros.config import ConfigError
 from glider_sim import fast_time
 from glider_sim.config import SimulatorConfig
 
@@ -36,8 +40,134 @@ def test_the_hull_floats_where_its_displaced_mass_carries_it():
     assert 0.0 < z < surface.hull_radius
 
 
-def test_surface_model_jacobian_matches_central_differences():
+def _hull_by_quadrature(surface, z, roll, pitch):
+    """The displaced mass and its first moment by numerical integration over the hull's
+    slices (scipy.integrate.quad along the axis of quad across each slice's chord), for the
+    independent answer: a point at body (xi, y, w) of the cylinder is at depth z + zeta .
+    (xi, y, w)."""
+    from scipy.integrate import quad
+    r, length = surface.hull_radius, surface.hull_length(SLOCUM)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    rho = SLOCUM.m / (math.pi * r * r * length)
+    # in each slice, the unit vector n across the axis along zeta's part in the slice plane
+    ct = math.hypot(zeta[1], zeta[2])
+    n = np.array([0.0, zeta[1], zeta[2]]) / ct
+    out = np.zeros(4)
+    for j, weight in enumerate((lambda xi, e: 1.0, lambda xi, e: xi, lambda xi, e: e)):
+        def slice_integral(xi):
+            d = (z + zeta[0] * xi) / ct           # the centre's distance below the water line
+            lo = max(-r, -d)                    # e along n: submerged where e > -d
+            if lo >= r:
+                return 0.0
+            return quad(lambda e: weight(xi, e) * 2.0 * math.sqrt(max(r * r - e * e, 0.0)),
+                        lo, r, epsabs=1e-13)[0]
+        half = 0.5 * length
+        cuts = sorted(c for c in ((-r * ct - z) / zeta[0], (r * ct - z) / zeta[0])
+                      if -half < c < half) if zeta[0] else []
+        value = quad(slice_integral, -half, half, points=cuts or None, epsabs=1e-12,
+                     limit=200)[0]
+        out[j] = rho * value
+    return out[0], out[1], out[2] * n[1], out[2] * n[2]
+
+
+@pytest.mark.parametrize('z, roll, pitch', [
+    (0.063, 0.0, 0.0), (0.063, 0.0, 0.03), (0.0, 0.4, -0.2), (0.1, 1.0, 0.5),
+    (-0.05, 0.0, -0.45), (0.3, 0.0, 0.45), (0.02, 0.2, 1e-7)])
+def test_hull_hydrostatics_match_integration_over_the_slices(z, roll, pitch):
+    """The closed form of the submerged hull's displaced mass and first moment against
+    quadrature over its slices, awash, tilted and rolled (the level and nearly level
+    branches too)."""
     surface = HullSurface(0.107)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    got = surface.hydrostatics(SLOCUM)(z, *zeta)
+    want = _hull_by_quadrature(surface, z, roll, pitch)
+    assert got[0] == pytest.approx(want[0], rel=1e-8)
+    assert np.abs(np.array(got[1:]) - want[1:]).max() < 1e-8 * SLOCUM.m * 0.1
+    assert surface.hydrostatics(SLOCUM)(0.5, *zeta) == (SLOCUM.m, 0.0, 0.0, 0.0)
+
+
+def test_floating_pitch_period_is_the_waterplane_one():
+    """Small pitch oscillations of the floating Slocum (3-D model, moving mass held by its
+    servo, no water damping) against the textbook restoring moment of a waterplane:
+    ``C = rho g I_T - g m a + m_bar g r_p3`` (I_T = b L^3 / 12 the waterplane's second
+    moment about the pitch axis, b its breadth, a the submerged centroid's depth below the
+    axis), ``T = 2 pi sqrt(J / C)`` with J the pitch inertia of the body and the held mass,
+    its surge coupling removed."""
+    surface = HullSurface(0.107)
+    mb = SLOCUM.actuators.mb_min
+    z = surface.floating_depth(SLOCUM, mb)
+    r, length, rho = surface.hull_radius, surface.hull_length(SLOCUM), surface.density
+    b = 2.0 * math.sqrt(r * r - z * z)
+    area = r * r * (math.acos(-z / r) + z / r * math.sqrt(1 - (z / r) ** 2))
+    a = 2.0 / 3.0 * (r * r - z * z) ** 1.5 / area
+    m = rho * area * length
+    r3 = SLOCUM.actuators.rp3_nominal
+    g = SLOCUM.g
+    C = rho * g * b * length ** 3 / 12.0 - g * m * a + SLOCUM.m_bar * g * r3
+    M1 = SLOCUM.m_h + mb + SLOCUM.m_f1 + SLOCUM.m_bar
+    J = SLOCUM.J2 + SLOCUM.m_bar * r3 ** 2 - (SLOCUM.m_bar * r3) ** 2 / M1
+    period = 2.0 * math.pi * math.sqrt(J / C)
+    model = GliderModel3D(SLOCUM, hydrostatics=surface.hydrostatics(SLOCUM),
+                          hydrodynamics=False)
+    s = embed_planar(floating_state(SLOCUM, surface))
+    s[3:7] = quaternion_from_euler(0.0, math.radians(0.05), 0.0)
+    s[16:19] = SLOCUM.m_bar * np.cross(s[7:10], s[13:16])        # the mass at rest
+    servo = model.servo(0.0)
+    dt, pitch = 0.005, []
+    for _ in range(2000):                                         # 10 s
+        s = model.step(s, np.zeros(5), dt, servo)
+        pitch.append(roll_pitch_heading(s)[1])
+    pitch = np.array(pitch)
+    up = np.nonzero((pitch[:-1] < 0.0) & (pitch[1:] >= 0.0))[0]
+    t_up = (up + pitch[up] / (pitch[up] - pitch[up + 1])) * dt   # upward zero crossings
+    measured = np.diff(t_up).mean()
+    print(f'floating pitch period {measured:.4f} s, waterplane {period:.4f} s (C {C:.1f} '
+          f'N m/rad, I_T {b * length ** 3 / 12:.4f} m^4)')
+    assert measured == pytest.approx(period, rel=0.003)
+
+
+def _float_servo_spectral_radius(servo_frequency):
+    """Spectral radius of the sampled loop of the floating Slocum (the planar surface model's
+    linearization at the float, ZOH at the waypoint mission's 0.5 s period) with the
+    controller's float command, its gain by central differences of the controller itself;
+    without the exact integrators (eigenvalue 1: x, which nothing feeds back)."""
+    from scipy.linalg import expm
+    flight = fast_time.load_flight('waypoints', overrides=[
+        f'controller:float.servo_frequency:={servo_frequency}'])
+    ctl = flight.controller.build()
+    surface = HullSurface(0.107)
+    s0 = floating_state(SLOCUM, surface)
+    ctl.set_float()
+    t_ns = 10 ** 12                                      # long after the float hold began
+    ctl.command(0, s0)
+    K = np.zeros((3, 11))
+    for j in range(11):
+        e = np.zeros(11)
+        e[j] = 1e-6
+        K[:, j] = (ctl.command(t_ns, s0 + e)[0] - ctl.command(t_ns, s0 - e)[0]) / 2e-6
+    A, B = SurfaceGliderModel(SLOCUM, surface).jacobian(s0, np.zeros(3))
+    M = np.zeros((14, 14))
+    M[:11, :11], M[:11, 11:] = A, B
+    E = expm(M * ctl.period)
+    eig = np.linalg.eigvals(E[:11, :11] + E[:11, 11:] @ K)
+    return float(np.abs(eig[np.abs(eig - 1.0) > 1e-6]).max())
+
+
+def test_the_sampled_float_servo_is_unstable_about_the_level_float():
+    """The open defect (docs/navigation.md), measured: floating, the hull's pitch is in the
+    moving-mass servo's loop, and sampled at the box's 0.5 s period the shipped 1 rad/s
+    servo makes the level float unstable (0.5 rad/s would be stable in the small, but not
+    for the disturbances a dive's end brings: that is not shipped)."""
+    ctl = fast_time.load_flight('waypoints').controller
+    assert ctl.float_servo_frequency == 0.0 and ctl.servo_frequency == 1.0    # the same
+    small, shipped = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
+    print(f'spectral radius: 0.5 rad/s {small:.4f}, 1 rad/s {shipped:.4f}')
+    assert small < 0.99 and shipped > 1.0
+
+
+@pytest.mark.parametrize('waterplane', [True, False])
+def test_surface_model_jacobian_matches_central_differences(waterplane):
+    surface = HullSurface(0.107, waterplane=waterplane)
     model = SurfaceGliderModel(SLOCUM, surface)
     u = np.array([0.3, -0.2, 0.001])
     for s in (floating_state(SLOCUM, surface) + np.array([0, 0.05, 0.1, 0.01, 0.02, 0.01, 0.01,
@@ -277,6 +407,36 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
 def test_bad_waypoint_plans_are_rejected_at_load(change, match):
     with pytest.raises(WaypointPlanError, match=match):
         WaypointPlan.from_mapping(dict(BOX, **change), SLOCUM)
+
+
+def test_the_course_follows_the_track_line_and_homing_does_not(tmp_path):
+    """Line following steers back to the line (leg A: north, 0 -> 1000 m) by the bounded
+    intercept ``-atan(e / L)``; homing points at the waypoint; past it, both home."""
+    plan = tmp_path / 'a.yaml'
+    plan.write_text('waypoints:\n  - {name: A, x: 1000.0, y: 0.0}\n')
+
+    def mission(**track):
+        params = {'plan_file': str(plan), **{f'track.{k}': v for k, v in track.items()}}
+        m = MissionConfig.from_parameters(params, strict=True, vehicle=SLOCUM).build()
+        m.start()
+        m.phase = 'dive'
+        return m
+    follow = mission(follow=True, look_ahead=150.0, max_intercept=30.0)
+    home = mission(follow=False)
+    for (x, y), expected in (((500.0, 20.0), -math.atan(20.0 / 150.0)),    # starboard
+                             ((500.0, -20.0), math.atan(20.0 / 150.0)),    # port
+                             ((500.0, 400.0), -math.radians(30.0)),        # the bound
+                             ((300.0, 0.0), 0.0)):
+        follow.navigate(0, x, y)
+        home.navigate(0, x, y)
+        assert follow.progress.cross_track == pytest.approx(y)
+        assert follow.course == pytest.approx(expected, abs=1e-12)
+        assert home.course == pytest.approx(math.atan2(-y, 1000.0 - x), abs=1e-12)
+    follow.navigate(0, 1060.0, 60.0)                         # past A, outside its radius
+    assert follow.course == pytest.approx(math.atan2(-60.0, -60.0))
+    with pytest.raises(ConfigError, match='track.look_ahead'):
+        MissionConfig.from_parameters({'plan_file': str(plan), 'track.look_ahead': 0.0},
+                                      strict=True, vehicle=SLOCUM)
 
 
 def test_flat_earth_projection_round_trips():

@@ -20,7 +20,8 @@ from glider_control.heading import (
     HeadingController, HeadingDesignError, actuator_of, design_heading_gains)
 from glider_control.mission import (
     PLAN_DEFAULTS, MissionCore, MissionPlanError, YoPlan, load_plan)
-from glider_control.waypoints import WaypointMission, WaypointPlan, WaypointPlanError
+from glider_control.waypoints import (
+    LOOK_AHEAD, MAX_INTERCEPT, WaypointMission, WaypointPlan, WaypointPlanError)
 from glider_dynamics import (
     PAPER_Q, PAPER_R, GlideEquilibrium, GliderError, InfeasibleGlideError, Vehicle,
     steady_glide)
@@ -59,6 +60,9 @@ CONTROLLER_SCHEMA = (
           'transitions and of the float [rad/s] (at most about 1 / period)', positive),
     Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m]',
           finite),
+    Param('float.servo_frequency', 0.0, 'natural frequency of the moving-mass servo while '
+          "floating [rad/s] (0: the transitions'; the floating hull's pitch is in its loop, "
+          'docs/navigation.md)', non_negative),
     Param('heading.enabled', False, 'heading control (3-D): rudder or roll mass, from the '
           'course (control/course) and the navigation estimate'),
     Param('heading.actuator', 'auto', 'auto (the vehicle file: rudder, else roll mass), '
@@ -80,6 +84,14 @@ MISSION_SCHEMA = (
     Param('world_frame', 'map_ned', 'inertial frame id of the depth it takes'),
     Param('start', [0.0, 0.0], 'waypoint plans: the start position (north, east) [m], where '
           'the first leg begins', number_list(2)),
+    Param('track.follow', True, 'waypoint plans: follow the track line between waypoints '
+          '(the leg bearing less an intercept angle atan(cross-track / look_ahead)); false: '
+          'home on the bearing to the waypoint'),
+    Param('track.look_ahead', LOOK_AHEAD, 'waypoint plans: look-ahead distance of the '
+          'intercept course [m]', positive),
+    Param('track.max_intercept', math.degrees(MAX_INTERCEPT), 'waypoint plans: largest '
+          'intercept angle [deg] (at most 90)',
+          lambda v: positive(v) or (None if v <= 90.0 else 'must be <= 90')),
 ) + tuple(Param(f'plan.{key}', default, f'yo plan: {key}')
           for key, default in PLAN_DEFAULTS.items()) + VALIDATION_SCHEMA
 
@@ -114,6 +126,7 @@ class ControllerConfig:
     blend: float = 10.0
     servo_frequency: float = 4.0
     float_rp1: float = 0.0
+    float_servo_frequency: float = 0.0
     heading: Optional[Tuple] = None       # (actuator, max_angle, crab, max_crab, weights)
     body_frame: str = 'base_link_frd'
     world_frame: str = 'map_ned'
@@ -175,6 +188,7 @@ class ControllerConfig:
                    transition_threshold=math.radians(r['transition.threshold']),
                    rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
                    servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
+                   float_servo_frequency=r['float.servo_frequency'],
                    heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
                    limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
                                                   r['world_frame']),
@@ -189,7 +203,8 @@ class ControllerConfig:
                               self.enable_time, self.feedforward, self.transition_threshold,
                               self.rate_fraction, self.blend,
                               None if self.integral is None else list(self.integral),
-                              self.servo_frequency, self.float_rp1)
+                              self.servo_frequency, self.float_rp1,
+                              self.float_servo_frequency)
         try:
             core.set_glide_path(*self.glide_path)
         except GliderError as exc:
@@ -239,6 +254,8 @@ class MissionConfig:
     plan_error: str = ''
     limits: InputLimits = InputLimits()     # the input checks (glider_ros.validation)
     start: Tuple[float, float] = (0.0, 0.0)
+    #: Waypoint plans: (line following, look-ahead [m], largest intercept [rad]).
+    track: Tuple[bool, float, float] = (True, LOOK_AHEAD, MAX_INTERCEPT)
     problems: Tuple[str, ...] = ()
 
     SCHEMA = MISSION_SCHEMA
@@ -268,7 +285,10 @@ class MissionConfig:
                 vehicle = rogue()
         return cls(vehicle=vehicle, plan=plan, plan_file=r['plan_file'], plan_error=error,
                    limits=InputLimits.from_reader(r, vehicle, world_frame=r['world_frame']),
-                   start=tuple(r['start']), problems=tuple(r.problems))
+                   start=tuple(r['start']),
+                   track=(bool(r['track.follow']), float(r['track.look_ahead']),
+                          math.radians(r['track.max_intercept'])),
+                   problems=tuple(r.problems))
 
     @property
     def rp3(self) -> float:
@@ -289,5 +309,6 @@ class MissionConfig:
         if self.plan is None:
             raise ConfigError(f'no valid plan: {self.plan_error}')
         if isinstance(self.plan, WaypointPlan):
-            return WaypointMission(self.plan, self.start)
+            follow, look_ahead, max_intercept = self.track
+            return WaypointMission(self.plan, self.start, follow, look_ahead, max_intercept)
         return MissionCore(self.plan)

@@ -320,6 +320,14 @@ class GliderModel3D:
         constant ``vehicle.m``.
     form : str
         ``'exact'`` or ``'paper'`` (module docstring).
+    hydrostatics : callable, optional
+        ``h(z, zeta1, zeta2, zeta3)`` -> (displaced mass [kg], its first moment about the CB
+        in body coordinates [kg m], 3 floats), e.g.
+        :meth:`~glider_dynamics.surface.HullSurface.hydrostatics`: a hull breaking the
+        surface, whose buoyancy acts at the centre of its submerged part (the moment ``-g h x
+        zeta``). It replaces ``displaced_mass`` in the equations of motion (the right-hand
+        side and RK4); :meth:`jacobian`-type linearisations and :meth:`energy` keep
+        ``displaced_mass``.
     hydrodynamics : bool
         False switches the water's viscous forces and moments off (drag, lift, side force,
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
@@ -328,7 +336,7 @@ class GliderModel3D:
 
     def __init__(self, vehicle, current: Current = None,
                  displaced_mass: Optional[buoyancy.DisplacedMass] = None, form: str = 'exact',
-                 hydrodynamics: bool = True):
+                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None):
         self.three_d = vehicle.require_3d()
         if form not in FORMS:
             raise ValueError(f'form must be one of {FORMS} (got {form!r})')
@@ -336,6 +344,7 @@ class GliderModel3D:
         self.form = form
         self.hydrodynamics = bool(hydrodynamics)
         self.displaced_mass = displaced_mass
+        self.hydrostatics = hydrostatics
         if current is None:
             current = (0.0, 0.0, 0.0)
         if callable(current):
@@ -631,6 +640,7 @@ def _make_kernel(model):
     exact = model.form == 'exact'
     hydro = model.hydrodynamics
     law = model.displaced_mass
+    hull = model.hydrostatics
     m_const = p.m
     cur = model.current
     cur_fn = cur if callable(cur) else None
@@ -791,7 +801,10 @@ def _make_kernel(model):
             Th3 = T1 * sacb - T2 * sasb + T3 * ca
         else:
             Fh1 = Fh2 = Fh3 = Th1 = Th2 = Th3 = 0.0
-        if law is None:
+        if hull is not None:                     # buoyancy at the submerged part's centre
+            m_disp, b1, b2, b3 = hull(z, z1, z2, z3)
+            w0 = (m_h + mb + m_bar - m_disp) * g
+        elif law is None:
             w0 = m0g
         else:
             w0 = (m_h + mb + m_bar - law(z)) * g
@@ -834,6 +847,10 @@ def _make_kernel(model):
             T1b = (Pi2 * w3 - Pi3 * w2) + (Q2 * v3 - Q3 * v2) + gm * (r2 * z3 - r3 * z2) + Th1
             T2b = (Pi3 * w1 - Pi1 * w3) + (Q3 * v1 - Q1 * v3) + gm * (r3 * z1 - r1 * z3) + Th2
             T3b = (Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + gm * (r1 * z2 - r2 * z1) + Th3
+        if hull is not None and (b1 or b2 or b3):  # the buoyancy's moment, -g h x zeta
+            T1b -= g * (b2 * z3 - b3 * z2)
+            T2b -= g * (b3 * z1 - b1 * z3)
+            T3b -= g * (b1 * z2 - b2 * z1)
         if forced:
             F1 -= u1
             F2 -= u2
