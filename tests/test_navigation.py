@@ -15,9 +15,12 @@ from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, u
 from glider_dynamics import steady_glide
 from glider_dynamics.model3d import (
     GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
-from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
+from glider_dynamics.model import IX
+from glider_dynamics.surface import HullSurface, MassHold, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
 from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_msgs.msg import ActuatorCommand
+from glider_ros.conversions import BadMessageError, command_to_msg, msg_to_hold
 from glider_ros.config import ConfigError
 from glider_sim import fast_time
 from glider_sim.config import SimulatorConfig
@@ -133,7 +136,7 @@ def _float_servo_spectral_radius(servo_frequency):
     without the exact integrators (eigenvalue 1: x, which nothing feeds back)."""
     from scipy.linalg import expm
     flight = fast_time.load_flight('waypoints', overrides=[
-        f'controller:float.servo_frequency:={servo_frequency}'])
+        f'controller:float.servo_frequency:={servo_frequency}', 'controller:float.hold:=false'])
     ctl = flight.controller.build()
     surface = HullSurface(0.107)
     s0 = floating_state(SLOCUM, surface)
@@ -163,6 +166,161 @@ def test_the_sampled_float_servo_is_unstable_about_the_level_float():
     small, shipped = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
     print(f'spectral radius: 0.5 rad/s {small:.4f}, 1 rad/s {shipped:.4f}')
     assert small < 0.99 and shipped > 1.0
+
+
+# -- the float hold: the vehicle's own servo holds the moving mass while floating -----------
+def test_the_planar_mass_hold_obeys_its_servo_law():
+    """The held model's relative accelerations of the mass, from its derivatives through
+    (25)-(29) (d/dt of ``p1 / m_bar - v1 - r3 w``, ``p3 / m_bar - v3 + r1 w``), are the
+    servo's ``-omega^2 (r - target) - 2 zeta omega dr/dt``; the Jacobian of the held model
+    (central differences) has no u1, u3 columns and matches the derivatives' slopes."""
+    for waterplane in (False, True):
+        model = SurfaceGliderModel(SLOCUM, HullSurface(0.107, waterplane=waterplane))
+        hold = MassHold.of(SLOCUM, 0.012, 0.05)
+        assert (hold.omega, hold.zeta) == (SLOCUM.three_d.servo_omega,
+                                           SLOCUM.three_d.servo_zeta)
+        s = floating_state(SLOCUM, model.surface) + np.array(
+            [0, 0.02, 0.3, 0.05, 0.03, -0.01, -0.02, 0.0005, 0.2, -0.1, 0.0])
+        f = hold.derivatives(model, s, 0.002)
+        full = model._rhs(s.tolist(), *hold.forces(model, s.tolist(), 0.002), 0.002)
+        assert np.allclose(f, full, rtol=1e-12, atol=1e-15)   # the inputs enter affinely
+        w, r1, r3 = s[IX['omega2']], s[IX['rp1']], s[IX['rp3']]
+        dr1, dr3 = f[IX['rp1']], f[IX['rp3']]
+        m_bar = SLOCUM.m_bar
+        a1 = f[IX['pp1']] / m_bar - f[IX['v1']] - dr3 * w - r3 * f[IX['omega2']]
+        a3 = f[IX['pp3']] / m_bar - f[IX['v3']] + dr1 * w + r1 * f[IX['omega2']]
+        kp, kd = hold.omega ** 2, 2 * hold.zeta * hold.omega
+        assert a1 == pytest.approx(-kp * (r1 - 0.012) - kd * dr1, rel=1e-12, abs=1e-15)
+        assert a3 == pytest.approx(-kp * (r3 - 0.05) - kd * dr3, rel=1e-12, abs=1e-15)
+        A, B = hold.jacobian(model, s, [5.0, -5.0, 0.002])
+        assert not B[:, :2].any() and B[IX['mb'], 2] == 1.0
+        e = np.zeros(11)
+        e[IX['theta']] = 1e-4
+        slope = (hold.derivatives(model, s + e, 0.002) - hold.derivatives(model, s - e, 0.002)) \
+            / 2e-4
+        assert np.abs(A[:, IX['theta']] - slope).max() < 1e-5 * np.abs(slope).max()
+
+
+def _static_float(waterplane, rp1, rp3):
+    """The float's depth and pitch from the hydrostatic balance alone (scipy): the weight
+    carried by the displaced water, and the moving mass's moment about the CB balanced by
+    the buoyancy's (``m_bar (rp1 cos th + rp3 sin th) = h1 cos th + h3 sin th``, zero without
+    the waterplane: ``th = atan2(-rp1, rp3)``)."""
+    from scipy.optimize import fsolve
+    model = SurfaceGliderModel(SLOCUM, HullSurface(0.107, waterplane=waterplane))
+    weight = SLOCUM.m_h + SLOCUM.m_bar + SLOCUM.actuators.mb_min
+
+    def balance(v):
+        m, moment = model.buoyancy_moment(v[0], v[1])
+        return [m - weight, SLOCUM.m_bar * SLOCUM.g * (rp1 * math.cos(v[1])
+                                                       + rp3 * math.sin(v[1])) - moment]
+    z, th = fsolve(balance, [0.05, math.atan2(-rp1, rp3)], xtol=1e-13)
+    assert np.abs(balance([z, th])).max() < 1e-9
+    return z, th
+
+
+@pytest.mark.parametrize('model, waterplane', [('2d', False), ('2d', True), ('3d', False),
+                                               ('3d', True)])
+def test_a_floating_glider_settles_with_its_mass_held(model, waterplane):
+    """The simulator's float hold (``set_mass_hold``, the command's HOLD): the Slocum
+    floating at its most buoyant, its mass driven by 4 N for 20 s (the hull tumbles), then
+    held at rp1 = 12 mm by the plant's own servo: pitch and r_p1 converge to the static
+    float of the hydrostatic balance (:func:`_static_float`), in 2-D and 3-D, with the
+    waterplane and without."""
+    rp1, rp3 = 0.012, SLOCUM.actuators.rp3_nominal
+    z_s, th_s = _static_float(waterplane, rp1, rp3)
+    cfg = SimulatorConfig.from_parameters(dict(RATES, **{
+        'model': model, 'vehicle_file': 'slocum', 'initial.float': True,
+        'surface.enabled': True, 'surface.hull_radius': 0.107,
+        'surface.waterplane': waterplane, 'step': 0.5, 'substep': 0.1}), strict=True)
+    core = cfg.build()
+    core.set_command([4.0, 0.0, 0.0])
+    pitch = []
+    for k in range(800):                    # 400 s
+        if k == 40:
+            core.set_command([0.0, 0.0, 0.0])
+            core.set_mass_hold((rp1, rp3))
+        core.advance()
+        pitch.append(core.state[IX['theta']])
+    pitch = np.array(pitch)
+    s = core.state
+    print(f'{model}, waterplane {waterplane}: peak pitch {math.degrees(np.abs(pitch).max()):.1f}'
+          f' deg; last 100 s {math.degrees(pitch[-200:].min()):.3f} .. '
+          f'{math.degrees(pitch[-200:].max()):.3f} deg against the static '
+          f'{math.degrees(th_s):.3f} deg; rp1 {s[IX["rp1"]] * 1000:.4f} mm; z {s[1]:.4f} '
+          f'against {z_s:.4f} m')
+    assert np.abs(pitch[:40]).max() > math.radians(20.0)           # the kick tumbled it
+    assert np.abs(pitch[-200:] - th_s).max() < math.radians(0.05)
+    assert s[IX['rp1']] == pytest.approx(rp1, abs=1e-5)
+    assert s[IX['z']] == pytest.approx(z_s, abs=2e-3)
+    assert abs(s[IX['omega2']]) < 1e-4 and np.abs(s[IX['v1']:IX['v3'] + 1]).max() < 1e-3
+
+
+def test_the_held_float_is_stable_where_the_sampled_servo_is_not():
+    """The linearization of the floating Slocum with its mass held by its own servo (the
+    planar surface model, :meth:`MassHold.jacobian`) has every mode decaying (but x and mb,
+    which nothing feeds back): the loop is the plant's, continuous, so the 0.5 s control
+    period does not enter (the sampled servo's is unstable: the test above)."""
+    for waterplane in (False, True):
+        surface = HullSurface(0.107, waterplane=waterplane)
+        s0 = floating_state(SLOCUM, surface)
+        model = SurfaceGliderModel(SLOCUM, surface)
+        A, _ = MassHold.of(SLOCUM, 0.0, s0[IX['rp3']]).jacobian(model, s0, np.zeros(3))
+        eig = np.linalg.eigvals(A)
+        moving = eig[np.abs(eig) > 1e-7]
+        print(f'waterplane {waterplane}: slowest held mode {moving.real.max():.4f} /s')
+        assert len(moving) == 9 and moving.real.max() < -0.01
+
+
+def test_the_observer_models_the_hold():
+    """The extended observer (the box's) takes the command's hold as its process input: its
+    prediction alone, from a tumbling estimate, settles at the static float."""
+    obs = fast_time.load_flight('waypoints').observer.build()
+    x = obs.x
+    x[IX['theta']], x[IX['omega2']], x[IX['rp1']] = 0.8, 0.2, -0.03
+    obs.restore(0, x, obs.P)
+    obs.set_input(0, np.zeros(3), (0.01, x[IX['rp3']]))
+    for k in range(1, 601):                         # 300 s, predicted only
+        obs.predict_to(k * 500_000_000)
+    _, th_s = _static_float(False, 0.01, x[IX['rp3']])
+    assert obs.x[IX['theta']] == pytest.approx(th_s, abs=1e-3)
+    assert obs.x[IX['rp1']] == pytest.approx(0.01, abs=1e-5)
+
+
+def test_the_command_carries_the_mass_hold():
+    msg = command_to_msg([0.0, 0.0, -0.002], 5, 'base_link_frd', hold=(0.01, 0.05))
+    assert msg.mass_mode == ActuatorCommand.HOLD and msg_to_hold(msg) == (0.01, 0.05)
+    assert msg_to_hold(command_to_msg([0.1, 0.0, 0.0], 5, 'base_link_frd')) is None
+    bad = command_to_msg([0.0, 0.0, 0.0], 5, 'base_link_frd', hold=(math.nan, 0.05))
+    with pytest.raises(BadMessageError, match='not finite'):
+        msg_to_hold(bad)
+    bad.mass_mode = 7
+    with pytest.raises(BadMessageError, match='unknown mass_mode'):
+        msg_to_hold(bad)
+
+
+def test_the_controller_floats_with_the_mass_held():
+    """Floating, the controller's command is the pump's alone and carries the hold at
+    (float.rp1, the glide path's rp3); a glide path ends it; ``float.hold:=false`` keeps the
+    sampled servo (u1 from the controller, no hold)."""
+    flight = fast_time.load_flight('waypoints', overrides=['controller:float.rp1:=0.01'])
+    ctl = flight.controller.build()
+    s = floating_state(SLOCUM, HullSurface(0.107))
+    ctl.set_float()
+    s[IX['mb']] += 0.05
+    ctl.command(0, s)
+    u, mode = ctl.command(5 * 10 ** 9, s)            # the pump on its profile to mb_min
+    assert mode == 'float' and u[0] == 0.0 and u[1] == 0.0 and u[2] < 0.0
+    assert ctl.hold == (0.01, ctl.eq.rp3)
+    ctl.set_glide_path(-0.45, 0.35, ctl.eq.rp3)
+    ctl.command(10 ** 9, s)
+    assert ctl.hold is None
+    sampled = fast_time.load_flight('waypoints', overrides=[
+        'controller:float.hold:=false', 'controller:float.rp1:=0.01']).controller.build()
+    sampled.set_float()
+    sampled.command(0, s)
+    u, _ = sampled.command(5 * 10 ** 9, s)
+    assert sampled.hold is None and u[0] != 0.0 and u[2] < 0.0
 
 
 @pytest.mark.parametrize('waterplane', [True, False])

@@ -60,9 +60,12 @@ CONTROLLER_SCHEMA = (
           'transitions and of the float [rad/s] (at most about 1 / period)', positive),
     Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m]',
           finite),
-    Param('float.servo_frequency', 0.0, 'natural frequency of the moving-mass servo while '
-          "floating [rad/s] (0: the transitions'; the floating hull's pitch is in its loop, "
-          'docs/navigation.md)', non_negative),
+    Param('float.hold', True, "while floating, the vehicle's own position servo holds the "
+          "moving mass at (float.rp1, the glide path's rp3): the command's mass hold "
+          "(docs/navigation.md); false: the controller's sampled servo through u1, u3"),
+    Param('float.servo_frequency', 0.0, 'natural frequency of the sampled moving-mass servo '
+          "while floating without float.hold [rad/s] (0: the transitions'; the floating "
+          "hull's pitch is in its loop, docs/navigation.md)", non_negative),
     Param('heading.enabled', False, 'heading control (3-D): rudder or roll mass, from the '
           'course (control/course) and the navigation estimate'),
     Param('heading.actuator', 'auto', 'auto (the vehicle file: rudder, else roll mass), '
@@ -127,6 +130,7 @@ class ControllerConfig:
     servo_frequency: float = 4.0
     float_rp1: float = 0.0
     float_servo_frequency: float = 0.0
+    float_hold: bool = True
     heading: Optional[Tuple] = None       # (actuator, max_angle, crab, max_crab, weights)
     body_frame: str = 'base_link_frd'
     world_frame: str = 'map_ned'
@@ -189,6 +193,7 @@ class ControllerConfig:
                    rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
                    servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
                    float_servo_frequency=r['float.servo_frequency'],
+                   float_hold=bool(r['float.hold']),
                    heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
                    limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
                                                   r['world_frame']),
@@ -204,7 +209,7 @@ class ControllerConfig:
                               self.rate_fraction, self.blend,
                               None if self.integral is None else list(self.integral),
                               self.servo_frequency, self.float_rp1,
-                              self.float_servo_frequency)
+                              self.float_servo_frequency, self.float_hold)
         try:
             core.set_glide_path(*self.glide_path)
         except GliderError as exc:

@@ -158,7 +158,8 @@ class ControllerNode(GliderNode):
             self.steer.active = mode in ('feedback', 'blend')
             out = self.steer.command(*self._heading)
             turn = (out.roll_angle, out.rudder)
-        self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame, turn))
+        self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame, turn,
+                                                self.core.hold))
 
     def on_navigation(self, msg):
         values = (msg.heading, msg.heading_rate, msg.current_x, msg.current_y)

@@ -19,8 +19,13 @@ path and are held (anti-windup) during transitions and blends and while the comm
 saturated.
 
 ``set_float()`` holds the glider at the surface (mode ``float``): the ballast is driven to
-its most buoyant and the moving mass to its float setting along the transition's
-profiles, then held there; the next glide path starts with a transition.
+its most buoyant along the transition's profile, then held there, and the moving mass is
+held at its float setting ``(float_rp1, the glide path's rp3)`` by the vehicle's own
+position servo (:attr:`ControllerCore.hold`, which the command carries as its mass hold:
+the command's u1 and u3 are then 0 and ignored). A force-driven mass sampled at the control
+period cannot hold a floating hull (docs/navigation.md); ``float_hold=False`` keeps that
+sampled servo (the transition's, at ``float_servo_frequency``). The next glide path starts
+with a transition.
 
 A position fix (GPS at the surface) makes the estimated x jump. The desired line is moved
 with it, so that z' stays continuous: z' is there for the glide angle (it is the integral
@@ -75,13 +80,24 @@ class ControllerCore:
     float_rp1 : float
         Moving-mass position along e1 while floating [m].
     float_servo_frequency : float
-        Natural frequency [rad/s] of the moving-mass servo while floating; 0 (default):
-        ``servo_frequency``. The floating hull's pitch is in this loop (docs/navigation.md).
+        Natural frequency [rad/s] of the sampled moving-mass servo while floating without
+        the hold; 0 (default): ``servo_frequency``. The floating hull's pitch is in this loop
+        (docs/navigation.md).
+    float_hold : bool
+        While floating, the vehicle's own servo holds the moving mass (module docstring;
+        default); False: the controller's sampled servo does, through u1 and u3.
+
+    Attributes
+    ----------
+    hold : tuple of float or None
+        The mass hold ``(rp1, rp3)`` [m] of the last command (floating with ``float_hold``),
+        else None: the command's u1 and u3 drive the mass.
     """
 
     def __init__(self, vehicle, period, Q=None, R=None, enable_time=0.0, feedforward=True,
                  transition_threshold=math.radians(15.0), rate_fraction=0.8, blend=10.0,
-                 integral=None, servo_frequency=4.0, float_rp1=0.0, float_servo_frequency=0.0):
+                 integral=None, servo_frequency=4.0, float_rp1=0.0, float_servo_frequency=0.0,
+                 float_hold=True):
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f'the control period must be > 0 s (got {period})')
         self.vehicle = vehicle
@@ -116,6 +132,8 @@ class ControllerCore:
         if not (math.isfinite(float_servo_frequency) and float_servo_frequency >= 0.0):
             raise ValueError(f'float_servo_frequency must be >= 0 (got {float_servo_frequency})')
         self.float_servo_frequency = float(float_servo_frequency) or self.servo_frequency
+        self.float_hold = bool(float_hold)
+        self.hold = None
         self.floating = False
         self._float_hold = None
 
@@ -222,18 +240,24 @@ class ControllerCore:
         if values is None or not all(map(math.isfinite, values)):
             raise ValueError('the state must be 11 finite numbers')
         mode = self.mode(t_ns)
+        self.hold = None
         if mode == 'off':
             return np.zeros(3), mode
         t = t_ns / NS
         if mode == 'float':
             if self._float_hold is None:
                 lim = self.vehicle.actuators
-                target = _Setting(lim.mb_min, self.float_rp1, s[IX['rp3']])
+                rp3 = self.eq.rp3 if self.float_hold else s[IX['rp3']]
+                target = _Setting(lim.mb_min, self.float_rp1, rp3)
                 self._float_hold = GlideTransition(self.vehicle, s, target, t,
                                                    rate_fraction=self.rate_fraction,
                                                    servo_frequency=self.float_servo_frequency)
             self._position_jump(t, s)
-            return saturate(self.vehicle, s, self._float_hold.command(s, t)), mode
+            u = self._float_hold.command(s, t)
+            if self.float_hold:         # the vehicle's servo holds the mass: the pump only
+                self.hold = (self.float_rp1, self._float_hold.end.rp3)
+                u = np.array([0.0, 0.0, u[2]])
+            return saturate(self.vehicle, s, u), mode
         if self._pending:
             self.transition = GlideTransition(self.vehicle, s, self.eq, t,
                                               rate_fraction=self.rate_fraction,

@@ -35,7 +35,7 @@ from typing import Callable, Optional, Tuple
 
 import numpy as np
 
-from .model import IX, GliderModel, as_input, as_state
+from .model import IX, GliderModel, apply_limits_list, as_input, as_state
 
 
 #: Density of sea water [kg/m^3] that sizes the hull: its length is ``m / (rho pi r^2)``.
@@ -266,6 +266,13 @@ class SurfaceGliderModel(GliderModel):
                 def level(z, z1, z2, z3):
                     return m * fraction(z), 0.0, 0.0, 0.0
                 self._hull = level
+        # Deeper than this the surface changes nothing (the hull wholly under water, no
+        # surface damping): the right-hand side skips its hooks, with the same values.
+        self._deep = -math.inf
+        if surface is not None:
+            r = surface.hull_radius
+            self._deep = max(2.0 * r, 0.5 * surface.hull_length(vehicle) + r) \
+                if surface.waterplane else 2.0 * r
         self.time = 0.0
 
     def _water(self, z, th=0.0):
@@ -289,8 +296,11 @@ class SurfaceGliderModel(GliderModel):
         p = self.vehicle
         _, z, th, w, v1, v3, r1, r3, p1, p3, mb = s
         c1, c3 = self.current if self._current_fn is None else self._current_fn(z, self.time)
-        m_disp, t_b = self.buoyancy_moment(z, th)
-        k = self.surface.damping_rate(z) if self.surface is not None else 0.0
+        if z >= self._deep:
+            m_disp, t_b, k = p.m, 0.0, 0.0
+        else:
+            m_disp, t_b = self.buoyancy_moment(z, th)
+            k = self.surface.damping_rate(z) if self.surface is not None else 0.0
         m1 = p.m_h + mb + p.m_f1
         m3 = p.m_h + mb + p.m_f3
         m0 = p.m_h + mb + p.m_bar - m_disp
@@ -372,6 +382,147 @@ class SurfaceGliderModel(GliderModel):
                 A[IX['v1'], j] += dm * p.g * math.sin(th) / (p.m_h + mb + p.m_f1)
                 A[IX['v3'], j] -= dm * p.g * math.cos(th) / (p.m_h + mb + p.m_f3)
                 A[IX['omega2'], j] += dt / p.J2
+        return A, B
+
+
+#: Relative step of the held model's central-difference Jacobian (per state, scaled by
+#: ``max(1, |s_j|)``).
+_HOLD_STEP = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class MassHold:
+    """The vehicle's own position servo holding the moving mass at ``(rp1, rp3)`` [m] in
+    the planar model (a lead screw's position command: the floating glider's, whose pitch a
+    force-driven mass sampled at the control period cannot hold; docs/navigation.md).
+
+    The servo's forces ``(u1, u3)`` replace the command's at every evaluation of the
+    right-hand side (a continuous loop, not a sampled one), chosen so that the mass's
+    position relative to the body obeys ``d^2 r/dt^2 = -omega^2 (r - target) - 2 zeta
+    omega dr/dt`` on e1 and e3: with (22)-(29), ``d^2 r_p1/dt^2 = u1 / m_bar - dv1/dt -
+    (dr_p3/dt) omega2 - r_p3 domega2/dt`` and ``d^2 r_p3/dt^2 = u3 / m_bar - dv3/dt +
+    (dr_p1/dt) omega2 + r_p1 domega2/dt`` are affine in ``(u1, u3)`` (the 2 x 2 system of
+    :meth:`forces`), as the 3-D model's :class:`~glider_dynamics.model3d.MassServo`. It
+    works on any planar model with the right-hand side ``_rhs(s, u1, u3, u4)`` of (19)-(29)
+    (:class:`~glider_dynamics.model.GliderModel`, :class:`SurfaceGliderModel`).
+
+    Attributes
+    ----------
+    rp1, rp3 : float
+        The held position [m].
+    omega : float
+        Natural frequency [rad/s] (the vehicle's ``three_d.servo_omega``).
+    zeta : float
+        Damping ratio (``three_d.servo_zeta``).
+    """
+
+    rp1: float
+    rp3: float
+    omega: float = 1.0
+    zeta: float = 1.0
+
+    def __post_init__(self):
+        for name in ('rp1', 'rp3', 'omega', 'zeta'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f'mass hold: {name} must be a finite number (got {v!r})')
+        if not (self.omega > 0.0 and self.zeta > 0.0):
+            raise ValueError(f'mass hold: omega and zeta must be > 0 (got {self.omega}, '
+                             f'{self.zeta})')
+
+    @classmethod
+    def of(cls, vehicle, rp1: float, rp3: float) -> 'MassHold':
+        """The hold at ``(rp1, rp3)`` [m] with the vehicle's servo gains (its ``three_d``
+        section's; a planar vehicle: that section's defaults, 1 rad/s and 1)."""
+        td = getattr(vehicle, 'three_d', None)
+        if td is None:
+            return cls(float(rp1), float(rp3))
+        return cls(float(rp1), float(rp3), float(td.servo_omega), float(td.servo_zeta))
+
+    def forces(self, model, s, u4: float) -> Tuple[float, float]:
+        """The servo's ``(u1, u3)`` [N] at the state list ``s`` (pump rate ``u4``)."""
+        return self._solve(model.vehicle, s, model._rhs(s, 0.0, 0.0, u4))
+
+    def _solve(self, p, s, f):
+        """``(u1, u3)`` from ``f``, the derivatives without the servo's forces."""
+        w, r1, r3, mb = s[3], s[6], s[7], s[10]
+        dr1, dr3 = f[6], f[7]                         # (25), (26): no input in them
+        m1, m3, mbar, J2 = p.m_h + mb + p.m_f1, p.m_h + mb + p.m_f3, p.m_bar, p.J2
+        kp, kd = self.omega * self.omega, 2.0 * self.zeta * self.omega
+        # the relative accelerations: [a, -b; -b, c] (u1, u3) + (c1, c3)
+        a = 1.0 / mbar + 1.0 / m1 + r3 * r3 / J2
+        c = 1.0 / mbar + 1.0 / m3 + r1 * r1 / J2
+        b = r1 * r3 / J2
+        c1 = -f[4] - dr3 * w - r3 * f[3]
+        c3 = -f[5] + dr1 * w + r1 * f[3]
+        e1 = -kp * (r1 - self.rp1) - kd * dr1 - c1
+        e3 = -kp * (r3 - self.rp3) - kd * dr3 - c3
+        det = a * c - b * b
+        return (c * e1 + b * e3) / det, (b * e1 + a * e3) / det
+
+    def rhs(self, model, s, u4: float):
+        """``ds/dt`` (a list) of ``model`` at the state list ``s`` with the mass held: the
+        derivatives without the forces, plus the forces' terms of (22)-(24), (27), (28)
+        (the inputs enter affinely)."""
+        p = model.vehicle
+        f = list(model._rhs(s, 0.0, 0.0, u4))
+        u1, u3 = self._solve(p, s, f)
+        mb = s[10]
+        f[3] += (-s[7] * u1 + s[6] * u3) / p.J2
+        f[4] -= u1 / (p.m_h + mb + p.m_f1)
+        f[5] -= u3 / (p.m_h + mb + p.m_f3)
+        f[8], f[9] = u1, u3
+        return f
+
+    def derivatives(self, model, s, u4: float) -> np.ndarray:
+        """:meth:`rhs` on an array [SI per second]."""
+        return np.array(self.rhs(model, as_state(s).tolist(), float(u4)))
+
+    def rk4(self, model, s, u4: float, h: float, n: int = 1, hits=None):
+        """``n`` RK4 steps of ``h`` [s] of the held model from the state list ``s`` (the
+        servo's forces at every stage); with ``hits`` (a list) the pump is cut at the
+        tank's ends and the hard stops applied at every step, as
+        :meth:`~glider_dynamics.model.GliderModel._rk4_stepwise` does."""
+        vehicle = model.vehicle
+        lim = vehicle.actuators
+        f = self.rhs
+        for _ in range(n):
+            v4 = u4
+            if hits is not None:
+                mb = s[10]
+                if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
+                    v4 = 0.0
+                    hits.extend(() if 'mb' in hits else ('mb',))
+            k1 = f(model, s, v4)
+            k2 = f(model, [a + 0.5 * h * b for a, b in zip(s, k1)], v4)
+            k3 = f(model, [a + 0.5 * h * b for a, b in zip(s, k2)], v4)
+            k4 = f(model, [a + h * b for a, b in zip(s, k3)], v4)
+            h6 = h / 6.0
+            s = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+            if hits is not None:
+                s, stops = apply_limits_list(vehicle, s)
+                hits.extend(name for name in stops if name not in hits)
+        return s
+
+    def jacobian(self, model, s, u):
+        """``(A, B)`` of the held model at ``s`` with the pump rate ``u[2]``: A by central
+        differences of :meth:`rhs` (the servo's feedback included), B the model's with the
+        u1 and u3 columns zero (the servo overrides them)."""
+        s = as_state(s)
+        u = as_input(u)
+        u4 = float(u[2])
+        x = s.tolist()
+        A = np.empty((11, 11))
+        for j in range(11):
+            d = _HOLD_STEP * max(1.0, abs(x[j]))
+            hi, lo = list(x), list(x)
+            hi[j] += d
+            lo[j] -= d
+            A[:, j] = (np.array(self.rhs(model, hi, u4)) - np.array(self.rhs(model, lo, u4))) \
+                / (2.0 * d)
+        B = np.zeros((11, 3))
+        B[IX['mb'], 2] = 1.0
         return A, B
 
 

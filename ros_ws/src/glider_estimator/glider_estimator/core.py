@@ -29,6 +29,7 @@ from scipy.linalg import lapack
 
 from glider_dynamics import GliderModel, linearize_full
 from glider_dynamics.model import IX, N_STATE
+from glider_dynamics.surface import MassHold
 
 NS = 1_000_000_000
 #: Measured states of each sensor, and the order in which same-stamp updates are fused.
@@ -151,7 +152,8 @@ class GlideObserver:
         self._P = np.diag([std[name] ** 2 for name in IX])
         self._x = (eq.state() if x0 is None else np.asarray(x0, dtype=float)).copy()
         self.t_ns = int(t0_ns)
-        self._inputs = [(self.t_ns, np.zeros(3))]
+        # (stamp, (u, MassHold or None)): the held inputs from each stamp on.
+        self._inputs = [(self.t_ns, (np.zeros(3), None))]
         self._batch_prior = None        # (t_ns, x, P) before the current stamp's batch
         self._batch = {}                # sensor -> (values, variances) as lists
         self._stale = False             # the batch changed since the estimate was fused
@@ -183,8 +185,11 @@ class GlideObserver:
         return found
 
     # -- inputs -------------------------------------------------------------------------------
-    def set_input(self, t_ns, u):
-        """The command ``u = (u1, u3, u4)`` heard at stamp ``t_ns`` holds from then on.
+    def set_input(self, t_ns, u, hold=None):
+        """The command ``u = (u1, u3, u4)`` heard at stamp ``t_ns`` holds from then on;
+        with ``hold = (rp1, rp3)`` [m] the vehicle's own servo holds the moving mass there
+        (the command's mass hold, :class:`~glider_dynamics.surface.MassHold` with the
+        assumed vehicle's gains: the model's u1 and u3 are the servo's).
 
         A command older than the filter time takes effect at the filter time.
 
@@ -196,15 +201,17 @@ class GlideObserver:
         u = np.array(u, dtype=float)
         if u.shape != (3,) or not all(map(_isfinite, u.tolist())):
             raise ValueError(f'a command must be three finite numbers (got {u.tolist()})')
+        if hold is not None:
+            hold = MassHold.of(self.vehicle, *hold)
         late = t_ns < self.t_ns
         t_ns = max(int(t_ns), self.t_ns)
         inputs = self._inputs
         while inputs and inputs[-1][0] > t_ns:
             inputs.pop()                # a newer stamp already given is superseded
         if inputs and inputs[-1][0] == t_ns:
-            inputs[-1] = (t_ns, u)
+            inputs[-1] = (t_ns, (u, hold))
         else:
-            inputs.append((t_ns, u))
+            inputs.append((t_ns, (u, hold)))
         return not late
 
     def _input_at(self, t_ns):
@@ -240,20 +247,29 @@ class GlideObserver:
         self._inputs = [(t_ns, inputs[0][1])] if len(inputs) == 1 else inputs
         self.t_ns = t_ns
 
-    def _predict(self, dt_ns, u):
+    def _predict(self, dt_ns, held):
+        u, hold = held
         if self.model == 'extended':
             dt = dt_ns / NS
             x = self._x
-            A, B = self._plant.jacobian(x, u)
+            if hold is None:
+                A, B = self._plant.jacobian(x, u)
+            else:
+                A, B = hold.jacobian(self._plant, x, u)
             F, G, Qd = van_loan(A, B, self._Qs, dt)
             scale = dt / self.noise_period
             Qd = Qd + dot(G * (self.input_noise ** 2 / scale), G.T)
             # GliderModel.integrate(x, u, dt, 0.02) without its argument conversions.
             steps = max(1, math.ceil(dt / 0.02 - 1e-9))
             u1, u3, u4 = u.tolist()
-            self._x = np.array(self._plant._rk4(x.tolist(), u1, u3, u4, dt / steps, steps))
+            if hold is None:
+                self._x = np.array(self._plant._rk4(x.tolist(), u1, u3, u4, dt / steps, steps))
+            else:
+                self._x = np.array(hold.rk4(self._plant, x.tolist(), u4, dt / steps, steps))
             self._P = dot(dot(F, self._P), F.T) + Qd
             return
+        if hold is not None:            # the linear model: the servo's forces at the start
+            u = np.array([*hold.forces(self._plant, self._x.tolist(), float(u[2])), u[2]])
         F, G, Q, drift = self._discrete(dt_ns)
         # Deviation from the glide (s_d has x = z = 0), driven by the input and the drift.
         s_d = self._s_d

@@ -51,8 +51,8 @@ from glider_estimator.standard_inputs import InputsConfig
 from glider_estimator.standard_subscriptions import StandardSubscriptions
 from glider_ros.conversions import (
     PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command,
-    msg_to_glide_path, msg_to_measurement, ns_to_time, state_to_msg, time_to_ns,
-    velocity_to_msg)
+    msg_to_glide_path, msg_to_hold, msg_to_measurement, ns_to_time, state_to_msg,
+    time_to_ns, velocity_to_msg)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
@@ -166,6 +166,7 @@ class ObserverNode(GliderNode):
         self.watch.heard('control/command', time.monotonic_ns())
         try:
             t_ns, u = msg_to_command(msg)
+            hold = msg_to_hold(msg)
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
@@ -183,7 +184,7 @@ class ObserverNode(GliderNode):
                                               f'{delay:.3f} s older than the estimate')
             return
         # The plant saturates its actuators; so does the model of it.
-        if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds)):
+        if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')
         self.gate.command(t_ns, time.monotonic_ns())

@@ -22,3 +22,17 @@ float64 roll_angle
 
 # Rudder angle [rad], positive turns to starboard.
 float64 rudder
+
+# The moving mass: FORCE (default) drives it by u1 and u3; HOLD has the vehicle's own
+# position servo hold it at (rp1, rp3) [m] relative to the body (a lead screw's position
+# command: the floating glider's, docs/navigation.md), and u1, u3 are ignored. The 3-D
+# simulator holds e1 at rp1 and keeps e2, e3 at the roll-mass setting.
+uint8 FORCE=0
+uint8 HOLD=1
+uint8 mass_mode
+
+# Held position of the movable mass along body e1 [m] (HOLD only).
+float64 rp1
+
+# Held position of the movable mass along body e3 [m] (HOLD only; the planar plant's).
+float64 rp3

@@ -126,14 +126,38 @@ def msg_to_measurement(sensor, msg):
             np.array(variances, dtype=float))
 
 
-def command_to_msg(u, t_ns, frame_id, turn=None):
-    """``ActuatorCommand`` of ``u = (u1, u3, u4)`` [N, N, kg/s] and the turning settings
-    ``turn = (roll_angle, rudder)`` [rad] (default 0)."""
+def command_to_msg(u, t_ns, frame_id, turn=None, hold=None):
+    """``ActuatorCommand`` of ``u = (u1, u3, u4)`` [N, N, kg/s], the turning settings
+    ``turn = (roll_angle, rudder)`` [rad] (default 0) and the mass hold ``hold = (rp1,
+    rp3)`` [m] (``mass_mode`` HOLD; default None: FORCE)."""
     msg = _stamp(ActuatorCommand(), t_ns, frame_id)
     msg.u1, msg.u3, msg.u4 = (float(v) for v in u)
     if turn is not None:
         msg.roll_angle, msg.rudder = float(turn[0]), float(turn[1])
+    if hold is not None:
+        msg.mass_mode = ActuatorCommand.HOLD
+        msg.rp1, msg.rp3 = float(hold[0]), float(hold[1])
     return msg
+
+
+def msg_to_hold(msg):
+    """The mass hold ``(rp1, rp3)`` [m] of an ``ActuatorCommand`` (``mass_mode`` HOLD), or
+    None (FORCE: u1 and u3 drive the mass).
+
+    Raises
+    ------
+    BadMessageError
+        On an unknown mode or a non-finite position.
+    """
+    mode = int(msg.mass_mode)
+    if mode == ActuatorCommand.FORCE:
+        return None
+    if mode != ActuatorCommand.HOLD:
+        raise BadMessageError(f'unknown mass_mode {mode} (FORCE=0, HOLD=1)')
+    hold = (float(msg.rp1), float(msg.rp3))
+    if not (math.isfinite(hold[0]) and math.isfinite(hold[1])):
+        raise BadMessageError(f'mass hold is not finite: {list(hold)}')
+    return hold
 
 
 def msg_to_turn(msg):

@@ -13,6 +13,7 @@ import numpy as np
 
 from glider_dynamics import GliderModel
 from glider_dynamics.model import IX, as_state
+from glider_dynamics.surface import MassHold
 
 #: Measured quantities of each sensor, in message order.
 SENSOR_FIELDS = {
@@ -149,6 +150,7 @@ class SimulatorCore:
             raise SimConfigError('initial state must be finite')
         self.k = 0
         self.command = np.zeros(3)
+        self.hold = None                # a MassHold of the moving mass, or None (u1, u3)
         self.bias = np.asarray(actuator_bias, dtype=float)
         self.noise = np.asarray(actuator_noise, dtype=float)
         self._bias, self._noise = self.bias.tolist(), self.noise.tolist()
@@ -204,6 +206,23 @@ class SimulatorCore:
             raise ValueError(f'a command must be three finite numbers (got {u.tolist()})')
         self.command = u
 
+    def set_mass_hold(self, hold):
+        """From now on hold the moving mass at ``hold = (rp1, rp3)`` [m] with the vehicle's
+        own position servo (:class:`~glider_dynamics.surface.MassHold`: the command's u1 and
+        u3 are ignored), or drive it by the command's forces (``None``, the default).
+
+        Raises
+        ------
+        ValueError
+            If ``hold`` is not None or two finite numbers (the hold is unchanged).
+        """
+        if hold is None:
+            self.hold = None
+            return
+        rp1, rp3 = (float(v) for v in hold)
+        if self.hold is None or (self.hold.rp1, self.hold.rp3) != (rp1, rp3):
+            self.hold = MassHold.of(self.vehicle, rp1, rp3)
+
     def advance(self):
         """Integrate one step with the held command; returns a :class:`StepReport`."""
         lim = self.vehicle.actuators
@@ -233,7 +252,10 @@ class SimulatorCore:
         # tank's ends and the hard stops applied at every substep (the same bits as
         # GliderModel.step and apply_limits around each substep).
         try:
-            state = self.model._rk4(self.state.tolist(), a1, a3, a4, h, self.n_sub, hit)
+            if self.hold is None:
+                state = self.model._rk4(self.state.tolist(), a1, a3, a4, h, self.n_sub, hit)
+            else:                       # the servo's forces replace u1 and u3
+                state = self.hold.rk4(self.model, self.state.tolist(), a4, h, self.n_sub, hit)
         except (ValueError, OverflowError) as exc:      # math.sin(inf) and the like
             raise PlantDivergedError(
                 f'the simulated glider left the model at t = {self.t:.2f} s ({exc})') from exc

@@ -16,7 +16,9 @@ The 3-D plant's moving mass: along e1 it is driven by the force ``u1`` (the plan
 controller's input); across (e2, e3) the vehicle's position servo
 (:class:`~glider_dynamics.model3d.MassServo`) holds it at ``(rp3 sin g, rp3 cos g)`` for
 the roll-mass angle g (0 without a roll mass) and the nominal offset ``rp3``: the planar
-``u3`` moves nothing in 3-D. The settings move toward their commands at the vehicle's rate
+``u3`` moves nothing in 3-D. With a mass hold (:meth:`SimulatorCore3D.set_mass_hold`, the
+command's HOLD: the floating glider) the servo drives e1 too, to the held ``rp1``, and
+``u1`` is ignored. The settings move toward their commands at the vehicle's rate
 limits (``roll_mass.rate_max``, ``rudder.rate_max``) within their angle limits.
 
 Its planar state (:attr:`SimulatorCore3D.state`, what ``truth/state`` carries) is the
@@ -182,12 +184,13 @@ class SimulatorCore3D:
             raise SimConfigError('initial state must be finite')
         self.k = 0
         self.command = np.zeros(3)
+        self.hold = None                         # the held rp1 [m], or None (u1 drives e1)
         self.turn = np.zeros(2)                  # commanded (roll_angle, rudder) [rad]
         rp = self.state3d[13:16]
         self.roll_setting = math.atan2(rp[1], rp[2]) if td.roll_mass is not None else 0.0
         self.rudder = 0.0
         self._rho = vehicle.actuators.rp3_nominal
-        self._pack = (None, None)
+        self._pack = (None, None, None)
         self.bias = np.asarray(actuator_bias, dtype=float)
         self.noise = np.asarray(actuator_noise, dtype=float)
         self._noisy = bool(np.any(self.noise > 0.0))
@@ -235,6 +238,21 @@ class SimulatorCore3D:
         if u.shape != (3,) or not np.isfinite(u).all():
             raise ValueError(f'a command must be three finite numbers (got {u.tolist()})')
         self.command = u.copy()
+
+    def set_mass_hold(self, hold):
+        """From now on hold the moving mass at ``hold = (rp1, rp3)`` [m]: the vehicle's
+        servo (:class:`~glider_dynamics.model3d.MassServo`) then drives e1 too, to ``rp1``
+        (the command's ``u1`` is ignored), while e2, e3 stay held at the roll-mass setting
+        as always (``rp3`` is the planar plant's: the 3-D mass sits at the nominal offset).
+        ``None`` (the default): e1 driven by ``u1``. ValueError if not None or two finite
+        numbers (the hold is unchanged)."""
+        if hold is None:
+            self.hold = None
+            return
+        rp1, rp3 = (float(v) for v in hold)
+        if not (math.isfinite(rp1) and math.isfinite(rp3)):
+            raise ValueError(f'a mass hold must be two finite numbers (got {rp1}, {rp3})')
+        self.hold = rp1
 
     def set_turn(self, roll_angle: float, rudder: float):
         """Command the turning settings [rad] (clipped to the vehicle's angle limits; an
@@ -288,6 +306,7 @@ class SimulatorCore3D:
         u_h = self._forward_speed(state)
         check_roll = td.roll_mass is not None or td.translate_e3
         surface, m_bar = self.surface, vehicle.m_bar
+        hold = self.hold
         try:
             for _ in range(self.n_sub):
                 if td.roll_mass is not None:
@@ -296,11 +315,12 @@ class SimulatorCore3D:
                 if td.rudder is not None:
                     self.rudder = rate_limit(self.rudder, rudder_cmd, td.rudder.rate_max, h)
                 g = self.roll_setting
-                if g != self._pack[0]:
-                    self._pack = (g, MassServo((0.0, rho * math.sin(g), rho * math.cos(g)),
-                                               servo.servo_omega, servo.servo_zeta,
-                                               (False, True, True)).packed())
-                pack = self._pack[1]
+                if g != self._pack[0] or hold != self._pack[1]:
+                    e1 = hold if hold is not None else 0.0
+                    self._pack = (g, hold, MassServo(
+                        (e1, rho * math.sin(g), rho * math.cos(g)), servo.servo_omega,
+                        servo.servo_zeta, (hold is not None, True, True)).packed())
+                pack = self._pack[2]
                 mb = state[19]
                 u4 = a4
                 if (mb >= lim.mb_max and a4 > 0.0) or (mb <= lim.mb_min and a4 < 0.0):

@@ -321,6 +321,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     modes = []
     mode_was = None
     u = np.zeros(3)
+    hold = None
     last_fused = None
     waypoints = isinstance(mission, WaypointMission)
     if nav is not None:
@@ -409,10 +410,11 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             if mode != mode_was:
                 modes.append((t_ns / NS, mode))
                 mode_was = mode
+            hold = ctl.hold                 # the command's mass hold (floating), or None
             # Clipped to the limits, as the observer node does (np.clip's values, on floats).
             u1, u3, u4 = u.tolist()
             obs.set_input(t_ns, np.array([min(max(u1, -b1), b1), min(max(u3, -b3), b3),
-                                          min(max(u4, -b4), b4)]))
+                                          min(max(u4, -b4), b4)]), hold)
             U[m - 1] = u
             if steer is not None:
                 steer.active = mode in ('feedback', 'blend')
@@ -425,7 +427,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                     N['heading_cmd'][m - 1] = out.heading_cmd
                 N['turn'][m - 1] = turn
             if recorder:
-                recorder.command(t_ns, u)
+                recorder.command(t_ns, u, hold)
         if waypoints and due and done_at is None:
             # The mission takes the step's navigation after the controller answered: its
             # course and legs reach the controller from the next step on.
@@ -449,6 +451,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         if t_ns >= end_ns or (done_at is not None and t_ns >= done_at):
             break
         sim.set_command(u)
+        sim.set_mass_hold(hold)
         if steer is not None:
             sim.set_turn(*turn)
         try:
@@ -565,9 +568,9 @@ class _BagSink:
         self._write(self.ns + 'estimate/odometry', self.odometry(
             x, P, v, Pv, t_ns, self.obs.world_frame, self.obs.body_frame), t_ns)
 
-    def command(self, t_ns, u):
+    def command(self, t_ns, u, hold=None):
         self._write(self.ns + 'control/command',
-                    self.conv.command_to_msg(u, t_ns, self.ctl.body_frame), t_ns)
+                    self.conv.command_to_msg(u, t_ns, self.ctl.body_frame, hold=hold), t_ns)
 
     def glide_path(self, t_ns, xi, v, rp3, mode=0):
         msg = self.conv.glide_path_to_msg(xi, v, rp3, t_ns)

@@ -42,7 +42,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_ros.conversions import (
     PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command,
-    msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
+    msg_to_hold, msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
 from glider_ros.validation import Rejection
@@ -360,9 +360,15 @@ class SimulatorNode(GliderNode):
                 self.rejections.reject('command', f'absurd turn settings {list(turn)} (more '
                                                   'than pi rad)')
                 return
+        try:
+            hold = msg_to_hold(msg)
+        except BadMessageError as exc:
+            self.rejections.reject('command', str(exc))
+            return
         self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
             self.core.set_command(u)
+            self.core.set_mass_hold(hold)
             if turn is not None:
                 self.core.set_turn(*turn)
             return
@@ -375,6 +381,7 @@ class SimulatorNode(GliderNode):
         if verdict == IGNORED:
             return          # an answer to an earlier step, or to nothing we asked
         self.core.set_command(u)
+        self.core.set_mass_hold(hold)
         if turn is not None:
             self.core.set_turn(*turn)
         if verdict == COMPLETE:
