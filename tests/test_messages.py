@@ -14,7 +14,8 @@ EXPECTED_MESSAGES = {
     'MovingMass': ['header', 'rp1', 'rp3', 'variance_rp1', 'variance_rp3'],
     'Ballast': ['header', 'mb', 'variance'],
     'Depth': ['header', 'z', 'variance'],
-    'ActuatorCommand': ['header', 'u1', 'u3', 'u4', 'roll_angle', 'rudder'],
+    'ActuatorCommand': ['header', 'u1', 'u3', 'u4', 'roll_angle', 'rudder', 'mass_mode', 'rp1',
+                        'rp3'],
     'GlidePath': ['header', 'xi_d', 'v_d', 'rp3_d', 'mode'],
     'GliderState': ['header', 'x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1',
                     'pp3', 'mb', 'covariance'],
@@ -55,7 +56,8 @@ def test_message_fields_and_types(samples, name):
         expected = {'covariance': 'sequence<double>', 'measurements': 'uint32',
                     'mode': 'uint8', 'active': 'boolean', 'current_valid': 'boolean',
                     'at_surface': 'boolean', 'fixes': 'uint32', 'leg': 'uint32',
-                    'waypoint': 'string', 'phase': 'string'}.get(field, 'double')
+                    'waypoint': 'string', 'phase': 'string', 'mass_mode': 'uint8'}.get(
+                        field, 'double')
         assert fields[field] == expected, field
 
 
