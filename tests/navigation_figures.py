@@ -41,6 +41,25 @@ def cross_track(t, pose, t_reached, waypoints=BOX):
     return out
 
 
+def cross_track_ends(t, pose, t_reached, waypoints=BOX):
+    """Per leg, the signed true cross-track distance [m] (positive to starboard of the line
+    between its two waypoints) at its start (the previous waypoint's reached time) and when
+    its waypoint was reached: a leg starts where the previous waypoint's capture circle was
+    entered, so its start offset is that capture's miss across the new leg."""
+    out, start = [], -math.inf
+    for k, end in enumerate(t_reached):
+        (x0, y0), (x1, y1) = waypoints[k], waypoints[k + 1]
+        lx, ly = x1 - x0, y1 - y0
+        ends = []
+        for when in (max(start, t[0]), end):
+            i = min(int(np.searchsorted(t, when)), len(t) - 1)
+            ends.append(float(((pose[i, 0] - x0) * ly - (pose[i, 1] - y0) * lx)
+                              / math.hypot(lx, ly)))
+        out.append(tuple(ends))
+        start = end
+    return out
+
+
 def heading_hold(t, psi, psi_cmd, glides):
     """Per glide ``(t0, t1)``: ``(worst |BLOCK mean of psi - psi_cmd| [rad] of the steady
     part, its length [s], the longest turn [s])``, or None for a glide without a steady

@@ -86,6 +86,13 @@ def fast_cross_track(run):
     return figures.cross_track(nav['t'], nav['pose'], [r[0] for r in nav['reached']])
 
 
+def print_ends(label, t, pose, reached):
+    """The cross-track at each leg's start and at its waypoint (printed, not asserted)."""
+    ends = figures.cross_track_ends(t, pose, reached)
+    print(f'cross-track at the start of each leg and at its waypoint [m], {label}:',
+          [(round(a, 1), round(b, 1)) for a, b in ends])
+
+
 @pytest.mark.timeout(7200)
 def test_the_box_through_the_graph(runs):
     g, flights = runs
@@ -125,6 +132,10 @@ def test_the_box_through_the_graph(runs):
     fast_ratio = [b / a for a, b in zip(fast_xt['corrected'], fast_xt['uncorrected'])]
     print('ratio uncorrected / corrected: graph', [round(r, 2) for r in ratio],
           'fast time', [round(r, 2) for r in fast_ratio])
+    print_ends('graph', t, pose, [tr for _, tr in g['reached']])
+    for name, run in flights.items():
+        print_ends(f'fast time, {name}', run.nav['t'], run.nav['pose'],
+                   [r[0] for r in run.nav['reached']])
     # the heading
     hold = figures.heading_hold(t, g['psi'], g['psi_cmd'],
                                 figures.glides_of(g['legs'], t[-1]))
@@ -164,11 +175,10 @@ def test_the_box_in_fast_time(runs):
             assert max(h[0] for h in steady) < math.radians(2.0)
 
 
-@pytest.mark.xfail(reason='with line following the corrected fast-time flight is lost at '
-                   '9161 s (a dive that does not leave the surface: the floating tumble; '
-                   'observer estimate non-finite) after 4.50x and 3.25x on legs A, B; with '
-                   'surface.waterplane both finish at 2.91, 2.93, 3.70, 4.48x: the float '
-                   'servo (docs/navigation.md)', strict=False)
+@pytest.mark.xfail(reason='seed 1, float hold and line following (2026-12-17): 4.52, 3.47, '
+                   '8.56, 2.96x; leg D starts 43 m across its line (C captured 43 m short '
+                   'along leg C) and the float there drifts it 19 m further (docs/navigation.md)',
+                   strict=False)
 def test_the_cross_track_ratio_in_fast_time(runs):
     """The acceptance's 3x on each leg with both flights in fast time."""
     _, flights = runs
