@@ -135,7 +135,7 @@ class ControllerCore:
         self.float_hold = bool(float_hold)
         self.hold = None
         self.floating = False
-        self._float_hold = None
+        self._float_profile = None
 
     def set_glide_path(self, xi_d, v_d, rp3_d):
         """Design for a new glide path; on error the previous path stays in force. The path
@@ -183,7 +183,7 @@ class ControllerCore:
         self._origin_pending = True
         big = old is not None and (math.copysign(1.0, old.xi) != math.copysign(1.0, eq.xi)
                                    or abs(eq.xi - old.xi) > self.threshold) or self.floating
-        self.floating, self._float_hold = False, None
+        self.floating, self._float_profile = False, None
         self._pending = self.feedforward and big
         if not self._pending:
             self.transition = None
@@ -192,7 +192,7 @@ class ControllerCore:
     def set_float(self):
         """Hold the glider at the surface (module docstring) until the next glide path."""
         if not self.floating:
-            self.floating, self._float_hold = True, None
+            self.floating, self._float_profile = True, None
             self.transition = None
             self._pending = False
 
@@ -245,17 +245,17 @@ class ControllerCore:
             return np.zeros(3), mode
         t = t_ns / NS
         if mode == 'float':
-            if self._float_hold is None:
+            if self._float_profile is None:
                 lim = self.vehicle.actuators
                 rp3 = self.eq.rp3 if self.float_hold else s[IX['rp3']]
                 target = _Setting(lim.mb_min, self.float_rp1, rp3)
-                self._float_hold = GlideTransition(self.vehicle, s, target, t,
-                                                   rate_fraction=self.rate_fraction,
-                                                   servo_frequency=self.float_servo_frequency)
+                self._float_profile = GlideTransition(
+                    self.vehicle, s, target, t, rate_fraction=self.rate_fraction,
+                    servo_frequency=self.float_servo_frequency)
             self._position_jump(t, s)
-            u = self._float_hold.command(s, t)
+            u = self._float_profile.command(s, t)
             if self.float_hold:         # the vehicle's servo holds the mass: the pump only
-                self.hold = (self.float_rp1, self._float_hold.end.rp3)
+                self.hold = (self.float_rp1, self._float_profile.end.rp3)
                 u = np.array([0.0, 0.0, u[2]])
             return saturate(self.vehicle, s, u), mode
         if self._pending:
