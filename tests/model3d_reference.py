@@ -3,7 +3,9 @@ speed line), kept as the test oracle of tests/test_dynamics_model3d_kernel.py: t
 of glider_dynamics.model3d must fly the same trajectories to the last bits (or 1e-12).
 
 Copied verbatim from glider_dynamics/model3d.py at main b7e6a44 (``_make_kernel`` and its
-helpers); only the names changed (``reference_kernel``). Do not optimise this file.
+helpers); only the names changed (``reference_kernel``), and the hydrostatics hook that main
+added to its kernel later (the hull at the surface) is added in the same terms. Do not
+optimise this file.
 """
 
 import math
@@ -66,6 +68,7 @@ def reference_kernel(model):
     exact = model.form == 'exact'
     hydro = model.hydrodynamics
     law = model.displaced_mass
+    hull = getattr(model, 'hydrostatics', None)          # added with main's hook (below)
     m_const = p.m
     cur = model.current
     cur_fn = cur if callable(cur) else None
@@ -145,7 +148,13 @@ def reference_kernel(model):
             Fh1 = Fh2 = Fh3 = Th1 = Th2 = Th3 = 0.0
         ms = m_h + mb
         m1, m2, m3 = ms + mf1, ms + mf2, ms + mf3
-        m0 = ms + m_bar - (m_const if law is None else law(z))
+        if hull is not None:
+            # The hull at the surface (GliderModel3D's hydrostatics hook, added on main after
+            # b7e6a44: these lines and the moment below are its kernel's, in this style).
+            m_disp, b1, b2, b3 = hull(z, z1, z2, z3)
+            m0 = ms + m_bar - m_disp
+        else:
+            m0 = ms + m_bar - (m_const if law is None else law(z))
         # momenta of the vehicle-fluid system: P = M v + C Omega + P_p, Pi = C' v + J Omega
         # + r_p x P_p
         if general:
@@ -178,6 +187,10 @@ def reference_kernel(model):
                - (r3 * u1 - r1 * u3))
         T3b = ((Pi1 * w2 - Pi2 * w1) + (Q1 * v2 - Q2 * v1) + (gc1 * z2 - gc2 * z1) + Th3
                - (r1 * u2 - r2 * u1))
+        if hull is not None:                     # the buoyancy's moment, -g h x zeta
+            T1b -= g * (b2 * z3 - b3 * z2)
+            T2b -= g * (b3 * z1 - b1 * z3)
+            T3b -= g * (b1 * z2 - b2 * z1)
         if exact:
             T1b -= rd2 * p3 - rd3 * p2
             T2b -= rd3 * p1 - rd1 * p3

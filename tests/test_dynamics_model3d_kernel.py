@@ -183,3 +183,25 @@ def test_ballast_terms_are_the_inverse_of_the_mass_matrix(name):
             assert values[f'ka{i}{j}'] == pytest.approx(expected, rel=1e-14)
         assert values['m1'] == model.mass_matrix(mb)[0, 0]
     assert len(spec.blocks) == {'slocum': 6, 'rogue': 6, 'seawing': 2, 'asymmetric': 1}[name]
+
+
+@pytest.mark.parametrize('name', ['slocum', 'seawing'])
+@pytest.mark.parametrize('case', ['servo', 'roll_axes', 'pump'])
+def test_hull_at_the_surface_flies_the_reference_kernels_trajectory(name, case):
+    """The hydrostatics hook (glider_dynamics.surface.HullSurface, the hull breaking the
+    surface): buoyancy and its moment from the submerged part, from half out of the water."""
+    from glider_dynamics.surface import HullSurface
+    vehicle = shipped_vehicle(name)
+    model = GliderModel3D(vehicle, hydrostatics=HullSurface().hydrostatics(vehicle))
+    s0, rp1 = _start(vehicle)
+    s0[2] = 0.02
+    u = [0.0] * 5
+    pack = model.servo(rp1).packed()
+    if case == 'roll_axes':
+        pack = MassServo(tuple(mass_position(vehicle, rp1)), vehicle.three_d.servo_omega,
+                         vehicle.three_d.servo_zeta, (False, True, True)).packed()
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = 0.5 * vehicle.actuators.u4_max
+    traj = _same_flight(model, s0, u, pack, 10.0)
+    assert np.min(traj[:, 2]) < 0.1                 # it was at the surface

@@ -9,12 +9,19 @@ import sys
 import numpy as np
 import pytest
 
+from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
 from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
 from glider_dynamics import steady_glide
-from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
+from glider_dynamics.model3d import (
+    GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
+from glider_dynamics.model import IX
+from glider_dynamics.surface import HullSurface, MassHold, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
 from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_msgs.msg import ActuatorCommand
+from glider_ros.conversions import BadMessageError, command_to_msg, msg_to_hold
+from glider_ros.config import ConfigError
 from glider_sim import fast_time
 from glider_sim.config import SimulatorConfig
 
@@ -36,8 +43,289 @@ def test_the_hull_floats_where_its_displaced_mass_carries_it():
     assert 0.0 < z < surface.hull_radius
 
 
-def test_surface_model_jacobian_matches_central_differences():
+def _hull_by_quadrature(surface, z, roll, pitch):
+    """The displaced mass and its first moment by numerical integration over the hull's
+    slices (scipy.integrate.quad along the axis of quad across each slice's chord), for the
+    independent answer: a point at body (xi, y, w) of the cylinder is at depth z + zeta .
+    (xi, y, w)."""
+    from scipy.integrate import quad
+    r, length = surface.hull_radius, surface.hull_length(SLOCUM)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    rho = SLOCUM.m / (math.pi * r * r * length)
+    # in each slice, the unit vector n across the axis along zeta's part in the slice plane
+    ct = math.hypot(zeta[1], zeta[2])
+    n = np.array([0.0, zeta[1], zeta[2]]) / ct
+    out = np.zeros(4)
+    for j, weight in enumerate((lambda xi, e: 1.0, lambda xi, e: xi, lambda xi, e: e)):
+        def slice_integral(xi):
+            d = (z + zeta[0] * xi) / ct           # the centre's distance below the water line
+            lo = max(-r, -d)                    # e along n: submerged where e > -d
+            if lo >= r:
+                return 0.0
+            return quad(lambda e: weight(xi, e) * 2.0 * math.sqrt(max(r * r - e * e, 0.0)),
+                        lo, r, epsabs=1e-13)[0]
+        half = 0.5 * length
+        cuts = sorted(c for c in ((-r * ct - z) / zeta[0], (r * ct - z) / zeta[0])
+                      if -half < c < half) if zeta[0] else []
+        value = quad(slice_integral, -half, half, points=cuts or None, epsabs=1e-12,
+                     limit=200)[0]
+        out[j] = rho * value
+    return out[0], out[1], out[2] * n[1], out[2] * n[2]
+
+
+@pytest.mark.parametrize('z, roll, pitch', [
+    (0.063, 0.0, 0.0), (0.063, 0.0, 0.03), (0.0, 0.4, -0.2), (0.1, 1.0, 0.5),
+    (-0.05, 0.0, -0.45), (0.3, 0.0, 0.45), (0.02, 0.2, 1e-7)])
+def test_hull_hydrostatics_match_integration_over_the_slices(z, roll, pitch):
+    """The closed form of the submerged hull's displaced mass and first moment against
+    quadrature over its slices, awash, tilted and rolled (the level and nearly level
+    branches too)."""
     surface = HullSurface(0.107)
+    zeta = rotation_matrix(quaternion_from_euler(roll, pitch, 0.7))[2]
+    got = surface.hydrostatics(SLOCUM)(z, *zeta)
+    want = _hull_by_quadrature(surface, z, roll, pitch)
+    assert got[0] == pytest.approx(want[0], rel=1e-8)
+    assert np.abs(np.array(got[1:]) - want[1:]).max() < 1e-8 * SLOCUM.m * 0.1
+    assert surface.hydrostatics(SLOCUM)(0.5, *zeta) == (SLOCUM.m, 0.0, 0.0, 0.0)
+
+
+def test_floating_pitch_period_is_the_waterplane_one():
+    """Small pitch oscillations of the floating Slocum (3-D model, moving mass held by its
+    servo, no water damping) against the textbook restoring moment of a waterplane:
+    ``C = rho g I_T - g m a + m_bar g r_p3`` (I_T = b L^3 / 12 the waterplane's second
+    moment about the pitch axis, b its breadth, a the submerged centroid's depth below the
+    axis), ``T = 2 pi sqrt(J / C)`` with J the pitch inertia of the body and the held mass,
+    its surge coupling removed."""
+    surface = HullSurface(0.107)
+    mb = SLOCUM.actuators.mb_min
+    z = surface.floating_depth(SLOCUM, mb)
+    r, length, rho = surface.hull_radius, surface.hull_length(SLOCUM), surface.density
+    b = 2.0 * math.sqrt(r * r - z * z)
+    area = r * r * (math.acos(-z / r) + z / r * math.sqrt(1 - (z / r) ** 2))
+    a = 2.0 / 3.0 * (r * r - z * z) ** 1.5 / area
+    m = rho * area * length
+    r3 = SLOCUM.actuators.rp3_nominal
+    g = SLOCUM.g
+    C = rho * g * b * length ** 3 / 12.0 - g * m * a + SLOCUM.m_bar * g * r3
+    M1 = SLOCUM.m_h + mb + SLOCUM.m_f1 + SLOCUM.m_bar
+    J = SLOCUM.J2 + SLOCUM.m_bar * r3 ** 2 - (SLOCUM.m_bar * r3) ** 2 / M1
+    period = 2.0 * math.pi * math.sqrt(J / C)
+    model = GliderModel3D(SLOCUM, hydrostatics=surface.hydrostatics(SLOCUM),
+                          hydrodynamics=False)
+    s = embed_planar(floating_state(SLOCUM, surface))
+    s[3:7] = quaternion_from_euler(0.0, math.radians(0.05), 0.0)
+    s[16:19] = SLOCUM.m_bar * np.cross(s[7:10], s[13:16])        # the mass at rest
+    servo = model.servo(0.0)
+    dt, pitch = 0.005, []
+    for _ in range(2000):                                         # 10 s
+        s = model.step(s, np.zeros(5), dt, servo)
+        pitch.append(roll_pitch_heading(s)[1])
+    pitch = np.array(pitch)
+    up = np.nonzero((pitch[:-1] < 0.0) & (pitch[1:] >= 0.0))[0]
+    t_up = (up + pitch[up] / (pitch[up] - pitch[up + 1])) * dt   # upward zero crossings
+    measured = np.diff(t_up).mean()
+    print(f'floating pitch period {measured:.4f} s, waterplane {period:.4f} s (C {C:.1f} '
+          f'N m/rad, I_T {b * length ** 3 / 12:.4f} m^4)')
+    assert measured == pytest.approx(period, rel=0.003)
+
+
+def _float_servo_spectral_radius(servo_frequency):
+    """Spectral radius of the sampled loop of the floating Slocum (the planar surface model's
+    linearization at the float, ZOH at the waypoint mission's 0.5 s period) with the
+    controller's float command, its gain by central differences of the controller itself;
+    without the exact integrators (eigenvalue 1: x, which nothing feeds back)."""
+    from scipy.linalg import expm
+    flight = fast_time.load_flight('waypoints', overrides=[
+        f'controller:float.servo_frequency:={servo_frequency}', 'controller:float.hold:=false'])
+    ctl = flight.controller.build()
+    surface = HullSurface(0.107)
+    s0 = floating_state(SLOCUM, surface)
+    ctl.set_float()
+    t_ns = 10 ** 12                                      # long after the float hold began
+    ctl.command(0, s0)
+    K = np.zeros((3, 11))
+    for j in range(11):
+        e = np.zeros(11)
+        e[j] = 1e-6
+        K[:, j] = (ctl.command(t_ns, s0 + e)[0] - ctl.command(t_ns, s0 - e)[0]) / 2e-6
+    A, B = SurfaceGliderModel(SLOCUM, surface).jacobian(s0, np.zeros(3))
+    M = np.zeros((14, 14))
+    M[:11, :11], M[:11, 11:] = A, B
+    E = expm(M * ctl.period)
+    eig = np.linalg.eigvals(E[:11, :11] + E[:11, 11:] @ K)
+    return float(np.abs(eig[np.abs(eig - 1.0) > 1e-6]).max())
+
+
+def test_the_sampled_float_servo_is_unstable_about_the_level_float():
+    """The open defect (docs/navigation.md), measured: floating, the hull's pitch is in the
+    moving-mass servo's loop, and sampled at the box's 0.5 s period the shipped 1 rad/s
+    servo makes the level float unstable (0.5 rad/s would be stable in the small, but not
+    for the disturbances a dive's end brings: that is not shipped)."""
+    ctl = fast_time.load_flight('waypoints').controller
+    assert ctl.float_servo_frequency == 0.0 and ctl.servo_frequency == 1.0    # the same
+    small, shipped = _float_servo_spectral_radius(0.5), _float_servo_spectral_radius(1.0)
+    print(f'spectral radius: 0.5 rad/s {small:.4f}, 1 rad/s {shipped:.4f}')
+    assert small < 0.99 and shipped > 1.0
+
+
+# -- the float hold: the vehicle's own servo holds the moving mass while floating -----------
+def test_the_planar_mass_hold_obeys_its_servo_law():
+    """The held model's relative accelerations of the mass, from its derivatives through
+    (25)-(29) (d/dt of ``p1 / m_bar - v1 - r3 w``, ``p3 / m_bar - v3 + r1 w``), are the
+    servo's ``-omega^2 (r - target) - 2 zeta omega dr/dt``; the Jacobian of the held model
+    (central differences) has no u1, u3 columns and matches the derivatives' slopes."""
+    for waterplane in (False, True):
+        model = SurfaceGliderModel(SLOCUM, HullSurface(0.107, waterplane=waterplane))
+        hold = MassHold.of(SLOCUM, 0.012, 0.05)
+        assert (hold.omega, hold.zeta) == (SLOCUM.three_d.servo_omega,
+                                           SLOCUM.three_d.servo_zeta)
+        s = floating_state(SLOCUM, model.surface) + np.array(
+            [0, 0.02, 0.3, 0.05, 0.03, -0.01, -0.02, 0.0005, 0.2, -0.1, 0.0])
+        f = hold.derivatives(model, s, 0.002)
+        full = model._rhs(s.tolist(), *hold.forces(model, s.tolist(), 0.002), 0.002)
+        assert np.allclose(f, full, rtol=1e-12, atol=1e-15)   # the inputs enter affinely
+        w, r1, r3 = s[IX['omega2']], s[IX['rp1']], s[IX['rp3']]
+        dr1, dr3 = f[IX['rp1']], f[IX['rp3']]
+        m_bar = SLOCUM.m_bar
+        a1 = f[IX['pp1']] / m_bar - f[IX['v1']] - dr3 * w - r3 * f[IX['omega2']]
+        a3 = f[IX['pp3']] / m_bar - f[IX['v3']] + dr1 * w + r1 * f[IX['omega2']]
+        kp, kd = hold.omega ** 2, 2 * hold.zeta * hold.omega
+        assert a1 == pytest.approx(-kp * (r1 - 0.012) - kd * dr1, rel=1e-12, abs=1e-15)
+        assert a3 == pytest.approx(-kp * (r3 - 0.05) - kd * dr3, rel=1e-12, abs=1e-15)
+        A, B = hold.jacobian(model, s, [5.0, -5.0, 0.002])
+        assert not B[:, :2].any() and B[IX['mb'], 2] == 1.0
+        e = np.zeros(11)
+        e[IX['theta']] = 1e-4
+        slope = (hold.derivatives(model, s + e, 0.002) - hold.derivatives(model, s - e, 0.002)) \
+            / 2e-4
+        assert np.abs(A[:, IX['theta']] - slope).max() < 1e-5 * np.abs(slope).max()
+
+
+def _static_float(waterplane, rp1, rp3):
+    """The float's depth and pitch from the hydrostatic balance alone (scipy): the weight
+    carried by the displaced water, and the moving mass's moment about the CB balanced by
+    the buoyancy's (``m_bar (rp1 cos th + rp3 sin th) = h1 cos th + h3 sin th``, zero without
+    the waterplane: ``th = atan2(-rp1, rp3)``)."""
+    from scipy.optimize import fsolve
+    model = SurfaceGliderModel(SLOCUM, HullSurface(0.107, waterplane=waterplane))
+    weight = SLOCUM.m_h + SLOCUM.m_bar + SLOCUM.actuators.mb_min
+
+    def balance(v):
+        m, moment = model.buoyancy_moment(v[0], v[1])
+        return [m - weight, SLOCUM.m_bar * SLOCUM.g * (rp1 * math.cos(v[1])
+                                                       + rp3 * math.sin(v[1])) - moment]
+    z, th = fsolve(balance, [0.05, math.atan2(-rp1, rp3)], xtol=1e-13)
+    assert np.abs(balance([z, th])).max() < 1e-9
+    return z, th
+
+
+@pytest.mark.parametrize('model, waterplane', [('2d', False), ('2d', True), ('3d', False),
+                                               ('3d', True)])
+def test_a_floating_glider_settles_with_its_mass_held(model, waterplane):
+    """The simulator's float hold (``set_mass_hold``, the command's HOLD): the Slocum
+    floating at its most buoyant, its mass driven by 4 N for 20 s (the hull tumbles), then
+    held at rp1 = 12 mm by the plant's own servo: pitch and r_p1 converge to the static
+    float of the hydrostatic balance (:func:`_static_float`), in 2-D and 3-D, with the
+    waterplane and without."""
+    rp1, rp3 = 0.012, SLOCUM.actuators.rp3_nominal
+    z_s, th_s = _static_float(waterplane, rp1, rp3)
+    cfg = SimulatorConfig.from_parameters(dict(RATES, **{
+        'model': model, 'vehicle_file': 'slocum', 'initial.float': True,
+        'surface.enabled': True, 'surface.hull_radius': 0.107,
+        'surface.waterplane': waterplane, 'step': 0.5, 'substep': 0.1}), strict=True)
+    core = cfg.build()
+    core.set_command([4.0, 0.0, 0.0])
+    pitch = []
+    for k in range(800):                    # 400 s
+        if k == 40:
+            core.set_command([0.0, 0.0, 0.0])
+            core.set_mass_hold((rp1, rp3))
+        core.advance()
+        pitch.append(core.state[IX['theta']])
+    pitch = np.array(pitch)
+    s = core.state
+    print(f'{model}, waterplane {waterplane}: peak pitch {math.degrees(np.abs(pitch).max()):.1f}'
+          f' deg; last 100 s {math.degrees(pitch[-200:].min()):.3f} .. '
+          f'{math.degrees(pitch[-200:].max()):.3f} deg against the static '
+          f'{math.degrees(th_s):.3f} deg; rp1 {s[IX["rp1"]] * 1000:.4f} mm; z {s[1]:.4f} '
+          f'against {z_s:.4f} m')
+    assert np.abs(pitch[:40]).max() > math.radians(20.0)           # the kick tumbled it
+    assert np.abs(pitch[-200:] - th_s).max() < math.radians(0.05)
+    assert s[IX['rp1']] == pytest.approx(rp1, abs=1e-5)
+    assert s[IX['z']] == pytest.approx(z_s, abs=2e-3)
+    assert abs(s[IX['omega2']]) < 1e-4 and np.abs(s[IX['v1']:IX['v3'] + 1]).max() < 1e-3
+
+
+def test_the_held_float_is_stable_where_the_sampled_servo_is_not():
+    """The linearization of the floating Slocum with its mass held by its own servo (the
+    planar surface model, :meth:`MassHold.jacobian`) has every mode decaying (but x and mb,
+    which nothing feeds back): the loop is the plant's, continuous, so the 0.5 s control
+    period does not enter (the sampled servo's is unstable: the test above)."""
+    for waterplane in (False, True):
+        surface = HullSurface(0.107, waterplane=waterplane)
+        s0 = floating_state(SLOCUM, surface)
+        model = SurfaceGliderModel(SLOCUM, surface)
+        A, _ = MassHold.of(SLOCUM, 0.0, s0[IX['rp3']]).jacobian(model, s0, np.zeros(3))
+        eig = np.linalg.eigvals(A)
+        moving = eig[np.abs(eig) > 1e-7]
+        print(f'waterplane {waterplane}: slowest held mode {moving.real.max():.4f} /s')
+        assert len(moving) == 9 and moving.real.max() < -0.01
+
+
+def test_the_observer_models_the_hold():
+    """The extended observer (the box's) takes the command's hold as its process input: its
+    prediction alone, from a tumbling estimate, settles at the static float."""
+    obs = fast_time.load_flight('waypoints').observer.build()
+    x = obs.x
+    x[IX['theta']], x[IX['omega2']], x[IX['rp1']] = 0.8, 0.2, -0.03
+    obs.restore(0, x, obs.P)
+    obs.set_input(0, np.zeros(3), (0.01, x[IX['rp3']]))
+    for k in range(1, 601):                         # 300 s, predicted only
+        obs.predict_to(k * 500_000_000)
+    _, th_s = _static_float(False, 0.01, x[IX['rp3']])
+    assert obs.x[IX['theta']] == pytest.approx(th_s, abs=1e-3)
+    assert obs.x[IX['rp1']] == pytest.approx(0.01, abs=1e-5)
+
+
+def test_the_command_carries_the_mass_hold():
+    msg = command_to_msg([0.0, 0.0, -0.002], 5, 'base_link_frd', hold=(0.01, 0.05))
+    assert msg.mass_mode == ActuatorCommand.HOLD and msg_to_hold(msg) == (0.01, 0.05)
+    assert msg_to_hold(command_to_msg([0.1, 0.0, 0.0], 5, 'base_link_frd')) is None
+    bad = command_to_msg([0.0, 0.0, 0.0], 5, 'base_link_frd', hold=(math.nan, 0.05))
+    with pytest.raises(BadMessageError, match='not finite'):
+        msg_to_hold(bad)
+    bad.mass_mode = 7
+    with pytest.raises(BadMessageError, match='unknown mass_mode'):
+        msg_to_hold(bad)
+
+
+def test_the_controller_floats_with_the_mass_held():
+    """Floating, the controller's command is the pump's alone and carries the hold at
+    (float.rp1, the glide path's rp3); a glide path ends it; ``float.hold:=false`` keeps the
+    sampled servo (u1 from the controller, no hold)."""
+    flight = fast_time.load_flight('waypoints', overrides=['controller:float.rp1:=0.01'])
+    ctl = flight.controller.build()
+    s = floating_state(SLOCUM, HullSurface(0.107))
+    ctl.set_float()
+    s[IX['mb']] += 0.05
+    ctl.command(0, s)
+    u, mode = ctl.command(5 * 10 ** 9, s)            # the pump on its profile to mb_min
+    assert mode == 'float' and u[0] == 0.0 and u[1] == 0.0 and u[2] < 0.0
+    assert ctl.hold == (0.01, ctl.eq.rp3)
+    ctl.set_glide_path(-0.45, 0.35, ctl.eq.rp3)
+    ctl.command(10 ** 9, s)
+    assert ctl.hold is None
+    sampled = fast_time.load_flight('waypoints', overrides=[
+        'controller:float.hold:=false', 'controller:float.rp1:=0.01']).controller.build()
+    sampled.set_float()
+    sampled.command(0, s)
+    u, _ = sampled.command(5 * 10 ** 9, s)
+    assert sampled.hold is None and u[0] != 0.0 and u[2] < 0.0
+
+
+@pytest.mark.parametrize('waterplane', [True, False])
+def test_surface_model_jacobian_matches_central_differences(waterplane):
+    surface = HullSurface(0.107, waterplane=waterplane)
     model = SurfaceGliderModel(SLOCUM, surface)
     u = np.array([0.3, -0.2, 0.001])
     for s in (floating_state(SLOCUM, surface) + np.array([0, 0.05, 0.1, 0.01, 0.02, 0.01, 0.01,
@@ -277,6 +565,36 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
 def test_bad_waypoint_plans_are_rejected_at_load(change, match):
     with pytest.raises(WaypointPlanError, match=match):
         WaypointPlan.from_mapping(dict(BOX, **change), SLOCUM)
+
+
+def test_the_course_follows_the_track_line_and_homing_does_not(tmp_path):
+    """Line following steers back to the line (leg A: north, 0 -> 1000 m) by the bounded
+    intercept ``-atan(e / L)``; homing points at the waypoint; past it, both home."""
+    plan = tmp_path / 'a.yaml'
+    plan.write_text('waypoints:\n  - {name: A, x: 1000.0, y: 0.0}\n')
+
+    def mission(**track):
+        params = {'plan_file': str(plan), **{f'track.{k}': v for k, v in track.items()}}
+        m = MissionConfig.from_parameters(params, strict=True, vehicle=SLOCUM).build()
+        m.start()
+        m.phase = 'dive'
+        return m
+    follow = mission(follow=True, look_ahead=150.0, max_intercept=30.0)
+    home = mission(follow=False)
+    for (x, y), expected in (((500.0, 20.0), -math.atan(20.0 / 150.0)),    # starboard
+                             ((500.0, -20.0), math.atan(20.0 / 150.0)),    # port
+                             ((500.0, 400.0), -math.radians(30.0)),        # the bound
+                             ((300.0, 0.0), 0.0)):
+        follow.navigate(0, x, y)
+        home.navigate(0, x, y)
+        assert follow.progress.cross_track == pytest.approx(y)
+        assert follow.course == pytest.approx(expected, abs=1e-12)
+        assert home.course == pytest.approx(math.atan2(-y, 1000.0 - x), abs=1e-12)
+    follow.navigate(0, 1060.0, 60.0)                         # past A, outside its radius
+    assert follow.course == pytest.approx(math.atan2(-60.0, -60.0))
+    with pytest.raises(ConfigError, match='track.look_ahead'):
+        MissionConfig.from_parameters({'plan_file': str(plan), 'track.look_ahead': 0.0},
+                                      strict=True, vehicle=SLOCUM)
 
 
 def test_flat_earth_projection_round_trips():

@@ -4,8 +4,9 @@
 flies the box through the real process graph into a temporary folder; ``GLIDER_NAV_GRAPH=
 DIR``: the figures of a run the demo already wrote into DIR (``./scripts/demo.sh --mission
 waypoints --out DIR``). The graph run is the corrected one (crab angle from the DAC
-estimate); the uncorrected box (``controller:heading.crab:=false``) and a corrected one
-fly in fast time. Checked, each as the issue states it:
+estimate and line following); the uncorrected box (``controller:heading.crab:=false``,
+``mission:track.follow:=false``: homing without crab) and a corrected one fly in fast
+time. Checked, each as the issue states it:
 
 - every waypoint reached within its 50 m capture radius (the true position when the
   mission declares it reached);
@@ -41,6 +42,11 @@ FREEBOARD = 0.107
 U = 0.35 * math.cos(math.radians(26.0))
 
 
+#: Without current correction: no crab angle and no line following (homing on the bearing
+#: to the waypoint), the whole correction off (docs/navigation.md).
+UNCORRECTED = ['controller:heading.crab:=false', 'mission:track.follow:=false']
+
+
 def graph_run(tmp_path_factory):
     if SETTING != '1':
         return Path(SETTING)
@@ -69,7 +75,7 @@ def graph_figures(out):
 def runs(tmp_path_factory):
     graph = graph_figures(graph_run(tmp_path_factory))
     flights = {}
-    for name, over in (('corrected', []), ('uncorrected', ['controller:heading.crab:=false'])):
+    for name, over in (('corrected', []), ('uncorrected', UNCORRECTED)):
         flights[name] = fast_time.fly(fast_time.load_flight('waypoints', overrides=over),
                                       duration=30000.0, after=300.0)
     return graph, flights
@@ -78,6 +84,13 @@ def runs(tmp_path_factory):
 def fast_cross_track(run):
     nav = run.nav
     return figures.cross_track(nav['t'], nav['pose'], [r[0] for r in nav['reached']])
+
+
+def print_ends(label, t, pose, reached):
+    """The cross-track at each leg's start and at its waypoint (printed, not asserted)."""
+    ends = figures.cross_track_ends(t, pose, reached)
+    print(f'cross-track at the start of each leg and at its waypoint [m], {label}:',
+          [(round(a, 1), round(b, 1)) for a, b in ends])
 
 
 @pytest.mark.timeout(7200)
@@ -119,6 +132,10 @@ def test_the_box_through_the_graph(runs):
     fast_ratio = [b / a for a, b in zip(fast_xt['corrected'], fast_xt['uncorrected'])]
     print('ratio uncorrected / corrected: graph', [round(r, 2) for r in ratio],
           'fast time', [round(r, 2) for r in fast_ratio])
+    print_ends('graph', t, pose, [tr for _, tr in g['reached']])
+    for name, run in flights.items():
+        print_ends(f'fast time, {name}', run.nav['t'], run.nav['pose'],
+                   [r[0] for r in run.nav['reached']])
     # the heading
     hold = figures.heading_hold(t, g['psi'], g['psi_cmd'],
                                 figures.glides_of(g['legs'], t[-1]))
@@ -158,9 +175,10 @@ def test_the_box_in_fast_time(runs):
             assert max(h[0] for h in steady) < math.radians(2.0)
 
 
-@pytest.mark.xfail(reason='leg B: 2.0x in fast time (seed 1; 3.7x through the graph): the '
-                   'surface drift of the surfacings adds cross-track the homing course does '
-                   'not remove (docs/navigation.md)', strict=False)
+@pytest.mark.xfail(reason='seed 1, float hold and line following (2026-12-17): 4.52, 3.47, '
+                   '8.56, 2.96x; leg D starts 43 m across its line (C captured 43 m short '
+                   'along leg C) and the float there drifts it 19 m further (docs/navigation.md)',
+                   strict=False)
 def test_the_cross_track_ratio_in_fast_time(runs):
     """The acceptance's 3x on each leg with both flights in fast time."""
     _, flights = runs

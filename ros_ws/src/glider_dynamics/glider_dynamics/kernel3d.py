@@ -233,14 +233,20 @@ class _Spec:
         #: the entries of K^-1's top-left block that the servo's A_c takes (upper triangle)
         self.ka = tuple((i, j) for i, j in self.kinv if i <= j < 3)
         self.inv_mbar = 1.0 / self.m_bar
-        self.key = (self.exact, self.hydro, self.law is None, self.cur_fn is None, self.cur,
+        #: hydrostatics h(z, zeta) -> (displaced mass, its first moment): the hull at the
+        #: surface (it replaces the displaced-mass law in the equations of motion)
+        self.hull = getattr(model, 'hydrostatics', None)
+        #: the net weight is constant for a ballast value (a ballast term)
+        self.const_weight = self.law is None and self.hull is None
+        self.key = (self.exact, self.hydro, self.law is None, self.hull is None,
+                    self.cur_fn is None, self.cur,
                     self.m_h, self.m_bar, self.g, self.m, self.mf, self.J,
                     tuple(sorted(self.coef.items())), self.K_SFd, self.K_MYd, self.hull_cg,
                     tuple(map(tuple, self.C)))
 
     def ballast_names(self):
         names = ['m1', 'm2', 'm3']
-        if self.law is None:
+        if self.const_weight:
             names.append('w0')
         names += [f'k{i}{j}' for i, j in self.kinv]
         names += [f'ka{i}{j}' for i, j in self.ka]
@@ -255,7 +261,7 @@ def _ballast_code(w, sp, mb):
     for i in range(3):
         w.line(f'm{i + 1} = ms + {_lit(sp.mf[i])}')
         w.bind(f'm{i + 1}', f'm{i + 1}')
-    if sp.law is None:
+    if sp.const_weight:
         w.line(f'w0 = (ms + {_lit(sp.m_bar)} - {_lit(sp.m)}) * {_lit(sp.g)}')
         w.bind('w0', 'w0')
 
@@ -465,7 +471,15 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
             w.zero(n)
     # -- momenta, F_bar, T_bar
     w.line('# -- momenta, F_bar and T_bar')
-    if law_z:
+    if sp.hull is not None:
+        # the buoyancy of a hull breaking the surface, at its submerged part's centre
+        w.line(f'm_disp, b1, b2, b3 = hull({inp["z"]}, {w.value("z1")}, {w.value("z2")}, '
+               f'{w.value("z3")})')
+        w.line(f'w0 = ({_lit(sp.m_h)} + {inp["mb"]} + {_lit(sp.m_bar)} - m_disp)'
+               f' * {_lit(sp.g)}')
+        for name in ('w0', 'b1', 'b2', 'b3'):
+            w.bind(name, name)
+    elif law_z:
         w.line(f'w0 = ({_lit(sp.m_h)} + {inp["mb"]} + {_lit(sp.m_bar)} - law({inp["z"]}))'
                f' * {_lit(sp.g)}')
         w.bind('w0', 'w0')
@@ -516,6 +530,8 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
         else:
             terms.append((gm, grp([(1, 'r' + B, 'z' + Cc), (-1, 'r' + Cc, 'z' + B)])))
         terms += [(1, f'Th{i + 1}'), (-1, 'r' + B, 'u' + Cc), (1, 'r' + Cc, 'u' + B)]
+        if sp.hull is not None:                  # the buoyancy's moment, -g h x zeta
+            terms += [(-sp.g, 'b' + B, 'z' + Cc), (sp.g, 'b' + Cc, 'z' + B)]
         L(f'T{i + 1}', terms)
     # -- (v', Omega') = K^-1 (F_bar, T_bar)
     w.line("# -- (v', Omega') = K^-1 (F_bar, T_bar)")
@@ -713,7 +729,7 @@ class Kernel:
         env = {'sqrt': math.sqrt, 'atan2': math.atan2, 'hypot': math.hypot,
                'ballast': self._ballast,
                'inverse': _inverse,
-               'law': sp.law, 'cur': sp.cur_fn}
+               'law': sp.law, 'cur': sp.cur_fn, 'hull': sp.hull}
         exec(code, env)
         fn = env['kernel']
         self._variants[key] = fn
@@ -805,7 +821,7 @@ def _source(sp, key):
     servo = any(axes)
     law_z = sp.law is not None
     cur_z = sp.cur_fn is not None
-    needs_z = law_z or cur_z
+    needs_z = law_z or cur_z or sp.hull is not None
     w = _Writer()
     bal = sp.ballast_names()
     args = 's, u1, u2, u3, u4, dl, servo' if kind == 'rhs' else \

@@ -320,6 +320,14 @@ class GliderModel3D:
         constant ``vehicle.m``.
     form : str
         ``'exact'`` or ``'paper'`` (module docstring).
+    hydrostatics : callable, optional
+        ``h(z, zeta1, zeta2, zeta3)`` -> (displaced mass [kg], its first moment about the CB
+        in body coordinates [kg m], 3 floats), e.g.
+        :meth:`~glider_dynamics.surface.HullSurface.hydrostatics`: a hull breaking the
+        surface, whose buoyancy acts at the centre of its submerged part (the moment ``-g h x
+        zeta``). It replaces ``displaced_mass`` in the equations of motion (the right-hand
+        side and RK4); :meth:`jacobian`-type linearisations and :meth:`energy` keep
+        ``displaced_mass``.
     hydrodynamics : bool
         False switches the water's viscous forces and moments off (drag, lift, side force,
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
@@ -328,7 +336,7 @@ class GliderModel3D:
 
     def __init__(self, vehicle, current: Current = None,
                  displaced_mass: Optional[buoyancy.DisplacedMass] = None, form: str = 'exact',
-                 hydrodynamics: bool = True):
+                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None):
         self.three_d = vehicle.require_3d()
         if form not in FORMS:
             raise ValueError(f'form must be one of {FORMS} (got {form!r})')
@@ -336,6 +344,7 @@ class GliderModel3D:
         self.form = form
         self.hydrodynamics = bool(hydrodynamics)
         self.displaced_mass = displaced_mass
+        self.hydrostatics = hydrostatics
         if current is None:
             current = (0.0, 0.0, 0.0)
         if callable(current):
