@@ -309,11 +309,14 @@ class SimulatorCore3D:
         hold = self.hold
         try:
             for _ in range(self.n_sub):
+                # (Python floats: a numpy scalar in the kernel's inputs makes all its
+                # arithmetic numpy's, several times slower)
                 if td.roll_mass is not None:
-                    self.roll_setting = rate_limit(self.roll_setting, roll_cmd,
-                                                   td.roll_mass.rate_max, h)
+                    self.roll_setting = float(rate_limit(self.roll_setting, roll_cmd,
+                                                         td.roll_mass.rate_max, h))
                 if td.rudder is not None:
-                    self.rudder = rate_limit(self.rudder, rudder_cmd, td.rudder.rate_max, h)
+                    self.rudder = float(rate_limit(self.rudder, rudder_cmd,
+                                                   td.rudder.rate_max, h))
                 g = self.roll_setting
                 if g != self._pack[0] or hold != self._pack[1]:
                     e1 = hold if hold is not None else 0.0
