@@ -653,6 +653,15 @@ def _core(w, sp, inp, out, axes, forced, law_z, cur_z):
         L(nu_name[i], terms, var=out(_NU[i]))
 
 
+def _servo_inputs(servo, u1, u2, u3):
+    """The servo's axes and the ``u_bar`` inputs with the servoed axes' set to 0."""
+    if servo is None:
+        return (False, False, False), u1, u2, u3
+    axes = servo[3]
+    return (axes, 0.0 if axes[0] else u1, 0.0 if axes[1] else u2,
+            0.0 if axes[2] else u3)
+
+
 class Kernel:
     """The generated right-hand side and RK4 of one model.
 
@@ -672,16 +681,7 @@ class Kernel:
         build = self._build
 
         def rhs(s, u1, u2, u3, u4, dl, servo=None):
-            if servo is None:
-                axes = (False, False, False)
-            else:
-                axes = servo[3]
-                if axes[0]:
-                    u1 = 0.0
-                if axes[1]:
-                    u2 = 0.0
-                if axes[2]:
-                    u3 = 0.0
+            axes, u1, u2, u3 = _servo_inputs(servo, u1, u2, u3)
             key = ('rhs', axes, u1 != 0.0 or u2 != 0.0 or u3 != 0.0, False)
             fn = variants.get(key)
             if fn is None:
@@ -689,16 +689,7 @@ class Kernel:
             return fn(s, u1, u2, u3, u4, dl, servo)
 
         def rk4(s, u1, u2, u3, u4, dl, h, n, servo=None):
-            if servo is None:
-                axes = (False, False, False)
-            else:
-                axes = servo[3]
-                if axes[0]:
-                    u1 = 0.0
-                if axes[1]:
-                    u2 = 0.0
-                if axes[2]:
-                    u3 = 0.0
+            axes, u1, u2, u3 = _servo_inputs(servo, u1, u2, u3)
             key = ('rk4', axes, u1 != 0.0 or u2 != 0.0 or u3 != 0.0, u4 != 0.0)
             fn = variants.get(key)
             if fn is None:
