@@ -43,6 +43,16 @@ def demo_run(tmp_path_factory, request):
     return dict(out=out, stdout=result.stdout, bags=bags, bag=bags[0] if bags else None)
 
 
+def clock_resent(out):
+    """How many times the simulator of the run in ``out`` sent a waiting step's /clock
+    again (``finished`` line, docs/lockstep.md): the bag holds those ticks too."""
+    for path in sorted((out / 'logs').glob('*.log')):
+        for line in path.read_text(errors='replace').splitlines():
+            if line.startswith('finished: {'):
+                return json.loads(line[len('finished: '):])['clock_resent']
+    raise AssertionError(f'no finished line in {out / "logs"}')
+
+
 def stamp(msg):
     from glider_ros.conversions import time_to_ns
     return time_to_ns(msg.header.stamp)
@@ -123,7 +133,8 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     assert info.finished and not info.problems
     counts = {name: t.count for name, t in info.topics.items()}
     expected = {f'/glider/sensors/{s}': STEPS for s in SENSORS}
-    expected.update({'/glider/truth/state': STEPS, '/clock': STEPS,
+    expected.update({'/glider/truth/state': STEPS,
+                     '/clock': STEPS + clock_resent(demo_run['out']),
                      '/glider/lockstep/step': STEPS,
                      '/glider/estimate/state': STEPS, '/glider/estimate/velocity': STEPS,
                      '/glider/estimate/odometry': STEPS,
@@ -263,6 +274,9 @@ def test_composed_demo_gives_the_same_outputs(demo_run, compose, tmp_path_factor
     assert f'bag: {bag}' in result.stdout.splitlines()
     counts = [{name: t.count for name, t in BagReader(b).scan().topics.items()
                if not name.endswith('/diagnostics')} for b in (bag, demo_run['bag'])]
+    # Less the ticks a waiting step sent again (on a loaded machine; their number varies).
+    for count, run in zip(counts, (out, demo_run['out'])):
+        count['/clock'] -= clock_resent(run)
     assert counts[0] == counts[1]
     logs = sorted(p.name for p in (out / 'logs').iterdir())
     assert logs == (['all.log'] if compose == 'all' else

@@ -38,5 +38,5 @@
       feedback: estimate          # estimate | truth: what the controller answers
       ready_topics: [estimate/state]
       stall_timeout: 5.0          # [s wall] without an answer before a stall is reported
-      clock_again: 0.2            # [s wall] a step waits before its /clock is sent again
+      clock_again: 0.5            # [s wall] a step waits before its /clock is sent again
       stall_action: wait          # wait | hold | shutdown

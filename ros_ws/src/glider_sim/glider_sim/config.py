@@ -72,7 +72,7 @@ SCHEMA = (
     Param('lockstep.stall_timeout', 5.0,
           'wall time without an answer before a stall is reported [s]; in realtime pacing '
           'the longest the end of a run waits for the answers to its last steps', positive),
-    Param('lockstep.clock_again', 0.2,
+    Param('lockstep.clock_again', 0.5,
           'wall time a step waits before its /clock is sent again, for a node whose /clock '
           'subscription matched after the tick [s]; 0: never', non_negative),
     Param('lockstep.stall_action', 'wait',
@@ -230,7 +230,7 @@ class SimulatorConfig:
     ready_topics: Tuple[str, ...] = ('estimate/state',)
     mission_answers: str = 'none'
     stall_timeout: float = 5.0
-    clock_again: float = 0.2
+    clock_again: float = 0.5
     stall_action: str = 'wait'
     command_reject_factor: float = 100.0
     body_frame: str = 'base_link_frd'

@@ -82,7 +82,7 @@ class StepBarrier:
         Wall time without the answers before a stall is reported [ns].
     """
 
-    def __init__(self, stall_timeout_ns: int = 5 * NS, clock_again_ns: int = NS // 5):
+    def __init__(self, stall_timeout_ns: int = 5 * NS, clock_again_ns: int = NS // 2):
         self.stall_timeout_ns = int(stall_timeout_ns)
         self.clock_again_ns = int(clock_again_ns)
         self.t_ns: Optional[int] = None         # the step waiting for its answers

@@ -76,6 +76,7 @@ class SimulatorNode(GliderNode):
         self._asked = []                # the messages of the step waiting for its answer
         self._clock_msg = None          # the /clock of the current step
         self.reasks = 0
+        self.clock_resent = 0           # a waiting step's /clock sent again (bags hold them)
 
         self.three_d = cfg.model == '3d'
         self.sensor_pubs = {name: self.create_publisher(cls, f'sensors/{name}', DATA_QOS)
@@ -159,6 +160,7 @@ class SimulatorNode(GliderNode):
             return
         now = time.monotonic_ns()
         if self.barrier.clock_again(now):
+            self.clock_resent += 1
             self.clock_pub.publish(self._clock_msg)
         stall = self.barrier.poll(now)
         if stall is None:
@@ -304,6 +306,7 @@ class SimulatorNode(GliderNode):
             't_end': self.core.t, 'steps': self.core.k, 'wall_s': wall, 'real_time_factor': rtf,
             'pacing': self.pacing, 'realtime_factor': self.config.realtime_factor,
             'feedback': self.feedback, 'latency_ms': lat, 'stalls': self.stalls,
+            'clock_resent': self.clock_resent,
             'saturation_steps': dict(self.core.saturation_counts),
             'rejected': dict(self.rejections.counts)}), flush=True)
         self.end_run(0)
