@@ -15,9 +15,10 @@ Fixtures
     ros_node         factory: ros_node(name=None, domain_id=None) -> rclpy Node in its own
                      context, destroyed at teardown.
     wait_until       ros_testing.wait_until(predicate, timeout, interval, message).
-    sawtooth_flight  the demo's 3-yo sawtooth flown once by the real graph (no bag):
-                     SawtoothFlight(code, logs, out). Shared by test_mission.py (limits,
-                     GPS fix) and test_fast_time.py (fast time equals it bit for bit).
+    sawtooth_flight  the demo's sawtooth with SAWTOOTH_PLAN (2 yos to 20 m) flown once by
+                     the real graph (no bag): SawtoothFlight(code, logs, out, plan). Shared
+                     by test_mission.py (limits, GPS fix) and test_fast_time.py (fast time
+                     equals it bit for bit).
 
 The session domain is exported to os.environ at configure time, so everything the tests
 start (and rclpy in this process) uses it. Set GLIDER_TEST_DOMAIN_ID to force a domain.
@@ -150,16 +151,20 @@ def ros_node(rclpy_context):
         node.destroy_node()
 
 
-SawtoothFlight = collections.namedtuple('SawtoothFlight', 'code logs out')
+SawtoothFlight = collections.namedtuple('SawtoothFlight', 'code logs out plan')
 
 
 @pytest.fixture(scope='session')
 def sawtooth_flight(tmp_path_factory, ros_workspace, ros_domain_id):
-    """The demo's 3-yo sawtooth through the real graph, once per session (about 1300 s of
-    simulated time: the suite's longest graph run, read by more than one test)."""
+    """The demo's sawtooth with :data:`ros_testing.SAWTOOTH_PLAN` through the real graph, once per
+    session (the suite's longest graph run, read by more than one test)."""
     from glider_bringup import demo, launcher
     out = tmp_path_factory.mktemp('sawtooth')
+    plan = out / 'plan.yaml'
+    plan.write_text(''.join(f'{k}: {v}\n' for k, v in ros_testing.SAWTOOTH_PLAN.items()))
     specs = demo.specs(out, 3000.0, 'estimate', mission='sawtooth', bag=False)
+    next(s for s in specs if s.executable == 'mission').args.extend(
+        ['-p', f'plan_file:={plan}'])
     group = launcher.LaunchGroup(specs, env=ros_testing.isolated_ros_env(ros_domain_id),
                                  stop_timeout=10.0, log_dir=out / 'logs', ns='/glider',
                                  sim_time=True).start()
@@ -167,4 +172,4 @@ def sawtooth_flight(tmp_path_factory, ros_workspace, ros_domain_id):
         code = group.wait_for_exit('mission', timeout=900)
     finally:
         group.stop()                      # the monitor writes the rest on SIGINT
-    return SawtoothFlight(code, {n: group.output(n) for n in group.processes}, out)
+    return SawtoothFlight(code, {n: group.output(n) for n in group.processes}, out, plan)

@@ -104,3 +104,8 @@ def get_parameter(probe, fqn, name, timeout=10.0):
         executor.remove_node(probe)
         executor.shutdown()
         probe.destroy_client(client)
+
+
+#: The session's graph sawtooth: the shipped plan with fewer, shallower yos (about 600 s
+#: simulated instead of 1300 s; every leg still has over 60 s of steady glide).
+SAWTOOTH_PLAN = {'yos': 2, 'bottom_depth': 20.0}

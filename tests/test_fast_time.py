@@ -1,7 +1,7 @@
 """Fast time (glider_sim.fast_time, ``python -m glider_sim fly``): the demo's flights in one
 process without DDS, from the demo's parameter files; deterministic per seed; the same
-trajectory as the lockstep graph bit for bit (the section IV demo in test_graph.py, the
-3-yo sawtooth here); the outputs and the bag of the CLI."""
+trajectory as the lockstep graph bit for bit (the section IV demo in test_graph.py, a
+2-yo sawtooth here); the outputs and the bag of the CLI."""
 
 import json
 import subprocess
@@ -137,18 +137,17 @@ def assert_same_trajectory(graph_csv, fast_csv, what):
 
 
 def test_the_sawtooth_mission_equals_the_graph_bit_for_bit(sawtooth_flight, tmp_path):
-    """The demo's 3-yo sawtooth through real processes with the launcher (the session's
-    flight, also read by test_mission.py), and in fast time with the same seed and files:
-    the same trajectory (transitions, the mission's glide paths, the GPS fixes at the
-    surfaces, and the float after "mission complete" until the launch stopped it)."""
-    code, logs, graph = sawtooth_flight
-    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
+    """The demo's sawtooth (2 yos to 20 m) through real processes with the launcher (the
+    session's flight, also read by test_mission.py), and in fast time with the same seed
+    and files: the same trajectory (transitions, the mission's glide paths, the GPS fixes at
+    the surfaces, and the float after "mission complete" until the launch stopped it)."""
+    code, logs, graph, plan = sawtooth_flight
+    assert code == 0 and 'mission complete: 2 yos' in logs['mission']
     t_end = float(read_csv_rows(graph / 'trajectory.csv')[-1][0])
-    flight = fast_time.load_flight('sawtooth')
+    flight = fast_time.load_flight('sawtooth', overrides=[f'mission:plan_file:={plan}'])
     run = fast_time.fly(flight, duration=t_end, after=t_end, out_dir=tmp_path / 'fast')
     assert [(n, y) for _, n, y in run.legs] == [
-        ('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('dive', 3), ('climb', 3),
-        ('surface', 3), ('done', 3)]
+        ('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('surface', 2), ('done', 2)]
     n = assert_same_trajectory(graph / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
                                'sawtooth')
     print(f'{n} rows equal, {run.legs}')

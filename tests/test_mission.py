@@ -9,6 +9,7 @@ from glider_bringup import demo
 from glider_control.mission import MissionCore, MissionPlanError, YoPlan
 from glider_dynamics import IX, Vehicle, rogue
 from test_dynamics_vehicle import TEST_VEHICLE
+from ros_testing import SAWTOOTH_PLAN
 from test_graph import glide_deg, read_trajectory, speed
 
 
@@ -107,18 +108,20 @@ def check_legs(t, truth, legs, feedback):
 
 @pytest.fixture(scope='module')
 def sawtooth(sawtooth_flight):
-    """(exit code, logs, trajectory arrays) of the session's sawtooth through the graph."""
-    code, logs, out = sawtooth_flight
+    """(exit code, logs, trajectory arrays) of the session's sawtooth through the graph
+    (conftest.SAWTOOTH_PLAN: 2 yos to 20 m)."""
+    code, logs, out, _ = sawtooth_flight
     return code, logs, read_trajectory(out / 'trajectory.csv')
 
 
 @LONG
 def test_sawtooth_completes_within_limits(sawtooth):
     code, logs, (t, truth, est, cov, cmd) = sawtooth
-    assert code == 0 and 'mission complete: 3 yos' in logs['mission']
+    yos, bottom = SAWTOOTH_PLAN['yos'], SAWTOOTH_PLAN['bottom_depth']
+    assert code == 0 and f'mission complete: {yos} yos' in logs['mission']
     legs = legs_from(logs['mission'])
-    expected = [('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('dive', 3),
-                ('climb', 3), ('surface', 3)]
+    expected = [(name, k) for k in range(1, yos + 1) for name in ('dive', 'climb')] + [
+        ('surface', yos)]
     assert [(n, y) for _, n, y in legs] == expected
     report = check_legs(t, truth, legs, feedback_starts(logs['controller']))
     for name, yo, dxi, dv, raw in report:
@@ -127,7 +130,7 @@ def test_sawtooth_completes_within_limits(sawtooth):
         assert dxi < 1.0 and dv < 0.01
     z = truth[:, IX['z']]
     print(f'depth {z.min():.2f} .. {z.max():.2f} m')
-    assert z.max() < PLAN['bottom'] + OVERSHOOT
+    assert z.max() < bottom + OVERSHOOT
     on_yos = t < legs[-1][0]                   # before the last climb to the surface
     assert z[on_yos][t[on_yos] > legs[1][0]].min() > PLAN['top'] - OVERSHOOT
     lim = rogue().actuators
@@ -139,14 +142,15 @@ def test_sawtooth_completes_within_limits(sawtooth):
     # No travel stop hit while the mission flies. After "mission complete" the glider floats
     # at the surface, most buoyant: the pump runs to the tank's end by design (and the graph
     # flies on until the launch has stopped it, a wall-clock dependent time).
-    done = re.search(r'mission complete: 3 yos at [\d.]+ m, t = ([\d.]+) s', logs['mission'])
+    done = re.search(rf'mission complete: {yos} yos at [\d.]+ m, t = ([\d.]+) s',
+                     logs['mission'])
     assert done, logs['mission'][-2000:]
     flying = t <= float(done.group(1))
     for name, lo, hi in (('rp1', lim.rp1_min, lim.rp1_max), ('rp3', lim.rp3_min, lim.rp3_max),
                          ('mb', lim.mb_min, lim.mb_max)):
         values = truth[flying, IX[name]]
         assert lo < values.min() and values.max() < hi                  # no stop hit
-    assert logs['controller'].count('transition to the') == 5
+    assert logs['controller'].count('transition to the') == 2 * yos - 1
 
 
 @LONG
