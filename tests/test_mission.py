@@ -1,4 +1,5 @@
-"""Sawtooth missions: plans, and the 3-yo mission flown by the real graph."""
+"""Sawtooth missions: plans, and the shipped plan flown by the real graph (with
+ros_testing.SAWTOOTH_PLAN: 2 yos to 20 m)."""
 
 import re
 
@@ -64,8 +65,8 @@ def test_plan_checker_cli(tmp_path):
 
 
 # -- the graph --------------------------------------------------------------------------------
-#: A 3-yo sawtooth is ~1300 s of simulated time: 2 minutes of wall time on an idle 2-core
-#: machine, more when it is shared.
+#: The session's sawtooth is ~580 s of simulated time: under a minute of wall time on an idle
+#: 2-core machine, more when it is shared.
 LONG = pytest.mark.timeout(1200)
 PLAN = dict(top=2.0, bottom=30.0, angle=30.0, speed=0.30)
 #: Stated depth overshoot: the turn takes ~28 s at up to 80 % of the pump limit.
