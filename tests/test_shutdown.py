@@ -4,9 +4,9 @@ finish their outputs, destroys them and shuts the context down.
 
 The acceptance test sends SIGINT (then, in its own test, SIGTERM) to the running graph
 (simulator, observer, controller, monitor, recorder as processes) at seeded random points
-(20 with GLIDER_STOP_POINTS=20, the acceptance run; the suite runs the first 3 of the same
-series): each point is the k-th estimate seen by an outside subscriber, or the k-th
-message of a flood of 1 kB messages that the recorder records. Every node must exit 0,
+(20 with GLIDER_STOP_POINTS=20, the acceptance run; the suite runs the first 2 of the same
+series, one of each kind): each point is the k-th estimate seen by an outside subscriber,
+or the k-th message of a flood of 1 kB messages that the recorder records. Every node must exit 0,
 with no traceback in any log, and the monitor and the recorder must have written their
 outputs.
 """
@@ -33,7 +33,7 @@ CRASH_MARKERS = ('Traceback', 'Fatal Python error', 'Segmentation fault', 'Error
 SEED = 11
 #: Stop points per signal: 20 for the acceptance run (GLIDER_STOP_POINTS=20, about 3.5 min
 #: per signal on 2 shared cores); the suite runs the first few of the same seeded series.
-POINTS = int(os.environ.get('GLIDER_STOP_POINTS', '3'))
+POINTS = int(os.environ.get('GLIDER_STOP_POINTS', '2'))
 #: Rate [msg/s] and length [s] of the flood of the flood points.
 FLOOD_RATE, FLOOD_SECONDS = 2000.0, 4.0
 
