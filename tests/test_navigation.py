@@ -287,6 +287,21 @@ def test_the_observer_models_the_hold():
     assert obs.x[IX['rp1']] == pytest.approx(0.01, abs=1e-5)
 
 
+def test_the_observers_prediction_takes_the_plants_min_step():
+    """The box's extended observer predicts as its plant integrates: with the step raised to
+    the plant's ``min_step`` (min(0.1 s, noise_period); SurfaceGliderModel.integrate), not at
+    the simulator's 0.02 s. The same prediction at 0.02 s differs, by the RK4 error only."""
+    obs = fast_time.load_flight('waypoints').observer.build()
+    plant = obs._plant
+    assert plant.min_step == pytest.approx(0.1)
+    x, u = obs.x, np.array([0.0, 0.0, 1e-4])
+    obs.set_input(0, u)
+    obs.predict_to(500_000_000)                     # 0.5 s: 5 steps of 0.1 s
+    assert np.array_equal(obs.x, plant.integrate(x, u, 0.5, 0.02))
+    fine = np.array(plant._rk4_stepwise(x.tolist(), *u.tolist(), 0.02, 25))
+    assert not np.array_equal(obs.x, fine) and np.allclose(obs.x, fine, rtol=0, atol=1e-8)
+
+
 def test_the_command_carries_the_mass_hold():
     msg = command_to_msg([0.0, 0.0, -0.002], 5, 'base_link_frd', hold=(0.01, 0.05))
     assert msg.mass_mode == ActuatorCommand.HOLD and msg_to_hold(msg) == (0.01, 0.05)

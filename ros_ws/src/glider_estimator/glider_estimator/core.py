@@ -140,6 +140,7 @@ class GlideObserver:
         self.model = model
         # The extended model's plant (e.g. a SurfaceGliderModel: the sea surface).
         self._plant = GliderModel(vehicle) if plant is None else plant
+        self._min_step = float(getattr(self._plant, 'min_step', 0.0))
         self.vehicle = vehicle
         self.input_noise = np.asarray(input_noise, dtype=float)
         self.noise_period = float(noise_period)
@@ -259,8 +260,10 @@ class GlideObserver:
             F, G, Qd = van_loan(A, B, self._Qs, dt)
             scale = dt / self.noise_period
             Qd = Qd + dot(G * (self.input_noise ** 2 / scale), G.T)
-            # GliderModel.integrate(x, u, dt, 0.02) without its argument conversions.
-            steps = max(1, math.ceil(dt / 0.02 - 1e-9))
+            # self._plant.integrate(x, u, dt, 0.02) without its argument conversions: the
+            # step is 0.02 s, raised to the plant's min_step where it has one
+            # (SurfaceGliderModel: the observer's predictions of a slow vehicle).
+            steps = max(1, math.ceil(dt / max(0.02, self._min_step) - 1e-9))
             u1, u3, u4 = u.tolist()
             if hold is None:
                 self._x = np.array(self._plant._rk4(x.tolist(), u1, u3, u4, dt / steps, steps))
