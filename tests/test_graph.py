@@ -112,13 +112,13 @@ def experiment(tmp_path_factory, request):
     context.try_shutdown()
 
 
-def test_demo_runs_faster_than_real_time(experiment):
+def test_demo_flies_every_step_in_lockstep(experiment):
     assert experiment['code'] == 0
     t = experiment['trajectory'][0]
     assert t[0] == 0.0 and t[-1] == pytest.approx(120.0)
     assert np.allclose(np.diff(t), 0.1)
-    # Well under 120 s of wall time on this 2-core machine (the benchmark has the goals).
-    assert experiment['wall'] < 60.0
+    # The speed is the benchmark's (bench/graph_speed.py: graph_rtf); a wall-clock bound here
+    # would measure the machine's load.
     print(f"real-time factor {experiment['summary']['real_time_factor']:.1f}, "
           f"{experiment['wall']:.1f} s wall")
 

@@ -80,6 +80,9 @@ class StepBarrier:
     ----------
     stall_timeout_ns : int
         Wall time without the answers before a stall is reported [ns].
+    clock_again_ns : int
+        Wall time a step waits before its /clock tick is sent again [ns] (a tick sent
+        before a late subscriber matched is lost: /clock is best effort); 0: never.
     """
 
     def __init__(self, stall_timeout_ns: int = 5 * NS, clock_again_ns: int = NS // 2):
