@@ -28,8 +28,11 @@ flies both (the same trajectories within 1e-12). The generated source of a varia
 """
 
 import linecache
+import logging
 import math
+import os
 import re
+from typing import Optional
 
 import numpy as np
 
@@ -238,6 +241,8 @@ class _Spec:
         self.hull = getattr(model, 'hydrostatics', None)
         #: the net weight is constant for a ballast value (a ballast term)
         self.const_weight = self.law is None and self.hull is None
+        #: Python callbacks in the generated code (the C kernel does not take them)
+        self.callbacks = not (self.law is None and self.hull is None and self.cur_fn is None)
         self.key = (self.exact, self.hydro, self.law is None, self.hull is None,
                     self.cur_fn is None, self.cur,
                     self.m_h, self.m_bar, self.g, self.m, self.mf, self.J,
@@ -669,13 +674,24 @@ class Kernel:
     entries 16-18 are its force); ``rk4(s, u1, u2, u3, u4, delta, h, n, servo)`` takes ``n``
     RK4 steps of ``h`` [s] and returns the state (a list). ``s`` is a sequence of 20 floats,
     ``servo`` :meth:`~glider_dynamics.model3d.MassServo.packed` or None.
+
+    ``backend`` is ``'c'`` (each variant's source translated to C and compiled,
+    :mod:`~glider_dynamics.kernel3d_c`: the same results to the bit) or ``'python'``; see
+    :func:`select_backend`. A model with a Python callback (a depth-dependent current, a
+    displaced-mass law, hydrostatics) runs the Python kernel; so does every model when the C
+    kernel cannot be built (one warning is logged).
     """
 
-    __slots__ = ('rhs', 'rk4', '_spec', '_variants', '_ballast', '_model_name')
+    __slots__ = ('rhs', 'rk4', 'backend', '_spec', '_variants', '_python', '_ballast',
+                 '_model_name')
 
-    def __init__(self, model):
+    def __init__(self, model, backend: Optional[str] = None):
         self._spec = _Spec(model)
+        self.backend = select_backend(backend)
+        if self.backend == 'c' and self._spec.callbacks:
+            self.backend = 'python'
         self._variants = {}
+        self._python = {}
         self._ballast = _ballast_cache(self._spec)
         variants = self._variants
         build = self._build
@@ -704,7 +720,41 @@ class Kernel:
         return _source(self._spec, (kind, tuple(bool(a) for a in axes), bool(forced),
                                     bool(pumping)))
 
+    def c_source(self, kind='rk4', axes=(True, True, True), forced=False, pumping=False):
+        """The C translation of :meth:`source` (:func:`kernel3d_c.c_source`)."""
+        from . import kernel3d_c
+        return kernel3d_c.c_source(self.source(kind, axes, forced, pumping),
+                                   ballast_function(self._spec))
+
     def _build(self, key):
+        fn = None
+        if self.backend == 'c':
+            fn = self._build_c(key)
+        if fn is None:
+            fn = self._python_variant(key)
+        self._variants[key] = fn
+        return fn
+
+    def _build_c(self, key):
+        from . import kernel3d_c
+        sp = self._spec
+        ckey = ('c', sp.key, key, INLINE)
+        try:
+            text = _code_cache.get(ckey)
+            if text is None:
+                text = kernel3d_c.c_source(_source(sp, key), ballast_function(sp))
+                _code_cache[ckey] = text
+            cfn = kernel3d_c.load(text)
+        except kernel3d_c.KernelBuildError as exc:
+            _warn_fallback(exc)
+            self.backend = 'python'
+            return None
+        return kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
+
+    def _python_variant(self, key):
+        fn = self._python.get(key)
+        if fn is not None:
+            return fn
         sp = self._spec
         ckey = (sp.key, key, INLINE)
         code = _code_cache.get(ckey)
@@ -723,8 +773,44 @@ class Kernel:
                'law': sp.law, 'cur': sp.cur_fn, 'hull': sp.hull}
         exec(code, env)
         fn = env['kernel']
-        self._variants[key] = fn
+        self._python[key] = fn
         return fn
+
+
+#: The backends of :class:`Kernel`.
+BACKENDS = ('c', 'python')
+_log = logging.getLogger(__name__)
+_warned = []
+
+
+def select_backend(backend: Optional[str] = None) -> str:
+    """The kernel backend: ``backend`` if given, else ``$GLIDER_KERNEL``, else ``'c'``.
+
+    Raises
+    ------
+    ValueError
+        ``backend`` is not one of :data:`BACKENDS` (a bad ``$GLIDER_KERNEL`` is logged and
+        the default used).
+    """
+    if backend is not None:
+        if backend not in BACKENDS:
+            raise ValueError(f'kernel must be one of {BACKENDS} (got {backend!r})')
+        return backend
+    env = os.environ.get('GLIDER_KERNEL', '').strip().lower()
+    if env in BACKENDS:
+        return env
+    if env and ('env', env) not in _warned:
+        _warned.append(('env', env))
+        _log.warning('GLIDER_KERNEL=%r is not one of %s: using the C kernel', env, BACKENDS)
+    return 'c'
+
+
+def _warn_fallback(exc):
+    """Log once per process that the C kernel could not be built."""
+    if 'fallback' not in _warned:
+        _warned.append('fallback')
+        _log.warning('glider_dynamics: the C kernel cannot be built (%s); using the Python '
+                     'kernel', exc)
 
 
 def _ballast_cache(sp):
@@ -924,6 +1010,7 @@ def _source(sp, key):
     return '\n'.join(_inline_once(w.lines) if INLINE else w.lines) + '\n'
 
 
-def make_kernel(model):
-    """The :class:`Kernel` of a :class:`~glider_dynamics.model3d.GliderModel3D`."""
-    return Kernel(model)
+def make_kernel(model, backend: Optional[str] = None) -> Kernel:
+    """The :class:`Kernel` of a :class:`~glider_dynamics.model3d.GliderModel3D` (``backend``:
+    :func:`select_backend`)."""
+    return Kernel(model, backend)

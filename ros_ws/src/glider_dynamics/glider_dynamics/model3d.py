@@ -332,11 +332,17 @@ class GliderModel3D:
         False switches the water's viscous forces and moments off (drag, lift, side force,
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
         for the conservation checks.
+    kernel : str, optional
+        ``'c'`` or ``'python'``: the backend of the generated kernel
+        (:func:`~glider_dynamics.kernel3d.select_backend`; default ``$GLIDER_KERNEL``, else
+        ``'c'``, which falls back to ``'python'`` with one logged warning when it cannot be
+        built). Both give the same results to the bit; :attr:`kernel_backend` says which runs.
     """
 
     def __init__(self, vehicle, current: Current = None,
                  displaced_mass: Optional[buoyancy.DisplacedMass] = None, form: str = 'exact',
-                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None):
+                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None,
+                 kernel: Optional[str] = None):
         self.three_d = vehicle.require_3d()
         if form not in FORMS:
             raise ValueError(f'form must be one of {FORMS} (got {form!r})')
@@ -354,7 +360,13 @@ class GliderModel3D:
             if len(c) != 3 or not all(math.isfinite(x) for x in c):
                 raise ValueError(f'current must be 3 finite numbers [m/s] (got {current!r})')
             self.current = c
-        self._kernel = kernel3d.make_kernel(self)
+        self._kernel = kernel3d.make_kernel(self, kernel)
+
+    @property
+    def kernel_backend(self) -> str:
+        """``'c'`` or ``'python'``: the backend the generated kernel runs on (``'c'`` until a
+        build fails)."""
+        return self._kernel.backend
 
     # -- parameters --------------------------------------------------------------------------
     def servo(self, rp1, roll_angle=0.0, rp3=None, axes=(True, True, True)) -> MassServo:

@@ -1,0 +1,584 @@
+"""The generated 3-D kernel (:mod:`~glider_dynamics.kernel3d`) compiled as C.
+
+:func:`c_source` translates the Python source that :mod:`~glider_dynamics.kernel3d` writes for
+one variant (and its ballast function) into C, statement for statement and operation for
+operation: every Python expression becomes the fully parenthesized C expression of the same
+tree, so the C code performs the same IEEE double operations in the same order. It is
+compiled with ``-O2 -fPIC -shared -ffp-contract=off -fno-fast-math`` (no fused multiply-add,
+no reassociation: the compiler may only make changes that give the same bits), and called
+through :mod:`ctypes`. ``sqrt`` and ``atan2`` are libm's, as Python's :mod:`math` calls them;
+``math.hypot`` is not libm's ``hypot`` (CPython computes it with its own correctly rounded
+algorithm; glibc's differs in the last bit for about 0.2 % of arguments), so the C code carries
+:c:func:`py_hypot`, the same algorithm (scaling by a power of two, Veltkamp-Dekker splitting,
+compensated sums and a differential correction of the square root). The results are those
+of the Python kernel to the bit (tests/test_dynamics_model3d_ckernel.py).
+
+Libraries are cached under :func:`cache_dir`, named by the SHA-256 of the C source, the
+compiler (its path, size and time stamp) and the flags; a sidecar file holds the SHA-256 of
+the library, checked before it is loaded (a corrupt file is rebuilt, never loaded). A build
+is serialised by a lock file, written to a temporary file and moved into place with
+:func:`os.replace`, so parallel processes never load a half-written library.
+
+Environment: ``GLIDER_KERNEL`` (``c`` or ``python``: the default backend), ``GLIDER_KERNEL_CC``
+(the compiler; else ``CC``, else ``cc``), ``GLIDER_KERNEL_CACHE`` (the cache directory).
+"""
+
+import ast
+import contextlib
+import ctypes
+import hashlib
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+
+#: The compiler flags: IEEE semantics as Python's floats (no contraction into FMA, no fast
+#: math), position-independent shared library.
+FLAGS = ('-O2', '-fPIC', '-shared', '-ffp-contract=off', '-fno-fast-math')
+#: Bumped when the translation changes (part of the cache key).
+FORMAT = 1
+#: Compilations in this process, and their total time [s] (statistics for the benchmark and
+#: the tests).
+STATS = {'compiled': 0, 'compile_s': 0.0, 'loaded': 0, 'load_s': 0.0}
+
+_loaded = {}
+
+
+class KernelBuildError(ValueError):
+    """The C kernel cannot be built here (no compiler, a failed compilation, an unwritable
+    cache, or a model the translation does not cover)."""
+
+
+class _Unsupported(KernelBuildError):
+    """The generated Python uses something the translation does not cover (a callback)."""
+
+
+_PRELUDE = r"""
+#include <math.h>
+#include <float.h>
+
+/* Python's math.hypot(a, b) for finite or special a, b: CPython's vector norm for two
+   coordinates, step for step (not libm's hypot, which rounds differently). */
+static double py_hypot(double a, double b)
+{
+    const double T27 = 134217729.0;
+    double x, t, hi, lo, h, scale, old, csum = 1.0, f1 = 0.0, f2 = 0.0, f3 = 0.0;
+    double v[2];
+    int e, i;
+    double mx;
+    v[0] = fabs(a);
+    v[1] = fabs(b);
+    if (isinf(v[0]) || isinf(v[1])) return INFINITY;
+    if (isnan(v[0]) || isnan(v[1])) return NAN;
+    mx = v[0] > v[1] ? v[0] : v[1];
+    if (mx == 0.0) return mx;
+    frexp(mx, &e);
+    if (e < -1023) {
+        for (i = 0; i < 2; i++) {
+            x = v[i] / mx;
+            x = x * x;
+            old = csum;
+            csum += x;
+            f1 += (old - csum) + x;
+        }
+        return mx * sqrt(csum - 1.0 + f1);
+    }
+    scale = ldexp(1.0, -e);
+    for (i = 0; i < 2; i++) {
+        x = v[i] * scale;
+        t = x * T27;
+        hi = t - (t - x);
+        lo = x - hi;
+        x = hi * hi;
+        old = csum;
+        csum += x;
+        f1 += (old - csum) + x;
+        x = 2.0 * hi * lo;
+        old = csum;
+        csum += x;
+        f2 += (old - csum) + x;
+        f3 += lo * lo;
+    }
+    h = sqrt(csum - 1.0 + (f1 + f2 + f3));
+    x = h;
+    t = x * T27;
+    hi = t - (t - x);
+    lo = x - hi;
+    x = -hi * hi;
+    old = csum;
+    csum += x;
+    f1 += (old - csum) + x;
+    x = -2.0 * hi * lo;
+    old = csum;
+    csum += x;
+    f2 += (old - csum) + x;
+    x = -lo * lo;
+    old = csum;
+    csum += x;
+    f3 += (old - csum) + x;
+    x = csum - 1.0 + (f1 + f2 + f3);
+    return (h + x / (2.0 * h)) / scale;
+}
+"""
+
+_INVERSE = r"""
+/* kernel3d._inverse: Gauss-Jordan with partial pivoting (the first largest pivot), the
+   same operations in the same order. Returns 0 when the matrix is singular. */
+static int inverse(int n, const double *a, double *out)
+{
+    double m[6][12];
+    int i, j, c, p;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < 2 * n; j++)
+            m[i][j] = j < n ? a[i * n + j] : (j - n == i ? 1.0 : 0.0);
+    for (c = 0; c < n; c++) {
+        p = c;
+        for (i = c + 1; i < n; i++)
+            if (fabs(m[i][c]) > fabs(m[p][c])) p = i;
+        if (m[p][c] == 0.0) return 0;
+        for (j = 0; j < 2 * n; j++) {
+            double t = m[c][j];
+            m[c][j] = m[p][j];
+            m[p][j] = t;
+        }
+        double piv = m[c][c];
+        for (j = 0; j < 2 * n; j++) m[c][j] = m[c][j] / piv;
+        for (i = 0; i < n; i++) {
+            if (i != c && m[i][c] != 0.0) {
+                double f = m[i][c];
+                for (j = 0; j < 2 * n; j++) m[i][j] = m[i][j] - f * m[c][j];
+            }
+        }
+    }
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
+            out[i * n + j] = m[i][n + j];
+    return 1;
+}
+"""
+
+_FUNCS = {'sqrt': 'sqrt', 'sqrt_': 'sqrt', 'atan2': 'atan2', 'atan2_': 'atan2',
+          'hypot': 'py_hypot', 'hypot_': 'py_hypot'}
+_OPS = {ast.Add: '+', ast.Sub: '-', ast.Mult: '*', ast.Div: '/'}
+_CMP = {ast.Gt: '>', ast.Lt: '<', ast.GtE: '>=', ast.LtE: '<=', ast.Eq: '==', ast.NotEq: '!='}
+_STATE = 20
+_SERVO = ('t1', 't2', 't3', 'kp', 'kd')
+
+
+class _Translator:
+    """C statements of one generated Python function (see :func:`c_source`)."""
+
+    def __init__(self, params):
+        self.params = set(params)
+        self.names = set()                # the locals to declare
+        self.arrays = {}                  # inverse results: name -> size
+        self.lines = []
+        self.depth = 1
+        self.tmp = 0
+
+    def out(self, text):
+        self.lines.append('    ' * self.depth + text)
+
+    def var(self, name):
+        if name not in self.params:
+            self.names.add(name)
+        return 'v_' + name
+
+    def expr(self, node):
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+                and not isinstance(node.value, bool):
+            value = float(node.value)
+            if not math.isfinite(value):
+                raise _Unsupported(f'non-finite constant {value!r}')
+            return repr(value)
+        if isinstance(node, ast.Name):
+            if node.id in self.arrays or not (node.id in self.names
+                                              or node.id in self.params):
+                raise _Unsupported(f'name {node.id!r} read before it is assigned')
+            return 'v_' + node.id
+        if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+            return f'({self.expr(node.left)} {_OPS[type(node.op)]} {self.expr(node.right)})'
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            return f'(-{self.expr(node.operand)})'
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                and node.func.id in _FUNCS and not node.keywords:
+            args = ', '.join(self.expr(a) for a in node.args)
+            return f'{_FUNCS[node.func.id]}({args})'
+        if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Subscript) \
+                and isinstance(node.value.value, ast.Name) \
+                and node.value.value.id in self.arrays:
+            n = self.arrays[node.value.value.id]
+            i, j = node.value.slice.value, node.slice.value
+            return f'a_{node.value.value.id}[{i * n + j}]'
+        raise _Unsupported(f'expression {ast.unparse(node)!r}')
+
+    def names_of(self, target):
+        if isinstance(target, ast.Name):
+            return [target.id]
+        if isinstance(target, ast.Tuple):
+            return [n for elt in target.elts for n in self.names_of(elt)]
+        raise _Unsupported(f'target {ast.unparse(target)!r}')
+
+    def assign(self, node):
+        value = node.value
+        if len(node.targets) > 1:                        # a = b = ... = value
+            if not all(isinstance(t, ast.Name) for t in node.targets):
+                raise _Unsupported(ast.unparse(node))
+            text = self.expr(value)
+            self.out(' = '.join(self.var(t.id) for t in node.targets) + f' = {text};')
+            return
+        target = node.targets[0]
+        if isinstance(target, ast.Name):
+            if isinstance(value, ast.Call) and isinstance(value.func, ast.Name) \
+                    and value.func.id == 'inverse':
+                rows = value.args[0].elts
+                n = len(rows)
+                entries = ', '.join(self.expr(e) for row in rows for e in row.elts)
+                self.arrays[target.id] = n
+                self.out(f'{{ const double m_[{n * n}] = {{{entries}}};')
+                self.out(f'  if (!inverse({n}, m_, a_{target.id})) return 0; }}')
+                return
+            text = self.expr(value)
+            self.out(f'{self.var(target.id)} = {text};')
+            return
+        names = self.names_of(target)
+        if isinstance(value, ast.Name) and value.id == 's':
+            if len(names) != _STATE:
+                raise _Unsupported('state unpacking')
+            for i, name in enumerate(names):
+                self.out(f'{self.var(name)} = io[{i}];')
+            return
+        if isinstance(value, ast.Name) and value.id == 'servo':
+            names = [n for n in names if n != '_']
+            if len(names) != len(_SERVO):
+                raise _Unsupported('servo unpacking')
+            for name, src in zip(names, _SERVO):
+                self.out(f'{self.var(name)} = sv_{src};')
+            return
+        if isinstance(value, ast.Call) and isinstance(value.func, ast.Name) \
+                and value.func.id == 'ballast':
+            arg = self.expr(value.args[0])
+            self.out(f'{{ double b_[{len(names)}]; if (!ballast({arg}, b_)) return 0;')
+            for i, name in enumerate(names):
+                self.out(f'  {self.var(name)} = b_[{i}];')
+            self.out('}')
+            return
+        if isinstance(value, ast.Tuple) and all(isinstance(e, ast.Name) and e.id in _FUNCS
+                                                for e in value.elts):
+            return                                       # sqrt_, ... = sqrt, ...: aliases
+        if isinstance(value, ast.Tuple) and len(value.elts) == len(names) \
+                and isinstance(target, ast.Tuple) \
+                and all(isinstance(t, ast.Name) for t in target.elts):
+            # a, b = e1, e2: evaluate all, then assign
+            texts = [self.expr(e) for e in value.elts]
+            self.tmp += 1
+            tmps = [f't{self.tmp}_{i}' for i in range(len(names))]
+            self.out('{ ' + ' '.join(f'const double {t} = {x};' for t, x in zip(tmps, texts)))
+            self.out('  ' + ' '.join(f'{self.var(n)} = {t};' for n, t in zip(names, tmps))
+                     + ' }')
+            return
+        raise _Unsupported(f'assignment {ast.unparse(node)!r}')
+
+    def body(self, stmts, result):
+        for node in stmts:
+            if isinstance(node, ast.Assign):
+                self.assign(node)
+            elif isinstance(node, ast.If):
+                t = node.test
+                if not (isinstance(t, ast.Compare) and len(t.ops) == 1
+                        and type(t.ops[0]) in _CMP):
+                    raise _Unsupported(ast.unparse(t))
+                self.out(f'if ({self.expr(t.left)} {_CMP[type(t.ops[0])]} '
+                         f'{self.expr(t.comparators[0])}) {{')
+                self.depth += 1
+                self.body(node.body, result)
+                self.depth -= 1
+                if node.orelse:
+                    self.out('} else {')
+                    self.depth += 1
+                    self.body(node.orelse, result)
+                    self.depth -= 1
+                self.out('}')
+            elif isinstance(node, ast.For):
+                it = node.iter
+                if not (isinstance(it, ast.Call) and isinstance(it.func, ast.Name)
+                        and it.func.id == 'range' and len(it.args) == 1
+                        and isinstance(it.args[0], ast.Name) and it.args[0].id == 'n'):
+                    raise _Unsupported(ast.unparse(it))
+                self.out('for (long it_ = 0; it_ < n; it_++) {')
+                self.depth += 1
+                self.body(node.body, result)
+                self.depth -= 1
+                self.out('}')
+            elif isinstance(node, ast.Return):
+                result(node.value)
+            elif isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
+                continue
+            else:
+                raise _Unsupported(f'statement {ast.unparse(node)!r}')
+
+
+def _function(tree, name):
+    fns = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name]
+    if len(fns) != 1:
+        raise _Unsupported(f'no function {name}')
+    return fns[0]
+
+
+def c_source(kernel_source: str, ballast_source: str) -> str:
+    """C source of a generated variant: ``int k3d(double *io, u1, u2, u3, u4, dl, h, n, t1,
+    t2, t3, kp, kd)``.
+
+    ``io`` holds the 20 state entries on entry and the result on return (the state after
+    ``n`` RK4 steps for an ``rk4`` variant, the derivatives for an ``rhs`` variant); the
+    servo's target and gains are ``t1..kd`` (ignored without a servo). It returns 1 when every
+    entry of the result is finite, 0 otherwise (then the caller runs the Python kernel, for
+    its exact behaviour with non-finite numbers and its exceptions).
+
+    Parameters
+    ----------
+    kernel_source, ballast_source : str
+        :meth:`~glider_dynamics.kernel3d.Kernel.source` of the variant and
+        :func:`~glider_dynamics.kernel3d.ballast_function` of the model.
+
+    Raises
+    ------
+    KernelBuildError
+        The source uses something the translation does not cover (a Python callback: a
+        depth-dependent current, a displaced-mass law, hydrostatics).
+    """
+    parts = [_PRELUDE]
+    btree = _function(ast.parse(ballast_source), 'ballast')
+    bt = _Translator(['mb'])
+    bt.names.discard('mb')
+
+    def bresult(value):
+        if not isinstance(value, ast.Tuple):
+            raise _Unsupported('ballast result')
+        for i, e in enumerate(value.elts):
+            bt.out(f'o[{i}] = {bt.expr(e)};')
+        bt.out('return 1;')
+    bt.body(btree.body, bresult)
+    ktree = _function(ast.parse(kernel_source), 'kernel')
+    params = [a.arg for a in ktree.args.args]
+    scalars = ['u1', 'u2', 'u3', 'u4', 'dl', 'h']
+    kt = _Translator(scalars)
+
+    def kresult(value):
+        if not isinstance(value, (ast.List, ast.Tuple)) or len(value.elts) != _STATE:
+            raise _Unsupported('kernel result')
+        texts = [kt.expr(e) for e in value.elts]
+        for i, text in enumerate(texts):
+            kt.out(f'r_[{i}] = {text};')
+        kt.out(f'for (int i_ = 0; i_ < {_STATE}; i_++) io[i_] = r_[i_];')
+        kt.out(f'for (int i_ = 0; i_ < {_STATE}; i_++) if (!isfinite(r_[i_])) return 0;')
+        kt.out('return 1;')
+    kt.body(ktree.body, kresult)
+    if kt.arrays or bt.arrays:
+        parts.append(_INVERSE)
+    parts.append('static int ballast(double v_mb, double *o)\n{')
+    if bt.names:
+        parts.append('    double ' + ', '.join('v_' + n for n in sorted(bt.names)) + ';')
+    for name, n in bt.arrays.items():
+        parts.append(f'    double a_{name}[{n * n}];')
+    parts.extend(bt.lines)
+    parts.append('}\n')
+    if 'h' not in params:
+        kt.params.discard('h')
+    parts.append('int k3d(double *io, double v_u1, double v_u2, double v_u3, double v_u4, '
+                 'double v_dl, double v_h, long n, double sv_t1, double sv_t2, '
+                 'double sv_t3, double sv_kp, double sv_kd)\n{')
+    parts.append(f'    double r_[{_STATE}];')
+    if kt.names:
+        parts.append('    double ' + ', '.join('v_' + n for n in sorted(kt.names)) + ';')
+    for name, n in kt.arrays.items():
+        parts.append(f'    double a_{name}[{n * n}];')
+    parts.append('    (void)v_h; (void)n; (void)sv_t1; (void)sv_t2; (void)sv_t3; (void)sv_kp; '
+                 '(void)sv_kd;')
+    parts.extend(kt.lines)
+    parts.append('}\n')
+    return '\n'.join(parts)
+
+
+def cache_dir() -> str:
+    """The directory of the compiled kernels: ``$GLIDER_KERNEL_CACHE``, else
+    ``$XDG_CACHE_HOME/glider_dynamics``, else ``~/.cache/glider_dynamics``."""
+    path = os.environ.get('GLIDER_KERNEL_CACHE')
+    if path:
+        return path
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return os.path.join(base, 'glider_dynamics')
+
+
+def compiler() -> str:
+    """The C compiler's path (``$GLIDER_KERNEL_CC``, ``$CC`` or ``cc``).
+
+    Raises
+    ------
+    KernelBuildError
+        No such compiler.
+    """
+    name = os.environ.get('GLIDER_KERNEL_CC') or os.environ.get('CC') or 'cc'
+    path = shutil.which(name)
+    if path is None:
+        raise KernelBuildError(f'no C compiler {name!r} found')
+    return os.path.realpath(path)
+
+
+def _key(source, cc):
+    st = os.stat(cc)
+    h = hashlib.sha256()
+    for part in (str(FORMAT), cc, str(st.st_size), str(st.st_mtime_ns), ' '.join(FLAGS),
+                 platform.machine(), source):
+        h.update(part.encode())
+        h.update(b'\0')
+    return h.hexdigest()[:32]
+
+
+def _digest(path):
+    with open(path, 'rb') as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def _valid(lib, sig):
+    """True when the library exists and matches its sidecar digest."""
+    try:
+        with open(sig) as f:
+            expected = f.read().strip()
+        return _digest(lib) == expected
+    except OSError:
+        return False
+
+
+@contextlib.contextmanager
+def _locked(path):
+    import fcntl
+    with open(path, 'a') as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _write_atomic(path, data, directory):
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix='.tmp-')
+    try:
+        with os.fdopen(fd, 'wb') as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _compile(source, cc, lib, directory):
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix='.tmp-', suffix='.so')
+    os.close(fd)
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([cc, *FLAGS, '-x', 'c', '-', '-o', tmp, '-lm'],
+                              input=source.encode(), capture_output=True, timeout=300)
+        if proc.returncode != 0:
+            err = proc.stderr.decode(errors='replace').strip().splitlines()
+            raise KernelBuildError(f'{cc} failed ({proc.returncode}): '
+                                   f'{err[0] if err else "no message"}')
+        os.replace(tmp, lib)
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise KernelBuildError(f'compiling with {cc} failed: {exc}') from exc
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+    STATS['compiled'] += 1
+    STATS['compile_s'] += time.perf_counter() - t0
+
+
+def library(source: str) -> str:
+    """The path of the compiled library of a C source, built into the cache if needed.
+
+    Raises
+    ------
+    KernelBuildError
+        No compiler, a failed compilation or an unusable cache directory.
+    """
+    cc = compiler()
+    key = _key(source, cc)
+    directory = cache_dir()
+    lib = os.path.join(directory, f'k3d-{key}.so')
+    sig = lib + '.sha256'
+    if _valid(lib, sig):
+        return lib
+    try:
+        os.makedirs(directory, exist_ok=True)
+        with _locked(os.path.join(directory, f'k3d-{key}.lock')):
+            if not _valid(lib, sig):                  # another process may have built it
+                _write_atomic(lib[:-3] + '.c', source.encode(), directory)
+                _compile(source, cc, lib, directory)
+                _write_atomic(sig, _digest(lib).encode(), directory)
+    except OSError as exc:
+        raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
+    return lib
+
+
+def load(source: str):
+    """The ``k3d`` function of a C source (compiled or from the cache), as a ctypes function.
+
+    Raises
+    ------
+    KernelBuildError
+        It cannot be built or loaded.
+    """
+    fn = _loaded.get(source)
+    if fn is not None:
+        return fn
+    path = library(source)
+    t0 = time.perf_counter()
+    try:
+        lib = ctypes.CDLL(path)
+    except OSError as exc:
+        raise KernelBuildError(f'loading {path} failed: {exc}') from exc
+    fn = lib.k3d
+    d = ctypes.c_double
+    fn.argtypes = [ctypes.POINTER(d), d, d, d, d, d, d, ctypes.c_long, d, d, d, d, d]
+    fn.restype = ctypes.c_int
+    STATS['loaded'] += 1
+    STATS['load_s'] += time.perf_counter() - t0
+    _loaded[source] = fn
+    return fn
+
+
+def wrap(fn, kind, python_variant):
+    """A function with the signature of the Python variant (``rk4`` or ``rhs``) that runs the
+    C function ``fn``. ``python_variant()`` gives the Python variant: it runs instead when the
+    C result is not finite (or the state is not 20 entries), so that non-finite numbers and
+    exceptions (``ZeroDivisionError``) behave as in Python."""
+    buf_t = ctypes.c_double * _STATE
+
+    def servo_args(servo):
+        if servo is None:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        (t1, t2, t3), kp, kd, _ = servo
+        return t1, t2, t3, kp, kd
+
+    if kind == 'rk4':
+        def kernel(s, u1, u2, u3, u4, dl, h, n, servo):
+            if len(s) == _STATE:
+                buf = buf_t(*s)
+                if fn(buf, u1, u2, u3, u4, dl, h, n, *servo_args(servo)):
+                    return buf[:]
+            return python_variant()(s, u1, u2, u3, u4, dl, h, n, servo)
+    else:
+        def kernel(s, u1, u2, u3, u4, dl, servo):
+            if len(s) == _STATE:
+                buf = buf_t(*s)
+                if fn(buf, u1, u2, u3, u4, dl, 0.0, 0, *servo_args(servo)):
+                    out = buf[:]
+                    out[-1] = u4
+                    return out
+            return python_variant()(s, u1, u2, u3, u4, dl, servo)
+    kernel.backend = 'c'
+    return kernel
