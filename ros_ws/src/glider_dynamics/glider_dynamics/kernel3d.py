@@ -32,6 +32,7 @@ import logging
 import math
 import os
 import re
+import threading
 from typing import Optional
 
 import numpy as np
@@ -675,23 +676,36 @@ class Kernel:
     RK4 steps of ``h`` [s] and returns the state (a list). ``s`` is a sequence of 20 floats,
     ``servo`` :meth:`~glider_dynamics.model3d.MassServo.packed` or None.
 
-    ``backend`` is ``'c'`` (each variant's source translated to C and compiled,
-    :mod:`~glider_dynamics.kernel3d_c`: the same results to the bit) or ``'python'``; see
-    :func:`select_backend`. A model with a Python callback (a depth-dependent current, a
-    displaced-mass law, hydrostatics) runs the Python kernel; so does every model when the C
-    kernel cannot be built (one warning is logged).
+    Each variant runs as Python (this module's generated code) or as its C translation
+    (:mod:`~glider_dynamics.kernel3d_c`: the same results to the bit), by ``backend``
+    (:func:`select_backend`):
+
+    ``'auto'`` (the default)
+        C when the variant's library is in the cache; otherwise Python, and once the variant
+        has taken :data:`COMPILE_AFTER` steps its library is built in a background thread and
+        replaces the Python variant when it is ready (a short run never waits for, nor pays
+        for, a compiler).
+    ``'c'``
+        C, compiled on first use if it is not in the cache (the caller waits).
+    ``'python'``
+        Python.
+
+    A model with a Python callback (a depth-dependent current, a displaced-mass law,
+    hydrostatics) runs Python; so does every variant of every model once a C build has failed
+    in the process (one warning is logged).
     """
 
-    __slots__ = ('rhs', 'rk4', 'backend', '_spec', '_variants', '_python', '_ballast',
-                 '_model_name')
+    __slots__ = ('rhs', 'rk4', 'mode', '_spec', '_variants', '_python', '_ballast',
+                 '_pending', '_model_name')
 
     def __init__(self, model, backend: Optional[str] = None):
         self._spec = _Spec(model)
-        self.backend = select_backend(backend)
-        if self.backend == 'c' and self._spec.callbacks:
-            self.backend = 'python'
+        self.mode = select_backend(backend)
+        if self._spec.callbacks or 'fallback' in _warned:      # a callback; a failed build
+            self.mode = 'python'
         self._variants = {}
         self._python = {}
+        self._pending = {}
         self._ballast = _ballast_cache(self._spec)
         variants = self._variants
         build = self._build
@@ -715,6 +729,22 @@ class Kernel:
         self.rhs = rhs
         self.rk4 = rk4
 
+    @property
+    def backend(self) -> str:
+        """``'c'`` when the C kernel is used or may be (``'auto'`` or ``'c'`` and no build has
+        failed), else ``'python'``; :meth:`backends` says what the built variants run."""
+        return 'python' if self.mode == 'python' else 'c'
+
+    def backends(self) -> dict:
+        """``{variant key: 'c' or 'python'}`` for the variants built so far."""
+        return {k: getattr(fn, 'backend', 'python') for k, fn in self._variants.items()}
+
+    def wait(self, timeout: Optional[float] = None) -> bool:
+        """Wait for the background builds started so far; True when none is left running."""
+        for thread in list(self._pending.values()):
+            thread.join(timeout)
+        return not any(t.is_alive() for t in self._pending.values())
+
     def source(self, kind='rk4', axes=(True, True, True), forced=False, pumping=False):
         """The generated source of one variant (``kind`` ``'rk4'`` or ``'rhs'``)."""
         return _source(self._spec, (kind, tuple(bool(a) for a in axes), bool(forced),
@@ -728,28 +758,80 @@ class Kernel:
 
     def _build(self, key):
         fn = None
-        if self.backend == 'c':
+        if self.mode != 'python':
             fn = self._build_c(key)
         if fn is None:
             fn = self._python_variant(key)
         self._variants[key] = fn
         return fn
 
-    def _build_c(self, key):
-        from . import kernel3d_c
+    def _texts(self, key):
         sp = self._spec
-        ckey = ('c', sp.key, key, INLINE)
+        tkey = ('text', sp.key, key, INLINE)
+        texts = _code_cache.get(tkey)
+        if texts is None:
+            texts = (_source(sp, key), ballast_function(sp))
+            _code_cache[tkey] = texts
+        return texts
+
+    def _build_c(self, key):
+        """The C variant (or None: the Python variant runs, maybe while it is built)."""
+        from . import kernel3d_c
         try:
-            text = _code_cache.get(ckey)
-            if text is None:
-                text = kernel3d_c.c_source(_source(sp, key), ballast_function(sp))
-                _code_cache[ckey] = text
-            cfn = kernel3d_c.load(text)
+            text, bal = self._texts(key)
+            k = kernel3d_c.key(text, bal)
+            cfn = kernel3d_c.cached(k)
+            if cfn is None and self.mode == 'c':
+                cfn = kernel3d_c.build(k, text, bal)
         except kernel3d_c.KernelBuildError as exc:
-            _warn_fallback(exc)
-            self.backend = 'python'
+            self._failed(exc)
             return None
-        return kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
+        if cfn is not None:
+            return kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
+        return self._counting(key, k)
+
+    def _failed(self, exc):
+        _warn_fallback(exc)
+        self.mode = 'python'
+
+    def _counting(self, key, k):
+        """The Python variant, counting its steps; at :data:`COMPILE_AFTER` the C build
+        starts in the background and the plain Python variant takes over until it is done."""
+        py = self._python_variant(key)
+        count = [0]
+
+        def start():
+            self._variants[key] = py
+            thread = threading.Thread(target=self._background, args=(key, k),
+                                      name=f'kernel3d build {key[0]}', daemon=True)
+            self._pending[key] = thread
+            thread.start()
+        if key[0] == 'rk4':
+            def counted(s, u1, u2, u3, u4, dl, h, n, servo):
+                count[0] += n
+                if count[0] >= COMPILE_AFTER:
+                    start()
+                return py(s, u1, u2, u3, u4, dl, h, n, servo)
+        else:
+            def counted(s, u1, u2, u3, u4, dl, servo):
+                count[0] += 1
+                if count[0] >= COMPILE_AFTER:
+                    start()
+                return py(s, u1, u2, u3, u4, dl, servo)
+        return counted
+
+    def _background(self, key, k):
+        from . import kernel3d_c
+        try:
+            text, bal = self._texts(key)
+            cfn = kernel3d_c.build(k, text, bal)
+        except kernel3d_c.KernelBuildError as exc:
+            self._failed(exc)
+            return
+        except Exception as exc:                          # never kill the caller's process
+            self._failed(kernel3d_c.KernelBuildError(f'unexpected {exc!r}'))
+            return
+        self._variants[key] = kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
 
     def _python_variant(self, key):
         fn = self._python.get(key)
@@ -759,7 +841,7 @@ class Kernel:
         ckey = (sp.key, key, INLINE)
         code = _code_cache.get(ckey)
         if code is None:
-            text = _source(sp, key)
+            text = self._texts(key)[0]
             fname = (f'<glider_dynamics.kernel3d {sp.name} {key[0]} axes={key[1]} '
                      f'forced={key[2]} pumping={key[3]} #{len(_code_cache)}>')
             linecache.cache[fname] = (len(text), None, text.splitlines(True), fname)
@@ -777,20 +859,25 @@ class Kernel:
         return fn
 
 
-#: The backends of :class:`Kernel`.
-BACKENDS = ('c', 'python')
+#: The backends of :class:`Kernel` (:func:`select_backend`).
+BACKENDS = ('auto', 'c', 'python')
+#: Steps (RK4 steps, or right-hand side calls) a variant runs as Python under ``'auto'``
+#: before its C library is built: about 0.2 s of the Python kernel, against a compilation
+#: of 0.5-1.5 s of CPU that the C kernel pays back after some 20,000 steps.
+COMPILE_AFTER = 5000
 _log = logging.getLogger(__name__)
 _warned = []
 
 
 def select_backend(backend: Optional[str] = None) -> str:
-    """The kernel backend: ``backend`` if given, else ``$GLIDER_KERNEL``, else ``'c'``.
+    """The kernel backend (:data:`BACKENDS`): ``backend`` if given, else ``$GLIDER_KERNEL``,
+    else ``'auto'``.
 
     Raises
     ------
     ValueError
         ``backend`` is not one of :data:`BACKENDS` (a bad ``$GLIDER_KERNEL`` is logged and
-        the default used).
+        ``'auto'`` used).
     """
     if backend is not None:
         if backend not in BACKENDS:
@@ -801,8 +888,8 @@ def select_backend(backend: Optional[str] = None) -> str:
         return env
     if env and ('env', env) not in _warned:
         _warned.append(('env', env))
-        _log.warning('GLIDER_KERNEL=%r is not one of %s: using the C kernel', env, BACKENDS)
-    return 'c'
+        _log.warning('GLIDER_KERNEL=%r is not one of %s: using %r', env, BACKENDS, 'auto')
+    return 'auto'
 
 
 def _warn_fallback(exc):

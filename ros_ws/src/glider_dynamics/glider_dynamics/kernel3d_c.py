@@ -13,8 +13,9 @@ algorithm; glibc's differs in the last bit for about 0.2 % of arguments), so the
 compensated sums and a differential correction of the square root). The results are those
 of the Python kernel to the bit (tests/test_dynamics_model3d_ckernel.py).
 
-Libraries are cached under :func:`cache_dir`, named by the SHA-256 of the C source, the
-compiler (its path, size and time stamp) and the flags; a sidecar file holds the SHA-256 of
+Libraries are cached under :func:`cache_dir`, named by the SHA-256 (:func:`key`) of what
+the C source is made from (the generated Python source and this translator), the compiler
+(its path, size and time stamp) and the flags; a sidecar file holds the SHA-256 of
 the library, checked before it is loaded (a corrupt file is rebuilt, never loaded). A build
 is serialised by a lock file, written to a temporary file and moved into place with
 :func:`os.replace`, so parallel processes never load a half-written library.
@@ -428,11 +429,32 @@ def compiler() -> str:
     return os.path.realpath(path)
 
 
-def _key(source, cc):
+_SELF = []
+
+
+def _translator_digest():
+    """SHA-256 of this module's source: a change of the translation changes every key."""
+    if not _SELF:
+        with open(__file__, 'rb') as f:
+            _SELF.append(hashlib.sha256(f.read()).hexdigest())
+    return _SELF[0]
+
+
+def key(kernel_source: str, ballast_source: str) -> str:
+    """The cache key of a variant: the SHA-256 of the Python source it is translated from
+    (the C source is a function of it and of this module, whose digest is part of the key),
+    the compiler (path, size, time stamp), the flags and the machine.
+
+    Raises
+    ------
+    KernelBuildError
+        No compiler (:func:`compiler`).
+    """
+    cc = compiler()
     st = os.stat(cc)
     h = hashlib.sha256()
-    for part in (str(FORMAT), cc, str(st.st_size), str(st.st_mtime_ns), ' '.join(FLAGS),
-                 platform.machine(), source):
+    for part in (str(FORMAT), _translator_digest(), cc, str(st.st_size), str(st.st_mtime_ns),
+                 ' '.join(FLAGS), platform.machine(), kernel_source, ballast_source):
         h.update(part.encode())
         h.update(b'\0')
     return h.hexdigest()[:32]
@@ -497,58 +519,67 @@ def _compile(source, cc, lib, directory):
     STATS['compile_s'] += time.perf_counter() - t0
 
 
-def library(source: str) -> str:
-    """The path of the compiled library of a C source, built into the cache if needed.
-
-    Raises
-    ------
-    KernelBuildError
-        No compiler, a failed compilation or an unusable cache directory.
-    """
-    cc = compiler()
-    key = _key(source, cc)
+def _paths(k):
     directory = cache_dir()
-    lib = os.path.join(directory, f'k3d-{key}.so')
-    sig = lib + '.sha256'
-    if _valid(lib, sig):
-        return lib
-    try:
-        os.makedirs(directory, exist_ok=True)
-        with _locked(os.path.join(directory, f'k3d-{key}.lock')):
-            if not _valid(lib, sig):                  # another process may have built it
-                _write_atomic(lib[:-3] + '.c', source.encode(), directory)
-                _compile(source, cc, lib, directory)
-                _write_atomic(sig, _digest(lib).encode(), directory)
-    except OSError as exc:
-        raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
-    return lib
+    lib = os.path.join(directory, f'k3d-{k}.so')
+    return directory, lib, lib + '.sha256'
 
 
-def load(source: str):
-    """The ``k3d`` function of a C source (compiled or from the cache), as a ctypes function.
-
-    Raises
-    ------
-    KernelBuildError
-        It cannot be built or loaded.
-    """
-    fn = _loaded.get(source)
-    if fn is not None:
-        return fn
-    path = library(source)
+def _open(k, lib):
     t0 = time.perf_counter()
     try:
-        lib = ctypes.CDLL(path)
+        handle = ctypes.CDLL(lib)
     except OSError as exc:
-        raise KernelBuildError(f'loading {path} failed: {exc}') from exc
-    fn = lib.k3d
+        raise KernelBuildError(f'loading {lib} failed: {exc}') from exc
+    fn = handle.k3d
     d = ctypes.c_double
     fn.argtypes = [ctypes.POINTER(d), d, d, d, d, d, d, ctypes.c_long, d, d, d, d, d]
     fn.restype = ctypes.c_int
     STATS['loaded'] += 1
     STATS['load_s'] += time.perf_counter() - t0
-    _loaded[source] = fn
+    _loaded[k] = fn
     return fn
+
+
+def cached(k: str):
+    """The ``k3d`` function of key ``k`` if it is loaded or valid in the cache (no
+    compilation), else None."""
+    fn = _loaded.get(k)
+    if fn is not None:
+        return fn
+    _, lib, sig = _paths(k)
+    if _valid(lib, sig):
+        with contextlib.suppress(KernelBuildError):
+            return _open(k, lib)
+    return None
+
+
+def build(k: str, kernel_source: str, ballast_source: str):
+    """The ``k3d`` function of a variant (:func:`key` ``k``): from the cache, else translated
+    (:func:`c_source`), compiled into the cache and loaded.
+
+    Raises
+    ------
+    KernelBuildError
+        No compiler, a failed compilation, an unusable cache directory, or a source the
+        translation does not cover.
+    """
+    fn = cached(k)
+    if fn is not None:
+        return fn
+    cc = compiler()
+    directory, lib, sig = _paths(k)
+    try:
+        os.makedirs(directory, exist_ok=True)
+        with _locked(os.path.join(directory, f'k3d-{k}.lock')):
+            if not _valid(lib, sig):                  # another process may have built it
+                source = c_source(kernel_source, ballast_source)
+                _write_atomic(lib[:-3] + '.c', source.encode(), directory)
+                _compile(source, cc, lib, directory)
+                _write_atomic(sig, _digest(lib).encode(), directory)
+    except OSError as exc:
+        raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
+    return _open(k, lib)
 
 
 def wrap(fn, kind, python_variant):

@@ -333,10 +333,10 @@ class GliderModel3D:
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
         for the conservation checks.
     kernel : str, optional
-        ``'c'`` or ``'python'``: the backend of the generated kernel
-        (:func:`~glider_dynamics.kernel3d.select_backend`; default ``$GLIDER_KERNEL``, else
-        ``'c'``, which falls back to ``'python'`` with one logged warning when it cannot be
-        built). Both give the same results to the bit; :attr:`kernel_backend` says which runs.
+        ``'auto'``, ``'c'`` or ``'python'``: the backend of the generated kernel
+        (:class:`~glider_dynamics.kernel3d.Kernel`; default ``$GLIDER_KERNEL``, else
+        ``'auto'``: C when it builds, with one logged warning and Python when it cannot).
+        Both backends give the same results to the bit.
     """
 
     def __init__(self, vehicle, current: Current = None,
@@ -364,8 +364,8 @@ class GliderModel3D:
 
     @property
     def kernel_backend(self) -> str:
-        """``'c'`` or ``'python'``: the backend the generated kernel runs on (``'c'`` until a
-        build fails)."""
+        """``'c'`` or ``'python'``: the backend of the generated kernel (``'c'`` unless it was
+        asked for Python, the model has a Python callback or a C build failed)."""
         return self._kernel.backend
 
     # -- parameters --------------------------------------------------------------------------

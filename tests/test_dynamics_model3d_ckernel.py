@@ -1,0 +1,271 @@
+"""The C backend of the generated 3-D kernel (glider_dynamics.kernel3d_c) against the Python
+kernel it is translated from: the same trajectories to the bit, for every shipped vehicle and
+every variant that tests/test_dynamics_model3d_kernel.py flies; the fallback to Python when
+no compiler works (one warning); the cache (a second build loads without compiling, a corrupt
+library is rebuilt, never loaded); the background build of the default ``'auto'`` backend.
+
+The C code performs the operations of the Python code in the same order under IEEE flags, so
+the results are equal, not close: ``np.array_equal``. ``math.hypot`` is the one library call
+whose C counterpart (glibc's ``hypot``) rounds differently; the kernel carries CPython's
+algorithm, checked here against ``math.hypot`` itself.
+
+The libraries of the identity tests go to the user's cache (a warm cache makes them cheap:
+each of the 31 variants costs 0.4-0.8 s of compilation once); the cache and fallback tests use
+their own temporary cache.
+"""
+
+import ctypes
+import logging
+import math
+import os
+
+import numpy as np
+import pytest
+
+from glider_dynamics import kernel3d, kernel3d_c
+from glider_dynamics.model3d import GliderModel3D, MassServo, mass_position
+from glider_dynamics.vehicle import shipped_vehicle
+
+from test_dynamics_model3d_kernel import _asymmetric_seawing, _current, _start
+
+PERIOD, SUBSTEP = 0.1, 0.02
+STEPS = int(round(PERIOD / SUBSTEP))
+
+
+def _fly(model, s0, u, pack, periods):
+    s = s0.tolist()
+    out = [s]
+    for _ in range(periods):
+        s = model._kernel.rk4(s, *u, SUBSTEP, STEPS, pack)
+        out.append(s)
+    return np.array(out)
+
+
+def _case(name, case, axes=None):
+    """(model keyword arguments, vehicle, s0, u, servo pack, periods) of a case of
+    tests/test_dynamics_model3d_kernel.py."""
+    vehicle = _asymmetric_seawing() if name == 'asymmetric' else shipped_vehicle(name)
+    td = vehicle.three_d
+    s0, rp1 = _start(vehicle)
+    kw = {}
+    delta = 0.15 if td.rudder is not None else 0.0
+    gamma = 0.4 if td.roll_mass is not None else 0.0
+    u = [0.0, 0.0, 0.0, 0.0, delta]
+
+    def servo(target, ax):
+        return MassServo(tuple(target), td.servo_omega, td.servo_zeta, ax).packed()
+    pack = servo(mass_position(vehicle, rp1, gamma), (True, True, True))
+    periods = 100
+    if case == 'turn':
+        periods = 300
+        if td.rudder is not None:
+            pack = servo(mass_position(vehicle, rp1), (True, True, True))
+            u[4] = 0.2
+        else:
+            u[4] = 0.0
+            pack = servo(mass_position(vehicle, rp1, 0.5), (True, True, True))
+    elif case == 'paper':
+        kw['form'] = 'paper'
+    elif case == 'roll_axes':
+        pack = servo(mass_position(vehicle, rp1, gamma), (False, True, True))
+        u[0] = 0.3
+    elif case == 'pump':
+        u[3] = -0.5 * vehicle.actuators.u4_max
+    elif case == 'no_hydro':
+        kw['hydrodynamics'] = False
+        periods = 50
+    elif case == 'forces':
+        pack = None
+        u[0], u[2] = 0.02, -0.01
+    elif case == 'axes':
+        target = mass_position(vehicle, rp1, 0.3 if td.roll_mass else 0.0)
+        pack = servo(target, axes)
+        u = [0.0 if a else f for a, f in zip(axes, (0.3, 0.02, -0.01))] + [0.0, 0.0]
+        periods = 50
+    return kw, vehicle, s0, u, pack, periods
+
+
+CASES = ([(n, c, None) for n in ('slocum', 'seawing', 'rogue')
+          for c in ('turn', 'paper', 'roll_axes', 'pump', 'no_hydro', 'forces')]
+         + [('asymmetric', c, None) for c in ('turn', 'roll_axes', 'pump')]
+         + [(n, 'axes', a) for n in ('slocum', 'seawing')
+            for a in ((True, False, False), (False, True, False), (False, False, True),
+                      (True, True, False), (True, False, True))])
+
+
+@pytest.mark.parametrize('name, case, axes', CASES)
+def test_c_kernel_flies_the_python_kernels_trajectory_to_the_bit(name, case, axes):
+    kw, vehicle, s0, u, pack, periods = _case(name, case, axes)
+    c = GliderModel3D(vehicle, kernel='c', **kw)
+    py = GliderModel3D(vehicle, kernel='python', **kw)
+    got, expected = _fly(c, s0, u, pack, periods), _fly(py, s0, u, pack, periods)
+    assert set(c._kernel.backends().values()) == {'c'}
+    assert set(py._kernel.backends().values()) == {'python'}
+    assert np.all(np.isfinite(expected))
+    assert np.array_equal(got, expected)
+    if case == 'turn':                        # and the right-hand side on the way
+        for s in expected[::50]:
+            assert np.array_equal(c._kernel.rhs(list(s), *u, pack),
+                                  py._kernel.rhs(list(s), *u, pack))
+        assert np.ptp(expected[:, 1]) > 1.0                      # it turned
+
+
+def test_models_with_python_callbacks_run_the_python_kernel():
+    """A depth profile of the current (and a displaced-mass law, hydrostatics) is a Python
+    callback inside the kernel: those models keep the Python kernel, without a warning."""
+    vehicle = shipped_vehicle('slocum')
+    model = GliderModel3D(vehicle, current=_current, kernel='c')
+    assert model.kernel_backend == 'python'
+    s0, _ = _start(vehicle)
+    model.integrate(s0, [0.0] * 5, 0.1, 0.02)
+    assert set(model._kernel.backends().values()) == {'python'}
+
+
+def test_non_finite_results_and_exceptions_are_the_python_kernels():
+    """A zero quaternion divides by zero: the C kernel hands the call to the Python variant,
+    which raises the same ZeroDivisionError; a state with an infinity gives the same NaNs."""
+    vehicle = shipped_vehicle('rogue')
+    s0, _ = _start(vehicle)
+    u = [0.01, 0.0, 0.0, 0.0, 0.0]
+    bad = s0.copy()
+    bad[3:7] = 0.0
+    inf = s0.copy()
+    inf[10] = math.inf
+    results = []
+    for kernel in ('c', 'python'):
+        model = GliderModel3D(vehicle, form='paper', kernel=kernel)
+        with pytest.raises(ZeroDivisionError):
+            model._kernel.rk4(bad.tolist(), *u, SUBSTEP, STEPS, None)
+        results.append(model._kernel.rk4(inf.tolist(), *u, SUBSTEP, STEPS, None))
+    assert np.array_equal(results[0], results[1], equal_nan=True)
+    assert not np.all(np.isfinite(results[0]))
+
+
+def test_hypot_is_pythons_to_the_bit(tmp_path, monkeypatch):
+    """The kernel's py_hypot against math.hypot on 200,000 random pairs over the whole
+    exponent range, subnormals, zeros, infinities and NaNs."""
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE', str(tmp_path))
+    source = kernel3d_c._PRELUDE + (
+        'void hyp(const double *a, const double *b, double *o, long n)\n'
+        '{ for (long i = 0; i < n; i++) o[i] = py_hypot(a[i], b[i]); }\n')
+    cc = kernel3d_c.compiler()
+    lib = tmp_path / 'hyp.so'
+    kernel3d_c._compile(source, cc, str(lib), str(tmp_path))
+    hyp = ctypes.CDLL(str(lib)).hyp
+    rng = np.random.default_rng(15)
+    n = 200_000
+    a = rng.uniform(-1.0, 1.0, n) * 2.0 ** rng.integers(-1074, 1023, n)
+    with np.errstate(over='ignore'):                             # infinities are cases too
+        b = a * rng.uniform(-3.0, 3.0, n) * 2.0 ** rng.integers(-60, 60, n)
+    b[: n // 4] = rng.uniform(-2.0, 2.0, n // 4)                  # the kernel's range
+    a[: n // 4] = rng.uniform(-2.0, 2.0, n // 4)
+    special = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+               math.inf, -math.inf, math.nan, 1.0, 3.0]
+    pairs = np.array([(x, y) for x in special for y in special])
+    a = np.ascontiguousarray(np.concatenate([a, pairs[:, 0]]))
+    b = np.ascontiguousarray(np.concatenate([b, pairs[:, 1]]))
+    out = np.empty_like(a)
+    ptr = ctypes.POINTER(ctypes.c_double)
+    hyp(a.ctypes.data_as(ptr), b.ctypes.data_as(ptr), out.ctypes.data_as(ptr),
+        ctypes.c_long(len(a)))
+    expected = np.array([math.hypot(x, y) for x, y in zip(a.tolist(), b.tolist())])
+    assert np.array_equal(out, expected, equal_nan=True)
+
+
+@pytest.fixture
+def own_cache(tmp_path, monkeypatch):
+    """An empty cache, nothing loaded in this process, the fallback not yet warned of."""
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE', str(tmp_path))
+    monkeypatch.setattr(kernel3d_c, '_loaded', {})
+    monkeypatch.setattr(kernel3d, '_warned', [])
+    monkeypatch.delenv('GLIDER_KERNEL', raising=False)
+    return tmp_path
+
+
+def _rogue_flight(kernel, periods=20):
+    """ROGUE in the force form without a servo: the smallest variant (cheap to compile)."""
+    vehicle = shipped_vehicle('rogue')
+    s0, _ = _start(vehicle)
+    model = GliderModel3D(vehicle, form='paper', kernel=kernel)
+    return model, _fly(model, s0, [0.01, 0.0, -0.01, 0.0, 0.0], None, periods)
+
+
+def test_second_build_loads_from_the_cache_and_a_corrupt_library_is_rebuilt(own_cache):
+    _, expected = _rogue_flight('python')
+    compiled = kernel3d_c.STATS['compiled']
+    model, got = _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled + 1
+    assert np.array_equal(got, expected)
+    libs = sorted(own_cache.glob('k3d-*.so'))
+    assert len(libs) == 1 and libs[0].with_suffix('.so.sha256').exists()
+    assert libs[0].with_suffix('.c').exists()
+    assert not list(own_cache.glob('.tmp-*'))
+    # a new process (nothing loaded): the library is loaded, not compiled
+    kernel3d_c._loaded.clear()
+    model, got = _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled + 1
+    assert set(model._kernel.backends().values()) == {'c'}
+    assert np.array_equal(got, expected)
+    # corrupt the library (as a new file: the loaded one stays mapped untouched)
+    kernel3d_c._loaded.clear()
+    garbage = own_cache / 'garbage'
+    garbage.write_bytes(b'\x7fELF' + os.urandom(4000))
+    os.replace(garbage, libs[0])
+    model, got = _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled + 2            # rebuilt, not loaded
+    assert set(model._kernel.backends().values()) == {'c'}
+    assert np.array_equal(got, expected)
+    assert kernel3d_c._valid(str(libs[0]), str(libs[0]) + '.sha256')
+
+
+@pytest.mark.parametrize('cc', ['/nonexistent/bin/cc', 'false'])
+def test_no_working_compiler_falls_back_to_python_with_one_warning(own_cache, monkeypatch,
+                                                                   caplog, cc):
+    monkeypatch.setenv('GLIDER_KERNEL_CC', cc)
+    _, expected = _rogue_flight('python')
+    with caplog.at_level(logging.WARNING, logger='glider_dynamics.kernel3d'):
+        first, got = _rogue_flight('c')
+        second, again = _rogue_flight(None)
+    warnings = [r for r in caplog.records if 'C kernel cannot be built' in r.getMessage()]
+    assert len(warnings) == 1
+    assert first.kernel_backend == second.kernel_backend == 'python'
+    assert set(first._kernel.backends().values()) == {'python'}
+    assert np.array_equal(got, expected) and np.array_equal(again, expected)
+    assert not list(own_cache.glob('k3d-*.so'))
+
+
+def test_auto_builds_in_the_background_after_its_threshold(own_cache, monkeypatch):
+    """'auto' with an empty cache: Python first; after COMPILE_AFTER steps the library is
+    built in a thread (the flight goes on) and the variant switches to it when it is done."""
+    monkeypatch.setattr(kernel3d, 'COMPILE_AFTER', 50)
+    _, expected = _rogue_flight('python', 40)
+    vehicle = shipped_vehicle('rogue')
+    s0, _ = _start(vehicle)
+    model = GliderModel3D(vehicle, form='paper')
+    u = [0.01, 0.0, -0.01, 0.0, 0.0]
+    first = _fly(model, s0, u, None, 5)              # 25 steps: below the threshold
+    assert set(model._kernel.backends().values()) == {'python'}
+    assert not model._kernel._pending
+    second = _fly(model, first[-1], u, None, 15)     # passes it: the build starts
+    assert model._kernel._pending
+    assert model._kernel.wait(120.0)
+    assert set(model._kernel.backends().values()) == {'c'}
+    third = _fly(model, second[-1], u, None, 20)
+    assert np.array_equal(np.concatenate([first, second[1:], third[1:]]), expected)
+    # a later model of the same vehicle loads it at once
+    again = GliderModel3D(vehicle, form='paper')
+    _fly(again, s0, u, None, 1)
+    assert set(again._kernel.backends().values()) == {'c'}
+
+
+def test_bad_backend_is_a_value_error(monkeypatch, caplog):
+    with pytest.raises(ValueError, match='kernel must be one of'):
+        GliderModel3D(shipped_vehicle('rogue'), kernel='fortran')
+    monkeypatch.setattr(kernel3d, '_warned', [])
+    monkeypatch.setenv('GLIDER_KERNEL', 'fortran')
+    with caplog.at_level(logging.WARNING, logger='glider_dynamics.kernel3d'):
+        assert kernel3d.select_backend() == 'auto'
+        assert kernel3d.select_backend() == 'auto'
+    assert len([r for r in caplog.records if 'GLIDER_KERNEL' in r.getMessage()]) == 1
+    monkeypatch.setenv('GLIDER_KERNEL', 'python')
+    assert GliderModel3D(shipped_vehicle('rogue')).kernel_backend == 'python'
