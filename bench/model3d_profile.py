@@ -92,7 +92,7 @@ def main(argv=None):
     parser.add_argument('--source', metavar='VEHICLE',
                         help='print the generated RK4 of this configuration and exit')
     args = parser.parse_args(argv)
-    cases = _cases()
+    cases = _cases('python')
     if args.source:
         if args.source not in cases:
             print(f'model3d_profile: unknown vehicle {args.source!r} (one of '

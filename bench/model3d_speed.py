@@ -11,6 +11,13 @@ servo; restarted at its glide every period, since a free moving mass drifts off 
 glide). The planar model (``GliderModel.integrate``, ROGUE on its -30 deg glide) runs
 interleaved with them, for the ratio of the step costs.
 
+Both backends of the generated kernel run (glider_dynamics.kernel3d: ``kernel='c'``, the C
+translation compiled into a shared library, and ``kernel='python'``, the Python source it is
+translated from; the same results to the bit), interleaved run by run: the keys are the C
+kernel's (what ``GliderModel3D`` runs by default), the ``..._python`` keys the Python
+kernel's, and the details say which backend each flight ran. The C libraries' compilation
+time (into a temporary cache) and the time to load one from the cache are measured first.
+
 Measured: the process CPU time (``time.process_time``) of the integration calls only, best
 of the repeats, the vehicles interleaved run by run. CPU time, not wall time, because the
 machine is shared: wall time counts the time other processes hold the core, CPU time does
@@ -21,6 +28,8 @@ per CPU second and the real-time factor (simulated seconds per CPU second); the 
 """
 
 import math
+import os
+import tempfile
 import time
 
 from bench.benchlib import fmt, median, spread
@@ -32,19 +41,22 @@ PERIOD = 0.1
 SUBSTEP = 0.02
 
 
-def _cases():
+KERNELS = ('c', 'python')
+
+
+def _cases(kernel=None):
     from glider_dynamics import GliderModel3D, paper_glides, rogue, shipped_vehicle
     from glider_dynamics.spiral import steady_spiral, straight_glide3d
     cases = {}
-    slocum = GliderModel3D(shipped_vehicle('slocum'))
+    slocum = GliderModel3D(shipped_vehicle('slocum'), kernel=kernel)
     eq = steady_spiral(slocum, 0.01, 1.2, rudder=math.radians(12.0))
     cases['slocum'] = (slocum, eq.state(), [0.0, 0.0, 0.0, 0.0, eq.rudder], slocum.servo(0.01),
                        'Slocum, rudder 12 deg, mass servo')
-    seawing = GliderModel3D(shipped_vehicle('seawing'))
+    seawing = GliderModel3D(shipped_vehicle('seawing'), kernel=kernel)
     eq = steady_spiral(seawing, 0.4216, 0.8, roll_angle=math.radians(-45.0))
     cases['seawing'] = (seawing, eq.state(), [0.0] * 5, seawing.servo(0.4216, eq.roll_angle),
                         'Seawing, roll mass -45 deg, general mass matrix, mass servo')
-    rog = GliderModel3D(rogue(), form='paper')
+    rog = GliderModel3D(rogue(), form='paper', kernel=kernel)
     glide = paper_glides(rogue())[-30]
     eq = straight_glide3d(rog, glide.rp1, glide.mb)
     cases['rogue'] = (rog, eq.state(), [0.0] * 5, None,
@@ -74,56 +86,116 @@ def _fly(model, s0, u, servo, periods):
     return cpu() - c0, wall() - w0, s
 
 
+def _build_times(cases):
+    """Compilation [s] of each case's C library into an empty temporary cache, then the load
+    of the cached library as a new process does it (key, digest check, dlopen) [s]."""
+    from glider_dynamics import kernel3d_c
+    from glider_dynamics.model3d import GliderModel3D
+    out = {}
+    saved_env, saved = os.environ.get('GLIDER_KERNEL_CACHE'), dict(kernel3d_c._loaded)
+    with tempfile.TemporaryDirectory(prefix='glider-kernel-') as tmp:
+        os.environ['GLIDER_KERNEL_CACHE'] = tmp
+        try:
+            for name, (model, s0, u, servo, _) in cases.items():
+                times = []
+                gcc = kernel3d_c.STATS['compile_s']
+                for _ in range(2):                       # compile, then load from the cache
+                    kernel3d_c._loaded.clear()
+                    fresh = GliderModel3D(model.vehicle, form=model.form, kernel='c')
+                    t0 = time.perf_counter()
+                    fresh.integrate(s0, u, PERIOD, SUBSTEP, servo)
+                    times.append(time.perf_counter() - t0)
+                out[name] = {'compile_s': times[0], 'cached_load_s': times[1],
+                             'compiler_s': kernel3d_c.STATS['compile_s'] - gcc,
+                             'kernel': sorted(set(fresh._kernel.backends().values()))}
+        finally:
+            if saved_env is None:
+                os.environ.pop('GLIDER_KERNEL_CACHE', None)
+            else:
+                os.environ['GLIDER_KERNEL_CACHE'] = saved_env
+            kernel3d_c._loaded.clear()
+            kernel3d_c._loaded.update(saved)
+    return out
+
+
 def run(mode):
     duration, repeats = SIZES[mode]
     periods = int(round(duration / PERIOD))
     steps = periods * int(round(PERIOD / SUBSTEP))
-    cases = _cases()
-    cpus = {name: [] for name in cases}
-    walls = {name: [] for name in cases}
+    by_kernel = {k: _cases(k) for k in KERNELS}
+    # (not at smoke size: three compilations would add seconds to the test suite's smoke run)
+    builds = _build_times(by_kernel['c']) if mode != 'smoke' else {}
+    runs = [(name, k) for name in VEHICLES for k in KERNELS]
+    for name, k in runs:            # warm-up: each variant generated (and the C one loaded)
+        model, s0, u, servo, _ = by_kernel[k][name]
+        _fly(model, s0, u, servo, 1)
+    cpus = {r: [] for r in runs}
+    walls = {r: [] for r in runs}
     planar_cpu, planar_wall = [], []
     for _ in range(repeats):
         c, w = _fly_planar(periods)
         planar_cpu.append(c)
         planar_wall.append(w)
-        for name, (model, s0, u, servo, _) in cases.items():
+        for name, k in runs:
+            model, s0, u, servo, _ = by_kernel[k][name]
             c, w, s = _fly(model, s0, u, servo, periods)
-            cpus[name].append(c)
-            walls[name].append(w)
+            cpus[(name, k)].append(c)
+            walls[(name, k)].append(w)
             # The spiral is steady: the body state must not have moved (a wrong integration
             # would not be timed as a fast one).
             drift = max(abs(a - b) for a, b in zip(s[7:19], s0[7:19]))
             if drift > 1e-8:
-                raise RuntimeError(f'model3d {name}: the steady spiral drifted by {drift:.2e}')
-    results = {}
-    for name in cases:
-        cpu = min(cpus[name])
-        results[name] = {'cpu_s': cpu, 'cpu_s_all': cpus[name], 'wall_s': median(walls[name]),
-                         'wall_s_range': spread(walls[name]), 'steps_per_s': steps / cpu,
-                         'rtf': duration / cpu, 'wall_rtf': duration / median(walls[name]),
-                         'runs': len(cpus[name])}
-    keys = {'model3d_steps_per_s': results['slocum']['steps_per_s'],
-            'model3d_rtf': results['slocum']['rtf']}
-    for name in VEHICLES[1:]:
-        keys[f'model3d_steps_per_s_{name}'] = results[name]['steps_per_s']
-        keys[f'model3d_rtf_{name}'] = results[name]['rtf']
+                raise RuntimeError(f'model3d {name} ({k}): the steady spiral drifted by '
+                                   f'{drift:.2e}')
+    results = {k: {} for k in KERNELS}
+    for name, k in runs:
+        cpu = min(cpus[(name, k)])
+        wall = walls[(name, k)]
+        ran = sorted(set(by_kernel[k][name][0]._kernel.backends().values()))
+        results[k][name] = {'cpu_s': cpu, 'cpu_s_all': cpus[(name, k)],
+                            'wall_s': median(wall), 'wall_s_range': spread(wall),
+                            'steps_per_s': steps / cpu, 'rtf': duration / cpu,
+                            'wall_rtf': duration / median(wall), 'runs': len(wall),
+                            'kernel': '+'.join(ran)}
+    keys = {}
+    for k in KERNELS:
+        tail = '' if k == 'c' else '_python'
+        keys[f'model3d_steps_per_s{tail}'] = results[k]['slocum']['steps_per_s']
+        keys[f'model3d_rtf{tail}'] = results[k]['slocum']['rtf']
+        for name in VEHICLES[1:]:
+            keys[f'model3d_steps_per_s_{name}{tail}'] = results[k][name]['steps_per_s']
+            keys[f'model3d_rtf_{name}{tail}'] = results[k][name]['rtf']
     rows = []
     for name in VEHICLES:
-        r = results[name]
+        r, p = results['c'][name], results['python'][name]
         met = 'met' if r['rtf'] >= TARGET_RTF else 'MISSED'
         rows.append((f'model3d: {name}, RK4 steps per CPU second', fmt(r['steps_per_s']),
-                     f'{SUBSTEP} s substep, {cases[name][4]}'))
+                     f'{SUBSTEP} s substep, {by_kernel["c"][name][4]}; {r["kernel"]} kernel; '
+                     f'{p["kernel"]} kernel {fmt(p["steps_per_s"])}'))
         rows.append((f'model3d: {name}, real-time factor (CPU)', fmt(r['rtf']),
-                     f'target >= {TARGET_RTF:g}: {met}; wall clock {fmt(r["wall_rtf"])}x'))
+                     f'target >= {TARGET_RTF:g}: {met}; {r["kernel"]} kernel, wall clock '
+                     f'{fmt(r["wall_rtf"])}x; {p["kernel"]} kernel {fmt(p["rtf"])}x '
+                     f'(x{r["rtf"] / p["rtf"]:.1f})'))
+    for name in builds:
+        b = builds[name]
+        rows.append((f'model3d: {name}, C kernel build (s)', f'{b["compile_s"]:.2f}',
+                     f'wall: translate, compile into an empty cache (the compiler '
+                     f'{b["compiler_s"]:.2f} s), load, 1st period; from the cache (a new '
+                     f'process) {1e3 * b["cached_load_s"]:.1f} ms'))
     planar = min(planar_cpu)
-    ratio = results['slocum']['cpu_s'] / planar
+    ratio = results['c']['slocum']['cpu_s'] / planar
     rows.append(('model3d: step cost / planar model', fmt(ratio),
-                 f'CPU, Slocum; planar model {fmt(duration / planar)}x real time here'))
+                 f'CPU, Slocum, C kernel; planar model {fmt(duration / planar)}x real time '
+                 f'here'))
     notes = [f'model3d: {duration:g} s of a steady spiral per vehicle in {PERIOD} s periods, '
-             f'best CPU time of {repeats} runs; Slocum {fmt(results["slocum"]["cpu_s"])} s.']
+             f'best CPU time of {repeats} runs, C and Python kernels interleaved; Slocum '
+             f'{fmt(results["c"]["slocum"]["cpu_s"])} s (C), '
+             f'{fmt(results["python"]["slocum"]["cpu_s"])} s (Python).']
     return {'keys': keys, 'rows': rows,
             'details': {'duration_s': duration, 'periods': periods, 'repeats': repeats,
                         'clock': 'process CPU time, best of the runs',
-                        'vehicles': results, 'planar_cpu_s': planar,
+                        'vehicles': results['c'], 'vehicles_python': results['python'],
+                        'kernel': {n: results['c'][n]['kernel'] for n in VEHICLES},
+                        'build': builds, 'planar_cpu_s': planar,
                         'planar_wall_s': median(planar_wall), 'cost_vs_planar': ratio},
             'notes': notes}

@@ -45,7 +45,10 @@ BENCHMARKS = {
 KEYS = {
     'model': ('model_steps_per_s', 'model_rtf', 'model_vs_solve_ivp'),
     'model3d': ('model3d_steps_per_s', 'model3d_rtf', 'model3d_steps_per_s_seawing',
-                'model3d_rtf_seawing', 'model3d_steps_per_s_rogue', 'model3d_rtf_rogue'),
+                'model3d_rtf_seawing', 'model3d_steps_per_s_rogue', 'model3d_rtf_rogue',
+                'model3d_steps_per_s_python', 'model3d_rtf_python',
+                'model3d_steps_per_s_seawing_python', 'model3d_rtf_seawing_python',
+                'model3d_steps_per_s_rogue_python', 'model3d_rtf_rogue_python'),
     'graph': ('graph_rtf', 'graph_rtf_onboard_composed', 'graph_rtf_all_composed',
               'graph_rtf_recorder', 'graph_rtf_all_composed_recorder'),
     'executors': ('executor_pingpong_per_s', 'executor_graph_rtf', 'executor_vs_rclpy_rtf'),
