@@ -35,6 +35,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from array import array
 
 #: The compiler flags: IEEE semantics as Python's floats (no contraction into FMA, no fast
 #: math), position-independent shared library.
@@ -167,6 +168,8 @@ _OPS = {ast.Add: '+', ast.Sub: '-', ast.Mult: '*', ast.Div: '/'}
 _CMP = {ast.Gt: '>', ast.Lt: '<', ast.GtE: '>=', ast.LtE: '<=', ast.Eq: '==', ast.NotEq: '!='}
 _STATE = 20
 _SERVO = ('t1', 't2', 't3', 'kp', 'kd')
+#: The C function's parameters (the array ``par``), in order.
+_PARAMS = ('v_u1', 'v_u2', 'v_u3', 'v_u4', 'v_dl', 'v_h') + tuple('sv_' + n for n in _SERVO)
 
 
 class _Translator:
@@ -330,12 +333,12 @@ def _function(tree, name):
 
 
 def c_source(kernel_source: str, ballast_source: str) -> str:
-    """C source of a generated variant: ``int k3d(double *io, u1, u2, u3, u4, dl, h, n, t1,
-    t2, t3, kp, kd)``.
+    """C source of a generated variant: ``int k3d(double *io, const double *par, int n)``.
 
     ``io`` holds the 20 state entries on entry and the result on return (the state after
-    ``n`` RK4 steps for an ``rk4`` variant, the derivatives for an ``rhs`` variant); the
-    servo's target and gains are ``t1..kd`` (ignored without a servo). It returns 1 when every
+    ``n`` RK4 steps for an ``rk4`` variant, the derivatives for an ``rhs`` variant); ``par`` is
+    ``(u1, u2, u3, u4, delta, h, t1, t2, t3, kp, kd)``, the inputs, the step and the servo's
+    target and gains (ignored without a servo). It returns 1 when every
     entry of the result is finite, 0 otherwise (then the caller runs the Python kernel, for
     its exact behaviour with non-finite numbers and its exceptions).
 
@@ -389,16 +392,15 @@ def c_source(kernel_source: str, ballast_source: str) -> str:
     parts.append('}\n')
     if 'h' not in params:
         kt.params.discard('h')
-    parts.append('int k3d(double *io, double v_u1, double v_u2, double v_u3, double v_u4, '
-                 'double v_dl, double v_h, long n, double sv_t1, double sv_t2, '
-                 'double sv_t3, double sv_kp, double sv_kd)\n{')
+    parts.append('int k3d(double *io, const double *par, int n)\n{')
     parts.append(f'    double r_[{_STATE}];')
+    parts.append('    const double ' + ', '.join(
+        f'{name} = par[{i}]' for i, name in enumerate(_PARAMS)) + ';')
     if kt.names:
         parts.append('    double ' + ', '.join('v_' + n for n in sorted(kt.names)) + ';')
     for name, n in kt.arrays.items():
         parts.append(f'    double a_{name}[{n * n}];')
-    parts.append('    (void)v_h; (void)n; (void)sv_t1; (void)sv_t2; (void)sv_t3; (void)sv_kp; '
-                 '(void)sv_kd;')
+    parts.append('    ' + ' '.join(f'(void){name};' for name in _PARAMS + ('n',)))
     parts.extend(kt.lines)
     parts.append('}\n')
     return '\n'.join(parts)
@@ -532,8 +534,7 @@ def _open(k, lib):
     except OSError as exc:
         raise KernelBuildError(f'loading {lib} failed: {exc}') from exc
     fn = handle.k3d
-    d = ctypes.c_double
-    fn.argtypes = [ctypes.POINTER(d), d, d, d, d, d, d, ctypes.c_long, d, d, d, d, d]
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     fn.restype = ctypes.c_int
     STATS['loaded'] += 1
     STATS['load_s'] += time.perf_counter() - t0
@@ -585,31 +586,43 @@ def build(k: str, kernel_source: str, ballast_source: str):
 def wrap(fn, kind, python_variant):
     """A function with the signature of the Python variant (``rk4`` or ``rhs``) that runs the
     C function ``fn``. ``python_variant()`` gives the Python variant: it runs instead when the
-    C result is not finite (or the state is not 20 entries), so that non-finite numbers and
-    exceptions (``ZeroDivisionError``) behave as in Python."""
-    buf_t = ctypes.c_double * _STATE
+    C result is not finite (or the state is not 20 numbers, or ``n`` not a small int), so that
+    non-finite numbers and exceptions (``ZeroDivisionError``) behave as in Python.
 
-    def servo_args(servo):
-        if servo is None:
-            return 0.0, 0.0, 0.0, 0.0, 0.0
-        (t1, t2, t3), kp, kd, _ = servo
-        return t1, t2, t3, kp, kd
+    The state and the parameters go to C in :class:`array.array` buffers (building one costs a
+    quarter of a ctypes array's)."""
+    int_max = 2 ** 31 - 1
 
     if kind == 'rk4':
         def kernel(s, u1, u2, u3, u4, dl, h, n, servo):
-            if len(s) == _STATE:
-                buf = buf_t(*s)
-                if fn(buf, u1, u2, u3, u4, dl, h, n, *servo_args(servo)):
-                    return buf[:]
+            if type(n) is int and 0 <= n <= int_max:
+                try:
+                    buf = array('d', s)
+                    if servo is None:
+                        par = array('d', (u1, u2, u3, u4, dl, h))
+                    else:
+                        (t1, t2, t3), kp, kd, _ = servo
+                        par = array('d', (u1, u2, u3, u4, dl, h, t1, t2, t3, kp, kd))
+                except TypeError:                  # not floats: Python's way with them
+                    buf = ()
+                if len(buf) == _STATE and fn(buf.buffer_info()[0], par.buffer_info()[0], n):
+                    return buf.tolist()
             return python_variant()(s, u1, u2, u3, u4, dl, h, n, servo)
     else:
         def kernel(s, u1, u2, u3, u4, dl, servo):
-            if len(s) == _STATE:
-                buf = buf_t(*s)
-                if fn(buf, u1, u2, u3, u4, dl, 0.0, 0, *servo_args(servo)):
-                    out = buf[:]
-                    out[-1] = u4
-                    return out
+            try:
+                buf = array('d', s)
+                if servo is None:
+                    par = array('d', (u1, u2, u3, u4, dl))
+                else:
+                    (t1, t2, t3), kp, kd, _ = servo
+                    par = array('d', (u1, u2, u3, u4, dl, 0.0, t1, t2, t3, kp, kd))
+            except TypeError:
+                buf = ()
+            if len(buf) == _STATE and fn(buf.buffer_info()[0], par.buffer_info()[0], 0):
+                out = buf.tolist()
+                out[-1] = u4
+                return out
             return python_variant()(s, u1, u2, u3, u4, dl, servo)
     kernel.backend = 'c'
     return kernel
