@@ -555,6 +555,17 @@ def cached(k: str):
     return None
 
 
+def _sweep(directory, age=3600.0):
+    """Remove temporary files older than ``age`` [s] (a process that died mid-build)."""
+    now = time.time()
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(directory):
+            if entry.name.startswith('.tmp-'):
+                with contextlib.suppress(OSError):
+                    if now - entry.stat().st_mtime > age:
+                        os.unlink(entry.path)
+
+
 def build(k: str, kernel_source: str, ballast_source: str):
     """The ``k3d`` function of a variant (:func:`key` ``k``): from the cache, else translated
     (:func:`c_source`), compiled into the cache and loaded.
@@ -574,6 +585,7 @@ def build(k: str, kernel_source: str, ballast_source: str):
         os.makedirs(directory, exist_ok=True)
         with _locked(os.path.join(directory, f'k3d-{k}.lock')):
             if not _valid(lib, sig):                  # another process may have built it
+                _sweep(directory)
                 source = c_source(kernel_source, ballast_source)
                 _write_atomic(lib[:-3] + '.c', source.encode(), directory)
                 _compile(source, cc, lib, directory)
