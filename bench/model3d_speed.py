@@ -45,20 +45,28 @@ KERNELS = ('c', 'python')
 
 
 def _cases(kernel=None):
+    """The flights: {vehicle: (model with the ``kernel`` backend, s0, u, servo, what)}. The
+    spirals are solved on a Python-kernel model (the same bits; no C right-hand side to
+    build for the solver)."""
     from glider_dynamics import GliderModel3D, paper_glides, rogue, shipped_vehicle
     from glider_dynamics.spiral import steady_spiral, straight_glide3d
     cases = {}
-    slocum = GliderModel3D(shipped_vehicle('slocum'), kernel=kernel)
-    eq = steady_spiral(slocum, 0.01, 1.2, rudder=math.radians(12.0))
+    vehicle = shipped_vehicle('slocum')
+    slocum = GliderModel3D(vehicle, kernel=kernel)
+    eq = steady_spiral(GliderModel3D(vehicle, kernel='python'), 0.01, 1.2,
+                       rudder=math.radians(12.0))
     cases['slocum'] = (slocum, eq.state(), [0.0, 0.0, 0.0, 0.0, eq.rudder], slocum.servo(0.01),
                        'Slocum, rudder 12 deg, mass servo')
-    seawing = GliderModel3D(shipped_vehicle('seawing'), kernel=kernel)
-    eq = steady_spiral(seawing, 0.4216, 0.8, roll_angle=math.radians(-45.0))
+    vehicle = shipped_vehicle('seawing')
+    seawing = GliderModel3D(vehicle, kernel=kernel)
+    eq = steady_spiral(GliderModel3D(vehicle, kernel='python'), 0.4216, 0.8,
+                       roll_angle=math.radians(-45.0))
     cases['seawing'] = (seawing, eq.state(), [0.0] * 5, seawing.servo(0.4216, eq.roll_angle),
                         'Seawing, roll mass -45 deg, general mass matrix, mass servo')
     rog = GliderModel3D(rogue(), form='paper', kernel=kernel)
     glide = paper_glides(rogue())[-30]
-    eq = straight_glide3d(rog, glide.rp1, glide.mb)
+    eq = straight_glide3d(GliderModel3D(rogue(), form='paper', kernel='python'), glide.rp1,
+                          glide.mb)
     cases['rogue'] = (rog, eq.state(), [0.0] * 5, None,
                       'ROGUE, force form, no servo (restarted each period)')
     return cases
