@@ -25,6 +25,8 @@ The physics is the one of :mod:`~glider_dynamics.model3d` (its module docstring)
 before this one is kept as tests/model3d_reference.py, and tests/test_dynamics_model3d_kernel.py
 flies both (the same trajectories within 1e-12). The generated source of a variant is
 :meth:`Kernel.source`; docs/model3d.md (Speed) says how it is built and how to read it.
+Each variant also runs as C (:mod:`~glider_dynamics.kernel3d_c`, the same operations
+compiled: the same bits), selected by :class:`Kernel`'s backend.
 """
 
 import linecache
