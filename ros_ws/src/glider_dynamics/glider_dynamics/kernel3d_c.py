@@ -20,8 +20,9 @@ the library, checked before it is loaded (a corrupt file is rebuilt, never loade
 is serialised by a lock file, written to a temporary file and moved into place with
 :func:`os.replace`, so parallel processes never load a half-written library.
 
-Environment: ``GLIDER_KERNEL`` (``c`` or ``python``: the default backend), ``GLIDER_KERNEL_CC``
-(the compiler; else ``CC``, else ``cc``), ``GLIDER_KERNEL_CACHE`` (the cache directory).
+Environment: ``GLIDER_KERNEL`` (``auto``, ``c`` or ``python``: the default backend, see
+:class:`~glider_dynamics.kernel3d.Kernel`), ``GLIDER_KERNEL_CC`` (the compiler; else ``CC``,
+else ``cc``), ``GLIDER_KERNEL_CACHE`` (the cache directory).
 """
 
 import ast
@@ -602,7 +603,7 @@ def wrap(fn, kind, python_variant):
     non-finite numbers and exceptions (``ZeroDivisionError``) behave as in Python.
 
     The state and the parameters go to C in :class:`array.array` buffers (building one costs a
-    quarter of a ctypes array's)."""
+    quarter of a ctypes array's), always all 20 and all 11 entries that the C code reads."""
     int_max = 2 ** 31 - 1
 
     if kind == 'rk4':
@@ -611,7 +612,7 @@ def wrap(fn, kind, python_variant):
                 try:
                     buf = array('d', s)
                     if servo is None:
-                        par = array('d', (u1, u2, u3, u4, dl, h))
+                        par = array('d', (u1, u2, u3, u4, dl, h, 0.0, 0.0, 0.0, 0.0, 0.0))
                     else:
                         (t1, t2, t3), kp, kd, _ = servo
                         par = array('d', (u1, u2, u3, u4, dl, h, t1, t2, t3, kp, kd))
@@ -625,7 +626,7 @@ def wrap(fn, kind, python_variant):
             try:
                 buf = array('d', s)
                 if servo is None:
-                    par = array('d', (u1, u2, u3, u4, dl))
+                    par = array('d', (u1, u2, u3, u4, dl, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
                 else:
                     (t1, t2, t3), kp, kd, _ = servo
                     par = array('d', (u1, u2, u3, u4, dl, 0.0, t1, t2, t3, kp, kd))
