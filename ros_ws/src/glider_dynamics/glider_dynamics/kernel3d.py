@@ -25,11 +25,17 @@ The physics is the one of :mod:`~glider_dynamics.model3d` (its module docstring)
 before this one is kept as tests/model3d_reference.py, and tests/test_dynamics_model3d_kernel.py
 flies both (the same trajectories within 1e-12). The generated source of a variant is
 :meth:`Kernel.source`; docs/model3d.md (Speed) says how it is built and how to read it.
+Each variant also runs as C (:mod:`~glider_dynamics.kernel3d_c`, the same operations
+compiled: the same bits), selected by :class:`Kernel`'s backend.
 """
 
 import linecache
+import logging
 import math
+import os
 import re
+import threading
+from typing import Optional
 
 import numpy as np
 
@@ -238,6 +244,8 @@ class _Spec:
         self.hull = getattr(model, 'hydrostatics', None)
         #: the net weight is constant for a ballast value (a ballast term)
         self.const_weight = self.law is None and self.hull is None
+        #: Python callbacks in the generated code (the C kernel does not take them)
+        self.callbacks = not (self.law is None and self.hull is None and self.cur_fn is None)
         self.key = (self.exact, self.hydro, self.law is None, self.hull is None,
                     self.cur_fn is None, self.cur,
                     self.m_h, self.m_bar, self.g, self.m, self.mf, self.J,
@@ -669,13 +677,37 @@ class Kernel:
     entries 16-18 are its force); ``rk4(s, u1, u2, u3, u4, delta, h, n, servo)`` takes ``n``
     RK4 steps of ``h`` [s] and returns the state (a list). ``s`` is a sequence of 20 floats,
     ``servo`` :meth:`~glider_dynamics.model3d.MassServo.packed` or None.
+
+    Each variant runs as Python (this module's generated code) or as its C translation
+    (:mod:`~glider_dynamics.kernel3d_c`: the same results to the bit), by ``backend``
+    (:func:`select_backend`):
+
+    ``'auto'`` (the default)
+        C when the variant's library is in the cache; otherwise Python, and once the variant
+        has taken :data:`COMPILE_AFTER` steps its library is built in a background thread and
+        replaces the Python variant when it is ready (a short run never waits for, nor pays
+        for, a compiler).
+    ``'c'``
+        C, compiled on first use if it is not in the cache (the caller waits).
+    ``'python'``
+        Python.
+
+    A model with a Python callback (a depth-dependent current, a displaced-mass law,
+    hydrostatics) runs Python; so does every variant of every model once a C build has failed
+    in the process (one warning is logged).
     """
 
-    __slots__ = ('rhs', 'rk4', '_spec', '_variants', '_ballast', '_model_name')
+    __slots__ = ('rhs', 'rk4', 'mode', '_spec', '_variants', '_python', '_ballast',
+                 '_pending', '_model_name')
 
-    def __init__(self, model):
+    def __init__(self, model, backend: Optional[str] = None):
         self._spec = _Spec(model)
+        self.mode = select_backend(backend)
+        if self._spec.callbacks or 'fallback' in _warned:      # a callback; a failed build
+            self.mode = 'python'
         self._variants = {}
+        self._python = {}
+        self._pending = {}
         self._ballast = _ballast_cache(self._spec)
         variants = self._variants
         build = self._build
@@ -699,17 +731,119 @@ class Kernel:
         self.rhs = rhs
         self.rk4 = rk4
 
+    @property
+    def backend(self) -> str:
+        """``'c'`` when the C kernel is used or may be (``'auto'`` or ``'c'`` and no build has
+        failed), else ``'python'``; :meth:`backends` says what the built variants run."""
+        return 'python' if self.mode == 'python' else 'c'
+
+    def backends(self) -> dict:
+        """``{variant key: 'c' or 'python'}`` for the variants built so far."""
+        return {k: getattr(fn, 'backend', 'python') for k, fn in self._variants.items()}
+
+    def wait(self, timeout: Optional[float] = None) -> bool:
+        """Wait for the background builds started so far; True when none is left running."""
+        for thread in list(self._pending.values()):
+            thread.join(timeout)
+        return not any(t.is_alive() for t in self._pending.values())
+
     def source(self, kind='rk4', axes=(True, True, True), forced=False, pumping=False):
         """The generated source of one variant (``kind`` ``'rk4'`` or ``'rhs'``)."""
         return _source(self._spec, (kind, tuple(bool(a) for a in axes), bool(forced),
                                     bool(pumping)))
 
+    def c_source(self, kind='rk4', axes=(True, True, True), forced=False, pumping=False):
+        """The C translation of :meth:`source` (:func:`kernel3d_c.c_source`)."""
+        from . import kernel3d_c
+        return kernel3d_c.c_source(self.source(kind, axes, forced, pumping),
+                                   ballast_function(self._spec))
+
     def _build(self, key):
+        fn = None
+        if self.mode != 'python':
+            fn = self._build_c(key)
+        if fn is None:
+            fn = self._python_variant(key)
+        self._variants[key] = fn
+        return fn
+
+    def _texts(self, key):
+        sp = self._spec
+        tkey = ('text', sp.key, key, INLINE)
+        texts = _code_cache.get(tkey)
+        if texts is None:
+            texts = (_source(sp, key), ballast_function(sp))
+            _code_cache[tkey] = texts
+        return texts
+
+    def _build_c(self, key):
+        """The C variant (or None: the Python variant runs, maybe while it is built)."""
+        from . import kernel3d_c
+        try:
+            text, bal = self._texts(key)
+            k = kernel3d_c.key(text, bal)
+            cfn = kernel3d_c.cached(k)
+            if cfn is None and self.mode == 'c':
+                cfn = kernel3d_c.build(k, text, bal)
+        except kernel3d_c.KernelBuildError as exc:
+            self._failed(exc)
+            return None
+        if cfn is not None:
+            return kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
+        return self._counting(key, k)
+
+    def _failed(self, exc):
+        _warn_fallback(exc)
+        self.mode = 'python'
+
+    def _counting(self, key, k):
+        """The Python variant, counting its steps; at :data:`COMPILE_AFTER` the C build
+        starts in the background and the plain Python variant takes over until it is done."""
+        py = self._python_variant(key)
+        count = [0]
+
+        def start():
+            self._variants[key] = py
+            thread = threading.Thread(target=self._background, args=(key, k),
+                                      name=f'kernel3d build {key[0]}', daemon=True)
+            self._pending[key] = thread
+            thread.start()
+        if key[0] == 'rk4':
+            def counted(s, u1, u2, u3, u4, dl, h, n, servo):
+                count[0] += n
+                if count[0] >= COMPILE_AFTER:
+                    start()
+                return py(s, u1, u2, u3, u4, dl, h, n, servo)
+        else:
+            def counted(s, u1, u2, u3, u4, dl, servo):
+                count[0] += 1
+                if count[0] >= COMPILE_AFTER:
+                    start()
+                return py(s, u1, u2, u3, u4, dl, servo)
+        return counted
+
+    def _background(self, key, k):
+        from . import kernel3d_c
+        try:
+            text, bal = self._texts(key)
+            cfn = kernel3d_c.build(k, text, bal)
+        except kernel3d_c.KernelBuildError as exc:
+            self._failed(exc)
+            return
+        except Exception as exc:                          # never kill the caller's process
+            self._failed(kernel3d_c.KernelBuildError(f'unexpected {exc!r}'))
+            return
+        self._variants[key] = kernel3d_c.wrap(cfn, key[0], lambda: self._python_variant(key))
+
+    def _python_variant(self, key):
+        fn = self._python.get(key)
+        if fn is not None:
+            return fn
         sp = self._spec
         ckey = (sp.key, key, INLINE)
         code = _code_cache.get(ckey)
         if code is None:
-            text = _source(sp, key)
+            text = self._texts(key)[0]
             fname = (f'<glider_dynamics.kernel3d {sp.name} {key[0]} axes={key[1]} '
                      f'forced={key[2]} pumping={key[3]} #{len(_code_cache)}>')
             linecache.cache[fname] = (len(text), None, text.splitlines(True), fname)
@@ -723,8 +857,49 @@ class Kernel:
                'law': sp.law, 'cur': sp.cur_fn, 'hull': sp.hull}
         exec(code, env)
         fn = env['kernel']
-        self._variants[key] = fn
+        self._python[key] = fn
         return fn
+
+
+#: The backends of :class:`Kernel` (:func:`select_backend`).
+BACKENDS = ('auto', 'c', 'python')
+#: Steps (RK4 steps, or right-hand side calls) a variant runs as Python under ``'auto'``
+#: before its C library is built: about 0.2 s of the Python kernel, against a compilation
+#: of 0.5-1.5 s of CPU that the C kernel pays back after some 20,000 steps.
+COMPILE_AFTER = 5000
+_log = logging.getLogger(__name__)
+_warned = []
+
+
+def select_backend(backend: Optional[str] = None) -> str:
+    """The kernel backend (:data:`BACKENDS`): ``backend`` if given, else ``$GLIDER_KERNEL``,
+    else ``'auto'``.
+
+    Raises
+    ------
+    ValueError
+        ``backend`` is not one of :data:`BACKENDS` (a bad ``$GLIDER_KERNEL`` is logged and
+        ``'auto'`` used).
+    """
+    if backend is not None:
+        if backend not in BACKENDS:
+            raise ValueError(f'kernel must be one of {BACKENDS} (got {backend!r})')
+        return backend
+    env = os.environ.get('GLIDER_KERNEL', '').strip().lower()
+    if env in BACKENDS:
+        return env
+    if env and ('env', env) not in _warned:
+        _warned.append(('env', env))
+        _log.warning('GLIDER_KERNEL=%r is not one of %s: using %r', env, BACKENDS, 'auto')
+    return 'auto'
+
+
+def _warn_fallback(exc):
+    """Log once per process that the C kernel could not be built."""
+    if 'fallback' not in _warned:
+        _warned.append('fallback')
+        _log.warning('glider_dynamics: the C kernel cannot be built (%s); using the Python '
+                     'kernel', exc)
 
 
 def _ballast_cache(sp):
@@ -924,6 +1099,7 @@ def _source(sp, key):
     return '\n'.join(_inline_once(w.lines) if INLINE else w.lines) + '\n'
 
 
-def make_kernel(model):
-    """The :class:`Kernel` of a :class:`~glider_dynamics.model3d.GliderModel3D`."""
-    return Kernel(model)
+def make_kernel(model, backend: Optional[str] = None) -> Kernel:
+    """The :class:`Kernel` of a :class:`~glider_dynamics.model3d.GliderModel3D` (``backend``:
+    :func:`select_backend`)."""
+    return Kernel(model, backend)

@@ -332,11 +332,17 @@ class GliderModel3D:
         False switches the water's viscous forces and moments off (drag, lift, side force,
         their moments, damping and rudder), leaving the ideal-fluid (added-mass) dynamics:
         for the conservation checks.
+    kernel : str, optional
+        ``'auto'``, ``'c'`` or ``'python'``: the backend of the generated kernel
+        (:class:`~glider_dynamics.kernel3d.Kernel`; default ``$GLIDER_KERNEL``, else
+        ``'auto'``: C when it builds, with one logged warning and Python when it cannot).
+        Both backends give the same results to the bit.
     """
 
     def __init__(self, vehicle, current: Current = None,
                  displaced_mass: Optional[buoyancy.DisplacedMass] = None, form: str = 'exact',
-                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None):
+                 hydrodynamics: bool = True, hydrostatics: Optional[Callable] = None,
+                 kernel: Optional[str] = None):
         self.three_d = vehicle.require_3d()
         if form not in FORMS:
             raise ValueError(f'form must be one of {FORMS} (got {form!r})')
@@ -354,7 +360,13 @@ class GliderModel3D:
             if len(c) != 3 or not all(math.isfinite(x) for x in c):
                 raise ValueError(f'current must be 3 finite numbers [m/s] (got {current!r})')
             self.current = c
-        self._kernel = kernel3d.make_kernel(self)
+        self._kernel = kernel3d.make_kernel(self, kernel)
+
+    @property
+    def kernel_backend(self) -> str:
+        """``'c'`` or ``'python'``: the backend of the generated kernel (``'c'`` unless it was
+        asked for Python, the model has a Python callback or a C build failed)."""
+        return self._kernel.backend
 
     # -- parameters --------------------------------------------------------------------------
     def servo(self, rp1, roll_angle=0.0, rp3=None, axes=(True, True, True)) -> MassServo:
