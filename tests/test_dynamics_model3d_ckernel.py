@@ -10,7 +10,8 @@ whose C counterpart (glibc's ``hypot``) rounds differently; the kernel carries C
 algorithm, checked here against ``math.hypot`` itself.
 
 The libraries of the identity tests go to the user's cache (a warm cache makes them cheap:
-each of the 31 variants costs 0.4-0.8 s of compilation once); the cache and fallback tests use
+each variant costs 0.4-0.8 s of compilation once); the suite flies 11 of the 31 variants
+(``SUITE_CASES``), ``GLIDER_KERNEL_ALL=1`` all of them; the cache and fallback tests use
 their own temporary cache.
 """
 
@@ -85,12 +86,23 @@ def _case(name, case, axes=None):
     return kw, vehicle, s0, u, pack, periods
 
 
-CASES = ([(n, c, None) for n in ('slocum', 'seawing', 'rogue')
-          for c in ('turn', 'paper', 'roll_axes', 'pump', 'no_hydro', 'forces')]
-         + [('asymmetric', c, None) for c in ('turn', 'roll_axes', 'pump')]
-         + [(n, 'axes', a) for n in ('slocum', 'seawing')
-            for a in ((True, False, False), (False, True, False), (False, False, True),
-                      (True, True, False), (True, False, True))])
+ALL_CASES = ([(n, c, None) for n in ('slocum', 'seawing', 'rogue')
+              for c in ('turn', 'paper', 'roll_axes', 'pump', 'no_hydro', 'forces')]
+             + [('asymmetric', c, None) for c in ('turn', 'roll_axes', 'pump')]
+             + [(n, 'axes', a) for n in ('slocum', 'seawing')
+                for a in ((True, False, False), (False, True, False), (False, False, True),
+                          (True, True, False), (True, False, True))])
+#: The suite's cases: every vehicle's turn (rudder, roll mass, the general mass matrix with
+#: and without symmetry), and each other feature of the generator once (the force form, the
+#: roll-mass axes, the pump, no hydrodynamics, forced inputs without a servo, one and two
+#: servo axes): 11 compilations on an empty cache instead of 31. GLIDER_KERNEL_ALL=1 runs
+#: all 31.
+SUITE_CASES = [('slocum', 'turn', None), ('seawing', 'turn', None), ('rogue', 'turn', None),
+               ('asymmetric', 'turn', None), ('seawing', 'paper', None),
+               ('seawing', 'roll_axes', None), ('slocum', 'pump', None),
+               ('rogue', 'no_hydro', None), ('rogue', 'forces', None),
+               ('slocum', 'axes', (True, False, False)), ('seawing', 'axes', (True, False, True))]
+CASES = ALL_CASES if os.environ.get('GLIDER_KERNEL_ALL') == '1' else SUITE_CASES
 
 
 @pytest.mark.parametrize('name, case, axes', CASES)
