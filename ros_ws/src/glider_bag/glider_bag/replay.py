@@ -266,14 +266,30 @@ class Player:
         self.clock_pub = None
         self.answers = 0            # messages heard on the lockstep topic
         self.lockstep_timeouts = 0
+        self.stop = None            # glider_ros.node_tools.StopRequest while running
+
+    def _live(self):
+        """False once SIGINT or SIGTERM arrived (or the context was shut down)."""
+        import rclpy
+        return rclpy.ok(context=self.node.context) and not self.stop.requested
 
     def run(self):
+        from glider_ros.node_tools import StopRequest
+        with StopRequest() as stop:
+            self.stop = stop
+            return self._run()
+
+    def _run(self):
+        # SIGINT and SIGTERM only set self.stop (rclpy's handler, not installed, would shut
+        # the context down under a spin: an RCLError from the wait set, not a clean stop).
         import rclpy
         from rclpy.duration import Duration
         from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
 
         try:
-            rclpy.init(args=[PROG] + self.ros_args)
+            rclpy.init(args=[PROG] + self.ros_args,
+                       signal_handler_options=SignalHandlerOptions.NO)
         except Exception as exc:        # e.g. a malformed --ros-args block
             message = ' '.join(str(exc).split())
             print(f'{PROG}: error: bad ROS arguments {" ".join(self.ros_args)}: {message}',
@@ -300,13 +316,13 @@ class Player:
             start = time.monotonic()
             interrupted = False
             try:
-                while rclpy.ok(context=node.context):
+                while self._live():
                     self._play_once(pubs)
                     if not self.args.loop:
                         break
             except (KeyboardInterrupt, ExternalShutdownException):
                 interrupted = True
-            interrupted = interrupted or not rclpy.ok(context=node.context)
+            interrupted = interrupted or not self._live()
             wall = time.monotonic() - start
             if not interrupted:
                 for pub in pubs.values():
@@ -397,9 +413,8 @@ class Player:
     def _wait_for_peers(self, pubs):
         """Wait for a subscriber on every played topic (--wait-for-subscribers) and for a
         publisher of the lockstep topic (--lockstep), at most --wait-timeout."""
-        import rclpy
         deadline = time.monotonic() + self.args.wait_timeout
-        while rclpy.ok(context=self.node.context):
+        while self._live():
             missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0] \
                 if self.args.wait_for_subscribers else []
             if self.args.wait_for_subscribers and self.clock_pub is not None \
@@ -419,9 +434,8 @@ class Player:
     # -- playing ------------------------------------------------------------------------------
     def _pause_until(self, target):
         """Spin (serving the lockstep subscription) until the monotonic time ``target``;
-        False when shut down meanwhile."""
-        import rclpy
-        while rclpy.ok(context=self.node.context):
+        False when stopped meanwhile."""
+        while self._live():
             delay = target - time.monotonic()
             if delay <= 0:
                 return True
@@ -431,10 +445,9 @@ class Player:
     def _await_answers(self, expected):
         """Lockstep: spin until ``expected`` answers in all; on a timeout say so (thinned),
         count it and carry on from the answers heard."""
-        import rclpy
         deadline = time.monotonic() + self.args.lockstep_timeout
         while self.answers < expected:
-            if not rclpy.ok(context=self.node.context):
+            if not self._live():
                 return False
             if time.monotonic() >= deadline:
                 self.lockstep_timeouts += 1
