@@ -231,9 +231,11 @@ else
     say "installing pinned requirements (first run: a few minutes)"
     # The ROS wheels re-exec Python at startup unless this is set; not needed for pip.
     # (pip's warnings about configured local indexes that do not exist are dropped.)
-    # --no-compile: Python writes the bytecode of the modules that are imported, when they
-    # first are; compiling all of the venv's (most of it never imported: the ROS wheels, the
-    # tests of scipy and pandas) was 50 s of a 135 s install (2 cores, warm pip cache).
+    # --no-compile, then compileall on every core below: pip compiles one file at a time (50 s
+    # of a 135 s install on 2 cores with a warm cache), compileall -j 0 takes 20 s. The
+    # bytecode is written here, not left to the first import, for a PYTHONDONTWRITEBYTECODE
+    # environment (then no process would ever write it, and each would compile what it
+    # imports from source).
     set +e
     _ROS_WHEELS_BOOTSTRAP_COMPLETE=1 "$venv/bin/python" -m pip install --quiet \
         --disable-pip-version-check --no-input --no-compile \
@@ -243,6 +245,8 @@ else
     set -e
     [ "$pip_status" -eq 0 ] \
         || die "pip install of requirements.txt failed (see the pip output above): check the network access to PyPI and rerun"
+    # (as pip does, a file that does not compile, e.g. a test fixture, is not an error)
+    "$venv/bin/python" -m compileall -q -j 0 "$venv/lib" >/dev/null 2>&1 || true
 
     # --- 3. repair the wheels' CMake files -----------------------------------------------
     # The rosidl Python typesupport targets exported by the message wheels name the
@@ -292,6 +296,8 @@ rm -f "$ws_stamp"
     export MAKEFLAGS="${MAKEFLAGS:--j$(nproc 2>/dev/null || echo 2)}"
     "$venv/bin/colcon" "${colcon_args[@]}"
 ) || die "colcon build failed (see the output above and $ws/log/latest_build/): fix the error and rerun ./scripts/setup.sh"
+# The workspace's bytecode too (the nodes import from ros_ws/build: symlinks to src/).
+"$venv/bin/python" -m compileall -q -j 0 "$ws/build" >/dev/null 2>&1 || true
 mkdir -p "$(dirname "$ws_stamp")"
 echo "$ws_hash" > "$ws_stamp"
 say "workspace built: source scripts/env.sh to use it"
