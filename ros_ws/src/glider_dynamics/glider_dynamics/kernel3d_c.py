@@ -287,6 +287,12 @@ class _Translator:
             return
         raise _Unsupported(f'assignment {ast.unparse(node)!r}')
 
+    def block(self, stmts, result):
+        """:meth:`body` one level deeper (the inside of a C brace)."""
+        self.depth += 1
+        self.body(stmts, result)
+        self.depth -= 1
+
     def body(self, stmts, result):
         for node in stmts:
             if isinstance(node, ast.Assign):
@@ -298,14 +304,10 @@ class _Translator:
                     raise _Unsupported(ast.unparse(t))
                 self.out(f'if ({self.expr(t.left)} {_CMP[type(t.ops[0])]} '
                          f'{self.expr(t.comparators[0])}) {{')
-                self.depth += 1
-                self.body(node.body, result)
-                self.depth -= 1
+                self.block(node.body, result)
                 if node.orelse:
                     self.out('} else {')
-                    self.depth += 1
-                    self.body(node.orelse, result)
-                    self.depth -= 1
+                    self.block(node.orelse, result)
                 self.out('}')
             elif isinstance(node, ast.For):
                 it = node.iter
@@ -314,9 +316,7 @@ class _Translator:
                         and isinstance(it.args[0], ast.Name) and it.args[0].id == 'n'):
                     raise _Unsupported(ast.unparse(it))
                 self.out('for (long it_ = 0; it_ < n; it_++) {')
-                self.depth += 1
-                self.body(node.body, result)
-                self.depth -= 1
+                self.block(node.body, result)
                 self.out('}')
             elif isinstance(node, ast.Return):
                 result(node.value)
