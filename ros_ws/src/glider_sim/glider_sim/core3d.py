@@ -262,15 +262,19 @@ class SimulatorCore3D:
         self.turn = np.array([float(roll_angle), float(rudder)])
 
     def _targets(self):
+        """The commanded (roll_angle, rudder) within the angle limits, as Python floats (a
+        numpy scalar among the kernel's inputs makes all its arithmetic numpy's, several
+        times slower)."""
         td = self.three_d
+        turn_roll, turn_rudder = self.turn.tolist()
         roll = 0.0
         if td.roll_mass is not None:
             gmax = td.roll_mass.angle_max
-            roll = min(max(self.turn[0], -gmax), gmax)
+            roll = min(max(turn_roll, -gmax), gmax)
         rudder = 0.0
         if td.rudder is not None:
             dmax = td.rudder.angle_max
-            rudder = min(max(self.turn[1], -dmax), dmax)
+            rudder = min(max(turn_rudder, -dmax), dmax)
         return roll, rudder
 
     # -- integration --------------------------------------------------------------------------
@@ -309,14 +313,11 @@ class SimulatorCore3D:
         hold = self.hold
         try:
             for _ in range(self.n_sub):
-                # (Python floats: a numpy scalar in the kernel's inputs makes all its
-                # arithmetic numpy's, several times slower)
                 if td.roll_mass is not None:
-                    self.roll_setting = float(rate_limit(self.roll_setting, roll_cmd,
-                                                         td.roll_mass.rate_max, h))
+                    self.roll_setting = rate_limit(self.roll_setting, roll_cmd,
+                                                   td.roll_mass.rate_max, h)
                 if td.rudder is not None:
-                    self.rudder = float(rate_limit(self.rudder, rudder_cmd,
-                                                   td.rudder.rate_max, h))
+                    self.rudder = rate_limit(self.rudder, rudder_cmd, td.rudder.rate_max, h)
                 g = self.roll_setting
                 if g != self._pack[0] or hold != self._pack[1]:
                     e1 = hold if hold is not None else 0.0
