@@ -290,10 +290,11 @@ class GliderModel:
         h = duration / n if n else 0.0
         return np.array(self._rk4(s.tolist(), float(u[0]), float(u[1]), float(u[2]), h, n))
 
-    def _rk4_stepwise(self, s, u1, u3, u4, h, n=1, hits=None):
+    def _rk4_stepwise(self, s, u1, u3, u4, h, n=1, hits=None, rhs=None):
         """``n`` RK4 steps of :meth:`_rk4_reference` one by one (with ``hits``: the pump cut
         at the tank's ends and the hard stops at every step): the path of a model whose
-        right-hand side the fused kernel does not cover (an environment, a surface)."""
+        right-hand side the fused kernel does not cover (an environment, a surface, or
+        ``rhs(s, u1, u3, u4)`` in place of :meth:`_rhs`: a held moving mass)."""
         lim = self.vehicle.actuators
         for _ in range(n):
             v4 = u4
@@ -302,7 +303,7 @@ class GliderModel:
                 if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
                     v4 = 0.0
                     hits.extend(() if 'mb' in hits else ('mb',))
-            s = self._rk4_reference(s, u1, u3, v4, h)
+            s = self._rk4_reference(s, u1, u3, v4, h, rhs)
             if hits is not None:
                 s, stops = apply_limits_list(self.vehicle, s)
                 hits.extend(name for name in stops if name not in hits)
@@ -319,10 +320,10 @@ class GliderModel:
                                           rk4_kernel(self.vehicle, self.current))
         return cache[2](s, u1, u3, u4, h, n, hits)
 
-    def _rk4_reference(self, s, u1, u3, u4, h):
+    def _rk4_reference(self, s, u1, u3, u4, h, rhs=None):
         """One RK4 step written over :meth:`_rhs` (the definition :meth:`_rk4` reproduces
-        bit for bit; kept for the tests and the benchmarks)."""
-        f = self._rhs
+        bit for bit; kept for the tests and the benchmarks), or over ``rhs``."""
+        f = self._rhs if rhs is None else rhs
         k1 = f(s, u1, u3, u4)
         k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u1, u3, u4)
         k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u1, u3, u4)

@@ -35,7 +35,7 @@ from typing import Callable, Optional, Tuple
 
 import numpy as np
 
-from .model import IX, GliderModel, apply_limits_list, as_input, as_state
+from .model import IX, GliderModel, as_input, as_state
 
 
 #: Density of sea water [kg/m^3] that sizes the hull: its length is ``m / (rho pi r^2)``.
@@ -481,29 +481,10 @@ class MassHold:
     def rk4(self, model, s, u4: float, h: float, n: int = 1, hits=None):
         """``n`` RK4 steps of ``h`` [s] of the held model from the state list ``s`` (the
         servo's forces at every stage); with ``hits`` (a list) the pump is cut at the
-        tank's ends and the hard stops applied at every step, as
-        :meth:`~glider_dynamics.model.GliderModel._rk4_stepwise` does."""
-        vehicle = model.vehicle
-        lim = vehicle.actuators
-        f = self.rhs
-        for _ in range(n):
-            v4 = u4
-            if hits is not None:
-                mb = s[10]
-                if (mb >= lim.mb_max and u4 > 0.0) or (mb <= lim.mb_min and u4 < 0.0):
-                    v4 = 0.0
-                    hits.extend(() if 'mb' in hits else ('mb',))
-            k1 = f(model, s, v4)
-            k2 = f(model, [a + 0.5 * h * b for a, b in zip(s, k1)], v4)
-            k3 = f(model, [a + 0.5 * h * b for a, b in zip(s, k2)], v4)
-            k4 = f(model, [a + h * b for a, b in zip(s, k3)], v4)
-            h6 = h / 6.0
-            s = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
-            if hits is not None:
-                s, stops = apply_limits_list(vehicle, s)
-                hits.extend(name for name in stops if name not in hits)
-        return s
+        tank's ends and the hard stops applied at every step:
+        :meth:`~glider_dynamics.model.GliderModel._rk4_stepwise` over :meth:`rhs`."""
+        return model._rk4_stepwise(s, 0.0, 0.0, u4, h, n, hits,
+                                   rhs=lambda x, _u1, _u3, v4: self.rhs(model, x, v4))
 
     def jacobian(self, model, s, u):
         """``(A, B)`` of the held model at ``s`` with the pump rate ``u[2]``: A by central
