@@ -8,8 +8,10 @@ scripts/real_flight.sh and the benchmark (bench/real_data.py)."""
 
 import math
 import os
+import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -392,3 +394,54 @@ def test_flight_observer_node_replays_a_dive_as_the_core_computes(
         obs.set_density(s, rho[k])
         obs.update_depth(s, z[k], 0.01 ** 2)
         assert got[s] == pytest.approx((obs.x[1], obs.x[2]), abs=1e-12), k
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_signal_while_real_flight_replays_stops_its_nodes_with_one_line(
+        gf_array, tmp_path, ros_env, ros_workspace, ros_node, wait_until, sig):
+    """scripts/real_flight.sh stopped by Ctrl-C or SIGTERM while a bag is replayed through
+    the observer: one line, exit 128 + the signal, no traceback, and neither the observer
+    nor the replay it launched is left running (a SIGTERM used to leave them)."""
+    from geometry_msgs.msg import TwistWithCovarianceStamped
+
+    from glider_ros.qos import DATA_QOS
+    src = tmp_path / 'dive.npy'
+    np.save(src, one_dive(gf_array))
+    bag = import_bag([src], tmp_path)
+    params = tmp_path / 'observer.yaml'
+    params.write_text('/**/flight_observer:\n  ros__parameters:\n    depth_std: 0.052\n')
+    got = []
+    node = ros_node('real_flight_listener')
+    node.create_subscription(TwistWithCovarianceStamped, '/glider/estimate/velocity',
+                             got.append, DATA_QOS)
+    spin = ros_testing.BackgroundSpin(node)
+    driver = ('import sys; from glider_bringup import real_flight as r; '
+              'sys.exit(r.interruptible(r.fly, *sys.argv[1:]))')
+    proc = subprocess.Popen([sys.executable, '-c', driver, str(bag), str(params),
+                             str(tmp_path / 'out'), 'dive'], env=ros_env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        # The replay is under way (one estimate of its 660 lockstep steps is out).
+        wait_until(lambda: got or proc.poll() is not None, timeout=120,
+                   message='the first estimate of the replay')
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        spin.stop()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 128 + sig, (stdout, stderr)
+    assert 'Traceback' not in stdout + stderr, stderr
+    assert stderr.strip().splitlines() == [
+        f'real_flight: stopped by {signal.Signals(sig).name}; the nodes it started were '
+        'stopped and its outputs are incomplete']
+    left = []
+    for cmdline in Path('/proc').glob('[0-9]*/cmdline'):
+        try:
+            if str(tmp_path).encode() in cmdline.read_bytes():
+                left.append(cmdline.parent.name)
+        except OSError:             # a process that ended while it was read
+            pass
+    assert not left, f'processes of the run still alive: {left}'

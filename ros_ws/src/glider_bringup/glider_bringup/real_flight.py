@@ -29,6 +29,7 @@ import csv
 import hashlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -70,13 +71,16 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
     from geometry_msgs.msg import TwistWithCovarianceStamped
     from glider_msgs.msg import Depth
     from rclpy.qos import QoSProfile
+    from rclpy.signals import SignalHandlerOptions
 
     from glider_ros.conversions import time_to_ns
     from glider_ros.qos import DATA_QOS
 
     velocity, depth = {}, {}
     context = rclpy.Context()
-    rclpy.init(context=context)
+    # rclpy's handler would shut the context down under the spinner; a signal is left to
+    # interruptible(), which stops the nodes on the way out.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'real_flight_{name}', context=context)
 
     def on_velocity(msg):
@@ -369,12 +373,55 @@ def isolate_domain():
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
+class _Interrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised in the main thread (``signum``)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def interruptible(func, *args):
+    """``func(*args)`` with SIGINT and SIGTERM raised as an interrupt, so that each
+    LaunchGroup and subprocess on the way out stops what it started (a plain SIGTERM would
+    end this process and leave the nodes running). Further signals during that cleanup are
+    ignored.
+
+    Returns
+    -------
+    int
+        ``func``'s return value, or 128 + the signal number after one line on stderr.
+    """
+    seen = []
+
+    def on_signal(signum, _frame):
+        if not seen:
+            seen.append(signum)
+            raise _Interrupt(signum)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return func(*args)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, 'signum', signal.SIGINT)
+        print(f'real_flight: stopped by {signal.Signals(signum).name}; the nodes it started '
+              'were stopped and its outputs are incomplete', file=sys.stderr, flush=True)
+        return 128 + signum
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='real_flight', description=__doc__.splitlines()[0])
     parser.add_argument('--out', default=None)
     parser.add_argument('--quick', action='store_true',
                         help='reuse a cached gliderflight dynamic calibration')
     args = parser.parse_args(argv)
+    return interruptible(_run, args)
+
+
+def _run(args):
     out = Path(args.out or Path('runs') / time.strftime('real_flight-%Y%m%d-%H%M%S'))
     out.mkdir(parents=True, exist_ok=True)
     isolate_domain()
