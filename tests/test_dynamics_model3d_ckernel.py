@@ -246,6 +246,31 @@ def test_no_working_compiler_falls_back_to_python_with_one_warning(own_cache, mo
     assert not list(own_cache.glob('k3d-*.so'))
 
 
+def test_a_compiler_command_of_several_words_builds_the_same_bits(own_cache, monkeypatch):
+    """``CC='ccache gcc'`` or ``'gcc -m64'``: the command is split as a shell would, and its
+    words are part of the cache key."""
+    plain = kernel3d_c.compiler()
+    monkeypatch.setenv('GLIDER_KERNEL_CC', f"'{plain[0]}' -DGLIDER_CC_WORDS=1")
+    assert kernel3d_c.compiler() == (plain[0], '-DGLIDER_CC_WORDS=1')
+    _, expected = _rogue_flight('python')
+    compiled = kernel3d_c.STATS['compiled']
+    model, got = _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled + 1
+    assert model.kernel_backend == 'c' and np.array_equal(got, expected)
+    with_words = kernel3d_c.key('a', 'b')
+    monkeypatch.setenv('GLIDER_KERNEL_CC', plain[0])
+    assert kernel3d_c.key('a', 'b') != with_words
+
+
+def test_a_compiler_command_that_does_not_split_is_a_build_error(monkeypatch):
+    monkeypatch.setenv('GLIDER_KERNEL_CC', "gcc '-O2")
+    with pytest.raises(kernel3d_c.KernelBuildError, match='C compiler'):
+        kernel3d_c.compiler()
+    monkeypatch.setenv('GLIDER_KERNEL_CC', '   ')
+    with pytest.raises(kernel3d_c.KernelBuildError, match='no C compiler'):
+        kernel3d_c.compiler()
+
+
 def test_auto_builds_in_the_background_after_its_threshold(own_cache, monkeypatch):
     """'auto' with an empty cache: Python first; after COMPILE_AFTER steps the library is
     built in a thread (the flight goes on) and the variant switches to it when it is done."""

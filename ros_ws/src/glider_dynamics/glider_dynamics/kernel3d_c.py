@@ -32,11 +32,13 @@ import hashlib
 import math
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
 import time
 from array import array
+from typing import Tuple
 
 #: The compiler flags: IEEE semantics as Python's floats (no contraction into FMA, no fast
 #: math), position-independent shared library.
@@ -417,19 +419,24 @@ def cache_dir() -> str:
     return os.path.join(base, 'glider_dynamics')
 
 
-def compiler() -> str:
-    """The C compiler's path (``$GLIDER_KERNEL_CC``, ``$CC`` or ``cc``).
+def compiler() -> Tuple[str, ...]:
+    """The C compiler's command (``$GLIDER_KERNEL_CC``, ``$CC`` or ``cc``), split as a shell
+    would (``CC='ccache gcc'`` or ``'gcc -m64'`` work), its program as a resolved path.
 
     Raises
     ------
     KernelBuildError
-        No such compiler.
+        No such compiler, or a command that does not split (an unmatched quote).
     """
     name = os.environ.get('GLIDER_KERNEL_CC') or os.environ.get('CC') or 'cc'
-    path = shutil.which(name)
+    try:
+        words = shlex.split(name)
+    except ValueError as exc:
+        raise KernelBuildError(f'C compiler {name!r}: {exc}') from None
+    path = shutil.which(words[0]) if words else None
     if path is None:
         raise KernelBuildError(f'no C compiler {name!r} found')
-    return os.path.realpath(path)
+    return (os.path.realpath(path), *words[1:])
 
 
 _SELF = []
@@ -446,7 +453,8 @@ def _translator_digest():
 def key(kernel_source: str, ballast_source: str) -> str:
     """The cache key of a variant: the SHA-256 of the Python source it is translated from
     (the C source is a function of it and of this module, whose digest is part of the key),
-    the compiler (path, size, time stamp), the flags and the machine.
+    the compiler (its command words, its program's size and time stamp), the flags and the
+    machine.
 
     Raises
     ------
@@ -454,10 +462,11 @@ def key(kernel_source: str, ballast_source: str) -> str:
         No compiler (:func:`compiler`).
     """
     cc = compiler()
-    st = os.stat(cc)
+    st = os.stat(cc[0])
     h = hashlib.sha256()
-    for part in (str(FORMAT), _translator_digest(), cc, str(st.st_size), str(st.st_mtime_ns),
-                 ' '.join(FLAGS), platform.machine(), kernel_source, ballast_source):
+    for part in (str(FORMAT), _translator_digest(), ' '.join(cc), str(st.st_size),
+                 str(st.st_mtime_ns), ' '.join(FLAGS), platform.machine(), kernel_source,
+                 ballast_source):
         h.update(part.encode())
         h.update(b'\0')
     return h.hexdigest()[:32]
@@ -506,15 +515,15 @@ def _compile(source, cc, lib, directory):
     os.close(fd)
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([cc, *FLAGS, '-x', 'c', '-', '-o', tmp, '-lm'],
+        proc = subprocess.run([*cc, *FLAGS, '-x', 'c', '-', '-o', tmp, '-lm'],
                               input=source.encode(), capture_output=True, timeout=300)
         if proc.returncode != 0:
             err = proc.stderr.decode(errors='replace').strip().splitlines()
-            raise KernelBuildError(f'{cc} failed ({proc.returncode}): '
+            raise KernelBuildError(f'{" ".join(cc)} failed ({proc.returncode}): '
                                    f'{err[0] if err else "no message"}')
         os.replace(tmp, lib)
     except (OSError, subprocess.SubprocessError) as exc:
-        raise KernelBuildError(f'compiling with {cc} failed: {exc}') from exc
+        raise KernelBuildError(f'compiling with {" ".join(cc)} failed: {exc}') from exc
     finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
