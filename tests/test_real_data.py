@@ -335,6 +335,63 @@ def test_flight_observer_core_on_the_first_hour_against_the_dvl(gf_array):
     assert np.all(speed < 0.6)
 
 
+def test_at_the_surface_the_speed_along_the_body_is_unknown_and_across_it_small():
+    """Floating, the glider is at rest, but it may leave the surface at any moment at a speed
+    between rest and its glide: v1 carries ``surface_speed_std`` (0.3 / sqrt(3) m/s), v3
+    (the angle of attack's part) stays within 1 cm/s; the first prediction in flight then
+    starts from that."""
+    from glider_estimator.flight import FlightObserverConfig
+    config = FlightObserverConfig.from_parameters({}, strict=True)
+    assert config.surface_speed_std == pytest.approx(0.3 / math.sqrt(3.0), abs=0.005)
+    obs = config.build()
+    obs.set_pitch(0, math.radians(-25.0))
+    obs.set_buoyancy_change(0, -230e-6)
+    for k, z in enumerate((0.2, 0.3, 0.4)):
+        obs.update_depth(k * NS, z)
+        assert obs.x[1] == obs.x[2] == 0.0
+    assert obs.P[1, 1] == pytest.approx(config.surface_speed_std ** 2)
+    assert obs.P[2, 2] == pytest.approx(0.01 ** 2)
+    assert obs.P[1, 2] == 0.0 and obs.P[0, 1] == 0.0
+    obs.update_depth(3 * NS, 0.6)               # the prior is still shallow: z alone
+    obs.update_depth(4 * NS, 0.8)               # flying: the velocity is corrected
+    assert obs.x[1] > 0.0 and obs.P[1, 1] < config.surface_speed_std ** 2
+
+
+def test_an_uncalibrated_vehicle_on_a_north_sea_log_stays_finite(real_data, tmp_path):
+    """The shipped Baltic Slocum (1004 kg/m^3) flown, uncalibrated, through a North Sea
+    log at 1025 kg/m^3: the model is 1.3 kg off. With the speed along the body uncertain at
+    the surface, the estimate of a steep dive start went backwards (v1 < 0, where K_D
+    alpha^2 is huge) and then NaN in RK4 steps of 1 s. The steps follow the state's
+    stiffness, so it stays finite; the poor calibration shows in the innovations."""
+    from glider_estimator.flight import FlightObserverConfig
+    from glider_estimator.flight_calibrate import read_series, run_observer
+    gf, dbd = real_data
+    bag = import_bag([os.path.join(dbd, 'amadeus-2014-204-05-000.dbd'), '--cache-dir',
+                      os.path.join(dbd, 'cac'), '--density', '1025'], tmp_path)
+    series = read_series(bag)
+    config = FlightObserverConfig.from_parameters({}, strict=True)
+    out = run_observer(config, series, t_end=series['depth'][0][0] + 1800.0)
+    assert np.all(np.isfinite(out['speed'])) and np.all(np.isfinite(out['nis']))
+    assert np.max(out['speed']) < 1.5
+    assert np.mean(out['nis'][out['flying']]) > 5.0      # the calibration is missing
+
+
+def test_a_prediction_that_is_not_finite_restarts_the_velocity_from_rest(monkeypatch):
+    from glider_estimator.flight import FlightObserverConfig
+    config = FlightObserverConfig.from_parameters({}, strict=True)
+    obs = config.build()
+    obs.set_pitch(0, math.radians(-25.0))
+    obs.set_buoyancy_change(0, -230e-6)
+    for k in range(30):
+        obs.update_depth(k * NS, 1.0 + 0.1 * k)
+    assert obs.x[1] > 0.1 and obs.restarts == 0
+    monkeypatch.setattr(obs, '_step', lambda x, *a: [math.nan, math.inf, 0.0, 0.0])
+    y, S = obs.update_depth(30 * NS, 4.0)
+    assert obs.restarts == 1
+    assert math.isfinite(y) and math.isfinite(S) and np.all(np.isfinite(obs.P))
+    assert obs.x[1] == obs.x[2] == 0.0 and obs.x[0] == pytest.approx(4.0, abs=0.2)
+
+
 def test_flight_observer_config_defaults_and_checks():
     from glider_estimator.flight import FlightConfigError, FlightObserverConfig
     c = FlightObserverConfig.from_parameters({'depth_std': -1.0, 'bogus': 1})

@@ -29,7 +29,10 @@ with lift and drag ``(rho / rho0) (K_L alpha, K_D0 + K_D alpha^2) V^2`` at the i
 density. An extended Kalman filter (RK4 prediction, Jacobian by finite differences of the
 step) fuses each depth; the inputs (pitch, buoyancy change, density) are held from their
 stamps (zero-order hold). At the surface (depth below ``surface_depth``) the glider is not
-flying: the velocity is set to zero and only z is corrected.
+flying: the velocity is set to zero and only z is corrected. Zero with the uncertainty of a
+glider that may leave the surface at any moment: the speed along the body it has when the
+depth next says it flies lies anywhere between rest and its glide (``surface_speed_std``),
+while the flow across the body stays small.
 
 Vehicle file convention for a volume-pump glider (the paper's ballast tank): ``m`` is the
 water displaced with the pump fully out at ``rho0``, ``mb = rho (dV_max - dV)`` with
@@ -51,6 +54,12 @@ NS = 1_000_000_000
 STATE_NAMES = ('z', 'v1', 'v3', 'dm')
 _FD_STEP = (1e-4, 1e-5, 1e-5, 1e-4)
 N = len(STATE_NAMES)
+#: Standard deviation of v3 [m/s] at rest: the flow across the body (the angle of attack)
+#: stays small however fast the glider leaves the surface.
+_REST_V3_STD = 0.01
+#: Steps of RK4 per unit of the stiffness rate: RK4 is stable up to about 2.79 on the
+#: negative real axis; so many steps keep any state's prediction finite.
+_RK4_STABLE = 2.5
 
 
 #: Raised by ``FlightObserverConfig.from_parameters(..., strict=True)``.
@@ -78,6 +87,9 @@ SCHEMA = (
           'of its change at the last sample (transitions between samples)', non_negative),
     Param('surface_depth', 0.5, 'shallower than this the glider is at the surface [m]',
           non_negative),
+    Param('surface_speed_std', 0.17, 'standard deviation of v1 (along the body) about rest '
+          'at the surface, where the glider may start to sink at any time: a speed between '
+          'rest and a 0.3 m/s glide, 0.3 / sqrt(3) [m/s]', positive),
     Param('max_step', 1.0, 'longest RK4 step of a prediction [s]', positive),
     Param('pitch_rate', True, 'use the pitch rate of successive pitch samples'),
     Param('max_pitch_rate_gap', 30.0, 'pitch samples further apart give no rate [s]',
@@ -107,6 +119,7 @@ class FlightObserverConfig:
     speed_rel_std: float = 0.037
     input_change_noise: float = 0.5
     surface_depth: float = 0.5
+    surface_speed_std: float = 0.17
     max_step: float = 1.0
     pitch_rate: bool = True
     max_pitch_rate_gap: float = 30.0
@@ -169,12 +182,13 @@ class FlightObserver:
         self.hull = Hull(config.vehicle)
         c = config
         self._x = np.zeros(N)
-        self._P = np.diag([1.0, 1e-4, 1e-4, c.trim_std ** 2])
+        self._P = np.diag([1.0, c.surface_speed_std ** 2, _REST_V3_STD ** 2, c.trim_std ** 2])
         self.t_ns = int(t0_ns)
         self._inputs = {'pitch': [], 'volume': [], 'density': []}
         self._q = [(self.t_ns, 0.0)]
         self._last_pitch = None
         self.last_innovation = None      # (y [m], S [m^2]) of the last depth update
+        self.restarts = 0                 # predictions that were not finite (from rest)
         self.started = False
 
     # -- inputs -------------------------------------------------------------------------------
@@ -246,12 +260,23 @@ class FlightObserver:
                 (h.m1 * v1 * q + m0 * g * ct - L * ca - D * sa) / h.m3,
                 -v1 * st + v3 * ct)
 
+    def _stiffness(self, v1, v3, rho):
+        """A bound on the fastest rate [1/s] of the velocity's response (the derivatives of
+        lift and drag by v1 and v3, over the smaller mass): large when the flow comes from
+        far off the nose (a filter's wild estimate), where K_D alpha^2 is large."""
+        h = self.hull
+        V = math.hypot(v1, v3)
+        a = abs(math.atan2(v3, v1))
+        return rho / h.rho0 * V * (2.0 * (abs(h.K_D0) + abs(h.K_D) * a * (a + 1.0))
+                                   + abs(h.K_L0) + abs(h.K_L) * (1.0 + a)) / min(h.m1, h.m3)
+
     def _step(self, x, dt, th, q, rho, volume):
         z, v1, v3, dm = x
         h = self.hull
         pressure = rho * h.g * max(z, 0.0)
         m0 = h.net_weight(rho, pressure, volume, dm)
-        n = max(1, math.ceil(dt / self.config.max_step - 1e-9))
+        n = max(1, math.ceil(dt / self.config.max_step - 1e-9),
+                math.ceil(dt * self._stiffness(v1, v3, rho) / _RK4_STABLE - 1e-9))
         hh = dt / n
         f = self._rhs
         for _ in range(n):
@@ -290,20 +315,22 @@ class FlightObserver:
         q = self._held(self._q, t0, 0.0)
         if th is None or volume is None or self._x[0] < c.surface_depth:
             # Not flying (no inputs yet, or at the surface): at rest, the trim drifts.
-            self._x[1] = self._x[2] = 0.0
-            self._P[1:3, :] = 0.0
-            self._P[:, 1:3] = 0.0
-            self._P[1, 1] = self._P[2, 2] = 1e-4
-            self._P[3, 3] += c.trim_noise ** 2 * dt
-            self._P[0, 0] += 0.01 * dt
+            self._rest(dt)
             return
         x = self._x.tolist()
-        xn = self._step(x, dt, th, q, rho, volume)
+        xn = np.array(self._step(x, dt, th, q, rho, volume))
         F = np.empty((N, N))
-        for j in range(N):
+        finite = bool(np.all(np.isfinite(xn)))
+        for j in range(N if finite else 0):
             xp = list(x)
             xp[j] += _FD_STEP[j]
             F[:, j] = (np.array(self._step(xp, dt, th, q, rho, volume)) - xn) / _FD_STEP[j]
+        if not (finite and np.all(np.isfinite(F))):
+            # A prediction that is not a number (a state far outside the flight model): the
+            # velocity starts again from rest, counted; the estimate never becomes NaN.
+            self.restarts += 1
+            self._rest(dt)
+            return
         Q = np.diag([0.0, c.accel_noise ** 2 * dt, c.accel_noise ** 2 * dt,
                      c.trim_noise ** 2 * dt])
         if c.input_change_noise > 0.0:
@@ -318,6 +345,17 @@ class FlightObserver:
                     Q = Q + sigma ** 2 * np.outer(g, g)
         self._x = np.array(xn)
         self._P = F @ self._P @ F.T + Q
+
+    def _rest(self, dt):
+        """The velocity at rest with the surface's uncertainty, over ``dt`` [s]."""
+        c = self.config
+        self._x[1] = self._x[2] = 0.0
+        self._P[1:3, :] = 0.0
+        self._P[:, 1:3] = 0.0
+        self._P[1, 1] = c.surface_speed_std ** 2
+        self._P[2, 2] = _REST_V3_STD ** 2
+        self._P[3, 3] += c.trim_noise ** 2 * dt
+        self._P[0, 0] += 0.01 * dt
 
     # -- measurements -------------------------------------------------------------------------
     def update_depth(self, t_ns: int, z: float, variance: float = 0.0):

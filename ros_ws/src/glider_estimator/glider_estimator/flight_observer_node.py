@@ -83,8 +83,13 @@ class FlightObserverNode(GliderNode):
             if not math.isfinite(msg.variance) or msg.variance < 0.0:
                 raise ValueError(f'depth variance {msg.variance} is not a finite number >= 0')
             prior = float(self.core.x[0])
+            restarts = self.core.restarts
             y, S = self.core.update_depth(t_ns, msg.z, msg.variance)
             prior = msg.z - y
+            if self.core.restarts > restarts:
+                self.rejections.reject('prediction', f'the flight model gave no finite '
+                                       f'prediction to {t_ns / NS:.3f} s (is the vehicle '
+                                       'calibrated?); the velocity starts again from rest')
         except ValueError as exc:
             self.rejections.reject('depth', str(exc))
             S = math.nan
