@@ -270,13 +270,21 @@ class FlightObserver:
         return rho / h.rho0 * V * (2.0 * (abs(h.K_D0) + abs(h.K_D) * a * (a + 1.0))
                                    + abs(h.K_L0) + abs(h.K_L) * (1.0 + a)) / min(h.m1, h.m3)
 
-    def _step(self, x, dt, th, q, rho, volume):
+    def _steps(self, x, dt, rho):
+        """RK4 steps over ``dt`` [s] from state ``x``: at most ``max_step`` long, and short
+        enough for the state's stiffness."""
+        return max(1, math.ceil(dt / self.config.max_step - 1e-9),
+                   math.ceil(dt * self._stiffness(x[1], x[2], rho) / _RK4_STABLE - 1e-9))
+
+    def _step(self, x, dt, th, q, rho, volume, n=None):
+        """The state after ``dt`` [s] in ``n`` RK4 steps (default :meth:`_steps`; a
+        Jacobian's perturbed states take the same as the state itself)."""
         z, v1, v3, dm = x
         h = self.hull
         pressure = rho * h.g * max(z, 0.0)
         m0 = h.net_weight(rho, pressure, volume, dm)
-        n = max(1, math.ceil(dt / self.config.max_step - 1e-9),
-                math.ceil(dt * self._stiffness(v1, v3, rho) / _RK4_STABLE - 1e-9))
+        if n is None:
+            n = self._steps(x, dt, rho)
         hh = dt / n
         f = self._rhs
         for _ in range(n):
@@ -318,13 +326,14 @@ class FlightObserver:
             self._rest(dt)
             return
         x = self._x.tolist()
-        xn = np.array(self._step(x, dt, th, q, rho, volume))
+        n = self._steps(x, dt, rho)
+        xn = np.array(self._step(x, dt, th, q, rho, volume, n))
         F = np.empty((N, N))
         finite = bool(np.all(np.isfinite(xn)))
         for j in range(N if finite else 0):
             xp = list(x)
             xp[j] += _FD_STEP[j]
-            F[:, j] = (np.array(self._step(xp, dt, th, q, rho, volume)) - xn) / _FD_STEP[j]
+            F[:, j] = (np.array(self._step(xp, dt, th, q, rho, volume, n)) - xn) / _FD_STEP[j]
         if not (finite and np.all(np.isfinite(F))):
             # A prediction that is not a number (a state far outside the flight model): the
             # velocity starts again from rest, counted; the estimate never becomes NaN.
@@ -341,7 +350,7 @@ class FlightObserver:
                 if sigma > 0.0:
                     args = (th + eps, q, rho, volume) if kind == 'pitch' else \
                         (th, q, rho, volume + eps)
-                    g = (np.array(self._step(x, dt, *args)) - xn) / eps
+                    g = (np.array(self._step(x, dt, *args, n)) - xn) / eps
                     Q = Q + sigma ** 2 * np.outer(g, g)
         self._x = np.array(xn)
         self._P = F @ self._P @ F.T + Q
