@@ -173,6 +173,10 @@ def flight(launch, ros_node, tmp_path, wait_until):
     path_pub = node.create_publisher(GlidePath, GLIDE_PATH, LATCHED_QOS)
     path_pub.publish(glide_path_to_msg(XI, 0.3, 0.04, 0, ''))
     client.wait_for(lambda: client.messages[GLIDE_PATH], 30, 'glide path not served back')
+    # A subscription that foxglove-sdk refused as an unknown channel (it sends a channel's
+    # advertise before the channel is in its table) is sent again by the client: written out
+    # before the flight starts (its refusal came before the glide path it served back).
+    client.wait_for(lambda: client.settled, 30, 'subscriptions sent again not written')
     gate = node.create_publisher(String, GATE, LATCHED_QOS)
     gate.publish(String(data='go'))
     assert group.wait_for_exit('simulator', 180) == 0

@@ -9,6 +9,13 @@ servers accept only the new one), keeps the ``serverInfo`` and the channels of e
 (opcode 1: subscription id u32, log time u64 [ns], payload; little endian) per topic and
 time (opcode 2). Waiting is on events: every frame notifies a condition.
 
+A subscription the server answers with ``Unknown channel ID: N`` while N is advertised is
+sent again (up to :data:`RESUBSCRIBE_LIMIT` times, waiting longer each time: 5 ms to
+0.16 s). foxglove-sdk (0.30.3, and its main
+branch in 2026-08) queues a channel's ``advertise`` before it adds the channel to the
+client's table; a client that subscribes at once can land in between (about 2 % of the
+immediate subscriptions in a loop of new channels on this machine).
+
 Decoders are built from the advertised schemas only, never from installed message classes:
 :func:`ros2msg_decoder` (mcap_ros2's, from the ``ros2msg`` text, for ``cdr`` messages) and
 :func:`protobuf_decoder` (google.protobuf, from the base64 FileDescriptorSet).
@@ -17,13 +24,19 @@ Decoders are built from the advertised schemas only, never from installed messag
 import asyncio
 import base64
 import json
+import re
 import struct
 import threading
-from collections import defaultdict
+from collections import Counter, defaultdict
 from typing import Callable
 
 SUBPROTOCOLS = ('foxglove.websocket.v1', 'foxglove.sdk.v1')
 MESSAGE_DATA, TIME = 1, 2
+#: Times a subscription refused as an unknown (but advertised) channel is sent again, the
+#: first after RESUBSCRIBE_DELAY [s], each further one after twice the wait before.
+RESUBSCRIBE_LIMIT = 6
+RESUBSCRIBE_DELAY = 0.005
+_UNKNOWN_CHANNEL = re.compile(r'Unknown channel ID: (\d+)')
 
 
 def ros2msg_decoder(schema_name: str, schema_text: str) -> Callable[[bytes], object]:
@@ -96,7 +109,12 @@ class FoxgloveClient:
         self.messages = defaultdict(list)
         self.times = []
         self.closed = None                      # the exception that ended the connection
+        self.statuses = []                      # the server's status messages
+        self.resubscribed = 0                   # subscriptions sent again (module docstring)
         self._subscriptions = {}                # subscription id -> topic
+        self._channel_of = {}                   # subscription id -> channel id
+        self._sending = 0                       # subscriptions sent again, not yet written
+        self._retries = Counter()               # subscription id -> times sent again
         self._next_id = 0
         self._cond = threading.Condition()
         self._loop = asyncio.new_event_loop()
@@ -140,7 +158,12 @@ class FoxgloveClient:
                 self.times.append(struct.unpack_from('<Q', frame, 1)[0])
             return
         op = json.loads(frame)
-        if op['op'] == 'serverInfo':
+        if op['op'] == 'status':
+            self.statuses.append(op)
+            match = _UNKNOWN_CHANNEL.search(str(op.get('message', '')))
+            if match:
+                self._resubscribe(int(match.group(1)))
+        elif op['op'] == 'serverInfo':
             self.server_info = op
         elif op['op'] == 'advertise':
             for channel in op['channels']:
@@ -148,6 +171,37 @@ class FoxgloveClient:
         elif op['op'] == 'unadvertise':
             gone = set(op['channelIds'])
             self.channels = {t: c for t, c in self.channels.items() if c['id'] not in gone}
+
+    def _resubscribe(self, channel_id):
+        """Send again the subscriptions of an advertised ``channel_id`` the server called
+        unknown (in the reader's loop; the server dropped them, so their ids are free)."""
+        if not any(c['id'] == channel_id for c in self.channels.values()):
+            return
+        again = [{'id': sub, 'channelId': channel_id}
+                 for sub, channel in self._channel_of.items()
+                 if channel == channel_id and self._retries[sub] < RESUBSCRIBE_LIMIT]
+        if not again:
+            return
+        tries = max(self._retries[item['id']] for item in again)
+        for item in again:
+            self._retries[item['id']] += 1
+        self.resubscribed += len(again)
+        self._sending += 1
+
+        async def send():
+            try:
+                await asyncio.sleep(RESUBSCRIBE_DELAY * 2 ** tries)
+                await self._ws.send(json.dumps({'op': 'subscribe', 'subscriptions': again}))
+            finally:
+                with self._cond:
+                    self._sending -= 1
+                    self._cond.notify_all()
+        asyncio.ensure_future(send())
+
+    @property
+    def settled(self) -> bool:
+        """No subscription sent again is still waiting to be written."""
+        return self._sending == 0
 
     def wait_for(self, predicate, timeout, message=None):
         """Wait (on frames) until ``predicate()`` is truthy; return its value."""
@@ -165,9 +219,10 @@ class FoxgloveClient:
         subscriptions = []
         with self._cond:
             for topic in topics:
+                channel = self.channels[topic]['id']
                 self._subscriptions[self._next_id] = topic
-                subscriptions.append({'id': self._next_id,
-                                      'channelId': self.channels[topic]['id']})
+                self._channel_of[self._next_id] = channel
+                subscriptions.append({'id': self._next_id, 'channelId': channel})
                 self._next_id += 1
         self._call(self._ws.send(json.dumps({'op': 'subscribe',
                                              'subscriptions': subscriptions})), 10)

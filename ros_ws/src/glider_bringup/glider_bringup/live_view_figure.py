@@ -66,7 +66,7 @@ def fly(duration, log_dir):
         client.wait_for(lambda: all(t in client.channels for t in (ESTIMATE, TRUTH, SCENE, TF)),
                         60, 'channels not advertised')
         client.subscribe([ESTIMATE, TRUTH, SCENE, TF])
-        client.wait_for(lambda: client.server_info, 10)
+        client.wait_for(lambda: client.server_info and client.settled, 10)
         try:
             opener = gate(env)
             if group.wait_for_exit('simulator', 30 + 10 * duration) != 0:
