@@ -392,6 +392,51 @@ def test_the_plots_of_the_three_kinds(tmp_path, cluster):
     assert main(['campaign-plot', str(tmp_path)]) == 2      # not a campaign folder
 
 
+class _Future:
+    """A finished batch's future as distributed gives it: ``exception()`` and ``result()``
+    (the waiting while a lost result is computed again is distributed's own)."""
+
+    def __init__(self, rows=None, exc=None, raises=None):
+        self.rows, self.exc, self.raises = rows, exc, raises
+
+    def exception(self):
+        if self.raises is not None:
+            raise self.raises
+        return self.exc
+
+    def result(self):
+        if self.exc is not None:
+            raise self.exc
+        return self.rows
+
+
+def test_a_batch_lost_with_its_worker_is_stored_resubmitted_or_failed_by_what_it_became():
+    """A worker killed after its batch finished loses the result: as_completed gives the
+    future as 'lost', and distributed computes it again. That batch is stored once it is
+    there (it was once reported 'failed: NoneType: None', which ended the campaign); a
+    KilledWorker or a cancellation is resubmitted, up to RESUBMIT times; an exception inside
+    the batch ends the campaign."""
+    from distributed import CancelledError
+    from distributed.scheduler import KilledWorker
+
+    from glider_sim.campaign import runner
+    settle = runner._settle
+    rows = [{'run': 8}]
+    assert settle(_Future(rows=rows), CancelledError) == ('finished', rows, None)
+    killed = KilledWorker('batch', 'tcp://127.0.0.1:1', 3)
+    status, rows, exc = settle(_Future(exc=killed), CancelledError)
+    assert (status, rows, exc) == ('error', None, killed)
+    cancelled = CancelledError('batch')
+    assert settle(_Future(raises=cancelled), CancelledError) == ('cancelled', None, cancelled)
+
+    outcome = runner.batch_outcome
+    assert outcome('finished', None, 0) == 'store'
+    for exc in (killed, cancelled):
+        assert [outcome('error', exc, a) for a in range(runner.RESUBMIT + 1)] == \
+            ['resubmit'] * runner.RESUBMIT + ['fail']
+    assert outcome('error', ValueError('inside the batch'), 0) == 'fail'
+
+
 def test_a_worker_killed_mid_campaign_loses_nothing(tmp_path, spec_file, cluster,
                                                     expected_rows):
     """SIGKILL to a worker that holds runs, once 4 runs are stored: the campaign completes

@@ -61,6 +61,38 @@ class CampaignError(RuntimeError):
     """A batch failed (an exception inside it, after its retries)."""
 
 
+def _settle(future, cancelled_error):
+    """``(status, rows, exc)`` of a batch's future that ``as_completed`` gave. Its result
+    may have been lost with a worker that died after the batch finished (status ``'lost'``):
+    ``exception()`` and ``result()`` wait while the scheduler computes it again."""
+    try:
+        exc = future.exception()
+    except cancelled_error as cancelled:              # e.g. the scheduler restarted
+        return 'cancelled', None, cancelled
+    if exc is not None:
+        return 'error', None, exc
+    try:
+        return 'finished', future.result(), None
+    except Exception as exc:                          # lost again, then given up on
+        return 'error', None, exc
+
+
+def batch_outcome(status: str, exc: Optional[BaseException], attempt: int) -> str:
+    """What to do with a batch's future that ``as_completed`` gave: ``'store'`` its rows,
+    ``'resubmit'`` it, or ``'fail'`` the campaign.
+
+    A batch is resubmitted (at most :data:`RESUBMIT` times) when its workers died: the
+    scheduler gave up on it (KilledWorker) or it was cancelled. An exception raised inside
+    the batch fails the campaign.
+    """
+    if status == 'finished':
+        return 'store'
+    from distributed import CancelledError
+    from distributed.scheduler import KilledWorker
+    died = isinstance(exc, (KilledWorker, CancelledError))
+    return 'resubmit' if died and attempt < RESUBMIT else 'fail'
+
+
 def arrow_schema(spec):
     """The pyarrow schema of the results table of ``spec`` (see the module docstring)."""
     import pyarrow as pa
@@ -278,7 +310,6 @@ def _client(workers, scheduler):
 def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, log, info,
              given=None):
     from distributed import CancelledError, as_completed
-    from distributed.scheduler import KilledWorker
     from tqdm import tqdm
 
     from glider_sim.campaign.worker import run_batch
@@ -309,20 +340,17 @@ def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, lo
         stream = as_completed(futures)
         for future in stream:
             indices, attempt = pending.pop(future.key)
-            if future.status == 'finished':
-                rows = future.result()
+            status, rows, exc = _settle(future, CancelledError)
+            action = batch_outcome(status, exc, attempt)
+            if action == 'store':
                 path = out / 'parts' / f'part-{indices[0]:06d}-{len(rows):04d}.parquet'
                 table = pa.Table.from_pylist(rows, schema=schema)
                 _fsync_write(path, lambda p: pq.write_table(table, p))
                 info['computed'] += len(rows)
                 bar.update(len(rows))
             else:
-                try:
-                    exc = future.exception()
-                except CancelledError as cancelled:       # e.g. the scheduler restarted
-                    exc = cancelled
-                if isinstance(exc, (KilledWorker, CancelledError)) and attempt < RESUBMIT:
-                    log(f'runs {indices[0]}..{indices[-1]}: {exc}; resubmitted')
+                if action == 'resubmit':
+                    log(f'runs {indices[0]}..{indices[-1]}: {exc or status}; resubmitted')
                     stream.add(submit(indices, attempt + 1))
                 else:
                     for other in list(pending):
