@@ -73,3 +73,43 @@ def test_a_state_before_the_first_clock_is_answered_once_the_clock_runs(rclpy_co
         executor.shutdown()
         peer.destroy_node()
         node.destroy_node()
+
+
+def test_the_safe_command_keeps_the_float_hold(rclpy_context):
+    """Floating with the moving mass held by its servo, a state the controller cannot fly on
+    gets the safe command: no moving-mass force and the pump stopped, with the hold kept
+    (HOLD at the float's rp1, rp3), not released to FORCE with u = 0. Flying, the safe
+    command is FORCE with u = 0, as before."""
+    import numpy as np
+
+    from glider_control.controller_node import ControllerNode
+    from glider_msgs.msg import ActuatorCommand
+    from glider_ros.conversions import msg_to_hold, state_to_msg
+
+    node = ControllerNode(context=rclpy_context())
+    sent = []
+
+    class Recorder:                             # the command publisher, recorded
+        def publish(self, msg):
+            sent.append(msg)
+    node.command_pub = Recorder()
+    try:
+        s = node.core.eq.state()
+        t = node.get_clock().now().nanoseconds + 10 ** 8          # after the node started
+        frame = node.config.world_frame
+        node.on_state(state_to_msg(s, t, frame))                    # flying
+        node.on_state(state_to_msg(s * np.nan, t + 10 ** 8, frame))
+        assert [m.mass_mode for m in sent] == [ActuatorCommand.FORCE] * 2
+        assert (sent[1].u1, sent[1].u3, sent[1].u4) == (0.0, 0.0, 0.0)
+
+        node.core.set_float()
+        node.on_state(state_to_msg(s, t + 2 * 10 ** 8, frame))      # floating: held
+        held = msg_to_hold(sent[2])
+        assert held == node.core.hold and held is not None and sent[2].u1 == 0.0
+        node.on_state(state_to_msg(s * np.nan, t + 3 * 10 ** 8, frame))
+        safe = sent[3]
+        assert safe.mass_mode == ActuatorCommand.HOLD and msg_to_hold(safe) == held
+        assert (safe.u1, safe.u3, safe.u4) == (0.0, 0.0, 0.0)
+        assert node.rejections.counts['state'] == 2 and node.safety.holding
+    finally:
+        node.destroy_node()

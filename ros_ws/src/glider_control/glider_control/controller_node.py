@@ -14,8 +14,9 @@ The state is validated first (:mod:`glider_ros.validation`: frame, stamp window,
 ranges; late-joiner history, stamped before the node's clock started, ignored). On a
 state it cannot fly on (non-finite, out of range), or without a usable one for
 ``safety.stale_after`` of the node's clock, the controller holds the safe command
-(:data:`glider_control.safety.SAFE_COMMAND`: no moving-mass force, pump stopped), counts it
-and reports ERROR on ``diagnostics`` (1 Hz) until the next good state.
+(:data:`glider_control.safety.SAFE_COMMAND`: no moving-mass force, pump stopped; floating
+with the mass held, the hold stays), counts it and reports ERROR on ``diagnostics`` (1 Hz)
+until the next good state.
 
 Parameters: :data:`glider_control.config.CONTROLLER_SCHEMA` (``period``, ``enable_time``,
 ``feedback``, ``glide_path.*``, ``lqr.Q``, ``lqr.R``, ``lqr.integral``, ``transition.*``,
@@ -190,7 +191,14 @@ class ControllerNode(GliderNode):
         if self.safety.hold(reason):
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
-        self.command_pub.publish(command_to_msg(SAFE_COMMAND, t_ns, self.config.body_frame))
+        self.command_pub.publish(self._safe_msg(t_ns))
+
+    def _safe_msg(self, t_ns):
+        """The safe command at ``t_ns``: no moving-mass force, pump stopped; while floating
+        with the mass held (``ControllerCore.hold`` of the last good command), the hold
+        stays: the servo keeps the battery where it is, rather than letting it slide."""
+        return command_to_msg(SAFE_COMMAND, t_ns, self.config.body_frame,
+                              hold=self.core.hold)
 
     def check_stale(self):
         """Timer: the safe command while the last good estimate is stale (the node's clock
@@ -204,7 +212,7 @@ class ControllerNode(GliderNode):
                                                   '(u = 0)')
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
-        self.command_pub.publish(command_to_msg(SAFE_COMMAND, now, self.config.body_frame))
+        self.command_pub.publish(self._safe_msg(now))
 
     def publish_diagnostics(self):
         """Health on ``diagnostics``: ERROR while the safe command is held or with a silent
