@@ -422,12 +422,12 @@ def test_a_batch_lost_with_its_worker_is_stored_resubmitted_or_failed_by_what_it
     from glider_sim.campaign import runner
     settle = runner._settle
     rows = [{'run': 8}]
-    assert settle(_Future(rows=rows), CancelledError) == ('finished', rows, None)
+    assert settle(_Future(rows=rows)) == ('finished', rows, None)
     killed = KilledWorker('batch', 'tcp://127.0.0.1:1', 3)
-    status, rows, exc = settle(_Future(exc=killed), CancelledError)
+    status, rows, exc = settle(_Future(exc=killed))
     assert (status, rows, exc) == ('error', None, killed)
     cancelled = CancelledError('batch')
-    assert settle(_Future(raises=cancelled), CancelledError) == ('cancelled', None, cancelled)
+    assert settle(_Future(raises=cancelled)) == ('cancelled', None, cancelled)
 
     outcome = runner.batch_outcome
     assert outcome('finished', None, 0) == 'store'

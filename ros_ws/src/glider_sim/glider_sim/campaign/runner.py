@@ -61,13 +61,14 @@ class CampaignError(RuntimeError):
     """A batch failed (an exception inside it, after its retries)."""
 
 
-def _settle(future, cancelled_error):
+def _settle(future):
     """``(status, rows, exc)`` of a batch's future that ``as_completed`` gave. Its result
     may have been lost with a worker that died after the batch finished (status ``'lost'``):
     ``exception()`` and ``result()`` wait while the scheduler computes it again."""
+    from distributed import CancelledError
     try:
         exc = future.exception()
-    except cancelled_error as cancelled:              # e.g. the scheduler restarted
+    except CancelledError as cancelled:               # e.g. the scheduler restarted
         return 'cancelled', None, cancelled
     if exc is not None:
         return 'error', None, exc
@@ -309,7 +310,7 @@ def _client(workers, scheduler):
 
 def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, log, info,
              given=None):
-    from distributed import CancelledError, as_completed
+    from distributed import as_completed
     from tqdm import tqdm
 
     from glider_sim.campaign.worker import run_batch
@@ -340,7 +341,7 @@ def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, lo
         stream = as_completed(futures)
         for future in stream:
             indices, attempt = pending.pop(future.key)
-            status, rows, exc = _settle(future, CancelledError)
+            status, rows, exc = _settle(future)
             action = batch_outcome(status, exc, attempt)
             if action == 'store':
                 path = out / 'parts' / f'part-{indices[0]:06d}-{len(rows):04d}.parquet'
@@ -350,7 +351,7 @@ def _compute(spec, out, missing, stored, workers, scheduler, batch, progress, lo
                 bar.update(len(rows))
             else:
                 if action == 'resubmit':
-                    log(f'runs {indices[0]}..{indices[-1]}: {exc or status}; resubmitted')
+                    log(f'runs {indices[0]}..{indices[-1]}: {exc}; resubmitted')
                     stream.add(submit(indices, attempt + 1))
                 else:
                     for other in list(pending):
