@@ -11,10 +11,10 @@ time (opcode 2). Waiting is on events: every frame notifies a condition.
 
 A subscription the server answers with ``Unknown channel ID: N`` while N is advertised is
 sent again (up to :data:`RESUBSCRIBE_LIMIT` times, waiting longer each time: 5 ms to
-0.16 s). foxglove-sdk (0.30.3, and its main
-branch in 2026-08) queues a channel's ``advertise`` before it adds the channel to the
-client's table; a client that subscribes at once can land in between (about 2 % of the
-immediate subscriptions in a loop of new channels on this machine).
+0.16 s). foxglove-sdk (0.30.3, and its main branch in 2026-08) queues a channel's
+``advertise`` before it adds the channel to the client's table; a client that subscribes
+at once can land in between (3-32 % of the immediate subscriptions in loops of new
+channels on this machine; docs/live_view.md).
 
 Decoders are built from the advertised schemas only, never from installed message classes:
 :func:`ros2msg_decoder` (mcap_ros2's, from the ``ros2msg`` text, for ``cdr`` messages) and
