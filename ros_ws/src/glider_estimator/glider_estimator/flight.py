@@ -352,7 +352,7 @@ class FlightObserver:
                         (th, q, rho, volume + eps)
                     g = (np.array(self._step(x, dt, *args, n)) - xn) / eps
                     Q = Q + sigma ** 2 * np.outer(g, g)
-        self._x = np.array(xn)
+        self._x = xn
         self._P = F @ self._P @ F.T + Q
 
     def _rest(self, dt):
