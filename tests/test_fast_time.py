@@ -151,3 +151,44 @@ def test_the_sawtooth_mission_equals_the_graph_bit_for_bit(sawtooth_flight, tmp_
     n = assert_same_trajectory(graph / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
                                'sawtooth')
     print(f'{n} rows equal, {run.legs}')
+
+
+def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(monkeypatch):
+    """At 60 s the filter's estimate goes bad (the moving mass 1 m off the centre, and sure
+    of it: finite, far beyond its travel). Fast time checks the step's estimate before the
+    controller takes it, as the observer node does (GuardedFilter): it is reset to the last
+    healthy one, counted, and the LQR flies on to the same glide. (Fast time used to hand
+    such an estimate on, or end the run as lost.)"""
+    from glider_dynamics.model import IX
+    from glider_estimator.config import ObserverConfig
+    flight = fast_time.load_flight('section4')
+    base = fast_time.fly(flight)
+    at = 60 * 1_000_000_000
+    real = ObserverConfig.build_guarded
+
+    def spoiled(self, vehicle=None, on_reset=None):
+        guarded = real(self, vehicle, on_reset)
+        core, update = guarded.core, guarded.core.update
+
+        def update_then_spoil(t_ns, sensor, z, R):
+            update(t_ns, sensor, z, R)
+            if t_ns == at:
+                x = core.x
+                x[IX['rp1']] = 1.0
+                core.restore(t_ns, x, np.eye(11) * 1e-8)
+        core.update = update_then_spoil
+        return guarded
+    monkeypatch.setattr(ObserverConfig, 'build_guarded', spoiled)
+    run = fast_time.fly(flight)
+    assert base.resets == 0 and run.resets == 1 and run.lost is None
+    k = int(np.searchsorted(run.t, 60.0))
+    published = np.flatnonzero(np.isfinite(base.estimate[:k, 0]))
+    assert np.array_equal(run.estimate[:k], base.estimate[:k], equal_nan=True)
+    assert np.array_equal(run.estimate[k], base.estimate[published[-1]])    # the last healthy
+    assert np.isfinite(run.estimate[np.isfinite(run.estimate[:, 0])]).all()
+    glide = [np.degrees(np.arctan2(-r.truth[-1, IX['z']] + r.truth[-2, IX['z']],
+                                   r.truth[-1, IX['x']] - r.truth[-2, IX['x']]))
+             for r in (base, run)]
+    print(f'final true glide: {glide[0]:.3f} deg unperturbed, {glide[1]:.3f} deg after the '
+          'reset')
+    assert abs(glide[1] - glide[0]) < 0.1

@@ -13,7 +13,7 @@ from typing import Mapping, Optional, Tuple
 from glider_dynamics import STATE_NAMES, GlideEquilibrium, GliderError, Vehicle, steady_glide
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
 from glider_estimator.core import GlideObserver
-from glider_estimator.health import HEALTH_SCHEMA
+from glider_estimator.health import HEALTH_SCHEMA, EstimatorHealth, GuardedFilter
 from glider_estimator.navigation import NavigationConfig, Navigator
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
@@ -21,6 +21,8 @@ from glider_ros.config import (
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
+
+NS = 1_000_000_000
 
 SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
@@ -177,6 +179,20 @@ class ObserverConfig:
                              noise_period=self.noise_period, x0=x0,
                              p0_std={'x': self.x_std}, model=self.model,
                              state_noise=dict(zip(STATE_NAMES, self.state_noise)), plant=plant)
+
+    def build_guarded(self, vehicle: Optional[Vehicle] = None,
+                      on_reset=None) -> GuardedFilter:
+        """The filter (:meth:`build`) behind its health checks and resets
+        (:class:`glider_estimator.health.GuardedFilter`; ``on_reset`` as there), as the
+        observer node and fast time run it; its ``core`` is the filter."""
+        core = self.build(vehicle)
+        limits = self.limits
+        if vehicle is not None and vehicle is not self.vehicle:      # its own ranges
+            limits = InputLimits.for_vehicle(
+                vehicle, limits.max_future_ns / NS, limits.max_age_ns / NS, limits.margin,
+                self.body_frame, self.world_frame)
+        return GuardedFilter(core, EstimatorHealth(limits, core.P, self.max_variance),
+                             self.x0, self.reinit_gap, on_reset)
 
     def build_navigator(self) -> Optional[Navigator]:
         """The navigator (:mod:`glider_estimator.navigation`), or None when

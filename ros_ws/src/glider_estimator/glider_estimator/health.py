@@ -13,17 +13,22 @@ ERROR and publishes the reset estimate: never a non-finite one.
 
 A measurement much newer than the estimate (``health.reinit_gap``: a restarted observer
 rejoining a run, or a long outage) re-initialises the filter at its stamp the same way.
+
+:class:`GuardedFilter` is that protocol around the filter, which the observer node and fast
+time (:mod:`glider_sim.fast_time`) both run, so a flight whose estimate fails is reset and
+flown on alike in the graph and in fast time.
 """
 
 import dataclasses
 import math
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
 from glider_dynamics.model import IX, N_STATE
 from glider_ros.config import Param, positive
-from glider_ros.validation import InputLimits
+from glider_estimator.core import LateMeasurementError
+from glider_ros.validation import NUMERIC_ERRORS, InputLimits
 
 NS = 1_000_000_000
 
@@ -124,3 +129,89 @@ class EstimatorHealth:
             return (snap.x.copy(), self.P0.copy(),
                     f'the last healthy estimate (t = {snap.t_ns / NS:.3f} s)')
         return np.array(prior, dtype=float), self.P0.copy(), 'the steady glide'
+
+
+class GuardedFilter:
+    """The observer's filter behind its health checks (see the module docstring).
+
+    Parameters
+    ----------
+    core : glider_estimator.core.GlideObserver
+        The filter (``ObserverConfig.build``).
+    health : EstimatorHealth
+        Its checks and resets (:meth:`glider_estimator.config.ObserverConfig.build_guarded`
+        makes both).
+    x0 : float
+        The dead-reckoned x of a re-initialised estimate [m] (``initial.x``).
+    reinit_gap : float
+        A measurement this much newer than the estimate re-initialises it [s].
+    on_reset : callable, optional
+        ``on_reset(t_ns, problem, source, reinit)`` after each reset (``reinit``: a
+        re-initialisation) with what was wrong and what the estimate was reset to.
+    """
+
+    def __init__(self, core, health: EstimatorHealth, x0: float, reinit_gap: float,
+                 on_reset: Optional[Callable[[int, str, str, bool], None]] = None):
+        self.core = core
+        self.health = health
+        self.x0 = float(x0)
+        self.reinit_gap_ns = int(round(reinit_gap * NS))
+        self.on_reset = on_reset
+
+    def catch_up(self, t_ns: int) -> bool:
+        """Re-initialise the estimate at ``t_ns`` [ns] when a measurement of that stamp is
+        more than ``reinit_gap`` newer than it (a restart or an outage); True if it did."""
+        gap = t_ns - self.core.t_ns
+        if gap <= self.reinit_gap_ns:
+            return False
+        self.reset(t_ns, f'a measurement {gap / NS:.1f} s newer than the estimate (a restart '
+                         'or an outage)', reinit=True)
+        return True
+
+    def fuse(self, t_ns: int, sensor: str, values, variances) -> Optional[Tuple[str, str]]:
+        """Fuse a measurement (``GlideObserver.update``).
+
+        Returns
+        -------
+        None, or (kind, message)
+            None when it was fused; else why not, for the caller to reject: ``'late
+            measurement'`` (older than the estimate's batch) or ``'measurement'`` (the
+            filter could not fuse it; the estimate is then checked, and reset if unhealthy).
+        """
+        try:
+            self.core.update(t_ns, sensor, values, variances)
+        except LateMeasurementError as exc:
+            return 'late measurement', str(exc)
+        except NUMERIC_ERRORS as exc:
+            self.check(t_ns)
+            return 'measurement', f'{sensor}: {type(exc).__name__}: {exc}'
+        return None
+
+    def check(self, t_ns: int) -> Tuple[np.ndarray, np.ndarray]:
+        """The estimate ``(x, P)`` of ``t_ns`` [ns], reset first when it is unhealthy."""
+        try:
+            x, P = self.core.x, self.core.P
+            problem = self.health.check(x, P)
+        except NUMERIC_ERRORS as exc:
+            problem = f'{type(exc).__name__}: {exc}'
+        if problem is None:
+            return x, P
+        self.reset(t_ns, problem)
+        return self.core.x, self.core.P
+
+    def estimate(self, t_ns: int) -> Tuple[np.ndarray, np.ndarray]:
+        """The estimate ``(x, P)`` to publish at ``t_ns`` [ns]: :meth:`check`, then
+        remembered as the last healthy one."""
+        x, P = self.check(t_ns)
+        self.health.good(t_ns, x, P)
+        return x, P
+
+    def reset(self, t_ns: int, problem: str, reinit: bool = False) -> str:
+        """Reset the filter at ``t_ns`` [ns] (:meth:`EstimatorHealth.recovery`) because of
+        ``problem``; returns what it was reset to."""
+        x, P, source = self.health.recovery(self.core.eq.state(x=self.x0),
+                                            None if reinit else problem)
+        self.core.restore(t_ns, x, P)
+        if self.on_reset is not None:
+            self.on_reset(t_ns, problem, source, reinit)
+        return source

@@ -43,8 +43,6 @@ from rclpy.clock import Clock, ClockType
 from diagnostic_msgs.msg import DiagnosticArray
 
 from glider_estimator.config import ObserverConfig
-from glider_estimator.core import LateMeasurementError
-from glider_estimator.health import EstimatorHealth
 from glider_estimator.navigation import NavigationError
 from glider_estimator.lockstep import StepGate
 from glider_estimator.standard_inputs import InputsConfig
@@ -76,7 +74,9 @@ class ObserverNode(GliderNode):
         for problem in cfg.problems + self.inputs_config.problems:
             self.rejections.reject('parameter', problem)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
-        self.core = cfg.build()
+        self.filter = cfg.build_guarded(on_reset=self._on_reset)
+        self.core = self.filter.core
+        self.health = self.filter.health
         self.vehicle = cfg.vehicle
         lim = self.vehicle.actuators
         self._bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
@@ -86,7 +86,6 @@ class ObserverNode(GliderNode):
         self.fixes_applied = 0
         self.guard = InputGuard(cfg.limits)
         self.held = clock_wait(self)
-        self.health = EstimatorHealth(cfg.limits, self.core.P, cfg.max_variance)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
         self.nav = cfg.build_navigator()
@@ -243,10 +242,7 @@ class ObserverNode(GliderNode):
     # -- the gate's callbacks -----------------------------------------------------------------
     def _fuse(self, t_ns, item):
         last = self.gate.last_stamp
-        gap = t_ns - self.core.t_ns
-        if gap > self.config.reinit_gap * NS:
-            self._reset(t_ns, f'a measurement {gap / NS:.1f} s newer than the estimate '
-                              '(a restart or an outage)', reinit=True)
+        self.filter.catch_up(t_ns)
         if self._fixes and (last is None or t_ns > last):
             self._apply_fixes(t_ns)
         if item[0] in ('heading', 'roll'):
@@ -258,33 +254,14 @@ class ObserverNode(GliderNode):
                 self.rejections.reject('measurement', str(exc))
                 return False
             return True
-        try:
-            self.core.update(t_ns, *item)
-        except LateMeasurementError as exc:
-            self.rejections.reject('late measurement', str(exc))
-            return False
-        except NUMERIC_ERRORS as exc:
-            self.rejections.reject('measurement', str(exc))
-            self._check_health(t_ns)
+        rejected = self.filter.fuse(t_ns, *item)
+        if rejected is not None:
+            self.rejections.reject(*rejected)
             return False
         return True
 
-    def _check_health(self, t_ns):
-        """Reset the filter when its estimate is unhealthy; returns (x, P) to publish."""
-        try:
-            x, P = self.core.x, self.core.P
-            problem = self.health.check(x, P)
-        except NUMERIC_ERRORS as exc:
-            problem = f'{type(exc).__name__}: {exc}'
-        if problem is None:
-            return x, P
-        self._reset(t_ns, problem)
-        return self.core.x, self.core.P
-
-    def _reset(self, t_ns, problem, reinit=False):
-        x, P, source = self.health.recovery(self.core.eq.state(x=self.config.x0),
-                                            None if reinit else problem)
-        self.core.restore(t_ns, x, P)
+    def _on_reset(self, t_ns, problem, source, reinit):
+        """After the filter's reset (GuardedFilter): log it, or report it as a rejection."""
         self.guard.duplicates.forget()
         self._reset_wall = time.monotonic()
         if reinit:
@@ -297,8 +274,7 @@ class ObserverNode(GliderNode):
 
     def _publish(self, t_ns):
         cfg = self.config
-        x, P = self._check_health(t_ns)
-        self.health.good(t_ns, x, P)
+        x, P = self.filter.estimate(t_ns)
         if self.nav is not None:
             self._publish_navigation(t_ns)
         self.state_pub.publish(state_to_msg(x, t_ns, cfg.world_frame, P))

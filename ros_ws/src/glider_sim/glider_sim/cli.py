@@ -194,6 +194,9 @@ def main(argv=None):
     print(f"final glide: {summary['glide_angle_deg']:.2f} deg at {summary['speed']:.4f} m/s")
     for t, name, yo in result.legs[1:]:
         print(f'yo {yo}: {name} at t = {t:.1f} s')
+    if result.resets:
+        print(f'observer resets: {result.resets} (an unhealthy estimate, reset as the node '
+              'does)')
     if result.lost:
         print(f'lost: {result.lost}')
     names = ['trajectory.csv', 'summary.json'] + ([bag.name] if bag else [])

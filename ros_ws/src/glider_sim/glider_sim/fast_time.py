@@ -38,6 +38,7 @@ from glider_control.config import ControllerConfig, MissionConfig
 from glider_control.waypoints import WaypointMission
 from glider_dynamics import GliderError, Vehicle, steady_glide
 from glider_estimator.config import ObserverConfig
+from glider_estimator.navigation import NavigationError
 from glider_ros.config import ConfigError
 from glider_ros.param_files import node_parameters
 from glider_sim.config import SimulatorConfig
@@ -194,12 +195,16 @@ class FlightResult:
     done : bool
         The mission ended (False without one).
     lost : str or None
-        Why the flight stopped early: the plant or the estimate left the model.
+        Why the flight stopped early: the plant left the model, or the controller could not
+        answer (an estimate the observer found unhealthy is reset instead: ``resets``).
     wall_s, cpu_s : float
         Wall time and CPU time (this process) of the flight loop [s].
     rejected : dict
-        Glide paths the controller or the observer refused, by kind (and, navigating,
-        position fixes).
+        Glide paths the controller or the observer refused, measurements the observer could
+        not fuse (``measurement``), by kind (and, navigating, position fixes).
+    resets : int
+        Times the observer's estimate was unhealthy and reset, as the observer node does
+        (:class:`glider_estimator.health.GuardedFilter`): the flight goes on.
     nav : dict or None
         Navigating (3-D, ``navigation.enabled``): per-step arrays ``t``, ``pose`` (true
         north, east, down, roll, pitch, heading), ``position`` (estimated north, east),
@@ -221,6 +226,7 @@ class FlightResult:
     wall_s: float
     cpu_s: float
     rejected: dict
+    resets: int = 0
     nav: Optional[dict] = None
 
     @property
@@ -266,7 +272,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(f'duration must be > 0 s (got {duration})')
     sim = flight.simulator.build(vehicle=vehicle, seed=seed)
-    obs = flight.observer.build(vehicle=vehicle)
+    guarded = flight.observer.build_guarded(vehicle=vehicle)    # the node's health protocol
+    obs = guarded.core
     ctl = flight.controller.build(vehicle=vehicle)
     nav = flight.observer.build_navigator()
     steer = flight.controller.build_heading(vehicle=vehicle) if nav is not None else None
@@ -330,7 +337,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             ('current', 3), ('true_current', 2))}
         nav_fixes = []
     turn = (0.0, 0.0)
-    sample, update, command = sim.sample, obs.update, ctl.command
+    sample, fuse, command = sim.sample, guarded.fuse, ctl.command
     m = 0                                   # rows recorded
     start, cpu_start = time.perf_counter(), time.process_time()
     while True:
@@ -343,6 +350,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                     recorder.measurement(t_ns, name, values, variances)
                 if on_measurement is not None:
                     on_measurement(t_ns, name, values)
+                guarded.catch_up(t_ns)
                 if fixes and (last_fused is None or t_ns > last_fused):
                     if nav is None:
                         for _, x, var in fixes:
@@ -354,18 +362,24 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                             except ValueError:      # (the observer node's kind)
                                 rejected['submerged fix'] = rejected.get('submerged fix', 0) + 1
                     fixes = []
-                if name == 'heading':
-                    nav.measure_heading(t_ns, float(values[0]), float(variances[0]))
-                elif name == 'roll':
-                    nav.measure_roll(t_ns, float(values[0]), float(variances[0]))
+                why = None
+                if name in ('heading', 'roll'):
+                    try:
+                        (nav.measure_heading if name == 'heading' else nav.measure_roll)(
+                            t_ns, float(values[0]), float(variances[0]))
+                    except NavigationError as exc:
+                        why = ('measurement', str(exc))
+                else:                               # None, or rejected (the estimate checked)
+                    why = fuse(t_ns, name, values, variances)
+                if why is None:
+                    last_fused = t_ns
                 else:
-                    update(t_ns, name, values, variances)
-                last_fused = t_ns
+                    rejected[why[0]] = rejected.get(why[0], 0) + 1
                 if mission is not None and name == 'depth' and done_at is None:
                     new = mission.update(float(values[0]))
                     if new is not None and publish(new, t_ns):
                         done_at = t_ns + after_ns
-        except ValueError as exc:                   # the estimate left the model
+        except ValueError as exc:       # a sample or fix the observer cannot take at all
             lost = f'observer: {exc}'
             break
         if recorder:
@@ -383,13 +397,13 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         T[m] = state
         if recorder:
             recorder.truth(t_ns, state)
-        if due:                                     # the step's (last) estimate
-            x = obs.x
+        if due:                                     # the step's (last) estimate, checked
+            x, Px = guarded.estimate(t_ns)
             E[m] = x
             if P is not None:
-                P[m] = obs.P
+                P[m] = Px
             if recorder:
-                recorder.estimate(t_ns, x, obs.P, obs.velocity())
+                recorder.estimate(t_ns, x, Px, obs.velocity())
             if nav is not None:
                 N['position'][m] = nav.step(t_ns, x)
                 N['heading'][m] = nav.heading if nav.heading is not None else math.nan
@@ -465,7 +479,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                           covariance=P[:m] if covariance else None,
                           saturation=dict(sim.saturation_counts), legs=legs, modes=modes,
                           done=bool(legs) and legs[-1][1] == 'done', lost=lost, wall_s=wall,
-                          cpu_s=cpu, rejected=rejected)
+                          cpu_s=cpu, rejected=rejected, resets=guarded.health.resets)
     if nav is not None:
         result.nav = {key: value[:m] for key, value in N.items()}
         result.nav.update(t=t, fixes=nav_fixes, estimates=list(nav.estimates),
@@ -480,7 +494,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                        U[j] if not np.isnan(U[j, 0]) else None)
         writer.extra = {'wall_time': wall, 'real_time_factor': result.real_time_factor,
                         'mission': flight.mission, 'saturation_steps': result.saturation,
-                        'lost': lost, 'fast_time': True}
+                        'lost': lost, 'observer_resets': result.resets, 'fast_time': True}
         writer.close()
     if recorder:
         recorder.finish()

@@ -58,6 +58,8 @@ METRICS = {
     'x_travelled_m': (float, ALL, 'final true x [m]'),
     't_end': (float, ALL, 'simulated time flown [s]'),
     'lost': (str, ALL, "why the vehicle was lost ('' when it was not)"),
+    'observer_resets': (int, ALL, "times the observer's estimate was unhealthy and reset "
+                                  '(the flight goes on)'),
 }
 #: Metrics that need the sensor samples (the fly() measurement hook).
 SLOCUM_METRICS = ('dr_error_slocum_m', 'dr_rms_slocum_m', 'dr_error_ratio')
@@ -139,7 +141,7 @@ def flight_metrics(result, flight, spec, slocum: Optional[SlocumTrack] = None) -
     out = {'glide_angle_deg': float(glide[-1]), 'speed': float(speed[-1]),
            'pitch_range_deg': float(np.ptp(np.degrees(T[:, IX['theta']]))),
            'x_travelled_m': float(T[-1, IX['x']]), 't_end': float(t[-1]),
-           'lost': result.lost or ''}
+           'lost': result.lost or '', 'observer_resets': int(result.resets)}
     pump = np.abs(U[:, 2])
     out['max_pump_rate'] = float(np.nanmax(pump)) if np.isfinite(pump).any() else math.nan
     for name in ('u1', 'u3', 'u4'):

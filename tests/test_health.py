@@ -1,0 +1,127 @@
+"""The observer's health protocol, ROS-free (glider_estimator.health.GuardedFilter), as the
+observer node and fast time run it: a measurement the filter cannot fuse is rejected and the
+estimate checked, an unhealthy estimate is reset to the last healthy one it published (or,
+before one, to the steady glide), and a measurement far newer than the estimate
+re-initialises it."""
+
+import numpy as np
+import pytest
+
+from glider_dynamics.model import IX
+from glider_estimator.config import ObserverConfig
+
+NS = 1_000_000_000
+
+
+@pytest.fixture
+def guarded():
+    resets = []
+    cfg = ObserverConfig.from_parameters({}, strict=True)
+    g = cfg.build_guarded(on_reset=lambda *args: resets.append(args))
+    g.resets = resets
+    g.prior = cfg.glide.state(x=cfg.x0)
+    return g
+
+
+def _depth(g, t_ns, z=None):
+    z = g.core.x[IX['z']] if z is None else z
+    return g.fuse(t_ns, 'depth', [z], [1e-4])
+
+
+def test_a_healthy_estimate_is_the_filters_and_is_remembered(guarded):
+    assert _depth(guarded, NS) is None
+    x, P = guarded.estimate(NS)
+    assert np.array_equal(x, guarded.core.x) and np.array_equal(P, guarded.core.P)
+    assert guarded.health.last_good.t_ns == NS
+    assert np.array_equal(guarded.health.last_good.x, x)
+    assert guarded.health.resets == 0 and guarded.resets == []
+
+
+def test_a_late_measurement_is_rejected_and_changes_nothing(guarded):
+    assert _depth(guarded, 2 * NS) is None
+    x = guarded.core.x
+    kind, message = _depth(guarded, NS)
+    assert kind == 'late measurement' and 'older' in message
+    assert np.array_equal(guarded.core.x, x) and guarded.health.resets == 0
+
+
+def test_an_unhealthy_estimate_is_reset_to_the_last_healthy_one(guarded):
+    """A moving mass 1 m off the centre, with a covariance sure of it, is finite but far
+    beyond its travel: the estimate checked before it is published is reset to the one
+    published before, with the initial covariance, counted and reported once."""
+    _depth(guarded, NS)
+    good, _ = guarded.estimate(NS)
+    _depth(guarded, 2 * NS)
+    bad = guarded.core.x
+    bad[IX['rp1']] = 1.0
+    guarded.core.restore(2 * NS, bad, np.eye(11) * 1e-8)       # and sure of it
+    x, P = guarded.estimate(2 * NS)
+    assert np.array_equal(x, good)
+    assert np.array_equal(P, guarded.health.P0)
+    assert guarded.health.resets == 1
+    [(t_ns, problem, source, reinit)] = guarded.resets
+    assert t_ns == 2 * NS and not reinit and 'rp1' in problem
+    assert source == 'the last healthy estimate (t = 1.000 s)'
+    assert guarded.health.last_good.t_ns == 2 * NS        # the reset estimate, published
+
+
+def test_a_filter_that_fails_on_a_measurement_is_checked_and_reset(guarded, monkeypatch):
+    """The filter raises (as a math domain error would) after its estimate went bad: the
+    measurement is rejected naming the sensor, and the estimate is reset at once; before
+    any healthy estimate was published, to the steady glide of the glide path."""
+    core = guarded.core
+
+    def failing(t_ns, sensor, z, R):
+        x = core.x
+        x[IX['mb']] = -1e3                  # finite, far beyond the tank
+        core.restore(t_ns, x, np.eye(11) * 1e-8)
+        raise ValueError('math domain error')
+    monkeypatch.setattr(core, 'update', failing)
+    kind, message = _depth(guarded, NS, z=10.0)
+    assert kind == 'measurement' and message == 'depth: ValueError: math domain error'
+    assert guarded.health.resets == 1
+    assert guarded.resets[0][2] == 'the steady glide'
+    assert np.array_equal(core.x, guarded.prior)
+
+
+def test_a_filter_that_fails_but_stays_healthy_is_not_reset(guarded, monkeypatch):
+    x = guarded.core.x
+
+    def failing(t_ns, sensor, z, R):
+        raise np.linalg.LinAlgError('singular matrix')
+    monkeypatch.setattr(guarded.core, 'update', failing)
+    kind, message = _depth(guarded, NS)
+    assert kind == 'measurement' and 'LinAlgError: singular matrix' in message
+    assert guarded.health.resets == 0 and guarded.resets == []
+    assert np.array_equal(guarded.core.x, x)
+
+
+def test_a_measurement_far_newer_than_the_estimate_reinitialises_it(guarded):
+    _depth(guarded, NS)
+    guarded.estimate(NS)
+    gap = guarded.reinit_gap_ns
+    assert not guarded.catch_up(NS + gap)                 # within health.reinit_gap
+    assert guarded.catch_up(NS + gap + 1)
+    [(t_ns, problem, source, reinit)] = guarded.resets
+    assert reinit and t_ns == NS + gap + 1 and source == 'the steady glide'
+    assert 'newer than the estimate' in problem
+    assert guarded.core.t_ns == NS + gap + 1
+    assert np.array_equal(guarded.core.x, guarded.prior)
+    assert guarded.health.reinits == 1 and guarded.health.resets == 0
+    assert guarded.health.last_good is None      # of another time: never reset back to it
+
+
+def test_the_guard_of_another_vehicle_checks_that_vehicles_ranges():
+    """Fast time builds the whole graph on a campaign's vehicle: the health ranges are that
+    vehicle's, not the parameter file's."""
+    from glider_dynamics import shipped_vehicle
+    cfg = ObserverConfig.from_parameters({}, strict=True)
+    slocum = shipped_vehicle('slocum')
+    assert cfg.vehicle.name != slocum.name
+    g = cfg.build_guarded(vehicle=slocum)
+    assert g.core.vehicle is slocum
+    assert g.health.limits.ranges['rp1'] != cfg.limits.ranges['rp1']
+    lim = slocum.actuators
+    span = lim.rp1_max - lim.rp1_min
+    assert g.health.limits.ranges['rp1'] == pytest.approx(
+        (lim.rp1_min - cfg.limits.margin * span, lim.rp1_max + cfg.limits.margin * span))
