@@ -22,7 +22,8 @@ success:
   window: 20.0
   mission_done: true      # and back at the surface
 metrics: [glide_angle_deg, speed, leg_glide_error_deg, leg_speed_error, yos_done, done,
-          max_pump_rate, stop_rp1, stop_mb, estimate_glide_error_deg, t_end, lost]
+          max_pump_rate, stop_rp1, stop_mb, estimate_glide_error_deg, t_end, lost,
+          observer_resets]
 plot:
   kind: envelope
   x: delta

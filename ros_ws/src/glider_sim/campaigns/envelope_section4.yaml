@@ -22,7 +22,7 @@ success:
   by: 90.0
 metrics: [glide_angle_deg, speed, glide_error_deg, speed_error, steady_glide_error_deg,
           steady_speed_error, settle_time_s, max_pump_rate, stop_rp1, stop_mb,
-          estimate_glide_error_deg, t_end, lost]
+          estimate_glide_error_deg, t_end, lost, observer_resets]
 plot:
   kind: envelope
   x: delta
