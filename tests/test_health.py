@@ -4,6 +4,8 @@ estimate checked, an unhealthy estimate is reset to the last healthy one it publ
 before one, to the steady glide), and a measurement far newer than the estimate
 re-initialises it."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,49 @@ def test_the_guard_of_another_vehicle_checks_that_vehicles_ranges():
     span = lim.rp1_max - lim.rp1_min
     assert g.health.limits.ranges['rp1'] == pytest.approx(
         (lim.rp1_min - cfg.limits.margin * span, lim.rp1_max + cfg.limits.margin * span))
+
+
+def test_the_fast_check_decides_as_the_itemised_one(guarded):
+    """check() first runs all its conditions in few operations (every step's estimate is
+    checked); the itemised path, which names the problem, must agree on every estimate:
+    sound ones, and ones spoiled in each way that makes one unhealthy, at and about its
+    edges."""
+    health = guarded.health
+    rng = np.random.default_rng(7)
+    _depth(guarded, NS)
+    x0, P0 = guarded.core.x, guarded.core.P
+    lo, hi = health.limits.ranges['rp1']
+    std_rp1 = math.sqrt(P0[IX['rp1'], IX['rp1']])
+    cases = [(x0, P0)]
+    for _ in range(400):
+        x, P = x0.copy(), P0.copy()
+        k, j = rng.integers(11, size=2)
+        kind = rng.integers(8)
+        if kind == 0:
+            x[k] = rng.choice([math.nan, math.inf, -math.inf])
+        elif kind == 1:
+            P[k, j] = P[j, k] = rng.choice([math.nan, math.inf, -math.inf])
+        elif kind == 2:
+            P[k, k] = rng.choice([0.0, -1e-12, -1.0])
+        elif kind == 3:
+            P[k, k] = health.max_variance * rng.uniform(0.5, 2.0)
+        elif kind == 4 and k != j:
+            P[k, j] = P[j, k] = math.sqrt(P[k, k] * P[j, j]) * rng.uniform(0.9, 1.1)
+        elif kind == 5:                  # r_p1 about its range's edge, widened by 5 sigma
+            x[IX['rp1']] = hi + 5.0 * std_rp1 * rng.uniform(0.99, 1.01)
+        elif kind == 6:
+            x[IX['rp1']] = lo - 5.0 * std_rp1 * rng.uniform(0.99, 1.01)
+        else:
+            x[k] += rng.normal() * 10.0 ** rng.integers(-3, 4)
+        cases.append((x, P))
+    healthy = 0
+    for x, P in cases:
+        fast = health.check(x, P)
+        health._healthy = lambda x, P: False           # the itemised path alone
+        itemised = health.check(x, P)
+        del health._healthy
+        assert (fast is None) == (itemised is None), (x, np.diag(P), itemised)
+        assert fast == itemised
+        healthy += itemised is None
+    print(f'{healthy} healthy of {len(cases)}')
+    assert 20 < healthy < len(cases) - 100                 # both kinds well represented

@@ -28,7 +28,7 @@ import numpy as np
 from glider_dynamics.model import IX, N_STATE
 from glider_ros.config import Param, positive
 from glider_estimator.core import LateMeasurementError
-from glider_ros.validation import NUMERIC_ERRORS, InputLimits
+from glider_ros.validation import NOISE_SIGMAS, NUMERIC_ERRORS, InputLimits
 
 NS = 1_000_000_000
 
@@ -40,6 +40,7 @@ HEALTH_SCHEMA = (
 )
 _NAMES = tuple(IX)
 _NOT_X = np.array([i for i, name in enumerate(_NAMES) if name != 'x'])
+assert _NAMES[0] == 'x'                 # EstimatorHealth._healthy: var[1:] is every other
 
 
 @dataclasses.dataclass
@@ -72,11 +73,33 @@ class EstimatorHealth:
         self.resets = 0
         self.reinits = 0
         self.last_problem = ''
+        self._ranged = [(i, *limits.ranges[name]) for i, name in enumerate(_NAMES)
+                        if name in limits.ranges]
+
+    def _healthy(self, x, P) -> bool:
+        """The conditions of :meth:`check` in few operations (the estimate of every step is
+        checked: fast time runs this 10 times per simulated second); False when any fails
+        or cannot be evaluated, and :meth:`check` then finds which."""
+        if x.shape != (N_STATE,) or P.shape != (N_STATE, N_STATE):
+            return False
+        xs, var = x.tolist(), P.diagonal().tolist()
+        # A sum is finite only when every term is (a huge one that overflows errs to False).
+        if not (math.isfinite(sum(xs)) and math.isfinite(sum(var)) and min(var) > 0.0
+                and max(var[1:]) <= self.max_variance):         # var[0]: x's, unbounded
+            return False
+        for k, lo, hi in self._ranged:
+            widen = NOISE_SIGMAS * math.sqrt(var[k])
+            if not lo - widen <= xs[k] <= hi + widen:
+                return False
+        std = np.sqrt(P.diagonal())
+        return bool((abs(P) <= std[:, None] * (std * (1.0 + 1e-6)) + 1e-300).all())
 
     def check(self, x, P) -> Optional[str]:
         """None for a healthy estimate, else what is wrong (one line)."""
         x = np.asarray(x, dtype=float)
         P = np.asarray(P, dtype=float)
+        if self._healthy(x, P):
+            return None
         if x.shape != (N_STATE,) or P.shape != (N_STATE, N_STATE):
             return f'estimate of shape {x.shape} / covariance {P.shape}'
         if not np.all(np.isfinite(x)):
@@ -94,7 +117,7 @@ class EstimatorHealth:
             return (f'variance of {_NAMES[k]} is {var[k]:.3g}, beyond the sane range '
                     f'(health.max_variance {self.max_variance:g})')
         std = np.sqrt(var)
-        if np.any(np.abs(P) > np.outer(std, std) * (1.0 + 1e-6) + 1e-300):
+        if not (abs(P) <= std[:, None] * (std * (1.0 + 1e-6)) + 1e-300).all():
             return 'covariance is not positive semi-definite (a correlation above 1)'
         bad = self.limits.in_range('estimate', _NAMES, x, std)
         if bad:

@@ -49,7 +49,7 @@ success:
   by: 150.0
   no_actuator_stops: false  # a stop hit on the way is allowed: convergence is judged
 metrics: [glide_angle_deg, speed, glide_error_deg, speed_error, settle_time_s,
-          pitch_range_deg, max_pump_rate, stop_rp1, stop_mb, t_end, lost]
+          pitch_range_deg, max_pump_rate, stop_rp1, stop_mb, t_end, lost, observer_resets]
 plot:
   kind: region
   x: initial_angle
