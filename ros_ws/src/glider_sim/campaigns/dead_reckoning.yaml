@@ -36,7 +36,7 @@ success:
   by: 400.0
 metrics: [glide_angle_deg, speed, glide_error_deg, speed_error, dr_error_observer_m,
           dr_rms_observer_m, dr_error_slocum_m, dr_rms_slocum_m, dr_error_ratio, x_travelled_m,
-          t_end, lost]
+          t_end, lost, observer_resets]
 plot:
   kind: histogram
   columns: [dr_error_observer_m, dr_error_slocum_m]
