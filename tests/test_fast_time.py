@@ -166,8 +166,8 @@ def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(
     at = 60 * 1_000_000_000
     real = ObserverConfig.build_guarded
 
-    def spoiled(self, vehicle=None, on_reset=None):
-        guarded = real(self, vehicle, on_reset)
+    def spoiled(self, vehicle=None, on_reset=None, on_reject=None):
+        guarded = real(self, vehicle, on_reset, on_reject)
         core, update = guarded.core, guarded.core.update
 
         def update_then_spoil(t_ns, sensor, z, R):
@@ -192,3 +192,31 @@ def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(
     print(f'final true glide: {glide[0]:.3f} deg unperturbed, {glide[1]:.3f} deg after the '
           'reset')
     assert abs(glide[1] - glide[0]) < 0.1
+
+
+def test_a_measurement_the_filter_cannot_fuse_is_rejected_as_the_node_does(monkeypatch):
+    """At 10 s the filter raises on the first measurement of the step (as a math domain
+    error would) and its estimate stays sound: the measurement is rejected and counted, the
+    step's estimate is counted as missing one (the node publishes it after
+    lockstep.wait_timeout), no reset, and the flight goes on."""
+    from glider_estimator.config import ObserverConfig
+    at = 10 * 1_000_000_000
+    real = ObserverConfig.build_guarded
+
+    def failing_once(self, vehicle=None, on_reset=None, on_reject=None):
+        guarded = real(self, vehicle, on_reset, on_reject)
+        core, update = guarded.core, guarded.core.update
+        failed = []
+
+        def update_or_fail(t_ns, sensor, z, R):
+            if t_ns == at and not failed:
+                failed.append(sensor)
+                raise ValueError('math domain error')
+            update(t_ns, sensor, z, R)
+        core.update = update_or_fail
+        return guarded
+    monkeypatch.setattr(ObserverConfig, 'build_guarded', failing_once)
+    run = fast_time.fly(fast_time.load_flight('section4'), duration=20.0)
+    assert run.rejected == {'measurement': 1, 'missing measurement': 1}
+    assert run.resets == 0 and run.lost is None and run.t[-1] == pytest.approx(20.0)
+    assert np.isfinite(run.estimate[np.isfinite(run.estimate[:, 0])]).all()

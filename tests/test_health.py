@@ -17,10 +17,11 @@ NS = 1_000_000_000
 
 @pytest.fixture
 def guarded():
-    resets = []
+    events = []
     cfg = ObserverConfig.from_parameters({}, strict=True)
-    g = cfg.build_guarded(on_reset=lambda *args: resets.append(args))
-    g.resets = resets
+    g = cfg.build_guarded(on_reset=lambda *args: events.append(('reset', *args)),
+                          on_reject=lambda *args: events.append(('reject', *args)))
+    g.events = events
     g.prior = cfg.glide.state(x=cfg.x0)
     return g
 
@@ -30,20 +31,25 @@ def _depth(g, t_ns, z=None):
     return g.fuse(t_ns, 'depth', [z], [1e-4])
 
 
+def _resets(g):
+    return [e[1:] for e in g.events if e[0] == 'reset']
+
+
 def test_a_healthy_estimate_is_the_filters_and_is_remembered(guarded):
-    assert _depth(guarded, NS) is None
+    assert _depth(guarded, NS)
     x, P = guarded.estimate(NS)
     assert np.array_equal(x, guarded.core.x) and np.array_equal(P, guarded.core.P)
     assert guarded.health.last_good.t_ns == NS
     assert np.array_equal(guarded.health.last_good.x, x)
-    assert guarded.health.resets == 0 and guarded.resets == []
+    assert guarded.health.resets == 0 and guarded.events == []
 
 
 def test_a_late_measurement_is_rejected_and_changes_nothing(guarded):
-    assert _depth(guarded, 2 * NS) is None
+    assert _depth(guarded, 2 * NS)
     x = guarded.core.x
-    kind, message = _depth(guarded, NS)
-    assert kind == 'late measurement' and 'older' in message
+    assert not _depth(guarded, NS)
+    [(what, kind, message)] = guarded.events
+    assert what == 'reject' and kind == 'late measurement' and 'older' in message
     assert np.array_equal(guarded.core.x, x) and guarded.health.resets == 0
 
 
@@ -61,7 +67,7 @@ def test_an_unhealthy_estimate_is_reset_to_the_last_healthy_one(guarded):
     assert np.array_equal(x, good)
     assert np.array_equal(P, guarded.health.P0)
     assert guarded.health.resets == 1
-    [(t_ns, problem, source, reinit)] = guarded.resets
+    [(t_ns, problem, source, reinit)] = _resets(guarded)
     assert t_ns == 2 * NS and not reinit and 'rp1' in problem
     assert source == 'the last healthy estimate (t = 1.000 s)'
     assert guarded.health.last_good.t_ns == 2 * NS        # the reset estimate, published
@@ -69,8 +75,9 @@ def test_an_unhealthy_estimate_is_reset_to_the_last_healthy_one(guarded):
 
 def test_a_filter_that_fails_on_a_measurement_is_checked_and_reset(guarded, monkeypatch):
     """The filter raises (as a math domain error would) after its estimate went bad: the
-    measurement is rejected naming the sensor, and the estimate is reset at once; before
-    any healthy estimate was published, to the steady glide of the glide path."""
+    measurement is rejected naming the sensor, then the estimate is checked and reset at
+    once; before any healthy estimate was published, to the steady glide of the glide
+    path."""
     core = guarded.core
 
     def failing(t_ns, sensor, z, R):
@@ -79,10 +86,12 @@ def test_a_filter_that_fails_on_a_measurement_is_checked_and_reset(guarded, monk
         core.restore(t_ns, x, np.eye(11) * 1e-8)
         raise ValueError('math domain error')
     monkeypatch.setattr(core, 'update', failing)
-    kind, message = _depth(guarded, NS, z=10.0)
-    assert kind == 'measurement' and message == 'depth: ValueError: math domain error'
+    assert not _depth(guarded, NS, z=10.0)
+    (what, kind, message), (then, *reset) = guarded.events      # rejected, then reset
+    assert what == 'reject' and kind == 'measurement'
+    assert message == 'depth: ValueError: math domain error'
+    assert then == 'reset' and reset[2] == 'the steady glide'
     assert guarded.health.resets == 1
-    assert guarded.resets[0][2] == 'the steady glide'
     assert np.array_equal(core.x, guarded.prior)
 
 
@@ -92,9 +101,11 @@ def test_a_filter_that_fails_but_stays_healthy_is_not_reset(guarded, monkeypatch
     def failing(t_ns, sensor, z, R):
         raise np.linalg.LinAlgError('singular matrix')
     monkeypatch.setattr(guarded.core, 'update', failing)
-    kind, message = _depth(guarded, NS)
-    assert kind == 'measurement' and 'LinAlgError: singular matrix' in message
-    assert guarded.health.resets == 0 and guarded.resets == []
+    assert not _depth(guarded, NS)
+    [(what, kind, message)] = guarded.events
+    assert what == 'reject' and kind == 'measurement'
+    assert 'LinAlgError: singular matrix' in message
+    assert guarded.health.resets == 0
     assert np.array_equal(guarded.core.x, x)
 
 
@@ -104,7 +115,7 @@ def test_a_measurement_far_newer_than_the_estimate_reinitialises_it(guarded):
     gap = guarded.reinit_gap_ns
     assert not guarded.catch_up(NS + gap)                 # within health.reinit_gap
     assert guarded.catch_up(NS + gap + 1)
-    [(t_ns, problem, source, reinit)] = guarded.resets
+    [(t_ns, problem, source, reinit)] = _resets(guarded)
     assert reinit and t_ns == NS + gap + 1 and source == 'the steady glide'
     assert 'newer than the estimate' in problem
     assert guarded.core.t_ns == NS + gap + 1
@@ -123,6 +134,8 @@ def test_the_guard_of_another_vehicle_checks_that_vehicles_ranges():
     g = cfg.build_guarded(vehicle=slocum)
     assert g.core.vehicle is slocum
     assert g.health.limits.ranges['rp1'] != cfg.limits.ranges['rp1']
+    for name in ('max_future_ns', 'max_age_ns', 'margin', 'body_frame', 'world_frame'):
+        assert getattr(g.health.limits, name) == getattr(cfg.limits, name)
     lim = slocum.actuators
     span = lim.rp1_max - lim.rp1_min
     assert g.health.limits.ranges['rp1'] == pytest.approx(
@@ -169,7 +182,6 @@ def test_the_fast_check_decides_as_the_itemised_one(guarded):
         itemised = health.check(x, P)
         del health._healthy
         assert (fast is None) == (itemised is None), (x, np.diag(P), itemised)
-        assert fast == itemised
         healthy += itemised is None
     print(f'{healthy} healthy of {len(cases)}')
     assert 20 < healthy < len(cases) - 100                 # both kinds well represented

@@ -8,7 +8,7 @@ node (:data:`SCHEMA`), loads the vehicle file and solves the initial glide path;
 
 import dataclasses
 import math
-from typing import Mapping, Optional, Tuple
+from typing import Callable, Mapping, Optional, Tuple
 
 from glider_dynamics import STATE_NAMES, GlideEquilibrium, GliderError, Vehicle, steady_glide
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
@@ -21,8 +21,6 @@ from glider_ros.config import (
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
-
-NS = 1_000_000_000
 
 SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
@@ -181,18 +179,32 @@ class ObserverConfig:
                              state_noise=dict(zip(STATE_NAMES, self.state_noise)), plant=plant)
 
     def build_guarded(self, vehicle: Optional[Vehicle] = None,
-                      on_reset=None) -> GuardedFilter:
-        """The filter (:meth:`build`) behind its health checks and resets
-        (:class:`glider_estimator.health.GuardedFilter`; ``on_reset`` as there), as the
-        observer node and fast time run it; its ``core`` is the filter."""
+                      on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
+                      on_reject: Optional[Callable[[str, str], None]] = None
+                      ) -> GuardedFilter:
+        """The filter (:meth:`build`) behind its health checks and resets, as the observer
+        node and fast time run it.
+
+        Parameters
+        ----------
+        vehicle : Vehicle, optional
+            Fly the filter on this vehicle (as :meth:`build`); the health ranges are then
+            its own, with the configured validation settings.
+        on_reset, on_reject : callable, optional
+            As :class:`glider_estimator.health.GuardedFilter` takes them.
+
+        Returns
+        -------
+        GuardedFilter
+            Its ``core`` is the filter, its ``health`` the checks.
+        """
         core = self.build(vehicle)
         limits = self.limits
         if vehicle is not None and vehicle is not self.vehicle:      # its own ranges
-            limits = InputLimits.for_vehicle(
-                vehicle, limits.max_future_ns / NS, limits.max_age_ns / NS, limits.margin,
-                self.body_frame, self.world_frame)
+            own = InputLimits.for_vehicle(vehicle, margin=limits.margin)
+            limits = dataclasses.replace(limits, ranges=own.ranges, speed_max=own.speed_max)
         return GuardedFilter(core, EstimatorHealth(limits, core.P, self.max_variance),
-                             self.x0, self.reinit_gap, on_reset)
+                             self.x0, self.reinit_gap, on_reset, on_reject)
 
     def build_navigator(self) -> Optional[Navigator]:
         """The navigator (:mod:`glider_estimator.navigation`), or None when

@@ -21,7 +21,7 @@ flown on alike in the graph and in fast time.
 
 import dataclasses
 import math
-from typing import Callable, Optional, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -40,7 +40,7 @@ HEALTH_SCHEMA = (
 )
 _NAMES = tuple(IX)
 _NOT_X = np.array([i for i, name in enumerate(_NAMES) if name != 'x'])
-assert _NAMES[0] == 'x'                 # EstimatorHealth._healthy: var[1:] is every other
+_X = _NAMES.index('x')
 
 
 @dataclasses.dataclass
@@ -85,7 +85,7 @@ class EstimatorHealth:
         xs, var = x.tolist(), P.diagonal().tolist()
         # A sum is finite only when every term is (a huge one that overflows errs to False).
         if not (math.isfinite(sum(xs)) and math.isfinite(sum(var)) and min(var) > 0.0
-                and max(var[1:]) <= self.max_variance):         # var[0]: x's, unbounded
+                and max(var[:_X] + var[_X + 1:]) <= self.max_variance):   # x's: unbounded
             return False
         for k, lo, hi in self._ranged:
             widen = NOISE_SIGMAS * math.sqrt(var[k])
@@ -171,15 +171,20 @@ class GuardedFilter:
     on_reset : callable, optional
         ``on_reset(t_ns, problem, source, reinit)`` after each reset (``reinit``: a
         re-initialisation) with what was wrong and what the estimate was reset to.
+    on_reject : callable, optional
+        ``on_reject(kind, message)`` for each measurement not fused, before the estimate is
+        checked (the node's rejection counter).
     """
 
     def __init__(self, core, health: EstimatorHealth, x0: float, reinit_gap: float,
-                 on_reset: Optional[Callable[[int, str, str, bool], None]] = None):
+                 on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
+                 on_reject: Optional[Callable[[str, str], None]] = None):
         self.core = core
         self.health = health
         self.x0 = float(x0)
         self.reinit_gap_ns = int(round(reinit_gap * NS))
         self.on_reset = on_reset
+        self.on_reject = on_reject
 
     def catch_up(self, t_ns: int) -> bool:
         """Re-initialise the estimate at ``t_ns`` [ns] when a measurement of that stamp is
@@ -191,24 +196,29 @@ class GuardedFilter:
                          'or an outage)', reinit=True)
         return True
 
-    def fuse(self, t_ns: int, sensor: str, values, variances) -> Optional[Tuple[str, str]]:
-        """Fuse a measurement (``GlideObserver.update``).
+    def fuse(self, t_ns: int, sensor: str, values: Sequence[float],
+             variances: Sequence[float]) -> bool:
+        """Fuse a measurement of ``sensor`` stamped ``t_ns`` [ns]: ``values`` [SI] and their
+        ``variances`` [SI^2] (``GlideObserver.update``); True when it was fused.
 
-        Returns
-        -------
-        None, or (kind, message)
-            None when it was fused; else why not, for the caller to reject: ``'late
-            measurement'`` (older than the estimate's batch) or ``'measurement'`` (the
-            filter could not fuse it; the estimate is then checked, and reset if unhealthy).
+        One that is not goes to ``on_reject``: as ``'late measurement'`` (older than the
+        estimate's batch) or as ``'measurement'`` (the filter could not fuse it), and then
+        the estimate is checked, and reset if unhealthy.
         """
         try:
             self.core.update(t_ns, sensor, values, variances)
         except LateMeasurementError as exc:
-            return 'late measurement', str(exc)
+            self._reject('late measurement', str(exc))
+            return False
         except NUMERIC_ERRORS as exc:
+            self._reject('measurement', f'{sensor}: {type(exc).__name__}: {exc}')
             self.check(t_ns)
-            return 'measurement', f'{sensor}: {type(exc).__name__}: {exc}'
-        return None
+            return False
+        return True
+
+    def _reject(self, kind, message):
+        if self.on_reject is not None:
+            self.on_reject(kind, message)
 
     def check(self, t_ns: int) -> Tuple[np.ndarray, np.ndarray]:
         """The estimate ``(x, P)`` of ``t_ns`` [ns], reset first when it is unhealthy."""

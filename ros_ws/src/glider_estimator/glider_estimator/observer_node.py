@@ -74,7 +74,8 @@ class ObserverNode(GliderNode):
         for problem in cfg.problems + self.inputs_config.problems:
             self.rejections.reject('parameter', problem)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
-        self.filter = cfg.build_guarded(on_reset=self._on_reset)
+        self.filter = cfg.build_guarded(on_reset=self._on_reset,
+                                        on_reject=self.rejections.reject)
         self.core = self.filter.core
         self.health = self.filter.health
         self.vehicle = cfg.vehicle
@@ -254,11 +255,7 @@ class ObserverNode(GliderNode):
                 self.rejections.reject('measurement', str(exc))
                 return False
             return True
-        rejected = self.filter.fuse(t_ns, *item)
-        if rejected is not None:
-            self.rejections.reject(*rejected)
-            return False
-        return True
+        return self.filter.fuse(t_ns, *item)
 
     def _on_reset(self, t_ns, problem, source, reinit):
         """After the filter's reset (GuardedFilter): log it, or report it as a rejection."""

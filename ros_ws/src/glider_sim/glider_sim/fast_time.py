@@ -201,7 +201,8 @@ class FlightResult:
         Wall time and CPU time (this process) of the flight loop [s].
     rejected : dict
         Glide paths the controller or the observer refused, measurements the observer could
-        not fuse (``measurement``), by kind (and, navigating, position fixes).
+        not fuse (``measurement``) and the estimates published without one (``missing
+        measurement``), by kind (and, navigating, position fixes).
     resets : int
         Times the observer's estimate was unhealthy and reset, as the observer node does
         (:class:`glider_estimator.health.GuardedFilter`): the flight goes on.
@@ -272,7 +273,12 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     if not (math.isfinite(duration) and duration > 0.0):
         raise ConfigError(f'duration must be > 0 s (got {duration})')
     sim = flight.simulator.build(vehicle=vehicle, seed=seed)
-    guarded = flight.observer.build_guarded(vehicle=vehicle)    # the node's health protocol
+    rejected = {}
+
+    def reject(kind, message=''):
+        rejected[kind] = rejected.get(kind, 0) + 1
+    # The observer node's health protocol: the same rejections, checks and resets.
+    guarded = flight.observer.build_guarded(vehicle=vehicle, on_reject=reject)
     obs = guarded.core
     ctl = flight.controller.build(vehicle=vehicle)
     nav = flight.observer.build_navigator()
@@ -288,7 +294,6 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         from glider_sim.trajectory import TrajectoryWriter
         writer = TrajectoryWriter(out_dir, flush_rows=1000, summary_period=1.0)
     recorder = _BagSink(bag, flight) if bag else None
-    rejected = {}
 
     pending = []                            # the controller's next glide path
     legs = []
@@ -343,6 +348,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     while True:
         t_ns = sim.t_ns
         due = sim.sensors_due()
+        incomplete = False
         try:
             for name in due:
                 values, variances = sample(name)
@@ -360,21 +366,22 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                             try:
                                 nav.fix(stamp, x, y, var)
                             except ValueError:      # (the observer node's kind)
-                                rejected['submerged fix'] = rejected.get('submerged fix', 0) + 1
+                                reject('submerged fix')
                     fixes = []
-                why = None
                 if name in ('heading', 'roll'):
                     try:
                         (nav.measure_heading if name == 'heading' else nav.measure_roll)(
                             t_ns, float(values[0]), float(variances[0]))
-                    except NavigationError as exc:
-                        why = ('measurement', str(exc))
-                else:                               # None, or rejected (the estimate checked)
-                    why = fuse(t_ns, name, values, variances)
-                if why is None:
+                        fused = True
+                    except NavigationError:
+                        reject('measurement')
+                        fused = False
+                else:                               # or rejected, and the estimate checked
+                    fused = fuse(t_ns, name, values, variances)
+                if fused:
                     last_fused = t_ns
                 else:
-                    rejected[why[0]] = rejected.get(why[0], 0) + 1
+                    incomplete = True
                 if mission is not None and name == 'depth' and done_at is None:
                     new = mission.update(float(values[0]))
                     if new is not None and publish(new, t_ns):
@@ -398,6 +405,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         if recorder:
             recorder.truth(t_ns, state)
         if due:                                     # the step's (last) estimate, checked
+            if incomplete:      # the node publishes it after lockstep.wait_timeout, counted
+                reject('missing measurement')
             x, Px = guarded.estimate(t_ns)
             E[m] = x
             if P is not None:
