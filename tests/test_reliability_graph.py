@@ -171,13 +171,24 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     specs[0].args.extend(['-p', 'lockstep.stall_timeout:=1.0'])
     observer, controller = specs[1], specs[2]
     group = launch(*specs, ns='/glider', sim_time=True, env=env)
-    clock = ClockListener(ros_node('clock_reader'))
+    probe = ros_node('clock_reader')
+    clock = ClockListener(probe)
+
+    def wait_gone(name):
+        # The killed participant leaves the others' discovery when its lease ends (10 s,
+        # config/fastdds.xml). A node restarted before that sometimes hears nothing for
+        # minutes (seen once for the controller, UDP only: Fast DDS with a dead participant's
+        # proxies still matched, eProsima/Fast-DDS#5469), so the restart waits for the
+        # graph to drop the dead node, as an operator's supervisor would.
+        wait_until(lambda: (name, '/glider') not in probe.get_node_names_and_namespaces(),
+                   60, message=f'the killed {name} never left the graph')
     try:
         # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
         wait_until(lambda: clock.t > 12.0, 120, message='not flying')
         stalls = group.output('simulator').count('lockstep stalled at t =')
         group.processes['observer'].signal_group(signal.SIGKILL)
         wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
+        wait_gone('observer')
         observer2 = launch(observer, ns='/glider', sim_time=True, env=env)
         # Its history (every topic's last 1000 messages) is ignored; the first measurement of
         # the run's present re-initialises the filter at its stamp.
@@ -190,6 +201,7 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
         group.processes['controller'].signal_group(signal.SIGKILL)
         wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
         killed = clock.t
+        wait_gone('controller')
         controller2 = launch(controller, ns='/glider', sim_time=True, env=env)
         wait_until(lambda: clock.t > killed + AFTER_RESTART, 240,
                    message='not flying after the controller restart')
