@@ -166,8 +166,8 @@ def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(
     at = 60 * 1_000_000_000
     real = ObserverConfig.build_guarded
 
-    def spoiled(self, vehicle=None, on_reset=None, on_reject=None):
-        guarded = real(self, vehicle, on_reset, on_reject)
+    def spoiled(self, *args, **kwargs):
+        guarded = real(self, *args, **kwargs)
         core, update = guarded.core, guarded.core.update
 
         def update_then_spoil(t_ns, sensor, z, R):
@@ -203,8 +203,8 @@ def test_a_measurement_the_filter_cannot_fuse_is_rejected_as_the_node_does(monke
     at = 10 * 1_000_000_000
     real = ObserverConfig.build_guarded
 
-    def failing_once(self, vehicle=None, on_reset=None, on_reject=None):
-        guarded = real(self, vehicle, on_reset, on_reject)
+    def failing_once(self, *args, **kwargs):
+        guarded = real(self, *args, **kwargs)
         core, update = guarded.core, guarded.core.update
         failed = []
 

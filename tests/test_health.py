@@ -185,3 +185,15 @@ def test_the_fast_check_decides_as_the_itemised_one(guarded):
         healthy += itemised is None
     print(f'{healthy} healthy of {len(cases)}')
     assert 20 < healthy < len(cases) - 100                 # both kinds well represented
+
+
+def test_heading_and_roll_go_to_the_navigator_and_a_bad_one_is_rejected():
+    cfg = ObserverConfig.from_parameters({'navigation.enabled': True}, strict=True)
+    events = []
+    nav = cfg.build_navigator()
+    g = cfg.build_guarded(on_reject=lambda *args: events.append(args), nav=nav)
+    x = g.core.x
+    assert g.fuse(NS, 'heading', [0.5], [1e-4]) and nav.heading is not None
+    assert not g.fuse(NS, 'heading', [math.nan], [1e-4])
+    assert events == [('measurement', 'a heading needs a finite value and a variance > 0')]
+    assert np.array_equal(g.core.x, x) and g.health.resets == 0     # the filter untouched

@@ -180,8 +180,8 @@ class ObserverConfig:
 
     def build_guarded(self, vehicle: Optional[Vehicle] = None,
                       on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
-                      on_reject: Optional[Callable[[str, str], None]] = None
-                      ) -> GuardedFilter:
+                      on_reject: Optional[Callable[[str, str], None]] = None,
+                      nav: Optional[Navigator] = None) -> GuardedFilter:
         """The filter (:meth:`build`) behind its health checks and resets, as the observer
         node and fast time run it.
 
@@ -192,6 +192,8 @@ class ObserverConfig:
             its own, with the configured validation settings.
         on_reset, on_reject : callable, optional
             As :class:`glider_estimator.health.GuardedFilter` takes them.
+        nav : Navigator, optional
+            The navigator (:meth:`build_navigator`) that takes heading and roll.
 
         Returns
         -------
@@ -204,7 +206,7 @@ class ObserverConfig:
             own = InputLimits.for_vehicle(vehicle, margin=limits.margin)
             limits = dataclasses.replace(limits, ranges=own.ranges, speed_max=own.speed_max)
         return GuardedFilter(core, EstimatorHealth(limits, core.P, self.max_variance),
-                             self.x0, self.reinit_gap, on_reset, on_reject)
+                             self.x0, self.reinit_gap, on_reset, on_reject, nav)
 
     def build_navigator(self) -> Optional[Navigator]:
         """The navigator (:mod:`glider_estimator.navigation`), or None when

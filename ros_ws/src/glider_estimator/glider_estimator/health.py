@@ -28,6 +28,7 @@ import numpy as np
 from glider_dynamics.model import IX, N_STATE
 from glider_ros.config import Param, positive
 from glider_estimator.core import LateMeasurementError
+from glider_estimator.navigation import NavigationError
 from glider_ros.validation import NOISE_SIGMAS, NUMERIC_ERRORS, InputLimits
 
 NS = 1_000_000_000
@@ -174,17 +175,20 @@ class GuardedFilter:
     on_reject : callable, optional
         ``on_reject(kind, message)`` for each measurement not fused, before the estimate is
         checked (the node's rejection counter).
+    nav : glider_estimator.navigation.Navigator, optional
+        Navigating: it takes the ``heading`` and ``roll`` measurements.
     """
 
     def __init__(self, core, health: EstimatorHealth, x0: float, reinit_gap: float,
                  on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
-                 on_reject: Optional[Callable[[str, str], None]] = None):
+                 on_reject: Optional[Callable[[str, str], None]] = None, nav=None):
         self.core = core
         self.health = health
         self.x0 = float(x0)
         self.reinit_gap_ns = int(round(reinit_gap * NS))
         self.on_reset = on_reset
         self.on_reject = on_reject
+        self.nav = nav
 
     def catch_up(self, t_ns: int) -> bool:
         """Re-initialise the estimate at ``t_ns`` [ns] when a measurement of that stamp is
@@ -199,12 +203,21 @@ class GuardedFilter:
     def fuse(self, t_ns: int, sensor: str, values: Sequence[float],
              variances: Sequence[float]) -> bool:
         """Fuse a measurement of ``sensor`` stamped ``t_ns`` [ns]: ``values`` [SI] and their
-        ``variances`` [SI^2] (``GlideObserver.update``); True when it was fused.
+        ``variances`` [SI^2] (``GlideObserver.update``; ``heading`` and ``roll`` go to the
+        navigator); True when it was fused.
 
         One that is not goes to ``on_reject``: as ``'late measurement'`` (older than the
-        estimate's batch) or as ``'measurement'`` (the filter could not fuse it), and then
-        the estimate is checked, and reset if unhealthy.
+        estimate's batch) or as ``'measurement'`` (the filter, or the navigator, could not
+        fuse it; after the filter, the estimate is then checked, and reset if unhealthy).
         """
+        if sensor in ('heading', 'roll') and self.nav is not None:
+            fuse = self.nav.measure_heading if sensor == 'heading' else self.nav.measure_roll
+            try:
+                fuse(t_ns, float(values[0]), float(variances[0]))
+            except NavigationError as exc:
+                self._reject('measurement', str(exc))
+                return False
+            return True
         try:
             self.core.update(t_ns, sensor, values, variances)
         except LateMeasurementError as exc:

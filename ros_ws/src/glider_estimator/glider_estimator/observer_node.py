@@ -74,8 +74,9 @@ class ObserverNode(GliderNode):
         for problem in cfg.problems + self.inputs_config.problems:
             self.rejections.reject('parameter', problem)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
+        self.nav = cfg.build_navigator()
         self.filter = cfg.build_guarded(on_reset=self._on_reset,
-                                        on_reject=self.rejections.reject)
+                                        on_reject=self.rejections.reject, nav=self.nav)
         self.core = self.filter.core
         self.health = self.filter.health
         self.vehicle = cfg.vehicle
@@ -89,7 +90,6 @@ class ObserverNode(GliderNode):
         self.held = clock_wait(self)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
-        self.nav = cfg.build_navigator()
         self._current_updates = 0
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
@@ -246,15 +246,6 @@ class ObserverNode(GliderNode):
         self.filter.catch_up(t_ns)
         if self._fixes and (last is None or t_ns > last):
             self._apply_fixes(t_ns)
-        if item[0] in ('heading', 'roll'):
-            try:
-                fuse = self.nav.measure_heading if item[0] == 'heading' \
-                    else self.nav.measure_roll
-                fuse(t_ns, float(item[1][0]), float(item[2][0]))
-            except NavigationError as exc:
-                self.rejections.reject('measurement', str(exc))
-                return False
-            return True
         return self.filter.fuse(t_ns, *item)
 
     def _on_reset(self, t_ns, problem, source, reinit):

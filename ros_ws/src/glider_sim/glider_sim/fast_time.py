@@ -38,7 +38,6 @@ from glider_control.config import ControllerConfig, MissionConfig
 from glider_control.waypoints import WaypointMission
 from glider_dynamics import GliderError, Vehicle, steady_glide
 from glider_estimator.config import ObserverConfig
-from glider_estimator.navigation import NavigationError
 from glider_ros.config import ConfigError
 from glider_ros.param_files import node_parameters
 from glider_sim.config import SimulatorConfig
@@ -278,10 +277,10 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     def reject(kind, message=''):
         rejected[kind] = rejected.get(kind, 0) + 1
     # The observer node's health protocol: the same rejections, checks and resets.
-    guarded = flight.observer.build_guarded(vehicle=vehicle, on_reject=reject)
+    nav = flight.observer.build_navigator()
+    guarded = flight.observer.build_guarded(vehicle=vehicle, on_reject=reject, nav=nav)
     obs = guarded.core
     ctl = flight.controller.build(vehicle=vehicle)
-    nav = flight.observer.build_navigator()
     steer = flight.controller.build_heading(vehicle=vehicle) if nav is not None else None
     assumed = obs.vehicle
     mission = flight.plan.build() if flight.plan is not None else None
@@ -368,17 +367,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                             except ValueError:      # (the observer node's kind)
                                 reject('submerged fix')
                     fixes = []
-                if name in ('heading', 'roll'):
-                    try:
-                        (nav.measure_heading if name == 'heading' else nav.measure_roll)(
-                            t_ns, float(values[0]), float(variances[0]))
-                        fused = True
-                    except NavigationError:
-                        reject('measurement')
-                        fused = False
-                else:                               # or rejected, and the estimate checked
-                    fused = fuse(t_ns, name, values, variances)
-                if fused:
+                if fuse(t_ns, name, values, variances):   # or rejected (the estimate checked)
                     last_fused = t_ns
                 else:
                     incomplete = True
