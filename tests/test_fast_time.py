@@ -197,8 +197,8 @@ def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(
 def test_a_measurement_the_filter_cannot_fuse_is_rejected_as_the_node_does(monkeypatch):
     """At 10 s the filter raises on the first measurement of the step (as a math domain
     error would) and its estimate stays sound: the measurement is rejected and counted, the
-    step's estimate is counted as missing one (the node publishes it after
-    lockstep.wait_timeout), no reset, and the flight goes on."""
+    step's estimate is counted as missing one (the node publishes it at once too:
+    test_observer_node), no reset, and the flight goes on."""
     from glider_estimator.config import ObserverConfig
     at = 10 * 1_000_000_000
     real = ObserverConfig.build_guarded

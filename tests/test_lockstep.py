@@ -112,15 +112,60 @@ def test_a_missing_command_stops_the_wait_after_the_timeout():
     assert [t for t, _ in o.fused] == [T0, T1, T2] and o.published[:2] == [T0, T1]
 
 
-def test_old_steps_and_refused_measurements():
+def test_a_refused_measurement_completes_its_step_which_is_counted_incomplete():
+    """The filter refused one of the step's two measurements: waiting would not bring it
+    again, so the other completes the step at once, counted as a missing measurement (as
+    fast time counts it), not after the timeout."""
+    o = Observer(refuse={'bad'})
+    g = o.gate
+    g.step(T1, 2, 0)
+    g.measurement(T1, 'bad', 0)
+    assert g.updates == 0 and o.published == []
+    g.measurement(T1, 'pitch', 0)
+    assert o.published == [T1] and o.rejected == ['missing measurement']
+    assert g.updates == 1 and g.pending_since is None
+    g.poll(10 * NS)                           # nothing left to time out
+    assert o.published == [T1] and o.rejected == ['missing measurement']
+
+
+def test_a_step_whose_measurements_are_all_refused_is_published_and_the_lockstep_goes_on():
+    """Before, nothing counted a refused measurement: a step of refused ones only was
+    never published, no timeout ran, and the simulator stalled waiting for its answer."""
+    o = Observer(refuse={'bad'})
+    g = o.gate
+    g.step(T0, 1, 0)
+    g.measurement(T0, 'pitch', 0)
+    g.command(T0, 0)
+    g.step(T1, 1, 0)
+    g.measurement(T1, 'bad', 0)
+    assert o.published == [T0, T1] and o.rejected == ['missing measurement']
+    g.measurement(T2, 'pitch', 0)             # the next step waits for T1's answer
+    assert [t for t, _ in o.fused] == [T0]
+    g.command(T1, 0)
+    assert [t for t, _ in o.fused] == [T0, T2]
+    g.step(T2, 1, 0)
+    assert o.published == [T0, T1, T2] and o.rejected == ['missing measurement']
+
+
+def test_old_steps_and_refused_measurements_of_a_step_already_out_count_nothing():
     o = Observer(refuse={'bad'})
     g = o.gate
     g.step(T1, 1, 0)
-    g.measurement(T1, 'bad', 0)           # the filter refused it: nothing counts
-    assert g.updates == 0 and g.last_stamp is None and o.published == []
     g.measurement(T1, 'pitch', 0)
     assert o.published == [T1]
+    g.measurement(T1, 'bad', 0)               # a repeat of a published step
+    g.measurement(T0, 'bad', 0)               # older than the estimate
+    assert o.published == [T1] and o.rejected == [] and g.pending_since is None
     assert g.step(T0, 1, 0) is False and o.rejected == ['lockstep step']
+
+
+def test_without_lockstep_a_refused_measurement_publishes_nothing():
+    o = Observer(wait=False, refuse={'bad'})
+    g = o.gate
+    g.measurement(T0, 'bad', 0)
+    assert o.published == [] and g.last_stamp is None
+    g.measurement(T0, 'pitch', 0)
+    assert o.published == [T0] and o.rejected == []
 
 
 # -- the simulator's barrier -------------------------------------------------------------------

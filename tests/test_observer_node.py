@@ -100,3 +100,36 @@ def test_a_measurement_of_a_step_already_published_is_rejected_as_late(observer)
     node.on_measurement('ballast', _sensor('ballast', t0, rng))     # too late
     assert node.rejections.counts['late measurement'] == 1
     assert _stamps(published) == [t0, t1]
+
+
+def test_a_step_whose_only_measurement_the_filter_refuses_is_still_published(observer):
+    """The filter raises on the step's one measurement (as a math domain error would): the
+    node rejects it, publishes the step's estimate at once and counts it as missing a
+    measurement, as fast time does; before, nothing counted the refused measurement and the
+    lockstep stalled, the simulator waiting for an answer to an estimate never sent."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(9)
+    t0, t1, t2 = 30 * NS, 30 * NS + NS // 10, 30 * NS + 2 * NS // 10
+    core, update = node.core, node.core.update
+
+    def update_or_fail(t_ns, sensor, z, R):
+        if t_ns == t1:
+            raise ValueError('math domain error')
+        update(t_ns, sensor, z, R)
+    core.update = update_or_fail
+    _clock(node, t0)
+    node.on_step(_step(t0, 1))
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.on_command(_command(t0))
+    _clock(node, t1)
+    node.on_step(_step(t1, 1))
+    node.on_measurement('depth', _sensor('depth', t1, rng))
+    assert _stamps(published) == [t0, t1]
+    assert dict(node.rejections.counts) == {'measurement': 1, 'missing measurement': 1}
+    assert node.health.resets == 0
+    node.on_command(_command(t1))
+    _clock(node, t2)
+    node.on_measurement('depth', _sensor('depth', t2, rng))
+    node.on_step(_step(t2, 1))
+    assert _stamps(published) == [t0, t1, t2] and node.updates == 2

@@ -8,7 +8,10 @@ stamped t, which the observer also hears (its process input); only then does the
 step. :class:`StepGate` is that bookkeeping:
 
 - a step's estimate is published once the announced number of measurements of that stamp
-  is fused (or ``timeout`` after the first, then counted as incomplete);
+  has arrived (or ``timeout`` after the first, then counted as incomplete); one the filter
+  refused has arrived too (waiting would not bring it again: a step whose measurements
+  are all refused would never be published and the simulator would stall), so the step is
+  published at once and counted as incomplete, as fast time counts it;
 - a measurement newer than the last published estimate waits in a queue until that
   estimate is answered by a command (or ``timeout``), so that the prediction to the new
   stamp always uses the command the plant got;
@@ -58,6 +61,7 @@ class StepGate:
         self.timeout_ns = int(timeout_ns)
         self.last_stamp: Optional[int] = None      # stamp of the last fused measurement
         self.fused = 0                              # measurements fused at last_stamp
+        self.refused = 0                            # and refused by the filter
         self.announced = {}                         # stamp -> measurements, per the simulator
         self.published = collections.Counter()      # estimates published per stamp
         self.answered = collections.Counter()       # commands heard per stamp
@@ -130,15 +134,31 @@ class StepGate:
         if self.pending_since is not None and t_ns > self.last_stamp:
             self._publish_stamp(self.last_stamp, incomplete=True)
         if not self._fuse(t_ns, item):
+            # Refused: it still completes its step in lockstep, unless it is older than the
+            # last stamp or its step is already out (a late or repeated one counts nothing).
+            last = self.last_stamp
+            if self.wait and (last is None or t_ns > last or (
+                    t_ns == last and self.pending_since is not None)):
+                self._arrived(t_ns, now_ns, refused=True)
             return
         self.updates += 1
+        if not self.wait:
+            self._to_stamp(t_ns)
+            self._publish_stamp(t_ns)
+            return
+        self._arrived(t_ns, now_ns)
+
+    def _to_stamp(self, t_ns):
         if self.last_stamp is not None and t_ns != self.last_stamp:
             self._forget_before(t_ns)
         self.last_stamp = t_ns
-        if not self.wait:
-            self._publish_stamp(t_ns)
-            return
-        self.fused += 1
+
+    def _arrived(self, t_ns, now_ns, refused=False):
+        self._to_stamp(t_ns)
+        if refused:
+            self.refused += 1
+        else:
+            self.fused += 1
         if self.pending_since is None:
             self.pending_since = now_ns
         self._publish_if_complete(t_ns)
@@ -147,19 +167,20 @@ class StepGate:
         self.published.pop(self.last_stamp, None)
         self.answered = collections.Counter(
             {k: v for k, v in self.answered.items() if k >= t_ns})
-        self.fused = 0
+        self.fused = self.refused = 0
         self.announced = {k: v for k, v in self.announced.items() if k >= t_ns}
 
     def _publish_if_complete(self, t_ns):
         if self.pending_since is not None and t_ns == self.last_stamp \
-                and self.fused >= self.announced.get(t_ns, float('inf')):
-            self._publish_stamp(t_ns)
+                and self.fused + self.refused >= self.announced.get(t_ns, float('inf')):
+            self._publish_stamp(t_ns, incomplete=self.refused > 0)
 
     def _publish_stamp(self, t_ns, incomplete=False):
         if incomplete:
+            refused = f' ({self.refused} refused by the filter)' if self.refused else ''
             self._reject('missing measurement', f'{self.fused} of '
-                         f'{self.announced.get(t_ns, "?")} measurements at {t_ns / NS:.3f} s: '
-                         'publishing the estimate without the rest')
+                         f'{self.announced.get(t_ns, "?")} measurements at {t_ns / NS:.3f} s '
+                         f'fused{refused}: publishing the estimate without the rest')
         self.pending_since = None
         self.published[t_ns] += 1
         self._publish(t_ns)

@@ -394,7 +394,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         if recorder:
             recorder.truth(t_ns, state)
         if due:                                     # the step's (last) estimate, checked
-            if incomplete:      # the node publishes it after lockstep.wait_timeout, counted
+            if incomplete:      # as the node's StepGate counts a refused measurement
                 reject('missing measurement')
             x, Px = guarded.estimate(t_ns)
             E[m] = x
