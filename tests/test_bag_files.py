@@ -459,3 +459,92 @@ def test_schedule_orders_by_log_time_or_by_publish_time(tmp_path):
     assert [k // NS for k, _ in schedule(bags, ['/p'], 'log')] == [10, 11, 12]
     assert [k // NS for k, _ in schedule(bags, ['/p'], 'publish')] == [1, 2, 3]
     assert Path(path).exists()
+
+
+# -- bags recorded with an older definition of a type ------------------------------------------
+COMMAND = 'glider_msgs/msg/ActuatorCommand'
+#: glider_msgs/ActuatorCommand as it was before the float hold (24c3543 .. 58dc244).
+OLD_COMMAND_MSG = ('# Actuator command (before the float hold).\nstd_msgs/Header header\n'
+                   'float64 u1\nfloat64 u3\nfloat64 u4\nfloat64 roll_angle\nfloat64 rudder\n')
+
+
+def old_definition(type_name=COMMAND, text=OLD_COMMAND_MSG):
+    from glider_bag.definitions import installed_msg_text, message_definition
+    return message_definition(type_name, lambda name: text if name == type_name
+                              else installed_msg_text(name))
+
+
+def old_command_bag(path, n=20, text=OLD_COMMAND_MSG):
+    """A bag written by mcap_ros2's own writer (another tool) with ``text`` as the
+    definition of ActuatorCommand: command i has u1 = i / 10, u4 = -i * 1e-6, stamped i
+    x 0.1 s."""
+    from mcap_ros2.writer import Writer
+    with open(path, 'wb') as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef(COMMAND, old_definition(text=text))
+        for i in range(n):
+            t = i * NS // 10
+            writer.write_message('/glider/control/command', schema, {
+                'header': {'stamp': {'sec': t // NS, 'nanosec': t % NS},
+                           'frame_id': 'base_link_frd'},
+                'u1': i / 10, 'u3': 0.0, 'u4': -i * 1e-6, 'roll_angle': 0.0, 'rudder': 0.0},
+                log_time=t, publish_time=t)
+        writer.finish()
+
+
+def test_a_command_recorded_before_the_float_hold_translates_by_field_name(tmp_path):
+    from glider_bag.definitions import message_definition
+    from glider_bag.migrate import Translator, needs_translation
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import ActuatorCommand
+    from rclpy.serialization import deserialize_message
+    bag = tmp_path / 'old.mcap'
+    old_command_bag(bag)
+    installed = message_definition(COMMAND)
+    topic = BagReader(bag).scan().topics['/glider/control/command']
+    assert needs_translation(topic.definition, installed)
+    with pytest.raises(Exception):      # as recorded, the bytes are not the installed type
+        deserialize_message(next(iter(BagReader(bag).messages())).data, ActuatorCommand)
+    translate = Translator(topic, ActuatorCommand, installed)
+    assert (translate.added, translate.dropped) == (['mass_mode', 'rp1', 'rp3'], [])
+    got = [translate(m.data) for m in BagReader(bag).messages()]
+    assert [m.u1 for m in got] == [i / 10 for i in range(20)]
+    assert [m.u4 for m in got] == [-i * 1e-6 for i in range(20)]
+    assert [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in got] == \
+        [i * NS // 10 for i in range(20)]
+    assert {(m.mass_mode, m.rp1, m.rp3, m.header.frame_id) for m in got} == \
+        {(ActuatorCommand.FORCE, 0.0, 0.0, 'base_link_frd')}
+
+
+def test_a_definition_differing_in_comments_only_needs_no_translation_and_a_retyped_field_fails():
+    from glider_bag.definitions import installed_msg_text, message_definition
+    from glider_bag.migrate import needs_translation, structure
+    installed = message_definition(COMMAND)
+    commented = old_definition(text='# another comment\n' + installed_msg_text(COMMAND))
+    assert commented != installed and not needs_translation(commented, installed)
+    assert not needs_translation('', installed)             # a bag without schemas
+    assert structure(installed)['std_msgs/Header'] == [('builtin_interfaces/Time', 'stamp'),
+                                                       ('string', 'frame_id')]
+
+
+def test_a_field_the_installed_type_cannot_take_is_named(tmp_path):
+    from glider_bag.definitions import message_definition
+    from glider_bag.migrate import MigrationError, Translator
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import ActuatorCommand
+    from mcap_ros2.writer import Writer
+    bag = tmp_path / 'retyped.mcap'         # u1 recorded as a string, and a field since gone
+    with open(bag, 'wb') as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef(COMMAND, old_definition(
+            text=OLD_COMMAND_MSG.replace('float64 u1', 'string u1') + 'float64 fin\n'))
+        writer.write_message('/glider/control/command', schema, {
+            'header': {'stamp': {'sec': 1, 'nanosec': 0}, 'frame_id': 'base_link_frd'},
+            'u1': 'full', 'u3': 0.0, 'u4': 0.0, 'roll_angle': 0.0, 'rudder': 0.0,
+            'fin': 0.1}, log_time=NS, publish_time=NS)
+        writer.finish()
+    topic = BagReader(bag).scan().topics['/glider/control/command']
+    translate = Translator(topic, ActuatorCommand, message_definition(COMMAND))
+    assert translate.dropped == ['fin']
+    with pytest.raises(MigrationError, match=r"field u1 \(double\): recorded value 'full'"):
+        translate(next(iter(BagReader(bag).messages())).data)

@@ -321,3 +321,32 @@ def test_replay_loops_until_interrupted(ros_node, ros_env, tmp_path, wait_until)
 def subprocess_run(argv, env):
     import subprocess
     return subprocess.run(argv, capture_output=True, text=True, env=env, timeout=60)
+
+
+def test_replay_of_a_bag_recorded_before_the_float_hold_translates_its_commands(
+        ros_node, ros_env, tmp_path):
+    """ActuatorCommand gained mass_mode, rp1 and rp3 (the float hold): a bag recorded before
+    carries the old definition, whose bytes the installed type cannot read. The replay says
+    so once and publishes each command translated by field name (the new fields at their
+    defaults), so that a node subscribed to the installed type gets every one."""
+    from glider_msgs.msg import ActuatorCommand
+    from test_bag_files import old_command_bag
+    bag = tmp_path / 'old.mcap'
+    old_command_bag(bag, n=20)
+    collector = Collector(ros_node('replay_listener'),
+                          {'/glider/control/command': ActuatorCommand})
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    try:
+        result = subprocess_run([str(exe), str(bag), '--rate', '20', '--wait-for-subscribers'],
+                                ros_env)
+    finally:
+        collector.stop()
+    assert result.returncode == 0, result.stderr
+    assert ('replay: /glider/control/command: recorded with another definition of '
+            'glider_msgs/msg/ActuatorCommand: translated by field name (not in the bag, left '
+            'at their defaults: mass_mode, rp1, rp3)') in result.stderr.splitlines()
+    assert 'played 20 messages on 1 topics' in result.stdout
+    got = [m for _, m in collector.got['/glider/control/command']]
+    assert [m.u1 for m in got] == [i / 10 for i in range(20)]
+    assert {(m.mass_mode, m.rp1, m.header.frame_id) for m in got} == \
+        {(ActuatorCommand.FORCE, 0.0, 'base_link_frd')}

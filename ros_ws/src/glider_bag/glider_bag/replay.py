@@ -6,11 +6,12 @@ Usage::
 
 Plays the messages of the bags (several: one after the other, e.g. the parts of a split
 recording), each at its time relative to the first, divided by ``--rate``; the serialized
-data is published as recorded. By default the order and the timing are the log times, i.e.
-when the recorder received the messages; ``--order publish`` plays by publish time (the
-header stamps) instead. Publishers take the reliability and durability that the recorded
-publishers offered (reliable / transient_local when they all did) and a history of
-``--qos-depth``.
+data is published as recorded (translated by field name into the installed type when the
+bag recorded another definition of it: :mod:`glider_bag.migrate`). By default the order
+and the timing are the log times, i.e. when the recorder received the messages; ``--order
+publish`` plays by publish time (the header stamps) instead. Publishers take the
+reliability and durability that the recorded publishers offered (reliable /
+transient_local when they all did) and a history of ``--qos-depth``.
 
 Options::
 
@@ -330,6 +331,9 @@ class Player:
             total = sum(self.published.values())
             extra = (f'; {self.lockstep_timeouts} lockstep timeouts'
                      if self.lockstep_timeouts else '')
+            if self.untranslatable:
+                extra += '; not translatable: ' + ', '.join(
+                    f'{t} {n}' for t, n in sorted(self.untranslatable.items()))
             print(f'{PROG}: {"interrupted after" if interrupted else "played"} {total} '
                   f'messages on {len(self.published)} topics in {wall:.2f} s (rate '
                   f'{self.args.rate:g}, {self.args.order} order{extra}): ' + ', '.join(
@@ -372,12 +376,47 @@ class Player:
             pubs[name] = self.node.create_publisher(
                 cls, remapped(name, self.args.remaps),
                 self._qos(topic.qos_profiles, self.args.qos_depth))
+        self._translators(pubs)
         if self.args.clock and pubs:
             from rosgraph_msgs.msg import Clock
             self.clock_pub = self.node.create_publisher(
                 Clock, '/clock', self._qos([{'reliability': 'reliable',
                                              'durability': 'volatile'}], 10))
         return pubs
+
+    def _translators(self, pubs):
+        """A :class:`glider_bag.migrate.Translator` per played topic recorded with another
+        definition of its type than the installed one (an older bag); a topic that cannot be
+        translated is not played (one line each)."""
+        from glider_bag.definitions import DefinitionError, message_definition
+        from glider_bag.migrate import Translator, needs_translation
+
+        self.translators, self.untranslatable = {}, {}
+        for _, info in self.bags:
+            for name, topic in info.topics.items():
+                key = (name, topic.definition)
+                if name not in pubs or key in self.translators:
+                    continue
+                cls = pubs[name].msg_type
+                try:
+                    installed = message_definition(topic.type_name)
+                except DefinitionError:
+                    self.translators[key] = None    # no .msg file to compare: as recorded
+                    continue
+                if not needs_translation(topic.definition, installed):
+                    self.translators[key] = None
+                    continue
+                try:
+                    self.translators[key] = translator = Translator(topic, cls, installed)
+                except Exception as exc:    # a recorded definition mcap_ros2 cannot parse
+                    print(f'{PROG}: {name}: recorded with another definition of '
+                          f'{topic.type_name}, which cannot be read ({exc}); not played',
+                          file=sys.stderr)
+                    self.translators[key] = False
+                    continue
+                print(f'{PROG}: {name}: recorded with another definition of '
+                      f'{topic.type_name}: translated by field name ({translator.describe()})',
+                      file=sys.stderr, flush=True)
 
     def _lockstep_subscription(self, types):
         """Subscribe to the lockstep topic (type from the bag, else from the graph)."""
@@ -471,8 +510,13 @@ class Player:
                     return
             return
         # Lockstep: one stamp at a time; the stamp's other topics (commands, fixes: the
-        # context of its inputs) first, then its inputs; then wait for the answers.
-        expected = 0
+        # context of its inputs) first, then its inputs; then wait for the answers (to the
+        # inputs played: an untranslatable one is not answered).
+
+        def played_inputs():
+            return sum(self.published.get(t, 0) for t in self.lockstep_inputs)
+
+        base = played_inputs()
         for key, group in itertools.groupby(schedule(self.bags, pubs, 'publish'),
                                             key=lambda item: item[0]):
             group = [msg for _, msg in group]
@@ -480,8 +524,7 @@ class Player:
             for msg in [m for m in group if m.topic.topic not in self.lockstep_inputs] + inputs:
                 if not self._publish(pubs, key, msg, rate):
                     return
-            expected += len(inputs)
-            if inputs and not self._await_answers(expected):
+            if inputs and not self._await_answers(played_inputs() - base):
                 return
 
     def _publish(self, pubs, key, msg, rate):
@@ -498,7 +541,21 @@ class Player:
             self._last_clock = key
             self.clock_pub.publish(Clock(clock=Time(sec=key // NS, nanosec=key % NS)))
         name = msg.topic.topic
-        pubs[name].publish(msg.data)
+        translate = self.translators.get((name, msg.topic.definition))
+        if translate is None:
+            pubs[name].publish(msg.data)
+        else:
+            from glider_bag.migrate import MigrationError
+            try:
+                if translate is False:      # its definition is unreadable (said once)
+                    raise MigrationError('')
+                pubs[name].publish(translate(msg.data))
+            except MigrationError as exc:
+                self.untranslatable[name] = self.untranslatable.get(name, 0) + 1
+                if self.untranslatable[name] == 1 and str(exc):
+                    print(f'{PROG}: {name}: a message not translatable into the installed '
+                          f'type ({exc}); not played (counted)', file=sys.stderr, flush=True)
+                return True
         self.published[name] = self.published.get(name, 0) + 1
         return True
 
