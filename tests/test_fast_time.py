@@ -220,3 +220,69 @@ def test_a_measurement_the_filter_cannot_fuse_is_rejected_as_the_node_does(monke
     assert run.rejected == {'measurement': 1, 'missing measurement': 1}
     assert run.resets == 0 and run.lost is None and run.t[-1] == pytest.approx(20.0)
     assert np.isfinite(run.estimate[np.isfinite(run.estimate[:, 0])]).all()
+
+
+def _spoiling(monkeypatch, spoil):
+    """Fly with ``spoil(t_ns, name, values) -> values`` applied to each sensor sample (after
+    it is drawn: the noise stream is unchanged)."""
+    from glider_sim.config import SimulatorConfig
+    real = SimulatorConfig.build
+
+    def build(self, *args, **kwargs):
+        sim = real(self, *args, **kwargs)
+        sample = sim.sample
+
+        def spoiled(name):
+            values, variances = sample(name)
+            return spoil(sim.t_ns, name, values), variances
+        sim.sample = spoiled
+        return sim
+    monkeypatch.setattr(SimulatorConfig, 'build', build)
+
+
+def test_a_measurement_out_of_its_range_is_refused_before_the_filter_as_the_node_does(
+        monkeypatch):
+    """At 10 s the pitch reads 10 rad: the observer node's input checks reject it as out of
+    range, before the filter, and its step counts it as missing (StepGate.refused). Fast
+    time does the same: the estimate is the one of a flight whose filter refused that
+    pitch itself, and only the kind of the rejection differs."""
+    from glider_estimator.config import ObserverConfig
+    at = 10 * 1_000_000_000
+    flight = fast_time.load_flight('section4')
+    _spoiling(monkeypatch, lambda t, name, v: [10.0] if (t, name) == (at, 'pitch') else v)
+    checked = fast_time.fly(flight, duration=20.0)
+    monkeypatch.undo()
+    real = ObserverConfig.build_guarded
+
+    def refusing(self, *args, **kwargs):
+        guarded = real(self, *args, **kwargs)
+        core, update = guarded.core, guarded.core.update
+
+        def update_or_fail(t_ns, sensor, z, R):
+            if (t_ns, sensor) == (at, 'pitch'):
+                raise ValueError('math domain error')
+            update(t_ns, sensor, z, R)
+        core.update = update_or_fail
+        return guarded
+    monkeypatch.setattr(ObserverConfig, 'build_guarded', refusing)
+    refused = fast_time.fly(flight, duration=20.0)
+    assert checked.rejected == {'out of range': 1, 'missing measurement': 1}
+    assert refused.rejected == {'measurement': 1, 'missing measurement': 1}
+    assert checked.resets == refused.resets == 0
+    assert np.array_equal(checked.estimate, refused.estimate, equal_nan=True)
+    assert np.array_equal(checked.truth, refused.truth)
+
+
+def test_a_depth_out_of_range_is_refused_by_the_mission_too(monkeypatch, tmp_path):
+    """A depth of 10 km at 30 s: the observer and the mission node each reject it (their
+    input checks), so the mission does not take it for the bottom of its dive: its legs
+    are those of the unspoiled flight."""
+    monkeypatch.chdir(tmp_path)
+    at = 30 * 1_000_000_000
+    flight = fast_time.load_flight('sawtooth')
+    base = fast_time.fly(flight, duration=300.0)
+    _spoiling(monkeypatch, lambda t, name, v: [1e4] if (t, name) == (at, 'depth') else v)
+    run = fast_time.fly(flight, duration=300.0)
+    assert run.rejected == {**base.rejected, 'out of range': 1, 'mission out of range': 1,
+                            'missing measurement': 1}
+    assert len(base.legs) >= 2 and run.legs == base.legs

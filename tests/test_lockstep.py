@@ -304,3 +304,16 @@ def test_a_waiting_step_sends_its_clock_again_at_the_stated_interval():
     never = StepBarrier(5 * NS, 0)
     never.ask(0, 1, 0)
     assert not never.clock_again(10 * NS)
+
+
+def test_a_measurement_refused_before_the_filter_counts_for_its_step_and_waits_its_turn():
+    o = Observer()
+    g = o.gate
+    g.step(T0, 1, 0)
+    g.measurement(T0, 'pitch', 0)
+    g.refused(T1, 0)                          # a newer step's: waits for T0's answer
+    assert o.published == [T0] and len(g.queue) == 1
+    g.step(T1, 1, 0)
+    g.command(T0, 0)
+    assert o.published == [T0, T1] and o.rejected == ['missing measurement']
+    assert o.fused == [(T0, 'pitch')] and g.updates == 1

@@ -133,3 +133,30 @@ def test_a_step_whose_only_measurement_the_filter_refuses_is_still_published(obs
     node.on_measurement('depth', _sensor('depth', t2, rng))
     node.on_step(_step(t2, 1))
     assert _stamps(published) == [t0, t1, t2] and node.updates == 2
+
+
+def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observer):
+    """A pitch of 10 rad (out of the vehicle's range): rejected before the filter, and its
+    step published at once, counted as missing it (before: after lockstep.wait_timeout, 2 s
+    of wall time for every such step). A repeat of a good message is not counted."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(10)
+    t0, t1 = 40 * NS, 40 * NS + NS // 10
+    _clock(node, t0)
+    node.on_step(_step(t0, 2))
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    bad = _sensor('pitch', t0, rng)
+    bad.theta = 10.0
+    node.on_measurement('pitch', bad)
+    assert _stamps(published) == [t0]
+    assert dict(node.rejections.counts) == {'out of range': 1, 'missing measurement': 1}
+    node.on_command(_command(t0))
+    _clock(node, t1)
+    node.on_step(_step(t1, 2))
+    depth = _sensor('depth', t1, rng)
+    node.on_measurement('depth', depth)
+    node.on_measurement('depth', depth)           # a repeat: ignored, counts nothing
+    assert _stamps(published) == [t0]
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    assert _stamps(published) == [t0, t1] and node.updates == 3

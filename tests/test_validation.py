@@ -76,6 +76,37 @@ def test_good_measurements_pass_including_noise_beyond_the_travel(limits):
     assert limits.measurement('heading', ('heading',), 'base_link_frd', [12.0], [1e-4]) is None
 
 
+def test_the_one_pass_check_decides_as_the_itemised_checks(limits):
+    """InputLimits.measurement passes a good message in one pass (``_measurement_ok``) and
+    names a bad one with the itemised checks: on 2000 messages, spoiled at random (values
+    beyond the ranges, non-finite values or variances, zero or negative variances, the
+    wrong frame), both decide alike."""
+    itemised = InputLimits.for_vehicle(rogue())
+    object.__setattr__(itemised, '_measurement_ok', lambda *args: False)
+    rng = np.random.default_rng(3)
+    cases = [('pitch', PITCH, 0.5), ('depth', DEPTH, 3000.0), ('moving_mass', MM, 0.05),
+             ('heading', ('heading',), 1.0), ('ballast', ('mb',), 1.0)]
+    spoils = [lambda v, s: (v * 50.0, s), lambda v, s: (v + 1e3, s),
+              lambda v, s: (math.nan, s), lambda v, s: (math.inf, s),
+              lambda v, s: (v, 0.0), lambda v, s: (v, -s), lambda v, s: (v, math.nan),
+              lambda v, s: (v, math.inf), lambda v, s: (v * 1.1, s * 1e4)]
+    verdicts = {True: 0, False: 0}
+    for _ in range(2000):
+        sensor, names, scale = cases[rng.integers(len(cases))]
+        values = list(scale * rng.uniform(-1.2, 1.2, len(names)))
+        variances = list(10.0 ** rng.uniform(-8, -2, len(names)))
+        for k in range(len(names)):
+            if rng.random() < 0.3:
+                spoil = spoils[rng.integers(len(spoils))]
+                values[k], variances[k] = spoil(values[k], variances[k])
+        frame = limits.sensor_frame(sensor) if rng.random() < 0.9 else 'base_link'
+        fast = limits.measurement(sensor, names, frame, values, variances)
+        slow = itemised.measurement(sensor, names, frame, values, variances)
+        assert (fast is None) == (slow is None), (sensor, frame, values, variances, slow)
+        verdicts[fast is None] += 1
+    assert min(verdicts.values()) > 400            # both verdicts well represented
+
+
 def test_a_narrow_travel_is_widened_by_five_sigma_of_the_measurement_and_the_estimate():
     """The 3-D Slocum's r_p3 travels 2 mm (margin 0.2 mm) and its sensor's noise is 1 mm:
     the 3-D graph rejected a sample in five as out of range and waited 2 s for it each

@@ -203,8 +203,7 @@ class ObserverConfig:
         core = self.build(vehicle)
         limits = self.limits
         if vehicle is not None and vehicle is not self.vehicle:      # its own ranges
-            own = InputLimits.for_vehicle(vehicle, margin=limits.margin)
-            limits = dataclasses.replace(limits, ranges=own.ranges, speed_max=own.speed_max)
+            limits = limits.with_vehicle(vehicle)
         return GuardedFilter(core, EstimatorHealth(limits, core.P, self.max_variance),
                              self.x0, self.reinit_gap, on_reset, on_reject, nav)
 

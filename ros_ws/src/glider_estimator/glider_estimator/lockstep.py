@@ -8,10 +8,11 @@ stamped t, which the observer also hears (its process input); only then does the
 step. :class:`StepGate` is that bookkeeping:
 
 - a step's estimate is published once the announced number of measurements of that stamp
-  has arrived (or ``timeout`` after the first, then counted as incomplete); one the filter
-  refused has arrived too (waiting would not bring it again: a step whose measurements
-  are all refused would never be published and the simulator would stall), so the step is
-  published at once and counted as incomplete, as fast time counts it;
+  has arrived (or ``timeout`` after the first, then counted as incomplete); one refused
+  (by the filter, or by the node's input checks: :meth:`StepGate.refused`) has arrived
+  too (waiting would not bring it again: a step whose measurements are all refused would
+  never be published and the simulator would stall), so the step is published at once
+  and counted as incomplete, as fast time counts it;
 - a measurement newer than the last published estimate waits in a queue until that
   estimate is answered by a command (or ``timeout``), so that the prediction to the new
   stamp always uses the command the plant got;
@@ -30,6 +31,8 @@ import collections
 from typing import Any, Callable, Optional
 
 NS = 1_000_000_000
+#: The item of a measurement refused before the filter (:meth:`StepGate.refused`).
+_REFUSED = object()
 
 
 class StepGate:
@@ -61,7 +64,7 @@ class StepGate:
         self.timeout_ns = int(timeout_ns)
         self.last_stamp: Optional[int] = None      # stamp of the last fused measurement
         self.fused = 0                              # measurements fused at last_stamp
-        self.refused = 0                            # and refused by the filter
+        self.refusals = 0                           # and refused
         self.announced = {}                         # stamp -> measurements, per the simulator
         self.published = collections.Counter()      # estimates published per stamp
         self.answered = collections.Counter()       # commands heard per stamp
@@ -83,6 +86,12 @@ class StepGate:
                 self.queued_since = now_ns
             return
         self._take(t_ns, item, now_ns)
+
+    def refused(self, t_ns: int, now_ns: int):
+        """A measurement stamped ``t_ns`` arrived and was refused before the filter (its
+        content: out of range, wrong frame): it counts for its step as one the filter
+        refused."""
+        self.measurement(t_ns, _REFUSED, now_ns)
 
     def step(self, t_ns: int, count: int, now_ns: int) -> bool:
         """The simulator announced ``count`` measurements at ``t_ns``; False (rejected) for a
@@ -133,7 +142,7 @@ class StepGate:
     def _take(self, t_ns, item, now_ns):
         if self.pending_since is not None and t_ns > self.last_stamp:
             self._publish_stamp(self.last_stamp, incomplete=True)
-        if not self._fuse(t_ns, item):
+        if item is _REFUSED or not self._fuse(t_ns, item):
             # Refused: it still completes its step in lockstep, unless it is older than the
             # last stamp or its step is already out (a late or repeated one counts nothing).
             last = self.last_stamp
@@ -156,7 +165,7 @@ class StepGate:
     def _arrived(self, t_ns, now_ns, refused=False):
         self._to_stamp(t_ns)
         if refused:
-            self.refused += 1
+            self.refusals += 1
         else:
             self.fused += 1
         if self.pending_since is None:
@@ -167,17 +176,17 @@ class StepGate:
         self.published.pop(self.last_stamp, None)
         self.answered = collections.Counter(
             {k: v for k, v in self.answered.items() if k >= t_ns})
-        self.fused = self.refused = 0
+        self.fused = self.refusals = 0
         self.announced = {k: v for k, v in self.announced.items() if k >= t_ns}
 
     def _publish_if_complete(self, t_ns):
         if self.pending_since is not None and t_ns == self.last_stamp \
-                and self.fused + self.refused >= self.announced.get(t_ns, float('inf')):
-            self._publish_stamp(t_ns, incomplete=self.refused > 0)
+                and self.fused + self.refusals >= self.announced.get(t_ns, float('inf')):
+            self._publish_stamp(t_ns, incomplete=self.refusals > 0)
 
     def _publish_stamp(self, t_ns, incomplete=False):
         if incomplete:
-            refused = f' ({self.refused} refused by the filter)' if self.refused else ''
+            refused = f' ({self.refusals} refused)' if self.refusals else ''
             self._reject('missing measurement', f'{self.fused} of '
                          f'{self.announced.get(t_ns, "?")} measurements at {t_ns / NS:.3f} s '
                          f'fused{refused}: publishing the estimate without the rest')

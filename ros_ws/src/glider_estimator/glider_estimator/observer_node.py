@@ -54,7 +54,8 @@ from glider_ros.conversions import (
 from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
-from glider_ros.validation import NUMERIC_ERRORS, InputGuard, glide_path_equilibrium
+from glider_ros.validation import (
+    CONTENT_KINDS, NUMERIC_ERRORS, InputGuard, glide_path_equilibrium)
 from glider_ros.watch import (
     ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
@@ -146,9 +147,12 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('measurement', str(exc))
             return
-        if self.rejections.refuse(self.held.keep(self.guard.measurement(
-                sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values,
-                variances, self._now()), self.on_measurement, sensor, msg)):
+        bad = self.held.keep(self.guard.measurement(
+            sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values, variances,
+            self._now()), self.on_measurement, sensor, msg)
+        if self.rejections.refuse(bad):
+            if bad.kind in CONTENT_KINDS:       # it came: its step waits for it no longer
+                self.gate.refused(t_ns, time.monotonic_ns())
             return
         self.measure(sensor, t_ns, values, variances)
 

@@ -18,6 +18,7 @@ from glider_msgs.msg import (
     ActuatorCommand, Ballast, Depth, GlidePath, GliderState, Heading, MovingMass, Pitch, Roll)
 
 from glider_dynamics import STATE_NAMES
+from glider_ros.validation import SENSOR_QUANTITIES
 
 NS = 1_000_000_000
 #: The fields of ``glider_msgs/GliderState`` that hold the state: the model's state names.
@@ -25,12 +26,13 @@ STATE_FIELDS = STATE_NAMES
 
 #: Message type and (value, variance) fields of each sensor.
 SENSOR_MESSAGES = {
-    'pitch': (Pitch, ('theta',), ('variance',)),
-    'moving_mass': (MovingMass, ('rp1', 'rp3'), ('variance_rp1', 'variance_rp3')),
-    'ballast': (Ballast, ('mb',), ('variance',)),
-    'depth': (Depth, ('z',), ('variance',)),
-    'heading': (Heading, ('heading',), ('variance',)),
-    'roll': (Roll, ('roll',), ('variance',)),
+    'pitch': (Pitch, SENSOR_QUANTITIES['pitch'], ('variance',)),
+    'moving_mass': (MovingMass, SENSOR_QUANTITIES['moving_mass'],
+                    ('variance_rp1', 'variance_rp3')),
+    'ballast': (Ballast, SENSOR_QUANTITIES['ballast'], ('variance',)),
+    'depth': (Depth, SENSOR_QUANTITIES['depth'], ('variance',)),
+    'heading': (Heading, SENSOR_QUANTITIES['heading'], ('variance',)),
+    'roll': (Roll, SENSOR_QUANTITIES['roll'], ('variance',)),
 }
 #: The sensors of the planar model (the 3-D simulator adds heading and roll).
 PLANAR_SENSORS = ('pitch', 'moving_mass', 'ballast', 'depth')

@@ -52,6 +52,12 @@ VALIDATION_SCHEMA = (
 
 #: The frame of each sensor's messages: ``world`` (map_ned) or ``body`` (base_link_frd).
 SENSOR_FRAMES = {'depth': 'world'}
+#: Rejections of what a message holds, once its stamp has passed the window (a lockstep
+#: observer counts such a measurement as arrived: StepGate.refused).
+CONTENT_KINDS = frozenset(('frame', 'measurement', 'out of range'))
+#: The measured quantity of each value of a sensor's message (names of InputLimits.ranges).
+SENSOR_QUANTITIES = {'pitch': ('theta',), 'moving_mass': ('rp1', 'rp3'), 'ballast': ('mb',),
+                     'depth': ('z',), 'heading': ('heading',), 'roll': ('roll',)}
 #: Standard deviations by which a measured or estimated value may lie beyond its physical
 #: range (a Gaussian lies beyond 5 sigma once in 1.7 million samples).
 NOISE_SIGMAS = 5.0
@@ -150,6 +156,11 @@ class InputLimits:
                                reader['validation.max_age'], reader['validation.margin'],
                                body_frame, world_frame)
 
+    def with_vehicle(self, vehicle) -> 'InputLimits':
+        """These settings (window, margin, frames) with the ranges of another ``vehicle``."""
+        own = InputLimits.for_vehicle(vehicle, margin=self.margin)
+        return dataclasses.replace(self, ranges=own.ranges, speed_max=own.speed_max)
+
     # -- checks ---------------------------------------------------------------------------
     def frame(self, what: str, frame_id: str, expected: str) -> Optional[Rejection]:
         """A :class:`Rejection` (kind ``frame``) when ``frame_id`` is not ``expected``."""
@@ -190,6 +201,8 @@ class InputLimits:
                     variances) -> Optional[Rejection]:
         """Frame, finite values in their ranges, finite variances > 0 of one sensor
         message (``names``: the measured state of each value)."""
+        if self._measurement_ok(sensor, names, frame_id, values, variances):
+            return None
         bad = self.frame(sensor, frame_id, self.sensor_frame(sensor))
         if bad:
             return bad
@@ -198,6 +211,24 @@ class InputLimits:
             return Rejection('measurement', f'{sensor}: variance must be finite and > 0 '
                                             f'(got {variances})')
         return self.in_range(sensor, names, values, [math.sqrt(v) for v in variances])
+
+    def _measurement_ok(self, sensor, names, frame_id, values, variances) -> bool:
+        """True when :meth:`measurement` finds nothing: the same checks in one pass, for
+        the sensor messages of every step (its itemised checks then name a problem)."""
+        if frame_id != (self.world_frame if SENSOR_FRAMES.get(sensor) == 'world'
+                        else self.body_frame):
+            return False
+        ranges = self.ranges
+        for name, value, var in zip(names, values, variances):
+            value, var = float(value), float(var)
+            if not (0.0 < var < math.inf and -math.inf < value < math.inf):
+                return False
+            bounds = ranges.get(name)
+            if bounds is not None:
+                widen = NOISE_SIGMAS * math.sqrt(var)
+                if not bounds[0] - widen <= value <= bounds[1] + widen:
+                    return False
+        return len(names) == len(values) == len(variances)
 
     def state(self, frame_id: str, s, P=None) -> Optional[Rejection]:
         """Frame and physical bounds of a GliderState (11 entries: x, z, theta, omega2, v1,

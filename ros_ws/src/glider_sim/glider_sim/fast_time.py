@@ -40,6 +40,7 @@ from glider_dynamics import GliderError, Vehicle, steady_glide
 from glider_estimator.config import ObserverConfig
 from glider_ros.config import ConfigError
 from glider_ros.param_files import node_parameters
+from glider_ros.validation import SENSOR_FRAMES, SENSOR_QUANTITIES
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, PlantDivergedError
 
@@ -342,6 +343,17 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         nav_fixes = []
     turn = (0.0, 0.0)
     sample, fuse, command = sim.sample, guarded.fuse, ctl.command
+    # The nodes' checks of what a sensor message holds, in the frame the simulator stamps
+    # it with (fast time's stamps are right and never repeated by construction): the
+    # observer's, and the mission's of the depth.
+    check = guarded.health.limits.measurement
+    cfg_sim = flight.simulator
+    frame = {name: cfg_sim.world_frame if SENSOR_FRAMES.get(name) == 'world' else
+             cfg_sim.body_frame for name in SENSOR_QUANTITIES}
+    if mission is not None:
+        depth_limits = flight.plan.limits
+        if vehicle is not None and vehicle is not flight.plan.vehicle:
+            depth_limits = depth_limits.with_vehicle(vehicle)
     m = 0                                   # rows recorded
     start, cpu_start = time.perf_counter(), time.process_time()
     while True:
@@ -355,23 +367,32 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                     recorder.measurement(t_ns, name, values, variances)
                 if on_measurement is not None:
                     on_measurement(t_ns, name, values)
-                guarded.catch_up(t_ns)
-                if fixes and (last_fused is None or t_ns > last_fused):
-                    if nav is None:
-                        for _, x, var in fixes:
-                            obs.reset_x(x, var)
-                    else:
-                        for stamp, x, y, var in fixes:
-                            try:
-                                nav.fix(stamp, x, y, var)
-                            except ValueError:      # (the observer node's kind)
-                                reject('submerged fix')
-                    fixes = []
-                if fuse(t_ns, name, values, variances):   # or rejected (the estimate checked)
-                    last_fused = t_ns
-                else:
+                bad = check(name, SENSOR_QUANTITIES[name], frame[name], values, variances)
+                if bad is not None:     # refused before the filter (the node's StepGate.refused)
+                    reject(bad.kind)
                     incomplete = True
+                else:
+                    guarded.catch_up(t_ns)
+                    if fixes and (last_fused is None or t_ns > last_fused):
+                        if nav is None:
+                            for _, x, var in fixes:
+                                obs.reset_x(x, var)
+                        else:
+                            for stamp, x, y, var in fixes:
+                                try:
+                                    nav.fix(stamp, x, y, var)
+                                except ValueError:      # (the observer node's kind)
+                                    reject('submerged fix')
+                        fixes = []
+                    if fuse(t_ns, name, values, variances):   # or rejected (then checked)
+                        last_fused = t_ns
+                    else:
+                        incomplete = True
                 if mission is not None and name == 'depth' and done_at is None:
+                    bad = depth_limits.measurement(name, ('z',), frame[name], values, variances)
+                    if bad is not None:
+                        reject(f'mission {bad.kind}')
+                        continue
                     new = mission.update(float(values[0]))
                     if new is not None and publish(new, t_ns):
                         done_at = t_ns + after_ns
