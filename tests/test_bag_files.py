@@ -3,6 +3,7 @@ writer and the tolerant reader (no rclpy.init anywhere), independent readers (ro
 mcap_ros2) on the files, damaged files, and the replay CLI's errors and damage reports."""
 
 import configparser
+import math
 import os
 import random
 import subprocess
@@ -474,39 +475,55 @@ def old_definition(type_name=COMMAND, text=OLD_COMMAND_MSG):
                               else installed_msg_text(name))
 
 
-def old_command_bag(path, n=20, text=OLD_COMMAND_MSG):
+def old_command_bag(path, n=20, text=OLD_COMMAND_MSG, extra=None, start=0):
     """A bag written by mcap_ros2's own writer (another tool) with ``text`` as the
-    definition of ActuatorCommand: command i has u1 = i / 10, u4 = -i * 1e-6, stamped i
-    x 0.1 s."""
+    definition of ActuatorCommand: command i (from ``start``) has u1 = i / 10, u4 = -i *
+    1e-6, stamped i x 0.1 s, and the fields ``extra(i)`` (a dict) of a changed ``text``."""
     from mcap_ros2.writer import Writer
     with open(path, 'wb') as f:
         writer = Writer(f)
         schema = writer.register_msgdef(COMMAND, old_definition(text=text))
-        for i in range(n):
+        for i in range(start, start + n):
             t = i * NS // 10
-            writer.write_message('/glider/control/command', schema, {
-                'header': {'stamp': {'sec': t // NS, 'nanosec': t % NS},
-                           'frame_id': 'base_link_frd'},
-                'u1': i / 10, 'u3': 0.0, 'u4': -i * 1e-6, 'roll_angle': 0.0, 'rudder': 0.0},
-                log_time=t, publish_time=t)
+            fields = {'header': {'stamp': {'sec': t // NS, 'nanosec': t % NS},
+                                 'frame_id': 'base_link_frd'},
+                      'u1': i / 10, 'u3': 0.0, 'u4': -i * 1e-6, 'roll_angle': 0.0,
+                      'rudder': 0.0}
+            fields.update(extra(i) if extra else {})
+            writer.write_message('/glider/control/command', schema, fields, log_time=t,
+                                 publish_time=t)
         writer.finish()
+
+
+def _first(bag):
+    from glider_bag.reader import BagReader
+    return next(iter(BagReader(bag).messages())).data
+
+
+def _translator(bag):
+    from glider_bag.definitions import message_definition
+    from glider_bag.migrate import Translator
+    from glider_bag.reader import BagReader
+    from glider_msgs.msg import ActuatorCommand
+    topic = BagReader(bag).scan().topics['/glider/control/command']
+    return Translator(topic, ActuatorCommand, message_definition(COMMAND))
 
 
 def test_a_command_recorded_before_the_float_hold_translates_by_field_name(tmp_path):
     from glider_bag.definitions import message_definition
-    from glider_bag.migrate import Translator, needs_translation
+    from glider_bag.migrate import needs_translation
     from glider_bag.reader import BagReader
     from glider_msgs.msg import ActuatorCommand
     from rclpy.serialization import deserialize_message
     bag = tmp_path / 'old.mcap'
     old_command_bag(bag)
-    installed = message_definition(COMMAND)
     topic = BagReader(bag).scan().topics['/glider/control/command']
-    assert needs_translation(topic.definition, installed)
+    assert needs_translation(topic.definition, message_definition(COMMAND))
     with pytest.raises(Exception):      # as recorded, the bytes are not the installed type
-        deserialize_message(next(iter(BagReader(bag).messages())).data, ActuatorCommand)
-    translate = Translator(topic, ActuatorCommand, installed)
-    assert (translate.added, translate.dropped) == (['mass_mode', 'rp1', 'rp3'], [])
+        deserialize_message(_first(bag), ActuatorCommand)
+    translate = _translator(bag)
+    assert (translate.added, translate.dropped, translate.retyped, translate.nested) == \
+        (['mass_mode', 'rp1', 'rp3'], [], [], [])
     got = [translate(m.data) for m in BagReader(bag).messages()]
     assert [m.u1 for m in got] == [i / 10 for i in range(20)]
     assert [m.u4 for m in got] == [-i * 1e-6 for i in range(20)]
@@ -516,35 +533,84 @@ def test_a_command_recorded_before_the_float_hold_translates_by_field_name(tmp_p
         {(ActuatorCommand.FORCE, 0.0, 0.0, 'base_link_frd')}
 
 
-def test_a_definition_differing_in_comments_only_needs_no_translation_and_a_retyped_field_fails():
+def test_a_definition_differing_in_comments_only_or_not_ros2msg_needs_no_translation():
     from glider_bag.definitions import installed_msg_text, message_definition
     from glider_bag.migrate import needs_translation, structure
     installed = message_definition(COMMAND)
     commented = old_definition(text='# another comment\n' + installed_msg_text(COMMAND))
     assert commented != installed and not needs_translation(commented, installed)
     assert not needs_translation('', installed)             # a bag without schemas
+    assert needs_translation(old_definition(), installed)
+    assert not needs_translation(old_definition(), installed, 'ros2idl')  # played as before
     assert structure(installed)['std_msgs/Header'] == [('builtin_interfaces/Time', 'stamp'),
                                                        ('string', 'frame_id')]
 
 
-def test_a_field_the_installed_type_cannot_take_is_named(tmp_path):
-    from glider_bag.definitions import message_definition
-    from glider_bag.migrate import MigrationError, Translator
-    from glider_bag.reader import BagReader
-    from glider_msgs.msg import ActuatorCommand
+@pytest.mark.parametrize('change, fields, text', [
+    # u1 recorded as a string (and a field since gone)
+    (lambda t: t.replace('float64 u1', 'string u1') + 'float64 fin\n',
+     {'u1': 'full', 'fin': 0.1}, r"field u1 \(double\): recorded value 'full' does not fit"),
+    # mass_mode recorded wider than the installed uint8: rclpy would wrap 300 to 44
+    (lambda t: t + 'int32 mass_mode\n', {'mass_mode': 300},
+     r'field mass_mode \(uint8\): recorded value 300 does not fit \(outside the uint8'),
+    (lambda t: t + 'int32 mass_mode\n', {'mass_mode': -1}, 'outside the uint8 range'),
+    # a number where the installed type has a message
+    (lambda t: t.replace('std_msgs/Header header', 'float64 header'), {'header': 1.0},
+     'field header: recorded value 1.0 is not a message'),
+    # an array where a number is installed
+    (lambda t: t.replace('float64 u3', 'float64[] u3'), {'u3': [1.0, 2.0]},
+     r'field u3 \(double\): recorded value \[1.0, 2.0\] does not fit'),
+])
+def test_a_recorded_value_the_installed_field_cannot_hold_is_named(
+        tmp_path, change, fields, text):
+    from glider_bag.migrate import MigrationError
+    bag = tmp_path / 'retyped.mcap'
+    recorded = {'header': {'stamp': {'sec': 1, 'nanosec': 0}, 'frame_id': 'base_link_frd'},
+                'u1': 0.0, 'u3': 0.0, 'u4': 0.0, 'roll_angle': 0.0, 'rudder': 0.0}
+    recorded.update(fields)
+    old_command_bag(bag, n=1, text=change(OLD_COMMAND_MSG), extra=lambda i: recorded)
+    translate = _translator(bag)
+    with pytest.raises(MigrationError, match=text):
+        translate(_first(bag))
+
+
+def test_the_float32_and_integer_ranges_of_an_installed_field():
+    from glider_bag.migrate import _primitive
+    assert _primitive('float', 3.0e38) == 3.0e38 and _primitive('float', math.inf) == math.inf
+    for base, value in (('float', 1e39), ('uint8', 256), ('int8', -129), ('uint32', -1),
+                        ('int64', 2 ** 63), ('char', 300)):
+        with pytest.raises(ValueError, match='range'):
+            _primitive(base, value)
+    assert _primitive('uint64', 2 ** 64 - 1) == 2 ** 64 - 1 and _primitive('double', 3) == 3.0
+    with pytest.raises(TypeError):
+        _primitive('int32', 1.5)
+
+
+def test_what_a_translation_fills_in_drops_and_converts_is_described(tmp_path):
+    bag = tmp_path / 'changed.mcap'
+    old_command_bag(bag, n=1, text=OLD_COMMAND_MSG.replace('float64 u1', 'float32 u1')
+                    + 'float64 fin\n', extra=lambda i: {'fin': 0.1})
+    translate = _translator(bag)
+    assert (translate.dropped, translate.retyped) == (['fin'], ['u1'])
+    assert translate.describe() == ('not in the bag, left at their defaults: mass_mode, rp1, '
+                                    'rp3; dropped: fin; of another type, converted where the '
+                                    'values fit: u1')
+    assert translate(_first(bag)).u1 == 0.0
+    # A nested type changed (a Header with the ROS 1 seq): named, and translated.
+    from glider_bag.definitions import installed_msg_text, message_definition
+    header = installed_msg_text('std_msgs/msg/Header') + '\nuint32 seq\n'
     from mcap_ros2.writer import Writer
-    bag = tmp_path / 'retyped.mcap'         # u1 recorded as a string, and a field since gone
-    with open(bag, 'wb') as f:
+    nested = tmp_path / 'nested.mcap'
+    with open(nested, 'wb') as f:
         writer = Writer(f)
-        schema = writer.register_msgdef(COMMAND, old_definition(
-            text=OLD_COMMAND_MSG.replace('float64 u1', 'string u1') + 'float64 fin\n'))
+        schema = writer.register_msgdef(COMMAND, message_definition(COMMAND, lambda name: (
+            header if name in ('std_msgs/Header', 'std_msgs/msg/Header')
+            else installed_msg_text(name))))
         writer.write_message('/glider/control/command', schema, {
-            'header': {'stamp': {'sec': 1, 'nanosec': 0}, 'frame_id': 'base_link_frd'},
-            'u1': 'full', 'u3': 0.0, 'u4': 0.0, 'roll_angle': 0.0, 'rudder': 0.0,
-            'fin': 0.1}, log_time=NS, publish_time=NS)
+            'header': {'stamp': {'sec': 2, 'nanosec': 5}, 'frame_id': 'base_link_frd',
+                       'seq': 7}, 'u1': 0.5}, log_time=1, publish_time=1)
         writer.finish()
-    topic = BagReader(bag).scan().topics['/glider/control/command']
-    translate = Translator(topic, ActuatorCommand, message_definition(COMMAND))
-    assert translate.dropped == ['fin']
-    with pytest.raises(MigrationError, match=r"field u1 \(double\): recorded value 'full'"):
-        translate(next(iter(BagReader(bag).messages())).data)
+    translate = _translator(nested)
+    assert translate.describe() == 'changed nested types: std_msgs/Header'
+    msg = translate(_first(nested))
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.u1) == (2, 5, 0.5)

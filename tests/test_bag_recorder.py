@@ -350,3 +350,43 @@ def test_replay_of_a_bag_recorded_before_the_float_hold_translates_its_commands(
     assert [m.u1 for m in got] == [i / 10 for i in range(20)]
     assert {(m.mass_mode, m.rp1, m.header.frame_id) for m in got} == \
         {(ActuatorCommand.FORCE, 0.0, 'base_link_frd')}
+
+
+def test_a_lockstep_replay_of_two_definitions_skips_an_untranslatable_command_unanswered(
+        ros_node, ros_env, tmp_path):
+    """Two parts of a recording with two old definitions of ActuatorCommand, one command of
+    which (a mass_mode of 300, recorded as int32) the installed uint8 cannot hold: each
+    definition is said once, that command is named, not played and counted, and the
+    lockstep, which waits for one answer per played command, does not wait for its
+    answer."""
+    from glider_msgs.msg import ActuatorCommand
+    from std_msgs.msg import Empty
+    from test_bag_files import OLD_COMMAND_MSG, old_command_bag
+    first, second = tmp_path / 'part_0.mcap', tmp_path / 'part_1.mcap'
+    old_command_bag(first, n=10)
+    old_command_bag(second, n=10, start=10, text=OLD_COMMAND_MSG + 'int32 mass_mode\n',
+                    extra=lambda i: {'mass_mode': 300 if i == 15 else 0})
+    node = ros_node('replay_echo')
+    echo = node.create_publisher(Empty, '/echo', 10)
+    node.create_subscription(ActuatorCommand, '/glider/control/command',
+                             lambda msg: echo.publish(Empty()), 100)
+    collector = Collector(node, {'/glider/control/command': ActuatorCommand})
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    try:
+        result = subprocess_run([str(exe), str(first), str(second), '--rate', '1000',
+                                 '--lockstep', '/echo', '--lockstep-inputs',
+                                 '/glider/control/command', '--wait-for-subscribers',
+                                 '--wait-timeout', '20'], ros_env)
+    finally:
+        collector.stop()
+    assert result.returncode == 0, result.stderr
+    said = [line for line in result.stderr.splitlines() if 'translated by field name' in line]
+    assert len(said) == 2 and 'of another type, converted where the values fit: mass_mode' \
+        in said[1], result.stderr
+    (refused,) = [line for line in result.stderr.splitlines() if 'not translatable' in line]
+    assert 'field mass_mode (uint8): recorded value 300 does not fit' in refused
+    assert 'played 19 messages on 1 topics' in result.stdout
+    assert 'not translatable: /glider/control/command 1' in result.stdout
+    assert 'lockstep timeouts' not in result.stdout
+    got = [m for _, m in collector.got['/glider/control/command']]
+    assert [round(m.u1 * 10) for m in got] == [i for i in range(20) if i != 15]

@@ -126,6 +126,8 @@ def test_a_refused_measurement_completes_its_step_which_is_counted_incomplete():
     assert g.updates == 1 and g.pending_since is None
     g.poll(10 * NS)                           # nothing left to time out
     assert o.published == [T1] and o.rejected == ['missing measurement']
+    g.measurement(T1, 'depth', 0)             # one more than announced: published again,
+    assert o.published == [T1, T1] and o.rejected == ['missing measurement']   # not counted
 
 
 def test_a_step_whose_measurements_are_all_refused_is_published_and_the_lockstep_goes_on():

@@ -3,6 +3,8 @@ process): one estimate per step once the step's announced measurements are fused
 the order in which the sensor topics deliver them, and a newer step's measurements held
 until the controller has answered."""
 
+import math
+
 import pytest
 
 NS = 1_000_000_000
@@ -128,6 +130,11 @@ def test_a_step_whose_only_measurement_the_filter_refuses_is_still_published(obs
     assert _stamps(published) == [t0, t1]
     assert dict(node.rejections.counts) == {'measurement': 1, 'missing measurement': 1}
     assert node.health.resets == 0
+    # The estimate of t1 is predicted to t1 (not t0's state under t1's stamp): it glided on.
+    assert node.core.t_ns == t1
+    s0 = published[0]
+    xdot = s0.v1 * math.cos(s0.theta) + s0.v3 * math.sin(s0.theta)      # the kinematics
+    assert published[1].x - s0.x == pytest.approx(0.1 * xdot, rel=0.05)
     node.on_command(_command(t1))
     _clock(node, t2)
     node.on_measurement('depth', _sensor('depth', t2, rng))

@@ -6,18 +6,28 @@ A bag keeps the definition each message was serialized with. When a type has cha
 bytes do not deserialize as the installed type. :class:`Translator` decodes them with the
 recorded definition (mcap_ros2, no ROS types needed) and builds the installed message field
 by field: a field the bag lacks keeps the installed default, one the installed type lacks
-is dropped, and a field whose value the installed type cannot take makes the message
-untranslatable (:class:`MigrationError`).
+is dropped, and a field whose recorded value the installed type cannot hold (another kind
+of value, or out of its integer or float32 range) makes the message untranslatable
+(:class:`MigrationError`), as does a message recorded where a number is installed or the
+other way round.
 """
 
+import functools
 import importlib
-import re
-from typing import Any, Dict, List, Tuple
+import math
+from typing import Any, Dict, List, Optional, Tuple
 
 from glider_bag.definitions import SEPARATOR, top_level_fields
 from glider_bag.reader import decoder_for
 
-_BOUNDS = re.compile(r'\[[^\]]*\]$|<=\d+$')
+_FLOAT32_MAX = 3.4028234663852886e38
+_INT_RANGES = {'int8': (-2 ** 7, 2 ** 7 - 1), 'uint8': (0, 2 ** 8 - 1),
+               'int16': (-2 ** 15, 2 ** 15 - 1), 'uint16': (0, 2 ** 16 - 1),
+               'int32': (-2 ** 31, 2 ** 31 - 1), 'uint32': (0, 2 ** 32 - 1),
+               'int64': (-2 ** 63, 2 ** 63 - 1), 'uint64': (0, 2 ** 64 - 1),
+               'octet': (0, 255), 'byte': (0, 255), 'char': (0, 255)}
+_FLOATS = ('float', 'double', 'long double')
+_STRINGS = ('string', 'wstring')
 
 
 class MigrationError(ValueError):
@@ -29,9 +39,19 @@ def _normal(type_name: str) -> str:
 
 
 def structure(definition: str) -> Dict[str, List[Tuple[str, str]]]:
-    """``{type: [(field type, name)]}`` of every message of a ``ros2msg`` definition (the
-    first under ``''``): what decides whether two definitions serialize alike (comments and
-    constants left out)."""
+    """The fields of every message of a ``ros2msg`` definition.
+
+    Parameters
+    ----------
+    definition : str
+        The definition as an MCAP schema holds it (the type, then its dependencies).
+
+    Returns
+    -------
+    dict
+        ``{type: [(field type, name)]}``, the first message under ``''``: what decides
+        whether two definitions serialize alike (comments and constants left out).
+    """
     sections = definition.split('\n' + SEPARATOR)
     result = {'': [(_normal(t), n) for t, n in top_level_fields(sections[0])]}
     for section in sections[1:]:
@@ -41,63 +61,109 @@ def structure(definition: str) -> Dict[str, List[Tuple[str, str]]]:
     return result
 
 
-def _message_class(base: str):
+def needs_translation(recorded_definition: str, installed_definition: str,
+                      encoding: str = 'ros2msg') -> bool:
+    """Whether messages recorded with ``recorded_definition`` (schema ``encoding``) need a
+    :class:`Translator` to be the installed type.
+
+    Returns
+    -------
+    bool
+        True when the fields differ from the installed definition's; False for the same
+        fields, an empty recorded definition (a bag without schemas) or a schema that is
+        not ``ros2msg`` (an IDL one: played as recorded, as before).
+    """
+    if encoding != 'ros2msg' or not recorded_definition.strip():
+        return False
+    return structure(recorded_definition) != structure(installed_definition)
+
+
+def _message_class(base: str) -> type:
     package, name = _normal(base).split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
-def _element(field_type: str) -> Tuple[str, bool]:
-    """``(base type, is an array)`` of a rosidl field type such as ``sequence<pkg/T, 4>``,
-    ``pkg/T[3]`` or ``double``."""
-    if field_type.startswith('sequence<'):
-        return field_type[len('sequence<'):-1].split(',')[0].strip(), True
-    base = _BOUNDS.sub('', field_type)
-    return base, base != field_type and field_type.endswith(']')
+@functools.lru_cache(maxsize=None)
+def _fields(cls: type) -> Tuple[Tuple[str, str, str, bool, Optional[type]], ...]:
+    """``(name, rosidl type, base type, is an array, message class or None)`` per field."""
+    fields = []
+    for name, field_type in cls.get_fields_and_field_types().items():
+        if field_type.startswith('sequence<'):
+            base, array = field_type[len('sequence<'):-1].split(',')[0].strip(), True
+        elif field_type.endswith(']'):
+            base, array = field_type[:field_type.index('[')], True
+        else:
+            base, array = field_type, False
+        base = base.split('<')[0]                   # string<256>: a bounded string
+        fields.append((name, field_type, base, array,
+                       _message_class(base) if '/' in base else None))
+    return tuple(fields)
 
 
-_FLOATS = frozenset(('float', 'double', 'long double'))
-_INTS = frozenset(('int8', 'uint8', 'int16', 'uint16', 'int32', 'uint32', 'int64', 'uint64',
-                   'octet', 'byte'))
-
-
-def _primitive(base: str, value):
-    """``value`` as the installed primitive ``base`` takes it (rclpy checks field types only
-    when serializing), or TypeError."""
-    base = base.split('<=')[0]
-    if base in _FLOATS and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    if base in _INTS and isinstance(value, int) and not isinstance(value, bool):
+def _primitive(base: str, value: Any) -> Any:
+    """``value`` as the installed primitive ``base`` holds it, or TypeError / ValueError
+    (rclpy checks field types only when serializing, and wraps integers silently)."""
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if base in _FLOATS:
+        if not number:
+            raise TypeError(f'a {type(value).__name__}, not a {base}')
+        value = float(value)
+        if base == 'float' and math.isfinite(value) and abs(value) > _FLOAT32_MAX:
+            raise ValueError('beyond the float32 range')
         return value
-    if base == 'boolean' and isinstance(value, bool):
+    if base in _INT_RANGES:
+        if not (number and isinstance(value, int)):
+            raise TypeError(f'a {type(value).__name__}, not a {base}')
+        lo, hi = _INT_RANGES[base]
+        if not lo <= value <= hi:
+            raise ValueError(f'outside the {base} range [{lo}, {hi}]')
         return value
-    if base in ('string', 'wstring') and isinstance(value, str):
-        return value
-    if base in _FLOATS | _INTS | {'boolean', 'string', 'wstring'}:
-        raise TypeError(f'a {type(value).__name__}, not a {base}')
+    if base == 'boolean' and not isinstance(value, bool):
+        raise TypeError(f'a {type(value).__name__}, not a boolean')
+    if base in _STRINGS and not isinstance(value, str):
+        raise TypeError(f'a {type(value).__name__}, not a string')
     return value
 
 
-def convert(recorded: Any, cls, path: str = ''):
+def convert(recorded: Any, cls: type, path: str = '') -> Any:
     """The installed message ``cls`` from a decoded ``recorded`` one, field by field.
+
+    Parameters
+    ----------
+    recorded : object
+        A message decoded with its recorded definition (mcap_ros2's dynamic object).
+    cls : type
+        The installed message class.
+    path : str
+        The field path of ``recorded`` in the top message, for the errors (``'pose.'``).
+
+    Returns
+    -------
+    object
+        An instance of ``cls``: the recorded fields it has, the others at their defaults.
 
     Raises
     ------
     MigrationError
         When a field's recorded value does not fit the installed field (naming it).
     """
+    if not hasattr(recorded, '__slots__'):
+        raise MigrationError(f'field {path[:-1] or "?"}: recorded value {recorded!r:.60} is '
+                             f'not a message ({cls.__module__.split(".")[0]}/'
+                             f'{cls.__name__} installed)')
     msg = cls()
-    present = set(getattr(recorded, '__slots__', ()))
-    for name, field_type in cls.get_fields_and_field_types().items():
+    present = set(recorded.__slots__)
+    for name, field_type, base, array, sub in _fields(cls):
         if name not in present:
             continue
         value = getattr(recorded, name)
-        base, array = _element(field_type)
         try:
-            if '/' in base:
-                sub = _message_class(base)
+            if sub is not None:
                 value = ([convert(v, sub, f'{path}{name}[{i}].') for i, v in enumerate(value)]
                          if array else convert(value, sub, f'{path}{name}.'))
             elif array and not isinstance(value, (bytes, bytearray)):
+                if isinstance(value, str) or hasattr(value, '__slots__'):
+                    raise TypeError(f'a {type(value).__name__}, not an array')
                 value = [_primitive(base, v) for v in value]
             elif not array:
                 value = _primitive(base, value)
@@ -125,17 +191,21 @@ class Translator:
         Its ``ros2msg`` definition (:func:`glider_bag.definitions.message_definition`).
     """
 
-    def __init__(self, topic, cls, installed_definition: str):
+    def __init__(self, topic, cls: type, installed_definition: str):
         self.cls = cls
         self._decode = decoder_for(topic)
-        old = dict((n, t) for t, n in structure(topic.definition)[''])
-        new = dict((n, t) for t, n in structure(installed_definition)[''])
-        #: Installed fields the recording lacks (left at their defaults), and recorded
-        #: fields the installed type lacks (dropped).
-        self.added = [n for n in new if n not in old]
-        self.dropped = [n for n in old if n not in new]
+        old, new = structure(topic.definition), structure(installed_definition)
+        old_top = dict((n, t) for t, n in old[''])
+        new_top = dict((n, t) for t, n in new[''])
+        #: Installed fields the recording lacks (left at their defaults), recorded fields
+        #: the installed type lacks (dropped), and those of another type.
+        self.added = [n for n in new_top if n not in old_top]
+        self.dropped = [n for n in old_top if n not in new_top]
+        self.retyped = [n for n in new_top if n in old_top and old_top[n] != new_top[n]]
+        #: Nested types whose fields changed.
+        self.nested = sorted(k for k in new if k and k in old and old[k] != new[k])
 
-    def __call__(self, data: bytes):
+    def __call__(self, data: bytes) -> Any:
         try:
             recorded = self._decode(data)
         except Exception as exc:        # mcap_ros2 raises several kinds on bad bytes
@@ -144,18 +214,15 @@ class Translator:
         return convert(recorded, self.cls)
 
     def describe(self) -> str:
-        """One phrase: what the translation fills in and drops."""
+        """One phrase: what the translation fills in, drops and converts."""
         parts = []
         if self.added:
             parts.append('not in the bag, left at their defaults: ' + ', '.join(self.added))
         if self.dropped:
             parts.append('dropped: ' + ', '.join(self.dropped))
-        return '; '.join(parts) or 'the same fields, another layout'
-
-
-def needs_translation(recorded_definition: str, installed_definition: str) -> bool:
-    """True when the recorded definition serializes otherwise than the installed one (an
-    empty recorded definition, of a bag without schemas, is taken as the installed one)."""
-    if not recorded_definition.strip():
-        return False
-    return structure(recorded_definition) != structure(installed_definition)
+        if self.retyped:
+            parts.append('of another type, converted where the values fit: '
+                         + ', '.join(self.retyped))
+        if self.nested:
+            parts.append('changed nested types: ' + ', '.join(self.nested))
+        return '; '.join(parts) or 'the same fields in another order'

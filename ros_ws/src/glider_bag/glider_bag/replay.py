@@ -403,7 +403,7 @@ class Player:
                 except DefinitionError:
                     self.translators[key] = None    # no .msg file to compare: as recorded
                     continue
-                if not needs_translation(topic.definition, installed):
+                if not needs_translation(topic.definition, installed, topic.schema_encoding):
                     self.translators[key] = None
                     continue
                 try:
@@ -549,7 +549,11 @@ class Player:
             try:
                 if translate is False:      # its definition is unreadable (said once)
                     raise MigrationError('')
-                pubs[name].publish(translate(msg.data))
+                message = translate(msg.data)
+                try:
+                    pubs[name].publish(message)
+                except Exception as exc:    # a value rclpy's serialization refuses
+                    raise MigrationError(f'{type(exc).__name__}: {exc}') from None
             except MigrationError as exc:
                 self.untranslatable[name] = self.untranslatable.get(name, 0) + 1
                 if self.untranslatable[name] == 1 and str(exc):

@@ -246,8 +246,15 @@ class GuardedFilter:
         return self.core.x, self.core.P
 
     def estimate(self, t_ns: int) -> Tuple[np.ndarray, np.ndarray]:
-        """The estimate ``(x, P)`` to publish at ``t_ns`` [ns]: :meth:`check`, then
-        remembered as the last healthy one."""
+        """The estimate ``(x, P)`` to publish at ``t_ns`` [ns]: predicted to ``t_ns`` when
+        no measurement of that stamp was fused (all refused), :meth:`check`, then remembered
+        as the last healthy one."""
+        if self.core.t_ns < t_ns:
+            try:
+                self.core.predict_to(t_ns)
+            except NUMERIC_ERRORS as exc:       # the check below resets what it left
+                self._reject('prediction', f'prediction to {t_ns / NS:.3f} s: '
+                                           f'{type(exc).__name__}: {exc}')
         x, P = self.check(t_ns)
         self.health.good(t_ns, x, P)
         return x, P

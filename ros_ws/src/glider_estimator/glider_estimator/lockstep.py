@@ -191,5 +191,6 @@ class StepGate:
                          f'{self.announced.get(t_ns, "?")} measurements at {t_ns / NS:.3f} s '
                          f'fused{refused}: publishing the estimate without the rest')
         self.pending_since = None
+        self.refusals = 0           # counted once: a republish (extra measurements) is complete
         self.published[t_ns] += 1
         self._publish(t_ns)
