@@ -167,3 +167,27 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     assert _stamps(published) == [t0]
     node.on_measurement('pitch', _sensor('pitch', t1, rng))
     assert _stamps(published) == [t0, t1] and node.updates == 3
+
+
+def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refused_one(
+        observer):
+    """A position fix waits for the first measurement newer than it that the filter fuses:
+    a refused pitch that opens the next step (out of range) does not take its turn, so the
+    fix still resets x before that step's depth, as fast time applies it."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(11)
+    t0, t1 = 50 * NS, 50 * NS + NS // 10
+    _clock(node, t0)
+    node.on_step(_step(t0, 1))
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.on_command(_command(t0))
+    node.add_fix(t0, 5.0, 1e-6)
+    _clock(node, t1)
+    node.on_step(_step(t1, 2))
+    bad = _sensor('pitch', t1, rng)
+    bad.theta = 10.0
+    node.on_measurement('pitch', bad)
+    node.on_measurement('depth', _sensor('depth', t1, rng))
+    assert _stamps(published) == [t0, t1] and node.fixes_applied == 1
+    assert published[1].x == pytest.approx(5.0, abs=0.05)

@@ -86,6 +86,7 @@ class ObserverNode(GliderNode):
         self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
                              cfg.wait_for_commands, int(cfg.wait_timeout * NS))
         self._fixes = []
+        self._last_fused = None         # stamp of the last measurement the filter fused
         self.fixes_applied = 0
         self.guard = InputGuard(cfg.limits)
         self.held = clock_wait(self)
@@ -246,11 +247,14 @@ class ObserverNode(GliderNode):
 
     # -- the gate's callbacks -----------------------------------------------------------------
     def _fuse(self, t_ns, item):
-        last = self.gate.last_stamp
+        last = self._last_fused         # (the gate's last stamp may be a refused one's)
         self.filter.catch_up(t_ns)
         if self._fixes and (last is None or t_ns > last):
             self._apply_fixes(t_ns)
-        return self.filter.fuse(t_ns, *item)
+        if not self.filter.fuse(t_ns, *item):
+            return False
+        self._last_fused = t_ns
+        return True
 
     def _on_reset(self, t_ns, problem, source, reinit):
         """After the filter's reset (GuardedFilter): log it, or report it as a rejection."""
