@@ -197,3 +197,32 @@ def test_heading_and_roll_go_to_the_navigator_and_a_bad_one_is_rejected():
     assert not g.fuse(NS, 'heading', [math.nan], [1e-4])
     assert events == [('measurement', 'a heading needs a finite value and a variance > 0')]
     assert np.array_equal(g.core.x, x) and g.health.resets == 0     # the filter untouched
+
+
+def test_a_fix_waits_for_the_first_fused_measurement_newer_than_it(guarded, monkeypatch):
+    """Position fixes are held by the guarded filter (the observer node and fast time give
+    it theirs): applied before the first measurement newer than the fix that the filter
+    fuses, not before one it refuses, and a fix newer than the measurement waits."""
+    applied = []
+    guarded.on_fix = lambda fix, what: applied.append((fix, what))
+    assert guarded.measurement(NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    guarded.add_fix((NS, 7.0, 1e-6))
+    guarded.add_fix((3 * NS, 9.0, 1e-6))
+    update = guarded.core.update
+
+    def refuse_once(t_ns, sensor, z, R):
+        monkeypatch.setattr(guarded.core, 'update', update)
+        raise ValueError('math domain error')
+    monkeypatch.setattr(guarded.core, 'update', refuse_once)
+    # Refused at 2 s: the fix of 1 s is applied before it (it is older), and kept applied.
+    assert not guarded.measurement(2 * NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    assert [f for f, _ in applied] == [(NS, 7.0, 1e-6)] and guarded.core.x[IX['x']] == 7.0
+    assert applied[0][1].startswith('x reset from ') and applied[0][1].endswith('to 7.00 m')
+    # The fix of 3 s waits for a newer measurement than 2 s: fused at 2 s, no fix; then 4 s.
+    assert guarded.measurement(2 * NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    assert len(applied) == 1 and guarded.fixes == [(3 * NS, 9.0, 1e-6)]
+    assert guarded.measurement(4 * NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    assert [f for f, _ in applied] == [(NS, 7.0, 1e-6), (3 * NS, 9.0, 1e-6)]
+    assert guarded.fixes == [] and guarded.fixes_applied == 2 and guarded.last_fused == 4 * NS
+    # Reset at the filter's time (2 s), then 2 s of glide (0.1-0.5 m/s) to the 4 s stamp.
+    assert 9.0 + 2 * 0.1 < guarded.core.x[IX['x']] < 9.0 + 2 * 0.5

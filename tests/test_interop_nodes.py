@@ -169,16 +169,16 @@ def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
             fix_pub.publish(fix)
             for _ in range(5):
                 executor.spin_once(timeout_sec=0.02)
-            return seen and observer._fixes
+            return seen and observer.filter.fixes
 
         ros_testing.wait_until(heard, timeout=30, interval=0.0,
-                               message=f'measurements {seen}, fixes {observer._fixes}')
+                               message=f'measurements {seen}, fixes {observer.filter.fixes}')
         sensor, t_ns, values, variances = seen[0]
         # ENU/FLU pitch +20 deg about the left axis is 20 deg nose-down.
         assert (sensor, t_ns) == ('pitch', 7 * NS)
         assert math.degrees(values[0]) == pytest.approx(-20.0, abs=1e-9)
         assert variances[0] == 2e-5
-        t_fix, x_fix, var_fix = observer._fixes[0]
+        t_fix, x_fix, var_fix = observer.filter.fixes[0]
         assert t_fix == 7 * NS and x_fix == pytest.approx(1000.0, abs=1e-6)
         assert var_fix == 9.0
     finally:

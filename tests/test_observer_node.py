@@ -189,5 +189,5 @@ def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refuse
     bad.theta = 10.0
     node.on_measurement('pitch', bad)
     node.on_measurement('depth', _sensor('depth', t1, rng))
-    assert _stamps(published) == [t0, t1] and node.fixes_applied == 1
+    assert _stamps(published) == [t0, t1] and node.filter.fixes_applied == 1
     assert published[1].x == pytest.approx(5.0, abs=0.05)

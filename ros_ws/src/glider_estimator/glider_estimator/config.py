@@ -181,7 +181,8 @@ class ObserverConfig:
     def build_guarded(self, vehicle: Optional[Vehicle] = None,
                       on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
                       on_reject: Optional[Callable[[str, str], None]] = None,
-                      nav: Optional[Navigator] = None) -> GuardedFilter:
+                      nav: Optional[Navigator] = None,
+                      on_fix: Optional[Callable[[tuple, str], None]] = None) -> GuardedFilter:
         """The filter (:meth:`build`) behind its health checks and resets, as the observer
         node and fast time run it.
 
@@ -190,10 +191,11 @@ class ObserverConfig:
         vehicle : Vehicle, optional
             Fly the filter on this vehicle (as :meth:`build`); the health ranges are then
             its own, with the configured validation settings.
-        on_reset, on_reject : callable, optional
+        on_reset, on_reject, on_fix : callable, optional
             As :class:`glider_estimator.health.GuardedFilter` takes them.
         nav : Navigator, optional
-            The navigator (:meth:`build_navigator`) that takes heading and roll.
+            The navigator (:meth:`build_navigator`) that takes heading, roll and the
+            position fixes.
 
         Returns
         -------
@@ -205,7 +207,7 @@ class ObserverConfig:
         if vehicle is not None and vehicle is not self.vehicle:      # its own ranges
             limits = limits.with_vehicle(vehicle)
         return GuardedFilter(core, EstimatorHealth(limits, core.P, self.max_variance),
-                             self.x0, self.reinit_gap, on_reset, on_reject, nav)
+                             self.x0, self.reinit_gap, on_reset, on_reject, nav, on_fix)
 
     def build_navigator(self) -> Optional[Navigator]:
         """The navigator (:mod:`glider_estimator.navigation`), or None when

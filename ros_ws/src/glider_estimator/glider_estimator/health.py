@@ -16,12 +16,15 @@ rejoining a run, or a long outage) re-initialises the filter at its stamp the sa
 
 :class:`GuardedFilter` is that protocol around the filter, which the observer node and fast
 time (:mod:`glider_sim.fast_time`) both run, so a flight whose estimate fails is reset and
-flown on alike in the graph and in fast time.
+flown on alike in the graph and in fast time. It also holds the position fixes until the
+first measurement newer than them that it fuses (:meth:`GuardedFilter.measurement`), so
+that the estimate of every stamp is the same whatever the fix's arrival order among that
+stamp's data.
 """
 
 import dataclasses
 import math
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -176,12 +179,17 @@ class GuardedFilter:
         ``on_reject(kind, message)`` for each measurement not fused, before the estimate is
         checked (the node's rejection counter).
     nav : glider_estimator.navigation.Navigator, optional
-        Navigating: it takes the ``heading`` and ``roll`` measurements.
+        Navigating: it takes the ``heading`` and ``roll`` measurements and the ``(x, y)``
+        position fixes.
+    on_fix : callable, optional
+        ``on_fix(fix, what)`` after each position fix applied (``fix`` as
+        :meth:`add_fix` took it, ``what`` it did).
     """
 
     def __init__(self, core, health: EstimatorHealth, x0: float, reinit_gap: float,
                  on_reset: Optional[Callable[[int, str, str, bool], None]] = None,
-                 on_reject: Optional[Callable[[str, str], None]] = None, nav=None):
+                 on_reject: Optional[Callable[[str, str], None]] = None, nav=None,
+                 on_fix: Optional[Callable[[tuple, str], None]] = None):
         self.core = core
         self.health = health
         self.x0 = float(x0)
@@ -189,6 +197,52 @@ class GuardedFilter:
         self.on_reset = on_reset
         self.on_reject = on_reject
         self.nav = nav
+        self.on_fix = on_fix
+        self.fixes: List[tuple] = []            # pending, in arrival order
+        self.fixes_applied = 0
+        self.last_fused: Optional[int] = None   # stamp of the last measurement fused [ns]
+
+    def add_fix(self, fix: tuple):
+        """A position fix to apply before the first fused measurement newer than it:
+        ``(t_ns, x, variance)`` [ns, m, m^2], navigating ``(t_ns, x, y, variance)``."""
+        self.fixes.append(tuple(fix))
+
+    def measurement(self, t_ns: int, sensor: str, values: Sequence[float],
+                    variances: Sequence[float]) -> bool:
+        """A measurement stamped ``t_ns`` [ns]: :meth:`catch_up`, the pending fixes older
+        than it when it is newer than the last one fused, then :meth:`fuse`; True when it
+        was fused."""
+        last = self.last_fused
+        self.catch_up(t_ns)
+        if self.fixes and (last is None or t_ns > last):
+            self._apply_fixes(t_ns)
+        if not self.fuse(t_ns, sensor, values, variances):
+            return False
+        self.last_fused = t_ns
+        return True
+
+    def _apply_fixes(self, t_ns):
+        keep = []
+        for fix in self.fixes:
+            if fix[0] >= t_ns:
+                keep.append(fix)
+                continue
+            if self.nav is not None:
+                stamp, x, y, var = fix
+                try:
+                    what = self.nav.fix(stamp, x, y, var)
+                except NavigationError as exc:          # while submerged (a bad driver)
+                    self._reject('submerged fix', str(exc))
+                    continue
+            else:
+                _, x, var = fix
+                before = float(self.core.x[0])
+                self.core.reset_x(x, var)
+                what = f'x reset from {before:.2f} m to {x:.2f} m'
+            self.fixes_applied += 1
+            if self.on_fix is not None:
+                self.on_fix(fix, what)
+        self.fixes = keep
 
     def catch_up(self, t_ns: int) -> bool:
         """Re-initialise the estimate at ``t_ns`` [ns] when a measurement of that stamp is

@@ -43,7 +43,6 @@ from rclpy.clock import Clock, ClockType
 from diagnostic_msgs.msg import DiagnosticArray
 
 from glider_estimator.config import ObserverConfig
-from glider_estimator.navigation import NavigationError
 from glider_estimator.lockstep import StepGate
 from glider_estimator.standard_inputs import InputsConfig
 from glider_estimator.standard_subscriptions import StandardSubscriptions
@@ -77,7 +76,8 @@ class ObserverNode(GliderNode):
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
         self.nav = cfg.build_navigator()
         self.filter = cfg.build_guarded(on_reset=self._on_reset,
-                                        on_reject=self.rejections.reject, nav=self.nav)
+                                        on_reject=self.rejections.reject, nav=self.nav,
+                                        on_fix=self._on_fix)
         self.core = self.filter.core
         self.health = self.filter.health
         self.vehicle = cfg.vehicle
@@ -85,9 +85,6 @@ class ObserverNode(GliderNode):
         self._bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
         self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
                              cfg.wait_for_commands, int(cfg.wait_timeout * NS))
-        self._fixes = []
-        self._last_fused = None         # stamp of the last measurement the filter fused
-        self.fixes_applied = 0
         self.guard = InputGuard(cfg.limits)
         self.held = clock_wait(self)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
@@ -206,7 +203,7 @@ class ObserverNode(GliderNode):
                                        f'variance_y={var_y}: need finite values and variances '
                                        '> 0')
                 return
-            self._fixes.append((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
+            self.filter.add_fix((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
             return
         x, var = float(msg.x), float(msg.variance)
         if not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
@@ -227,7 +224,7 @@ class ObserverNode(GliderNode):
                                    'navigation.enabled the observer takes (x, y) fixes on '
                                    'sensors/position_fix')
             return
-        self._fixes.append((t_ns, x, var))
+        self.filter.add_fix((t_ns, x, var))
 
     def on_glide_path(self, msg):
         if msg.mode == GlidePath.FLOAT:
@@ -247,14 +244,7 @@ class ObserverNode(GliderNode):
 
     # -- the gate's callbacks -----------------------------------------------------------------
     def _fuse(self, t_ns, item):
-        last = self._last_fused         # (the gate's last stamp may be a refused one's)
-        self.filter.catch_up(t_ns)
-        if self._fixes and (last is None or t_ns > last):
-            self._apply_fixes(t_ns)
-        if not self.filter.fuse(t_ns, *item):
-            return False
-        self._last_fused = t_ns
-        return True
+        return self.filter.measurement(t_ns, *item)
 
     def _on_reset(self, t_ns, problem, source, reinit):
         """After the filter's reset (GuardedFilter): log it, or report it as a rejection."""
@@ -325,38 +315,16 @@ class ObserverNode(GliderNode):
                     f'({nav.current[0]:.4f}, {nav.current[1]:.4f}) m/s +- '
                     f'{math.sqrt(nav.current_P[0, 0]):.4f}')
 
-    def _apply_fixes(self, t_ns):
-        # A fix is applied before the first measurement newer than it, so the estimate of
-        # every stamp is the same whatever the fix's arrival order among that stamp's data.
+    def _on_fix(self, fix, what):
+        """After the filter applied a position fix (GuardedFilter): log the first, every
+        10th and, navigating, each current from a dive."""
+        n = self.filter.fixes_applied
         if self.nav is not None:
-            keep = []
-            for stamp, x, y, var in self._fixes:
-                if stamp >= t_ns:
-                    keep.append((stamp, x, y, var))
-                    continue
-                try:
-                    what = self.nav.fix(stamp, x, y, var)
-                except NavigationError as exc:          # while submerged (a bad driver)
-                    self.rejections.reject('submerged fix', str(exc))
-                    continue
-                self.fixes_applied += 1
-                if what == 'current from the dive' or self.fixes_applied == 1:
-                    self.get_logger().info(f'position fix at {stamp / NS:.1f} s ({x:.1f}, '
-                                           f'{y:.1f}) m: {what}')
-            self._fixes = keep
-            return
-        keep = []
-        for stamp, x, var in self._fixes:
-            if stamp < t_ns:
-                before = self.core.x[0]
-                self.core.reset_x(x, var)
-                self.fixes_applied += 1
-                if self.fixes_applied == 1 or self.fixes_applied % 10 == 0:
-                    self.get_logger().info(f'position fix at {stamp / 1e9:.1f} s: x reset '
-                                           f'from {before:.2f} m to {x:.2f} m')
-            else:
-                keep.append((stamp, x, var))
-        self._fixes = keep
+            if what == 'current from the dive' or n == 1:
+                self.get_logger().info(f'position fix at {fix[0] / NS:.1f} s ({fix[1]:.1f}, '
+                                       f'{fix[2]:.1f}) m: {what}')
+        elif n == 1 or n % 10 == 0:
+            self.get_logger().info(f'position fix at {fix[0] / NS:.1f} s: {what}')
 
 
 def main(args=None):

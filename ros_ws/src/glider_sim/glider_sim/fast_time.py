@@ -329,12 +329,10 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     after_ns = int(round(after * NS))
     end_ns = n * sim.step_ns
     lost = None
-    fixes = []
     modes = []
     mode_was = None
     u = np.zeros(3)
     hold = None
-    last_fused = None
     waypoints = isinstance(mission, WaypointMission)
     if nav is not None:
         N = {key: np.full((n + 1, w), math.nan) for key, w in (
@@ -342,7 +340,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             ('current', 3), ('true_current', 2))}
         nav_fixes = []
     turn = (0.0, 0.0)
-    sample, fuse, command = sim.sample, guarded.fuse, ctl.command
+    sample, measure, command = sim.sample, guarded.measurement, ctl.command
     # The nodes' checks of what a sensor message holds, in the frame the simulator stamps
     # it with (fast time's stamps are right and never repeated by construction): the
     # observer's, and the mission's of the depth.
@@ -371,23 +369,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 if bad is not None:     # refused before the filter (the node's StepGate.refused)
                     reject(bad.kind)
                     incomplete = True
-                else:
-                    guarded.catch_up(t_ns)
-                    if fixes and (last_fused is None or t_ns > last_fused):
-                        if nav is None:
-                            for _, x, var in fixes:
-                                obs.reset_x(x, var)
-                        else:
-                            for stamp, x, y, var in fixes:
-                                try:
-                                    nav.fix(stamp, x, y, var)
-                                except ValueError:      # (the observer node's kind)
-                                    reject('submerged fix')
-                        fixes = []
-                    if fuse(t_ns, name, values, variances):   # or rejected (then checked)
-                        last_fused = t_ns
-                    else:
-                        incomplete = True
+                elif not measure(t_ns, name, values, variances):   # (the estimate checked)
+                    incomplete = True
                 if mission is not None and name == 'depth' and done_at is None:
                     bad = depth_limits.measurement(name, ('z',), frame[name], values, variances)
                     if bad is not None:
@@ -403,7 +386,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             recorder.step(t_ns, len(due))
         found = sim.position_fix()
         if found is not None:
-            fixes.append((t_ns, *found))
+            guarded.add_fix((t_ns, *found))
             if on_measurement is not None:
                 on_measurement(t_ns, 'position_fix', np.array(found, dtype=float))
             if recorder:
