@@ -286,3 +286,22 @@ def test_a_depth_out_of_range_is_refused_by_the_mission_too(monkeypatch, tmp_pat
     assert run.rejected == {**base.rejected, 'out of range': 1, 'mission out of range': 1,
                             'missing measurement': 1}
     assert len(base.legs) >= 2 and run.legs == base.legs
+
+
+def test_a_vehicle_that_loops_keeps_its_pitch_measured():
+    """The section IV LQR from the 30 deg climb at 0.3 m/s to the 30 deg dive, on the true
+    state (the region of attraction's loop): the vehicle loops, its pitch past -1.2 pi
+    after about 6 s. The pitch sensor reads the angle wrapped to +-pi and the filter fuses
+    the innovation wrapped, so the observer refuses none of it (it refused every reading
+    past the range when the sensor read the unwrapped angle) and its health check has no
+    range on the unwrapped pitch of the estimate."""
+    from glider_dynamics import IX
+    over = ['simulator:initial.glide_angle:=30.0', 'simulator:initial.speed:=0.3',
+            'simulator:initial.ballast:=.nan', 'controller:glide_path.angle:=-30.0',
+            'observer:glide_path.angle:=-30.0', 'simulator:lockstep.feedback:=truth',
+            'controller:feedback:=truth', 'controller:enable_time:=0.0']
+    run = fast_time.fly(fast_time.load_flight('section4', overrides=over), seed=1,
+                        duration=20.0)
+    theta = run.truth[:, IX['theta']]
+    assert theta.min() < -1.5 * np.pi                       # a loop and more
+    assert 'out of range' not in run.rejected and 'missing measurement' not in run.rejected

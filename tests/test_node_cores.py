@@ -50,6 +50,22 @@ def test_measurement_noise_statistics():
     assert variances.tolist() == [25e-8, 25e-8]
 
 
+def test_the_pitch_sensor_reads_the_angle_wrapped_and_leaves_others_as_they_were():
+    """The model's pitch is unwrapped (a vehicle that loops goes on past +-pi); a pitch
+    sensor reads the angle in [-pi, pi], as an attitude sensor does. Inside it the reading
+    is the unwrapped one bit for bit, so flights that do not loop are unchanged."""
+    for turns in (-2, -1, 1, 3):
+        a, b = make_sim(3, start=-30), make_sim(3, start=-30)
+        a.state[IX['theta']] += 2.0 * math.pi * turns
+        ra, rb = a.measure('pitch')[0][0], b.measure('pitch')[0][0]
+        assert -math.pi <= ra <= math.pi
+        assert ra == pytest.approx(rb, abs=1e-12)         # the same attitude, the same noise
+    c, d = make_sim(3, start=-30), make_sim(3, start=-30)
+    c.state[IX['theta']], d.state[IX['theta']] = 3.0, 0.0    # inside [-pi, pi]
+    noise = d.measure('pitch')[0][0]                          # 0 + the noise draw
+    assert c.measure('pitch')[0][0] == 3.0 + noise            # exactly the unwrapped reading
+
+
 def test_actuator_limits_are_physical():
     v = rogue()
     sim = make_sim(noise=(0, 0, 0), start=-30)

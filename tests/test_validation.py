@@ -150,6 +150,31 @@ def test_a_state_is_checked_for_frame_ranges_and_speed(limits):
     assert 'non-finite' in limits.state('map_ned', nan).message
 
 
+def test_a_states_pitch_has_no_range_and_a_measured_one_is_wrapped(limits):
+    """A vehicle that loops is in the attitude it had: the model's pitch is unwrapped, so a
+    state (the controller's check) or an estimate (the observer's health) has no range on
+    it; a pitch sensor reads it wrapped to +-pi, and a reading beyond the range is refused
+    (the region of attraction's runs that loop: the observer refused their pitch)."""
+    from glider_estimator.health import EstimatorHealth
+    eq = steady_glide(rogue(), -math.pi / 6, speed=0.3)
+    looped = eq.state(x=5.0, z=20.0)
+    looped[IX['theta']] -= 4.0 * math.pi                      # two loops on
+    P = np.eye(11) * 1e-6
+    assert 'theta' in limits.ranges and 'theta' not in limits.state_ranges
+    assert limits.state('map_ned', looped, P) is None
+    assert EstimatorHealth(limits, P).check(looped, P) is None
+    theta = float(looped[IX['theta']])
+    bad = limits.measurement('pitch', PITCH, 'base_link_frd', [theta], [1e-6])
+    assert bad.kind == 'out of range' and 'theta' in bad.message
+    wrapped = math.remainder(theta, 2.0 * math.pi)
+    assert wrapped == pytest.approx(eq.theta, abs=1e-12)     # the attitude of the glide
+    assert limits.measurement('pitch', PITCH, 'base_link_frd', [wrapped], [1e-6]) is None
+    beyond = looped.copy()
+    beyond[IX['rp1']] = 1.0                                    # other states keep theirs
+    assert 'rp1' in limits.state('map_ned', beyond, P).message
+    assert 'rp1' in EstimatorHealth(limits, P).check(beyond, P)
+
+
 def test_the_stamp_window_of_the_node_clock():
     w = StampWindow(max_future_ns=NS // 2, max_age_ns=5 * NS)
     now = 100 * NS

@@ -5,7 +5,8 @@ it is unhealthy when a state or a covariance entry is not finite, a variance is 
 beyond ``health.max_variance`` (every state but the dead-reckoned x, whose variance grows
 without a fix), a correlation exceeds 1 (the covariance is no longer positive
 semi-definite), or a state lies outside the vehicle's physical ranges
-(:class:`glider_ros.validation.InputLimits`). Then the observer resets the filter
+(:attr:`glider_ros.validation.InputLimits.state_ranges`: the pitch has none, a vehicle that
+loops is in the attitude it had). Then the observer resets the filter
 (:meth:`EstimatorHealth.recovery`) to the last healthy estimate it published, or, before
 there is one, to the steady glide of its glide path (the measured states follow from the
 next update), with the initial covariance, counts the reset, reports it on diagnostics as
@@ -77,8 +78,8 @@ class EstimatorHealth:
         self.resets = 0
         self.reinits = 0
         self.last_problem = ''
-        self._ranged = [(i, *limits.ranges[name]) for i, name in enumerate(_NAMES)
-                        if name in limits.ranges]
+        self._state_ranges = ranges = limits.state_ranges     # the pitch unwrapped
+        self._ranged = [(i, *ranges[name]) for i, name in enumerate(_NAMES) if name in ranges]
 
     def _healthy(self, x, P) -> bool:
         """The conditions of :meth:`check` in few operations (the estimate of every step is
@@ -123,7 +124,7 @@ class EstimatorHealth:
         std = np.sqrt(var)
         if not (abs(P) <= std[:, None] * (std * (1.0 + 1e-6)) + 1e-300).all():
             return 'covariance is not positive semi-definite (a correlation above 1)'
-        bad = self.limits.in_range('estimate', _NAMES, x, std)
+        bad = self.limits.in_range('estimate', _NAMES, x, std, self._state_ranges)
         if bad:
             return bad.message
         return None

@@ -58,6 +58,11 @@ CONTENT_KINDS = frozenset(('frame', 'measurement', 'out of range'))
 #: The measured quantity of each value of a sensor's message (names of InputLimits.ranges).
 SENSOR_QUANTITIES = {'pitch': ('theta',), 'moving_mass': ('rp1', 'rp3'), 'ballast': ('mb',),
                      'depth': ('z',), 'heading': ('heading',), 'roll': ('roll',)}
+#: States held unwrapped: the pitch of a vehicle that loops goes on past +-pi, as the model's
+#: does (the attitude of theta and theta + 2 pi is the same). A state or an estimate has no
+#: range on them (:attr:`InputLimits.state_ranges`); their sensors read them wrapped to
+#: +-pi, and a measurement is checked against the range.
+UNWRAPPED_STATES = frozenset(('theta',))
 #: Standard deviations by which a measured or estimated value may lie beyond its physical
 #: range (a Gaussian lies beyond 5 sigma once in 1.7 million samples).
 NOISE_SIGMAS = 5.0
@@ -156,6 +161,12 @@ class InputLimits:
                                reader['validation.max_age'], reader['validation.margin'],
                                body_frame, world_frame)
 
+    @property
+    def state_ranges(self) -> Dict[str, Tuple[float, float]]:
+        """The ranges of a state or an estimate: :attr:`ranges` but the unwrapped angles
+        (:data:`UNWRAPPED_STATES`)."""
+        return {k: v for k, v in self.ranges.items() if k not in UNWRAPPED_STATES}
+
     def with_vehicle(self, vehicle) -> 'InputLimits':
         """These settings (window, margin, frames) with the ranges of another ``vehicle``."""
         own = InputLimits.for_vehicle(vehicle, margin=self.margin)
@@ -173,17 +184,21 @@ class InputLimits:
         return self.world_frame if SENSOR_FRAMES.get(sensor) == 'world' else self.body_frame
 
     def in_range(self, what: str, names: Sequence[str], values,
-                 stds: Optional[Sequence[float]] = None) -> Optional[Rejection]:
+                 stds: Optional[Sequence[float]] = None,
+                 ranges: Optional[Dict[str, Tuple[float, float]]] = None
+                 ) -> Optional[Rejection]:
         """A :class:`Rejection` (kind ``out of range``) for the first value outside its
         range, widened by :data:`NOISE_SIGMAS` times the value's standard deviation ``stds``
         when given (a noisy measurement, or an estimate, of a quantity at the end of its
         range lies beyond it half of the time: the Slocum's r_p3 travels 2 mm against a
-        1 mm sensor noise); names without a range are only checked to be finite."""
+        1 mm sensor noise); names without a range are only checked to be finite.
+        ``ranges`` replaces :attr:`ranges` (a state's: :attr:`state_ranges`)."""
+        ranges = self.ranges if ranges is None else ranges
         for k, (name, value) in enumerate(zip(names, values)):
             value = float(value)
             if not math.isfinite(value):
                 return Rejection('measurement', f'{what}: {name}={value} is not finite')
-            bounds = self.ranges.get(name)
+            bounds = ranges.get(name)
             if bounds is None:
                 continue
             lo, hi = bounds
@@ -232,8 +247,8 @@ class InputLimits:
 
     def state(self, frame_id: str, s, P=None) -> Optional[Rejection]:
         """Frame and physical bounds of a GliderState (11 entries: x, z, theta, omega2, v1,
-        v3, rp1, rp3, pp1, pp3, mb), speed included; an estimate's covariance ``P`` widens
-        the bounds as in :meth:`in_range`."""
+        v3, rp1, rp3, pp1, pp3, mb), speed included, the pitch unwrapped (no range); an
+        estimate's covariance ``P`` widens the bounds as in :meth:`in_range`."""
         bad = self.frame('state', frame_id, self.world_frame)
         if bad:
             return bad
@@ -244,7 +259,7 @@ class InputLimits:
         stds = None
         if P is not None:
             stds = [math.sqrt(max(float(P[k][k]), 0.0)) for k in range(len(names))]
-        bad = self.in_range('state', names, s, stds)
+        bad = self.in_range('state', names, s, stds, self.state_ranges)
         if bad:
             return Rejection('state', bad.message)
         speed = math.hypot(s[4], s[5])

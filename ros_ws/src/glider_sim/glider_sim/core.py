@@ -24,6 +24,7 @@ SENSOR_FIELDS = {
 }
 NS = 1_000_000_000
 _INF = math.inf
+_TWO_PI = 2.0 * math.pi
 
 
 class SimConfigError(ValueError):
@@ -282,7 +283,9 @@ class SimulatorCore:
         Returns
         -------
         values : numpy.ndarray
-            The fields of :data:`SENSOR_FIELDS` [SI].
+            The fields of :data:`SENSOR_FIELDS` [SI]; the pitch wrapped to [-pi, pi] [rad],
+            as an attitude sensor reads it (the state's pitch is unwrapped: a vehicle that
+            loops goes on past +-pi).
         variances : numpy.ndarray
             The noise variance of each field [SI^2].
         """
@@ -293,8 +296,10 @@ class SimulatorCore:
         """:meth:`measure` as lists of floats (the same numbers)."""
         index, noise, normals, variances = self._sampling[name]
         item = self.state.item
-        return [item(i) + e * n for i, e, n in zip(index, normals.take(len(index)), noise)], \
-            list(variances)
+        values = [item(i) + e * n for i, e, n in zip(index, normals.take(len(index)), noise)]
+        if name == 'pitch':             # an attitude sensor reads the angle wrapped to +-pi
+            values[0] = math.remainder(values[0], _TWO_PI)     # (the model's is unwrapped)
+        return values, list(variances)
 
     def position_fix(self):
         """A GPS fix ``(x [m], variance [m^2])`` if one is due now and the vehicle is
