@@ -289,19 +289,23 @@ def test_a_depth_out_of_range_is_refused_by_the_mission_too(monkeypatch, tmp_pat
 
 
 def test_a_vehicle_that_loops_keeps_its_pitch_measured():
-    """The section IV LQR from the 30 deg climb at 0.3 m/s to the 30 deg dive, on the true
-    state (the region of attraction's loop): the vehicle loops, its pitch past -1.2 pi
-    after about 6 s. The pitch sensor reads the angle wrapped to +-pi and the filter fuses
-    the innovation wrapped, so the observer refuses none of it (it refused every reading
-    past the range when the sensor read the unwrapped angle) and its health check has no
-    range on the unwrapped pitch of the estimate."""
+    """The section IV LQR on the observer's estimate from a 50 deg dive at 0.2 m/s to the
+    30 deg dive (a region of attraction run): the vehicle pitches through -235 deg, one
+    loop, and settles on the dive. The pitch sensor reads the angle wrapped to +-pi and the
+    filter fuses its innovation wrapped, so the observer refuses none of it (it refused
+    every reading past +-1.2 pi when the sensor read the unwrapped angle), and with no range
+    on the estimate's pitch the estimate goes round with the vehicle: at the end it is the
+    unwrapped truth, not whole turns from it."""
     from glider_dynamics import IX
-    over = ['simulator:initial.glide_angle:=30.0', 'simulator:initial.speed:=0.3',
+    over = ['simulator:initial.glide_angle:=-50.0', 'simulator:initial.speed:=0.2',
             'simulator:initial.ballast:=.nan', 'controller:glide_path.angle:=-30.0',
-            'observer:glide_path.angle:=-30.0', 'simulator:lockstep.feedback:=truth',
-            'controller:feedback:=truth', 'controller:enable_time:=0.0']
+            'observer:glide_path.angle:=-30.0', 'simulator:lockstep.feedback:=estimate',
+            'controller:feedback:=estimate', 'controller:enable_time:=0.0']
     run = fast_time.fly(fast_time.load_flight('section4', overrides=over), seed=1,
-                        duration=20.0)
-    theta = run.truth[:, IX['theta']]
-    assert theta.min() < -1.5 * np.pi                       # a loop and more
+                        duration=200.0)
+    truth, est = run.truth[:, IX['theta']], run.estimate[:, IX['theta']]
+    assert truth.min() < -1.2 * np.pi                       # past the measured range
     assert 'out of range' not in run.rejected and 'missing measurement' not in run.rejected
+    assert abs(est[-1] - truth[-1]) < 1e-3                  # the same turn, 1 mrad
+    glide = np.degrees(truth - np.arctan2(run.truth[:, IX['v3']], run.truth[:, IX['v1']]))
+    assert abs(glide[-1] + 30.0) < 1.0                      # on the dive

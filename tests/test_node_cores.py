@@ -127,6 +127,31 @@ def observer(**kwargs):
     return GlideObserver(v, paper_glides(v)[-30], **kwargs)
 
 
+def test_an_estimate_whole_turns_on_is_predicted_as_the_same_attitude():
+    """The model is periodic in the pitch: from an estimate one or two turns from the glide
+    path (a vehicle that looped) the prediction is the one from the glide's own attitude,
+    whole turns on, for the linear model (which deviates from the glide by the nearest
+    pitch of the estimate) and the extended one alike; other states are the same."""
+    v = rogue()
+    x0 = paper_glides(v)[-30].state()
+    x0[IX['theta']] += 0.2                       # off the glide, so the prediction moves
+    x0[IX['v1']] += 0.03
+    for model in ('linear', 'extended'):
+        base = GlideObserver(v, paper_glides(v)[-30], x0=x0, model=model)
+        base.set_input(0, np.array([0.02, -0.01, 0.0005]))
+        base.predict_to(3 * NS)
+        for turns in (-2, 1):
+            x = x0.copy()
+            x[IX['theta']] += 2.0 * math.pi * turns
+            looped = GlideObserver(v, paper_glides(v)[-30], x0=x, model=model)
+            looped.set_input(0, np.array([0.02, -0.01, 0.0005]))
+            looped.predict_to(3 * NS)
+            shift = np.zeros(11)
+            shift[IX['theta']] = 2.0 * math.pi * turns
+            assert np.allclose(looped.x, base.x + shift, rtol=0, atol=1e-9), model
+            assert np.allclose(looped.P, base.P, rtol=1e-9, atol=1e-15)
+
+
 def test_same_stamp_measurements_fuse_in_any_order():
     a, b = observer(), observer()
     batch = {'pitch': ([-0.41], [3e-6]), 'moving_mass': ([0.005, 0.04], [2.5e-7, 2.5e-7]),

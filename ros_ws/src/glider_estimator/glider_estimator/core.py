@@ -41,6 +41,7 @@ SENSOR_STATES = {
 }
 _isfinite = math.isfinite
 _TWO_PI = 2.0 * math.pi
+_THETA = IX['theta']
 #: Default initial standard deviations [SI] about the glide equilibrium.
 DEFAULT_P0_STD = dict(x=1.0, z=10.0, theta=0.3, omega2=0.1, v1=0.1, v3=0.05, rp1=0.02,
                       rp3=0.02, pp1=0.2, pp3=0.1, mb=0.3)
@@ -276,7 +277,15 @@ class GlideObserver:
         F, G, Q, drift = self._discrete(dt_ns)
         # Deviation from the glide (s_d has x = z = 0), driven by the input and the drift.
         s_d = self._s_d
-        self._x = s_d + (dot(F, self._x - s_d) + (G @ u + drift))
+        d = self._x - s_d
+        off = d.item(_THETA)
+        if -math.pi <= off <= math.pi:
+            self._x = s_d + (dot(F, d) + (G @ u + drift))
+        else:                           # a looped estimate: the model's attitude is periodic,
+            turns = off - math.remainder(off, _TWO_PI)    # so deviate from the glide by
+            d[_THETA] = off - turns                       # the nearest pitch of it, and
+            self._x = s_d + (dot(F, d) + (G @ u + drift))  # keep the estimate unwrapped
+            self._x[_THETA] += turns
         self._P = dot(dot(F, self._P), F.T) + Q
 
     def update(self, t_ns, sensor, z, R):

@@ -151,8 +151,9 @@ def flight_metrics(result, flight, spec, slocum: Optional[SlocumTrack] = None) -
     has = np.isfinite(E[:, 0])
     if has.any():
         last = np.flatnonzero(has)[-1]
-        out['estimate_glide_error_deg'] = float(abs(_glide_deg(E[last:last + 1])[0]
-                                                    - glide[last]))
+        # the pitches unwrapped: an estimate whole turns from the truth is the same glide
+        out['estimate_glide_error_deg'] = abs(math.remainder(
+            float(_glide_deg(E[last:last + 1])[0] - glide[last]), 360.0))
     else:
         out['estimate_glide_error_deg'] = math.nan
     success = spec.success
