@@ -30,15 +30,11 @@ from scipy.linalg import lapack
 from glider_dynamics import GliderModel, linearize_full
 from glider_dynamics.model import IX, N_STATE
 from glider_dynamics.surface import MassHold
+from glider_ros.validation import PLANAR_SENSORS, SENSOR_QUANTITIES
 
 NS = 1_000_000_000
 #: Measured states of each sensor, and the order in which same-stamp updates are fused.
-SENSOR_STATES = {
-    'pitch': ('theta',),
-    'moving_mass': ('rp1', 'rp3'),
-    'ballast': ('mb',),
-    'depth': ('z',),
-}
+SENSOR_STATES = {name: SENSOR_QUANTITIES[name] for name in PLANAR_SENSORS}
 _isfinite = math.isfinite
 _TWO_PI = 2.0 * math.pi
 _THETA = IX['theta']
@@ -279,12 +275,12 @@ class GlideObserver:
         s_d = self._s_d
         d = self._x - s_d
         off = d.item(_THETA)
-        if -math.pi <= off <= math.pi:
-            self._x = s_d + (dot(F, d) + (G @ u + drift))
-        else:                           # a looped estimate: the model's attitude is periodic,
-            turns = off - math.remainder(off, _TWO_PI)    # so deviate from the glide by
-            d[_THETA] = off - turns                       # the nearest pitch of it, and
-            self._x = s_d + (dot(F, d) + (G @ u + drift))  # keep the estimate unwrapped
+        turns = 0.0
+        if not -math.pi <= off <= math.pi:  # a looped estimate: the model's attitude is
+            turns = off - math.remainder(off, _TWO_PI)    # periodic, so deviate from the
+            d[_THETA] = off - turns                       # glide by the nearest pitch of it
+        self._x = s_d + (dot(F, d) + (G @ u + drift))
+        if turns:                           # and keep the estimate unwrapped
             self._x[_THETA] += turns
         self._P = dot(dot(F, self._P), F.T) + Q
 

@@ -47,14 +47,13 @@ from glider_estimator.lockstep import StepGate
 from glider_estimator.standard_inputs import InputsConfig
 from glider_estimator.standard_subscriptions import StandardSubscriptions
 from glider_ros.conversions import (
-    PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command,
-    msg_to_glide_path, msg_to_hold, msg_to_measurement, ns_to_time, state_to_msg,
-    time_to_ns, velocity_to_msg)
+    SENSOR_MESSAGES, BadMessageError, diagnostics_to_msg, msg_to_command, msg_to_glide_path,
+    msg_to_hold, msg_to_measurement, ns_to_time, state_to_msg, time_to_ns, velocity_to_msg)
 from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import (
-    CONTENT_KINDS, NUMERIC_ERRORS, InputGuard, glide_path_equilibrium)
+    CONTENT_KINDS, NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, glide_path_equilibrium)
 from glider_ros.watch import (
     ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 

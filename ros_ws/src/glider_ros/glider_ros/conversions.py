@@ -34,8 +34,6 @@ SENSOR_MESSAGES = {
     'heading': (Heading, SENSOR_QUANTITIES['heading'], ('variance',)),
     'roll': (Roll, SENSOR_QUANTITIES['roll'], ('variance',)),
 }
-#: The sensors of the planar model (the 3-D simulator adds heading and roll).
-PLANAR_SENSORS = ('pitch', 'moving_mass', 'ballast', 'depth')
 
 
 class BadMessageError(ValueError):

@@ -30,6 +30,7 @@ each node's config by :meth:`InputLimits.from_reader`.
 import collections
 import contextlib
 import dataclasses
+import functools
 import math
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -58,6 +59,9 @@ CONTENT_KINDS = frozenset(('frame', 'measurement', 'out of range'))
 #: The measured quantity of each value of a sensor's message (names of InputLimits.ranges).
 SENSOR_QUANTITIES = {'pitch': ('theta',), 'moving_mass': ('rp1', 'rp3'), 'ballast': ('mb',),
                      'depth': ('z',), 'heading': ('heading',), 'roll': ('roll',)}
+#: The sensors of the planar model, in their fusing order (the 3-D simulator adds heading
+#: and roll).
+PLANAR_SENSORS = ('pitch', 'moving_mass', 'ballast', 'depth')
 #: States held unwrapped: the pitch of a vehicle that loops goes on past +-pi, as the model's
 #: does (the attitude of theta and theta + 2 pi is the same). A state or an estimate has no
 #: range on them (:attr:`InputLimits.state_ranges`); their sensors read them wrapped to
@@ -161,10 +165,10 @@ class InputLimits:
                                reader['validation.max_age'], reader['validation.margin'],
                                body_frame, world_frame)
 
-    @property
+    @functools.cached_property
     def state_ranges(self) -> Dict[str, Tuple[float, float]]:
         """The ranges of a state or an estimate: :attr:`ranges` but the unwrapped angles
-        (:data:`UNWRAPPED_STATES`)."""
+        (:data:`UNWRAPPED_STATES`); computed once (the controller checks every state)."""
         return {k: v for k, v in self.ranges.items() if k not in UNWRAPPED_STATES}
 
     def with_vehicle(self, vehicle) -> 'InputLimits':
@@ -230,8 +234,7 @@ class InputLimits:
     def _measurement_ok(self, sensor, names, frame_id, values, variances) -> bool:
         """True when :meth:`measurement` finds nothing: the same checks in one pass, for
         the sensor messages of every step (its itemised checks then name a problem)."""
-        if frame_id != (self.world_frame if SENSOR_FRAMES.get(sensor) == 'world'
-                        else self.body_frame):
+        if frame_id != self.sensor_frame(sensor):
             return False
         ranges = self.ranges
         for name, value, var in zip(names, values, variances):

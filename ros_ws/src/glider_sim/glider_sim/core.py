@@ -14,14 +14,10 @@ import numpy as np
 from glider_dynamics import GliderModel
 from glider_dynamics.model import IX, as_state
 from glider_dynamics.surface import MassHold
+from glider_ros.validation import PLANAR_SENSORS, SENSOR_QUANTITIES
 
 #: Measured quantities of each sensor, in message order.
-SENSOR_FIELDS = {
-    'pitch': ('theta',),
-    'moving_mass': ('rp1', 'rp3'),
-    'ballast': ('mb',),
-    'depth': ('z',),
-}
+SENSOR_FIELDS = {name: SENSOR_QUANTITIES[name] for name in PLANAR_SENSORS}
 NS = 1_000_000_000
 _INF = math.inf
 _TWO_PI = 2.0 * math.pi

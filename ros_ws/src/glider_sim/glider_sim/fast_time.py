@@ -372,7 +372,8 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 elif not measure(t_ns, name, values, variances):   # (the estimate checked)
                     incomplete = True
                 if mission is not None and name == 'depth' and done_at is None:
-                    bad = depth_limits.measurement(name, ('z',), frame[name], values, variances)
+                    bad = depth_limits.measurement(name, SENSOR_QUANTITIES[name],
+                                                   frame[name], values, variances)
                     if bad is not None:
                         reject(f'mission {bad.kind}')
                         continue

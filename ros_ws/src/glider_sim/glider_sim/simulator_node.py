@@ -41,11 +41,11 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from glider_ros.conversions import (
-    PLANAR_SENSORS, SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command,
-    msg_to_hold, msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
+    SENSOR_MESSAGES, BadMessageError, measurement_to_msg, msg_to_command, msg_to_hold,
+    msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
-from glider_ros.validation import Rejection
+from glider_ros.validation import PLANAR_SENSORS, Rejection
 from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
