@@ -57,6 +57,14 @@ def _clock(node, t_ns):
     node.get_clock().set_ros_time_override(Time(nanoseconds=t_ns))
 
 
+def _answered_step(node, t_ns, rng):
+    """A step of one pitch at ``t_ns``, published and answered by a command."""
+    _clock(node, t_ns)
+    node.on_step(_step(t_ns, 1))
+    node.on_measurement('pitch', _sensor('pitch', t_ns, rng))
+    node.on_command(_command(t_ns))
+
+
 def _stamps(published):
     return [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in published]
 
@@ -92,10 +100,7 @@ def test_a_measurement_of_a_step_already_published_is_rejected_as_late(observer)
     node, published = observer
     rng = np.random.default_rng(8)
     t0, t1 = 20 * NS, 20 * NS + NS // 10
-    _clock(node, t0)
-    node.on_step(_step(t0, 1))
-    node.on_measurement('pitch', _sensor('pitch', t0, rng))
-    node.on_command(_command(t0))
+    _answered_step(node, t0, rng)
     node.on_step(_step(t1, 1))
     node.on_measurement('depth', _sensor('depth', t1, rng))
     assert _stamps(published) == [t0, t1]
@@ -120,10 +125,7 @@ def test_a_step_whose_only_measurement_the_filter_refuses_is_still_published(obs
             raise ValueError('math domain error')
         update(t_ns, sensor, z, R)
     core.update = update_or_fail
-    _clock(node, t0)
-    node.on_step(_step(t0, 1))
-    node.on_measurement('pitch', _sensor('pitch', t0, rng))
-    node.on_command(_command(t0))
+    _answered_step(node, t0, rng)
     _clock(node, t1)
     node.on_step(_step(t1, 1))
     node.on_measurement('depth', _sensor('depth', t1, rng))
@@ -178,10 +180,7 @@ def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refuse
     node, published = observer
     rng = np.random.default_rng(11)
     t0, t1 = 50 * NS, 50 * NS + NS // 10
-    _clock(node, t0)
-    node.on_step(_step(t0, 1))
-    node.on_measurement('pitch', _sensor('pitch', t0, rng))
-    node.on_command(_command(t0))
+    _answered_step(node, t0, rng)
     node.add_fix(t0, 5.0, 1e-6)
     _clock(node, t1)
     node.on_step(_step(t1, 2))
