@@ -78,6 +78,21 @@ def test_a_signal_ends_two_composed_nodes_cleanly(launch, wait_until, signum):
     assert not any(marker in out for marker in CRASH_MARKERS), out
 
 
+def test_a_node_that_does_not_stop_writes_its_stacks_before_it_is_killed(launch, wait_until):
+    """A node stuck in a callback ignores SIGINT and SIGTERM (the stop is only noted); the
+    launcher's last step before SIGKILL is SIGUSR1, on which spin's faulthandler writes
+    where every thread is: the stuck call is named in the node's log."""
+    from glider_bringup.launcher import CommandSpec
+    group = launch(CommandSpec([sys.executable, str(PROBE), 'hang'], name='probe'),
+                   stop_timeout=1.0)
+    wait_until(lambda: 'stuck' in group.output('probe').split(), 30,
+               message=f'the probe did not get stuck: {group.output("probe")[-1000:]}')
+    assert not group.stop()
+    out = group.output('probe')
+    assert group.processes['probe'].returncode == -signal.SIGKILL, out
+    assert 'Current thread' in out and 'in stuck_in_a_callback' in out, out
+
+
 def test_a_bad_executor_choice_is_one_line_and_exit_2(launch):
     from glider_bringup.launcher import CommandSpec
     group = launch(CommandSpec([sys.executable, str(PROBE)], name='probe',

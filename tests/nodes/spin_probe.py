@@ -9,12 +9,14 @@ and prints ``shutdown <name> <ticks>``. With ``end``, probe_a ends the run with
 ``end_run(5)`` at its 5th tick; otherwise it runs until SIGINT or SIGTERM. With ``drain``
 probe_b also takes Int32 messages on ``probe/in`` slowly (20 ms each, so a burst queues up),
 counts them in ``messages_handled`` and drains after a stop (``drain_on_stop``); its
-shutdown line ends with ``handled <n>``.
+shutdown line ends with ``handled <n>``. With ``hang`` probe_b's 3rd tick never returns
+(it waits on an event nothing sets, in ``stuck_in_a_callback``), so the process keeps
+running after SIGINT and SIGTERM, as a node stuck in a call would.
 """
 
-import time
-
 import sys
+import threading
+import time
 
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Int32
@@ -23,6 +25,7 @@ from glider_ros.node_tools import GliderNode, spin
 
 END = 'end' in sys.argv[1:]
 DRAIN = 'drain' in sys.argv[1:]
+HANG = 'hang' in sys.argv[1:]
 TICKS = {}
 
 
@@ -49,11 +52,18 @@ def probe(name):
                 print('up', flush=True)
             if END and name == 'probe_a' and self.ticks == 5:
                 self.end_run(5)
+            if HANG and name == 'probe_b' and self.ticks == 3:
+                stuck_in_a_callback()
 
         def on_shutdown(self):
             self.pub.publish(Int32(data=-1))
             print(f'shutdown {name} {self.ticks} handled {self.messages_handled}', flush=True)
     return Probe
+
+
+def stuck_in_a_callback():
+    print('stuck', flush=True)
+    threading.Event().wait()
 
 
 if __name__ == '__main__':

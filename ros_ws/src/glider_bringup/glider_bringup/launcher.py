@@ -41,8 +41,9 @@ Example::
 Behaviour: every command line is printed (``[launch] $ ...``) before it is started. Each
 child runs in its own process group. On Ctrl-C, SIGTERM or SIGHUP the launcher sends
 SIGINT to every child, escalates to SIGTERM and then SIGKILL for those still running after
---stop-timeout, and exits; a second Ctrl-C skips straight to SIGKILL. When a child exits on
-its own the launcher stops the others.
+--stop-timeout (just before SIGKILL it sends SIGUSR1, on which a glider node writes the
+stack of each of its threads to its output), and exits; a second Ctrl-C skips straight to
+SIGKILL. When a child exits on its own the launcher stops the others.
 
 Exit status: 0 when every child stopped cleanly on request or exited with status 0 on its
 own; 1 when a child died (non-zero status or killed by a signal it did not get from the
@@ -87,6 +88,12 @@ REPO_ROOT = _checkout()
 #: SIGTERM as SIGINT, so the escalation gives them twice this before SIGKILL).
 DEFAULT_STOP_TIMEOUT = 30.0
 POLL_INTERVAL = 0.05
+#: Sent to a child that is still running after SIGTERM, just before SIGKILL: the glider
+#: nodes write every thread's Python stack on it (glider_ros.node_tools.spin); a command
+#: without a handler for it just ends there.
+STACKS_SIGNAL = signal.SIGUSR1
+#: How long [s] a child gets to write its stacks before SIGKILL.
+STACKS_WAIT = 1.0
 # Exit statuses that count as a clean stop after the launcher sent SIGINT (or SIGTERM):
 # 0, killed by that very signal, or the shell convention 128 + signal.
 CLEAN_STOP_CODES = {0, -signal.SIGINT, 128 + signal.SIGINT, -signal.SIGTERM,
@@ -471,6 +478,8 @@ class LaunchGroup:
         for sig in (signal.SIGTERM, signal.SIGKILL):
             if not alive:
                 break
+            if sig == signal.SIGKILL:
+                alive = self._ask_for_stacks(alive)
             for proc in alive:
                 proc.force_stopped = True
                 self.echo(f'[launch] {proc.name} still running: sending {sig.name}')
@@ -485,6 +494,18 @@ class LaunchGroup:
                 state = 'stopped' if proc.clean else 'stopped uncleanly'
                 self.echo(f'[launch] {proc.name} {state} ({describe_exit(proc.returncode)})')
         return self.stopped_cleanly
+
+    def _ask_for_stacks(self, procs: List[ManagedProcess]) -> List[ManagedProcess]:
+        """Send :data:`STACKS_SIGNAL` to the process group of each child in ``procs``
+        before it is killed (a node started by ``ros2 run`` is the wrapper's child): a glider
+        node writes where each of its threads is to its output. Returns the children still
+        running after at most :data:`STACKS_WAIT`."""
+        for proc in procs:
+            proc.force_stopped = True
+            self.echo(f'[launch] {proc.name} still running: asking for its stacks '
+                      f'({STACKS_SIGNAL.name}, written to its output)')
+            proc.signal_group(STACKS_SIGNAL)
+        return self._wait_all(procs, STACKS_WAIT)
 
     @property
     def stopped_cleanly(self) -> bool:

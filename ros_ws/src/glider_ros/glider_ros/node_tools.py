@@ -6,6 +6,7 @@ rejects the input, logs it, counts it and keeps going. And Ctrl-C never crashes 
 """
 
 import collections
+import faulthandler
 import signal
 import sys
 import time
@@ -258,6 +259,9 @@ class StopRequest:
         return self.signum is not None
 
 
+#: The signal on which :func:`spin` writes every thread's Python stack to stderr.
+STACKS_SIGNAL = signal.SIGUSR1
+
 #: Longest wait of one spin of the loop in :func:`spin` [s wall]: how late, at most, a
 #: stop request is seen when nothing else happens.
 SPIN_PERIOD = 0.05
@@ -324,6 +328,10 @@ def spin(node_classes, args=None) -> int:
         ``end_run(code)`` (how a node ends a run; ``raise SystemExit(code)`` in a callback
         works too, but some executors log it as a fatal error).
 
+    SIGUSR1 writes the Python stack of every thread to stderr (:data:`STACKS_SIGNAL`, by
+    :mod:`faulthandler`, which needs no help from the interpreter's main loop): a node that
+    does not stop shows where it is (the launcher asks for it before a SIGKILL).
+
     SIGINT and SIGTERM are handled here (:class:`StopRequest`; rclpy's handlers are not
     installed): the spin loop ends between two callbacks and the context stays valid. The
     nodes with ``drain_on_stop`` [s] > 0 (recording nodes) then go on handling what was
@@ -339,6 +347,10 @@ def spin(node_classes, args=None) -> int:
         else [node_classes]
     nodes = []
     code = 0
+    try:
+        faulthandler.register(STACKS_SIGNAL, all_threads=True)
+    except (OSError, ValueError, AttributeError):     # stderr is not a file (captured)
+        pass
     with StopRequest() as stop:
         errors = init(args)
         try:
