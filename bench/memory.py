@@ -95,8 +95,9 @@ class ClockProbe:
     def close(self):
         self._stop.set()
         self._thread.join(5)
+        from glider_ros.node_tools import destroy_nodes
         self.executor.shutdown()
-        self.node.destroy_node()
+        destroy_nodes([self.node])
         self.context.try_shutdown()
 
 

@@ -147,8 +147,8 @@ def ros_node(rclpy_context):
         return node
 
     yield _node
-    for node in reversed(nodes):
-        node.destroy_node()
+    from glider_ros.node_tools import destroy_nodes
+    destroy_nodes(nodes)
 
 
 SawtoothFlight = collections.namedtuple('SawtoothFlight', 'code logs out plan')

@@ -108,7 +108,8 @@ def experiment(tmp_path_factory, request):
                trajectory=read_trajectory(out / 'trajectory.csv'))
     for group in groups:
         group.stop()
-    node.destroy_node()
+    from glider_ros.node_tools import destroy_nodes
+    destroy_nodes([node])
     context.try_shutdown()
 
 

@@ -84,7 +84,8 @@ def driver_run(tmp_path_factory, request):
     finally:
         group.stop()
         spin.stop()
-        user.destroy_node()
+        from glider_ros.node_tools import destroy_nodes
+        destroy_nodes([user])
         context.try_shutdown()
     logs = {name: group.output(name) for name in group.processes}
     yield dict(out=out, code=code, logs=logs, odometry=odometry)

@@ -24,6 +24,7 @@ from glider_msgs.msg import GliderState
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from glider_ros.node_tools import destroy_nodes
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
 NS = 1_000_000_000
@@ -94,7 +95,7 @@ def main(argv=None):
                        'achieved_rate': count / wall if wall > 0 else float('inf')})
         time.sleep(args.pause)
     print('flood: ' + json.dumps({'phases': phases}), flush=True)
-    node.destroy_node()
+    destroy_nodes([node])
     rclpy.try_shutdown()
     return 0
 

@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from glider_ros.executor import make_executor
+from glider_ros.node_tools import destroy_nodes
 from glider_ros.qos import DATA_QOS
 
 
@@ -85,8 +86,7 @@ def main(argv=None):
         for n in nodes.values():
             executor.remove_node(n)
         executor.shutdown()
-        for n in nodes.values():
-            n.destroy_node()
+        destroy_nodes(list(nodes.values())[::-1])
         rclpy.try_shutdown()
     return code
 

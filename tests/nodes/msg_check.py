@@ -16,6 +16,8 @@ import time
 import rclpy
 from rclpy.node import Node
 
+from glider_ros.node_tools import destroy_nodes
+
 import msg_echo
 import msg_samples
 
@@ -108,7 +110,7 @@ def main():
     try:
         return run(node, options.timeout)
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
         rclpy.try_shutdown()
 
 

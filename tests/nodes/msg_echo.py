@@ -15,6 +15,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from glider_ros.node_tools import destroy_nodes
+
 import msg_samples
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -61,7 +63,7 @@ def main():
         pass
     finally:
         if node is not None:
-            node.destroy_node()
+            destroy_nodes([node])
         rclpy.try_shutdown()
     return 0
 

@@ -27,6 +27,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import FluidPressure, Imu
 
+from glider_ros.node_tools import destroy_nodes
+
 OURS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
 G = 9.81
@@ -90,7 +92,7 @@ def main():
         pass
     finally:
         print(f'sensor_driver: published {node.published} messages', flush=True)
-        node.destroy_node()
+        destroy_nodes([node])
         rclpy.try_shutdown()
     return 0
 

@@ -340,8 +340,9 @@ class Player:
                       f'{t} {n}' for t, n in sorted(self.published.items())), flush=True)
             return 0
         finally:
+            from glider_ros.node_tools import destroy_nodes
             self.executor.shutdown()
-            node.destroy_node()
+            destroy_nodes([node])
             rclpy.try_shutdown()
 
     # -- set-up -------------------------------------------------------------------------------

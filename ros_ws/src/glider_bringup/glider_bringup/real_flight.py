@@ -74,6 +74,7 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
     from rclpy.signals import SignalHandlerOptions
 
     from glider_ros.conversions import time_to_ns
+    from glider_ros.node_tools import destroy_nodes
     from glider_ros.qos import DATA_QOS
 
     velocity, depth = {}, {}
@@ -131,7 +132,7 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
         stop.set()
         spinner.join(timeout=5.0)
         executor.shutdown()
-        node.destroy_node()
+        destroy_nodes([node])
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - start
     log(f'{name}: {len(velocity)} estimates in {wall:.1f} s wall; replay: '

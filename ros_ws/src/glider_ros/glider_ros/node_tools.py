@@ -24,6 +24,7 @@ from glider_ros.config import coerce
 from glider_ros.param_files import params_file_problem
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
+from glider_ros.fastdds import DETACH_TIMEOUT, detach_participant_listener
 from glider_ros.inputs import InputSubscriptions
 from glider_ros.validation import ClockWait
 
@@ -341,7 +342,8 @@ def spin(node_classes, args=None) -> int:
     its outputs (it may still publish and log), the last messages are delivered
     (:func:`deliver`: acknowledged by their readers, within :data:`FLUSH_TIMEOUT`), the
     nodes leave the executor and are
-    destroyed, in reverse order, and ``rclpy.try_shutdown()`` ends the context.
+    destroyed, in reverse order (:func:`destroy_nodes`), and ``rclpy.try_shutdown()`` ends
+    the context.
     """
     classes = list(node_classes) if isinstance(node_classes, (list, tuple)) \
         else [node_classes]
@@ -395,7 +397,39 @@ def spin(node_classes, args=None) -> int:
                     if node in executor.get_nodes():
                         executor.remove_node(node)
                 executor.shutdown()
-                for node in reversed(nodes):
-                    node.destroy_node()
+                destroy_nodes(nodes)
                 rclpy.try_shutdown()
     return code
+
+
+#: How many times :func:`destroy_nodes` asks a participant to detach (each waits up to
+#: :data:`glider_ros.fastdds.DETACH_TIMEOUT`) before it destroys the nodes anyway.
+DETACH_ATTEMPTS = 3
+
+
+def destroy_nodes(nodes) -> None:
+    """Destroy ``nodes`` in reverse order, each context's DDS participant first detached
+    from discovery (:func:`glider_ros.fastdds.detach_participant_listener`: with Fast DDS
+    2.14.5 the teardown of a context's last node can otherwise hang for ever while a peer
+    stops at the same time).
+
+    Call it when the nodes are done with the graph, with all the nodes of their contexts:
+    once detached, a participant reports no discovery to any node of its context.
+    """
+    done = []
+    for node in nodes:
+        if node.context in done:
+            continue
+        for _ in range(DETACH_ATTEMPTS):
+            detached = detach_participant_listener(node)
+            if detached is not False:
+                break
+        if detached is None:                # not this node (destroyed): try the next one
+            continue
+        done.append(node.context)
+        if not detached:
+            node.get_logger().warning(
+                f'a DDS discovery callback still ran after {DETACH_ATTEMPTS} x '
+                f'{DETACH_TIMEOUT} s: the participant teardown may hang')
+    for node in reversed(nodes):
+        node.destroy_node()
