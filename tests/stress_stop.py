@@ -22,8 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from glider_bringup import demo
-from test_shutdown import GRAPH, Probe, check_run
+from test_shutdown import GRAPH, Probe, check_run, signal_graph_at
 
 N = int(os.environ.get('STRESS_N', '200'))
 SEED = int(os.environ.get('STRESS_SEED', '1'))
@@ -53,14 +52,8 @@ def test_the_graph_stops_every_time(launch, ros_node, wait_until, tmp_path):
             for i in range(N):
                 k = rng.randint(1, 15)
                 signum = rng.choice([signal.SIGINT, signal.SIGTERM])
-                specs = demo.specs(tmp_path / f'run{i}', 600.0, 'estimate', bag=True)
-                probe.reset()
-                group = launch(*specs, ns='/glider', sim_time=True)
-                wait_until(lambda: probe.estimates >= k, 120, interval=0.002)
-                for name in GRAPH:
-                    proc = group.processes[name]
-                    proc.stop_requested = proc.exit_reported = True
-                    proc.signal_group(signum)
+                group = signal_graph_at(launch, probe, tmp_path / f'run{i}', 'estimate', k,
+                                        signum, wait_until)
                 for name in GRAPH:
                     try:
                         group.wait_for_exit(name, timeout=EXIT_WAIT)

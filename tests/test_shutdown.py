@@ -155,9 +155,9 @@ class Probe:
         self._spin.stop()
 
 
-def stop_graph_at(launch, probe, out, kind, k, signum, wait_until):
-    """Start the graph (and a flood for a flood point), send ``signum`` to every node at the
-    point, wait for all to exit; returns ``{node: (exit code, log)}``."""
+def signal_graph_at(launch, probe, out, kind, k, signum, wait_until):
+    """Start the graph (and a flood for a flood point) and send ``signum`` to every node at
+    the point; returns the running LaunchGroup."""
     from glider_bringup.launcher import CommandSpec
     specs = demo.specs(out, 600.0, 'estimate', bag=True)
     assert tuple(s.executable for s in specs) == GRAPH
@@ -185,6 +185,13 @@ def stop_graph_at(launch, probe, out, kind, k, signum, wait_until):
         proc = group.processes[name]
         proc.stop_requested = proc.exit_reported = True
         proc.signal_group(signum)
+    return group
+
+
+def stop_graph_at(launch, probe, out, kind, k, signum, wait_until):
+    """:func:`signal_graph_at`, then wait for every node to exit; returns
+    ``{node: (exit code, log)}``."""
+    group = signal_graph_at(launch, probe, out, kind, k, signum, wait_until)
     result = {}
     for name in GRAPH:
         result[name] = (group.wait_for_exit(name, timeout=60), group.output(name))
