@@ -169,6 +169,11 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     assert _stamps(published) == [t0]
     node.on_measurement('pitch', _sensor('pitch', t1, rng))
     assert _stamps(published) == [t0, t1] and node.updates == 3
+    # The refused pitch sent again (the simulator asks a stalled step again) is a repeat:
+    # counted once, and the step published once.
+    node.on_measurement('pitch', bad)
+    assert node.rejections.counts['out of range'] == 1
+    assert node.rejections.ignored['repeat'] == 2 and _stamps(published) == [t0, t1]
 
 
 def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refused_one(

@@ -284,6 +284,31 @@ def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
     assert g.stamped('fix', 'map_ned', 'map_ned', now, now, source='fix').kind == 'duplicate'
 
 
+def test_a_refused_message_sent_again_is_a_repeat_not_a_second_rejection(limits):
+    """A step asked again after a stall sends its sensor messages again: one refused for its
+    content the first time (out of range, wrong frame, not finite) is then the same message
+    again, ignored as a repeat, so ``rejected.<kind>`` counts it once."""
+    g = InputGuard(limits)
+    now = 10 * NS
+    for values, kind in (([10.0], 'out of range'), ([math.nan], 'measurement')):
+        bad = ('pitch', PITCH, 'base_link_frd', now, values, [1e-6], now)
+        assert g.measurement(*bad).kind == kind
+        again = g.measurement(*bad)
+        assert again.kind == 'repeat' and again.ignore and 'refused' in again.message
+        now += NS // 10
+    wrong = ('pitch', PITCH, 'base_link', now, [0.1], [1e-6], now)
+    assert g.measurement(*wrong).kind == 'frame'
+    assert g.measurement(*wrong).kind == 'repeat'
+    # Another message with that stamp is judged on its own: a corrected one is taken.
+    assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now) is None
+    assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now).kind == \
+        'repeat'
+    # A refused message of one sensor says nothing about another's.
+    assert g.measurement('depth', ('z',), 'map_ned', now, [1e9], [1e-4], now).kind == \
+        'out of range'
+    assert g.measurement('depth', ('z',), 'map_ned', now, [10.0], [1e-4], now) is None
+
+
 @pytest.mark.parametrize('xi_deg, v, rp3, text', [
     (-30.0, 1e300, None, 'speed 1e+300 m/s outside (0, 1]'),
     (-30.0, 0.0, None, 'speed 0 m/s outside'),

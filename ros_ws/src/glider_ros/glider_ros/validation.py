@@ -429,13 +429,38 @@ class ClockWait:
         return held
 
 
+def _same_content(a: Optional[tuple], b: Optional[tuple]) -> bool:
+    """``a == b`` for nested tuples of numbers, where NaN equals NaN (a message refused for
+    a NaN and sent again is the same message)."""
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same_content(x, y) for x, y in zip(a, b))
+    return a == b or (a != a and b != b)
+
+
 class DuplicateStamps:
     """The last stamp taken from each source: a repeat of it is a duplicate (the first
     message is kept: a duplicate never replaces it). The same stamp with the same content
-    is a ``repeat`` (a lockstep step asked again after a stall): ignored, not an error."""
+    is a ``repeat`` (a lockstep step asked again after a stall): ignored, not an error. So
+    is the same message as the last one refused for its content (:meth:`refused`), which
+    was counted when it first came."""
 
     def __init__(self):
         self._last: Dict[str, Tuple[int, Optional[tuple]]] = {}
+        self._refused: Dict[str, Tuple[int, tuple]] = {}
+
+    def refused(self, source: str, t_ns: int, content: tuple):
+        """``source``'s message stamped ``t_ns`` with ``content`` was refused for what it
+        holds."""
+        self._refused[source] = (t_ns, content)
+
+    def refused_again(self, source: str, t_ns: int, content: tuple) -> Optional[Rejection]:
+        """A ``repeat`` (ignored) when this is the message last :meth:`refused` from
+        ``source``."""
+        last = self._refused.get(source)
+        if last is None or last[0] != t_ns or not _same_content(content, last[1]):
+            return None
+        return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
+                                   'message, refused before (a step asked again)', ignore=True)
 
     def check(self, source: str, t_ns: int, content: Optional[tuple] = None
               ) -> Optional[Rejection]:
@@ -458,11 +483,13 @@ class DuplicateStamps:
     def forget(self):
         """Start afresh (after a re-initialisation)."""
         self._last.clear()
+        self._refused.clear()
 
 
 class InputGuard:
     """The checks of one node's inputs: the stamp window, then frame and values, then
-    duplicates (a stamp is taken only once the message passed everything else).
+    duplicates (a stamp is taken only once the message passed everything else; a message
+    refused for its frame or values is remembered, and the same one again is a repeat).
 
     Parameters
     ----------
@@ -479,10 +506,16 @@ class InputGuard:
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, t_ns: int,
                     values, variances, now_ns: int) -> Optional[Rejection]:
         """Check one sensor message (``names``: the measured quantity of each value)."""
-        content = (tuple(values), tuple(variances))
-        bad = (self.window.check(sensor, t_ns, now_ns)
-               or self.limits.measurement(sensor, names, frame_id, values, variances)
-               or self.duplicates.check(sensor, t_ns, content))
+        content = (frame_id, tuple(values), tuple(variances))
+        bad = self.window.check(sensor, t_ns, now_ns) \
+            or self.duplicates.refused_again(sensor, t_ns, content)
+        if bad is not None:
+            return bad
+        bad = self.limits.measurement(sensor, names, frame_id, values, variances)
+        if bad is not None:
+            self.duplicates.refused(sensor, t_ns, content)
+            return bad
+        bad = self.duplicates.check(sensor, t_ns, content)
         if bad is None:
             self.duplicates.taken(sensor, t_ns, content)
         return bad
