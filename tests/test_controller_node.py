@@ -4,6 +4,8 @@ LQR; both weights > 0 turn the integral action on."""
 
 import pytest
 
+from glider_ros.node_tools import destroy_nodes
+
 
 def _controller(rclpy_context, integral):
     from rclpy.parameter import Parameter
@@ -20,7 +22,7 @@ def test_half_zero_integral_weights_are_rejected(rclpy_context, integral):
         assert node.rejections.counts['parameter'] == 1
         assert node.core.integral is None
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_both_integral_weights_turn_the_integral_action_on(rclpy_context):
@@ -29,7 +31,7 @@ def test_both_integral_weights_turn_the_integral_action_on(rclpy_context):
         assert node.rejections.total == 0
         assert list(node.core.integral) == [1.0, 1.0]
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_a_state_before_the_first_clock_is_answered_once_the_clock_runs(rclpy_context):
@@ -71,8 +73,7 @@ def test_a_state_before_the_first_clock_is_answered_once_the_clock_runs(rclpy_co
         assert commands == [t_ns] and len(node.held) == 0 and node.rejections.total == 0
     finally:
         executor.shutdown()
-        peer.destroy_node()
-        node.destroy_node()
+        destroy_nodes([node, peer])
 
 
 def test_the_safe_command_keeps_the_float_hold(rclpy_context):
@@ -112,4 +113,4 @@ def test_the_safe_command_keeps_the_float_hold(rclpy_context):
         assert (safe.u1, safe.u3, safe.u4) == (0.0, 0.0, 0.0)
         assert node.rejections.counts['state'] == 2 and node.safety.holding
     finally:
-        node.destroy_node()
+        destroy_nodes([node])

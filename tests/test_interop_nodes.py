@@ -9,6 +9,8 @@ import pytest
 
 import ros_testing
 
+from glider_ros.node_tools import destroy_nodes
+
 NS = 1_000_000_000
 
 
@@ -28,8 +30,7 @@ def graph(rclpy_context):
     executor.add_node(driver)
     yield observer, driver, executor
     executor.shutdown()
-    driver.destroy_node()
-    observer.destroy_node()
+    destroy_nodes([observer, driver])
 
 
 def test_default_and_sensor_data_drivers_are_heard_and_odometry_reaches_a_default_subscriber(
@@ -123,8 +124,7 @@ def test_the_controller_hears_a_glide_path_from_a_default_qos_publisher(rclpy_co
         assert list(controller.inputs.relaxed().values()) == [(RELIABLE, VOLATILE)]
     finally:
         executor.shutdown()
-        user.destroy_node()
-        controller.destroy_node()
+        destroy_nodes([controller, user])
 
 
 def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
@@ -183,5 +183,4 @@ def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
         assert var_fix == 9.0
     finally:
         executor.shutdown()
-        driver.destroy_node()
-        observer.destroy_node()
+        destroy_nodes([observer, driver])

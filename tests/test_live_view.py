@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from glider_bag.ws_client import FoxgloveClient, layout_topics, ros2msg_decoder
 from glider_bringup import demo
+from glider_ros.node_tools import destroy_nodes
 from ros_testing import BackgroundSpin
 
 NS = 1_000_000_000
@@ -85,7 +86,7 @@ def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_
     finally:
         spin.stop()
         node.on_shutdown()
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
@@ -137,7 +138,7 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
     finally:
         spin.stop()
         node.on_shutdown()
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 @pytest.fixture

@@ -3,6 +3,8 @@ lockstep"), on a node built directly (no spinning, its publishers recorded): eac
 sample is answered on lockstep/mission after the glide path it caused, what it ignores as
 history is not answered, and a mission without a plan leaves the lockstep at once."""
 
+from glider_ros.node_tools import destroy_nodes
+
 
 def _mission(rclpy_context, **parameters):
     from rclpy.parameter import Parameter
@@ -43,7 +45,7 @@ def test_each_depth_sample_is_answered_after_the_glide_path_it_causes(rclpy_cont
         assert all(m.measurements == 1 for k, m in sent if k == 'answer')
         assert sent[1][1].xi_d > 0.0                    # the climb's path
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
@@ -60,7 +62,7 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         assert [(_stamp(m), m.header.frame_id) for _, m in sent] == [
             (now, 'depth'), (now + 10 ** 8, 'depth')]
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, monkeypatch):
@@ -77,4 +79,4 @@ def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, mon
         assert node.core is None and node.rejections.counts['plan'] == 1
         assert [(m.measurements, m.header.frame_id) for m in sent] == [(0, '')]
     finally:
-        node.destroy_node()
+        destroy_nodes([node])

@@ -7,6 +7,8 @@ import math
 
 import pytest
 
+from glider_ros.node_tools import destroy_nodes
+
 NS = 1_000_000_000
 
 
@@ -22,7 +24,7 @@ def observer(rclpy_context):
     node.state_pub.publish = published.append
     node.velocity_pub.publish = lambda msg: None
     yield node, published
-    node.destroy_node()
+    destroy_nodes([node])
 
 
 def _sensor(name, t_ns, rng):
