@@ -252,6 +252,28 @@ def test_the_demo_draws_figures_8_to_10_into_its_run_folder(demo_run, tmp_path):
     assert len(result.stderr.splitlines()) == 1 and 'not an MCAP file' in result.stderr
 
 
+def test_a_looping_vehicles_measured_pitch_dots_sit_on_its_unwrapped_pitch():
+    """The pitch sensor reads +-pi; the states are unwrapped. Through two loops the dots are
+    moved by whole turns onto the truth's curve (the estimate's without a truth), and left as
+    measured with neither."""
+    import numpy as np
+
+    from glider_bringup.plot_bag import curves
+    t = np.linspace(0.0, 100.0, 401)
+    theta = np.linspace(-0.5, 4.0 * np.pi, t.size)           # two loops and a bit
+    states = np.zeros((t.size, len(STATE_NAMES)))
+    states[:, STATE_NAMES.index('theta')] = theta
+    measured = np.angle(np.exp(1j * (theta[::4] + 0.01)))     # wrapped, 0.01 rad off
+    assert measured.max() < np.pi and np.ptp(theta[::4] - measured) > 12.0
+    for key in ('truth', 'estimate'):
+        data = {key: (t.tolist(), states.tolist()), 'pitch': (t[::4].tolist(),
+                                                              measured[:, None].tolist())}
+        dots = {c.label: c for c in curves(data)}['pitch measured'].values['theta']
+        assert np.allclose(dots, theta[::4] + 0.01, atol=1e-9)
+    alone = curves({'pitch': (t[::4].tolist(), measured[:, None].tolist())})
+    assert np.array_equal(alone[0].values['theta'], measured)
+
+
 @pytest.mark.parametrize('compose', ['onboard', 'all'])
 def test_composed_demo_gives_the_same_outputs(demo_run, compose, tmp_path_factory, request):
     """``--compose onboard`` (observer and controller in one process) and ``--compose all``

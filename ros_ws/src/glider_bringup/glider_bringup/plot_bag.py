@@ -15,8 +15,8 @@ bag's folder):
                             commands u1, u3 and u4 versus time
 
 Truth (truth/state) and estimate (estimate/state, the last estimate of each stamp) are
-drawn together where both are in the bag; measured pitch is shown as dots. Prints the
-paths of the files. Exit status 2 with one line on stderr for a bad argument or a bag
+drawn together where both are in the bag; measured pitch is shown as dots, moved by whole
+turns onto the unwrapped pitch of a vehicle that loops. Prints the paths of the files. Exit status 2 with one line on stderr for a bad argument or a bag
 without glider state topics.
 """
 
@@ -98,6 +98,20 @@ def read_trajectory(path):
     return out
 
 
+def on_the_turn_of(t: np.ndarray, theta: np.ndarray, data) -> np.ndarray:
+    """The measured pitch ``theta`` [rad] (wrapped to +-pi by the sensor) at times ``t`` [s]
+    moved by whole turns onto the unwrapped pitch of the truth (else the estimate) of
+    ``data`` at those times, so that a vehicle that loops has its dots on its curve; as
+    measured without either."""
+    for key in ('truth', 'estimate'):
+        if key in data and len(data[key][0]):
+            t_ref, rows = data[key]
+            ref = np.interp(t, np.asarray(t_ref, dtype=float),
+                            np.asarray(rows, dtype=float)[:, STATE_NAMES.index('theta')])
+            return theta + 2.0 * np.pi * np.round((ref - theta) / (2.0 * np.pi))
+    return theta
+
+
 def curves(data):
     """The :class:`glider_dynamics.paper.Curve` of each series of :func:`read_bag`."""
     from glider_dynamics.paper import Curve
@@ -112,7 +126,9 @@ def curves(data):
                              styles[key]))
     if 'pitch' in data:
         t, rows = data['pitch']
-        out.append(Curve('pitch measured', np.array(t), {'theta': np.array(rows)[:, 0]},
+        t = np.array(t, dtype=float)
+        theta = on_the_turn_of(t, np.array(rows, dtype=float)[:, 0], data)
+        out.append(Curve('pitch measured', t, {'theta': theta},
                          dict(ls='none', marker='.', ms=1.5, color='0.6', zorder=0)))
     if 'command' in data:
         t, rows = data['command']
