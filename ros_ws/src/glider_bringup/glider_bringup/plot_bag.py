@@ -16,8 +16,9 @@ bag's folder):
 
 Truth (truth/state) and estimate (estimate/state, the last estimate of each stamp) are
 drawn together where both are in the bag; measured pitch is shown as dots, moved by whole
-turns onto the unwrapped pitch of a vehicle that loops. Prints the paths of the files. Exit status 2 with one line on stderr for a bad argument or a bag
-without glider state topics.
+turns onto the unwrapped pitch of a vehicle that loops. Prints the paths of the files.
+Exit status 2 with one line on stderr for a bad argument or a bag without glider state
+topics.
 """
 
 import sys
