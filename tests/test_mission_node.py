@@ -3,6 +3,8 @@ lockstep"), on a node built directly (no spinning, its publishers recorded): eac
 sample is answered on lockstep/mission after the glide path it caused, what it ignores as
 history is not answered, and a mission without a plan leaves the lockstep at once."""
 
+import math
+
 from glider_ros.node_tools import destroy_nodes
 
 
@@ -59,8 +61,16 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         assert node.rejections.ignored.get('history', 0) == 1
         _depth(node, 1e300, now + 10 ** 8)                      # rejected, still answered
         assert node.rejections.counts['out of range'] == 1
-        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == [
-            (now, 'depth'), (now + 10 ** 8, 'depth')]
+        _depth(node, math.nan, now + 2 * 10 ** 8)               # the same, not finite
+        assert node.rejections.counts['measurement'] == 1
+        answered = [(now, 'depth'), (now + 10 ** 8, 'depth'), (now + 2 * 10 ** 8, 'depth')]
+        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == answered
+        # Sent again (a step asked again after a stall): repeats, counted once and not
+        # answered again, as a repeat of a sample it took is not.
+        _depth(node, math.nan, now + 2 * 10 ** 8)
+        assert node.rejections.counts['measurement'] == 1
+        assert node.rejections.ignored['repeat'] == 1
+        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == answered
     finally:
         destroy_nodes([node])
 

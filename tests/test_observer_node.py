@@ -178,6 +178,32 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     assert node.rejections.ignored['repeat'] == 2 and _stamps(published) == [t0, t1]
 
 
+@pytest.mark.parametrize('theta, kind', [(10.0, 'out of range'), (math.nan, 'measurement')])
+def test_a_refused_measurement_sent_again_while_its_step_waits_counts_once(
+        observer, theta, kind):
+    """A step of three; its pitch is refused (out of range, or not finite: both judged by
+    the input checks, so both complete the step) and sent again while the step waits for
+    the rest. The repeat is ignored: it neither counts a second time nor stands for a
+    measurement still to come (before, the repeat of a refused pitch published the step
+    one measurement early, and a non-finite one was not counted for its step at all)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(12)
+    t0 = 60 * NS
+    _clock(node, t0)
+    node.on_step(_step(t0, 3))
+    bad = _sensor('pitch', t0, rng)
+    bad.theta = theta
+    node.on_measurement('pitch', bad)
+    node.on_measurement('pitch', bad)           # the same message again
+    assert node.rejections.counts[kind] == 1 and node.rejections.ignored['repeat'] == 1
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    assert published == []                      # two of the three have come
+    node.on_measurement('ballast', _sensor('ballast', t0, rng))
+    assert _stamps(published) == [t0]
+    assert dict(node.rejections.counts) == {kind: 1, 'missing measurement': 1}
+
+
 def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refused_one(
         observer):
     """A position fix waits for the first measurement newer than it that the filter fuses:

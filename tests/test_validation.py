@@ -286,8 +286,9 @@ def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
 
 def test_a_refused_message_sent_again_is_a_repeat_not_a_second_rejection(limits):
     """A step asked again after a stall sends its sensor messages again: one refused for its
-    content the first time (out of range, wrong frame, not finite) is then the same message
-    again, ignored as a repeat, so ``rejected.<kind>`` counts it once."""
+    content the first time (out of range, wrong frame, not finite: the observer and the
+    mission give the guard non-finite values too) is then the same message again, ignored
+    as a repeat, so ``rejected.<kind>`` counts it once."""
     g = InputGuard(limits)
     now = 10 * NS
     for values, kind in (([10.0], 'out of range'), ([math.nan], 'measurement')):
@@ -303,10 +304,11 @@ def test_a_refused_message_sent_again_is_a_repeat_not_a_second_rejection(limits)
     assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now) is None
     assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now).kind == \
         'repeat'
-    # A refused message of one sensor says nothing about another's.
-    assert g.measurement('depth', ('z',), 'map_ned', now, [1e9], [1e-4], now).kind == \
-        'out of range'
-    assert g.measurement('depth', ('z',), 'map_ned', now, [10.0], [1e-4], now) is None
+    # A refused message of one sensor says nothing about another's, even with the same
+    # stamp, frame and values.
+    assert g.measurement('ballast', ('mb',), 'base_link', now, [0.1], [1e-6], now).kind == \
+        'frame'
+    assert g.measurement('ballast', ('mb',), 'base_link_frd', now, [0.1], [1e-6], now) is None
 
 
 @pytest.mark.parametrize('xi_deg, v, rp3, text', [

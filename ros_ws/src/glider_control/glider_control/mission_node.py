@@ -31,7 +31,7 @@ from glider_msgs.msg import (
 
 from glider_control.config import MissionConfig
 from glider_ros.conversions import (
-    BadMessageError, glide_path_to_msg, msg_to_measurement, ns_to_time, time_to_ns)
+    glide_path_to_msg, msg_to_measurement, ns_to_time, time_to_ns)
 from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import InputGuard
@@ -159,11 +159,7 @@ class MissionNode(GliderNode):
     def _depth(self, msg):
         """Take a depth sample; True when it was ignored as history (not answered: the
         simulator asks its current step again after a stall)."""
-        try:
-            t_ns, values, variances = msg_to_measurement('depth', msg)
-        except BadMessageError as exc:
-            self.rejections.reject('depth', str(exc))
-            return False
+        t_ns, values, variances = msg_to_measurement('depth', msg, check=False)   # the guard's
         bad = self.held.keep(self.guard.measurement(
             'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
             self.get_clock().now().nanoseconds), self.on_depth, msg)

@@ -139,11 +139,9 @@ class ObserverNode(GliderNode):
 
     def on_measurement(self, sensor, msg):
         self.watch.heard('sensors', time.monotonic_ns())
-        try:
-            t_ns, values, variances = msg_to_measurement(sensor, msg)
-        except BadMessageError as exc:
-            self.rejections.reject('measurement', str(exc))
-            return
+        # The guard judges the values (non-finite ones too), so that a refused message sent
+        # again is known as the same one.
+        t_ns, values, variances = msg_to_measurement(sensor, msg, check=False)
         bad = self.held.keep(self.guard.measurement(
             sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values, variances,
             self._now()), self.on_measurement, sensor, msg)

@@ -106,20 +106,22 @@ def measurement_to_msg(sensor, values, variances, t_ns, frame_id):
     return msg
 
 
-def msg_to_measurement(sensor, msg):
-    """``(t_ns, values, variances)`` of a sensor message.
+def msg_to_measurement(sensor, msg, check: bool = True):
+    """``(t_ns, values, variances)`` of a sensor message; with ``check=False`` as they are,
+    for a node whose :class:`glider_ros.validation.InputGuard` judges them (it refuses the
+    same, and knows the same message sent again).
 
     Raises
     ------
     BadMessageError
-        On non-finite values or variances that are not finite and > 0.
+        With ``check``, on non-finite values or variances that are not finite and > 0.
     """
     _, fields, var_fields = SENSOR_MESSAGES[sensor]
     values = [getattr(msg, name) for name in fields]
     variances = [getattr(msg, name) for name in var_fields]
-    if not all(map(math.isfinite, values)):
+    if check and not all(map(math.isfinite, values)):
         raise BadMessageError(f'{sensor}: non-finite value {values}')
-    if not all(math.isfinite(v) and v > 0.0 for v in variances):
+    if check and not all(math.isfinite(v) and v > 0.0 for v in variances):
         raise BadMessageError(f'{sensor}: variance must be finite and > 0 '
                               f'(got {variances})')
     return (time_to_ns(msg.header.stamp), np.array(values, dtype=float),
