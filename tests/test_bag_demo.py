@@ -272,6 +272,13 @@ def test_a_looping_vehicles_measured_pitch_dots_sit_on_its_unwrapped_pitch():
         assert np.allclose(dots, theta[::4] + 0.01, atol=1e-9)
     alone = curves({'pitch': (t[::4].tolist(), measured[:, None].tolist())})
     assert np.array_equal(alone[0].values['theta'], measured)
+    # A truth that is not finite somewhere leaves those dots as measured, not lost.
+    states[200:, STATE_NAMES.index('theta')] = np.nan
+    data = {'truth': (t.tolist(), states.tolist()), 'pitch': (t[::4].tolist(),
+                                                              measured[:, None].tolist())}
+    dots = {c.label: c for c in curves(data)}['pitch measured'].values['theta']
+    assert np.allclose(dots[:50], theta[:200:4] + 0.01, atol=1e-9)
+    assert np.array_equal(dots[51:], measured[51:])
 
 
 @pytest.mark.parametrize('compose', ['onboard', 'all'])

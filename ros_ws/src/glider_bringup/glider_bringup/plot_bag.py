@@ -103,13 +103,14 @@ def on_the_turn_of(t: np.ndarray, theta: np.ndarray, data) -> np.ndarray:
     """The measured pitch ``theta`` [rad] (wrapped to +-pi by the sensor) at times ``t`` [s]
     moved by whole turns onto the unwrapped pitch of the truth (else the estimate) of
     ``data`` at those times, so that a vehicle that loops has its dots on its curve; as
-    measured without either."""
+    measured without either, or where the reference is not finite."""
     for key in ('truth', 'estimate'):
         if key in data and len(data[key][0]):
             t_ref, rows = data[key]
             ref = np.interp(t, np.asarray(t_ref, dtype=float),
                             np.asarray(rows, dtype=float)[:, STATE_NAMES.index('theta')])
-            return theta + 2.0 * np.pi * np.round((ref - theta) / (2.0 * np.pi))
+            turns = np.round((ref - theta) / (2.0 * np.pi))
+            return theta + 2.0 * np.pi * np.where(np.isfinite(turns), turns, 0.0)
     return theta
 
 
