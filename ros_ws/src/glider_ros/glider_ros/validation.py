@@ -429,6 +429,18 @@ class ClockWait:
         return held
 
 
+def _not_finite(sensor: str, values, variances) -> Optional[Rejection]:
+    """A ``measurement`` :class:`Rejection` for a non-finite value, or a variance that is not
+    finite and > 0, of one sensor message."""
+    if not all(map(math.isfinite, values)):
+        return Rejection('measurement', f'{sensor}: non-finite value '
+                                        f'{[float(v) for v in values]}')
+    if not all(math.isfinite(v) and v > 0.0 for v in variances):
+        return Rejection('measurement', f'{sensor}: variance must be finite and > 0 '
+                                        f'(got {[float(v) for v in variances]})')
+    return None
+
+
 def _same_content(a: Optional[tuple], b: Optional[tuple]) -> bool:
     """``a == b`` for nested tuples of numbers, where NaN equals NaN (a message refused for
     a NaN and sent again is the same message)."""
@@ -488,8 +500,9 @@ class DuplicateStamps:
 
 class InputGuard:
     """The checks of one node's inputs: the stamp window, then frame and values, then
-    duplicates (a stamp is taken only once the message passed everything else; a message
-    refused for its frame or values is remembered, and the same one again is a repeat).
+    duplicates (a measurement's non-finite values come first; a stamp is taken only once
+    the message passed everything else; a message refused for its frame or values is
+    remembered, and the same one again is a repeat).
 
     Parameters
     ----------
@@ -505,13 +518,19 @@ class InputGuard:
 
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, t_ns: int,
                     values, variances, now_ns: int) -> Optional[Rejection]:
-        """Check one sensor message (``names``: the measured quantity of each value)."""
+        """Check one sensor message (``names``: the measured quantity of each value): a
+        non-finite value or variance first, whatever the stamp (as a command's content is
+        judged before its stamp), then the window, frame and ranges, then duplicates."""
         content = (frame_id, tuple(values), tuple(variances))
-        bad = self.window.check(sensor, t_ns, now_ns) \
-            or self.duplicates.refused_again(sensor, t_ns, content)
+        bad = self.duplicates.refused_again(sensor, t_ns, content)
         if bad is not None:
             return bad
-        bad = self.limits.measurement(sensor, names, frame_id, values, variances)
+        bad = _not_finite(sensor, values, variances)
+        if bad is None:
+            bad = self.window.check(sensor, t_ns, now_ns)
+            if bad is not None:
+                return bad
+            bad = self.limits.measurement(sensor, names, frame_id, values, variances)
         if bad is not None:
             self.duplicates.refused(sensor, t_ns, content)
             return bad
