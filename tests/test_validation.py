@@ -304,6 +304,12 @@ def test_a_refused_message_sent_again_is_a_repeat_not_a_second_rejection(limits)
     assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now) is None
     assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now).kind == \
         'repeat'
+    # Non-finite values are judged before the stamp (as a command's content is): a NaN
+    # pitch with an unset stamp is a bad measurement, where a good one is history.
+    nan = g.measurement('pitch', PITCH, 'base_link_frd', 0, [math.nan], [1e-6], now)
+    assert nan.kind == 'measurement' and nan.message == 'pitch: non-finite value [nan]'
+    assert g.measurement('pitch', PITCH, 'base_link_frd', 0, [0.1], [1e-6], now).kind == \
+        'history'
     # A refused message of one sensor says nothing about another's, even with the same
     # stamp, frame and values.
     assert g.measurement('ballast', ('mb',), 'base_link', now, [0.1], [1e-6], now).kind == \
