@@ -71,6 +71,11 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         assert node.rejections.counts['measurement'] == 1
         assert node.rejections.ignored['repeat'] == 1
         assert [(_stamp(m), m.header.frame_id) for _, m in sent] == answered
+        # Another sample with that stamp: a duplicate, not answered (the simulator would
+        # count an extra mission answer).
+        _depth(node, 5.0, now + 2 * 10 ** 8)
+        assert node.rejections.counts['duplicate'] == 1
+        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == answered
     finally:
         destroy_nodes([node])
 

@@ -162,6 +162,11 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     node.on_measurement('pitch', bad)
     assert _stamps(published) == [t0]
     assert dict(node.rejections.counts) == {'out of range': 1, 'missing measurement': 1}
+    # The refused pitch sent again (the simulator asks a stalled step again) is a repeat:
+    # counted once, and the step not published again by it.
+    node.on_measurement('pitch', bad)
+    assert dict(node.rejections.counts) == {'out of range': 1, 'missing measurement': 1}
+    assert node.rejections.ignored['repeat'] == 1 and _stamps(published) == [t0]
     node.on_command(_command(t0))
     _clock(node, t1)
     node.on_step(_step(t1, 2))
@@ -171,11 +176,6 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     assert _stamps(published) == [t0]
     node.on_measurement('pitch', _sensor('pitch', t1, rng))
     assert _stamps(published) == [t0, t1] and node.updates == 3
-    # The refused pitch sent again (the simulator asks a stalled step again) is a repeat:
-    # counted once, and the step published once.
-    node.on_measurement('pitch', bad)
-    assert node.rejections.counts['out of range'] == 1
-    assert node.rejections.ignored['repeat'] == 2 and _stamps(published) == [t0, t1]
 
 
 @pytest.mark.parametrize('theta, kind', [(10.0, 'out of range'), (math.nan, 'measurement')])
@@ -223,3 +223,125 @@ def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refuse
     node.on_measurement('depth', _sensor('depth', t1, rng))
     assert _stamps(published) == [t0, t1] and node.filter.fixes_applied == 1
     assert published[1].x == pytest.approx(5.0, abs=0.05)
+
+
+def test_a_non_finite_measurement_with_a_stamp_outside_the_window_counts_for_no_step(
+        observer):
+    """A NaN pitch stamped an hour ahead is rejected as non-finite (whatever its stamp) but
+    counts for no step: its stamp is not one the node takes, so the step it would claim
+    never moves the lockstep ahead (the next step is not refused as older)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(13)
+    t0, t1 = 70 * NS, 70 * NS + NS // 10
+    _clock(node, t0)
+    node.on_step(_step(t0, 2))
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    bad = _sensor('pitch', t0 + 3600 * NS, rng)
+    bad.theta = math.nan
+    node.on_measurement('pitch', bad)
+    assert dict(node.rejections.counts) == {'measurement': 1} and published == []
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.on_command(_command(t0))
+    _clock(node, t1)
+    node.on_step(_step(t1, 2))
+    node.on_measurement('depth', _sensor('depth', t1, rng))
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    assert _stamps(published) == [t0, t1] and dict(node.rejections.counts) == {
+        'measurement': 1}
+
+
+@pytest.mark.parametrize('first_ok, second', [(True, 'out of range'), (False, 'duplicate')])
+def test_a_second_message_of_a_sensor_and_stamp_does_not_count_for_the_step(
+        observer, first_ok, second):
+    """One message per sensor and stamp stands for the step, taken or refused; a second one
+    with other content is refused (out of range) or a duplicate (a good one after a
+    refused one), and the step still waits for its other sensor (before: either published
+    the step early, and again when the depth came)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(14)
+    t0 = 80 * NS
+    _answered_step(node, t0 - NS // 10, rng)       # the filter is at work (no re-init)
+    _clock(node, t0)
+    node.on_step(_step(t0, 2))
+    good, bad = _sensor('pitch', t0, rng), _sensor('pitch', t0, rng)
+    bad.theta = 10.0
+    for msg in (good, bad) if first_ok else (bad, good):
+        node.on_measurement('pitch', msg)
+    assert node.rejections.counts[second] == 1 and _stamps(published) == [t0 - NS // 10]
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    assert _stamps(published) == [t0 - NS // 10, t0]
+
+
+def test_standard_inputs_go_through_the_input_checks(rclpy_context):
+    """A converted FluidPressure or Imu is judged as a native message is: a depth of 1e8 m
+    stamped an hour ahead is refused (and never reaches the filter), and an Imu that cannot
+    be read (a zero quaternion) counts as arrived for its lockstep step, which is published
+    at once instead of after ``lockstep.wait_timeout``."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import FluidPressure, Imu
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('lockstep.wait_for_commands', value=True), Parameter('use_sim_time', value=True),
+        Parameter('inputs.depth', value='pressure'), Parameter('inputs.attitude', value='imu')])
+    published, fused = [], []
+    node.state_pub.publish = published.append
+    node.velocity_pub.publish = lambda msg: None
+    measure = node.measure
+    node.measure = lambda *item: (fused.append(item), measure(*item))
+    try:
+        t0 = 90 * NS
+        _clock(node, t0)
+        deep = FluidPressure(fluid_pressure=1e12, variance=1.0)
+        deep.header.stamp = ns_to_time(t0)
+        node.standard.on_pressure(deep)
+        assert node.rejections.counts['out of range'] == 1 and fused == []
+        ahead = FluidPressure(fluid_pressure=2e5, variance=1.0)
+        ahead.header.stamp = ns_to_time(t0 + 3600 * NS)
+        node.standard.on_pressure(ahead)
+        assert node.rejections.counts['future stamp'] == 1 and fused == []
+        node.on_step(_step(t0, 1))
+        imu = Imu()
+        imu.header.stamp = ns_to_time(t0)
+        imu.orientation.w = 0.0                                 # a zero quaternion
+        node.standard.on_imu(imu)
+        node.standard.on_imu(imu)                               # sent again: a repeat
+        assert node.rejections.counts['imu'] == 1 and node.rejections.ignored['repeat'] == 1
+        assert _stamps(published) == [t0] and fused == []
+    finally:
+        destroy_nodes([node])
+
+
+def test_a_navigating_observer_checks_the_stamp_and_frame_of_its_fixes(rclpy_context):
+    """With ``navigation.enabled`` an (x, y) fix is judged as the planar fix is: stamped
+    ahead of the clock, in the wrong frame or again with its stamp, it is rejected and never
+    held for the filter."""
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_msgs.msg import PositionFix
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('navigation.enabled', value=True)])
+    try:
+        t0 = 100 * NS
+        _clock(node, t0)
+
+        def fix(t_ns, frame='map_ned'):
+            msg = PositionFix(x=10.0, y=20.0, variance=4.0, variance_y=4.0)
+            msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), frame
+            return msg
+
+        held = len(node.filter.fixes)
+        node.on_position_fix(fix(t0 + 3600 * NS))
+        node.on_position_fix(fix(t0, 'base_link_frd'))
+        assert dict(node.rejections.counts) == {'future stamp': 1, 'frame': 1}
+        node.on_position_fix(fix(t0))
+        node.on_position_fix(fix(t0))
+        assert node.rejections.counts['duplicate'] == 1
+        assert len(node.filter.fixes) == held + 1
+    finally:
+        destroy_nodes([node])

@@ -267,17 +267,30 @@ def test_inputs_before_the_clock_are_held_and_given_back_in_order():
     assert w.check('state', 8 * NS // 10, 8 * NS // 10) is None
 
 
-def test_the_guard_takes_a_stamp_only_once_every_check_passed(limits):
+def test_the_guard_judges_one_message_per_sensor_and_stamp(limits):
+    """The first message of a sensor's stamp is judged, taken or refused for what it holds;
+    the same one again is a repeat; another good one a duplicate and another bad one
+    refused (the first is kept either way). Only the first is ``arrived`` (its step waits
+    for it no longer), so a lockstep step counts one message per sensor; a stamp outside
+    the window is not judged."""
     g = InputGuard(limits)
     now = 10 * NS
     ok = ('pitch', PITCH, 'base_link_frd', now)
     assert g.measurement(*ok, [0.1], [1e-6], now) is None
     assert g.measurement(*ok, [0.2], [1e-6], now).kind == 'duplicate'
     assert g.measurement(*ok, [0.1], [1e-6], now).kind == 'repeat'
-    # A bad message does not take its stamp: the good one that follows is not a duplicate.
+    assert not g.measurement(*ok, [10.0], [1e-6], now).arrived     # out of range, second
+    # A refused message is judged too: a second one with its stamp is a duplicate when it
+    # is good, refused when it is not, and neither counts for the step again.
     t = now + NS // 10
-    assert g.measurement('pitch', PITCH, 'base_link', t, [0.1], [1e-6], now).kind == 'frame'
-    assert g.measurement('pitch', PITCH, 'base_link_frd', t, [0.1], [1e-6], now) is None
+    bad = g.measurement('pitch', PITCH, 'base_link', t, [0.1], [1e-6], now)
+    assert bad.kind == 'frame' and bad.arrived
+    for values, kind in (([0.1], 'duplicate'), ([10.0], 'out of range')):
+        again = g.measurement('pitch', PITCH, 'base_link_frd', t, values, [1e-6], now)
+        assert again.kind == kind and not again.arrived
+    # Outside the window a stamp is not judged: the same message again is as old again.
+    old = ('pitch', PITCH, 'base_link_frd', 0, [0.1], [1e-6], now)
+    assert g.measurement(*old).kind == 'history' and g.measurement(*old).kind == 'history'
     assert g.stamped('command', 'base_link_frd', 'base_link_frd', now + NS, now).kind == \
         'future stamp'
     assert g.stamped('fix', 'map_ned', 'map_ned', now, now, source='fix') is None
@@ -300,21 +313,24 @@ def test_a_refused_message_sent_again_is_a_repeat_not_a_second_rejection(limits)
     wrong = ('pitch', PITCH, 'base_link', now, [0.1], [1e-6], now)
     assert g.measurement(*wrong).kind == 'frame'
     assert g.measurement(*wrong).kind == 'repeat'
-    # Another message with that stamp is judged on its own: a corrected one is taken.
-    assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now) is None
-    assert g.measurement('pitch', PITCH, 'base_link_frd', now, [0.1], [1e-6], now).kind == \
-        'repeat'
-    # Non-finite values are judged before the stamp (as a command's content is): a NaN
-    # pitch with an unset stamp is a bad measurement, where a good one is history.
-    nan = g.measurement('pitch', PITCH, 'base_link_frd', 0, [math.nan], [1e-6], now)
-    assert nan.kind == 'measurement' and nan.message == 'pitch: non-finite value [nan]'
-    assert g.measurement('pitch', PITCH, 'base_link_frd', 0, [0.1], [1e-6], now).kind == \
-        'history'
     # A refused message of one sensor says nothing about another's, even with the same
-    # stamp, frame and values.
+    # stamp, frame and values: that one is judged on its own.
     assert g.measurement('ballast', ('mb',), 'base_link', now, [0.1], [1e-6], now).kind == \
         'frame'
-    assert g.measurement('ballast', ('mb',), 'base_link_frd', now, [0.1], [1e-6], now) is None
+    # Non-finite values are judged before the stamp (as a command's content is): a NaN
+    # pitch with an unset stamp is a bad measurement (not one its step waits for), where a
+    # good one is history.
+    nan = g.measurement('pitch', PITCH, 'base_link_frd', 0, [math.nan], [1e-6], now)
+    assert nan.kind == 'measurement' and nan.message == 'pitch: non-finite value [nan]'
+    assert not nan.arrived
+    assert g.measurement('depth', ('z',), 'map_ned', 0, [1.0], [1e-4], now).kind == 'history'
+    # A standard message that cannot be read: its stamp is judged as a refused one's.
+    unread = g.unreadable('depth', 'pressure', 'fluid_pressure nan', now, now)
+    assert unread.kind == 'pressure' and unread.arrived
+    assert g.unreadable('depth', 'pressure', 'fluid_pressure nan', now, now).kind == 'repeat'
+    assert g.measurement('depth', ('z',), 'map_ned', now, [1.0], [1e-4], now).kind == \
+        'duplicate'
+    assert not g.unreadable('depth', 'pressure', 'no', now + 3600 * NS, now).arrived
 
 
 @pytest.mark.parametrize('xi_deg, v, rp3, text', [

@@ -157,14 +157,16 @@ class MissionNode(GliderNode):
                 self.answer(time_to_ns(msg.header.stamp), 'depth')
 
     def _depth(self, msg):
-        """Take a depth sample; True when it was ignored as history (not answered: the
-        simulator asks its current step again after a stall)."""
+        """Take a depth sample; True when it is not answered: ignored as history (the
+        simulator asks its current step again after a stall), a repeat or a second sample
+        of its stamp (answered when the first came), a stamp outside the window (the
+        simulator takes answers to its step's stamp only)."""
         t_ns, values, variances = msg_to_measurement('depth', msg, check=False)   # the guard's
         bad = self.held.keep(self.guard.measurement(
             'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
             self.get_clock().now().nanoseconds), self.on_depth, msg)
         if self.rejections.refuse(bad):
-            return bad.ignore
+            return not bad.arrived      # answered only as the first sample of its stamp
         leg = self.core.update(float(values[0]))
         if leg is not None:
             self.publish_leg(leg, t_ns, float(values[0]))

@@ -53,7 +53,7 @@ from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import (
-    CONTENT_KINDS, NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, glide_path_equilibrium)
+    NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, glide_path_equilibrium)
 from glider_ros.watch import (
     ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
@@ -114,8 +114,8 @@ class ObserverNode(GliderNode):
         if 'position_fix' not in replaced:
             self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
                                   DATA_QOS)
-        self.standard = StandardSubscriptions(self, self.inputs_config, self.measure,
-                                              self.add_fix)
+        self.standard = StandardSubscriptions(self, self.inputs_config, self.on_converted,
+                                              self.add_fix, self.on_unreadable)
         if cfg.wait_for_commands:
             self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),
@@ -142,14 +142,35 @@ class ObserverNode(GliderNode):
         # The guard judges the values (non-finite ones too), so that a refused message sent
         # again is known as the same one.
         t_ns, values, variances = msg_to_measurement(sensor, msg, check=False)
+        self.judge(sensor, msg.header.frame_id, t_ns, values, variances,
+                   self.on_measurement, sensor, msg)
+
+    def on_converted(self, sensor, t_ns, values, variances):
+        """A measurement converted from a standard message (in the sensor's frame)."""
+        self.watch.heard('sensors', time.monotonic_ns())
+        self.judge(sensor, self.guard.limits.sensor_frame(sensor), t_ns, values, variances,
+                   self.on_converted, sensor, t_ns, values, variances)
+
+    def on_unreadable(self, sensor, kind, message, t_ns):
+        """A standard message of ``sensor`` that could not be converted."""
+        self.watch.heard('sensors', time.monotonic_ns())
+        self._refused(self.guard.unreadable(sensor, kind, message, t_ns, self._now()), t_ns)
+
+    def judge(self, sensor, frame_id, t_ns, values, variances, callback, *args):
+        """The input checks, then the filter; ``callback(*args)`` again once the clock
+        runs, for a measurement that came before it."""
         bad = self.held.keep(self.guard.measurement(
-            sensor, SENSOR_MESSAGES[sensor][1], msg.header.frame_id, t_ns, values, variances,
-            self._now()), self.on_measurement, sensor, msg)
-        if self.rejections.refuse(bad):
-            if bad.kind in CONTENT_KINDS:       # it came: its step waits for it no longer
-                self.gate.refused(t_ns, time.monotonic_ns())
-            return
-        self.measure(sensor, t_ns, values, variances)
+            sensor, SENSOR_MESSAGES[sensor][1], frame_id, t_ns, values, variances,
+            self._now()), callback, *args)
+        if not self._refused(bad, t_ns):
+            self.measure(sensor, t_ns, values, variances)
+
+    def _refused(self, bad, t_ns) -> bool:
+        if not self.rejections.refuse(bad):
+            return False
+        if bad.arrived:                     # it came: its step waits for it no longer
+            self.gate.refused(t_ns, time.monotonic_ns())
+        return True
 
     def measure(self, sensor, t_ns, values, variances):
         """A measurement of ``sensor`` (native, validated, or converted from a standard
@@ -199,6 +220,11 @@ class ObserverNode(GliderNode):
                 self.rejections.reject('position fix', f'x={x}, y={y}, variance={var}, '
                                        f'variance_y={var_y}: need finite values and variances '
                                        '> 0')
+                return
+            if self.rejections.refuse(self.held.keep(self.guard.stamped(
+                    'position fix', msg.header.frame_id, self.config.world_frame,
+                    time_to_ns(msg.header.stamp), self._now(), source='position_fix'),
+                    self.on_position_fix, msg)):
                 return
             self.filter.add_fix((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
             return

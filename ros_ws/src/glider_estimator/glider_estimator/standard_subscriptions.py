@@ -24,6 +24,10 @@ class StandardSubscriptions:
         (``pitch``, ``depth``) and numpy arrays.
     fix : callable
         ``fix(t_ns, x, variance)``.
+    unreadable : callable, optional
+        ``unreadable(sensor, kind, message, t_ns)`` for a message of ``sensor`` that cannot
+        be converted (kind ``imu`` or ``pressure``); without it the message is rejected
+        and counted as ``kind``.
 
     Attributes
     ----------
@@ -34,9 +38,9 @@ class StandardSubscriptions:
         The density the pressure conversion uses now [kg/m^3].
     """
 
-    def __init__(self, node, config: InputsConfig, measure, fix):
+    def __init__(self, node, config: InputsConfig, measure, fix, unreadable=None):
         self.node, self.config = node, config
-        self._measure, self._fix = measure, fix
+        self._measure, self._fix, self._unreadable = measure, fix, unreadable
         self.attitude = None
         self.density = config.water_density
         self.origin = config.origin
@@ -54,6 +58,12 @@ class StandardSubscriptions:
     def _reject(self, kind, exc):
         self.node.rejections.reject(kind, str(exc))
 
+    def _not_read(self, sensor, kind, exc, msg):
+        if self._unreadable is None:
+            self._reject(kind, exc)
+        else:
+            self._unreadable(sensor, kind, str(exc), time_to_ns(msg.header.stamp))
+
     def on_imu(self, msg):
         try:
             angles, var = imu_attitude(
@@ -61,7 +71,7 @@ class StandardSubscriptions:
                 msg.orientation_covariance, self.config.imu_convention,
                 self.config.attitude_std)
         except StandardInputError as exc:
-            self._reject('imu', exc)
+            self._not_read('pitch', 'imu', exc, msg)
             return
         self.attitude = (angles, var)
         self._measure('pitch', time_to_ns(msg.header.stamp), angles[1:2], var[1:2])
@@ -72,7 +82,7 @@ class StandardSubscriptions:
             z, var = pressure_to_depth(msg.fluid_pressure, msg.variance, self.density,
                                        cfg.atmospheric_pressure, default_std=cfg.depth_std)
         except StandardInputError as exc:
-            self._reject('pressure', exc)
+            self._not_read('depth', 'pressure', exc, msg)
             return
         self._measure('depth', time_to_ns(msg.header.stamp), [z], [var])
 

@@ -53,9 +53,6 @@ VALIDATION_SCHEMA = (
 
 #: The frame of each sensor's messages: ``world`` (map_ned) or ``body`` (base_link_frd).
 SENSOR_FRAMES = {'depth': 'world'}
-#: Rejections of what a message holds, once its stamp has passed the window (a lockstep
-#: observer counts such a measurement as arrived: StepGate.refused).
-CONTENT_KINDS = frozenset(('frame', 'measurement', 'out of range'))
 #: The measured quantity of each value of a sensor's message (names of InputLimits.ranges).
 SENSOR_QUANTITIES = {'pitch': ('theta',), 'moving_mass': ('rp1', 'rp3'), 'ballast': ('mb',),
                      'depth': ('z',), 'heading': ('heading',), 'roll': ('roll',)}
@@ -85,11 +82,16 @@ class RejectedInput(ValueError):
 @dataclasses.dataclass(frozen=True)
 class Rejection:
     """A failed check: ``kind`` (the count's key) and a one-line ``message``. ``ignore``:
-    not an error (late-joiner history), counted apart from the rejections."""
+    not an error (late-joiner history), counted apart from the rejections. ``arrived``: a
+    measurement refused for what it holds (or that could not be read) whose stamp is one
+    the node takes: a lockstep observer counts it as arrived for its step
+    (:meth:`glider_estimator.lockstep.StepGate.refused`), as nothing else of that sensor
+    and stamp will come."""
 
     kind: str
     message: str
     ignore: bool = False
+    arrived: bool = False
 
 
 @contextlib.contextmanager
@@ -450,59 +452,47 @@ def _same_content(a: Optional[tuple], b: Optional[tuple]) -> bool:
 
 
 class DuplicateStamps:
-    """The last stamp taken from each source: a repeat of it is a duplicate (the first
-    message is kept: a duplicate never replaces it). The same stamp with the same content
-    is a ``repeat`` (a lockstep step asked again after a stall): ignored, not an error. So
-    is the same message as the last one refused for its content (:meth:`refused`), which
-    was counted when it first came."""
+    """The first message judged of each source's last stamp: a second message with that
+    stamp is a ``duplicate`` (the first message is kept: a duplicate never replaces it,
+    whether the first was taken or refused, so a lockstep step counts one message per
+    sensor). The same stamp with the same content is a ``repeat`` (a lockstep step asked
+    again after a stall): ignored, not an error, and counted when it first came."""
 
     def __init__(self):
-        self._last: Dict[str, Tuple[int, Optional[tuple]]] = {}
-        self._refused: Dict[str, Tuple[int, tuple]] = {}
-
-    def refused(self, source: str, t_ns: int, content: tuple):
-        """``source``'s message stamped ``t_ns`` with ``content`` was refused for what it
-        holds."""
-        self._refused[source] = (t_ns, content)
-
-    def refused_again(self, source: str, t_ns: int, content: tuple) -> Optional[Rejection]:
-        """A ``repeat`` (ignored) when this is the message last :meth:`refused` from
-        ``source``."""
-        last = self._refused.get(source)
-        if last is None or last[0] != t_ns or not _same_content(content, last[1]):
-            return None
-        return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
-                                   'message, refused before (a step asked again)', ignore=True)
+        self._last: Dict[str, Tuple[int, Optional[tuple], bool]] = {}
 
     def check(self, source: str, t_ns: int, content: Optional[tuple] = None
               ) -> Optional[Rejection]:
-        """A :class:`Rejection` when ``t_ns`` is the last stamp taken from ``source``: kind
-        ``repeat`` (ignored) when ``content`` is given and equals that message's, else
-        ``duplicate``."""
+        """A :class:`Rejection` when ``t_ns`` is the last stamp judged from ``source``: kind
+        ``repeat`` (ignored) when ``content`` is given and equals that message's (NaN equal
+        to NaN), else ``duplicate``."""
         last = self._last.get(source)
         if last is None or last[0] != t_ns:
             return None
-        if content is not None and content == last[1]:
+        if content is not None and _same_content(content, last[1]):
+            before = ', refused before' if last[2] else ''
             return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
-                                       'message (a step asked again)', ignore=True)
+                                       f'message{before} (a step asked again)', ignore=True)
         return Rejection('duplicate', f'{source} stamped {t_ns / NS:.3f} s again: the '
                                       'first one is kept')
 
-    def taken(self, source: str, t_ns: int, content: Optional[tuple] = None):
-        """``source``'s message stamped ``t_ns`` (with ``content``) passed every check."""
-        self._last[source] = (t_ns, content)
+    def taken(self, source: str, t_ns: int, content: Optional[tuple] = None,
+              refused: bool = False):
+        """``source``'s message stamped ``t_ns`` (with ``content``) passed every check, or
+        (``refused``) was refused for what it holds."""
+        self._last[source] = (t_ns, content, refused)
 
     def forget(self):
         """Start afresh (after a re-initialisation)."""
         self._last.clear()
-        self._refused.clear()
 
 
 class InputGuard:
-    """The checks of one node's inputs: the stamp window, then frame and values, then
-    duplicates (a measurement's non-finite values come first; a stamp is taken only once
-    the message passed everything else; a message refused for its frame or values is
-    remembered, and the same one again is a repeat).
+    """The checks of one node's inputs: repeats, the stamp window, then frame and values,
+    then duplicates (a measurement's non-finite values are judged whatever its stamp). The
+    first message of a sensor's stamp is judged, taken or refused for what it holds; the
+    same message again is a ``repeat``; another good one a ``duplicate``, and another bad
+    one is refused for what it holds but is not ``arrived`` (its stamp had its message).
 
     Parameters
     ----------
@@ -519,25 +509,41 @@ class InputGuard:
     def measurement(self, sensor: str, names: Sequence[str], frame_id: str, t_ns: int,
                     values, variances, now_ns: int) -> Optional[Rejection]:
         """Check one sensor message (``names``: the measured quantity of each value): a
-        non-finite value or variance first, whatever the stamp (as a command's content is
-        judged before its stamp), then the window, frame and ranges, then duplicates."""
+        repeat of the sensor's last stamp; a non-finite value or variance, whatever the
+        stamp (as a command's content is judged before its stamp); the window; frame and
+        ranges; a duplicate. A refusal for what the message holds is ``arrived`` when the
+        stamp is inside the window and had no message of the sensor before."""
         content = (frame_id, tuple(values), tuple(variances))
-        bad = self.duplicates.refused_again(sensor, t_ns, content)
-        if bad is not None:
-            return bad
+        second = self.duplicates.check(sensor, t_ns, content)
+        if second is not None and second.ignore:
+            return second                               # a repeat
+        window = self.window.check(sensor, t_ns, now_ns)
         bad = _not_finite(sensor, values, variances)
         if bad is None:
-            bad = self.window.check(sensor, t_ns, now_ns)
-            if bad is not None:
-                return bad
+            if window is not None:
+                return window           # not judged: held before the clock, or not taken
             bad = self.limits.measurement(sensor, names, frame_id, values, variances)
-        if bad is not None:
-            self.duplicates.refused(sensor, t_ns, content)
-            return bad
-        bad = self.duplicates.check(sensor, t_ns, content)
-        if bad is None:
-            self.duplicates.taken(sensor, t_ns, content)
+        if second is not None:
+            return second if bad is None else bad       # the first one is kept
+        self.duplicates.taken(sensor, t_ns, content, refused=bad is not None)
+        if bad is not None and window is None:
+            bad = dataclasses.replace(bad, arrived=True)
         return bad
+
+    def unreadable(self, sensor: str, kind: str, message: str, t_ns: int,
+                   now_ns: int) -> Rejection:
+        """A message of ``sensor`` stamped ``t_ns`` that could not be read into a
+        measurement (``message`` says why; a standard message's conversion failed): a
+        ``repeat`` of the sensor's last stamp, else a rejection of ``kind``, ``arrived`` as
+        a refusal in :meth:`measurement` is."""
+        content = ('unreadable', message)
+        second = self.duplicates.check(sensor, t_ns, content)
+        if second is not None and second.ignore:
+            return second
+        arrived = second is None and self.window.check(sensor, t_ns, now_ns) is None
+        if second is None:
+            self.duplicates.taken(sensor, t_ns, content, refused=True)
+        return Rejection(kind, message, arrived=arrived)
 
     def stamped(self, what: str, frame_id: Optional[str], expected: Optional[str], t_ns: int,
                 now_ns: int, source: Optional[str] = None) -> Optional[Rejection]:
