@@ -80,6 +80,27 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         destroy_nodes([node])
 
 
+def test_a_non_finite_sample_before_the_clock_is_held_then_answered_once(rclpy_context):
+    """A step's NaN depth that comes before the mission's clock runs is held, then refused
+    and answered when the clock runs (the simulator waits for that answer); sent again
+    after a stall it is a repeat, not answered again."""
+    from rclpy.time import Time
+    node = _mission(rclpy_context, use_sim_time=True)
+    try:
+        sent = []
+        _record(node, sent)
+        t = 10 * 10 ** 9
+        _depth(node, math.nan, t)
+        assert sent == [] and len(node.held) == 1
+        node.get_clock().set_ros_time_override(Time(nanoseconds=t))
+        assert [(_stamp(m), m.header.frame_id) for _, m in sent] == [(t, 'depth')]
+        assert node.rejections.counts['measurement'] == 1
+        _depth(node, math.nan, t)
+        assert len(sent) == 1 and node.rejections.ignored['repeat'] == 1
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, monkeypatch):
     from glider_control.mission_node import MissionNode
     sent = []

@@ -275,9 +275,10 @@ def test_a_second_message_of_a_sensor_and_stamp_does_not_count_for_the_step(
 
 
 def test_standard_inputs_go_through_the_input_checks(rclpy_context):
-    """A converted FluidPressure or Imu is judged as a native message is: a depth of 1e8 m
-    stamped an hour ahead is refused (and never reaches the filter), and an Imu that cannot
-    be read (a zero quaternion) counts as arrived for its lockstep step, which is published
+    """A converted FluidPressure or Imu is judged as a native message is: a good one that
+    comes before the clock is held and then reaches the filter, a depth of 1e8 m or one
+    stamped an hour ahead is refused (and never reaches it), and an Imu that cannot be
+    read (a zero quaternion) counts as arrived for its lockstep step, which is published
     at once instead of after ``lockstep.wait_timeout``."""
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import FluidPressure, Imu
@@ -293,24 +294,35 @@ def test_standard_inputs_go_through_the_input_checks(rclpy_context):
     measure = node.measure
     node.measure = lambda *item: (fused.append(item), measure(*item))
     try:
-        t0 = 90 * NS
-        _clock(node, t0)
-        deep = FluidPressure(fluid_pressure=1e12, variance=1.0)
-        deep.header.stamp = ns_to_time(t0)
-        node.standard.on_pressure(deep)
-        assert node.rejections.counts['out of range'] == 1 and fused == []
-        ahead = FluidPressure(fluid_pressure=2e5, variance=1.0)
-        ahead.header.stamp = ns_to_time(t0 + 3600 * NS)
-        node.standard.on_pressure(ahead)
-        assert node.rejections.counts['future stamp'] == 1 and fused == []
+        t0, t1, t2 = 90 * NS, 90 * NS + NS // 10, 90 * NS + 2 * NS // 10
         node.on_step(_step(t0, 1))
+        first = FluidPressure(fluid_pressure=2e5, variance=1.0)
+        first.header.stamp = ns_to_time(t0)
+        node.standard.on_pressure(first)                       # before the clock: held
+        assert len(node.held) == 2 and fused == []
+        _clock(node, t0)
+        assert [(sensor, t) for sensor, t, _, _ in fused] == [('depth', t0)]
+        assert _stamps(published) == [t0]
+        node.on_command(_command(t0))
+        _clock(node, t1)
+        node.on_step(_step(t1, 1))
         imu = Imu()
-        imu.header.stamp = ns_to_time(t0)
+        imu.header.stamp = ns_to_time(t1)
         imu.orientation.w = 0.0                                 # a zero quaternion
         node.standard.on_imu(imu)
         node.standard.on_imu(imu)                               # sent again: a repeat
         assert node.rejections.counts['imu'] == 1 and node.rejections.ignored['repeat'] == 1
-        assert _stamps(published) == [t0] and fused == []
+        assert _stamps(published) == [t0, t1]
+        node.on_command(_command(t1))
+        _clock(node, t2)
+        deep = FluidPressure(fluid_pressure=1e12, variance=1.0)
+        deep.header.stamp = ns_to_time(t2)
+        node.standard.on_pressure(deep)
+        assert node.rejections.counts['out of range'] == 1
+        ahead = FluidPressure(fluid_pressure=2e5, variance=1.0)
+        ahead.header.stamp = ns_to_time(t2 + 3600 * NS)
+        node.standard.on_pressure(ahead)
+        assert node.rejections.counts['future stamp'] == 1 and len(fused) == 1
     finally:
         destroy_nodes([node])
 
@@ -345,3 +357,72 @@ def test_a_navigating_observer_checks_the_stamp_and_frame_of_its_fixes(rclpy_con
         assert len(node.filter.fixes) == held + 1
     finally:
         destroy_nodes([node])
+
+
+def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
+    """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
+    and takes nothing from a step: the step at that stamp still takes its own pitch, and a
+    step asked again still knows its pitch as a repeat (not fused twice)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(15)
+    t0 = 110 * NS
+    _answered_step(node, t0, rng)
+    t1 = t0 + 6 * NS // 10
+    ahead = _sensor('pitch', t1, rng)
+    ahead.theta = math.nan
+    node.on_measurement('pitch', ahead)
+    _clock(node, t1)
+    node.on_step(_step(t1, 1))
+    good = _sensor('pitch', t1, rng)
+    node.on_measurement('pitch', good)
+    assert _stamps(published) == [t0, t1] and node.updates == 2
+    old = _sensor('pitch', 0, rng)
+    old.theta = math.nan
+    node.on_measurement('pitch', old)
+    node.on_measurement('pitch', old)                   # sent again: a repeat
+    node.on_step(_step(t1, 1))                          # t1 asked again after a stall
+    node.on_measurement('pitch', good)
+    assert node.updates == 2 and node.rejections.counts['measurement'] == 2
+    assert node.rejections.ignored['repeat'] == 2
+
+
+def test_a_non_finite_measurement_before_the_clock_is_held_and_counted_for_its_step(
+        observer):
+    """A step's NaN pitch that comes before the node's clock runs is held like the rest of
+    the step, then refused and counted as arrived once the clock runs: the step is
+    published at once (not after ``lockstep.wait_timeout``)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(16)
+    t0 = 120 * NS
+    node.on_step(_step(t0, 2))
+    node.on_measurement('depth', _sensor('depth', t0, rng))
+    bad = _sensor('pitch', t0, rng)
+    bad.theta = math.nan
+    node.on_measurement('pitch', bad)
+    assert len(node.held) == 3 and published == [] and not node.rejections.counts
+    _clock(node, t0)                                    # releases the held ones
+    assert _stamps(published) == [t0] and len(node.held) == 0
+    assert dict(node.rejections.counts) == {'measurement': 1, 'missing measurement': 1}
+
+
+def test_after_a_re_initialisation_the_step_asked_again_is_still_a_repeat(observer):
+    """The measurement that re-initialises the filter (more than ``health.reinit_gap`` after
+    the estimate) keeps its record: the step asked again is not fused a second time."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(17)
+    _answered_step(node, 130 * NS, rng)
+    t = 150 * NS
+    _clock(node, t)
+    node.on_step(_step(t, 2))
+    pitch, depth = _sensor('pitch', t, rng), _sensor('depth', t, rng)
+    node.on_measurement('pitch', pitch)
+    node.on_measurement('depth', depth)
+    updates, count = node.updates, len(published)
+    node.on_step(_step(t, 2))                           # asked again after a stall
+    node.on_measurement('pitch', pitch)
+    node.on_measurement('depth', depth)
+    assert node.updates == updates and node.rejections.ignored['repeat'] == 2
+    assert len(published) == count + 1                  # the estimate again, once

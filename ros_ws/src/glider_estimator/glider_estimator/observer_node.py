@@ -154,7 +154,9 @@ class ObserverNode(GliderNode):
     def on_unreadable(self, sensor, kind, message, t_ns):
         """A standard message of ``sensor`` that could not be converted."""
         self.watch.heard('sensors', time.monotonic_ns())
-        self._refused(self.guard.unreadable(sensor, kind, message, t_ns, self._now()), t_ns)
+        self._refused(self.held.keep(self.guard.unreadable(
+            sensor, kind, message, t_ns, self._now()), self.on_unreadable, sensor, kind,
+            message, t_ns), t_ns)
 
     def judge(self, sensor, frame_id, t_ns, values, variances, callback, *args):
         """The input checks, then the filter; ``callback(*args)`` again once the clock
@@ -271,7 +273,7 @@ class ObserverNode(GliderNode):
 
     def _on_reset(self, t_ns, problem, source, reinit):
         """After the filter's reset (GuardedFilter): log it, or report it as a rejection."""
-        self.guard.duplicates.forget()
+        self.guard.duplicates.forget(before=t_ns)
         self._reset_wall = time.monotonic()
         if reinit:
             self.get_logger().warn(f're-initialised the estimate at {t_ns / NS:.3f} s to '

@@ -460,21 +460,29 @@ class DuplicateStamps:
 
     def __init__(self):
         self._last: Dict[str, Tuple[int, Optional[tuple], bool]] = {}
+        self._stray: Dict[str, Tuple[int, tuple]] = {}
 
     def check(self, source: str, t_ns: int, content: Optional[tuple] = None
               ) -> Optional[Rejection]:
         """A :class:`Rejection` when ``t_ns`` is the last stamp judged from ``source``: kind
         ``repeat`` (ignored) when ``content`` is given and equals that message's (NaN equal
-        to NaN), else ``duplicate``."""
+        to NaN), else ``duplicate``; a ``repeat`` too of the last :meth:`stray` message."""
+        stray = self._stray.get(source)
+        if stray is not None and stray[0] == t_ns and _same_content(content, stray[1]):
+            return self._repeat(source, t_ns, True)
         last = self._last.get(source)
         if last is None or last[0] != t_ns:
             return None
         if content is not None and _same_content(content, last[1]):
-            before = ', refused before' if last[2] else ''
-            return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
-                                       f'message{before} (a step asked again)', ignore=True)
+            return self._repeat(source, t_ns, last[2])
         return Rejection('duplicate', f'{source} stamped {t_ns / NS:.3f} s again: the '
                                       'first one is kept')
+
+    @staticmethod
+    def _repeat(source, t_ns, refused):
+        before = ', refused before' if refused else ''
+        return Rejection('repeat', f'{source} stamped {t_ns / NS:.3f} s again, the same '
+                                   f'message{before} (a step asked again)', ignore=True)
 
     def taken(self, source: str, t_ns: int, content: Optional[tuple] = None,
               refused: bool = False):
@@ -482,9 +490,23 @@ class DuplicateStamps:
         (``refused``) was refused for what it holds."""
         self._last[source] = (t_ns, content, refused)
 
-    def forget(self):
-        """Start afresh (after a re-initialisation)."""
-        self._last.clear()
+    def stray(self, source: str, t_ns: int, content: tuple):
+        """``source``'s message stamped ``t_ns`` outside the window was refused for what it
+        holds: the same message again is a repeat, but it takes no stamp (the message the
+        stamp's step will bring is judged as the first)."""
+        self._stray[source] = (t_ns, content)
+
+    def forget(self, before: Optional[int] = None):
+        """Start afresh (after a re-initialisation): every record, or those stamped before
+        ``before`` [ns] (the records of the step being fused stay, so that the step asked
+        again is still known)."""
+        if before is None:
+            self._last.clear()
+            self._stray.clear()
+            return
+        for records in (self._last, self._stray):
+            for source in [k for k, v in records.items() if v[0] < before]:
+                del records[source]
 
 
 class InputGuard:
@@ -518,17 +540,20 @@ class InputGuard:
         if second is not None and second.ignore:
             return second                               # a repeat
         window = self.window.check(sensor, t_ns, now_ns)
+        if window is not None and window.kind == BEFORE_CLOCK:
+            return window                               # held, judged when the clock runs
         bad = _not_finite(sensor, values, variances)
         if bad is None:
             if window is not None:
-                return window           # not judged: held before the clock, or not taken
+                return window                           # not taken: history, old, future
             bad = self.limits.measurement(sensor, names, frame_id, values, variances)
         if second is not None:
             return second if bad is None else bad       # the first one is kept
+        if window is not None:                          # non-finite, and a stray stamp
+            self.duplicates.stray(sensor, t_ns, content)
+            return bad
         self.duplicates.taken(sensor, t_ns, content, refused=bad is not None)
-        if bad is not None and window is None:
-            bad = dataclasses.replace(bad, arrived=True)
-        return bad
+        return None if bad is None else dataclasses.replace(bad, arrived=True)
 
     def unreadable(self, sensor: str, kind: str, message: str, t_ns: int,
                    now_ns: int) -> Rejection:
@@ -540,10 +565,16 @@ class InputGuard:
         second = self.duplicates.check(sensor, t_ns, content)
         if second is not None and second.ignore:
             return second
-        arrived = second is None and self.window.check(sensor, t_ns, now_ns) is None
-        if second is None:
-            self.duplicates.taken(sensor, t_ns, content, refused=True)
-        return Rejection(kind, message, arrived=arrived)
+        window = self.window.check(sensor, t_ns, now_ns)
+        if window is not None and window.kind == BEFORE_CLOCK:
+            return window                               # held, judged when the clock runs
+        if second is not None:
+            return Rejection(kind, message)
+        if window is not None:
+            self.duplicates.stray(sensor, t_ns, content)
+            return Rejection(kind, message)
+        self.duplicates.taken(sensor, t_ns, content, refused=True)
+        return Rejection(kind, message, arrived=True)
 
     def stamped(self, what: str, frame_id: Optional[str], expected: Optional[str], t_ns: int,
                 now_ns: int, source: Optional[str] = None) -> Optional[Rejection]:
