@@ -426,3 +426,27 @@ def test_after_a_re_initialisation_the_step_asked_again_is_still_a_repeat(observ
     node.on_measurement('depth', depth)
     assert node.updates == updates and node.rejections.ignored['repeat'] == 2
     assert len(published) == count + 1                  # the estimate again, once
+
+
+def test_a_stray_that_its_stamp_catches_up_with_is_judged_again(observer):
+    """The node's clock 0.6 s behind: the step's NaN pitch is outside the window, refused
+    and counted for no step. Asked again once the clock has caught up, the same message is
+    judged for its step (not ignored as a repeat of the stray), so the step is published
+    at once."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(18)
+    t0 = 160 * NS
+    _answered_step(node, t0, rng)
+    t = t0 + 6 * NS // 10
+    bad, depth = _sensor('pitch', t, rng), _sensor('depth', t, rng)
+    bad.theta = math.nan
+    node.on_step(_step(t, 2))
+    node.on_measurement('pitch', bad)
+    node.on_measurement('pitch', bad)                   # still outside: a repeat
+    assert node.rejections.ignored['repeat'] == 1
+    _clock(node, t)                                     # caught up; the step asked again
+    node.on_step(_step(t, 2))
+    node.on_measurement('pitch', bad)
+    node.on_measurement('depth', depth)
+    assert _stamps(published) == [t0, t] and node.rejections.counts['measurement'] == 2

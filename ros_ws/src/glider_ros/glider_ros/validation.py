@@ -466,10 +466,7 @@ class DuplicateStamps:
               ) -> Optional[Rejection]:
         """A :class:`Rejection` when ``t_ns`` is the last stamp judged from ``source``: kind
         ``repeat`` (ignored) when ``content`` is given and equals that message's (NaN equal
-        to NaN), else ``duplicate``; a ``repeat`` too of the last :meth:`stray` message."""
-        stray = self._stray.get(source)
-        if stray is not None and stray[0] == t_ns and _same_content(content, stray[1]):
-            return self._repeat(source, t_ns, True)
+        to NaN), else ``duplicate``."""
         last = self._last.get(source)
         if last is None or last[0] != t_ns:
             return None
@@ -492,9 +489,18 @@ class DuplicateStamps:
 
     def stray(self, source: str, t_ns: int, content: tuple):
         """``source``'s message stamped ``t_ns`` outside the window was refused for what it
-        holds: the same message again is a repeat, but it takes no stamp (the message the
-        stamp's step will bring is judged as the first)."""
+        holds: it takes no stamp (the message the stamp's step will bring is judged as the
+        first), and the same message again while its stamp is still outside is a repeat
+        (:meth:`stray_again`)."""
         self._stray[source] = (t_ns, content)
+
+    def stray_again(self, source: str, t_ns: int, content: tuple) -> Optional[Rejection]:
+        """A ``repeat`` (ignored) when this is the last :meth:`stray` message of
+        ``source``."""
+        stray = self._stray.get(source)
+        if stray is not None and stray[0] == t_ns and _same_content(content, stray[1]):
+            return self._repeat(source, t_ns, True)
+        return None
 
     def forget(self, before: Optional[int] = None):
         """Start afresh (after a re-initialisation): every record, or those stamped before
@@ -542,6 +548,10 @@ class InputGuard:
         window = self.window.check(sensor, t_ns, now_ns)
         if window is not None and window.kind == BEFORE_CLOCK:
             return window                               # held, judged when the clock runs
+        if window is not None and second is None:
+            again = self.duplicates.stray_again(sensor, t_ns, content)
+            if again is not None:
+                return again
         bad = _not_finite(sensor, values, variances)
         if bad is None:
             if window is not None:
@@ -571,6 +581,9 @@ class InputGuard:
         if second is not None:
             return Rejection(kind, message)
         if window is not None:
+            again = self.duplicates.stray_again(sensor, t_ns, content)
+            if again is not None:
+                return again
             self.duplicates.stray(sensor, t_ns, content)
             return Rejection(kind, message)
         self.duplicates.taken(sensor, t_ns, content, refused=True)
