@@ -38,6 +38,13 @@ def _sensor(name, t_ns, rng):
     return measurement_to_msg(name, values, [1e-6] * len(values), t_ns, frame)
 
 
+def _pitch(t_ns, rng, theta):
+    """A pitch message stamped ``t_ns`` that reads ``theta`` [rad] (a bad one)."""
+    msg = _sensor('pitch', t_ns, rng)
+    msg.theta = theta
+    return msg
+
+
 def _step(t_ns, count):
     from glider_msgs.msg import StepMeasurements
     msg = StepMeasurements(measurements=count)
@@ -57,6 +64,13 @@ def _clock(node, t_ns):
     """Set the node's simulated clock (as /clock would)."""
     from rclpy.time import Time
     node.get_clock().set_ros_time_override(Time(nanoseconds=t_ns))
+
+
+def _step_with_depth(node, t_ns, count, rng):
+    """The clock at ``t_ns``, a step of ``count`` announced and its depth sent."""
+    _clock(node, t_ns)
+    node.on_step(_step(t_ns, count))
+    node.on_measurement('depth', _sensor('depth', t_ns, rng))
 
 
 def _answered_step(node, t_ns, rng):
@@ -128,9 +142,7 @@ def test_a_step_whose_only_measurement_the_filter_refuses_is_still_published(obs
         update(t_ns, sensor, z, R)
     core.update = update_or_fail
     _answered_step(node, t0, rng)
-    _clock(node, t1)
-    node.on_step(_step(t1, 1))
-    node.on_measurement('depth', _sensor('depth', t1, rng))
+    _step_with_depth(node, t1, 1, rng)
     assert _stamps(published) == [t0, t1]
     assert dict(node.rejections.counts) == {'measurement': 1, 'missing measurement': 1}
     assert node.health.resets == 0
@@ -154,11 +166,8 @@ def test_a_measurement_the_input_checks_refuse_completes_its_step_at_once(observ
     node, published = observer
     rng = np.random.default_rng(10)
     t0, t1 = 40 * NS, 40 * NS + NS // 10
-    _clock(node, t0)
-    node.on_step(_step(t0, 2))
-    node.on_measurement('depth', _sensor('depth', t0, rng))
-    bad = _sensor('pitch', t0, rng)
-    bad.theta = 10.0
+    _step_with_depth(node, t0, 2, rng)
+    bad = _pitch(t0, rng, 10.0)
     node.on_measurement('pitch', bad)
     assert _stamps(published) == [t0]
     assert dict(node.rejections.counts) == {'out of range': 1, 'missing measurement': 1}
@@ -192,8 +201,7 @@ def test_a_refused_measurement_sent_again_while_its_step_waits_counts_once(
     t0 = 60 * NS
     _clock(node, t0)
     node.on_step(_step(t0, 3))
-    bad = _sensor('pitch', t0, rng)
-    bad.theta = theta
+    bad = _pitch(t0, rng, theta)
     node.on_measurement('pitch', bad)
     node.on_measurement('pitch', bad)           # the same message again
     assert node.rejections.counts[kind] == 1 and node.rejections.ignored['repeat'] == 1
@@ -217,8 +225,7 @@ def test_a_fix_is_applied_before_the_first_fused_measurement_even_after_a_refuse
     node.add_fix(t0, 5.0, 1e-6)
     _clock(node, t1)
     node.on_step(_step(t1, 2))
-    bad = _sensor('pitch', t1, rng)
-    bad.theta = 10.0
+    bad = _pitch(t1, rng, 10.0)
     node.on_measurement('pitch', bad)
     node.on_measurement('depth', _sensor('depth', t1, rng))
     assert _stamps(published) == [t0, t1] and node.filter.fixes_applied == 1
@@ -234,18 +241,13 @@ def test_a_non_finite_measurement_with_a_stamp_outside_the_window_counts_for_no_
     node, published = observer
     rng = np.random.default_rng(13)
     t0, t1 = 70 * NS, 70 * NS + NS // 10
-    _clock(node, t0)
-    node.on_step(_step(t0, 2))
-    node.on_measurement('depth', _sensor('depth', t0, rng))
-    bad = _sensor('pitch', t0 + 3600 * NS, rng)
-    bad.theta = math.nan
+    _step_with_depth(node, t0, 2, rng)
+    bad = _pitch(t0 + 3600 * NS, rng, math.nan)
     node.on_measurement('pitch', bad)
     assert dict(node.rejections.counts) == {'measurement': 1} and published == []
     node.on_measurement('pitch', _sensor('pitch', t0, rng))
     node.on_command(_command(t0))
-    _clock(node, t1)
-    node.on_step(_step(t1, 2))
-    node.on_measurement('depth', _sensor('depth', t1, rng))
+    _step_with_depth(node, t1, 2, rng)
     node.on_measurement('pitch', _sensor('pitch', t1, rng))
     assert _stamps(published) == [t0, t1] and dict(node.rejections.counts) == {
         'measurement': 1}
@@ -265,8 +267,7 @@ def test_a_second_message_of_a_sensor_and_stamp_does_not_count_for_the_step(
     _answered_step(node, t0 - NS // 10, rng)       # the filter is at work (no re-init)
     _clock(node, t0)
     node.on_step(_step(t0, 2))
-    good, bad = _sensor('pitch', t0, rng), _sensor('pitch', t0, rng)
-    bad.theta = 10.0
+    good, bad = _sensor('pitch', t0, rng), _pitch(t0, rng, 10.0)
     for msg in (good, bad) if first_ok else (bad, good):
         node.on_measurement('pitch', msg)
     assert node.rejections.counts[second] == 1 and _stamps(published) == [t0 - NS // 10]
@@ -369,16 +370,14 @@ def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     t0 = 110 * NS
     _answered_step(node, t0, rng)
     t1 = t0 + 6 * NS // 10
-    ahead = _sensor('pitch', t1, rng)
-    ahead.theta = math.nan
+    ahead = _pitch(t1, rng, math.nan)
     node.on_measurement('pitch', ahead)
     _clock(node, t1)
     node.on_step(_step(t1, 1))
     good = _sensor('pitch', t1, rng)
     node.on_measurement('pitch', good)
     assert _stamps(published) == [t0, t1] and node.updates == 2
-    old = _sensor('pitch', 0, rng)
-    old.theta = math.nan
+    old = _pitch(0, rng, math.nan)
     node.on_measurement('pitch', old)
     node.on_measurement('pitch', old)                   # sent again: a repeat
     node.on_step(_step(t1, 1))                          # t1 asked again after a stall
@@ -398,8 +397,7 @@ def test_a_non_finite_measurement_before_the_clock_is_held_and_counted_for_its_s
     t0 = 120 * NS
     node.on_step(_step(t0, 2))
     node.on_measurement('depth', _sensor('depth', t0, rng))
-    bad = _sensor('pitch', t0, rng)
-    bad.theta = math.nan
+    bad = _pitch(t0, rng, math.nan)
     node.on_measurement('pitch', bad)
     assert len(node.held) == 3 and published == [] and not node.rejections.counts
     _clock(node, t0)                                    # releases the held ones
@@ -439,8 +437,7 @@ def test_a_stray_that_its_stamp_catches_up_with_is_judged_again(observer):
     t0 = 160 * NS
     _answered_step(node, t0, rng)
     t = t0 + 6 * NS // 10
-    bad, depth = _sensor('pitch', t, rng), _sensor('depth', t, rng)
-    bad.theta = math.nan
+    bad, depth = _pitch(t, rng, math.nan), _sensor('depth', t, rng)
     node.on_step(_step(t, 2))
     node.on_measurement('pitch', bad)
     node.on_measurement('pitch', bad)                   # still outside: a repeat
