@@ -18,7 +18,7 @@ from glider_msgs.msg import (
     ActuatorCommand, Ballast, Depth, GlidePath, GliderState, Heading, MovingMass, Pitch, Roll)
 
 from glider_dynamics import STATE_NAMES
-from glider_ros.validation import SENSOR_QUANTITIES
+from glider_ros.validation import SENSOR_QUANTITIES, not_finite
 
 NS = 1_000_000_000
 #: The fields of ``glider_msgs/GliderState`` that hold the state: the model's state names.
@@ -119,11 +119,9 @@ def msg_to_measurement(sensor, msg, check: bool = True):
     _, fields, var_fields = SENSOR_MESSAGES[sensor]
     values = [getattr(msg, name) for name in fields]
     variances = [getattr(msg, name) for name in var_fields]
-    if check and not all(map(math.isfinite, values)):
-        raise BadMessageError(f'{sensor}: non-finite value {values}')
-    if check and not all(math.isfinite(v) and v > 0.0 for v in variances):
-        raise BadMessageError(f'{sensor}: variance must be finite and > 0 '
-                              f'(got {variances})')
+    bad = not_finite(sensor, values, variances) if check else None
+    if bad is not None:
+        raise BadMessageError(bad.message)
     return (time_to_ns(msg.header.stamp), np.array(values, dtype=float),
             np.array(variances, dtype=float))
 

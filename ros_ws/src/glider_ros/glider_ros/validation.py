@@ -431,7 +431,7 @@ class ClockWait:
         return held
 
 
-def _not_finite(sensor: str, values, variances) -> Optional[Rejection]:
+def not_finite(sensor: str, values, variances) -> Optional[Rejection]:
     """A ``measurement`` :class:`Rejection` for a non-finite value, or a variance that is not
     finite and > 0, of one sensor message."""
     if not all(map(math.isfinite, values)):
@@ -541,7 +541,28 @@ class InputGuard:
         stamp (as a command's content is judged before its stamp); the window; frame and
         ranges; a duplicate. A refusal for what the message holds is ``arrived`` when the
         stamp is inside the window and had no message of the sensor before."""
-        content = (frame_id, tuple(values), tuple(variances))
+        def refusal(in_window):
+            bad = not_finite(sensor, values, variances)
+            if bad is None and in_window:
+                bad = self.limits.measurement(sensor, names, frame_id, values, variances)
+            return bad
+        return self._judge(sensor, t_ns, (frame_id, tuple(values), tuple(variances)),
+                           now_ns, refusal)
+
+    def unreadable(self, sensor: str, kind: str, message: str, t_ns: int,
+                   now_ns: int) -> Rejection:
+        """A message of ``sensor`` stamped ``t_ns`` that could not be read into a
+        measurement (``message`` says why; a standard message's conversion failed): a
+        ``repeat`` of the sensor's last stamp, else a rejection of ``kind``, ``arrived`` as
+        a refusal in :meth:`measurement` is."""
+        return self._judge(sensor, t_ns, ('unreadable', message), now_ns,
+                           lambda in_window: Rejection(kind, message))
+
+    def _judge(self, sensor: str, t_ns: int, content: tuple, now_ns: int,
+               refusal: Callable[[bool], Optional[Rejection]]) -> Optional[Rejection]:
+        """The rule of :meth:`measurement` for one message of ``sensor`` with ``content``;
+        ``refusal(in_window)`` is what the message holds wrong (None: nothing), the frame
+        and ranges judged only with its stamp inside the window."""
         second = self.duplicates.check(sensor, t_ns, content)
         if second is not None and second.ignore:
             return second                               # a repeat
@@ -552,42 +573,16 @@ class InputGuard:
             again = self.duplicates.stray_again(sensor, t_ns, content)
             if again is not None:
                 return again
-        bad = _not_finite(sensor, values, variances)
-        if bad is None:
-            if window is not None:
-                return window                           # not taken: history, old, future
-            bad = self.limits.measurement(sensor, names, frame_id, values, variances)
+        bad = refusal(window is None)
+        if bad is None and window is not None:
+            return window                               # not taken: history, old, future
         if second is not None:
             return second if bad is None else bad       # the first one is kept
-        if window is not None:                          # non-finite, and a stray stamp
+        if window is not None:                          # refused, and a stray stamp
             self.duplicates.stray(sensor, t_ns, content)
             return bad
         self.duplicates.taken(sensor, t_ns, content, refused=bad is not None)
         return None if bad is None else dataclasses.replace(bad, arrived=True)
-
-    def unreadable(self, sensor: str, kind: str, message: str, t_ns: int,
-                   now_ns: int) -> Rejection:
-        """A message of ``sensor`` stamped ``t_ns`` that could not be read into a
-        measurement (``message`` says why; a standard message's conversion failed): a
-        ``repeat`` of the sensor's last stamp, else a rejection of ``kind``, ``arrived`` as
-        a refusal in :meth:`measurement` is."""
-        content = ('unreadable', message)
-        second = self.duplicates.check(sensor, t_ns, content)
-        if second is not None and second.ignore:
-            return second
-        window = self.window.check(sensor, t_ns, now_ns)
-        if window is not None and window.kind == BEFORE_CLOCK:
-            return window                               # held, judged when the clock runs
-        if second is not None:
-            return Rejection(kind, message)
-        if window is not None:
-            again = self.duplicates.stray_again(sensor, t_ns, content)
-            if again is not None:
-                return again
-            self.duplicates.stray(sensor, t_ns, content)
-            return Rejection(kind, message)
-        self.duplicates.taken(sensor, t_ns, content, refused=True)
-        return Rejection(kind, message, arrived=True)
 
     def stamped(self, what: str, frame_id: Optional[str], expected: Optional[str], t_ns: int,
                 now_ns: int, source: Optional[str] = None) -> Optional[Rejection]:
