@@ -214,33 +214,28 @@ class ObserverNode(GliderNode):
         self.gate.command(t_ns, time.monotonic_ns())
 
     def on_position_fix(self, msg):
+        x, var = float(msg.x), float(msg.variance)
         if self.nav is not None:
-            x, y = float(msg.x), float(msg.y)
-            var, var_y = float(msg.variance), float(msg.variance_y)
+            y, var_y = float(msg.y), float(msg.variance_y)
             if not all(math.isfinite(v) for v in (x, y, var, var_y)) or not (
                     var > 0.0 and var_y > 0.0):
                 self.rejections.reject('position fix', f'x={x}, y={y}, variance={var}, '
                                        f'variance_y={var_y}: need finite values and variances '
                                        '> 0')
                 return
-            if self.rejections.refuse(self.held.keep(self.guard.stamped(
-                    'position fix', msg.header.frame_id, self.config.world_frame,
-                    time_to_ns(msg.header.stamp), self._now(), source='position_fix'),
-                    self.on_position_fix, msg)):
-                return
-            self.filter.add_fix((time_to_ns(msg.header.stamp), x, y, 0.5 * (var + var_y)))
-            return
-        x, var = float(msg.x), float(msg.variance)
-        if not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
+        elif not (math.isfinite(x) and math.isfinite(var) and var > 0.0):
             self.rejections.reject('position fix', f'x={x}, variance={var}: need finite '
                                                    'values and a variance > 0')
             return
+        t_ns = time_to_ns(msg.header.stamp)
         if self.rejections.refuse(self.held.keep(self.guard.stamped(
-                'position fix', msg.header.frame_id, self.config.world_frame,
-                time_to_ns(msg.header.stamp), self._now(), source='position_fix'),
-                self.on_position_fix, msg)):
+                'position fix', msg.header.frame_id, self.config.world_frame, t_ns,
+                self._now(), source='position_fix'), self.on_position_fix, msg)):
             return
-        self.add_fix(time_to_ns(msg.header.stamp), x, var)
+        if self.nav is not None:
+            self.filter.add_fix((t_ns, x, y, 0.5 * (var + var_y)))
+        else:
+            self.add_fix(t_ns, x, var)
 
     def add_fix(self, t_ns, x, var):
         """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
