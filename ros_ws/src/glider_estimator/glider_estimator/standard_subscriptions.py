@@ -24,10 +24,9 @@ class StandardSubscriptions:
         (``pitch``, ``depth``) and numpy arrays.
     fix : callable
         ``fix(t_ns, x, variance)``.
-    unreadable : callable, optional
+    unreadable : callable
         ``unreadable(sensor, kind, message, t_ns)`` for a message of ``sensor`` that cannot
-        be converted (kind ``imu`` or ``pressure``); without it the message is rejected
-        and counted as ``kind``.
+        be converted (kind ``imu`` or ``pressure``).
 
     Attributes
     ----------
@@ -38,7 +37,7 @@ class StandardSubscriptions:
         The density the pressure conversion uses now [kg/m^3].
     """
 
-    def __init__(self, node, config: InputsConfig, measure, fix, unreadable=None):
+    def __init__(self, node, config: InputsConfig, measure, fix, unreadable):
         self.node, self.config = node, config
         self._measure, self._fix, self._unreadable = measure, fix, unreadable
         self.attitude = None
@@ -58,12 +57,6 @@ class StandardSubscriptions:
     def _reject(self, kind, exc):
         self.node.rejections.reject(kind, str(exc))
 
-    def _not_read(self, sensor, kind, exc, msg):
-        if self._unreadable is None:
-            self._reject(kind, exc)
-        else:
-            self._unreadable(sensor, kind, str(exc), time_to_ns(msg.header.stamp))
-
     def on_imu(self, msg):
         try:
             angles, var = imu_attitude(
@@ -71,7 +64,7 @@ class StandardSubscriptions:
                 msg.orientation_covariance, self.config.imu_convention,
                 self.config.attitude_std)
         except StandardInputError as exc:
-            self._not_read('pitch', 'imu', exc, msg)
+            self._unreadable('pitch', 'imu', str(exc), time_to_ns(msg.header.stamp))
             return
         self.attitude = (angles, var)
         self._measure('pitch', time_to_ns(msg.header.stamp), angles[1:2], var[1:2])
@@ -82,7 +75,7 @@ class StandardSubscriptions:
             z, var = pressure_to_depth(msg.fluid_pressure, msg.variance, self.density,
                                        cfg.atmospheric_pressure, default_std=cfg.depth_std)
         except StandardInputError as exc:
-            self._not_read('depth', 'pressure', exc, msg)
+            self._unreadable('depth', 'pressure', str(exc), time_to_ns(msg.header.stamp))
             return
         self._measure('depth', time_to_ns(msg.header.stamp), [z], [var])
 
