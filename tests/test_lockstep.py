@@ -240,6 +240,26 @@ def test_a_step_asked_again_after_a_stall_takes_its_second_answers_as_ignored():
     assert b.answer(T1) == COMPLETE and b.answer(T1) == EXTRA      # no re-ask: extra
 
 
+def test_a_step_asked_again_stays_answered_again_once_the_next_step_is_asked():
+    """An observer restarted during the stall takes every copy of the step from its
+    late-joiner history and publishes its estimate once per copy; the controller's answers
+    to the copies can come after the simulator asked the next step."""
+    b = StepBarrier(NS)
+    b.ask(T0, {COMMAND: 1}, 0)
+    for k in (1, 2):                            # two stalls: the step is asked twice more
+        assert b.poll(k * (NS + 1)) is not None
+        b.reask()
+    assert b.answer(T0) == COMPLETE
+    b.stepped()
+    b.ask(T1, {COMMAND: 1}, 0)
+    assert b.answer(T0) == IGNORED and b.answer(T0) == IGNORED     # the copies' answers
+    assert b.answer(T1) == COMPLETE
+    b.stepped()
+    b.ask(T2, {COMMAND: 1}, 0)
+    assert b.answer(T1) == EXTRA                # T1 was asked once: its second answer is
+    assert b.answer(T0) == IGNORED              # an earlier step's
+
+
 def test_a_mission_that_leaves_is_not_waited_for_until_it_answers_again():
     b = StepBarrier()
     b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1}, 0)

@@ -8,7 +8,8 @@ answer to the depth sample and to the navigation estimate of t), :meth:`StepBarr
 takes each answer and says when the step may be integrated. A second answer of a kind to
 an already answered stamp is an ``extra`` one (an observer publishing per measurement is
 misconfigured in lockstep), unless the step was asked again after a stall
-(:meth:`StepBarrier.reask`); an answer to any other stamp is ignored.
+(:meth:`StepBarrier.reask`), even once the next step is asked; an answer to any other
+stamp is ignored.
 :meth:`StepBarrier.leave` stops waiting for a kind (a mission that ended) until it answers
 a step again. :meth:`StepBarrier.poll` reports a stall once the answers did not all come
 within ``stall_timeout``, and again every ``stall_timeout`` while it lasts.
@@ -94,7 +95,7 @@ class StepBarrier:
         self.waiting = False
         self.answered: Dict[str, int] = {}      # kind -> the last stamp it fully answered
         self.left: Set[str] = set()
-        self.reasked: Optional[int] = None      # the step asked again (after a stall)
+        self.reasked: Optional[int] = None      # the last step asked again (after a stall)
         self.stalled = False
         self.stalls = 0
         self._asked_ns = 0
@@ -113,7 +114,6 @@ class StepBarrier:
         if not isinstance(expected, Mapping):
             expected = {COMMAND: expected}
         self.t_ns = int(t_ns)
-        self.reasked = None
         self.expected = {k: int(n) for k, n in expected.items() if n > 0 and k not in self.left}
         self.received = {k: 0 for k in self.expected}
         self._asked_ns = self._clock_ns = now_ns
@@ -139,7 +139,9 @@ class StepBarrier:
 
     def reask(self):
         """The current step was published again (after a stall): its second answers from
-        those that had answered it are ignored, not extra."""
+        those that had answered it are ignored, not extra, also once the next step is asked
+        (a node restarted during the stall takes every copy of the step from its late-joiner
+        history and answers each)."""
         self.reasked = self.t_ns
 
     def leave(self, kind: str) -> str:
