@@ -42,6 +42,8 @@ EXPECTED = {
     'pitch duplicate stamp': [('observer', 'duplicate')],
     'pitch in the wrong frame': [('observer', 'frame')],
     'depth 1e300': [('observer', 'out of range')],
+    'command in the wrong frame': [('observer', 'frame'), ('simulator', 'frame')],
+    'command stamped 1 h ahead': [('observer', 'future stamp'), ('simulator', 'future stamp')],
     'glide path rp3_d=1e300': [('observer', 'glide path'), ('controller', 'glide path')],
 }
 REJECTED = re.compile(r'\]: rejected (.+?) \(#(\d+)\): (.*)$')
@@ -88,12 +90,21 @@ def test_every_bad_message_is_rejected_once_counted_and_changes_nothing(launch, 
                       if n == node)
         got = rejections(logs[node])
         assert sorted(kind for kind, _ in got) == want, (node, got)
-    observer = dict(rejections(logs['observer']))
-    assert '1.000 s ahead of the clock' in logs['observer']
-    assert '3600.000 s ahead of the clock' in logs['observer']
-    assert 'the first one is kept' in observer['duplicate']
-    assert "frame 'base_link', expected 'base_link_frd'" in observer['frame']
-    assert 'z=1e+300 outside the physical range' in observer['out of range']
+    observer = rejections(logs['observer'])
+    said = {kind: [m for k, m in observer if k == kind] for kind, _ in observer}
+    assert [m.split(' stamped')[0] for m in said['future stamp']] == ['pitch', 'pitch',
+                                                                      'command']
+    assert '1.000 s ahead of the clock' in said['future stamp'][0]
+    assert '3600.000 s ahead of the clock' in said['future stamp'][1]
+    assert 'command stamped 3617.000 s is 3600.000 s ahead' in said['future stamp'][2]
+    assert 'the first one is kept' in said['duplicate'][0]
+    assert said['frame'] == ["pitch in frame 'base_link', expected 'base_link_frd'",
+                             "command in frame 'base_link', expected 'base_link_frd'"]
+    assert 'z=1e+300 outside the physical range' in said['out of range'][0]
+    simulator = dict(rejections(logs['simulator']))
+    assert simulator['frame'] == "command in frame 'base_link', expected 'base_link_frd'"
+    assert simulator['future stamp'].startswith('command stamped 3617.000 s, ahead of the '
+                                                'simulation (17.')
     for node in ('observer', 'controller'):      # the one glide-path validator
         paths = [m for k, m in rejections(logs[node]) if k == 'glide path']
         assert 'speed 1e+300 m/s outside (0, 1] m/s' in paths[0], paths
@@ -216,6 +227,9 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
         text = g.output(name)
         assert not any(marker in text for marker in CRASH_MARKERS), (name, text[-3000:])
     assert 'ignored' in observer2.output('observer')           # the late-joiner history
+    # The restarted nodes answer every copy of the step asked again during the stall, some
+    # after the simulator asked the next step: repeats, not second commands.
+    assert 'extra command' not in group.output('simulator'), group.output('simulator')[-3000:]
     assert 'ignored' in controller2.output('controller')
 
     rows = read_rows(tmp_path / 'trajectory.csv')

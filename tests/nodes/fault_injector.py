@@ -13,11 +13,13 @@ Each fault is printed as ``injected <name> at <t> s`` once published; ``relayed 
 the end.
 """
 
+import copy
 import math
 import sys
 
-#: Step [s] -> fault. Each is rejected by the observer (and a glide path by the controller
-#: too); see tests/test_reliability_graph.py for the count each must give.
+#: Step [s] -> fault. Each is rejected by the observer (a glide path by the controller too,
+#: a command by the simulator too); see tests/test_reliability_graph.py for the count each
+#: must give.
 FAULTS = {
     8.0: 'glide path v_d=1e300',
     10.0: 'pitch stamped 1 s ahead',
@@ -25,14 +27,17 @@ FAULTS = {
     12.0: 'pitch duplicate stamp',
     13.0: 'pitch in the wrong frame',
     14.0: 'depth 1e300',
+    15.0: 'command in the wrong frame',
     16.0: 'glide path rp3_d=1e300',
+    17.0: 'command stamped 1 h ahead',
 }
 NS = 1_000_000_000
 
 
 def main():
     from glider_msgs.msg import ActuatorCommand, Depth, GlidePath, Pitch
-    from glider_ros.conversions import glide_path_to_msg, measurement_to_msg, time_to_ns
+    from glider_ros.conversions import (
+        glide_path_to_msg, measurement_to_msg, ns_to_time, time_to_ns)
     from glider_ros.node_tools import GliderNode, spin
     from glider_ros.qos import DATA_QOS, LATCHED_QOS
 
@@ -60,12 +65,12 @@ def main():
             t_ns = time_to_ns(msg.header.stamp)
             name = faults.pop(t_ns, None)
             if name is not None:
-                self.inject(name, t_ns)
+                self.inject(name, t_ns, msg)
                 print(f'injected {name} at {t_ns / NS:g} s', flush=True)
             self.command_pub.publish(msg)
             self.relayed += 1
 
-        def inject(self, name, t_ns):
+        def inject(self, name, t_ns, command):
             xi = math.radians(-30.0)
             if name == 'glide path v_d=1e300':
                 self.path_pub.publish(glide_path_to_msg(xi, 1e300, 0.04, t_ns))
@@ -91,6 +96,16 @@ def main():
             elif name == 'depth 1e300':
                 self.depth_pub.publish(measurement_to_msg('depth', [1e300], [1e-4], t_ns,
                                                           'map_ned'))
+            elif name in ('command in the wrong frame', 'command stamped 1 h ahead'):
+                # The step's command, its input doubled, before the controller's: taken, it
+                # would change the flight.
+                bad = copy.deepcopy(command)
+                bad.u1, bad.u3, bad.u4 = 2.0 * bad.u1, 2.0 * bad.u3, 2.0 * bad.u4
+                if name == 'command in the wrong frame':
+                    bad.header.frame_id = 'base_link'
+                else:
+                    bad.header.stamp = ns_to_time(t_ns + 3600 * NS)
+                self.command_pub.publish(bad)
 
         def on_shutdown(self):
             print(f'relayed {self.relayed}', flush=True)
