@@ -148,6 +148,11 @@ def test_a_state_is_checked_for_frame_ranges_and_speed(limits):
     nan = s.copy()
     nan[2] = math.nan
     assert 'non-finite' in limits.state('map_ned', nan).message
+    P = np.eye(11) * 1e-6
+    assert limits.state('map_ned', s, P) is None
+    P[IX['v1'], IX['v1']] = -1e-6                           # not a covariance: refused
+    bad = limits.state('map_ned', s, P)
+    assert bad.kind == 'state' and 'negative variances (v1=-1e-06)' in bad.message
 
 
 def test_a_states_pitch_has_no_range_and_a_measured_one_is_wrapped(limits):

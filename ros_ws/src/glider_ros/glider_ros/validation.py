@@ -253,7 +253,8 @@ class InputLimits:
     def state(self, frame_id: str, s, P=None) -> Optional[Rejection]:
         """Frame and physical bounds of a GliderState (11 entries: x, z, theta, omega2, v1,
         v3, rp1, rp3, pp1, pp3, mb), speed included, the pitch unwrapped (no range); an
-        estimate's covariance ``P`` widens the bounds as in :meth:`in_range`."""
+        estimate's covariance ``P`` (its diagonal, variances [unit^2], must be >= 0) widens
+        the bounds as in :meth:`in_range`."""
         bad = self.frame('state', frame_id, self.world_frame)
         if bad:
             return bad
@@ -263,7 +264,12 @@ class InputLimits:
         names = ('x', 'z', 'theta', 'omega2', 'v1', 'v3', 'rp1', 'rp3', 'pp1', 'pp3', 'mb')
         stds = None
         if P is not None:
-            stds = [math.sqrt(max(float(P[k][k]), 0.0)) for k in range(len(names))]
+            variances = [float(P[k][k]) for k in range(len(names))]
+            negative = [f'{n}={v:.6g}' for n, v in zip(names, variances) if not v >= 0.0]
+            if negative:
+                return Rejection('state', 'state: covariance has negative variances '
+                                          f'({", ".join(negative)})')
+            stds = [math.sqrt(v) for v in variances]
         bad = self.in_range('state', names, s, stds, self.state_ranges)
         if bad:
             return Rejection('state', bad.message)
