@@ -2,7 +2,8 @@
 kernel it is translated from: the same trajectories to the bit, for every shipped vehicle and
 every variant that tests/test_dynamics_model3d_kernel.py flies; the fallback to Python when
 no compiler works (one warning); the cache (a second build loads without compiling, a corrupt
-library is rebuilt, never loaded); the background build of the default ``'auto'`` backend.
+library is rebuilt, never loaded, the least recently loaded libraries beyond its limit are
+removed); the background build of the default ``'auto'`` backend.
 
 The C code performs the operations of the Python code in the same order under IEEE flags, so
 the results are equal, not close: ``np.array_equal``. ``math.hypot`` is the one library call
@@ -15,6 +16,7 @@ each variant costs 0.4-0.8 s of compilation once); the suite flies 11 of the 31 
 their own temporary cache.
 """
 
+import ast
 import ctypes
 import logging
 import math
@@ -228,6 +230,131 @@ def test_second_build_loads_from_the_cache_and_a_corrupt_library_is_rebuilt(own_
     assert set(model._kernel.backends().values()) == {'c'}
     assert np.array_equal(got, expected)
     assert kernel3d_c._valid(str(libs[0]), str(libs[0]) + '.sha256')
+
+
+def _entry(cache, k, loaded):
+    """The files of a cache entry of key ``k`` (library, digest, C source, lock file), its
+    library last loaded at ``loaded`` [s, epoch]."""
+    names = (f'k3d-{k}.so', f'k3d-{k}.so.sha256', f'k3d-{k}.c', f'k3d-{k}.lock')
+    for name in names:
+        (cache / name).write_bytes(b'')
+    os.utime(cache / names[0], (loaded, loaded))
+    return set(names)
+
+
+def test_a_build_removes_the_least_recently_loaded_libraries_beyond_the_limit(
+        own_cache, monkeypatch):
+    """Four entries and a new build with ``GLIDER_KERNEL_CACHE_MAX=3``: the two oldest go
+    with their digest, C source and lock file, except one whose lock another process holds
+    (building it): it is passed over and the next oldest goes instead."""
+    import fcntl
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE_MAX', '3')
+    old = {k: _entry(own_cache, k, loaded) for k, loaded in (
+        ('old-1', 100), ('old-2', 200), ('old-3', 300), ('old-4', 400))}
+    _, expected = _rogue_flight('python')
+    with open(own_cache / 'k3d-old-1.lock', 'a') as building:
+        fcntl.flock(building, fcntl.LOCK_EX)
+        model, got = _rogue_flight('c')
+    assert model.kernel_backend == 'c' and np.array_equal(got, expected)
+    names = {p.name for p in own_cache.iterdir()}
+    new = {n for n in names if not n.startswith('k3d-old-')}
+    assert len([n for n in new if n.endswith('.so')]) == 1 and len(new) == 4
+    assert names == old['old-1'] | old['old-4'] | new
+    assert len(list(own_cache.glob('k3d-*.so'))) == 3
+
+
+def test_loading_a_library_from_the_cache_makes_it_the_most_recently_loaded(own_cache):
+    _rogue_flight('c')
+    lib, = own_cache.glob('k3d-*.so')
+    os.utime(lib, (100, 100))
+    kernel3d_c._loaded.clear()                    # a new process
+    compiled = kernel3d_c.STATS['compiled']
+    model, _ = _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled and model.kernel_backend == 'c'
+    assert lib.stat().st_mtime > 1e9               # now, not 100 s after the epoch
+
+
+def test_a_lock_file_removed_while_it_is_waited_for_is_opened_again(tmp_path, monkeypatch):
+    """A process that opened a key's lock file and then gets its lock after an eviction
+    removed it holds a file no other process can find: it opens the one at the path."""
+    import fcntl
+    path = tmp_path / 'k3d-x.lock'
+    flock, locks = fcntl.flock, []
+
+    def evicted_meanwhile(f, operation):
+        if operation & fcntl.LOCK_EX:
+            locks.append(os.fstat(f.fileno()).st_nlink)
+            if len(locks) == 1:
+                os.unlink(path)         # between this process's open and its lock
+        return flock(f, operation)
+
+    monkeypatch.setattr(fcntl, 'flock', evicted_meanwhile)
+    with kernel3d_c._locked(str(path)) as held:
+        assert held and path.exists()
+    assert locks == [1, 1]              # locked twice: the removed file, then the new one
+
+
+#: A process that flies one period of each vehicle named on its command line on the C kernel
+#: and prints ``[(backend, state), ...]``.
+BUILDER = '''
+import sys
+from glider_dynamics.model3d import GliderModel3D
+from glider_dynamics.vehicle import shipped_vehicle
+from test_dynamics_model3d_kernel import _start
+out = []
+for name in sys.argv[1:]:
+    vehicle = shipped_vehicle(name)
+    model = GliderModel3D(vehicle, form='paper', kernel='c')
+    s = model._kernel.rk4(_start(vehicle)[0].tolist(), 0.01, 0.0, -0.01, 0.0, 0.0, 0.02, 5, None)
+    out.append((model.kernel_backend, s))
+print(repr(out))
+'''
+
+
+def test_two_processes_building_and_evicting_in_one_cache_each_get_the_c_kernel(own_cache):
+    """Two processes build three variants into one cache that keeps two, in opposite orders:
+    they build the same keys at once and remove each other's libraries. Each flies every
+    variant on C with the Python kernel's bits, and the cache is left consistent: no
+    temporary files, every library matching its digest, no file without its library."""
+    import subprocess
+    import sys
+    names = ['rogue', 'slocum', 'seawing']
+    expected = []
+    for name in names:
+        vehicle = shipped_vehicle(name)
+        model = GliderModel3D(vehicle, form='paper', kernel='python')
+        expected.append(('python', model._kernel.rk4(
+            _start(vehicle)[0].tolist(), 0.01, 0.0, -0.01, 0.0, 0.0, 0.02, 5, None)))
+    env = dict(os.environ, GLIDER_KERNEL_CACHE=str(own_cache), GLIDER_KERNEL_CACHE_MAX='2',
+               PYTHONPATH=os.pathsep.join([os.path.dirname(__file__),
+                                           os.environ.get('PYTHONPATH', '')]))
+    procs = [subprocess.Popen([sys.executable, '-c', BUILDER, *order], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for order in (names, names[::-1])]
+    for proc, order in zip(procs, (names, names[::-1])):
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        got = dict(zip(order, ast.literal_eval(out)))
+        for name, (_, s) in zip(names, expected):
+            assert got[name] == ('c', s), name
+    files = {p.name for p in own_cache.iterdir()}
+    assert not [n for n in files if n.startswith('.tmp-')]
+    libs = {n for n in files if n.endswith('.so')}
+    assert 1 <= len(libs) <= 3
+    for lib in libs:
+        assert kernel3d_c._valid(str(own_cache / lib), str(own_cache / f'{lib}.sha256'))
+    for name in files - libs:
+        assert name.split('.')[0] + '.so' in libs, name
+
+
+@pytest.mark.parametrize('value', ['0', '-3', 'many', '2.5'])
+def test_a_bad_cache_limit_is_a_build_error(monkeypatch, value):
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE_MAX', value)
+    with pytest.raises(kernel3d_c.KernelBuildError,
+                       match=f"GLIDER_KERNEL_CACHE_MAX='{value}': must be an integer >= 1"):
+        kernel3d_c.cache_limit()
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE_MAX', ' ')
+    assert kernel3d_c.cache_limit() == kernel3d_c.MAX_LIBRARIES
 
 
 @pytest.mark.parametrize('cc', ['/nonexistent/bin/cc', 'false'])

@@ -18,11 +18,16 @@ the C source is made from (the generated Python source and this translator), the
 (its path, size and time stamp) and the flags; a sidecar file holds the SHA-256 of
 the library, checked before it is loaded (a corrupt file is rebuilt, never loaded). A build
 is serialised by a lock file, written to a temporary file and moved into place with
-:func:`os.replace`, so parallel processes never load a half-written library.
+:func:`os.replace`, so parallel processes never load a half-written library. Loading a
+library refreshes its time stamp; after a build, the least recently loaded libraries beyond
+:func:`cache_limit` are removed (:func:`_evict`), so a campaign of perturbed vehicles (the
+vehicle's constants are part of the generated source, so each has its own library) does not
+grow the cache without bound.
 
 Environment: ``GLIDER_KERNEL`` (``auto``, ``c`` or ``python``: the default backend, see
 :class:`~glider_dynamics.kernel3d.Kernel`), ``GLIDER_KERNEL_CC`` (the compiler; else ``CC``,
-else ``cc``), ``GLIDER_KERNEL_CACHE`` (the cache directory).
+else ``cc``), ``GLIDER_KERNEL_CACHE`` (the cache directory), ``GLIDER_KERNEL_CACHE_MAX``
+(the libraries it keeps, default :data:`MAX_LIBRARIES`).
 """
 
 import ast
@@ -45,6 +50,9 @@ from typing import Tuple
 FLAGS = ('-O2', '-fPIC', '-shared', '-ffp-contract=off', '-fno-fast-math')
 #: Bumped when the translation changes (part of the cache key).
 FORMAT = 1
+#: Libraries the cache keeps by default (``GLIDER_KERNEL_CACHE_MAX``): about 15 kB each with
+#: their digest and C source.
+MAX_LIBRARIES = 256
 #: Compilations in this process, and their total time [s] (statistics for the benchmark and
 #: the tests).
 STATS = {'compiled': 0, 'compile_s': 0.0, 'loaded': 0, 'load_s': 0.0}
@@ -419,6 +427,27 @@ def cache_dir() -> str:
     return os.path.join(base, 'glider_dynamics')
 
 
+def cache_limit() -> int:
+    """The number of libraries the cache keeps: ``$GLIDER_KERNEL_CACHE_MAX``, else
+    :data:`MAX_LIBRARIES`.
+
+    Raises
+    ------
+    KernelBuildError
+        A value that is not an integer >= 1.
+    """
+    value = os.environ.get('GLIDER_KERNEL_CACHE_MAX', '')
+    if not value.strip():
+        return MAX_LIBRARIES
+    try:
+        limit = int(value)
+    except ValueError:
+        limit = 0
+    if limit < 1:
+        raise KernelBuildError(f'GLIDER_KERNEL_CACHE_MAX={value!r}: must be an integer >= 1')
+    return limit
+
+
 def compiler() -> Tuple[str, ...]:
     """The C compiler's command (``$GLIDER_KERNEL_CC``, ``$CC`` or ``cc``), split as a shell
     would (``CC='ccache gcc'`` or ``'gcc -m64'`` work), its program as a resolved path.
@@ -488,14 +517,30 @@ def _valid(lib, sig):
 
 
 @contextlib.contextmanager
-def _locked(path):
+def _locked(path, wait=True):
+    """Hold the lock file ``path`` (``flock``): yields True, or False at once when ``wait``
+    is False and another holds it. The file held is the one at ``path``: an evicted key's
+    lock file is removed while it is held, so a process that had opened it before and then
+    gets its lock opens the new one."""
     import fcntl
-    with open(path, 'a') as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+    while True:
+        with open(path, 'a') as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                yield False
+                return
+            try:
+                mine, there = os.fstat(f.fileno()), os.stat(path)
+                current = (mine.st_dev, mine.st_ino) == (there.st_dev, there.st_ino)
+            except FileNotFoundError:
+                current = False
+            try:
+                if current:
+                    yield True
+                    return
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _write_atomic(path, data, directory):
@@ -546,6 +591,8 @@ def _open(k, lib):
     fn = handle.k3d
     fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     fn.restype = ctypes.c_int
+    with contextlib.suppress(OSError):
+        os.utime(lib)                       # recently loaded: the last that _evict removes
     STATS['loaded'] += 1
     STATS['load_s'] += time.perf_counter() - t0
     _loaded[k] = fn
@@ -576,6 +623,32 @@ def _sweep(directory, age=3600.0):
                         os.unlink(entry.path)
 
 
+def _evict(directory, keep, limit):
+    """Remove the least recently loaded libraries (their digest, C source and lock file too)
+    until the cache holds ``limit`` with ``keep`` among them; a library whose lock another
+    process holds (building it) is passed over; a process that is loading it from the cache
+    without the lock finds it invalid or gone, as if it had never been built."""
+    libs = []
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(directory):
+            name = entry.name
+            if name.startswith('k3d-') and name.endswith('.so') and name[4:-3] != keep:
+                with contextlib.suppress(OSError):
+                    libs.append((entry.stat().st_mtime_ns, name[4:-3]))
+    excess = len(libs) + 1 - limit
+    for _, k in sorted(libs):
+        if excess <= 0:
+            break
+        lib = os.path.join(directory, f'k3d-{k}.so')
+        lock = os.path.join(directory, f'k3d-{k}.lock')
+        with _locked(lock, wait=False) as held:
+            if held:
+                for path in (lib, lib + '.sha256', lib[:-3] + '.c', lock):
+                    with contextlib.suppress(OSError):
+                        os.unlink(path)
+                excess -= 1
+
+
 def build(k: str, kernel_source: str, ballast_source: str):
     """The ``k3d`` function of a variant (:func:`key` ``k``): from the cache, else translated
     (:func:`c_source`), compiled into the cache and loaded.
@@ -583,26 +656,31 @@ def build(k: str, kernel_source: str, ballast_source: str):
     Raises
     ------
     KernelBuildError
-        No compiler, a failed compilation, an unusable cache directory, or a source the
-        translation does not cover.
+        No compiler, a failed compilation, an unusable cache directory, a source the
+        translation does not cover, or a bad :func:`cache_limit`.
     """
     fn = cached(k)
     if fn is not None:
         return fn
     cc = compiler()
+    limit = cache_limit()
     directory, lib, sig = _paths(k)
     try:
         os.makedirs(directory, exist_ok=True)
         with _locked(os.path.join(directory, f'k3d-{k}.lock')):
-            if not _valid(lib, sig):                  # another process may have built it
+            built = not _valid(lib, sig)              # another process may have built it
+            if built:
                 _sweep(directory)
                 source = c_source(kernel_source, ballast_source)
                 _write_atomic(lib[:-3] + '.c', source.encode(), directory)
                 _compile(source, cc, lib, directory)
                 _write_atomic(sig, _digest(lib).encode(), directory)
+            fn = _open(k, lib)                        # under the lock: never evicted meanwhile
+        if built:
+            _evict(directory, k, limit)
     except OSError as exc:
         raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
-    return _open(k, lib)
+    return fn
 
 
 def wrap(fn, kind, python_variant):
