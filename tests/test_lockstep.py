@@ -260,6 +260,27 @@ def test_a_step_asked_again_stays_answered_again_once_the_next_step_is_asked():
     assert b.answer(T0) == IGNORED              # an earlier step's
 
 
+def test_two_steps_asked_again_in_a_row_both_take_their_copies_as_repeats():
+    """The restarted node's copies of T0 still draining when T1 stalls and is asked again
+    too: both steps stay asked again."""
+    b = StepBarrier(NS)
+    b.ask(T0, {COMMAND: 1}, 0)
+    assert b.poll(NS + 1) is not None
+    b.reask()
+    assert b.answer(T0) == COMPLETE
+    b.stepped()
+    b.ask(T1, {COMMAND: 1}, 2 * NS)
+    assert b.poll(3 * NS + 1) is not None
+    b.reask()
+    assert b.answer(T0) == IGNORED              # a copy of T0 (answered[COMMAND] is T0)
+    assert b.answer(T1) == COMPLETE
+    b.stepped()
+    b.ask(T2, {COMMAND: 1}, 0)
+    assert b.answer(T1) == IGNORED and b.answer(T0) == IGNORED
+    assert b.answer(T2) == COMPLETE and b.answer(T2) == EXTRA
+    assert b.reasked == {T1}                    # T0: answered past by every kind, dropped
+
+
 def test_a_mission_that_leaves_is_not_waited_for_until_it_answers_again():
     b = StepBarrier()
     b.ask(T0, {COMMAND: 1, MISSION_DEPTH: 1}, 0)

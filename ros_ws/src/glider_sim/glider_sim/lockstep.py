@@ -8,8 +8,8 @@ answer to the depth sample and to the navigation estimate of t), :meth:`StepBarr
 takes each answer and says when the step may be integrated. A second answer of a kind to
 an already answered stamp is an ``extra`` one (an observer publishing per measurement is
 misconfigured in lockstep), unless the step was asked again after a stall
-(:meth:`StepBarrier.reask`), even once the next step is asked; an answer to any other
-stamp is ignored.
+(:meth:`StepBarrier.reask`), even once the next steps are asked, until every kind has
+answered a later step; an answer to any other stamp is ignored.
 :meth:`StepBarrier.leave` stops waiting for a kind (a mission that ended) until it answers
 a step again. :meth:`StepBarrier.poll` reports a stall once the answers did not all come
 within ``stall_timeout``, and again every ``stall_timeout`` while it lasts.
@@ -95,7 +95,7 @@ class StepBarrier:
         self.waiting = False
         self.answered: Dict[str, int] = {}      # kind -> the last stamp it fully answered
         self.left: Set[str] = set()
-        self.reasked: Optional[int] = None      # the last step asked again (after a stall)
+        self.reasked: Set[int] = set()          # steps asked again (after a stall)
         self.stalled = False
         self.stalls = 0
         self._asked_ns = 0
@@ -114,6 +114,9 @@ class StepBarrier:
         if not isinstance(expected, Mapping):
             expected = {COMMAND: expected}
         self.t_ns = int(t_ns)
+        # A step asked again stays so until every kind has answered a later one (answered
+        # stamps only grow: then no answer can be taken as a second one to it).
+        self.reasked &= set(self.answered.values())
         self.expected = {k: int(n) for k, n in expected.items() if n > 0 and k not in self.left}
         self.received = {k: 0 for k in self.expected}
         self._asked_ns = self._clock_ns = now_ns
@@ -127,7 +130,7 @@ class StepBarrier:
         :data:`IGNORED` (an answer to an earlier step, or to nothing asked)."""
         if t_ns == self.answered.get(kind):
             # A step asked again is answered again by those that had answered it.
-            return IGNORED if t_ns == self.reasked else EXTRA
+            return IGNORED if t_ns in self.reasked else EXTRA
         if not self.waiting or t_ns != self.t_ns or kind not in self.expected:
             if kind in self.left and self.waiting and t_ns == self.t_ns:
                 self.left.discard(kind)         # back (relaunched): waited for from the next
@@ -141,8 +144,8 @@ class StepBarrier:
         """The current step was published again (after a stall): its second answers from
         those that had answered it are ignored, not extra, also once the next step is asked
         (a node restarted during the stall takes every copy of the step from its late-joiner
-        history and answers each)."""
-        self.reasked = self.t_ns
+        history and answers each), until every kind has answered a later step."""
+        self.reasked.add(self.t_ns)
 
     def leave(self, kind: str) -> str:
         """Stop waiting for ``kind`` from now on: :data:`COMPLETE` when that answers the
