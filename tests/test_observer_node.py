@@ -447,3 +447,27 @@ def test_a_stray_that_its_stamp_catches_up_with_is_judged_again(observer):
     node.on_measurement('pitch', bad)
     node.on_measurement('depth', depth)
     assert _stamps(published) == [t0, t] and node.rejections.counts['measurement'] == 2
+
+
+def test_the_same_command_again_is_a_repeat_and_another_one_is_still_taken_late(observer):
+    """A restarted controller answers every copy of a step asked again from its late-joiner
+    history, some after the filter has moved on: the command of the stamp again, the same
+    values, is ignored as a repeat (not applied again, not counted as late); a command of
+    that stamp with other values is taken, late, and it is the one repeated from then on."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(19)
+    t0, t1 = 170 * NS, 170 * NS + NS // 10
+    _answered_step(node, t0, rng)
+    _clock(node, t1)
+    node.on_step(_step(t1, 1))
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    assert _stamps(published) == [t0, t1]
+    node.on_command(_command(t0))                       # a copy's answer, after t1
+    assert node.rejections.ignored['repeat'] == 1 and not node.rejections.counts
+    other = _command(t0)
+    other.u4 = 1e-6
+    node.on_command(other)
+    assert dict(node.rejections.counts) == {'late command': 1}
+    node.on_command(other)
+    assert node.rejections.ignored['repeat'] == 2 and node.rejections.counts['late command'] == 1

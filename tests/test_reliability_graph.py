@@ -94,9 +94,10 @@ def test_every_bad_message_is_rejected_once_counted_and_changes_nothing(launch, 
     said = {kind: [m for k, m in observer if k == kind] for kind, _ in observer}
     assert [m.split(' stamped')[0] for m in said['future stamp']] == ['pitch', 'pitch',
                                                                       'command']
-    assert '1.000 s ahead of the clock' in said['future stamp'][0]
-    assert '3600.000 s ahead of the clock' in said['future stamp'][1]
-    assert 'command stamped 3617.000 s is 3600.000 s ahead' in said['future stamp'][2]
+    # The observer's clock is at the fault's step or, when /clock of the next step was
+    # taken first, at that one: the stamps are exact, how far ahead is not.
+    for message, stamp in zip(said['future stamp'], (11.0, 3611.0, 3617.0)):
+        assert f'stamped {stamp:.3f} s is' in message and 'ahead of the clock' in message
     assert 'the first one is kept' in said['duplicate'][0]
     assert said['frame'] == ["pitch in frame 'base_link', expected 'base_link_frd'",
                              "command in frame 'base_link', expected 'base_link_frd'"]
@@ -230,6 +231,7 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     # The restarted nodes answer every copy of the step asked again during the stall, some
     # after the simulator asked the next step: repeats, not second commands.
     assert 'extra command' not in group.output('simulator'), group.output('simulator')[-3000:]
+    assert 'rejected late command' not in observer2.output('observer')     # repeats
     assert 'ignored' in controller2.output('controller')
 
     rows = read_rows(tmp_path / 'trajectory.csv')

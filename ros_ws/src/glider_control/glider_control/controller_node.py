@@ -12,7 +12,8 @@ rate, the current estimate) and commands the rudder or roll-mass angle in the co
 
 The state is validated first (:mod:`glider_ros.validation`: frame, stamp window, physical
 ranges; late-joiner history, stamped before the node's clock started, ignored). On a
-state it cannot fly on (non-finite, out of range), or without a usable one for
+state it cannot fly on (non-finite, out of range, a covariance with a negative
+variance), or without a usable one for
 ``safety.stale_after`` of the node's clock, the controller holds the safe command
 (:data:`glider_control.safety.SAFE_COMMAND`: no moving-mass force, pump stopped; floating
 with the mass held, the hold stays), counts it and reports ERROR on ``diagnostics`` (1 Hz)

@@ -89,6 +89,7 @@ class ObserverNode(GliderNode):
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
         self._current_updates = 0
+        self._last_command = None       # (stamp, u, hold) of the last command taken
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
@@ -202,12 +203,20 @@ class ObserverNode(GliderNode):
                 'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),
                 self.on_command, msg)):
             return
+        taken = (t_ns, tuple(u.tolist()), hold)
+        if taken == self._last_command:
+            # A step asked again, answered again (a restarted controller answers every copy
+            # in its late-joiner history): taken when it first came.
+            self.rejections.ignore('repeat', f'command stamped {t_ns / 1e9:.3f} s again, the '
+                                             'same values: taken when it first came')
+            return
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
             self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is '
                                               f'{delay:.3f} s older than the estimate')
             return
         # The plant saturates its actuators; so does the model of it.
+        self._last_command = taken
         if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')
