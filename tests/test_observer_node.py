@@ -453,7 +453,9 @@ def test_the_same_command_again_is_a_repeat_and_another_one_is_still_taken_late(
     """A restarted controller answers every copy of a step asked again from its late-joiner
     history, some after the filter has moved on: the command of the stamp again, the same
     values, is ignored as a repeat (not applied again, not counted as late); a command of
-    that stamp with other values is taken, late, and it is the one repeated from then on."""
+    that stamp with other values is taken, late, and it is the one repeated from then on.
+    (A repeat still answers the gate:
+    :func:`test_an_estimate_published_twice_and_answered_twice_alike_does_not_hold_the_next`.)"""
     import numpy as np
     node, published = observer
     rng = np.random.default_rng(19)
@@ -471,3 +473,31 @@ def test_the_same_command_again_is_a_repeat_and_another_one_is_still_taken_late(
     assert dict(node.rejections.counts) == {'late command': 1}
     node.on_command(other)
     assert node.rejections.ignored['repeat'] == 2 and node.rejections.counts['late command'] == 1
+
+
+def test_an_estimate_published_twice_and_answered_twice_alike_does_not_hold_the_next(
+        observer):
+    """The step's estimate goes out incomplete (the gate's timeout), then again when its
+    last measurement comes late; the controller answers both with the same command (as the
+    safe command after a refused state): the repeat is not applied again but still answers
+    the gate, so the next step is published at once (from helper-35's review)."""
+    import time
+
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(20)
+    t0, t1 = 180 * NS, 180 * NS + NS // 10
+    _clock(node, t0)
+    node.on_step(_step(t0, 2))
+    node.on_measurement('pitch', _sensor('pitch', t0, rng))
+    node.gate.poll(time.monotonic_ns() + 10 * NS)       # timed out: published incomplete
+    assert _stamps(published) == [t0]
+    node.on_command(_command(t0))
+    node.on_measurement('depth', _sensor('depth', t0, rng))     # the rest, late: again
+    assert _stamps(published) == [t0, t0]
+    node.on_command(_command(t0))                       # the same answer to the second
+    assert node.rejections.ignored['repeat'] == 1
+    _clock(node, t1)
+    node.on_step(_step(t1, 1))
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    assert _stamps(published) == [t0, t0, t1] and not node.gate.queue

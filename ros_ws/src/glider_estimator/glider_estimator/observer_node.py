@@ -206,9 +206,12 @@ class ObserverNode(GliderNode):
         taken = (t_ns, tuple(u.tolist()), hold)
         if taken == self._last_command:
             # A step asked again, answered again (a restarted controller answers every copy
-            # in its late-joiner history): taken when it first came.
+            # in its late-joiner history): applied when it first came, not again (it would be
+            # late); still an answer for the gate (an estimate published twice is answered
+            # twice, the same command both times after a refused state).
             self.rejections.ignore('repeat', f'command stamped {t_ns / 1e9:.3f} s again, the '
-                                             'same values: taken when it first came')
+                                             'same values: applied when it first came')
+            self.gate.command(t_ns, time.monotonic_ns())
             return
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
