@@ -196,11 +196,11 @@ def own_cache(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _rogue_flight(kernel, periods=20):
+def _rogue_flight(kernel, periods=20, form='paper'):
     """ROGUE in the force form without a servo: the smallest variant (cheap to compile)."""
     vehicle = shipped_vehicle('rogue')
     s0, _ = _start(vehicle)
-    model = GliderModel3D(vehicle, form='paper', kernel=kernel)
+    model = GliderModel3D(vehicle, form=form, kernel=kernel)
     return model, _fly(model, s0, [0.01, 0.0, -0.01, 0.0, 0.0], None, periods)
 
 
@@ -263,6 +263,21 @@ def test_a_build_removes_the_least_recently_loaded_libraries_beyond_the_limit(
     assert len(list(own_cache.glob('k3d-*.so'))) == 3
 
 
+def test_a_library_the_build_cannot_remove_is_passed_over_and_the_build_stands(
+        own_cache, monkeypatch):
+    """Eviction is best effort: an entry whose lock file cannot be opened (here a folder in
+    its place; another user's file in a shared cache) stays, and the build succeeds."""
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE_MAX', '1')
+    _entry(own_cache, 'old-1', 100)
+    (own_cache / 'k3d-old-1.lock').unlink()
+    (own_cache / 'k3d-old-1.lock').mkdir()
+    _, expected = _rogue_flight('python')
+    model, got = _rogue_flight('c')
+    assert model.kernel_backend == 'c' and np.array_equal(got, expected)
+    assert (own_cache / 'k3d-old-1.so').exists()
+    assert len(list(own_cache.glob('k3d-*.so'))) == 2
+
+
 def test_loading_a_library_from_the_cache_makes_it_the_most_recently_loaded(own_cache):
     _rogue_flight('c')
     lib, = own_cache.glob('k3d-*.so')
@@ -279,25 +294,26 @@ def test_a_lock_file_removed_while_it_is_waited_for_is_opened_again(tmp_path, mo
     removed it holds a file no other process can find: it opens the one at the path."""
     import fcntl
     path = tmp_path / 'k3d-x.lock'
-    flock, locks = fcntl.flock, []
+    flock, files = fcntl.flock, []
 
     def evicted_meanwhile(f, operation):
         if operation & fcntl.LOCK_EX:
-            locks.append(os.fstat(f.fileno()).st_nlink)
-            if len(locks) == 1:
+            files.append(f)
+            if len(files) == 1:
                 os.unlink(path)         # between this process's open and its lock
         return flock(f, operation)
 
     monkeypatch.setattr(fcntl, 'flock', evicted_meanwhile)
     with kernel3d_c._locked(str(path)) as held:
-        assert held and path.exists()
-    assert locks == [1, 1]              # locked twice: the removed file, then the new one
+        assert held and len(files) == 2 and files[0].closed   # the removed one, let go
+        assert os.fstat(files[1].fileno()).st_ino == os.stat(path).st_ino   # the one there
 
 
 #: A process that flies one period of each vehicle named on its command line on the C kernel
 #: and prints ``[(backend, state), ...]``.
 BUILDER = '''
 import sys
+from glider_dynamics import kernel3d_c
 from glider_dynamics.model3d import GliderModel3D
 from glider_dynamics.vehicle import shipped_vehicle
 from test_dynamics_model3d_kernel import _start
@@ -308,14 +324,17 @@ for name in sys.argv[1:]:
     s = model._kernel.rk4(_start(vehicle)[0].tolist(), 0.01, 0.0, -0.01, 0.0, 0.0, 0.02, 5, None)
     out.append((model.kernel_backend, s))
 print(repr(out))
+print('evicted', kernel3d_c.STATS['evicted'], file=sys.stderr)
 '''
 
 
-def test_two_processes_building_and_evicting_in_one_cache_each_get_the_c_kernel(own_cache):
+def test_two_processes_building_and_evicting_in_one_cache_each_get_the_c_kernel(
+        own_cache, monkeypatch):
     """Two processes build three variants into one cache that keeps two, in opposite orders:
     they build the same keys at once and remove each other's libraries. Each flies every
     variant on C with the Python kernel's bits, and the cache is left consistent: no
-    temporary files, every library matching its digest, no file without its library."""
+    temporary files, every library matching its digest, no file without its library. A
+    fourth variant built after them leaves the cache at its limit."""
     import subprocess
     import sys
     names = ['rogue', 'slocum', 'seawing']
@@ -334,6 +353,7 @@ def test_two_processes_building_and_evicting_in_one_cache_each_get_the_c_kernel(
     for proc, order in zip(procs, (names, names[::-1])):
         out, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, err
+        print(' '.join(order), err.strip())         # how many each removed (-s shows it)
         got = dict(zip(order, ast.literal_eval(out)))
         for name, (_, s) in zip(names, expected):
             assert got[name] == ('c', s), name
@@ -345,6 +365,12 @@ def test_two_processes_building_and_evicting_in_one_cache_each_get_the_c_kernel(
         assert kernel3d_c._valid(str(own_cache / lib), str(own_cache / f'{lib}.sha256'))
     for name in files - libs:
         assert name.split('.')[0] + '.so' in libs, name
+    monkeypatch.setenv('GLIDER_KERNEL_CACHE_MAX', '2')
+    evicted = kernel3d_c.STATS['evicted']
+    model, _ = _rogue_flight('c', form='exact')         # a fourth variant, alone
+    assert model.kernel_backend == 'c'
+    assert len(list(own_cache.glob('k3d-*.so'))) == 2
+    assert kernel3d_c.STATS['evicted'] == evicted + len(libs) - 1
 
 
 @pytest.mark.parametrize('value', ['0', '-3', 'many', '2.5'])

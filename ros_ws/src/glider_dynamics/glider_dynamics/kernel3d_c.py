@@ -50,12 +50,12 @@ from typing import Tuple
 FLAGS = ('-O2', '-fPIC', '-shared', '-ffp-contract=off', '-fno-fast-math')
 #: Bumped when the translation changes (part of the cache key).
 FORMAT = 1
-#: Libraries the cache keeps by default (``GLIDER_KERNEL_CACHE_MAX``): about 15 kB each with
-#: their digest and C source.
+#: Libraries the cache keeps by default (``GLIDER_KERNEL_CACHE_MAX``): about 55 kB each with
+#: their digest and C source (about 14 MB in all).
 MAX_LIBRARIES = 256
 #: Compilations in this process, and their total time [s] (statistics for the benchmark and
 #: the tests).
-STATS = {'compiled': 0, 'compile_s': 0.0, 'loaded': 0, 'load_s': 0.0}
+STATS = {'compiled': 0, 'compile_s': 0.0, 'loaded': 0, 'load_s': 0.0, 'evicted': 0}
 
 _loaded = {}
 
@@ -527,7 +527,10 @@ def _locked(path, wait=True):
         with open(path, 'a') as f:
             try:
                 fcntl.flock(f, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+                busy = False
             except BlockingIOError:
+                busy = True
+            if busy:                    # outside the handler: no exception chained to it
                 yield False
                 return
             try:
@@ -625,9 +628,10 @@ def _sweep(directory, age=3600.0):
 
 def _evict(directory, keep, limit):
     """Remove the least recently loaded libraries (their digest, C source and lock file too)
-    until the cache holds ``limit`` with ``keep`` among them; a library whose lock another
-    process holds (building it) is passed over; a process that is loading it from the cache
-    without the lock finds it invalid or gone, as if it had never been built."""
+    until the cache holds ``limit`` with ``keep`` among them, as far as it can: a library
+    whose lock another process holds (building it), or that it cannot remove, is passed over
+    (a build never fails for it); a process that is loading one from the cache without the
+    lock finds it invalid or gone, as if it had never been built."""
     libs = []
     with contextlib.suppress(OSError):
         for entry in os.scandir(directory):
@@ -636,17 +640,30 @@ def _evict(directory, keep, limit):
                 with contextlib.suppress(OSError):
                     libs.append((entry.stat().st_mtime_ns, name[4:-3]))
     excess = len(libs) + 1 - limit
-    for _, k in sorted(libs):
+    for loaded, k in sorted(libs):
         if excess <= 0:
             break
         lib = os.path.join(directory, f'k3d-{k}.so')
         lock = os.path.join(directory, f'k3d-{k}.lock')
-        with _locked(lock, wait=False) as held:
-            if held:
-                for path in (lib, lib + '.sha256', lib[:-3] + '.c', lock):
+        try:
+            with _locked(lock, wait=False) as held:
+                if not held:
+                    continue
+                try:
+                    listed = os.stat(lib).st_mtime_ns == loaded
+                except FileNotFoundError:
+                    listed = None       # removed meanwhile (another evictor): one fewer
+                if listed is False:
+                    continue            # rebuilt or loaded since it was listed: recent
+                if listed:
+                    os.unlink(lib)
+                    STATS['evicted'] += 1
+                excess -= 1
+                for path in (lib + '.sha256', lib[:-3] + '.c', lock):   # lock: held, ours
                     with contextlib.suppress(OSError):
                         os.unlink(path)
-                excess -= 1
+        except OSError:
+            continue                    # not ours to remove (permissions): passed over
 
 
 def build(k: str, kernel_source: str, ballast_source: str):
@@ -676,10 +693,10 @@ def build(k: str, kernel_source: str, ballast_source: str):
                 _compile(source, cc, lib, directory)
                 _write_atomic(sig, _digest(lib).encode(), directory)
             fn = _open(k, lib)                        # under the lock: never evicted meanwhile
-        if built:
-            _evict(directory, k, limit)
     except OSError as exc:
         raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
+    if built:
+        _evict(directory, k, limit)
     return fn
 
 
