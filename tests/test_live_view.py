@@ -83,6 +83,7 @@ def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_
         assert client.subprotocol in ('foxglove.websocket.v1', 'foxglove.sdk.v1')
         client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
         client.close()
+        assert client._loop.is_closed()
     finally:
         spin.stop()
         node.on_shutdown()

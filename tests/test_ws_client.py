@@ -62,9 +62,18 @@ class ScriptedServer:
             self.loop.run_until_complete(main())
         except asyncio.CancelledError:
             pass
+        finally:                # as asyncio.run ends: the remaining tasks, then the loop
+            tasks = asyncio.all_tasks(self.loop)
+            for task in tasks:
+                task.cancel()
+            if tasks:
+                self.loop.run_until_complete(asyncio.gather(*tasks, return_exceptions=True))
+            self.loop.close()
 
     def close(self):
-        self.loop.call_soon_threadsafe(self.server.close)
+        if self.thread.is_alive():
+            self.loop.call_soon_threadsafe(self.server.close)
+            self.thread.join(10)
 
 
 @pytest.fixture
@@ -81,6 +90,26 @@ def scripted():
     yield _start
     for item in reversed(servers):
         item.close()
+    # Every loop closed, none left to the garbage collector.
+    loops = [item.loop if isinstance(item, ScriptedServer) else item._loop for item in servers]
+    assert all(loop.is_closed() for loop in loops)
+    for item in servers:
+        item.close()                    # again: nothing (the client's and the server's)
+
+
+def test_a_client_that_cannot_connect_closes_its_loop_and_a_closed_one_closes_again(
+        monkeypatch):
+    import socket
+    loops = []
+    new_event_loop = asyncio.new_event_loop
+    monkeypatch.setattr(asyncio, 'new_event_loop',
+                        lambda: loops.append(new_event_loop()) or loops[-1])
+    with socket.socket() as free:
+        free.bind(('127.0.0.1', 0))
+        port = free.getsockname()[1]            # nothing listens there
+    with pytest.raises(OSError):
+        FoxgloveClient(f'ws://127.0.0.1:{port}', open_timeout=5)
+    assert len(loops) == 1 and loops[0].is_closed()
 
 
 @pytest.mark.parametrize('refusals', [1, 3])

@@ -23,6 +23,7 @@ Decoders are built from the advertised schemas only, never from installed messag
 
 import asyncio
 import base64
+import contextlib
 import json
 import re
 import struct
@@ -98,7 +99,9 @@ def decoder(channel):
 
 
 class FoxgloveClient:
-    """See the module docstring. ``messages[topic]`` is a list of ``(log_time, payload)``."""
+    """See the module docstring. ``messages[topic]`` is a list of ``(log_time, payload)``.
+
+    A context manager: ``with FoxgloveClient(url) as client:`` closes it on the way out."""
 
     def __init__(self, url, open_timeout=10.0):
         import websockets
@@ -118,14 +121,19 @@ class FoxgloveClient:
         self._next_id = 0
         self._cond = threading.Condition()
         self._loop = asyncio.new_event_loop()
-        self._thread = threading.Thread(target=self._loop.run_forever, daemon=True)
+        self._thread = threading.Thread(target=run_and_close, args=(self._loop,), daemon=True)
         self._thread.start()
+        self._reader = None
 
         async def connect():
             return await websockets.connect(url, subprotocols=list(SUBPROTOCOLS),
                                             open_timeout=open_timeout, max_size=None)
 
-        self._ws = self._call(connect(), open_timeout + 5)
+        try:
+            self._ws = self._call(connect(), open_timeout + 5)
+        except BaseException:
+            self._stop()
+            raise
         self.subprotocol = self._ws.subprotocol
         self._reader = asyncio.run_coroutine_threadsafe(self._read(), self._loop)
 
@@ -241,13 +249,42 @@ class FoxgloveClient:
         self._stop()
 
     def close(self):
+        """Close the connection (a closing handshake) and the client's loop; again: nothing."""
+        if not self._thread.is_alive():
+            return
         try:
             self._call(self._ws.close(), 10)
         except Exception:
             pass
         self._stop()
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     def _stop(self):
-        self._reader.cancel()
-        self._loop.call_soon_threadsafe(self._loop.stop)
+        """Stop the loop; its thread closes it (:func:`run_and_close`)."""
+        if self._reader is not None:
+            self._reader.cancel()
+        with contextlib.suppress(RuntimeError):         # closed already
+            self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(5)
+
+
+def run_and_close(loop: asyncio.AbstractEventLoop):
+    """Run ``loop`` until it is stopped, then close it, its remaining tasks cancelled and run
+    to their end first (as :func:`asyncio.run` does). A loop left open is closed by the
+    garbage collector, which at interpreter exit can find its self-pipe closed already
+    (``ValueError: Invalid file descriptor: -1`` in ``BaseEventLoop.__del__``)."""
+    try:
+        loop.run_forever()
+    finally:
+        tasks = asyncio.all_tasks(loop)
+        for task in tasks:
+            task.cancel()
+        if tasks:
+            loop.run_until_complete(asyncio.gather(*tasks, return_exceptions=True))
+        loop.run_until_complete(loop.shutdown_asyncgens())
+        loop.close()

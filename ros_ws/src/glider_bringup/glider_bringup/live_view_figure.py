@@ -62,23 +62,23 @@ def fly(duration, log_dir):
         if url is None:
             raise RuntimeError('the live view did not start (see its log in '
                                f'{Path(log_dir) / "logs"})')
-        client = FoxgloveClient(url)
-        client.wait_for(lambda: all(t in client.channels for t in (ESTIMATE, TRUTH, SCENE, TF)),
-                        60, 'channels not advertised')
-        client.subscribe([ESTIMATE, TRUTH, SCENE, TF])
-        client.wait_for(lambda: client.server_info and client.settled, 10)
-        try:
-            opener = gate(env)
-            if group.wait_for_exit('simulator', 30 + 10 * duration) != 0:
-                raise RuntimeError('the simulator failed')
-            steps = int(round(duration * 10)) + 1
-            client.wait_for(lambda: len(client.messages[ESTIMATE]) >= steps, 60,
-                            'estimates missing')
-        finally:
-            if opener is not None:
-                opener.terminate()
-                opener.wait(10)
-    client.close()
+        with FoxgloveClient(url) as client:
+            client.wait_for(lambda: all(t in client.channels
+                                        for t in (ESTIMATE, TRUTH, SCENE, TF)),
+                            60, 'channels not advertised')
+            client.subscribe([ESTIMATE, TRUTH, SCENE, TF])
+            client.wait_for(lambda: client.server_info and client.settled, 10)
+            try:
+                opener = gate(env)
+                if group.wait_for_exit('simulator', 30 + 10 * duration) != 0:
+                    raise RuntimeError('the simulator failed')
+                steps = int(round(duration * 10)) + 1
+                client.wait_for(lambda: len(client.messages[ESTIMATE]) >= steps, 60,
+                                'estimates missing')
+            finally:
+                if opener is not None:
+                    opener.terminate()
+                    opener.wait(10)
     return client, url
 
 
@@ -98,13 +98,12 @@ def gate(env):
 
 def watch(url, seconds):
     from glider_bag.ws_client import FoxgloveClient
-    client = FoxgloveClient(url)
-    client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 30,
-                    'no live view scene at ' + url)
-    topics = [t for t in (ESTIMATE, TRUTH, SCENE, TF) if t in client.channels]
-    client.subscribe(topics)
-    time.sleep(seconds)             # a person watching for that long
-    client.close()
+    with FoxgloveClient(url) as client:
+        client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 30,
+                        'no live view scene at ' + url)
+        topics = [t for t in (ESTIMATE, TRUTH, SCENE, TF) if t in client.channels]
+        client.subscribe(topics)
+        time.sleep(seconds)             # a person watching for that long
     return client, url
 
 
