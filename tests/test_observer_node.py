@@ -501,3 +501,26 @@ def test_an_estimate_published_twice_and_answered_twice_alike_does_not_hold_the_
     node.on_step(_step(t1, 1))
     node.on_measurement('pitch', _sensor('pitch', t1, rng))
     assert _stamps(published) == [t0, t0, t1] and not node.gate.queue
+
+
+def test_a_command_older_than_the_last_one_taken_is_not_applied(observer):
+    """Out of order (a second publisher, or a copy after the newer answer): applied late at
+    the filter time it would replace the newer command; it is refused instead (from
+    helper-35's review)."""
+    import numpy as np
+    node, published = observer
+    rng = np.random.default_rng(21)
+    t0, t1 = 190 * NS, 190 * NS + NS // 10
+    _answered_step(node, t0, rng)
+    _clock(node, t1)
+    node.on_step(_step(t1, 1))
+    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    newer = _command(t1)
+    newer.u4 = 2e-6
+    node.on_command(newer)
+    older = _command(t0)
+    older.u4 = 1e-6
+    node.on_command(older)
+    assert node.rejections.counts['command'] == 1 and 'late command' not in node.rejections.counts
+    t_in, (u, _) = node.core._inputs[-1]
+    assert t_in == t1 and u[2] == 2e-6                  # the newer command still holds

@@ -218,8 +218,15 @@ class ObserverNode(GliderNode):
             self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is '
                                               f'{delay:.3f} s older than the estimate')
             return
-        # The plant saturates its actuators; so does the model of it.
+        last = self._last_command
+        if last is not None and t_ns < last[0]:
+            # Applied late, it would replace the newer command from the filter time on.
+            self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is older '
+                                              f'than the last one taken ({last[0] / 1e9:.3f} '
+                                              's): not applied')
+            return
         self._last_command = taken
+        # The plant saturates its actuators; so does the model of it.
         if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')
