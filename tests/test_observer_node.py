@@ -504,9 +504,10 @@ def test_an_estimate_published_twice_and_answered_twice_alike_does_not_hold_the_
 
 
 def test_a_command_older_than_the_last_one_taken_is_not_applied(observer):
-    """Out of order (a second publisher, or a copy after the newer answer): applied late at
-    the filter time it would replace the newer command; it is refused instead (from
-    helper-35's review)."""
+    """In lockstep, out of order (a second publisher, or a copy after the newer answer):
+    applied late at the filter time it would replace the newer command; it is refused
+    instead. A command not yet due (stamped ahead) does not lock out the ones before it:
+    the next one supersedes it, as before (both from reviews: helper-35, helper-36)."""
     import numpy as np
     node, published = observer
     rng = np.random.default_rng(21)
@@ -524,3 +525,39 @@ def test_a_command_older_than_the_last_one_taken_is_not_applied(observer):
     assert node.rejections.counts['command'] == 1 and 'late command' not in node.rejections.counts
     t_in, (u, _) = node.core._inputs[-1]
     assert t_in == t1 and u[2] == 2e-6                  # the newer command still holds
+    ahead = _command(t1 + 3 * NS // 10)                 # not yet due, within the window
+    ahead.u4 = 3e-6
+    node.on_command(ahead)
+    node.on_command(_command(t1 + NS // 10))            # the real next one: taken
+    assert node.rejections.counts['command'] == 1
+    assert node.core._inputs[-1][0] == t1 + NS // 10
+
+
+def test_in_realtime_pacing_an_older_command_is_applied_late_as_the_plant_does(
+        rclpy_context):
+    """Without the lockstep the simulator applies commands as they come, whatever their
+    stamps (the controller's stale timer stamps its safe command with the clock, ahead of
+    the answers to older estimates): the model does the same."""
+    import numpy as np
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    node.state_pub.publish = node.velocity_pub.publish = lambda msg: None
+    try:
+        rng = np.random.default_rng(22)
+        t0, t1 = 200 * NS, 200 * NS + NS // 10
+        _clock(node, t0)
+        node.on_measurement('pitch', _sensor('pitch', t0, rng))
+        _clock(node, t1)
+        node.on_measurement('pitch', _sensor('pitch', t1, rng))
+        node.on_command(_command(t1))
+        older = _command(t0)
+        older.u4 = 1e-6
+        node.on_command(older)
+        assert dict(node.rejections.counts) == {'late command': 1}
+        t_in, (u, _) = node.core._inputs[-1]
+        assert t_in == t1 and u[2] == 1e-6
+    finally:
+        destroy_nodes([node])

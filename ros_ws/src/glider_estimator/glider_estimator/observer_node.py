@@ -219,11 +219,17 @@ class ObserverNode(GliderNode):
                                               f'{delay:.3f} s older than the estimate')
             return
         last = self._last_command
-        if last is not None and t_ns < last[0]:
-            # Applied late, it would replace the newer command from the filter time on.
+        if self.config.wait_for_commands and last is not None and t_ns < last[0] \
+                and t_ns < self.core.t_ns:
+            # In lockstep the simulator applies its step's command only: an older one that
+            # comes after a newer one was taken, applied late, would replace it from the
+            # filter time on. (In realtime pacing the simulator applies commands as they
+            # come, and so does the model of it; one not yet due supersedes what was given
+            # after it, as in set_input.)
             self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is older '
                                               f'than the last one taken ({last[0] / 1e9:.3f} '
-                                              's): not applied')
+                                              's) and the estimate: not applied')
+            self.gate.command(t_ns, time.monotonic_ns())
             return
         self._last_command = taken
         # The plant saturates its actuators; so does the model of it.
