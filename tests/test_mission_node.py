@@ -27,18 +27,25 @@ def _depth(node, z, t_ns):
     node.on_depth(measurement_to_msg('depth', [z], [1e-4], t_ns, 'map_ned'))
 
 
+def _clock(node, t_ns):
+    """Set the node's simulated clock to ``t_ns`` (as /clock would); returns it."""
+    from rclpy.time import Time
+    node.get_clock().set_ros_time_override(Time(nanoseconds=t_ns))
+    return t_ns
+
+
 def _stamp(msg):
     from glider_ros.conversions import time_to_ns
     return time_to_ns(msg.header.stamp)
 
 
 def test_each_depth_sample_is_answered_after_the_glide_path_it_causes(rclpy_context):
-    node = _mission(rclpy_context, **{'plan.yos': 1, 'plan.top_depth': 2.0,
-                                      'plan.bottom_depth': 10.0})
+    node = _mission(rclpy_context, use_sim_time=True, **{
+        'plan.yos': 1, 'plan.top_depth': 2.0, 'plan.bottom_depth': 10.0})
     try:
         sent = []
         _record(node, sent)
-        now = node.get_clock().now().nanoseconds
+        now = _clock(node, 4000 * 10 ** 9)        # simulated, as in the lockstep
         _depth(node, 5.0, now)                  # mid-dive: nothing changes
         _depth(node, 10.5, now + 10 ** 8)       # past the bottom: the climb
         kinds = [(kind, msg.header.frame_id if kind == 'answer' else '') for kind, msg in sent]
@@ -51,11 +58,11 @@ def test_each_depth_sample_is_answered_after_the_glide_path_it_causes(rclpy_cont
 
 
 def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
-    node = _mission(rclpy_context)
+    node = _mission(rclpy_context, use_sim_time=True)
     try:
         sent = []
         _record(node, sent)
-        now = node.get_clock().now().nanoseconds
+        now = _clock(node, 4000 * 10 ** 9)        # simulated, as in the lockstep
         _depth(node, 5.0, now)                                  # starts the node's window
         _depth(node, 5.0, now - 3600 * 10 ** 9)                 # an hour old: history
         assert node.rejections.ignored.get('history', 0) == 1
@@ -76,6 +83,30 @@ def test_history_is_not_answered_and_a_bad_sample_is(rclpy_context):
         _depth(node, 5.0, now + 2 * 10 ** 8)
         assert node.rejections.counts['duplicate'] == 1
         assert [(_stamp(m), m.header.frame_id) for _, m in sent] == answered
+    finally:
+        destroy_nodes([node])
+
+
+def test_a_restarted_missions_recent_history_is_taken_but_not_answered(rclpy_context):
+    """A mission takes the history within its window (its inputs may lag its clock), but
+    answers only samples from its start on: a restarted mission's last 5 s of history hold
+    the sample the old mission answered, which the simulator would count as an extra
+    answer."""
+    node = _mission(rclpy_context, use_sim_time=True, **{
+        'plan.yos': 1, 'plan.top_depth': 2.0, 'plan.bottom_depth': 10.0})
+    try:
+        sent = []
+        _record(node, sent)
+        now = _clock(node, 4000 * 10 ** 9)        # simulated, as in the lockstep
+        _depth(node, 5.0, now)                          # the present: starts the window
+        _depth(node, 10.5, now - 10 ** 9)               # 1 s before: history, past the bottom
+        assert [kind for kind, _ in sent] == ['answer', 'path']     # taken: the climb
+        assert not node.rejections.ignored and not node.rejections.counts
+        _depth(node, 1e300, now - 2 * 10 ** 9)          # refused history: not answered either
+        assert node.rejections.counts['out of range'] == 1
+        _depth(node, 9.0, now + 10 ** 8)                # the next step: answered
+        assert [(kind, _stamp(m)) for kind, m in sent if kind == 'answer'] == [
+            ('answer', now), ('answer', now + 10 ** 8)]
     finally:
         destroy_nodes([node])
 

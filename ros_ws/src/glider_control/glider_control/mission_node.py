@@ -160,17 +160,23 @@ class MissionNode(GliderNode):
         """Take a depth sample; True when it is not answered: ignored as history (the
         simulator asks its current step again after a stall), a repeat or a second sample
         of its stamp (answered when the first came), a stamp outside the window (the
-        simulator takes answers to its step's stamp only)."""
+        simulator takes answers to its step's stamp only), or stamped before the node
+        started (a restarted mission takes its last 5 s of history: the simulator waits for
+        the present step only, and the one sample the old mission answered would come back
+        as an extra answer)."""
         t_ns, values, variances = msg_to_measurement('depth', msg, check=False)   # the guard's
         bad = self.held.keep(self.guard.measurement(
             'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
             self.get_clock().now().nanoseconds), self.on_depth, msg)
+        start = self.guard.window.start_ns
+        before_start = start is not None and t_ns < start
         if self.rejections.refuse(bad):
-            return not bad.arrived      # answered only as the first sample of its stamp
+            # answered only as the first sample of its stamp
+            return before_start or not bad.arrived
         leg = self.core.update(float(values[0]))
         if leg is not None:
             self.publish_leg(leg, t_ns, float(values[0]))
-        return False
+        return before_start
 
 
 def main(args=None):
