@@ -111,6 +111,40 @@ def test_a_restarted_missions_recent_history_is_taken_but_not_answered(rclpy_con
         destroy_nodes([node])
 
 
+def test_a_restarted_waypoint_missions_navigation_history_is_not_answered(rclpy_context):
+    """The navigation estimates are judged by the same window: older than it (history) they
+    are ignored, within it but before the node started they are taken and not answered (the
+    old mission answered the last of them), from the start on they are answered."""
+    from glider_msgs.msg import Navigation
+
+    from glider_bringup import demo
+    from glider_ros.conversions import ns_to_time
+    node = _mission(rclpy_context, use_sim_time=True, vehicle_file='slocum',
+                    plan_file=demo.config('glider_control', 'box.yaml', folder='plans'))
+    try:
+        assert node.config.waypoints
+        sent = []
+        _record(node, sent)
+
+        def navigation(t_ns):
+            msg = Navigation(variance_x=4.0, variance_y=4.0, fixes=1, at_surface=True)
+            msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), 'map_ned'
+            node.on_navigation(msg)
+
+        now = _clock(node, 4000 * 10 ** 9)
+        navigation(now - 10 * 10 ** 9)                  # older than the window: history
+        assert node.rejections.ignored['history'] == 1
+        navigation(now - 10 ** 9)                       # within it, before the start
+        navigation(now)
+        _clock(node, now + 5 * 10 ** 8)
+        navigation(now + 5 * 10 ** 8)
+        answers = [(_stamp(m), m.header.frame_id) for kind, m in sent if kind == 'answer']
+        assert answers == [(now, 'navigation'), (now + 5 * 10 ** 8, 'navigation')]
+        assert not node.rejections.counts
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_non_finite_sample_before_the_clock_is_held_then_answered_once(rclpy_context):
     """A step's NaN depth that comes before the mission's clock runs is held, then refused
     and answered when the clock runs (the simulator waits for that answer); sent again

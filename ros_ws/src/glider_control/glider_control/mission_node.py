@@ -113,11 +113,19 @@ class MissionNode(GliderNode):
             self._path_sent = True
 
     def on_navigation(self, msg):
+        """Take a navigation estimate within the stamp window (as a depth sample: older than
+        the window, history, it is ignored; before the clock runs it is held) and answer it,
+        unless it is stamped before the node started (a restarted mission's history)."""
         t_ns = time_to_ns(msg.header.stamp)
+        if self.rejections.refuse(self.held.keep(self.guard.window.check(
+                'navigation', t_ns, self.get_clock().now().nanoseconds),
+                self.on_navigation, msg)):
+            return                      # outside the window: no step's (or held)
         try:
             self._navigate(t_ns, msg)
         finally:
-            if self.exit_code is None:
+            start = self.guard.window.start_ns
+            if self.exit_code is None and (start is None or t_ns >= start):
                 self.answer(t_ns, 'navigation')
 
     def _navigate(self, t_ns, msg):
