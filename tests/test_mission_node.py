@@ -34,18 +34,24 @@ def _clock(node, t_ns):
     return t_ns
 
 
+def _one_yo(rclpy_context):
+    """A one-yo mission (2-10 m) on simulated time, its output recorded, its clock at
+    4000 s: ``(node, sent, now [ns])``."""
+    node = _mission(rclpy_context, use_sim_time=True, **{
+        'plan.yos': 1, 'plan.top_depth': 2.0, 'plan.bottom_depth': 10.0})
+    sent = []
+    _record(node, sent)
+    return node, sent, _clock(node, 4000 * 10 ** 9)
+
+
 def _stamp(msg):
     from glider_ros.conversions import time_to_ns
     return time_to_ns(msg.header.stamp)
 
 
 def test_each_depth_sample_is_answered_after_the_glide_path_it_causes(rclpy_context):
-    node = _mission(rclpy_context, use_sim_time=True, **{
-        'plan.yos': 1, 'plan.top_depth': 2.0, 'plan.bottom_depth': 10.0})
+    node, sent, now = _one_yo(rclpy_context)
     try:
-        sent = []
-        _record(node, sent)
-        now = _clock(node, 4000 * 10 ** 9)        # simulated, as in the lockstep
         _depth(node, 5.0, now)                  # mid-dive: nothing changes
         _depth(node, 10.5, now + 10 ** 8)       # past the bottom: the climb
         kinds = [(kind, msg.header.frame_id if kind == 'answer' else '') for kind, msg in sent]
@@ -92,12 +98,8 @@ def test_a_restarted_missions_recent_history_is_taken_but_not_answered(rclpy_con
     answers only samples from its start on: a restarted mission's last 5 s of history hold
     the sample the old mission answered, which the simulator would count as an extra
     answer."""
-    node = _mission(rclpy_context, use_sim_time=True, **{
-        'plan.yos': 1, 'plan.top_depth': 2.0, 'plan.bottom_depth': 10.0})
+    node, sent, now = _one_yo(rclpy_context)
     try:
-        sent = []
-        _record(node, sent)
-        now = _clock(node, 4000 * 10 ** 9)        # simulated, as in the lockstep
         _depth(node, 5.0, now)                          # the present: starts the window
         _depth(node, 10.5, now - 10 ** 9)               # 1 s before: history, past the bottom
         assert [kind for kind, _ in sent] == ['answer', 'path']     # taken: the climb

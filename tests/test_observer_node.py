@@ -81,6 +81,13 @@ def _answered_step(node, t_ns, rng):
     node.on_command(_command(t_ns))
 
 
+def _pitch_step(node, t_ns, rng):
+    """The clock at ``t_ns``, a step of one pitch announced and sent (not answered)."""
+    _clock(node, t_ns)
+    node.on_step(_step(t_ns, 1))
+    node.on_measurement('pitch', _sensor('pitch', t_ns, rng))
+
+
 def _stamps(published):
     return [m.header.stamp.sec * NS + m.header.stamp.nanosec for m in published]
 
@@ -461,9 +468,7 @@ def test_the_same_command_again_is_a_repeat_and_another_one_is_still_taken_late(
     rng = np.random.default_rng(19)
     t0, t1 = 170 * NS, 170 * NS + NS // 10
     _answered_step(node, t0, rng)
-    _clock(node, t1)
-    node.on_step(_step(t1, 1))
-    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    _pitch_step(node, t1, rng)
     assert _stamps(published) == [t0, t1]
     node.on_command(_command(t0))                       # a copy's answer, after t1
     assert node.rejections.ignored['repeat'] == 1 and not node.rejections.counts
@@ -513,9 +518,7 @@ def test_a_command_older_than_the_last_one_taken_is_not_applied(observer):
     rng = np.random.default_rng(21)
     t0, t1 = 190 * NS, 190 * NS + NS // 10
     _answered_step(node, t0, rng)
-    _clock(node, t1)
-    node.on_step(_step(t1, 1))
-    node.on_measurement('pitch', _sensor('pitch', t1, rng))
+    _pitch_step(node, t1, rng)
     newer = _command(t1)
     newer.u4 = 2e-6
     node.on_command(newer)
