@@ -203,6 +203,12 @@ class ObserverNode(GliderNode):
                 'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),
                 self.on_command, msg)):
             return
+        if self._apply_command(t_ns, u, hold):
+            self.gate.command(t_ns, time.monotonic_ns())
+
+    def _apply_command(self, t_ns, u, hold) -> bool:
+        """Give a command that passed the input checks to the filter, unless it is a repeat
+        or out of order; False when it answers no estimate either (too old)."""
         taken = (t_ns, tuple(u.tolist()), hold)
         if taken == self._last_command:
             # A step asked again, answered again (a restarted controller answers every copy
@@ -211,13 +217,12 @@ class ObserverNode(GliderNode):
             # twice, the same command both times after a refused state).
             self.rejections.ignore('repeat', f'command stamped {t_ns / 1e9:.3f} s again, the '
                                              'same values: applied when it first came')
-            self.gate.command(t_ns, time.monotonic_ns())
-            return
+            return True
         delay = (self.core.t_ns - t_ns) / 1e9
         if delay > self.config.max_command_delay:
             self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is '
                                               f'{delay:.3f} s older than the estimate')
-            return
+            return False
         last = self._last_command
         if self.config.wait_for_commands and last is not None and t_ns < last[0] \
                 and t_ns < self.core.t_ns:
@@ -229,14 +234,13 @@ class ObserverNode(GliderNode):
             self.rejections.reject('command', f'command stamped {t_ns / 1e9:.3f} s is older '
                                               f'than the last one taken ({last[0] / 1e9:.3f} '
                                               's) and the estimate: not applied')
-            self.gate.command(t_ns, time.monotonic_ns())
-            return
+            return True
         self._last_command = taken
         # The plant saturates its actuators; so does the model of it.
         if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')
-        self.gate.command(t_ns, time.monotonic_ns())
+        return True
 
     def on_position_fix(self, msg):
         x, var = float(msg.x), float(msg.variance)
