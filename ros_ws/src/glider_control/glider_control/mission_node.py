@@ -124,8 +124,7 @@ class MissionNode(GliderNode):
         try:
             self._navigate(t_ns, msg)
         finally:
-            start = self.guard.window.start_ns
-            if self.exit_code is None and (start is None or t_ns >= start):
+            if self.exit_code is None and not self.guard.window.before_start(t_ns):
                 self.answer(t_ns, 'navigation')
 
     def _navigate(self, t_ns, msg):
@@ -176,8 +175,7 @@ class MissionNode(GliderNode):
         bad = self.held.keep(self.guard.measurement(
             'depth', ('z',), msg.header.frame_id, t_ns, values, variances,
             self.get_clock().now().nanoseconds), self.on_depth, msg)
-        start = self.guard.window.start_ns
-        before_start = start is not None and t_ns < start
+        before_start = self.guard.window.before_start(t_ns)
         if self.rejections.refuse(bad):
             # answered only as the first sample of its stamp
             return before_start or not bad.arrived

@@ -374,6 +374,11 @@ class StampWindow:
         self.start_ns: Optional[int] = None
         self._early_ns: Optional[int] = None    # the earliest stamp taken before the clock ran
 
+    def before_start(self, t_ns: int) -> bool:
+        """True when ``t_ns`` is before the node's start (known once its clock ran): what a
+        node with ``all_history`` False takes of a restarted node's history."""
+        return self.start_ns is not None and t_ns < self.start_ns
+
     def check(self, what: str, t_ns: int, now_ns: int) -> Optional[Rejection]:
         """None when ``t_ns`` is inside the window, else a :class:`Rejection`."""
         if now_ns <= 0:
