@@ -579,10 +579,12 @@ def _compile(source, cc, lib, directory):
     STATS['compile_s'] += time.perf_counter() - t0
 
 
-def _paths(k):
-    directory = cache_dir()
+def _paths(k, directory=None):
+    """``(directory, library, digest, lock file)`` of key ``k`` in the cache (default
+    :func:`cache_dir`)."""
+    directory = cache_dir() if directory is None else directory
     lib = os.path.join(directory, f'k3d-{k}.so')
-    return directory, lib, lib + '.sha256'
+    return directory, lib, lib + '.sha256', os.path.join(directory, f'k3d-{k}.lock')
 
 
 def _open(k, lib):
@@ -608,7 +610,7 @@ def cached(k: str):
     fn = _loaded.get(k)
     if fn is not None:
         return fn
-    _, lib, sig = _paths(k)
+    _, lib, sig, _ = _paths(k)
     if _valid(lib, sig):
         with contextlib.suppress(KernelBuildError):
             return _open(k, lib)
@@ -643,8 +645,7 @@ def _evict(directory, keep, limit):
     for loaded, k in sorted(libs):
         if excess <= 0:
             break
-        lib = os.path.join(directory, f'k3d-{k}.so')
-        lock = os.path.join(directory, f'k3d-{k}.lock')
+        _, lib, sig, lock = _paths(k, directory)
         try:
             with _locked(lock, wait=False) as held:
                 if not held:
@@ -659,7 +660,7 @@ def _evict(directory, keep, limit):
                     os.unlink(lib)
                     STATS['evicted'] += 1
                 excess -= 1
-                for path in (lib + '.sha256', lib[:-3] + '.c', lock):   # lock: held, ours
+                for path in (sig, lib[:-3] + '.c', lock):   # the lock: held, ours
                     with contextlib.suppress(OSError):
                         os.unlink(path)
         except OSError:
@@ -681,10 +682,10 @@ def build(k: str, kernel_source: str, ballast_source: str):
         return fn
     cc = compiler()
     limit = cache_limit()
-    directory, lib, sig = _paths(k)
+    directory, lib, sig, lock = _paths(k)
     try:
         os.makedirs(directory, exist_ok=True)
-        with _locked(os.path.join(directory, f'k3d-{k}.lock')):
+        with _locked(lock):
             built = not _valid(lib, sig)              # another process may have built it
             if built:
                 _sweep(directory)
