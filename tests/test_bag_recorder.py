@@ -366,11 +366,20 @@ def test_a_lockstep_replay_of_two_definitions_skips_an_untranslatable_command_un
     old_command_bag(first, n=10)
     old_command_bag(second, n=10, start=10, text=OLD_COMMAND_MSG + 'int32 mass_mode\n',
                     extra=lambda i: {'mass_mode': 300 if i == 15 else 0})
+    from glider_ros.qos import DATA_QOS
     node = ros_node('replay_echo')
-    echo = node.create_publisher(Empty, '/echo', 10)
-    node.create_subscription(ActuatorCommand, '/glider/control/command',
-                             lambda msg: echo.publish(Empty()), 100)
-    collector = Collector(node, {'/glider/control/command': ActuatorCommand})
+    # The echo is the commands' one subscriber (--wait-for-subscribers waits for one, so a
+    # second could match later and miss the first), and it offers transient-local, as our
+    # nodes do: an answer published before its writer matched the replay still arrives.
+    echo = node.create_publisher(Empty, '/echo', DATA_QOS)
+    got = []
+
+    def answer(msg):
+        got.append(msg)
+        echo.publish(Empty())
+
+    node.create_subscription(ActuatorCommand, '/glider/control/command', answer, 100)
+    spin = BackgroundSpin(node)
     exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
     try:
         result = subprocess_run([str(exe), str(first), str(second), '--rate', '1000',
@@ -378,7 +387,7 @@ def test_a_lockstep_replay_of_two_definitions_skips_an_untranslatable_command_un
                                  '/glider/control/command', '--wait-for-subscribers',
                                  '--wait-timeout', '20'], ros_env)
     finally:
-        collector.stop()
+        spin.stop()
     assert result.returncode == 0, result.stderr
     said = [line for line in result.stderr.splitlines() if 'translated by field name' in line]
     assert len(said) == 2 and 'of another type, converted where the values fit: mass_mode' \
@@ -387,6 +396,81 @@ def test_a_lockstep_replay_of_two_definitions_skips_an_untranslatable_command_un
     assert 'field mass_mode (uint8): recorded value 300 does not fit' in refused
     assert 'played 19 messages on 1 topics' in result.stdout
     assert 'not translatable: /glider/control/command 1' in result.stdout
-    assert 'lockstep timeouts' not in result.stdout
-    got = [m for _, m in collector.got['/glider/control/command']]
+    assert 'lockstep timeouts' not in result.stdout, result.stderr
     assert [round(m.u1 * 10) for m in got] == [i for i in range(20) if i != 15]
+
+
+@pytest.mark.parametrize('recorded, offered', [(None, 'transient_local'),
+                                               ('transient_local', 'volatile')])
+def test_a_lockstep_topic_is_read_with_the_qos_its_publisher_offers(
+        recorded, offered, ros_node, ros_env, tmp_path):
+    """The replay reads the lockstep topic with the QoS its live publisher offers: a
+    transient-local one (our nodes) is read transient-local even when the bag does not hold
+    the topic, so that an answer published before the publisher matched the replay
+    (discovery is not symmetric) is not lost; a volatile one is read volatile even when the
+    bag recorded the topic transient-local, a request that offer would never match. The
+    echo answers once it sees the replay's reader, and says with which durability."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Empty
+    from glider_bag.writer import BagWriter
+    from glider_msgs.msg import Pitch
+    from rclpy.serialization import serialize_message
+    bag = tmp_path / 'lockstep.mcap'
+    with BagWriter(str(bag)) as writer:
+        writer.add_topic('/glider/sensors/pitch', 'glider_msgs/msg/Pitch',
+                         [dict(reliability='reliable', durability='volatile')])
+        if recorded:
+            writer.add_topic('/echo', 'std_msgs/msg/Empty',
+                             [dict(reliability='reliable', durability=recorded)])
+        for i in range(5):
+            writer.write('/glider/sensors/pitch', serialize_message(pitch(i)),
+                         log_time=5 * NS + i * 10_000_000)
+    node = ros_node('lockstep_echo')
+    echo = node.create_publisher(Empty, '/echo', QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if offered == 'transient_local'
+                    else DurabilityPolicy.VOLATILE)))
+    pending, seen = [0], []
+
+    def flush():
+        readers = node.get_subscriptions_info_by_topic('/echo')
+        if not pending[0] or not readers or not echo.get_subscription_count():
+            return                  # answer only once the replay's reader is there
+        seen.extend(r.qos_profile.durability for r in readers)
+        for _ in range(pending[0]):
+            echo.publish(Empty())
+        pending[0] = 0
+
+    node.create_subscription(Pitch, '/glider/sensors/pitch',
+                             lambda m: pending.__setitem__(0, pending[0] + 1), 100)
+    node.create_timer(0.01, flush)
+    spin = BackgroundSpin(node)
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    try:
+        result = subprocess_run([str(exe), str(bag), '--topics', '/glider/sensors/pitch',
+                                 '--rate', '100', '--lockstep', '/echo',
+                                 '--wait-for-subscribers', '--lockstep-timeout', '20'],
+                                ros_env)
+    finally:
+        spin.stop()
+    assert result.returncode == 0, result.stderr
+    assert 'played 5 messages on 1 topics' in result.stdout, result.stdout
+    assert 'lockstep timeouts' not in result.stdout, result.stderr
+    expected = (DurabilityPolicy.TRANSIENT_LOCAL if offered == 'transient_local'
+                else DurabilityPolicy.VOLATILE)
+    assert seen and set(seen) == {expected}, seen
+
+
+def test_a_lockstep_topic_of_no_type_gets_one_line_and_exit_2(ros_node, ros_env, tmp_path):
+    """A lockstep topic that neither the bag holds nor any node publishes or subscribes to
+    within --wait-timeout: its type cannot be told, one line, exit 2, nothing played."""
+    bag = tmp_path / 'small.mcap'
+    small_bag(bag, n=3)
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    result = subprocess_run([str(exe), str(bag), '--lockstep', '/nobody/answers',
+                             '--wait-timeout', '0.5'], ros_env)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        'replay: error: cannot tell the type of --lockstep /nobody/answers (not in the bag, '
+        'no publisher within 0.5 s)'], result.stderr
+    assert 'played' not in result.stdout

@@ -35,8 +35,10 @@ Options::
                            --lockstep-inputs), and before the next stamp wait until TOPIC
                            has received one message per input message of the stamp (e.g. an
                            observer's estimate per lockstep/step message); deterministic
-                           whatever the load (TOPIC is read with the QoS the bag offered it,
-                           so an answer published before the match is not lost)
+                           whatever the load (TOPIC is read with the QoS its publishers
+                           offer, else the bag's: from a transient-local publisher an answer
+                           published before the match is not lost; so use a fresh node,
+                           as answers in its history from before the replay would count)
     --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
                            (default: every played topic)
     --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)
@@ -310,10 +312,11 @@ class Player:
                 print(f'{PROG}: error: none of the selected topics has an installed type',
                       file=sys.stderr)
                 return 2
-            if self.args.lockstep and not self._lockstep_subscription(types):
+            deadline = time.monotonic() + self.args.wait_timeout
+            if self.args.lockstep and not self._lockstep_subscription(types, deadline):
                 return 2
             if self.args.wait_for_subscribers or self.args.lockstep:
-                self._wait_for_peers(pubs)
+                self._wait_for_peers(pubs, deadline)
             start = time.monotonic()
             interrupted = False
             try:
@@ -419,26 +422,43 @@ class Player:
                       f'{topic.type_name}: translated by field name ({translator.describe()})',
                       file=sys.stderr, flush=True)
 
-    def _lockstep_subscription(self, types):
-        """Subscribe to the lockstep topic (type from the bag, else from the graph)."""
+    def _lockstep_subscription(self, types, deadline):
+        """Subscribe to the lockstep topic: its type from the bag, else from the graph; its
+        QoS adapted to its publishers' offers (waiting for one until ``deadline``), else to
+        the bag's, else reliable and volatile."""
         topic = self.args.lockstep
         type_name = types[topic].type_name if topic in types else None
-        deadline = time.monotonic() + self.args.wait_timeout
-        while type_name is None and time.monotonic() < deadline:
+        infos = []
+        while self._live():
+            infos = [i for i in self.node.get_publishers_info_by_topic(topic)
+                     if type_name is None or i.topic_type == type_name]
+            if infos or time.monotonic() >= deadline:
+                break
+            self.executor.spin_once(timeout_sec=0.02)
+        if type_name is None and infos:
+            type_name = infos[0].topic_type
+        elif type_name is None:     # no publisher (yet): a subscriber may tell the type
             found = dict(self.node.get_topic_names_and_types()).get(topic)
             type_name = found[0] if found else None
-            if type_name is None:
-                self.executor.spin_once(timeout_sec=0.05)
         try:
             cls = self._message_class(type_name or '')
         except (ImportError, AttributeError, ValueError):
+            if not self._live():
+                return True         # interrupted while waiting: _run says so and exits 0
             print(f'{PROG}: error: cannot tell the type of --lockstep {topic} (not in the bag, '
                   f'no publisher within {self.args.wait_timeout:g} s)', file=sys.stderr)
             return False
-        # As the bag offered it (transient-local for our data topics): an answer the node
-        # published before its writer matched this reader (discovery is not symmetric) still
-        # arrives, rather than being waited for until the lockstep timeout.
-        profiles = types[topic].qos_profiles if topic in types else None
+        # Transient-local when every publisher offers it (our nodes do): an answer published
+        # before its writer matched this reader (discovery is not symmetric) still arrives,
+        # rather than being waited for until the lockstep timeout (from a volatile publisher
+        # it can still be lost). A request stronger than an offer would never match, so the
+        # live offers come before the bag's. What a transient-local publisher sent before
+        # this replay (its history) would count as answers: lockstep with a fresh node.
+        from glider_bag.qos_yaml import profile_from_qos
+        profiles = [profile_from_qos(i.qos_profile) for i in infos
+                    if i.topic_type == type_name]
+        if not profiles and topic in types:
+            profiles = types[topic].qos_profiles
         qos = self._qos(profiles or [{'reliability': 'reliable', 'durability': 'volatile'}],
                         10000)
         self.lockstep_sub = self.node.create_subscription(cls, topic, self._on_answer, qos,
@@ -450,10 +470,9 @@ class Player:
     def _on_answer(self, _data):
         self.answers += 1
 
-    def _wait_for_peers(self, pubs):
+    def _wait_for_peers(self, pubs, deadline):
         """Wait for a subscriber on every played topic (--wait-for-subscribers) and for a
-        publisher of the lockstep topic (--lockstep), at most --wait-timeout."""
-        deadline = time.monotonic() + self.args.wait_timeout
+        publisher of the lockstep topic (--lockstep), until ``deadline`` (--wait-timeout)."""
         while self._live():
             missing = [n for n, p in pubs.items() if p.get_subscription_count() == 0] \
                 if self.args.wait_for_subscribers else []
