@@ -1,8 +1,9 @@
-"""The live view node: a real Foxglove WebSocket client (tests/foxglove_client.py) watches
+"""The live view node: a real Foxglove WebSocket client (glider_bag.ws_client) watches
 the demo's graph fly and what it decodes, with the advertised schemas only, matches the bag
 of the same run; a port in use, bad messages and a client that drops mid-stream do not
 stop the node."""
 
+import contextlib
 import json
 import math
 import re
@@ -79,10 +80,9 @@ def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_
         busy.close()
         wait_until(lambda: node.url is not None, 20, message='port not taken')
         assert node.url == f'ws://127.0.0.1:{port}'
-        client = FoxgloveClient(node.url)
-        assert client.subprotocol in ('foxglove.websocket.v1', 'foxglove.sdk.v1')
-        client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
-        client.close()
+        with FoxgloveClient(node.url) as client:
+            assert client.subprotocol in ('foxglove.websocket.v1', 'foxglove.sdk.v1')
+            client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
         assert client._loop.is_closed()
     finally:
         spin.stop()
@@ -100,10 +100,11 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
     spin = BackgroundSpin(node)
     pub_node = ros_node('live_test_pub')
     pub = pub_node.create_publisher(GliderState, ESTIMATE, DATA_QOS)
+    opened = contextlib.ExitStack()     # the clients closed whatever happens (closed: nothing)
     try:
         wait_until(lambda: ESTIMATE in node.live.channels, 20,
                    message='estimate not served')
-        clients = [FoxgloveClient(node.url) for _ in range(2)]
+        clients = [opened.enter_context(FoxgloveClient(node.url)) for _ in range(2)]
         for c in clients:
             c.wait_for(lambda c=c: ESTIMATE in c.channels, 10)
             c.subscribe([ESTIMATE, SCENE])
@@ -135,8 +136,8 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
         assert math.isnan(decode(c.messages[ESTIMATE][1][1]).theta)
         assert [proto_stamp(u.entities[0].timestamp) for _, u in c.decoded(SCENE)] == \
             [NS, 3 * NS]
-        c.close()
     finally:
+        opened.close()
         spin.stop()
         node.on_shutdown()
         destroy_nodes([node])
@@ -165,27 +166,27 @@ def flight(launch, ros_node, tmp_path, wait_until):
     group = launch(*specs, ns='/glider', sim_time=True)
     url = wait_until(lambda: served_url(group.output('live_view')), 60,
                      message='the live view did not say where it serves')
-    client = FoxgloveClient(url)
-    client.wait_for(lambda: all(t in client.channels
-                                for t in (ESTIMATE, TRUTH, GLIDE_PATH, SCENE, TF)), 60,
-                    'channels not advertised')
-    client.subscribe([ESTIMATE, TRUTH, SCENE, TF])
-    client.subscribe([GLIDE_PATH])                  # handled after the first op
-    node = ros_node('live_test')
-    path_pub = node.create_publisher(GlidePath, GLIDE_PATH, LATCHED_QOS)
-    path_pub.publish(glide_path_to_msg(XI, 0.3, 0.04, 0, ''))
-    client.wait_for(lambda: client.messages[GLIDE_PATH], 30, 'glide path not served back')
-    # A subscription that foxglove-sdk refused as an unknown channel (it sends a channel's
-    # advertise before the channel is in its table) is sent again by the client: written out
-    # before the flight starts (its refusal came before the glide path it served back).
-    client.wait_for(lambda: client.settled, 30, 'subscriptions sent again not written')
-    gate = node.create_publisher(String, GATE, LATCHED_QOS)
-    gate.publish(String(data='go'))
-    assert group.wait_for_exit('simulator', 180) == 0
-    client.wait_for(lambda: len(client.messages[ESTIMATE]) >= STEPS
-                    and len(client.messages[SCENE]) >= STEPS, 60, 'estimates missing')
-    group.stop()
-    client.close()
+    with FoxgloveClient(url) as client:     # its messages stay for the tests once closed
+        client.wait_for(lambda: all(t in client.channels
+                                    for t in (ESTIMATE, TRUTH, GLIDE_PATH, SCENE, TF)), 60,
+                        'channels not advertised')
+        client.subscribe([ESTIMATE, TRUTH, SCENE, TF])
+        client.subscribe([GLIDE_PATH])              # handled after the first op
+        node = ros_node('live_test')
+        path_pub = node.create_publisher(GlidePath, GLIDE_PATH, LATCHED_QOS)
+        path_pub.publish(glide_path_to_msg(XI, 0.3, 0.04, 0, ''))
+        client.wait_for(lambda: client.messages[GLIDE_PATH], 30, 'glide path not served back')
+        # A subscription that foxglove-sdk refused as an unknown channel (it sends a
+        # channel's advertise before the channel is in its table) is sent again by the
+        # client: written out before the flight starts (its refusal came before the glide
+        # path it served back).
+        client.wait_for(lambda: client.settled, 30, 'subscriptions sent again not written')
+        gate = node.create_publisher(String, GATE, LATCHED_QOS)
+        gate.publish(String(data='go'))
+        assert group.wait_for_exit('simulator', 180) == 0
+        client.wait_for(lambda: len(client.messages[ESTIMATE]) >= STEPS
+                        and len(client.messages[SCENE]) >= STEPS, 60, 'estimates missing')
+        group.stop()
     bags = sorted(out.glob('*.mcap'))
     assert len(bags) == 1
     return dict(client=client, bag=bags[0], output=group.output('live_view'))

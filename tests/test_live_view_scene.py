@@ -233,20 +233,19 @@ def test_live_server_sends_the_last_messages_again_to_a_new_subscriber():
         live.log_transforms(ESTIMATE, s.move_state(ESTIMATE, 5, '', 1.0, 2.0, 0.1), 5)
         live.log_transforms(TRUTH, s.move_state(TRUTH, 5, '', 1.1, 2.0, 0.1), 5)
         live.log_scene(s.update(5), 5)
-        client = FoxgloveClient(f'ws://127.0.0.1:{live.port}')
-        client.wait_for(lambda: {'/t/x', '/t/scene', '/t/tf'} <= set(client.channels), 10)
-        client.subscribe(['/t/x', '/t/scene', '/t/tf'])
-        client.wait_for(lambda: live.subscriptions == 3 and live.pending == 3, 10)
-        assert live.resend() == 4
-        client.wait_for(lambda: len(client.messages['/t/tf']) == 2, 10)
-        assert client.messages['/t/x'] == [(2, b'new')]
-        frames = {m.transforms[-1].child_frame_id for _, m in client.decoded('/t/tf')}
-        assert frames == {'base_link_frd', 'base_link_frd_truth'}
-        assert len(client.decoded('/t/scene')[0][1].entities) == 3
-        live.broadcast_time(7)
-        live.broadcast_time(7)
-        client.wait_for(lambda: client.times, 10)
-        assert live.served == {'/t/x': 2, '/t/tf': 2, '/t/scene': 1}
-        client.close()
+        with FoxgloveClient(f'ws://127.0.0.1:{live.port}') as client:
+            client.wait_for(lambda: {'/t/x', '/t/scene', '/t/tf'} <= set(client.channels), 10)
+            client.subscribe(['/t/x', '/t/scene', '/t/tf'])
+            client.wait_for(lambda: live.subscriptions == 3 and live.pending == 3, 10)
+            assert live.resend() == 4
+            client.wait_for(lambda: len(client.messages['/t/tf']) == 2, 10)
+            assert client.messages['/t/x'] == [(2, b'new')]
+            frames = {m.transforms[-1].child_frame_id for _, m in client.decoded('/t/tf')}
+            assert frames == {'base_link_frd', 'base_link_frd_truth'}
+            assert len(client.decoded('/t/scene')[0][1].entities) == 3
+            live.broadcast_time(7)
+            live.broadcast_time(7)
+            client.wait_for(lambda: client.times, 10)
+            assert live.served == {'/t/x': 2, '/t/tf': 2, '/t/scene': 1}
     finally:
         live.stop()

@@ -112,6 +112,18 @@ def test_a_client_that_cannot_connect_closes_its_loop_and_a_closed_one_closes_ag
     assert len(loops) == 1 and loops[0].is_closed()
 
 
+def test_an_aborted_client_closes_its_loop_and_aborts_or_closes_again_without_error(
+        scripted):
+    """abort() drops the connection and closes the client's loop; a second abort() or a
+    close() after it does nothing (a failing test's clean-up may call either)."""
+    _, client = scripted(0)
+    client.abort()
+    assert client.closed is not None and client._loop.is_closed()
+    client.abort()
+    client.close()
+    assert client._loop.is_closed()
+
+
 @pytest.mark.parametrize('refusals', [1, 3])
 def test_a_subscription_refused_as_an_unknown_advertised_channel_is_sent_again(
         scripted, refusals):

@@ -243,7 +243,10 @@ class FoxgloveClient:
         return [(t, decode(data)) for t, data in received]
 
     def abort(self):
-        """Drop the TCP connection at once, without a closing handshake."""
+        """Drop the TCP connection at once, without a closing handshake, and close the
+        client's loop; again (or after :meth:`close`): nothing."""
+        if not self._thread.is_alive():
+            return
         self._loop.call_soon_threadsafe(self._ws.transport.abort)
         self.wait_for(lambda: self.closed, 10, 'connection not dropped')
         self._stop()
