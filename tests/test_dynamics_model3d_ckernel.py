@@ -21,6 +21,7 @@ import ctypes
 import logging
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -278,6 +279,60 @@ def test_a_library_the_build_cannot_remove_is_passed_over_and_the_build_stands(
     assert len(list(own_cache.glob('k3d-*.so'))) == 2
 
 
+def test_a_build_removes_what_a_process_killed_mid_build_left_an_hour_before(
+        own_cache, monkeypatch):
+    """A key with a C source, digest or lock file but no library, all of it older than an
+    hour, goes at the next build; a younger one, one with a young file beside old ones, one
+    whose lock another process holds (building it) and a library with its files stay, as do
+    the temporary files of the last hour."""
+    import fcntl
+    day = time.time() - 86400
+
+    def orphan(k, when, files=('.c', '.lock')):
+        for suffix in files:
+            (own_cache / f'k3d-{k}{suffix}').write_bytes(b'')
+            os.utime(own_cache / f'k3d-{k}{suffix}', (when, when))
+        return {f'k3d-{k}{suffix}' for suffix in files}
+
+    gone = orphan('dead-1', day) | orphan('dead-2', day, ('.so.sha256',)) \
+        | orphan('dead-3', day, ('.c',))
+    kept = orphan('young', time.time() - 60) | orphan('held', day) \
+        | orphan('mixed', day, ('.lock',)) | orphan('mixed', time.time() - 60, ('.c',)) \
+        | _entry(own_cache, 'old', day)
+    (own_cache / '.tmp-young').write_bytes(b'')
+    (own_cache / '.tmp-old').write_bytes(b'')
+    os.utime(own_cache / '.tmp-old', (day, day))
+    with open(own_cache / 'k3d-held.lock', 'a') as building:
+        fcntl.flock(building, fcntl.LOCK_EX)
+        model, _ = _rogue_flight('c')
+    assert model.kernel_backend == 'c'
+    names = {p.name for p in own_cache.iterdir()}
+    assert not names & gone and kept <= names and '.tmp-young' in names
+    assert '.tmp-old' not in names
+    new = {n for n in names - kept if n != '.tmp-young'}
+    assert len(new) == 4 and len({n.split('.')[0] for n in new}) == 1     # the new entry
+
+
+def test_a_build_interrupted_after_its_compilation_leaves_nothing_of_its_key(
+        own_cache, monkeypatch):
+    """Ctrl-C while the digest of a compiled library is written: the interrupt goes on, and
+    the library, its C source and its lock file go (a library without its digest would be
+    rebuilt anyway; the next build starts clean)."""
+    write = kernel3d_c._write_atomic
+
+    def interrupted(path, data, directory):
+        if path.endswith('.sha256'):
+            raise KeyboardInterrupt
+        write(path, data, directory)
+
+    monkeypatch.setattr(kernel3d_c, '_write_atomic', interrupted)
+    compiled = kernel3d_c.STATS['compiled']
+    with pytest.raises(KeyboardInterrupt):
+        _rogue_flight('c')
+    assert kernel3d_c.STATS['compiled'] == compiled + 1         # it was compiled
+    assert not list(own_cache.iterdir())
+
+
 def test_loading_a_library_from_the_cache_makes_it_the_most_recently_loaded(own_cache):
     _rogue_flight('c')
     lib, = own_cache.glob('k3d-*.so')
@@ -396,7 +451,8 @@ def test_no_working_compiler_falls_back_to_python_with_one_warning(own_cache, mo
     assert first.kernel_backend == second.kernel_backend == 'python'
     assert set(first._kernel.backends().values()) == {'python'}
     assert np.array_equal(got, expected) and np.array_equal(again, expected)
-    assert not list(own_cache.glob('k3d-*.so'))
+    # A failed build leaves nothing of its key (no C source, no lock file).
+    assert not list(own_cache.glob('k3d-*'))
 
 
 def test_a_compiler_command_of_several_words_builds_the_same_bits(own_cache, monkeypatch):

@@ -22,7 +22,8 @@ is serialised by a lock file, written to a temporary file and moved into place w
 library refreshes its time stamp; after a build, the least recently loaded libraries beyond
 :func:`cache_limit` are removed (:func:`_evict`), so a campaign of perturbed vehicles (the
 vehicle's constants are part of the generated source, so each has its own library) does not
-grow the cache without bound.
+grow the cache without bound. A failed build leaves nothing of its key, and a build removes
+what a process killed mid-build left an hour or more before (:func:`_sweep`).
 
 Environment: ``GLIDER_KERNEL`` (``auto``, ``c`` or ``python``: the default backend, see
 :class:`~glider_dynamics.kernel3d.Kernel`), ``GLIDER_KERNEL_CC`` (the compiler; else ``CC``,
@@ -617,15 +618,44 @@ def cached(k: str):
     return None
 
 
-def _sweep(directory, age=3600.0):
-    """Remove temporary files older than ``age`` [s] (a process that died mid-build)."""
+def _unlink(*paths):
+    """Remove the files that are there (best effort)."""
+    for path in paths:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _sweep(directory, keep, age=3600.0):
+    """Remove what a process that died mid-build left, older than ``age`` [s]: temporary
+    files, and the C source, digest and lock file of a key other than ``keep`` without a
+    library, when all of them are that old (passed over while another process holds its
+    lock: building it)."""
     now = time.time()
-    with contextlib.suppress(OSError):
-        for entry in os.scandir(directory):
-            if entry.name.startswith('.tmp-'):
-                with contextlib.suppress(OSError):
+    newest = {}                         # key without a library -> its newest file [s]
+    with contextlib.suppress(OSError), os.scandir(directory) as listing:
+        entries = list(listing)
+        libraries = {e.name for e in entries if e.name.startswith('k3d-')
+                     and e.name.endswith('.so')}
+        for entry in entries:
+            name = entry.name
+            with contextlib.suppress(OSError):
+                if name.startswith('.tmp-'):
                     if now - entry.stat().st_mtime > age:
                         os.unlink(entry.path)
+                    continue
+                if not name.startswith('k3d-'):
+                    continue
+                for suffix in ('.c', '.so.sha256', '.lock'):
+                    if name.endswith(suffix):
+                        k = name[4:-len(suffix)]
+                        if k != keep and f'k3d-{k}.so' not in libraries:
+                            newest[k] = max(newest.get(k, 0.0), entry.stat().st_mtime)
+                        break
+    for k in sorted(k for k, mtime in newest.items() if now - mtime > age):
+        _, lib, sig, lock = _paths(k, directory)
+        with contextlib.suppress(OSError), _locked(lock, wait=False) as held:
+            if held and not os.path.exists(lib):
+                _unlink(sig, lib[:-3] + '.c', lock)     # the lock: held, ours
 
 
 def _evict(directory, keep, limit):
@@ -635,8 +665,8 @@ def _evict(directory, keep, limit):
     (a build never fails for it); a process that is loading one from the cache without the
     lock finds it invalid or gone, as if it had never been built."""
     libs = []
-    with contextlib.suppress(OSError):
-        for entry in os.scandir(directory):
+    with contextlib.suppress(OSError), os.scandir(directory) as entries:
+        for entry in entries:
             name = entry.name
             if name.startswith('k3d-') and name.endswith('.so') and name[4:-3] != keep:
                 with contextlib.suppress(OSError):
@@ -660,9 +690,7 @@ def _evict(directory, keep, limit):
                     os.unlink(lib)
                     STATS['evicted'] += 1
                 excess -= 1
-                for path in (sig, lib[:-3] + '.c', lock):   # the lock: held, ours
-                    with contextlib.suppress(OSError):
-                        os.unlink(path)
+                _unlink(sig, lib[:-3] + '.c', lock)     # the lock: held, ours
         except OSError:
             continue                    # not ours to remove (permissions): passed over
 
@@ -688,11 +716,15 @@ def build(k: str, kernel_source: str, ballast_source: str):
         with _locked(lock):
             built = not _valid(lib, sig)              # another process may have built it
             if built:
-                _sweep(directory)
-                source = c_source(kernel_source, ballast_source)
-                _write_atomic(lib[:-3] + '.c', source.encode(), directory)
-                _compile(source, cc, lib, directory)
-                _write_atomic(sig, _digest(lib).encode(), directory)
+                try:
+                    _sweep(directory, k)
+                    source = c_source(kernel_source, ballast_source)
+                    _write_atomic(lib[:-3] + '.c', source.encode(), directory)
+                    _compile(source, cc, lib, directory)
+                    _write_atomic(sig, _digest(lib).encode(), directory)
+                except BaseException:       # nothing of the key stays (the lock: ours)
+                    _unlink(lib, sig, lib[:-3] + '.c', lock)
+                    raise
             fn = _open(k, lib)                        # under the lock: never evicted meanwhile
     except OSError as exc:
         raise KernelBuildError(f'cache directory {directory}: {exc}') from exc
