@@ -474,3 +474,69 @@ def test_a_lockstep_topic_of_no_type_gets_one_line_and_exit_2(ros_node, ros_env,
         'replay: error: cannot tell the type of --lockstep /nobody/answers (not in the bag, '
         'no publisher within 0.5 s)'], result.stderr
     assert 'played' not in result.stdout
+
+
+def test_a_lockstep_publisher_the_replay_cannot_hear_is_named_on_one_line(
+        ros_node, ros_env, tmp_path, wait_until):
+    """The replay reads the lockstep topic with the QoS of the publisher it found
+    (transient-local); a second one that offers less (volatile) cannot be heard, and the
+    replay says so on one line rather than only timing out. The first one's answers, sent
+    once that line is out, all arrive."""
+    import subprocess
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Empty
+    from glider_msgs.msg import Pitch
+    from glider_ros.qos import DATA_QOS
+    bag = tmp_path / 'small.mcap'
+    small_bag(bag, n=3)
+    node = ros_node('lockstep_pair')
+    first = node.create_publisher(Empty, '/echo', DATA_QOS)
+    pending, lines = [0], []
+    node.create_subscription(Pitch, '/glider/sensors/pitch',
+                             lambda m: pending.__setitem__(0, pending[0] + 1), 100)
+
+    def warned():
+        return [line for line in lines if 'it is not heard' in line]
+
+    def answer():
+        if warned():
+            for _ in range(pending[0]):
+                first.publish(Empty())
+            pending[0] = 0
+
+    node.create_timer(0.01, answer)
+    spin = BackgroundSpin(node)
+    exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+    proc = subprocess.Popen([str(exe), str(bag), '--lockstep', '/echo', '--rate', '100',
+                             '--wait-for-subscribers', '--lockstep-timeout', '60'],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+    def read():
+        for line in proc.stderr:
+            lines.append(line)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        wait_until(lambda: node.get_subscriptions_info_by_topic('/echo'), 30,
+                   message='the replay did not subscribe to /echo')
+        node.create_publisher(Empty, '/echo', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE))
+        wait_until(warned, 30, message='no line about the publisher not heard')
+        assert proc.wait(timeout=120) == 0, ''.join(lines)
+        out = proc.stdout.read()
+        reader.join(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        spin.stop()
+    # What it offers, as the replay's graph shows it (the event may come first).
+    assert warned() in ([
+        f'replay: --lockstep /echo: a publisher offers {offer}, incompatible with the '
+        'requested reliable/transient_local; it is not heard: to keep lossless lockstep '
+        'delivery and the late-joiner history, publish reliable/transient_local '
+        '(glider_ros.qos.DATA_QOS)\n'] for offer in ('reliable/volatile', 'an incompatible QoS')
+    ), lines
+    assert 'played 3 messages on 1 topics' in out and 'lockstep timeouts' not in out, out

@@ -38,7 +38,8 @@ Options::
                            whatever the load (TOPIC is read with the QoS its publishers
                            offer, else the bag's: from a transient-local publisher an answer
                            published before the match is not lost; so use a fresh node,
-                           as answers in its history from before the replay would count)
+                           as answers in its history from before the replay would count; a
+                           later publisher it cannot match is named on one line)
     --lockstep-inputs PATTERN ...   the topics that each cause one message on TOPIC
                            (default: every played topic)
     --lockstep-timeout S   wait at most S seconds for a stamp's answers (default 10)
@@ -461,14 +462,30 @@ class Player:
             profiles = types[topic].qos_profiles
         qos = self._qos(profiles or [{'reliability': 'reliable', 'durability': 'volatile'}],
                         10000)
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        events = SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible)
         self.lockstep_sub = self.node.create_subscription(cls, topic, self._on_answer, qos,
-                                                          raw=True)
+                                                          raw=True, event_callbacks=events)
         inputs = self.args.lockstep_inputs
         self.lockstep_inputs = {t for t in self.topics if inputs is None or matches(t, inputs)}
         return True
 
     def _on_answer(self, _data):
         self.answers += 1
+
+    def _on_incompatible(self, _info):
+        """A publisher of the lockstep topic whose offer this reader cannot match (one
+        that came after the QoS was chosen): one line with what it offers, the request and
+        the fix (the nodes' words, :func:`glider_ros.input_qos.advice`)."""
+        from glider_bag.qos_yaml import profile_from_qos
+        from glider_ros.input_qos import advice
+        topic = self.args.lockstep
+        offers = [profile_from_qos(i.qos_profile)
+                  for i in self.node.get_publishers_info_by_topic(topic)]
+        requested = profile_from_qos(self.lockstep_sub.qos_profile)
+        line = advice(f'--lockstep {topic}', [(p['reliability'], p['durability']) for p in offers],
+                      (requested['reliability'], requested['durability']), None)
+        print(f'{PROG}: {line}', file=sys.stderr, flush=True)
 
     def _wait_for_peers(self, pubs, deadline):
         """Wait for a subscriber on every played topic (--wait-for-subscribers) and for a
