@@ -462,6 +462,60 @@ def test_schedule_orders_by_log_time_or_by_publish_time(tmp_path):
     assert Path(path).exists()
 
 
+def test_lockstep_inputs_wait_for_the_first_context_of_each_topic_to_be_acknowledged(
+        tmp_path):
+    """Discovery is not symmetric: a subscriber seen by the replay's writer may not have
+    matched that writer yet, and a context message (here /p, /q) sent meanwhile would come
+    only when the reliable protocol repairs it, after the inputs (/d) of later stamps. So a
+    stamp's inputs wait until the first message of every other topic played so far is
+    acknowledged, also one played at a stamp without inputs; later stamps do not wait (a
+    heartbeat a stamp), nor does a topic after one --lockstep-timeout without it
+    (counted)."""
+    from types import SimpleNamespace
+    from glider_bag.replay import Player, open_bags
+    from glider_bag.writer import BagWriter
+    path = tmp_path / 'lockstep.mcap'
+    with BagWriter(str(path)) as writer:
+        for topic in ('/p', '/q', '/d'):
+            writer.add_topic(topic, PITCH)
+        writer.write('/p', pitch_data(1, stamp_ns=NS), NS)          # a stamp without inputs
+        for k in (2, 3):
+            for topic in ('/d', '/p', '/q'):
+                writer.write(topic, pitch_data(k, stamp_ns=k * NS), k * NS)
+    events = []
+
+    class Publisher:
+        def __init__(self, name, refusals):
+            self.name, self.refusals = name, refusals
+
+        def wait_for_all_acked(self, timeout):
+            events.append(('acked?', self.name))
+            self.refusals -= 1
+            return self.refusals < 0
+
+    args = SimpleNamespace(rate=1.0, lockstep='/answers', lockstep_timeout=0.0)
+    player = Player(args, open_bags([path]), ['/p', '/q', '/d'], [])
+    player.lockstep_inputs = {'/d'}
+    player._live = lambda: True
+
+    def publish(pubs, key, msg, rate):
+        events.append(('publish', msg.topic.topic, key // NS))
+        player.published[msg.topic.topic] = player.published.get(msg.topic.topic, 0) + 1
+        return True
+
+    player._publish = publish
+    player._await_answers = lambda expected: events.append(('answers', expected)) or True
+    pubs = {'/p': Publisher('/p', 0), '/q': Publisher('/q', 10 ** 6), '/d': None}
+    player._play_once(pubs)
+    assert events == [
+        ('publish', '/p', 1),
+        ('publish', '/p', 2), ('publish', '/q', 2),
+        ('acked?', '/p'), ('acked?', '/q'),          # /q: never (timeout 0), said once
+        ('publish', '/d', 2), ('answers', 1),
+        ('publish', '/p', 3), ('publish', '/q', 3), ('publish', '/d', 3), ('answers', 2)]
+    assert player.acknowledged == {'/p', '/q'} and player.unacknowledged == 1
+
+
 # -- bags recorded with an older definition of a type ------------------------------------------
 COMMAND = 'glider_msgs/msg/ActuatorCommand'
 #: glider_msgs/ActuatorCommand as it was before the float hold (24c3543 .. 58dc244).

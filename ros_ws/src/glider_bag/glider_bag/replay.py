@@ -32,7 +32,8 @@ Options::
     --qos-depth N          history depth of the publishers (default 1000)
     --lockstep TOPIC       play in lockstep with a node under test: by publish time, one
                            stamp at a time (its other topics first, then its
-                           --lockstep-inputs), and before the next stamp wait until TOPIC
+                           --lockstep-inputs, once the first message of every other topic
+                           is acknowledged), and before the next stamp wait until TOPIC
                            has received one message per input message of the stamp (e.g. an
                            observer's estimate per lockstep/step message); deterministic
                            whatever the load (TOPIC is read with the QoS its publishers
@@ -270,6 +271,8 @@ class Player:
         self.clock_pub = None
         self.answers = 0            # messages heard on the lockstep topic
         self.lockstep_timeouts = 0
+        self.acknowledged = set()   # lockstep context topics acknowledged once
+        self.unacknowledged = 0     # ... of which not within --lockstep-timeout
         self.stop = None            # glider_ros.node_tools.StopRequest while running
 
     def _live(self):
@@ -335,6 +338,8 @@ class Player:
             total = sum(self.published.values())
             extra = (f'; {self.lockstep_timeouts} lockstep timeouts'
                      if self.lockstep_timeouts else '')
+            if self.unacknowledged:
+                extra += f'; {self.unacknowledged} lockstep contexts not acknowledged in time'
             if self.untranslatable:
                 extra += '; not translatable: ' + ', '.join(
                     f'{t} {n}' for t, n in sorted(self.untranslatable.items()))
@@ -558,11 +563,42 @@ class Player:
                                             key=lambda item: item[0]):
             group = [msg for _, msg in group]
             inputs = [m for m in group if m.topic.topic in self.lockstep_inputs]
-            for msg in [m for m in group if m.topic.topic not in self.lockstep_inputs] + inputs:
+            for msg in [m for m in group if m.topic.topic not in self.lockstep_inputs]:
+                if not self._publish(pubs, key, msg, rate):
+                    return
+            if inputs and not self._await_acks(pubs):
+                return
+            for msg in inputs:
                 if not self._publish(pubs, key, msg, rate):
                     return
             if inputs and not self._await_answers(played_inputs() - base):
                 return
+
+    def _await_acks(self, pubs):
+        """Lockstep: before the inputs of a stamp go out, wait until the subscribers have
+        acknowledged the first message of each other topic played so far. Discovery is not
+        symmetric: a writer can match a reader (and --wait-for-subscribers see it) before
+        that reader matches the writer; what is sent meanwhile is repaired by the reliable
+        protocol only later (a heartbeat, an acknack), after the inputs of later stamps. An
+        acknowledgment says the reader has matched; from then on the topic is not waited
+        for (a wait a stamp would cost a heartbeat each), nor after --lockstep-timeout
+        without one (said and counted). False when stopped meanwhile."""
+        from rclpy.duration import Duration
+        pending = [name for name in self.published
+                   if name not in self.lockstep_inputs and name not in self.acknowledged]
+        deadline = time.monotonic() + self.args.lockstep_timeout
+        for name in pending:
+            while not pubs[name].wait_for_all_acked(Duration(seconds=0.05)):
+                if not self._live():
+                    return False
+                if time.monotonic() >= deadline:      # e.g. a subscriber that died: once
+                    self.unacknowledged += 1
+                    print(f'{PROG}: lockstep: {name} not acknowledged by every subscriber '
+                          f'after {self.args.lockstep_timeout:g} s; going on without '
+                          'waiting for it', file=sys.stderr, flush=True)
+                    break
+            self.acknowledged.add(name)
+        return True
 
     def _publish(self, pubs, key, msg, rate):
         """Publish ``msg`` at its time ``key`` (and /clock before it when asked); False
