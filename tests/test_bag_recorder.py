@@ -5,6 +5,7 @@ stopping the recorder."""
 
 import json
 import os
+import re
 import signal
 import threading
 import time
@@ -284,11 +285,16 @@ def test_replay_keeps_the_timing_at_a_rate_remaps_and_publishes_the_clock(
     finally:
         collector.stop()
     assert result.returncode == 0, result.stderr
-    assert 'played 50 messages on 1 topics' in result.stdout
+    played = re.search(r'played 50 messages on 1 topics in ([0-9.]+) s', result.stdout)
+    assert played, result.stdout
+    assert 0.45 < float(played.group(1)) < 0.9, result.stdout   # 0.98 s at rate 2: 0.49 s
     got = collector.got['/replayed/sensors/pitch']
     assert [m.theta for _, m in got] == [float(i) for i in range(50)]
-    span = got[-1][0] - got[0][0]
-    assert 0.40 < span < 0.9, span                  # 0.98 s of bag at rate 2: 0.49 s
+    # As they arrive, from the 26th on (24 x 10 ms: 0.24 s): what was sent before the
+    # listener's reader matched the replay's writer (discovery is not symmetric) comes at
+    # once when the reliable protocol repairs it, up to a heartbeat (0.1 s) late.
+    span = got[-1][0] - got[25][0]
+    assert 0.18 < span < 0.6, span
     clocks = [m.clock.sec * NS + m.clock.nanosec for _, m in collector.got['/clock']]
     assert clocks == [5 * NS + i * 20_000_000 for i in range(50)]
 

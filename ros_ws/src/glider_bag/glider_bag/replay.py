@@ -389,9 +389,12 @@ class Player:
         self._translators(pubs)
         if self.args.clock and pubs:
             from rosgraph_msgs.msg import Clock
+            # Volatile (a late subscriber has no use for old time) but with the publishers'
+            # deep history, as glider_ros.qos.CLOCK_QOS: a reliable reader that matched late
+            # (discovery is not symmetric) gets every stamp repaired, not the last ten.
             self.clock_pub = self.node.create_publisher(
                 Clock, '/clock', self._qos([{'reliability': 'reliable',
-                                             'durability': 'volatile'}], 10))
+                                             'durability': 'volatile'}], self.args.qos_depth))
         return pubs
 
     def _translators(self, pubs):
