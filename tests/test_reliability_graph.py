@@ -186,17 +186,28 @@ def test_kill_9_of_the_observer_then_the_controller_each_restarted_recovers_the_
     probe = ros_node('clock_reader')
     clock = ClockListener(probe)
 
+    def listed(name):
+        return (name, '/glider') in probe.get_node_names_and_namespaces()
+
+    def wait_seen(name):
+        # The probe must list the node before it is killed: else "gone" would hold at once
+        # (a probe that had not discovered it yet) and the restart come within the lease.
+        wait_until(lambda: listed(name), 60, message=f'the probe never listed the {name}')
+
     def wait_gone(name):
         # The killed participant leaves the others' discovery when its lease ends (10 s,
         # config/fastdds.xml). A node restarted before that sometimes hears nothing for
-        # minutes (seen once for the controller, UDP only: Fast DDS with a dead participant's
-        # proxies still matched, eProsima/Fast-DDS#5469), so the restart waits for the
-        # graph to drop the dead node, as an operator's supervisor would.
-        wait_until(lambda: (name, '/glider') not in probe.get_node_names_and_namespaces(),
-                   60, message=f'the killed {name} never left the graph')
+        # minutes (seen for the controller and, with a probe that had not listed it yet,
+        # for the observer; UDP only: Fast DDS with a dead participant's proxies still
+        # matched, eProsima/Fast-DDS#5469), so the restart waits for the graph to drop the
+        # dead node, as an operator's supervisor would.
+        wait_until(lambda: not listed(name), 60,
+                   message=f'the killed {name} never left the graph')
     try:
         # Later than health.reinit_gap (10 s): the restarted observer re-initialises.
         wait_until(lambda: clock.t > 12.0, 120, message='not flying')
+        wait_seen('observer')
+        wait_seen('controller')
         stalls = group.output('simulator').count('lockstep stalled at t =')
         group.processes['observer'].signal_group(signal.SIGKILL)
         wait_for_count(group, 'simulator', 'lockstep stalled at t =', stalls + 1)
