@@ -581,11 +581,11 @@ def _compile(source, cc, lib, directory):
 
 
 def _paths(k, directory=None):
-    """``(directory, library, digest, lock file)`` of key ``k`` in the cache (default
-    :func:`cache_dir`)."""
+    """``(directory, library, digest, C source, lock file)`` of key ``k`` in the cache
+    (default :func:`cache_dir`)."""
     directory = cache_dir() if directory is None else directory
-    lib = os.path.join(directory, f'k3d-{k}.so')
-    return directory, lib, lib + '.sha256', os.path.join(directory, f'k3d-{k}.lock')
+    stem = os.path.join(directory, f'k3d-{k}')
+    return directory, stem + '.so', stem + '.so.sha256', stem + '.c', stem + '.lock'
 
 
 def _open(k, lib):
@@ -611,7 +611,7 @@ def cached(k: str):
     fn = _loaded.get(k)
     if fn is not None:
         return fn
-    _, lib, sig, _ = _paths(k)
+    _, lib, sig, _, _ = _paths(k)
     if _valid(lib, sig):
         with contextlib.suppress(KernelBuildError):
             return _open(k, lib)
@@ -652,10 +652,10 @@ def _sweep(directory, keep, age=3600.0):
                             newest[k] = max(newest.get(k, 0.0), entry.stat().st_mtime)
                         break
     for k in sorted(k for k, mtime in newest.items() if now - mtime > age):
-        _, lib, sig, lock = _paths(k, directory)
+        _, lib, sig, src, lock = _paths(k, directory)
         with contextlib.suppress(OSError), _locked(lock, wait=False) as held:
             if held and not os.path.exists(lib):
-                _unlink(sig, lib[:-3] + '.c', lock)     # the lock: held, ours
+                _unlink(sig, src, lock)                 # the lock: held, ours
 
 
 def _evict(directory, keep, limit):
@@ -675,7 +675,7 @@ def _evict(directory, keep, limit):
     for loaded, k in sorted(libs):
         if excess <= 0:
             break
-        _, lib, sig, lock = _paths(k, directory)
+        _, lib, sig, src, lock = _paths(k, directory)
         try:
             with _locked(lock, wait=False) as held:
                 if not held:
@@ -690,7 +690,7 @@ def _evict(directory, keep, limit):
                     os.unlink(lib)
                     STATS['evicted'] += 1
                 excess -= 1
-                _unlink(sig, lib[:-3] + '.c', lock)     # the lock: held, ours
+                _unlink(sig, src, lock)                 # the lock: held, ours
         except OSError:
             continue                    # not ours to remove (permissions): passed over
 
@@ -710,7 +710,7 @@ def build(k: str, kernel_source: str, ballast_source: str):
         return fn
     cc = compiler()
     limit = cache_limit()
-    directory, lib, sig, lock = _paths(k)
+    directory, lib, sig, src, lock = _paths(k)
     try:
         os.makedirs(directory, exist_ok=True)
         with _locked(lock):
@@ -719,11 +719,11 @@ def build(k: str, kernel_source: str, ballast_source: str):
                 try:
                     _sweep(directory, k)
                     source = c_source(kernel_source, ballast_source)
-                    _write_atomic(lib[:-3] + '.c', source.encode(), directory)
+                    _write_atomic(src, source.encode(), directory)
                     _compile(source, cc, lib, directory)
                     _write_atomic(sig, _digest(lib).encode(), directory)
                 except BaseException:       # nothing of the key stays (the lock: ours)
-                    _unlink(lib, sig, lib[:-3] + '.c', lock)
+                    _unlink(lib, sig, src, lock)
                     raise
             fn = _open(k, lib)                        # under the lock: never evicted meanwhile
     except OSError as exc:
