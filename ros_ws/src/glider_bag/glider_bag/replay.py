@@ -485,14 +485,12 @@ class Player:
         """A publisher of the lockstep topic whose offer this reader cannot match (one
         that came after the QoS was chosen): one line with what it offers, the request and
         the fix (the nodes' words, :func:`glider_ros.input_qos.advice`)."""
-        from glider_bag.qos_yaml import profile_from_qos
         from glider_ros.input_qos import advice
+        from glider_ros.inputs import qos_names
         topic = self.args.lockstep
-        offers = [profile_from_qos(i.qos_profile)
-                  for i in self.node.get_publishers_info_by_topic(topic)]
-        requested = profile_from_qos(self.lockstep_sub.qos_profile)
-        line = advice(f'--lockstep {topic}', [(p['reliability'], p['durability']) for p in offers],
-                      (requested['reliability'], requested['durability']), None)
+        offers = [qos_names(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic)]
+        line = advice(f'--lockstep {topic}', offers, qos_names(self.lockstep_sub.qos_profile),
+                      None)
         print(f'{PROG}: {line}', file=sys.stderr, flush=True)
 
     def _wait_for_peers(self, pubs, deadline):
