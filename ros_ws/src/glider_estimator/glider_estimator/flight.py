@@ -60,10 +60,28 @@ _REST_V3_STD = 0.01
 #: Steps of RK4 per unit of the stiffness rate: RK4 is stable up to about 2.79 on the
 #: negative real axis; so many steps keep any state's prediction finite.
 _RK4_STABLE = 2.5
+#: Most RK4 steps of one prediction interval: a prediction that would need more (a state
+#: so wild that its stiffness asks for them) restarts the velocity from rest instead, so
+#: that no input can hold the filter in a prediction (about 3 s of this machine).
+MAX_STEPS = 20_000
+#: Shortest ``max_step`` [s]: ``max_gap`` / ``max_step`` stays below :data:`MAX_STEPS`.
+MIN_STEP = 0.05
 
 
 #: Raised by ``FlightObserverConfig.from_parameters(..., strict=True)``.
 FlightConfigError = ConfigError
+
+
+def _step_length(value):
+    if positive(value) is not None or value < MIN_STEP:
+        return f'must be a finite number >= {MIN_STEP} [s]'
+    return None
+
+
+def _gap(value):
+    if positive(value) is not None or value / MIN_STEP > MAX_STEPS:
+        return f'must be a finite number > 0 and <= {MAX_STEPS * MIN_STEP:g} [s]'
+    return None
 
 
 def _history(value):
@@ -90,7 +108,12 @@ SCHEMA = (
     Param('surface_speed_std', 0.17, 'standard deviation of v1 (along the body) about rest '
           'at the surface, where the glider may start to sink at any time: a speed between '
           'rest and a 0.3 m/s glide, 0.3 / sqrt(3) [m/s]', positive),
-    Param('max_step', 1.0, 'longest RK4 step of a prediction [s]', positive),
+    Param('max_step', 1.0, f'longest RK4 step of a prediction [s] (at least {MIN_STEP})',
+          _step_length),
+    Param('max_gap', 600.0, 'a depth further than this from the estimate [s] (a gap in the '
+          'log, or a clock that went back) is rejected, and a second one that follows it '
+          'within this restarts the filter at it; inputs further than this from the '
+          'estimate are rejected', _gap),
     Param('pitch_rate', True, 'use the pitch rate of successive pitch samples'),
     Param('max_pitch_rate_gap', 30.0, 'pitch samples further apart give no rate [s]',
           positive),
@@ -121,6 +144,7 @@ class FlightObserverConfig:
     surface_depth: float = 0.5
     surface_speed_std: float = 0.17
     max_step: float = 1.0
+    max_gap: float = 600.0
     pitch_rate: bool = True
     max_pitch_rate_gap: float = 30.0
     body_frame: str = 'base_link_frd'
@@ -175,20 +199,37 @@ class FlightObserver:
     """Extended Kalman filter of ``(z, v1, v3, dm)`` for a real log; see the module
     docstring. Feed inputs with :meth:`set_pitch`, :meth:`set_buoyancy_change`,
     :meth:`set_density` and measurements with :meth:`update_depth`, in any order within a
-    stamp; stamps must not go back."""
+    stamp; the stamps of each series must not go back.
+
+    Time rules (each refusal is a ``ValueError``; nothing already taken is lost): a depth
+    older than the estimate, or at its stamp again, is refused. A depth more than
+    ``max_gap`` from the estimate (a gap in the log, a clock that went back, or one wrong
+    stamp) is refused, and a second one within ``max_gap`` after it restarts the filter at
+    it (:attr:`jumps`): one wrong stamp costs one depth, a real jump two. An input older
+    than the last of its series, or more than ``max_gap`` from the estimate once it has
+    started, is refused; one older than the estimate but newer than the last holds from the
+    estimate's time on.
+    """
 
     def __init__(self, config: FlightObserverConfig, t0_ns: int = 0):
+        from glider_ros.validation import InputLimits
         self.config = config
         self.hull = Hull(config.vehicle)
         c = config
         self._x = np.zeros(N)
         self._P = np.diag([1.0, c.surface_speed_std ** 2, _REST_V3_STD ** 2, c.trim_std ** 2])
         self.t_ns = int(t0_ns)
+        self._gap_ns = int(round(c.max_gap * NS))
+        #: Depths taken [m]: the vehicle's envelope with the validation margin.
+        self.depth_range = InputLimits.for_vehicle(c.vehicle).ranges['z']
+        # (stamp held from, value, change at this sample, the sample's own stamp)
         self._inputs = {'pitch': [], 'volume': [], 'density': []}
         self._q = [(self.t_ns, 0.0)]
         self._last_pitch = None
+        self._jump = None                 # stamp of the last depth refused as a jump
         self.last_innovation = None      # (y [m], S [m^2]) of the last depth update
         self.restarts = 0                 # predictions that were not finite (from rest)
+        self.jumps = 0                    # restarts at a depth after a jump of its time
         self.started = False
 
     # -- inputs -------------------------------------------------------------------------------
@@ -196,15 +237,24 @@ class FlightObserver:
         value = float(value)
         if not (math.isfinite(value) and low <= value <= high):
             raise ValueError(f'{kind} {value} {unit} is outside [{low}, {high}]')
-        t_ns = max(int(t_ns), self.t_ns)
+        own = int(t_ns)
         series = self._inputs[kind]
-        while series and series[-1][0] > t_ns:
-            series.pop()
+        if series and own < series[-1][3]:
+            raise ValueError(f'{kind} stamped {own / NS:.3f} s is older than the last '
+                             f'{kind} ({series[-1][3] / NS:.3f} s)')
+        if self.started and abs(own - self.t_ns) > self._gap_ns:
+            raise ValueError(f'{kind} stamped {own / NS:.3f} s is more than max_gap '
+                             f'{self.config.max_gap:g} s from the estimate '
+                             f'({self.t_ns / NS:.3f} s)')
+        t_ns = max(own, self.t_ns)
         if series and series[-1][0] == t_ns:
             before = series[-2][1] if len(series) > 1 else value
-            series[-1] = (t_ns, value, abs(value - before))
+            series[-1] = (t_ns, value, abs(value - before), own)
         else:
-            series.append((t_ns, value, abs(value - series[-1][1]) if series else 0.0))
+            series.append((t_ns, value, abs(value - series[-1][1]) if series else 0.0, own))
+        if not self.started:
+            # Before the first depth only the last max_gap of each input can matter.
+            self._inputs[kind] = [item for item in series if item[3] >= own - self._gap_ns]
 
     def set_pitch(self, t_ns: int, theta: float):
         """Measured pitch ``theta`` [rad] at ``t_ns``. The pitch rate from the previous
@@ -223,6 +273,9 @@ class FlightObserver:
                 self._q.pop()
             self._q.append((stamp, q))
             self._last_pitch = (t_ns, float(theta))
+            if not self.started:
+                self._q = [item for item in self._q[:-1] if item[0] >= t_ns - self._gap_ns] \
+                    + self._q[-1:]
 
     def set_buoyancy_change(self, t_ns: int, volume: float):
         """Volume the buoyancy engine adds ``dV`` [m^3] (positive: more buoyant)."""
@@ -327,6 +380,12 @@ class FlightObserver:
             return
         x = self._x.tolist()
         n = self._steps(x, dt, rho)
+        if n > MAX_STEPS:
+            # A state so stiff (a wild estimate) that its prediction would hold the filter
+            # for long: the velocity starts again from rest, counted, as below.
+            self.restarts += 1
+            self._rest(dt)
+            return
         xn = np.array(self._step(x, dt, th, q, rho, volume, n))
         F = np.empty((N, N))
         finite = bool(np.all(np.isfinite(xn)))
@@ -379,19 +438,35 @@ class FlightObserver:
         Raises
         ------
         ValueError
-            For a non-finite depth or variance, or a stamp older than the estimate.
+            For a non-finite depth or variance, a depth outside :attr:`depth_range`, or a
+            stamp that the time rules of the class refuse.
         """
         z = float(z)
         variance = float(variance)
+        t_ns = int(t_ns)
         if not (math.isfinite(z) and math.isfinite(variance) and variance >= 0.0):
             raise ValueError(f'a depth needs a finite z and variance >= 0 (got {z}, {variance})')
-        if int(t_ns) < self.t_ns:
+        low, high = self.depth_range
+        if not low <= z <= high:
+            raise ValueError(f'depth {z:g} m is outside [{low:g}, {high:g}] m (the vehicle\'s '
+                             'envelope)')
+        if self.started and abs(t_ns - self.t_ns) > self._gap_ns:
+            jump, self._jump = self._jump, t_ns
+            if jump is None or not 0 < t_ns - jump <= self._gap_ns:
+                raise ValueError(f'depth at {t_ns / NS:.3f} s is {(t_ns - self.t_ns) / NS:+.0f} '
+                                 f's from the estimate ({self.t_ns / NS:.3f} s), more than '
+                                 f'max_gap {self.config.max_gap:g} s: the next depth within '
+                                 'max_gap after it restarts the filter')
+            self.jumps += 1
+            self._start(t_ns, z)
+        elif t_ns < self.t_ns:
             raise ValueError(f'depth at {t_ns / NS:.3f} s is older than the estimate '
                              f'({self.t_ns / NS:.3f} s)')
-        if not self.started:
-            self.started = True
-            self._x[0] = z
-            self.t_ns = max(self.t_ns, int(t_ns))
+        elif self.started and t_ns == self.t_ns:
+            raise ValueError(f'a second depth at {t_ns / NS:.3f} s, the stamp of the estimate')
+        elif not self.started:
+            self._start(max(self.t_ns, t_ns), z)
+        self._jump = None
         self._predict(t_ns)
         R = self.config.depth_std ** 2 + variance
         P = self._P
@@ -409,6 +484,25 @@ class FlightObserver:
         self._P = I_KH @ P @ I_KH.T + R * np.outer(K, K)
         self.last_innovation = (float(y), float(S))
         return self.last_innovation
+
+    def _start(self, t_ns, z):
+        """Start (again) at the depth ``z`` [m] stamped ``t_ns``: at rest there, the trim
+        kept; of the inputs, what lies within ``max_gap`` of ``t_ns``."""
+        if self.started:
+            c = self.config
+            self._x = np.array([z, 0.0, 0.0, self._x[3]])
+            self._P = np.diag([1.0, c.surface_speed_std ** 2, _REST_V3_STD ** 2,
+                               self._P[3, 3]])
+        self.started = True
+        self._x[0] = z
+        self.t_ns = t_ns
+        near = range(t_ns - self._gap_ns, t_ns + self._gap_ns + 1)
+        for kind, series in self._inputs.items():
+            kept = [item for item in series if item[3] in near]
+            self._inputs[kind] = [(max(item[0], t_ns), *item[1:]) for item in kept]
+        self._q = [(max(s, t_ns), q) for s, q in self._q if s in near] or [(t_ns, 0.0)]
+        pitches = self._inputs['pitch']
+        self._last_pitch = (pitches[-1][3], pitches[-1][1]) if pitches else None
 
     # -- outputs ------------------------------------------------------------------------------
     @property

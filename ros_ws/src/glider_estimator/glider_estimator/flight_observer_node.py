@@ -13,8 +13,14 @@ sensors/buoyancy_change (glider_msgs/BuoyancyChange), sensors/density
   was fused, with the innovation variance as ``variance`` (for consistency checks).
 
 One estimate per depth message, also for a rejected one (so ``replay --lockstep
-/glider/estimate/velocity --lockstep-inputs /glider/sensors/depth`` drives it). Bad
-messages are rejected, logged and counted; the node goes on.
+/glider/estimate/velocity --lockstep-inputs /glider/sensors/depth`` drives it), stamped
+with the estimate's time. Bad messages are rejected, logged and counted; the node goes on:
+a stamp that is not a time (negative, or nanoseconds of 1e9 or more), a frame other than
+``map_ned`` (depth, density) or ``body_frame`` (pitch, buoyancy change), a second message
+of a sensor and stamp (the same message again is ignored, counted apart), values out of
+range, and stamps the core's time rules refuse (:class:`glider_estimator.flight.
+FlightObserver`). A restart after a jump of the log's time is logged and counted apart
+(``ignored.time jump``).
 """
 
 import math
@@ -28,13 +34,19 @@ from glider_estimator.flight import SCHEMA, FlightObserverConfig
 from glider_ros.conversions import velocity_to_msg
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS
+from glider_ros.validation import DuplicateStamps, InputLimits, Rejection
 
 NODE_NAME = 'flight_observer'
 NS = 1_000_000_000
 
 
 def _stamp_ns(msg):
-    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+    """The header's stamp [ns]; ``ValueError`` for one that is not a time."""
+    sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+    if sec < 0 or not 0 <= nanosec < NS:
+        raise ValueError(f'stamp sec={sec} nanosec={nanosec} is not a time (sec >= 0, '
+                         'nanosec < 1e9)')
+    return sec * NS + nanosec
 
 
 class FlightObserverNode(GliderNode):
@@ -47,6 +59,8 @@ class FlightObserverNode(GliderNode):
         for problem in self.config.problems:
             self.rejections.reject('parameter', problem)
         self.core = self.config.build()
+        self.limits = InputLimits(body_frame=self.config.body_frame)
+        self.duplicates = DuplicateStamps()
         out_qos = QoSProfile(history=DATA_QOS.history, depth=self.config.history_depth,
                              reliability=DATA_QOS.reliability, durability=DATA_QOS.durability)
         self.vel_pub = self.create_publisher(
@@ -61,10 +75,32 @@ class FlightObserverNode(GliderNode):
             f'flight observer on {self.config.vehicle.name}: depth_std '
             f'{self.config.depth_std} m, trim noise {self.config.trim_noise} kg/sqrt(s)')
 
-    def _input(self, kind, setter, msg, value):
+    def _judge(self, kind, msg, content):
+        """The stamp [ns] of a message of sensor ``kind`` that may go to the core, or None
+        (refused, counted and logged): a stamp that is a time, the expected frame, not a
+        second message of its stamp."""
+        world = kind in ('depth', 'density')
+        expected = self.limits.world_frame if world else self.limits.body_frame
         try:
-            setter(_stamp_ns(msg), value)
+            t_ns = _stamp_ns(msg)
         except ValueError as exc:
+            self.rejections.reject(kind, str(exc))
+            return None
+        bad = self.limits.frame(kind, msg.header.frame_id, expected) or \
+            self.duplicates.check(kind, t_ns, content)
+        if self.rejections.refuse(bad):
+            return None
+        return t_ns
+
+    def _input(self, kind, setter, msg, value):
+        t_ns = self._judge(kind, msg, (value,))
+        if t_ns is None:
+            return
+        try:
+            setter(t_ns, value)
+            self.duplicates.taken(kind, t_ns, (value,))
+        except ValueError as exc:
+            self.duplicates.taken(kind, t_ns, (value,), refused=True)
             self.rejections.reject(kind, str(exc))
 
     def on_pitch(self, msg):
@@ -77,24 +113,32 @@ class FlightObserverNode(GliderNode):
         self._input('density', self.core.set_density, msg, msg.rho)
 
     def on_depth(self, msg):
-        t_ns = _stamp_ns(msg)
-        prior = None
-        try:
-            if not math.isfinite(msg.variance) or msg.variance < 0.0:
-                raise ValueError(f'depth variance {msg.variance} is not a finite number >= 0')
-            prior = float(self.core.x[0])
-            restarts = self.core.restarts
-            y, S = self.core.update_depth(t_ns, msg.z, msg.variance)
-            prior = msg.z - y
-            if self.core.restarts > restarts:
-                self.rejections.reject('prediction', f'the flight model gave no finite '
-                                       f'prediction to {t_ns / NS:.3f} s (is the vehicle '
-                                       'calibrated?); the velocity starts again from rest')
-        except ValueError as exc:
-            self.rejections.reject('depth', str(exc))
-            S = math.nan
+        t_ns = self._judge('depth', msg, (msg.z, msg.variance))
+        prior, S = None, math.nan
+        if t_ns is not None:
+            try:
+                if not math.isfinite(msg.variance) or msg.variance < 0.0:
+                    raise ValueError(f'depth variance {msg.variance} is not a finite number '
+                                     '>= 0')
+                restarts, jumps = self.core.restarts, self.core.jumps
+                y, S = self.core.update_depth(t_ns, msg.z, msg.variance)
+                prior = msg.z - y
+                self.duplicates.taken('depth', t_ns, (msg.z, msg.variance))
+                if self.core.jumps > jumps:
+                    self.rejections.refuse(Rejection(
+                        'time jump', f'depth at {t_ns / NS:.3f} s: the log\'s time jumped by '
+                        f'more than max_gap {self.config.max_gap:g} s (confirmed by a second '
+                        'depth); the filter starts again there', ignore=True))
+                if self.core.restarts > restarts:
+                    self.rejections.reject('prediction', f'the flight model gave no usable '
+                                           f'prediction to {t_ns / NS:.3f} s (is the vehicle '
+                                           'calibrated?); the velocity starts again from '
+                                           'rest')
+            except ValueError as exc:
+                self.duplicates.taken('depth', t_ns, (msg.z, msg.variance), refused=True)
+                self.rejections.reject('depth', str(exc))
         velocity, cov = self.core.velocity()
-        stamp = max(t_ns, self.core.t_ns)
+        stamp = self.core.t_ns
         self.vel_pub.publish(velocity_to_msg(velocity, cov, stamp, self.config.body_frame))
         out = Depth(z=float(prior if prior is not None else np.nan), variance=float(S))
         out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp, NS)
