@@ -12,7 +12,7 @@ NODE_PACKAGES = {'glider_sim': 'simulator', 'glider_estimator': 'observer',
                  'glider_control': 'controller'}
 MY_PACKAGES = ['glider_msgs', *NODE_PACKAGES, 'glider_bringup']
 BRINGUP_EXECUTABLES = ('launch', 'compose', 'demo', 'plot_bag', 'plot_plan_view',
-                       'live_view_figure', 'real_flight')
+                       'live_view_figure', 'real_flight', 'speed_through_water')
 
 
 def manifest(pkg):

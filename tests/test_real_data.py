@@ -274,6 +274,35 @@ def test_calibration_refuses_more_than_three_constants_and_empty_windows(
     assert not (tmp_path / 'v.yaml').exists()
 
 
+def test_calibration_refers_the_hull_to_the_logs_water_or_says_it_hit_a_limit(
+        real_data, tmp_path, capsys):
+    """A North Sea log (1025 kg/m^3) calibrated from the Baltic Slocum (1004 kg/m^3): by
+    default the hull is referred to the log's water first and the fit is the glider's
+    (within 0.2 kg of the 71.3 kg the North Sea run finds); held to the file's 1004 kg/m^3
+    the mass runs into the tank limit of the vehicle file (it used to write that vehicle,
+    and then raise a traceback from the noise levels): one line naming the limit and the
+    options, exit 2, nothing written."""
+    import yaml
+
+    from glider_estimator import flight_calibrate
+    _, dbd = real_data
+    bag = import_bag([os.path.join(dbd, 'amadeus-2014-204-05-000.dbd'), '--cache-dir',
+                      os.path.join(dbd, 'cac')], tmp_path)
+    out, params = tmp_path / 'v.yaml', tmp_path / 'o.yaml'
+    for extra in ([], ['--observer-params', str(params)]):
+        code = flight_calibrate.main([str(bag), '--out', str(out), '--reference-density',
+                                      'none', *extra])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1, err
+        assert 'limit of the vehicle (mass' in err[0] and '--reference-density' in err[0]
+        assert not out.exists() and not params.exists()
+    assert flight_calibrate.main([str(bag), '--out', str(out), '--observer-params',
+                                  str(params)]) == 0
+    fitted = yaml.safe_load(out.read_text())
+    assert fitted['rho0'] == pytest.approx(1025.0, abs=0.5)
+    assert fitted['m_h'] + fitted['m_bar'] == pytest.approx(71.3, abs=0.2)
+
+
 def test_noise_levels_recover_a_known_depth_noise_and_never_read_innovations(gf_array):
     """The observer's noise from the calibration window's own evidence: on one real dive
     replaced by the model's own depth plus white noise of 5 cm (a known answer), the depth
@@ -502,3 +531,91 @@ def test_a_signal_while_real_flight_replays_stops_its_nodes_with_one_line(
         except OSError:             # a process that ended while it was read
             pass
     assert not left, f'processes of the run still alive: {left}'
+
+
+# -- the speed through the water of your own log as a CSV -------------------------------------
+def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
+        gf_array, tmp_path, ros_env, ros_workspace):
+    """``python -m glider_bringup.speed_through_water`` (the README's command for your own
+    logs) flies an imported dive through the node with the parameter file given: a row per
+    depth on the data's own clock, speed and speed_std those of the core fed the same
+    samples with the same parameters; a parameter the node rejects is said on stderr."""
+    import csv
+
+    from glider_estimator.flight import FlightObserverConfig
+    dive = one_dive(gf_array)[:, :150]
+    src = tmp_path / 'dive.npy'
+    np.save(src, dive)
+    bag = import_bag([src], tmp_path)
+    params = tmp_path / 'observer.yaml'
+    params.write_text('/**/flight_observer:\n  ros__parameters:\n    depth_std: 0.07\n'
+                      '    accel_noise: -1.0\n')
+    out = tmp_path / 'speed.csv'
+    proc = subprocess.run([sys.executable, '-m', 'glider_bringup.speed_through_water',
+                           str(bag), '--out', str(out), '--observer-params', str(params)],
+                          env=ros_env, text=True, capture_output=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'Traceback' not in proc.stderr
+    complaints = [line for line in proc.stderr.splitlines() if 'flight_observer' in line]
+    assert len(complaints) == 1 and 'accel_noise=-1.0' in complaints[0], proc.stderr
+    with open(out, newline='') as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0] == ['time', 'speed', 'speed_std']
+    got = np.array(rows[1:], dtype=float)
+    assert got.shape == (dive.shape[1], 3)
+    t, P, pitch, vb, rho, _ = dive
+    np.testing.assert_allclose(got[:, 0], t, rtol=0, atol=6e-4)
+    obs = FlightObserverConfig.from_parameters({'depth_std': 0.07}, strict=True).build()
+    assert obs.config.depth_std == 0.07
+    z = P * 1e5 / (rho.mean() * G)
+    want = []
+    for k in range(len(t)):
+        s = int(round(t[k] * NS))
+        obs.set_pitch(s, pitch[k])
+        obs.set_buoyancy_change(s, vb[k] * 1e-6)
+        obs.set_density(s, rho[k])
+        obs.update_depth(s, z[k], 0.01 ** 2)
+        want.append(obs.speed())
+    np.testing.assert_allclose(got[:, 1:], np.array(want), rtol=0, atol=6e-6)
+    assert got[-1, 1] > 0.2          # flying: the dive's speed, not the surface's rest
+
+
+def _bad_speed_inputs(tmp, bag):
+    (tmp / 'folder').mkdir()
+    (tmp / 'not_a_bag.mcap').write_text('time,speed\n')
+    (tmp / 'broken.yaml').write_text('a: [1\n')
+    (tmp / 'list.yaml').write_text('- 1\n')
+    out = str(tmp / 'speed.csv')
+    return {
+        'no bag': ([str(tmp / 'nope.mcap'), '--out', out], 'nope.mcap: no such file'),
+        'a folder': ([str(tmp / 'folder'), '--out', out], 'a folder, not a bag'),
+        'not a bag': ([str(tmp / 'not_a_bag.mcap'), '--out', out], 'no MCAP magic'),
+        'other namespace': ([bag, '--out', out, '--ns', '/other'],
+                            'no messages on /other/sensors/pitch'),
+        'relative namespace': ([bag, '--out', out, '--ns', 'glider'], 'absolute namespace'),
+        'no out': ([bag], '--out'),
+        'no out folder': ([bag, '--out', str(tmp / 'none' / 'x.csv')], 'no folder'),
+        'no params': ([bag, '--out', out, '--observer-params', str(tmp / 'p.yaml')],
+                      'p.yaml: No such file'),
+        'params not yaml': ([bag, '--out', out, '--observer-params', str(tmp / 'broken.yaml')],
+                            'not YAML'),
+        'params not a mapping': ([bag, '--out', out, '--observer-params',
+                                  str(tmp / 'list.yaml')], 'not a ROS parameter file'),
+        'log dir a file': ([bag, '--out', out, '--log-dir', bag], 'a file, not a folder'),
+    }
+
+
+def test_speed_through_water_bad_input_gets_one_line_and_exit_2(gf_array, tmp_path, capsys):
+    """Every bad command line or input file is refused before a node starts: one line
+    naming it, exit 2, no CSV."""
+    from glider_bringup import speed_through_water
+    src = tmp_path / 'dive.npy'
+    np.save(src, one_dive(gf_array)[:, :20])
+    bag = str(import_bag([src], tmp_path))
+    capsys.readouterr()
+    for name, (argv, words) in _bad_speed_inputs(tmp_path, bag).items():
+        assert speed_through_water.main(argv) == 2, name
+        err = capsys.readouterr().err
+        assert err.count('\n') == 1 and err.startswith('speed_through_water: '), (name, err)
+        assert words in err, (name, err)
+        assert not (tmp_path / 'speed.csv').exists(), name

@@ -29,6 +29,7 @@ setup(
             'plot_plan_view = glider_bringup.plot_plan_view:main',
             'live_view_figure = glider_bringup.live_view_figure:main',
             'real_flight = glider_bringup.real_flight:main',
+            'speed_through_water = glider_bringup.speed_through_water:main',
         ],
     },
 )

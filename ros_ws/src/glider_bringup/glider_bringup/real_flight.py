@@ -42,11 +42,14 @@ from glider_bringup.launcher import LaunchGroup, NodeSpec
 
 NS = 1_000_000_000
 TOPIC_NS = '/glider'
-#: The topics the flight observer reads (the replay waits for a subscriber on each).
-OBSERVER_INPUTS = [f'{TOPIC_NS}/sensors/{name}'
-                   for name in ('pitch', 'buoyancy_change', 'density', 'depth')]
+#: The sensors the flight observer reads (the replay waits for a subscriber on each).
+OBSERVER_SENSORS = ('pitch', 'buoyancy_change', 'density', 'depth')
 GF_SETTINGS = dict(rho0=1004.0, ah=3.8, Cd1=10.5, k1=0.2, k2=0.98, dt=1.0,
                    mask_dbar=(10.0, 35.0), Cd0=0.15, mg=70.0, Vg=70.0 / 1004.0)
+
+
+class FlightError(RuntimeError):
+    """A step of flying a bag through the observer failed (its message says which)."""
 
 
 def log(text):
@@ -65,8 +68,22 @@ def run(cmd, **kw):
 
 
 # -- flying a bag through the node ------------------------------------------------------------
-def fly(bag, params_file, out_dir, name, timeout=1800.0):
-    """Replay ``bag`` through the flight observer node; the estimates per depth stamp."""
+def fly(bag, params_file, out_dir, name, timeout=1800.0, ns=TOPIC_NS, say=log):
+    """Replay ``bag`` (topics under ``ns``) through the flight observer node, with the
+    parameter file ``params_file`` (None: the shipped defaults) and the node logs in
+    ``out_dir/logs/name``.
+
+    Returns
+    -------
+    tuple
+        ``({stamp [ns]: (v1, v3, P11, P13, P33)}, {stamp [ns]: (z prior [m], its
+        variance [m^2])}, wall time [s])``: the estimate and the depth prior per depth stamp.
+
+    Raises
+    ------
+    FlightError
+        When the replay fails.
+    """
     import rclpy
     from geometry_msgs.msg import TwistWithCovarianceStamped
     from glider_msgs.msg import Depth
@@ -77,27 +94,30 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
     from glider_ros.node_tools import destroy_nodes
     from glider_ros.qos import DATA_QOS
 
-    velocity, depth = {}, {}
+    velocity, depth, heard = {}, {}, [0]
     context = rclpy.Context()
     # rclpy's handler would shut the context down under the spinner; a signal is left to
     # interruptible(), which stops the nodes on the way out.
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'real_flight_{name}', context=context)
 
+    # One estimate per depth message; one the node refused is stamped with the estimate's
+    # time again: the first of each stamp is the depth's own.
     def on_velocity(msg):
+        heard[0] += 1
         c = np.asarray(msg.twist.covariance).reshape(6, 6)
-        velocity[time_to_ns(msg.header.stamp)] = (
-            msg.twist.twist.linear.x, msg.twist.twist.linear.z, c[0, 0], c[0, 2], c[2, 2])
+        velocity.setdefault(time_to_ns(msg.header.stamp), (
+            msg.twist.twist.linear.x, msg.twist.twist.linear.z, c[0, 0], c[0, 2], c[2, 2]))
 
     def on_depth(msg):
-        depth[time_to_ns(msg.header.stamp)] = (msg.z, msg.variance)
+        depth.setdefault(time_to_ns(msg.header.stamp), (msg.z, msg.variance))
 
     # A reader history as deep as the record: the collector may lag behind the lockstep.
     qos = QoSProfile(depth=1_000_000, reliability=DATA_QOS.reliability,
                      durability=DATA_QOS.durability)
-    node.create_subscription(TwistWithCovarianceStamped, TOPIC_NS + '/estimate/velocity',
+    node.create_subscription(TwistWithCovarianceStamped, ns + '/estimate/velocity',
                              on_velocity, qos)
-    node.create_subscription(Depth, TOPIC_NS + '/estimate/depth', on_depth, qos)
+    node.create_subscription(Depth, ns + '/estimate/depth', on_depth, qos)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     stop = threading.Event()
@@ -106,26 +126,26 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
         daemon=True)
     spinner.start()
     logs = Path(out_dir) / 'logs' / name
-    expected = _depth_count(bag)
+    expected = _depth_count(bag, ns)
+    params = ['--params-file', str(params_file)] if params_file is not None else []
     observer = NodeSpec('glider_estimator', 'flight_observer',
-                        ['--ros-args', '--params-file', str(params_file),
-                         '-p', f'history_depth:={expected + 10}'])
+                        ['--ros-args', *params, '-p', f'history_depth:={expected + 10}'])
     replay = NodeSpec('glider_bag', 'replay', [
-        str(bag), '--topics', *OBSERVER_INPUTS, '--rate', '1000000',
-        '--wait-for-subscribers', '--lockstep', TOPIC_NS + '/estimate/velocity',
-        '--lockstep-inputs', TOPIC_NS + '/sensors/depth'])
+        str(bag), '--topics', *[f'{ns}/sensors/{s}' for s in OBSERVER_SENSORS],
+        '--rate', '1000000', '--wait-for-subscribers', '--lockstep', ns + '/estimate/velocity',
+        '--lockstep-inputs', ns + '/sensors/depth'])
     start = time.monotonic()
     try:
-        with LaunchGroup([observer], ns=TOPIC_NS, log_dir=str(logs),
+        with LaunchGroup([observer], ns=ns, log_dir=str(logs),
                          echo=lambda line: None) as group:
             with LaunchGroup([replay], log_dir=str(logs), echo=lambda line: None) as player:
                 code = player.wait_for_exit('replay', timeout=timeout)
                 if code != 0:
-                    raise SystemExit(f'real_flight: replay of {bag} failed ({code}):\n'
-                                     + player.output('replay')[-2000:])
+                    raise FlightError(f'replay of {bag} failed ({code}):\n'
+                                      + player.output('replay')[-2000:])
                 summary = player.output('replay').strip().splitlines()[-1:]
             deadline = time.monotonic() + 30.0
-            while len(velocity) < expected and time.monotonic() < deadline:
+            while heard[0] < expected and time.monotonic() < deadline:
                 time.sleep(0.05)
             group.stop()
     finally:
@@ -135,15 +155,15 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0):
         destroy_nodes([node])
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - start
-    log(f'{name}: {len(velocity)} estimates in {wall:.1f} s wall; replay: '
+    say(f'{name}: {len(velocity)} estimates in {wall:.1f} s wall; replay: '
         + ' '.join(summary)[:200])
     return velocity, depth, wall
 
 
-def _depth_count(bag):
+def _depth_count(bag, ns=TOPIC_NS):
     from glider_bag.reader import BagReader
     info = BagReader(bag).scan()
-    topic = info.topics.get(TOPIC_NS + '/sensors/depth')
+    topic = info.topics.get(ns + '/sensors/depth')
     return topic.count if topic else 0
 
 
@@ -167,18 +187,24 @@ def topic_series(bag, topic, fields, stamps=None):
     return np.asarray(t), {f: np.asarray(v, dtype=float) for f, v in values.items()}
 
 
-def estimates(bag, velocity, depth_prior, surface):
+def estimates(bag, velocity, depth_prior, surface, ns=TOPIC_NS, complete=True):
     """Arrays on the bag's depth stamps: the observer's speed, its std, vertical speed,
-    horizontal speed and the depth innovations' normalized squares."""
+    horizontal speed and the depth innovations' normalized squares (:func:`fly`'s
+    ``velocity`` and ``depth_prior``), and ``missing``, the number of depths without an
+    estimate of their stamp (the node refused them): :class:`FlightError` when there are
+    any and ``complete``, else the arrays hold only the stamps with one."""
     stamps = []
-    t, d = topic_series(bag, TOPIC_NS + '/sensors/depth', ['z', 'variance'], stamps)
-    tp, p = topic_series(bag, TOPIC_NS + '/sensors/pitch', ['theta'])
+    t, d = topic_series(bag, ns + '/sensors/depth', ['z', 'variance'], stamps)
+    tp, p = topic_series(bag, ns + '/sensors/pitch', ['theta'])
+    have = np.array([s in velocity for s in stamps], dtype=bool)
+    missing = int(len(stamps) - have.sum())
+    if missing and (complete or not have.any()):
+        raise FlightError(f'{missing} of {len(stamps)} depth samples of {bag} got no '
+                          'estimate')
+    stamps = [s for s, ok in zip(stamps, have) if ok]
+    t, d = t[have], {k: v[have] for k, v in d.items()}
     k = np.clip(np.searchsorted(tp, t, side='right') - 1, 0, len(tp) - 1)
     pitch = p['theta'][k]
-    missing = [s for s in stamps if s not in velocity]
-    if missing:
-        raise SystemExit(f'real_flight: {len(missing)} of {len(stamps)} depth samples of {bag} '
-                         'got no estimate')
     v = np.array([velocity[s] for s in stamps])
     v1, v3, c11, c13, c33 = v.T
     speed = np.hypot(v1, v3)
@@ -191,7 +217,8 @@ def estimates(bag, velocity, depth_prior, surface):
     flying = (d['z'] > surface) & (prior[:, 0] > surface)
     return dict(t=t, depth=d['z'], pitch=pitch, speed=speed, speed_std=std,
                 w=-v1 * np.sin(pitch) + v3 * np.cos(pitch),
-                u=v1 * np.cos(pitch) + v3 * np.sin(pitch), nis=nis, flying=flying)
+                u=v1 * np.cos(pitch) + v3 * np.sin(pitch), nis=nis, flying=flying,
+                missing=missing)
 
 
 # -- gliderflight -----------------------------------------------------------------------------
@@ -332,6 +359,7 @@ def _observer_noise(path):
 
 # -- outputs ----------------------------------------------------------------------------------
 def write_csv(path, t, speed, std):
+    """``time`` [s, the data's epoch], ``speed`` and ``speed_std`` [m/s], a row each."""
     with open(path, 'w', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow(['time', 'speed', 'speed_std'])
@@ -382,7 +410,7 @@ class _Interrupt(KeyboardInterrupt):
         self.signum = signum
 
 
-def interruptible(func, *args):
+def interruptible(func, *args, prog='real_flight'):
     """``func(*args)`` with SIGINT and SIGTERM raised as an interrupt, so that each
     LaunchGroup and subprocess on the way out stops what it started (a plain SIGTERM would
     end this process and leave the nodes running). Further signals during that cleanup are
@@ -391,7 +419,8 @@ def interruptible(func, *args):
     Returns
     -------
     int
-        ``func``'s return value, or 128 + the signal number after one line on stderr.
+        ``func``'s return value, 1 after ``prog: `` and the message of a
+        :class:`FlightError`, or 128 + the signal number after one line on stderr.
     """
     seen = []
 
@@ -403,9 +432,12 @@ def interruptible(func, *args):
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return func(*args)
+    except FlightError as exc:
+        print(f'{prog}: {exc}', file=sys.stderr, flush=True)
+        return 1
     except KeyboardInterrupt as exc:
         signum = getattr(exc, 'signum', signal.SIGINT)
-        print(f'real_flight: stopped by {signal.Signals(signum).name}; the nodes it started '
+        print(f'{prog}: stopped by {signal.Signals(signum).name}; the nodes it started '
               'were stopped and its outputs are incomplete', file=sys.stderr, flush=True)
         return 128 + signum
     finally:

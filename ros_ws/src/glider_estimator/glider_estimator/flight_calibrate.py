@@ -32,16 +32,18 @@ Options::
     --first-half           the first half of the record by time (the default)
     --depth-range MIN MAX  depths used for the fit [m] (default 10 35)
     --reference-density R  refer the vehicle to this density first [kg/m^3] (same hull;
-                           'auto': the median in-situ density of the window, when it
-                           differs from the vehicle's rho0 by more than 5 kg/m^3; default
-                           'none')
+                           'auto', the default: the median in-situ density of the window,
+                           when it differs from the vehicle's rho0 by more than 5 kg/m^3;
+                           'none': as the vehicle file is)
     --observer-params FILE also derive the flight observer's noise levels from the
                            window (noise_levels: depth_std from the depth's own spread,
                            accel_noise from the slow depth-rate residual; never from the
                            innovations) and write them as a ROS parameter file
     --ns NS                namespace of the topics (default /glider)
 
-Exit status 0 when written, 2 with one line on stderr for bad usage or unusable data.
+Exit status 0 when written, 2 with one line on stderr for bad usage or unusable data
+(also when the fit stops at a limit of the vehicle file, such as a mass its tank could not
+float: the vehicle, or its reference density, is not this glider's).
 """
 
 import argparse
@@ -245,6 +247,18 @@ def calibrate(vehicle, t, depth, pitch, volume, density, fit=('mass', 'drag'),
     fitted, _ = model(result.x)
     if fitted is None:
         raise CalibrationError('the fit left the physical range of the vehicle')
+    for i, name in enumerate(fit):      # a minimum against a wall of the vehicle's checks
+        for step in (1e-3, -1e-3):
+            x = result.x.copy()
+            x[i] *= 1.0 + step
+            try:
+                apply_trim(vehicle, dict(zip(fit, x * scale)))
+            except GliderError as exc:
+                raise CalibrationError(
+                    f'the fit stopped at a limit of the vehicle ({name} '
+                    f'{float(result.x[i] * scale[i]):.5g}: {exc}): the vehicle file, or its '
+                    f'reference density {vehicle.rho0:g} kg/m^3, is not this glider\'s '
+                    '(--vehicle, --reference-density)') from None
     report = {'fitted': {name: float(v) for name, v in zip(fit, result.x * scale)},
               'initial': {name: float(start[name]) for name in fit},
               'rms_before': before, 'rms_after': math.sqrt(float(result.fun)),
@@ -455,7 +469,7 @@ def parse_args(argv):
     group.add_argument('--first-half', action='store_true')
     parser.add_argument('--depth-range', nargs=2, type=float, default=[10.0, 35.0],
                         metavar=('MIN', 'MAX'))
-    parser.add_argument('--reference-density', default='none')
+    parser.add_argument('--reference-density', default='auto')
     parser.add_argument('--observer-params', default=None, metavar='FILE')
     parser.add_argument('--ns', default='/glider')
     args = parser.parse_args(argv)
@@ -509,7 +523,7 @@ def main(argv=None):
             write_observer_parameters(args.observer_params, noise, os.path.basename(args.bag),
                                       os.path.abspath(args.out))
             report['noise'] = noise
-    except (CalibrationError, OSError) as exc:
+    except (CalibrationError, GliderError, OSError) as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
     print(f'{PROG}: {args.out}: ' + ', '.join(f'{k} {v:.5g}' for k, v in
