@@ -31,6 +31,19 @@ def feed(obs, k, z=None, skip=()):
     return obs.update_depth(t, 2.0 + RATE * k if z is None else z, 1e-4)
 
 
+def offer(obs, k, z=None):
+    """Sample ``k`` as a node gives it: the inputs it refuses are left out, then the depth;
+    returns the core's innovation."""
+    t = T0 + k * NS
+    for setter, value in ((obs.set_pitch, PITCH), (obs.set_buoyancy_change, VOLUME),
+                          (obs.set_density, RHO)):
+        try:
+            setter(t, value)
+        except ValueError:
+            pass
+    return obs.update_depth(t, 2.0 + RATE * k if z is None else z, 1e-4)
+
+
 def flight(n, bad=None):
     """The estimates (x, P) after each of ``n`` samples; ``bad(obs, k)`` is called before
     each sample after the first and must raise ValueError each time (it is refused)."""
@@ -52,13 +65,13 @@ def same(a, b):
 
 
 def test_refused_depths_and_inputs_change_nothing():
-    """Far-future and far-past stamps, a second depth of the estimate's stamp, a depth
-    outside the envelope, and inputs older than their last sample or far from the
-    estimate: each refused, and the flight is bit for bit the one without them."""
+    """A depth stamped far before the estimate, older than it, at its stamp again or
+    outside the envelope, and inputs older than their last sample, far from the estimate
+    or out of range: each refused, and the flight is bit for bit the one without them."""
     _, clean = flight(40)
     cases = {
-        'depth far ahead': lambda o, k: o.update_depth(T0 + 2 ** 31 * NS, 10.0),
         'depth stamped 0': lambda o, k: o.update_depth(0, 10.0),
+        'depth older': lambda o, k: o.update_depth(o.t_ns - NS // 2, 10.0),
         'depth again': lambda o, k: o.update_depth(o.t_ns, 5.0),
         'depth beyond the envelope': lambda o, k: o.update_depth(T0 + k * NS, 1e6),
         'depth above the surface': lambda o, k: o.update_depth(T0 + k * NS, -500.0),
@@ -93,13 +106,14 @@ def test_late_input_holds_from_the_estimate_and_keeps_the_newer_ones():
     assert obs.pitch() == -0.43
 
 
-def test_one_wrong_depth_stamp_costs_one_depth_and_a_real_jump_restarts_the_filter():
-    """A gap of an hour (or a clock set back a day): the first depth after it is refused,
-    the second restarts the filter there, at rest at its depth with the trim kept; the
-    inputs from before the jump are dropped, and the filter flies on from new ones, as it
-    flew from the start."""
+def test_a_gap_starts_the_filter_again_and_a_clock_set_back_needs_a_second_depth():
+    """A gap of an hour: the first depth after it starts the filter again there, at rest at
+    its depth with the trim kept, with the inputs of its stamp (refused while the estimate
+    was before the gap, kept for the start). A clock set back a day: the first depth is
+    refused, the second starts the filter again. Then it flies on from the new inputs as
+    it flew from the start."""
     _, clean = flight(60)
-    for jump in (3600 * NS, -86400 * NS):
+    for jump, refused in ((3600 * NS, 0), (-86400 * NS, 1)):
         obs = observer()
         for k in range(60):
             feed(obs, k)
@@ -115,32 +129,116 @@ def test_one_wrong_depth_stamp_costs_one_depth_and_a_real_jump_restarts_the_filt
                 except ValueError:
                     pass
             return obs.update_depth(t, z, 1e-4)
-        with pytest.raises(ValueError, match='max_gap'):
-            sample(0, 20.0)
-        assert obs.jumps == 0 and obs.t_ns == T0 + 59 * NS
-        sample(1, 20.0 + RATE)
-        assert obs.jumps == 1 and obs.t_ns == later + NS
-        assert obs.x[0] == pytest.approx(20.0 + RATE, abs=0.01) and obs.x[3] == trim
-        for k in range(2, 60):
+        if refused:
+            with pytest.raises(ValueError, match='max_gap'):
+                sample(0, 20.0)
+            assert obs.jumps == 0 and obs.t_ns == T0 + 59 * NS
+        sample(refused, 20.0 + RATE * refused)
+        assert obs.jumps == 1 and obs.t_ns == later + refused * NS
+        assert obs.x[0] == pytest.approx(20.0 + RATE * refused, abs=0.01)
+        assert obs.x[3] == trim and obs.ready() and obs.pitch() == PITCH
+        for k in range(refused + 1, 60):
             sample(k, 20.0 + RATE * k)
         assert obs.x[0] == pytest.approx(20.0 + RATE * 59, abs=0.03)
         x = clean[-1][0]              # the flight from the start, at its steady glide
         assert obs.x[1:3] == pytest.approx(x[1:3], abs=0.005) and obs.restarts == 0
 
 
-def test_stale_inputs_before_the_first_depth_are_dropped_and_kept_bounded():
-    """Inputs stamped long before the first depth (a clock not yet set) are not the
-    glider's at that depth: the filter starts at rest without them; and a day of pitch
-    without any depth keeps only the last max_gap of it."""
+def test_one_wrong_stamp_ahead_costs_two_depths_and_never_strands_the_filter():
+    """A depth stamped 68 years ahead: the filter starts again there; the next depth, at
+    the log's time, is refused; the one after it starts the filter again at the log's
+    time, and every later depth is taken (before, every one was older than the wrong
+    stamp: refused to the end of the log)."""
+    obs = observer()
+    for k in range(30):
+        feed(obs, k)
+    obs.update_depth(T0 + 2 ** 31 * NS, 10.0)
+    with pytest.raises(ValueError, match='before the estimate'):
+        offer(obs, 30)
+    offer(obs, 31)
+    assert obs.jumps == 2 and obs.t_ns == T0 + 31 * NS and obs.pitch() == PITCH
+    for k in range(32, 40):
+        feed(obs, k)
+    assert obs.t_ns == T0 + 39 * NS and obs.x[0] == pytest.approx(2.0 + RATE * 39, abs=0.05)
+
+
+def test_after_a_wrong_stamp_ahead_inputs_logged_once_still_hold():
+    """A log that records the pump and the density only when they change: after a depth
+    stamped far ahead and the start again at the log's time, they hold as they did (they
+    were held from the wrong stamp on, and the filter stayed at rest for the rest of the
+    log)."""
+    obs = observer()
+    obs.set_buoyancy_change(T0, VOLUME)
+    obs.set_density(T0, RHO)
+    for k in range(30):
+        obs.set_pitch(T0 + k * NS, PITCH)
+        obs.update_depth(T0 + k * NS, 2.0 + RATE * k, 1e-4)
+    obs.update_depth(T0 + 2 ** 31 * NS, 10.0)
+    for k in range(30, 60):
+        try:
+            obs.set_pitch(T0 + k * NS, PITCH)
+        except ValueError:
+            assert k in (30, 31)        # far before the wrong stamp
+        try:
+            obs.update_depth(T0 + k * NS, 2.0 + RATE * k, 1e-4)
+        except ValueError:
+            assert k == 30              # the first depth back, far before the wrong one
+    assert obs.jumps == 2 and obs.ready()
+    _, clean = flight(30)
+    assert obs.x[1:3] == pytest.approx(clean[-1][0][1:3], abs=0.005)
+
+
+def test_inputs_through_a_gap_of_the_depths_are_held_aside_not_errors():
+    """Pitch every minute while the depths are 20 min apart: the pitches beyond max_gap
+    after the estimate are not errors (InputAhead) and the last of them is the pitch at
+    the next depth."""
+    from glider_estimator.flight import InputAhead
+    obs = observer()
+    ahead = 0
+    for minute in range(61):
+        t = T0 + minute * 60 * NS
+        for setter, value in ((obs.set_pitch, PITCH + 0.001 * minute),
+                              (obs.set_buoyancy_change, VOLUME)):
+            try:
+                setter(t, value)
+            except InputAhead:
+                ahead += 1
+        if minute % 20 == 0:
+            obs.update_depth(t, 10.0 + minute / 20, 1e-4)
+            assert obs.pitch() == PITCH + 0.001 * minute
+    assert ahead == 3 * 10 * 2 and obs.jumps == 3   # minutes 11-20 of each gap, two inputs
+
+
+def test_a_log_with_depths_further_apart_than_max_gap_is_taken_whole():
+    """Depths 20 min apart (a sparse .sbd log): each starts the filter again at rest at
+    its depth, none refused."""
+    obs = observer()
+    for k in range(6):
+        offer(obs, 1200 * k, 10.0 + k)
+        assert obs.t_ns == T0 + 1200 * k * NS and obs.ready() and obs.pitch() == PITCH
+        assert obs.x[0] == pytest.approx(10.0 + k, abs=1e-3)
+    assert obs.jumps == 5
+
+
+def test_inputs_hold_until_the_next_however_old_and_are_kept_bounded_before_the_start():
+    """A log records a value when it changes: the last pitch and pump before the first
+    depth hold at it however long ago they came, and the filter flies on them; a day of
+    pitch without any depth keeps only the last max_gap of it (and one a day ahead of
+    the first depth is another clock's: dropped)."""
     obs = observer()
     for k in range(86400 // 60):
-        obs.set_pitch(k * 60 * NS, PITCH)
+        obs.set_pitch(k * 60 * NS, -0.40)
     obs.set_buoyancy_change(0, VOLUME)
-    assert len(obs._inputs['pitch']) == 11           # internal: the last 600 s of it
-    obs.update_depth(T0, 10.0, 1e-4)
-    assert obs.pitch() is None and not obs.ready()
-    obs.update_depth(T0 + NS, 10.1, 1e-4)
-    assert list(obs.x[1:3]) == [0.0, 0.0]          # at rest: no inputs to fly on
+    assert len(obs._inputs['pitch']) == 12     # internal: the last 600 s and one before
+    obs.update_depth(86400 * NS, 10.0, 1e-4)
+    assert obs.pitch() == -0.40 and obs.ready()
+    late = observer()
+    late.set_pitch(T0, PITCH)
+    late.set_buoyancy_change(T0, VOLUME)
+    late.set_pitch(T0 + 86400 * NS, 0.3)
+    late.update_depth(T0 + NS, 10.0, 1e-4)
+    late.update_depth(T0 + 2 * NS, 10.0 + RATE, 1e-4)
+    assert late.pitch() == PITCH and late.x[1] > 0.0
 
 
 def test_no_input_holds_the_filter_in_a_prediction(monkeypatch):
@@ -212,7 +310,7 @@ def test_the_node_refuses_bad_stamps_frames_and_duplicates_and_flies_on(rclpy_co
         good(1)
         node.on_depth(stamped(Depth(z=2.0 + RATE, variance=1e-4), T0 + NS, world))  # again
         node.on_depth(stamped(Depth(z=9.0, variance=1e-4), T0 + NS, world))    # duplicate
-        node.on_depth(stamped(Depth(z=9.0, variance=1e-4), T0 + 10 ** 6 * NS, world))
+        node.on_depth(stamped(Depth(z=9.0, variance=1e-4), T0 + NS // 2, world))   # older
         for k in range(2, 10):
             good(k)
         assert dict(node.rejections.counts) == {'depth': 2, 'frame': 2, 'duplicate': 1}

@@ -549,7 +549,8 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     bag = import_bag([src], tmp_path)
     params = tmp_path / 'observer.yaml'
     params.write_text('/**/flight_observer:\n  ros__parameters:\n    depth_std: 0.07\n'
-                      '    accel_noise: -1.0\n')
+                      '    accel_noise: -1.0\n    start_type_description_service: true\n'
+                      '    use_sim_time: false\n')
     out = tmp_path / 'speed.csv'
     proc = subprocess.run([sys.executable, '-m', 'glider_bringup.speed_through_water',
                            str(bag), '--out', str(out), '--observer-params', str(params)],
@@ -585,6 +586,10 @@ def _bad_speed_inputs(tmp, bag):
     (tmp / 'not_a_bag.mcap').write_text('time,speed\n')
     (tmp / 'broken.yaml').write_text('a: [1\n')
     (tmp / 'list.yaml').write_text('- 1\n')
+    (tmp / 'flat.yaml').write_text('depth_std: 0.05\n')
+    (tmp / 'other.yaml').write_text('/**/observer:\n  ros__parameters:\n    x: 1\n')
+    (tmp / 'unknown.yaml').write_text('/**/flight_observer:\n  ros__parameters:\n'
+                                      '    vehicle: x.yaml\n')
     out = str(tmp / 'speed.csv')
     return {
         'no bag': ([str(tmp / 'nope.mcap'), '--out', out], 'nope.mcap: no such file'),
@@ -595,13 +600,22 @@ def _bad_speed_inputs(tmp, bag):
         'relative namespace': ([bag, '--out', out, '--ns', 'glider'], 'absolute namespace'),
         'no out': ([bag], '--out'),
         'no out folder': ([bag, '--out', str(tmp / 'none' / 'x.csv')], 'no folder'),
+        'out a folder': ([bag, '--out', str(tmp / 'folder')], 'a folder (give the CSV'),
         'no params': ([bag, '--out', out, '--observer-params', str(tmp / 'p.yaml')],
                       'p.yaml: No such file'),
         'params not yaml': ([bag, '--out', out, '--observer-params', str(tmp / 'broken.yaml')],
                             'not YAML'),
         'params not a mapping': ([bag, '--out', out, '--observer-params',
                                   str(tmp / 'list.yaml')], 'not a ROS parameter file'),
+        'params not a parameter file': ([bag, '--out', out, '--observer-params',
+                                         str(tmp / 'flat.yaml')], 'not a ROS parameter file'),
+        'params for another node': ([bag, '--out', out, '--observer-params',
+                                     str(tmp / 'other.yaml')], 'no section for the flight'),
+        'params unknown to it': ([bag, '--out', out, '--observer-params',
+                                  str(tmp / 'unknown.yaml')], 'has no parameter vehicle '),
         'log dir a file': ([bag, '--out', out, '--log-dir', bag], 'a file, not a folder'),
+        'log dir in a file': ([bag, '--out', out, '--log-dir', bag + '/logs'],
+                              'Not a directory'),
     }
 
 

@@ -13,9 +13,10 @@ warnings and errors (a rejected parameter, a rejected prediction) are repeated o
 ``--log-dir`` keeps the nodes' logs (default: a temporary folder, removed).
 
 A bad command line, a bag that is missing, unreadable or without the sensors the observer
-needs, or a parameter file that is missing or not YAML gets one line and exit status 2;
-a failed replay exits 1; Ctrl-C or SIGTERM stops the nodes it started and exits 130 or
-143.
+needs, a parameter file that is missing, not YAML, not for the flight observer or with a
+parameter it does not have, or an output or log folder that cannot be written gets one
+line and exit status 2; a failed replay exits 1; Ctrl-C or SIGTERM stops the nodes it
+started and exits 130 or 143.
 """
 
 import argparse
@@ -62,8 +63,6 @@ def check_inputs(args) -> int:
     UsageError
         Naming the first problem.
     """
-    import yaml
-
     from glider_bag.reader import BagReader, BagReadError
     if not os.path.isfile(args.bag):
         raise UsageError(f'{args.bag}: ' + ('a folder, not a bag' if os.path.isdir(args.bag)
@@ -77,24 +76,75 @@ def check_inputs(args) -> int:
     if missing:
         raise UsageError(f'{args.bag}: no messages on {", ".join(missing)} (a bag of '
                          '`python -m glider_bag import-slocum`; another namespace: --ns)')
+    args.surface_depth = None
     if args.observer_params is not None:
-        try:
-            params = yaml.safe_load(Path(args.observer_params).read_text())
-        except OSError as exc:
-            raise UsageError(f'{args.observer_params}: {exc.strerror}') from None
-        except yaml.YAMLError as exc:
-            raise UsageError(f'{args.observer_params}: not YAML ('
-                             f'{" ".join(str(exc).split())[:120]})') from None
-        if not isinstance(params, dict):
-            raise UsageError(f'{args.observer_params}: not a ROS parameter file (a mapping '
-                             'of node names to ros__parameters)')
+        args.surface_depth = observer_parameters(args.observer_params).get('surface_depth')
     folder = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(folder):
         raise UsageError(f'{args.out}: no folder {folder}')
-    if args.log_dir is not None and os.path.exists(args.log_dir) \
-            and not os.path.isdir(args.log_dir):
-        raise UsageError(f'--log-dir {args.log_dir}: a file, not a folder')
+    if os.path.isdir(args.out):
+        raise UsageError(f'--out {args.out}: a folder (give the CSV file to write)')
+    existed = os.path.exists(args.out)
+    try:
+        with open(args.out, 'a'):
+            pass
+    except OSError as exc:
+        raise UsageError(f'--out {args.out}: {exc.strerror}') from None
+    if not existed:
+        os.remove(args.out)
+    if args.log_dir is not None:
+        if os.path.exists(args.log_dir) and not os.path.isdir(args.log_dir):
+            raise UsageError(f'--log-dir {args.log_dir}: a file, not a folder')
+        try:
+            os.makedirs(args.log_dir, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f'--log-dir {args.log_dir}: {exc.strerror}') from None
+        if not os.access(args.log_dir, os.W_OK):
+            raise UsageError(f'--log-dir {args.log_dir}: not writable')
     return info.topics[f'{args.ns}/sensors/depth'].count
+
+
+def observer_parameters(path) -> dict:
+    """The flight observer's parameters in the ROS parameter file ``path`` (the sections
+    whose node name is ``flight_observer`` or a wildcard, merged).
+
+    Raises
+    ------
+    UsageError
+        For a file that is missing, not YAML, not a parameter file, has no section for
+        the flight observer, or names a parameter the flight observer does not have (rcl
+        would run the node on its defaults, or ignore the parameter, without a word).
+    """
+    import yaml
+
+    from glider_estimator.flight import SCHEMA
+    from glider_ros.config import ROS_PARAMETERS
+    try:
+        params = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise UsageError(f'{path}: {exc.strerror}') from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise UsageError(f'{path}: not YAML ({" ".join(str(exc).split())[:120]})') from None
+    if not isinstance(params, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
+            for v in params.values()):
+        raise UsageError(f'{path}: not a ROS parameter file (node names, each with a '
+                         'ros__parameters mapping)')
+    sections = [v['ros__parameters'] for k, v in params.items()
+                if str(k).rstrip('/').split('/')[-1] in ('flight_observer', '**', '*')]
+    if not sections:
+        raise UsageError(f'{path}: no section for the flight observer (node names: '
+                         f'{", ".join(map(str, params))}; use /**/flight_observer)')
+    known = {p.name for p in SCHEMA} | set(ROS_PARAMETERS)
+    merged = {}
+    for section in sections:
+        unknown = sorted(k for k in set(map(str, section)) - known
+                         if k != 'qos_overrides' and not k.startswith('qos_overrides.'))
+        if unknown:
+            raise UsageError(f'{path}: the flight observer has no parameter '
+                             f'{", ".join(unknown)} (its parameters: {", ".join(sorted(known))})')
+        merged.update(section)
+    return merged
 
 
 def observer_complaints(log, most=10) -> list:
@@ -131,7 +181,8 @@ def _run(args) -> int:
             for line in observer_complaints(Path(logs) / 'logs' / 'flight'
                                             / 'flight_observer.log'):
                 print(f'{PROG}: flight_observer: {line}', file=sys.stderr, flush=True)
-    surface = FlightObserverConfig.from_parameters({}).surface_depth
+    given = {} if args.surface_depth is None else {'surface_depth': args.surface_depth}
+    surface = FlightObserverConfig.from_parameters(given).surface_depth
     est = estimates(args.bag, velocity, prior, surface, ns=args.ns, complete=False)
     write_csv(args.out, est['t'], est['speed'], est['speed_std'])
     flying = est['flying']
@@ -152,6 +203,9 @@ def main(argv=None) -> int:
         return interruptible(_run, args, prog=PROG)
     except UsageError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:          # the CSV could not be written after all
+        print(f'{PROG}: {exc.filename or "the output"}: {exc.strerror}', file=sys.stderr)
         return 2
 
 

@@ -15,9 +15,10 @@
     surface_depth: 0.5        # [m] shallower: at the surface, not flying
     surface_speed_std: 0.17   # [m/s] v1 about rest at the surface (it may leave at any time)
     max_step: 1.0             # [s] longest RK4 step (at least 0.05)
-    max_gap: 600.0            # [s] a depth further from the estimate is refused; a second
-                              # one within max_gap after it restarts the filter there
+    max_gap: 600.0            # [s] a depth further after the estimate starts the filter
+                              # again; further before it, a second one confirms
     pitch_rate: true          # use the rate of successive pitch samples
     max_pitch_rate_gap: 30.0  # [s]
-    body_frame: base_link_frd
+    body_frame: base_link_frd # pitch, buoyancy change
+    world_frame: map_ned      # depth, density
     history_depth: 1000       # estimates a subscriber may fall behind (replay: the log's depth count)

@@ -72,6 +72,12 @@ MIN_STEP = 0.05
 FlightConfigError = ConfigError
 
 
+class InputAhead(ValueError):
+    """An input stamped more than ``max_gap`` after the estimate (a gap of the depths that
+    the inputs go on through): not used now, kept as the candidate for a start there; not
+    an error."""
+
+
 def _step_length(value):
     if positive(value) is not None or value < MIN_STEP:
         return f'must be a finite number >= {MIN_STEP} [s]'
@@ -110,14 +116,15 @@ SCHEMA = (
           'rest and a 0.3 m/s glide, 0.3 / sqrt(3) [m/s]', positive),
     Param('max_step', 1.0, f'longest RK4 step of a prediction [s] (at least {MIN_STEP})',
           _step_length),
-    Param('max_gap', 600.0, 'a depth further than this from the estimate [s] (a gap in the '
-          'log, or a clock that went back) is rejected, and a second one that follows it '
-          'within this restarts the filter at it; inputs further than this from the '
-          'estimate are rejected', _gap),
+    Param('max_gap', 600.0, 'a depth further than this [s] after the estimate (a gap in the '
+          'log) starts the filter again at it; one further before it (a clock set back) is '
+          'refused, and a second one within this after it starts the filter again there; '
+          'inputs further than this from the estimate are refused', _gap),
     Param('pitch_rate', True, 'use the pitch rate of successive pitch samples'),
     Param('max_pitch_rate_gap', 30.0, 'pitch samples further apart give no rate [s]',
           positive),
-    Param('body_frame', 'base_link_frd', 'body frame id'),
+    Param('body_frame', 'base_link_frd', 'frame id of pitch and buoyancy change'),
+    Param('world_frame', 'map_ned', 'frame id of depth and density'),
     Param('history_depth', 1000, 'history of the estimate publishers: a subscriber may fall '
           'this many estimates behind and lose none (a whole replayed log: its depth count)',
           _history),
@@ -148,6 +155,7 @@ class FlightObserverConfig:
     pitch_rate: bool = True
     max_pitch_rate_gap: float = 30.0
     body_frame: str = 'base_link_frd'
+    world_frame: str = 'map_ned'
     history_depth: int = 1000
     vehicle_file: str = ''
     problems: Tuple[str, ...] = ()
@@ -203,12 +211,17 @@ class FlightObserver:
 
     Time rules (each refusal is a ``ValueError``; nothing already taken is lost): a depth
     older than the estimate, or at its stamp again, is refused. A depth more than
-    ``max_gap`` from the estimate (a gap in the log, a clock that went back, or one wrong
-    stamp) is refused, and a second one within ``max_gap`` after it restarts the filter at
-    it (:attr:`jumps`): one wrong stamp costs one depth, a real jump two. An input older
-    than the last of its series, or more than ``max_gap`` from the estimate once it has
-    started, is refused; one older than the estimate but newer than the last holds from the
-    estimate's time on.
+    ``max_gap`` after the estimate (a gap in the log) starts the filter again at it, at
+    rest; one more than ``max_gap`` before it (a clock set back, or one wrong stamp) is
+    refused, and a second one within ``max_gap`` after that one starts the filter again
+    there (both: :attr:`jumps`). An input older than the last of its series, or more than
+    ``max_gap`` before the estimate once it has started, is refused; one more than
+    ``max_gap`` after it raises :class:`InputAhead` (not an error: the depths have a gap
+    the inputs go on through), and the last one of each series held aside so is given
+    to the filter if it starts again near it; one older than
+    the estimate but newer than the last holds from the estimate's time on. An input holds
+    until the next one of its series, however old (a log that records a value when it
+    changes).
     """
 
     def __init__(self, config: FlightObserverConfig, t0_ns: int = 0):
@@ -227,6 +240,7 @@ class FlightObserver:
         self._q = [(self.t_ns, 0.0)]
         self._last_pitch = None
         self._jump = None                 # stamp of the last depth refused as a jump
+        self._far = {}                    # kind: the last input refused for its distance
         self.last_innovation = None      # (y [m], S [m^2]) of the last depth update
         self.restarts = 0                 # predictions that were not finite (from rest)
         self.jumps = 0                    # restarts at a depth after a jump of its time
@@ -239,13 +253,16 @@ class FlightObserver:
             raise ValueError(f'{kind} {value} {unit} is outside [{low}, {high}]')
         own = int(t_ns)
         series = self._inputs[kind]
+        if self.started and abs(own - self.t_ns) > self._gap_ns:
+            self._far[kind] = (own, value)
+            ahead = own > self.t_ns
+            raise (InputAhead if ahead else ValueError)(
+                f'{kind} stamped {own / NS:.3f} s is more than max_gap '
+                f'{self.config.max_gap:g} s {"after" if ahead else "before"} the estimate '
+                f'({self.t_ns / NS:.3f} s)' + ('; held for a start there' if ahead else ''))
         if series and own < series[-1][3]:
             raise ValueError(f'{kind} stamped {own / NS:.3f} s is older than the last '
                              f'{kind} ({series[-1][3] / NS:.3f} s)')
-        if self.started and abs(own - self.t_ns) > self._gap_ns:
-            raise ValueError(f'{kind} stamped {own / NS:.3f} s is more than max_gap '
-                             f'{self.config.max_gap:g} s from the estimate '
-                             f'({self.t_ns / NS:.3f} s)')
         t_ns = max(own, self.t_ns)
         if series and series[-1][0] == t_ns:
             before = series[-2][1] if len(series) > 1 else value
@@ -253,8 +270,10 @@ class FlightObserver:
         else:
             series.append((t_ns, value, abs(value - series[-1][1]) if series else 0.0, own))
         if not self.started:
-            # Before the first depth only the last max_gap of each input can matter.
-            self._inputs[kind] = [item for item in series if item[3] >= own - self._gap_ns]
+            # Before the first depth: the last max_gap of each input, and the one before.
+            cut = own - self._gap_ns
+            self._inputs[kind] = [item for item in series if item[3] < cut][-1:] + \
+                [item for item in series if item[3] >= cut]
 
     def set_pitch(self, t_ns: int, theta: float):
         """Measured pitch ``theta`` [rad] at ``t_ns``. The pitch rate from the previous
@@ -450,14 +469,17 @@ class FlightObserver:
         if not low <= z <= high:
             raise ValueError(f'depth {z:g} m is outside [{low:g}, {high:g}] m (the vehicle\'s '
                              'envelope)')
-        if self.started and abs(t_ns - self.t_ns) > self._gap_ns:
+        if self.started and t_ns - self.t_ns > self._gap_ns:
+            self.jumps += 1                 # a gap: the filter starts again here
+            self._start(t_ns, z)
+        elif self.started and self.t_ns - t_ns > self._gap_ns:
             jump, self._jump = self._jump, t_ns
             if jump is None or not 0 < t_ns - jump <= self._gap_ns:
-                raise ValueError(f'depth at {t_ns / NS:.3f} s is {(t_ns - self.t_ns) / NS:+.0f} '
-                                 f's from the estimate ({self.t_ns / NS:.3f} s), more than '
-                                 f'max_gap {self.config.max_gap:g} s: the next depth within '
-                                 'max_gap after it restarts the filter')
-            self.jumps += 1
+                raise ValueError(f'depth at {t_ns / NS:.3f} s is {(self.t_ns - t_ns) / NS:.0f} '
+                                 f's before the estimate ({self.t_ns / NS:.3f} s), more than '
+                                 f'max_gap {self.config.max_gap:g} s: a next depth within '
+                                 'max_gap after it starts the filter again there')
+            self.jumps += 1                 # a clock set back, confirmed
             self._start(t_ns, z)
         elif t_ns < self.t_ns:
             raise ValueError(f'depth at {t_ns / NS:.3f} s is older than the estimate '
@@ -487,7 +509,9 @@ class FlightObserver:
 
     def _start(self, t_ns, z):
         """Start (again) at the depth ``z`` [m] stamped ``t_ns``: at rest there, the trim
-        kept; of the inputs, what lies within ``max_gap`` of ``t_ns``."""
+        kept. Of each input: the samples up to ``max_gap`` after ``t_ns`` (none further,
+        which would be another clock's), the last one refused for its distance if it is
+        that near and newer, and the one held at ``t_ns``, however old."""
         if self.started:
             c = self.config
             self._x = np.array([z, 0.0, 0.0, self._x[3]])
@@ -496,13 +520,23 @@ class FlightObserver:
         self.started = True
         self._x[0] = z
         self.t_ns = t_ns
-        near = range(t_ns - self._gap_ns, t_ns + self._gap_ns + 1)
+        end = t_ns + self._gap_ns
         for kind, series in self._inputs.items():
-            kept = [item for item in series if item[3] in near]
-            self._inputs[kind] = [(max(item[0], t_ns), *item[1:]) for item in kept]
-        self._q = [(max(s, t_ns), q) for s, q in self._q if s in near] or [(t_ns, 0.0)]
+            kept = [item for item in series if item[3] <= end]
+            far = self._far.get(kind)
+            if far is not None and abs(far[0] - t_ns) <= self._gap_ns and \
+                    (not kept or far[0] > kept[-1][3]):
+                kept.append((far[0], far[1], 0.0, far[0]))
+            held = [item for item in kept if item[3] <= t_ns][-1:]
+            self._inputs[kind] = [(max(item[3], t_ns), *item[1:])
+                                  for item in held + [i for i in kept if i[3] > t_ns]]
+        self._far.clear()
+        held = [item for item in self._q if item[0] <= t_ns][-1:]
+        self._q = [(t_ns, q) for _, q in held] + [i for i in self._q if t_ns < i[0] <= end] \
+            or [(t_ns, 0.0)]
         pitches = self._inputs['pitch']
-        self._last_pitch = (pitches[-1][3], pitches[-1][1]) if pitches else None
+        if self._last_pitch is None or not pitches or self._last_pitch[0] != pitches[-1][3]:
+            self._last_pitch = (pitches[-1][3], pitches[-1][1]) if pitches else None
 
     # -- outputs ------------------------------------------------------------------------------
     @property

@@ -16,11 +16,11 @@ One estimate per depth message, also for a rejected one (so ``replay --lockstep
 /glider/estimate/velocity --lockstep-inputs /glider/sensors/depth`` drives it), stamped
 with the estimate's time. Bad messages are rejected, logged and counted; the node goes on:
 a stamp that is not a time (negative, or nanoseconds of 1e9 or more), a frame other than
-``map_ned`` (depth, density) or ``body_frame`` (pitch, buoyancy change), a second message
-of a sensor and stamp (the same message again is ignored, counted apart), values out of
-range, and stamps the core's time rules refuse (:class:`glider_estimator.flight.
-FlightObserver`). A restart after a jump of the log's time is logged and counted apart
-(``ignored.time jump``).
+``world_frame`` (depth, density) or ``body_frame`` (pitch, buoyancy change), a second
+message of a sensor and stamp (the same message again is ignored, counted apart), values
+out of range, and stamps the core's time rules refuse (:class:`glider_estimator.flight.
+FlightObserver`). Each start again after a jump of the log's time is logged and counted
+apart (``ignored.time jump``).
 """
 
 import math
@@ -30,11 +30,11 @@ from geometry_msgs.msg import TwistWithCovarianceStamped  # noqa: F401
 from glider_msgs.msg import BuoyancyChange, Depth, Pitch, WaterDensity
 from rclpy.qos import QoSProfile
 
-from glider_estimator.flight import SCHEMA, FlightObserverConfig
+from glider_estimator.flight import SCHEMA, FlightObserverConfig, InputAhead
 from glider_ros.conversions import velocity_to_msg
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS
-from glider_ros.validation import DuplicateStamps, InputLimits, Rejection
+from glider_ros.validation import DuplicateStamps, InputLimits
 
 NODE_NAME = 'flight_observer'
 NS = 1_000_000_000
@@ -59,7 +59,8 @@ class FlightObserverNode(GliderNode):
         for problem in self.config.problems:
             self.rejections.reject('parameter', problem)
         self.core = self.config.build()
-        self.limits = InputLimits(body_frame=self.config.body_frame)
+        self.limits = InputLimits(body_frame=self.config.body_frame,
+                                  world_frame=self.config.world_frame)
         self.duplicates = DuplicateStamps()
         out_qos = QoSProfile(history=DATA_QOS.history, depth=self.config.history_depth,
                              reliability=DATA_QOS.reliability, durability=DATA_QOS.durability)
@@ -99,6 +100,9 @@ class FlightObserverNode(GliderNode):
         try:
             setter(t_ns, value)
             self.duplicates.taken(kind, t_ns, (value,))
+        except InputAhead as exc:       # a gap of the depths: held aside, not an error
+            self.duplicates.taken(kind, t_ns, (value,))
+            self.rejections.ignore(f'{kind} ahead', str(exc))
         except ValueError as exc:
             self.duplicates.taken(kind, t_ns, (value,), refused=True)
             self.rejections.reject(kind, str(exc))
@@ -124,11 +128,12 @@ class FlightObserverNode(GliderNode):
                 y, S = self.core.update_depth(t_ns, msg.z, msg.variance)
                 prior = msg.z - y
                 self.duplicates.taken('depth', t_ns, (msg.z, msg.variance))
-                if self.core.jumps > jumps:
-                    self.rejections.refuse(Rejection(
-                        'time jump', f'depth at {t_ns / NS:.3f} s: the log\'s time jumped by '
-                        f'more than max_gap {self.config.max_gap:g} s (confirmed by a second '
-                        'depth); the filter starts again there', ignore=True))
+                if self.core.jumps > jumps:     # rare: each one logged
+                    self.rejections.ignored['time jump'] += 1
+                    self.get_logger().warn(
+                        f'time jump (#{self.rejections.ignored["time jump"]}): the depth at '
+                        f'{t_ns / NS:.3f} s is more than max_gap {self.config.max_gap:g} s '
+                        'from the estimate before it; the filter starts again there')
                 if self.core.restarts > restarts:
                     self.rejections.reject('prediction', f'the flight model gave no usable '
                                            f'prediction to {t_ns / NS:.3f} s (is the vehicle '
