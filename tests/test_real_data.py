@@ -437,6 +437,24 @@ def test_flight_observer_config_defaults_and_checks():
         obs.set_density(0, 2000.0)
 
 
+def fed_core(dive, **params):
+    """The core built from ``params`` fed a slice of the gliderflight array as its
+    imported bag holds it (depth from the mean density, 1 cm stated noise), in stamp order;
+    yields ``(stamp [ns], core)`` after each depth."""
+    from glider_estimator.flight import FlightObserverConfig
+    t, P, pitch, vb, rho, _ = dive
+    obs = FlightObserverConfig.from_parameters(params, strict=True).build()
+    assert all(getattr(obs.config, k) == v for k, v in params.items())
+    z = P * 1e5 / (rho.mean() * G)
+    for k in range(len(t)):
+        s = int(round(t[k] * NS))
+        obs.set_pitch(s, pitch[k])
+        obs.set_buoyancy_change(s, vb[k] * 1e-6)
+        obs.set_density(s, rho[k])
+        obs.update_depth(s, z[k], 0.01 ** 2)
+        yield s, obs
+
+
 def test_flight_observer_node_replays_a_dive_as_the_core_computes(
         gf_array, tmp_path, launch, ros_node, wait_until):
     """The node under replay --lockstep publishes one estimate per depth, the very numbers
@@ -444,7 +462,6 @@ def test_flight_observer_node_replays_a_dive_as_the_core_computes(
     from geometry_msgs.msg import TwistWithCovarianceStamped
 
     from glider_bringup import launcher
-    from glider_estimator.flight import FlightObserverConfig
     from glider_ros.qos import DATA_QOS
     dive = one_dive(gf_array)[:, :150]
     src = tmp_path / 'dive.npy'
@@ -470,15 +487,7 @@ def test_flight_observer_node_replays_a_dive_as_the_core_computes(
                    message='an estimate per depth')
     finally:
         spin.stop()
-    t, P, pitch, vb, rho, _ = dive
-    obs = FlightObserverConfig.from_parameters({}, strict=True).build()
-    z = P * 1e5 / (rho.mean() * G)
-    for k in range(len(t)):
-        s = int(round(t[k] * NS))
-        obs.set_pitch(s, pitch[k])
-        obs.set_buoyancy_change(s, vb[k] * 1e-6)
-        obs.set_density(s, rho[k])
-        obs.update_depth(s, z[k], 0.01 ** 2)
+    for k, (s, obs) in enumerate(fed_core(dive)):
         assert got[s] == pytest.approx((obs.x[1], obs.x[2]), abs=1e-12), k
 
 
@@ -542,7 +551,6 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     samples with the same parameters; a parameter the node rejects is said on stderr."""
     import csv
 
-    from glider_estimator.flight import FlightObserverConfig
     dive = one_dive(gf_array)[:, :150]
     src = tmp_path / 'dive.npy'
     np.save(src, dive)
@@ -564,19 +572,8 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     assert rows[0] == ['time', 'speed', 'speed_std']
     got = np.array(rows[1:], dtype=float)
     assert got.shape == (dive.shape[1], 3)
-    t, P, pitch, vb, rho, _ = dive
-    np.testing.assert_allclose(got[:, 0], t, rtol=0, atol=6e-4)
-    obs = FlightObserverConfig.from_parameters({'depth_std': 0.07}, strict=True).build()
-    assert obs.config.depth_std == 0.07
-    z = P * 1e5 / (rho.mean() * G)
-    want = []
-    for k in range(len(t)):
-        s = int(round(t[k] * NS))
-        obs.set_pitch(s, pitch[k])
-        obs.set_buoyancy_change(s, vb[k] * 1e-6)
-        obs.set_density(s, rho[k])
-        obs.update_depth(s, z[k], 0.01 ** 2)
-        want.append(obs.speed())
+    np.testing.assert_allclose(got[:, 0], dive[0], rtol=0, atol=6e-4)
+    want = [obs.speed() for _, obs in fed_core(dive, depth_std=0.07)]
     np.testing.assert_allclose(got[:, 1:], np.array(want), rtol=0, atol=6e-6)
     assert got[-1, 1] > 0.2          # flying: the dive's speed, not the surface's rest
 
