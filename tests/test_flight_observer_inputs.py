@@ -322,3 +322,29 @@ def test_the_node_refuses_bad_stamps_frames_and_duplicates_and_flies_on(rclpy_co
         assert (last.x, last.z) == pytest.approx((core.x[1], core.x[2]), abs=1e-12)
     finally:
         destroy_nodes([node])
+
+
+def test_the_world_frame_is_a_parameter_for_depth_in_and_out(rclpy_context):
+    """A driver's world frame other than map_ned: with ``world_frame`` set, its depths are
+    taken and the predicted depth goes out in that frame; a depth in map_ned is then the
+    wrong frame."""
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.flight_observer_node import FlightObserverNode
+    from glider_msgs.msg import BuoyancyChange, Depth, Pitch
+    from glider_ros.node_tools import destroy_nodes
+
+    node = FlightObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('world_frame', value='odom_ned')])
+    node.vel_pub, node.depth_pub = Recorder(), Recorder()
+    try:
+        body = node.config.body_frame
+        node.on_pitch(stamped(Pitch(theta=PITCH), T0, body))
+        node.on_volume(stamped(BuoyancyChange(volume=VOLUME), T0, body))
+        node.on_depth(stamped(Depth(z=2.0, variance=1e-4), T0, 'odom_ned'))
+        node.on_depth(stamped(Depth(z=2.0 + RATE, variance=1e-4), T0 + NS, 'map_ned'))
+        assert dict(node.rejections.counts) == {'frame': 1}
+        assert [m.header.frame_id for m in node.depth_pub.sent] == ['odom_ned'] * 2
+        assert node.depth_pub.sent[0].z == 2.0
+    finally:
+        destroy_nodes([node])

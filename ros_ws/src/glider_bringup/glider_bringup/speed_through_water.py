@@ -8,9 +8,10 @@ replays ``BAG``, as made by ``python -m glider_bag import-slocum``, through
 way ``scripts/real_flight.sh`` flies the public data sets, and writes a row per depth
 sample: ``time`` (the log's own epoch seconds), ``speed`` and ``speed_std`` [m/s].
 ``--observer-params`` takes the parameter file ``calibrate_flight --observer-params``
-wrote (default: the node's shipped parameters, the Baltic Slocum's). The observer's
+wrote (default: the node's built-in defaults, the Baltic Slocum's). The observer's
 warnings and errors (a rejected parameter, a rejected prediction) are repeated on stderr;
-``--log-dir`` keeps the nodes' logs (default: a temporary folder, removed).
+``--log-dir DIR`` keeps the nodes' logs in ``DIR/logs/flight`` (default: a temporary
+folder, removed).
 
 A bad command line, a bag that is missing, unreadable or without the sensors the observer
 needs, a parameter file that is missing, not YAML, not for the flight observer or with a

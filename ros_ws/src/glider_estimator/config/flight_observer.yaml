@@ -16,7 +16,8 @@
     surface_speed_std: 0.17   # [m/s] v1 about rest at the surface (it may leave at any time)
     max_step: 1.0             # [s] longest RK4 step (at least 0.05)
     max_gap: 600.0            # [s] a depth further after the estimate starts the filter
-                              # again; further before it, a second one confirms
+                              # again; further before it, a second one confirms; inputs
+                              # further before are refused, further after held for a start
     pitch_rate: true          # use the rate of successive pitch samples
     max_pitch_rate_gap: 30.0  # [s]
     body_frame: base_link_frd # pitch, buoyancy change

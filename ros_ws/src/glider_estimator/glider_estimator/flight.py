@@ -119,7 +119,8 @@ SCHEMA = (
     Param('max_gap', 600.0, 'a depth further than this [s] after the estimate (a gap in the '
           'log) starts the filter again at it; one further before it (a clock set back) is '
           'refused, and a second one within this after it starts the filter again there; '
-          'inputs further than this from the estimate are refused', _gap),
+          'inputs further before the estimate are refused, further after it held for a '
+          'start there', _gap),
     Param('pitch_rate', True, 'use the pitch rate of successive pitch samples'),
     Param('max_pitch_rate_gap', 30.0, 'pitch samples further apart give no rate [s]',
           positive),
@@ -217,8 +218,9 @@ class FlightObserver:
     there (both: :attr:`jumps`). An input older than the last of its series, or more than
     ``max_gap`` before the estimate once it has started, is refused; one more than
     ``max_gap`` after it raises :class:`InputAhead` (not an error: the depths have a gap
-    the inputs go on through), and the last one of each series held aside so is given
-    to the filter if it starts again near it; one older than
+    the inputs go on through). Of the inputs turned away for their distance, either side,
+    the last of each series is given to the filter if it starts again within ``max_gap``
+    of it (a clock set back brings its inputs before its depths); one older than
     the estimate but newer than the last holds from the estimate's time on. An input holds
     until the next one of its series, however old (a log that records a value when it
     changes).
@@ -487,7 +489,7 @@ class FlightObserver:
         elif self.started and t_ns == self.t_ns:
             raise ValueError(f'a second depth at {t_ns / NS:.3f} s, the stamp of the estimate')
         elif not self.started:
-            self._start(max(self.t_ns, t_ns), z)
+            self._start(t_ns, z)
         self._jump = None
         self._predict(t_ns)
         R = self.config.depth_std ** 2 + variance

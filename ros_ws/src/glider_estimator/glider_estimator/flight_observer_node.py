@@ -147,7 +147,7 @@ class FlightObserverNode(GliderNode):
         self.vel_pub.publish(velocity_to_msg(velocity, cov, stamp, self.config.body_frame))
         out = Depth(z=float(prior if prior is not None else np.nan), variance=float(S))
         out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp, NS)
-        out.header.frame_id = 'map_ned'
+        out.header.frame_id = self.config.world_frame
         self.depth_pub.publish(out)
 
 
