@@ -348,3 +348,24 @@ def test_the_world_frame_is_a_parameter_for_depth_in_and_out(rclpy_context):
         assert node.depth_pub.sent[0].z == 2.0
     finally:
         destroy_nodes([node])
+
+
+def test_a_bad_parameter_reads_the_default_the_node_uses(rclpy_context):
+    """A parameter override that fails its check is rejected once, and the parameter then
+    reads the default the node runs with (it read the bad value: ``ros2 param get`` told
+    an operator something the node did not use)."""
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.flight_observer_node import FlightObserverNode
+    from glider_ros.node_tools import destroy_nodes
+
+    node = FlightObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('depth_std', value=-1.0), Parameter('max_step', value=1e-9),
+        Parameter('trim_noise', value=3e-4)])
+    try:
+        assert node.rejections.counts['parameter'] == 2
+        assert node.get_parameter('depth_std').value == node.config.depth_std == 0.052
+        assert node.get_parameter('max_step').value == node.config.max_step == 1.0
+        assert node.get_parameter('trim_noise').value == node.config.trim_noise == 3e-4
+    finally:
+        destroy_nodes([node])

@@ -157,9 +157,12 @@ class Parameters:
 
     def declare_all(self, schema):
         """Declare every :class:`glider_ros.config.Param` of ``schema`` (name, default,
-        description; the config's ``from_parameters`` checks the values); returns
-        ``{name: value}`` (a value of the wrong type is rejected: the default)."""
-        return {p.name: self.declare(p.name, p.default, p.description) for p in schema}
+        description, check); returns ``{name: value}``. A value of the wrong type or one
+        that fails its check is rejected and the default used, and the parameter then
+        reads the default too (``ros2 param get`` shows what the node runs with; the
+        config's ``from_parameters`` checks the values again, and finds them good)."""
+        return {p.name: self.declare(p.name, p.default, p.description, p.check)
+                for p in schema}
 
 
 def init(args=None):
