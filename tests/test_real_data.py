@@ -329,20 +329,37 @@ def test_noise_levels_recover_a_known_depth_noise_and_never_read_innovations(gf_
 
 
 # -- the flight observer ---------------------------------------------------------------------
-def run_core(config, array):
-    t, P, pitch, vb, rho, _ = array
+def imported_depth(array):
+    """The depths [m] of a slice of the gliderflight array as its import holds them (the
+    pressure by the mean density)."""
+    _, P, _, _, rho, _ = array
+    return P * 1e5 / (rho.mean() * G)
+
+
+def fed_core(dive, config=None, **params):
+    """The core of ``config`` (default: built from ``params``) fed a slice of the
+    gliderflight array as its imported bag holds it (1 cm stated depth noise), in stamp
+    order; yields ``(stamp [ns], core)`` after each depth."""
+    from glider_estimator.flight import FlightObserverConfig
+    config = config or FlightObserverConfig.from_parameters(params, strict=True)
+    assert all(getattr(config, k) == v for k, v in params.items())
     obs = config.build()
-    z = P * 1e5 / (rho.mean() * G)
-    speed, std, nis = (np.zeros(len(t)) for _ in range(3))
+    t, _, pitch, vb, rho, _ = dive
+    z = imported_depth(dive)
     for k in range(len(t)):
         s = int(round(t[k] * NS))
         obs.set_pitch(s, pitch[k])
         obs.set_buoyancy_change(s, vb[k] * 1e-6)
         obs.set_density(s, rho[k])
-        y, S = obs.update_depth(s, z[k], 1e-4)
-        nis[k] = y * y / S
-        speed[k], std[k] = obs.speed()
-    return speed, std, nis, z
+        obs.update_depth(s, z[k], 0.01 ** 2)
+        yield s, obs
+
+
+def run_core(config, array):
+    """Speed, its std and the depth NIS after each sample, and the depths."""
+    rows = np.array([(*obs.speed(), obs.last_innovation[0] ** 2 / obs.last_innovation[1])
+                     for _, obs in fed_core(array, config)])
+    return rows[:, 0], rows[:, 1], rows[:, 2], imported_depth(array)
 
 
 def test_flight_observer_core_on_the_first_hour_against_the_dvl(gf_array):
@@ -435,24 +452,6 @@ def test_flight_observer_config_defaults_and_checks():
         obs.update_depth(0, math.nan)
     with pytest.raises(ValueError):
         obs.set_density(0, 2000.0)
-
-
-def fed_core(dive, **params):
-    """The core built from ``params`` fed a slice of the gliderflight array as its
-    imported bag holds it (depth from the mean density, 1 cm stated noise), in stamp order;
-    yields ``(stamp [ns], core)`` after each depth."""
-    from glider_estimator.flight import FlightObserverConfig
-    t, P, pitch, vb, rho, _ = dive
-    obs = FlightObserverConfig.from_parameters(params, strict=True).build()
-    assert all(getattr(obs.config, k) == v for k, v in params.items())
-    z = P * 1e5 / (rho.mean() * G)
-    for k in range(len(t)):
-        s = int(round(t[k] * NS))
-        obs.set_pitch(s, pitch[k])
-        obs.set_buoyancy_change(s, vb[k] * 1e-6)
-        obs.set_density(s, rho[k])
-        obs.update_depth(s, z[k], 0.01 ** 2)
-        yield s, obs
 
 
 def test_flight_observer_node_replays_a_dive_as_the_core_computes(
@@ -599,15 +598,16 @@ def _bad_speed_inputs(tmp, bag):
         'no out folder': ([bag, '--out', str(tmp / 'none' / 'x.csv')], 'no folder'),
         'out a folder': ([bag, '--out', str(tmp / 'folder')], 'a folder (give the CSV'),
         'no params': ([bag, '--out', out, '--observer-params', str(tmp / 'p.yaml')],
-                      'p.yaml: No such file'),
+                      'p.yaml: no such file'),
         'params not yaml': ([bag, '--out', out, '--observer-params', str(tmp / 'broken.yaml')],
-                            'not YAML'),
+                            'not valid YAML'),
         'params not a mapping': ([bag, '--out', out, '--observer-params',
                                   str(tmp / 'list.yaml')], 'not a ROS parameter file'),
         'params not a parameter file': ([bag, '--out', out, '--observer-params',
                                          str(tmp / 'flat.yaml')], 'not a ROS parameter file'),
         'params for another node': ([bag, '--out', out, '--observer-params',
-                                     str(tmp / 'other.yaml')], 'no section for the flight'),
+                                     str(tmp / 'other.yaml')],
+                                    'no parameters for /glider/flight_observer'),
         'params unknown to it': ([bag, '--out', out, '--observer-params',
                                   str(tmp / 'unknown.yaml')], 'has no parameter vehicle '),
         'log dir a file': ([bag, '--out', out, '--log-dir', bag], 'a file, not a folder'),

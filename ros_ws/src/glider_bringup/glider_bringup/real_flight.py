@@ -68,10 +68,11 @@ def run(cmd, **kw):
 
 
 # -- flying a bag through the node ------------------------------------------------------------
-def fly(bag, params_file, out_dir, name, timeout=1800.0, ns=TOPIC_NS, say=log):
+def fly(bag, params_file, out_dir, name, timeout=1800.0, ns=TOPIC_NS, say=log, depths=None):
     """Replay ``bag`` (topics under ``ns``) through the flight observer node, with the
-    parameter file ``params_file`` (None: the shipped defaults) and the node logs in
-    ``out_dir/logs/name``.
+    parameter file ``params_file`` (None: the node's defaults) and the node logs in
+    ``out_dir/logs/name``; ``depths``: the bag's number of depth messages, if the caller
+    has scanned it already (None: scanned here).
 
     Returns
     -------
@@ -126,7 +127,7 @@ def fly(bag, params_file, out_dir, name, timeout=1800.0, ns=TOPIC_NS, say=log):
         daemon=True)
     spinner.start()
     logs = Path(out_dir) / 'logs' / name
-    expected = _depth_count(bag, ns)
+    expected = _depth_count(bag, ns) if depths is None else depths
     params = ['--params-file', str(params_file)] if params_file is not None else []
     observer = NodeSpec('glider_estimator', 'flight_observer',
                         ['--ros-args', *params, '-p', f'history_depth:={expected + 10}'])

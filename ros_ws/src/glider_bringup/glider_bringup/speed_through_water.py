@@ -79,7 +79,8 @@ def check_inputs(args) -> int:
                          '`python -m glider_bag import-slocum`; another namespace: --ns)')
     args.surface_depth = None
     if args.observer_params is not None:
-        args.surface_depth = observer_parameters(args.observer_params).get('surface_depth')
+        args.surface_depth = observer_parameters(args.observer_params,
+                                                 args.ns).get('surface_depth')
     folder = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(folder):
         raise UsageError(f'{args.out}: no folder {folder}')
@@ -105,47 +106,36 @@ def check_inputs(args) -> int:
     return info.topics[f'{args.ns}/sensors/depth'].count
 
 
-def observer_parameters(path) -> dict:
-    """The flight observer's parameters in the ROS parameter file ``path`` (the sections
-    whose node name is ``flight_observer`` or a wildcard, merged).
+def observer_parameters(path, ns='/glider') -> dict:
+    """The flight observer's parameters in the ROS parameter file ``path``, as
+    ``--params-file`` gives them to the node under ``ns`` (:mod:`glider_ros.param_files`:
+    rcl's node-name matching, flattened).
 
     Raises
     ------
     UsageError
-        For a file that is missing, not YAML, not a parameter file, has no section for
+        For a file that is missing, not YAML, not a parameter file, has no parameters for
         the flight observer, or names a parameter the flight observer does not have (rcl
         would run the node on its defaults, or ignore the parameter, without a word).
     """
-    import yaml
-
     from glider_estimator.flight import SCHEMA
-    from glider_ros.config import ROS_PARAMETERS
+    from glider_estimator.flight_observer_node import NODE_NAME as NODE
+    from glider_ros.config import ROS_PARAMETERS, unknown_parameters
+    from glider_ros.param_files import ParameterFileError, node_parameters, read_file
     try:
-        params = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise UsageError(f'{path}: {exc.strerror}') from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise UsageError(f'{path}: not YAML ({" ".join(str(exc).split())[:120]})') from None
-    if not isinstance(params, dict) or not all(
-            isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
-            for v in params.values()):
-        raise UsageError(f'{path}: not a ROS parameter file (node names, each with a '
-                         'ros__parameters mapping)')
-    sections = [v['ros__parameters'] for k, v in params.items()
-                if str(k).rstrip('/').split('/')[-1] in ('flight_observer', '**', '*')]
-    if not sections:
-        raise UsageError(f'{path}: no section for the flight observer (node names: '
-                         f'{", ".join(map(str, params))}; use /**/flight_observer)')
-    known = {p.name for p in SCHEMA} | set(ROS_PARAMETERS)
-    merged = {}
-    for section in sections:
-        unknown = sorted(k for k in set(map(str, section)) - known
-                         if k != 'qos_overrides' and not k.startswith('qos_overrides.'))
-        if unknown:
-            raise UsageError(f'{path}: the flight observer has no parameter '
-                             f'{", ".join(unknown)} (its parameters: {", ".join(sorted(known))})')
-        merged.update(section)
-    return merged
+        sections = read_file(path)
+        params = node_parameters(path, NODE, namespace=ns)
+    except ParameterFileError as exc:
+        raise UsageError(str(exc)) from None
+    if not params:
+        raise UsageError(f'{path}: no parameters for {ns}/{NODE} (node names: '
+                         f'{", ".join(map(str, sections)) or "none"}; use /**/{NODE})')
+    unknown = unknown_parameters(SCHEMA, params)
+    if unknown:
+        known = sorted({p.name for p in SCHEMA} | set(ROS_PARAMETERS))
+        raise UsageError(f'{path}: the flight observer has no parameter '
+                         f'{", ".join(sorted(unknown))} (its parameters: {", ".join(known)})')
+    return params
 
 
 def observer_complaints(log, most=10) -> list:
@@ -177,7 +167,7 @@ def _run(args) -> int:
         logs = args.log_dir or scratch
         try:
             velocity, prior, _ = fly(args.bag, args.observer_params, logs, 'flight',
-                                     ns=args.ns, say=say)
+                                     ns=args.ns, say=say, depths=samples)
         finally:
             for line in observer_complaints(Path(logs) / 'logs' / 'flight'
                                             / 'flight_observer.log'):

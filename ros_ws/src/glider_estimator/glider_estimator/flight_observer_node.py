@@ -31,7 +31,7 @@ from glider_msgs.msg import BuoyancyChange, Depth, Pitch, WaterDensity
 from rclpy.qos import QoSProfile
 
 from glider_estimator.flight import SCHEMA, FlightObserverConfig, InputAhead
-from glider_ros.conversions import velocity_to_msg
+from glider_ros.conversions import time_to_ns, velocity_to_msg
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import DATA_QOS
 from glider_ros.validation import DuplicateStamps, InputLimits
@@ -46,7 +46,7 @@ def _stamp_ns(msg):
     if sec < 0 or not 0 <= nanosec < NS:
         raise ValueError(f'stamp sec={sec} nanosec={nanosec} is not a time (sec >= 0, '
                          'nanosec < 1e9)')
-    return sec * NS + nanosec
+    return time_to_ns(msg.header.stamp)
 
 
 class FlightObserverNode(GliderNode):
@@ -80,14 +80,12 @@ class FlightObserverNode(GliderNode):
         """The stamp [ns] of a message of sensor ``kind`` that may go to the core, or None
         (refused, counted and logged): a stamp that is a time, the expected frame, not a
         second message of its stamp."""
-        world = kind in ('depth', 'density')
-        expected = self.limits.world_frame if world else self.limits.body_frame
         try:
             t_ns = _stamp_ns(msg)
         except ValueError as exc:
             self.rejections.reject(kind, str(exc))
             return None
-        bad = self.limits.frame(kind, msg.header.frame_id, expected) or \
+        bad = self.limits.frame(kind, msg.header.frame_id, self.limits.sensor_frame(kind)) or \
             self.duplicates.check(kind, t_ns, content)
         if self.rejections.refuse(bad):
             return None

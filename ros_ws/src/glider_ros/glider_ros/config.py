@@ -121,6 +121,14 @@ def coerce(value, default):
     raise TypeError(f'must be {kind}')
 
 
+def unknown_parameters(schema: Sequence[Param], mapping: Mapping[str, Any]) -> list:
+    """The keys of the flat ``mapping`` that are not parameters of ``schema``, in their
+    order (rclpy's own :data:`ROS_PARAMETERS` and ``qos_overrides.*`` are known)."""
+    names = {p.name for p in schema}
+    return [key for key in mapping if key not in names and key not in ROS_PARAMETERS
+            and not key.startswith('qos_overrides.')]
+
+
 class ParameterReader:
     """Reads a flat mapping of parameters against a schema (see the module docstring).
 
@@ -144,10 +152,8 @@ class ParameterReader:
         self.problems = []
         self.schema = {p.name: p for p in schema}
         self._values = {}
-        for key in mapping:
-            if key not in self.schema and key not in ROS_PARAMETERS \
-                    and not key.startswith('qos_overrides.'):
-                self.problem(f'unknown parameter {key!r}; ignored')
+        for key in unknown_parameters(schema, mapping):
+            self.problem(f'unknown parameter {key!r}; ignored')
         for p in schema:
             value = mapping.get(p.name, p.default)
             self._values[p.name] = self._check(p, value)

@@ -52,7 +52,7 @@ VALIDATION_SCHEMA = (
 )
 
 #: The frame of each sensor's messages: ``world`` (map_ned) or ``body`` (base_link_frd).
-SENSOR_FRAMES = {'depth': 'world'}
+SENSOR_FRAMES = {'depth': 'world', 'density': 'world'}
 #: The measured quantity of each value of a sensor's message (names of InputLimits.ranges).
 SENSOR_QUANTITIES = {'pitch': ('theta',), 'moving_mass': ('rp1', 'rp3'), 'ballast': ('mb',),
                      'depth': ('z',), 'heading': ('heading',), 'roll': ('roll',)}
