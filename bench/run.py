@@ -40,6 +40,7 @@ BENCHMARKS = {
     'fast': 'fast_time_speed',
     'real': 'real_data',
     'campaign': 'campaign_speed',
+    'setup': 'setup_rerun',
 }
 #: The keys of the results file, by benchmark.
 KEYS = {
@@ -61,6 +62,7 @@ KEYS = {
     'real': ('real_speed_rms_observer_mps', 'real_speed_rms_gliderflight_steady_mps',
              'real_speed_rms_gliderflight_dynamic_mps'),
     'campaign': ('campaign_runs_per_min', 'campaign_scaling_2_workers', 'campaign_1000_wall_s'),
+    'setup': ('setup_rerun_s',),
 }
 ALL_KEYS = tuple(k for keys in KEYS.values() for k in keys)
 DEFAULT_OUT = HERE / 'results' / 'latest.json'

@@ -76,8 +76,7 @@ def test_bursts_at_1khz_and_flat_out_lose_nothing(launch, ros_node, wait_until, 
                                  'topics:=[test/burst, test/flood]'), ns='/glider')
     wait_until(lambda: burst.get_subscription_count() and flood.get_subscription_count(), 30,
                message='the recorder did not subscribe')
-    wall = publish_paced(burst, 5000, 1000.0)
-    assert wall < 10.0                     # paced at 1 kHz (5 s), slower only on a busy host
+    wall = publish_paced(burst, 5000, 1000.0)     # at most 1 kHz; slower on a busy host
     t0 = time.monotonic()
     for i in range(10000):
         flood.publish(pitch(i))
@@ -287,14 +286,11 @@ def test_replay_keeps_the_timing_at_a_rate_remaps_and_publishes_the_clock(
     assert result.returncode == 0, result.stderr
     played = re.search(r'played 50 messages on 1 topics in ([0-9.]+) s', result.stdout)
     assert played, result.stdout
-    assert 0.45 < float(played.group(1)) < 0.9, result.stdout   # 0.98 s at rate 2: 0.49 s
+    # 0.98 s at rate 2: 0.49 s at the least (a busy host is only slower); the pacing itself
+    # is test_replay_publishes_each_message_at_its_time_over_the_rate's, on a fake clock.
+    assert float(played.group(1)) >= 0.49, result.stdout
     got = collector.got['/replayed/sensors/pitch']
     assert [m.theta for _, m in got] == [float(i) for i in range(50)]
-    # As they arrive, from the 26th on (24 x 10 ms: 0.24 s): what was sent before the
-    # listener's reader matched the replay's writer (discovery is not symmetric) comes at
-    # once when the reliable protocol repairs it, up to a heartbeat (0.1 s) late.
-    span = got[-1][0] - got[25][0]
-    assert 0.18 < span < 0.6, span
     clocks = [m.clock.sec * NS + m.clock.nanosec for _, m in collector.got['/clock']]
     assert clocks == [5 * NS + i * 20_000_000 for i in range(50)]
 
@@ -322,6 +318,66 @@ def test_replay_loops_until_interrupted(ros_node, ros_env, tmp_path, wait_until)
     assert 'interrupted after' in out
     thetas_seen = [m.theta for _, m in collector.got['/glider/sensors/pitch']]
     assert thetas_seen[:50] == [float(i % 20) for i in range(50)]
+
+
+class FakeClock:
+    """A monotonic clock that moves only when an executor waits on it."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def monotonic(self):
+        return self.now
+
+    def spin_once(self, timeout_sec=None):
+        self.now += timeout_sec
+
+
+class FakePublisher:
+    def __init__(self, clock, msg_type=None):
+        self.clock, self.sent, self.msg_type = clock, [], msg_type
+
+    def publish(self, msg):
+        self.sent.append((self.clock.now, msg))
+
+
+def test_replay_publishes_each_message_at_its_time_over_the_rate(tmp_path, monkeypatch):
+    """The player's pacing, on a fake clock (no wall-clock margin): each message goes out
+    at the start plus its log time since the first over --rate, never before, and /clock
+    before it; at rate 2 the 20 ms of the bag are 10 ms."""
+    import types
+
+    from glider_bag import replay
+    from rclpy.serialization import deserialize_message
+    from glider_msgs.msg import Pitch
+
+    bag = tmp_path / 'small.mcap'
+    small_bag(bag)                      # 50 messages, 20 ms apart, from 5 s of log time
+    for rate, step in ((2.0, 0.010), (0.5, 0.040)):
+        clock = FakeClock()
+        monkeypatch.setattr(replay, 'time', types.SimpleNamespace(monotonic=clock.monotonic))
+        args = replay.parse_args([str(bag), '--rate', str(rate), '--clock'])
+        bags = replay.open_bags(args.bags)
+        player = replay.Player(args, bags, ['/glider/sensors/pitch'], [])
+        player.executor = clock
+        player._live = lambda: True
+        player.clock_pub = FakePublisher(clock)
+        pubs = {'/glider/sensors/pitch': FakePublisher(clock, Pitch)}
+        player._translators(pubs)           # none: the bag has the installed definition
+        assert set(player.translators.values()) == {None}
+        player._play_once(pubs)
+        pub = pubs['/glider/sensors/pitch']
+        times = [t - 100.0 for t, _ in pub.sent]
+        assert [deserialize_message(m, Pitch).theta for _, m in pub.sent] == [
+            float(i) for i in range(50)]
+        # Due at i * step; the pause waits in slices of at most 50 ms and stops at the time.
+        assert all(t >= i * step - 1e-9 for i, t in enumerate(times)), times
+        assert times == pytest.approx([i * step for i in range(50)], abs=1e-9)
+        clocks = [(t - 100.0, m.clock.sec * NS + m.clock.nanosec)
+                  for t, m in player.clock_pub.sent]
+        assert clocks == [(pytest.approx(i * step, abs=1e-9), 5 * NS + i * 20_000_000)
+                          for i in range(50)]
+        assert player.published == {'/glider/sensors/pitch': 50}
 
 
 def subprocess_run(argv, env):

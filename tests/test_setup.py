@@ -5,7 +5,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -114,21 +113,23 @@ def test_bad_argument_is_usage_error():
     assert result.stderr.startswith("setup.sh: unknown argument '--frobnicate'")
 
 
-def test_rerun_is_fast_and_changes_nothing():
-    """Once set up, setup.sh only checks its stamps (acceptance: well under 30 s)."""
+def test_rerun_changes_nothing():
+    """Once set up, setup.sh only checks its stamps: it installs and builds nothing. How
+    long that takes (acceptance: well under 30 s) is bench/setup_rerun.py's
+    ``setup_rerun_s``, not a timed test."""
     check = run_setup(base_env(), '--check')
     if check.returncode == 3:
         pytest.skip('sources changed since the last setup.sh (someone is editing): '
                     + check.stdout.strip().replace('\n', '; '))
     assert check.returncode == 0, check.stdout + check.stderr
-    start = time.monotonic()
+    before = stamps()
+    assert len(before) == 2, before
     result = run_setup(base_env())
-    elapsed = time.monotonic() - start
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'Python environment up to date' in result.stdout
     assert 'workspace up to date' in result.stdout
     assert 'colcon' not in result.stdout
-    assert elapsed < 30, f'rerun took {elapsed:.1f} s'
+    assert stamps() == before, 'a rerun must not rebuild or reinstall anything'
 
 
 def clean_shell_env():
