@@ -211,6 +211,83 @@ def test_a_bad_file_gets_one_line_and_exit_2(real_data, tmp_path, capsys, case):
     assert not out.exists()
 
 
+def damaged(data, tmp_path, name, change):
+    """A copy of the amadeus .dbd as ``name`` in ``tmp_path``, its bytes changed by
+    ``change(bytearray)``; returns (path, cache folder)."""
+    blob = bytearray(open(os.path.join(data, 'amadeus-2014-204-05-000.dbd'), 'rb').read())
+    change(blob)
+    path = tmp_path / name
+    path.write_bytes(bytes(blob))
+    return str(path), os.path.join(data, 'cac')
+
+
+def retagged(text):
+    def change(blob):
+        at = blob.index(b'num_ascii_tags:    14')
+        blob[at:at + 21] = text
+    return change
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('case', ['cut in line 2', 'cut in line 5', 'tags 1', 'tags xx',
+                                  'no tags'])
+def test_a_log_cut_in_its_header_gets_one_line_and_exit_2(real_data, tmp_path, capsys, case):
+    """dbdreader reads header lines until num_ascii_tags of them, and empty lines at the end
+    of the file for ever: these hung the import (the pytest timeout is the failure)."""
+    from glider_bag import slocum_import
+    change, words = {
+        'cut in line 2': (lambda b: b.__delitem__(slice(10, None)), 'cut short in its header'),
+        'cut in line 5': (lambda b: b.__delitem__(slice(100, None)),
+                          'cut short in its header (line 5 of 14)'),
+        'tags 1': (retagged(b'num_ascii_tags:    1 '), 'num_ascii_tags 1 in line 3'),
+        'tags xx': (retagged(b'num_ascii_tags:    xx'), 'num_ascii_tags xx in line 3'),
+        'no tags': (retagged(b'num_ascii_togs:    14'), 'no end of its header'),
+    }[case]
+    path, cac = damaged(real_data[1], tmp_path, 'cut-2014-204-05-000.dbd', change)
+    out = tmp_path / 'x.mcap'
+    assert slocum_import.main([path, '--cache-dir', cac, '--out', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f'import-slocum: {path}: ') and words in err[0]
+    assert not out.exists()
+
+
+def test_a_damaged_log_imports_the_samples_of_its_time_and_says_what_it_left_out(
+        real_data, tmp_path, capsys):
+    """Bytes changed in the binary part (a damaged transfer) read as values and times of any
+    size (1e-111 to 1e307 s): the import raised OverflowError or SystemError tracebacks, or
+    (times near 0) wrote a bag of 44 years. The samples outside the log's own time (a day
+    before its header's fileopen_time to 30 days after) are left out, counted and said."""
+    import random
+
+    from glider_bag import slocum_import
+    from glider_bag.reader import BagReader
+
+    def change(blob):
+        rng = random.Random(1)
+        for _ in range(20):
+            blob[rng.randrange(len(blob))] = rng.randrange(256)
+
+    path, cac = damaged(real_data[1], tmp_path, 'damaged-2014-204-05-000.dbd', change)
+    record = slocum_import.read([path], cac)
+    opened = 1406221382.0                               # Thu_Jul_24_17:03:02_2014 (UTC)
+    assert record.time_range == (opened - 86400.0, opened + 30 * 86400.0)
+    assert record.bad_time and all(n > 0 for n in record.bad_time.values())
+    for t, _ in record.series.values():
+        assert np.all((t >= opened - 86400.0) & (t < opened + 30 * 86400.0))
+    out = tmp_path / 'damaged.mcap'
+    assert slocum_import.main([path, '--cache-dir', cac, '--out', str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'left out, with a time outside 2014-07-23 17:03 to 2014-08-23' \
+        in err[0] and f'{record.bad_time["depth"]} depth' in err[0], err
+    info = BagReader(out).scan()
+    assert info.finished and opened - 86400 <= info.start_time / NS
+    assert info.end_time / NS < opened + 30 * 86400
+    # The log as shipped has every sample within its time: nothing left out.
+    clean = slocum_import.read([os.path.join(real_data[1], 'amadeus-2014-204-05-000.dbd')],
+                               cac)
+    assert clean.bad_time == {} and clean.time_range == record.time_range
+
+
 def test_the_command_line_exits_2_without_a_traceback(real_data, tmp_path, ros_env):
     args, _ = broken_inputs(real_data[1])['empty']
     proc = subprocess.run([sys.executable, '-m', 'glider_bag', 'import-slocum', *args,

@@ -45,8 +45,10 @@ Options::
     --ns NS              namespace of the topics (default /glider)
 
 Exit status 0 when written, 2 with one line on stderr naming the problem: a missing,
-empty or unreadable file, an invalid encoding, a missing cache file, a log without the
-sensors the observer needs (pitch, depth or pressure, buoyancy change).
+empty or unreadable file, an invalid encoding, a missing cache file, a header cut short, a
+log without the sensors the observer needs (pitch, depth or pressure, buoyancy change).
+Samples stamped outside the log's time (a damaged log) are left out, and one line says how
+many.
 """
 
 import argparse
@@ -64,6 +66,16 @@ CC = 1e-6
 #: Slocum binary log extensions that dbdreader reads.
 DBD_EXTENSIONS = ('.dbd', '.ebd', '.sbd', '.tbd', '.mbd', '.nbd', '.dcd', '.ecd', '.scd',
                   '.tcd', '.mcd', '.ncd')
+#: The times a stamp can hold [s]: builtin_interfaces/Time's seconds are an int32, and a
+#: stamp before the epoch is not a time of the log's clock. A damaged log (a byte changed
+#: in its binary part) reads as values and times of any size; such samples are dropped.
+TIME_RANGE = (0.0, float(2 ** 31))
+#: Header lines dbdreader is let read: more are not a Slocum log's header.
+HEADER_LINES_MAX = 1000
+#: A Slocum log's samples, by the clock of its header's ``fileopen_time``: from a day
+#: before the first file opened to 30 days after the last (the shipped logs: -50 s to
+#: 10.5 h) [s].
+FILE_TIME_WINDOW = (-86400.0, 30 * 86400.0)
 #: Variances given to the imported measurements (sensor resolution).
 VARIANCE = {'pitch': (0.1 * math.pi / 180) ** 2, 'depth': 0.01 ** 2, 'volume': (1 * CC) ** 2,
             'rp1': (0.001 * INCH) ** 2, 'heading': (1 * math.pi / 180) ** 2}
@@ -100,14 +112,21 @@ def parse_args(argv):
 class Record:
     """Time series of one flight in SI units: ``series[name] = (t [s], values)``."""
 
-    def __init__(self, source):
+    def __init__(self, source, time_range=TIME_RANGE):
         self.source = source
         self.series = {}
+        self.time_range = time_range
+        self.bad_time = {}          # name -> samples dropped for a time outside time_range
 
     def add(self, name, t, values):
         t = np.asarray(t, dtype=float)
         values = np.asarray(values, dtype=float)
+        with np.errstate(invalid='ignore'):
+            timely = (t >= self.time_range[0]) & (t < self.time_range[1])
         ok = np.isfinite(t) & np.isfinite(values)
+        if np.any(ok & ~timely):
+            self.bad_time[name] = self.bad_time.get(name, 0) + int(np.sum(ok & ~timely))
+        ok &= timely
         t, values = t[ok], values[ok]
         order = np.argsort(t, kind='stable')
         t, values = t[order], values[order]
@@ -157,6 +176,7 @@ def read_slocum(paths, cache_dir, density):
         cache_dir = os.path.join(os.path.dirname(os.path.abspath(paths[0])), 'cac')
     if not os.path.isdir(cache_dir):
         raise ImportError_(f'cache folder {cache_dir} does not exist (give --cache-dir)')
+    opened = [_check_header(path) for path in paths]
     try:
         if len(paths) == 1:
             log = dbdreader.DBD(paths[0], cacheDir=cache_dir)
@@ -180,7 +200,11 @@ def read_slocum(paths, cache_dir, density):
                                    f'{_dbd_message(exc)}') from None
             return (t, v) if len(t) else None
 
-        rec = Record(', '.join(paths))
+        time_range = TIME_RANGE
+        if opened and None not in opened:
+            time_range = (max(TIME_RANGE[0], min(opened) + FILE_TIME_WINDOW[0]),
+                          min(TIME_RANGE[1], max(opened) + FILE_TIME_WINDOW[1]))
+        rec = Record(', '.join(paths), time_range)
         pitch = get('m_pitch')
         pressure = get('m_pressure') or get('sci_water_pressure')
         depth = get('m_depth')
@@ -222,6 +246,66 @@ def read_slocum(paths, cache_dir, density):
         return rec
     finally:
         log.close()
+
+
+def _check_header(path):
+    """The epoch time [s] of the header's ``fileopen_time`` (None when it has none that
+    reads); raise ImportError_ for a header dbdreader would read for ever.
+
+    dbdreader reads header lines until it has read ``num_ascii_tags`` of them, and at the
+    end of the file it reads empty lines without end: a file cut inside its header, or one
+    whose ``num_ascii_tags`` is missing or smaller than its own line number, hung it. A
+    file that does not begin with ``dbd_label:`` is left to dbdreader to name.
+    """
+    from dbdreader import decompress
+
+    def lines(fp):
+        for _ in range(HEADER_LINES_MAX):
+            yield fp.readline()
+
+    try:
+        with (decompress.CompressedFile(path) if decompress.is_compressed(path)
+              else open(path, 'rb')) as fp:
+            header = lines(fp)
+            if not next(header).startswith(b'dbd_label:'):
+                return None
+            tags = opened = None
+            for n, line in enumerate(header, start=2):
+                if not line:
+                    raise ImportError_(f'{path}: the log is cut short in its header (line {n}'
+                                       + (f' of {tags})' if tags else ')'))
+                key, _, value = line.partition(b':')
+                if tags is None and key == b'num_ascii_tags':
+                    try:
+                        tags = int(value)
+                    except ValueError:
+                        tags = 0
+                    if tags < n:
+                        value = value.strip().decode('ascii', 'replace')
+                        raise ImportError_(f'{path}: not a readable Slocum log (its header '
+                                           f'says num_ascii_tags {value} in line {n})')
+                if key == b'fileopen_time':
+                    opened = _file_time(value)
+                if tags == n:
+                    return opened
+    except ImportError_:
+        raise
+    except Exception:               # unreadable, or not lz4: dbdreader says what it is
+        return None
+    raise ImportError_(f'{path}: not a readable Slocum log (no end of its header in '
+                       f'{HEADER_LINES_MAX} lines)')
+
+
+def _file_time(value):
+    """``fileopen_time`` (``Thu_Jul_24_17:03:02_2014``, the day padded with ``_``; UTC) as
+    epoch seconds, or None."""
+    import calendar
+    import time
+    words = [w for w in value.strip().decode('ascii', 'replace').split('_') if w]
+    try:
+        return float(calendar.timegm(time.strptime(' '.join(words), '%a %b %d %H:%M:%S %Y')))
+    except (ValueError, OverflowError):
+        return None
 
 
 def _parameter_names(log):
@@ -349,6 +433,11 @@ def write_bag(record, path, vehicle, ns='/glider', overwrite=False):
     return counts
 
 
+def _utc(t):
+    import datetime
+    return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).strftime('%Y-%m-%d %H:%M')
+
+
 def main(argv=None):
     """Command line; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -373,6 +462,11 @@ def main(argv=None):
     total = sum(counts.values())
     print(f'{PROG}: {args.out}: {total} messages over {(t1 - t0) / 3600:.2f} h '
           f'({", ".join(f"{k.rsplit(chr(47), 1)[-1]} {v}" for k, v in counts.items())})')
+    if record.bad_time:
+        lo, hi = (_utc(t) for t in record.time_range)
+        print(f'{PROG}: left out, with a time outside {lo} to {hi} (a damaged log?): '
+              + ', '.join(f'{n} {name}' for name, n in record.bad_time.items()),
+              file=sys.stderr)
     return 0
 
 
