@@ -43,14 +43,50 @@ def demo_run(tmp_path_factory, request):
     return dict(out=out, stdout=result.stdout, bags=bags, bag=bags[0] if bags else None)
 
 
-def clock_resent(out):
-    """How many times the simulator of the run in ``out`` sent a waiting step's /clock
-    again (``finished`` line, docs/lockstep.md): the bag holds those ticks too."""
+def finished(out):
+    """The ``finished`` line of the simulator of the run in ``out`` (docs/lockstep.md)."""
     for path in sorted((out / 'logs').glob('*.log')):
         for line in path.read_text(errors='replace').splitlines():
             if line.startswith('finished: {'):
-                return json.loads(line[len('finished: '):])['clock_resent']
+                return json.loads(line[len('finished: '):])
     raise AssertionError(f'no finished line in {out / "logs"}')
+
+
+def clock_resent(out):
+    """How many times the simulator of the run in ``out`` sent a waiting step's /clock
+    again: the bag holds those ticks too."""
+    return finished(out)['clock_resent']
+
+
+def reasks(out):
+    """Steps the simulator of the run in ``out`` asked again after a stall (a loaded
+    machine): it published the step's /clock, sensors and lockstep step again, and the
+    nodes that had answered it answered again, with the same estimate and command."""
+    return finished(out)['reasks']
+
+
+def bag_stamps(path):
+    """``{topic: [stamp, ...]}`` of every message of the bag, in its order: the header's
+    stamp, /clock's clock [ns]."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out = {}
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            t = msg.clock if channel.topic == '/clock' else msg.header.stamp
+            out.setdefault(channel.topic, []).append(t.sec * NS + t.nanosec)
+    return out
+
+
+def first_of_each_stamp(messages):
+    """``messages`` without the copies of a stamp sent again (a step asked again), which
+    must equal the first."""
+    out = {}
+    for msg in messages:
+        first = out.setdefault(stamp(msg), msg)
+        assert state_values(first) == state_values(msg), stamp(msg)
+    return list(out.values())
 
 
 def stamp(msg):
@@ -119,22 +155,36 @@ def test_mcap_ros2_decodes_every_message(demo_run):
         total = reader.get_summary().statistics.message_count
         decoded = Counter(channel.topic for _, channel, _, _ in reader.iter_decoded_messages())
     assert sum(decoded.values()) == total
-    assert decoded['/glider/sensors/depth'] == STEPS
+    assert decoded['/glider/sensors/depth'] == STEPS + reasks(demo_run['out'])
 
 
 def test_bag_holds_every_message_the_graph_published(demo_run):
     """4 sensors x 1201 steps; the lockstep step, the truth and /clock once per step; one
     estimate (state and velocity) per step and one command per estimate: all in the bag, and
-    agreeing with what the monitor recorded."""
+    agreeing with what the monitor recorded. On a loaded machine a step can stall and be
+    asked again: its /clock, sensors and lockstep step are then in the bag twice, and the
+    estimate and command of a node that had answered it too."""
     from glider_bag.reader import BagReader
     from glider_msgs.msg import GliderState
     bag = demo_run['bag']
     info = BagReader(bag).scan()
     assert info.finished and not info.problems
     counts = {name: t.count for name, t in info.topics.items()}
+    stamps = bag_stamps(bag)
+    again = reasks(demo_run['out'])
+    for topic in [f'/glider/sensors/{s}' for s in SENSORS] + ['/glider/lockstep/step']:
+        assert len(set(stamps[topic])) == STEPS and counts[topic] == STEPS + again, topic
+    assert len(set(stamps['/clock'])) == STEPS
+    assert counts['/clock'] == STEPS + again + clock_resent(demo_run['out'])
+    for topic in ('/glider/estimate/state', '/glider/estimate/velocity',
+                  '/glider/estimate/odometry', '/glider/control/command'):
+        assert len(set(stamps[topic])) == STEPS and STEPS <= counts[topic] <= STEPS + again
+        counts[topic] = len(set(stamps[topic]))
+    for topic in [f'/glider/sensors/{s}' for s in SENSORS] + ['/glider/lockstep/step',
+                                                              '/clock']:
+        counts[topic] = len(set(stamps[topic]))
     expected = {f'/glider/sensors/{s}': STEPS for s in SENSORS}
-    expected.update({'/glider/truth/state': STEPS,
-                     '/clock': STEPS + clock_resent(demo_run['out']),
+    expected.update({'/glider/truth/state': STEPS, '/clock': STEPS,
                      '/glider/lockstep/step': STEPS,
                      '/glider/estimate/state': STEPS, '/glider/estimate/velocity': STEPS,
                      '/glider/estimate/odometry': STEPS,
@@ -157,13 +207,15 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
     report = json.loads([x for x in log.splitlines() if x.startswith('recorded: ')][-1][10:])
     assert all(c['received'] == c['written'] for c in report['topics'].values())
-    assert report['topics']['/glider/estimate/state']['written'] == STEPS
+    assert report['topics']['/glider/estimate/state']['written'] == \
+        len(stamps['/glider/estimate/state'])
     # Against the monitor: one row per truth stamp, the last estimate of each stamp.
     with open(demo_run['out'] / 'trajectory.csv', newline='') as stream:
         rows = list(csv.DictReader(stream))
     assert len(rows) == STEPS
     truth = {stamp(m): m for m in bag_messages(bag, '/glider/truth/state', GliderState)}
-    estimate = {stamp(m): m for m in bag_messages(bag, '/glider/estimate/state', GliderState)}
+    estimate = {stamp(m): m for m in first_of_each_stamp(
+        bag_messages(bag, '/glider/estimate/state', GliderState))}
     assert len(truth) == len(estimate) == STEPS
     for row in rows:
         t = round(float(row['t']) * NS)
@@ -222,12 +274,16 @@ def test_replay_into_a_fresh_observer_reproduces_the_recorded_estimates(
         assert result.returncode == 0, result.stderr
         assert 'lockstep timeouts' not in result.stdout, result.stdout
         fixes = len(bag_messages(bag, '/glider/sensors/position_fix', PositionFix))
-        assert f'played {6 * STEPS + fixes} messages on 7 topics' in result.stdout
-        wait_until(lambda: len(listener.messages) >= len(recorded), 30,
+        # A step asked again in the recorded run is played twice (its sensors, its step
+        # and the command answered again): the observer publishes its estimate again.
+        again = reasks(demo_run['out'])
+        played = 5 * (STEPS + again) + fixes + len(bag_stamps(bag)['/glider/control/command'])
+        assert f'played {played} messages on 7 topics' in result.stdout
+        wait_until(lambda: len({stamp(m) for m in listener.messages}) >= STEPS, 30,
                    message=f'{len(listener.messages)} of {len(recorded)} estimates')
     finally:
         listener.stop()
-    replayed = listener.messages
+    replayed, recorded = first_of_each_stamp(listener.messages), first_of_each_stamp(recorded)
     assert len(replayed) == len(recorded) == STEPS
     assert [stamp(m) for m in replayed] == [stamp(m) for m in recorded]
     different = [stamp(a) for a, b in zip(recorded, replayed)
@@ -287,7 +343,6 @@ def test_composed_demo_gives_the_same_outputs(demo_run, compose, tmp_path_factor
     (every node in one process) fly the same run: trajectory.csv is the same bit for bit
     as with separate processes, the summary the same but for the wall time, and the bag
     has the same messages (but the diagnostics, published on a wall-clock timer)."""
-    from glider_bag.reader import BagReader
     out = tmp_path_factory.mktemp(f'demo_{compose}') / 'run'
     # Without the figures (7 s of a 18 s run): they are drawn from the bag, checked above.
     result = run_demo(out, request, '--compose', compose, '--no-plots')
@@ -301,11 +356,10 @@ def test_composed_demo_gives_the_same_outputs(demo_run, compose, tmp_path_factor
         {k: v for k, v in theirs.items() if k not in timing}
     (bag,) = sorted(out.glob('*.mcap'))
     assert f'bag: {bag}' in result.stdout.splitlines()
-    counts = [{name: t.count for name, t in BagReader(b).scan().topics.items()
+    # Each stamp once: less the ticks a waiting step sent again and the steps asked again
+    # after a stall (on a loaded machine; their number varies).
+    counts = [{name: len(set(stamps)) for name, stamps in bag_stamps(b).items()
                if not name.endswith('/diagnostics')} for b in (bag, demo_run['bag'])]
-    # Less the ticks a waiting step sent again (on a loaded machine; their number varies).
-    for count, run in zip(counts, (out, demo_run['out'])):
-        count['/clock'] -= clock_resent(run)
     assert counts[0] == counts[1]
     logs = sorted(p.name for p in (out / 'logs').iterdir())
     assert logs == (['all.log'] if compose == 'all' else

@@ -306,7 +306,7 @@ class SimulatorNode(GliderNode):
             't_end': self.core.t, 'steps': self.core.k, 'wall_s': wall, 'real_time_factor': rtf,
             'pacing': self.pacing, 'realtime_factor': self.config.realtime_factor,
             'feedback': self.feedback, 'latency_ms': lat, 'stalls': self.stalls,
-            'clock_resent': self.clock_resent,
+            'clock_resent': self.clock_resent, 'reasks': self.reasks,
             'saturation_steps': dict(self.core.saturation_counts),
             'rejected': dict(self.rejections.counts)}), flush=True)
         self.end_run(0)
