@@ -123,21 +123,52 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
         bad.theta = math.nan
         pub.publish(bad)
         pub.publish(b'\x00\x01\x00\x00garbage')         # not a GliderState at all
+        body_frame = good(2 * NS)                       # a self-loop base_link_frd -> itself
+        body_frame.header.frame_id = 'base_link_frd'
+        pub.publish(body_frame)
+        pub.publish(good(NS // 2))                      # stale: the body would jump back
         pub.publish(good(3 * NS))
         c = clients[1]
         c.wait_for(lambda: len(c.messages[SCENE]) == 2, 20, 'scene after the bad ones')
-        c.wait_for(lambda: len(c.messages[ESTIMATE]) == 4, 20, 'forwarded messages')
-        assert node.rejections.counts == {'message': 2}
-        assert node.live.served[ESTIMATE] == 4 and node.live.served[SCENE] == 2
+        c.wait_for(lambda: len(c.messages[ESTIMATE]) == 6, 20, 'forwarded messages')
+        assert node.rejections.counts == {'message': 2, 'frame': 1, 'stamp': 1}
+        assert node.live.served[ESTIMATE] == 6 and node.live.served[SCENE] == 2
         # Forwarded as they came, the garbage too; the scene moved on with the good one.
         assert c.messages[ESTIMATE][2][1] == b'\x00\x01\x00\x00garbage'
         decode = ros2msg_decoder('glider_msgs/msg/GliderState', c.channels[ESTIMATE]['schema'])
-        assert stamp(decode(c.messages[ESTIMATE][3][1])) == 3 * NS
+        assert stamp(decode(c.messages[ESTIMATE][5][1])) == 3 * NS
         assert math.isnan(decode(c.messages[ESTIMATE][1][1]).theta)
         assert [proto_stamp(u.entities[0].timestamp) for _, u in c.decoded(SCENE)] == \
             [NS, 3 * NS]
     finally:
         opened.close()
+        spin.stop()
+        node.on_shutdown()
+        destroy_nodes([node])
+
+
+def test_parameters_rclpy_cannot_take_are_rejected_and_the_defaults_used(
+        rclpy_context, ros_node, wait_until):
+    """A depth beyond rmw's C int and periods no timer can have were taken (then killed the
+    node, in its constructor or its timers); now each is rejected once and the node runs
+    with the default."""
+    from std_msgs.msg import String
+
+    from glider_bag.live_view import DEFAULTS
+    bad = {'qos.depth': 2 ** 31, 'discovery_period': 1e300, 'retry_period': 1e12}
+    node = live_view_node(rclpy_context, port=0, **bad)
+    spin = BackgroundSpin(node)
+    try:
+        assert node.rejections.counts == {'parameter': 3}
+        cfg = node.config
+        assert (cfg.depth, cfg.discovery_period, cfg.retry_period) == \
+            (DEFAULTS['qos.depth'], DEFAULTS['discovery_period'], DEFAULTS['retry_period'])
+        pub = ros_node('live_test_params').create_publisher(String, '/glider/params_x', 10)
+        pub.publish(String(data='x'))
+        wait_until(lambda: '/glider/params_x' in node.subscriptions_by_topic, 20,
+                   message='the topic was not served')
+        assert node.rejections.counts == {'parameter': 3}
+    finally:
         spin.stop()
         node.on_shutdown()
         destroy_nodes([node])

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from glider_bag.ws_client import layout_topics, protobuf_decoder
 from ros_testing import REPO_ROOT
 
+NS = 1_000_000_000
 CONFIG = REPO_ROOT / 'ros_ws' / 'src' / 'glider_bag' / 'config' / 'live_view.yaml'
 
 
@@ -151,6 +152,74 @@ def test_a_3d_pose_supersedes_the_state_of_its_body():
     assert math.atan2((b - a)[1], (b - a)[0]) == pytest.approx(0.5)         # on the heading
     with pytest.raises(ValueError):
         s.move(ESTIMATE, 7, 'map_ned', (math.nan, 0.0, 0.0), q, from_pose=True)
+
+
+def test_a_bad_pose_changes_nothing_and_its_body_still_moves_by_its_state():
+    """A non-finite 3-D pose is rejected before it supersedes the state: the next state
+    still moves the body (it froze it for good)."""
+    from glider_bag.scene import ESTIMATE, SceneInputError
+    s = scene()
+    assert s.move_state(ESTIMATE, 1, 'map_ned', 1.0, 1.0, 0.0) is not None
+    with pytest.raises(SceneInputError) as bad:
+        s.move(ESTIMATE, 2, 'map_ned', (math.nan, 0.0, 0.0), (0, 0, 0, 1), from_pose=True)
+    assert bad.value.rejection.kind == 'message'
+    tf = decode(s.move_state(ESTIMATE, 3, 'map_ned', 2.0, 2.5, 0.0))
+    assert tf.transforms[-1].translation.x == 2.0 and s.poses[ESTIMATE][0] == 3
+
+
+def test_a_pose_in_another_frame_or_stamped_before_the_last_is_rejected():
+    """Only the world frame (or none) is a parent; a stamp before the body's last pose is
+    stale; the same stamp again is a repeat (same pose, ignored) or a duplicate (the first
+    pose kept). A rejected pose changes nothing."""
+    from glider_bag.scene import ESTIMATE, TRUTH, SceneInputError
+
+    def refused(body, t, frame, x=1.0):
+        with pytest.raises(SceneInputError) as bad:
+            s.move_state(body, t, frame, x, 2.0, 0.1)
+        return bad.value.rejection
+
+    s = scene()
+    for frame in ('base_link_frd', 'base_link_frd_truth', 'map'):   # self-loop, re-parent
+        bad = refused(ESTIMATE, NS, frame)
+        assert bad.kind == 'frame' and repr(frame) in bad.message
+    assert s.poses == {}
+    for t, frame in ((NS, ''), (2 * NS, 'map_ned')):
+        tf = decode(s.move_state(ESTIMATE, t, frame, t / NS, 2.0, 0.1))
+        assert [(f.parent_frame_id, f.child_frame_id) for f in tf.transforms] == \
+            [('map', 'map_ned'), ('map_ned', 'base_link_frd')]
+    bad = refused(ESTIMATE, NS, 'map_ned', x=50.0)                  # stale: no jump back
+    assert bad.kind == 'stamp' and s.poses[ESTIMATE][0] == 2 * NS
+    again = refused(ESTIMATE, 2 * NS, 'map_ned', x=2.0)             # the same pose again
+    assert (again.kind, again.ignore) == ('repeat', True)
+    other = refused(ESTIMATE, 2 * NS, 'map_ned', x=7.0)
+    assert (other.kind, other.ignore) == ('duplicate', False)
+    assert s.poses[ESTIMATE][2][0] == 2.0                           # the first one kept
+    assert s.move_state(TRUTH, NS, 'map_ned', 1.0, 2.0, 0.1) is not None   # its own stamps
+    # A 3-D pose of the last state's stamp takes over (it is not a duplicate of the state).
+    assert s.move(ESTIMATE, 2 * NS, '', (3.0, 0.0, 2.0), (0, 0, 0, 1), from_pose=True)
+    assert s.poses[ESTIMATE][2][0] == 3.0
+
+
+def test_from_parameters_bounds_depth_and_periods_and_wants_distinct_frames():
+    """Values rclpy or rmw cannot take (depth beyond a C int, periods of 1e12 s) are
+    rejected by the config's checks, and two frames of one name too."""
+    from glider_bag.live_view import LiveViewConfig, LiveViewConfigError, check
+    for name, value in (('qos.depth', 2 ** 31), ('qos.depth', 0), ('discovery_period', 1e12),
+                        ('discovery_period', 1e300), ('retry_period', 1e12),
+                        ('message_backlog', 2 ** 40)):
+        assert check(name, value)
+        with pytest.raises(LiveViewConfigError, match=name.replace('.', r'\.')) as bad:
+            LiveViewConfig.from_parameters({name: value})
+        assert bad.value.names == (name,)
+    cfg = LiveViewConfig.from_parameters({'qos.depth': 100000, 'discovery_period': 1e6,
+                                          'retry_period': 0})
+    assert (cfg.depth, cfg.discovery_period, cfg.retry_period) == (100000, 1e6, 0.0)
+    for frames in ({'frames.body': 'map_ned'}, {'frames.truth': 'base_link_frd'},
+                   {'frames.enu': 'base_link_frd_truth'}):
+        with pytest.raises(LiveViewConfigError, match='different frames') as bad:
+            LiveViewConfig.from_parameters(frames)
+        assert set(frames) <= set(bad.value.names)
+    assert LiveViewConfig.from_parameters({'frames.enu': ''}).scene.enu_frame == ''
 
 
 # -- the Foxglove layout -----------------------------------------------------------------------

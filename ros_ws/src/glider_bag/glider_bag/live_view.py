@@ -12,8 +12,21 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Optional, Tuple
 
 
+#: Largest subscription history depth (rmw takes a C int; DDS may allocate it).
+MAX_DEPTH = 100_000
+#: Largest per-client backlog [messages] (each client may hold this many, of any size).
+MAX_BACKLOG = 100_000
+#: Longest timer period [s wall] (rclpy's timers take int64 nanoseconds).
+MAX_PERIOD = 1e6
+
+
 class LiveViewConfigError(ValueError):
-    """A live view parameter of the wrong type or out of range."""
+    """A live view parameter of the wrong type or out of range; ``names`` are the
+    parameters at fault."""
+
+    def __init__(self, message: str, names: Tuple[str, ...] = ()):
+        super().__init__(message)
+        self.names = tuple(names)
 
 
 def _string(value):
@@ -36,10 +49,12 @@ def _port(value):
     return 'must be an integer in 0..65535 (0: any free port)'
 
 
-def _positive_int(value):
-    if isinstance(value, int) and not isinstance(value, bool) and value > 0:
-        return None
-    return 'must be an integer > 0'
+def _int_in(low, high):
+    def check(value):
+        if isinstance(value, int) and not isinstance(value, bool) and low <= value <= high:
+            return None
+        return f'must be an integer in {low}..{high}'
+    return check
 
 
 def _number(value):
@@ -53,8 +68,14 @@ def _positive(value):
     return _number(value) or (None if value > 0 else 'must be > 0')
 
 
-def _non_negative(value):
-    return _number(value) or (None if value >= 0 else 'must be >= 0')
+def _period(value):
+    return _number(value) or (None if 0 < value <= MAX_PERIOD
+                              else f'must be in (0, {MAX_PERIOD:g}] s')
+
+
+def _period_or_zero(value):
+    return _number(value) or (None if 0 <= value <= MAX_PERIOD
+                              else f'must be in [0, {MAX_PERIOD:g}] s')
 
 
 def _glide_angle(value):
@@ -67,14 +88,14 @@ PARAMETERS: Tuple[Tuple[str, object, str, Callable[[object], Optional[str]]], ..
     ('host', '127.0.0.1', 'address the WebSocket server listens on', _host),
     ('port', 8765, 'port of the WebSocket server (0: any free port)', _port),
     ('retry_period', 2.0, 'a port in use is tried again this often [s wall] (0: never)',
-     _non_negative),
+     _period_or_zero),
     ('message_backlog', 10000, 'messages queued per client before the oldest is dropped',
-     _positive_int),
+     _int_in(1, MAX_BACKLOG)),
     ('topics', ['*'], 'ROS topics or fnmatch patterns served; relative ones are under the '
      'node namespace', _strings),
     ('exclude', ['/rosout', '/parameter_events'], 'topics or patterns never served', _strings),
-    ('qos.depth', 1000, 'history depth of the subscriptions', _positive_int),
-    ('discovery_period', 0.1, 'graph polling period [s wall]', _positive),
+    ('qos.depth', 1000, 'history depth of the subscriptions', _int_in(1, MAX_DEPTH)),
+    ('discovery_period', 0.1, 'graph polling period [s wall]', _period),
     ('scene.topic', 'live_view/scene', 'channel of the foxglove.SceneUpdate messages',
      _string),
     ('scene.transforms_topic', 'live_view/tf', 'channel of the foxglove.FrameTransforms',
@@ -101,6 +122,9 @@ PARAMETERS: Tuple[Tuple[str, object, str, Callable[[object], Optional[str]]], ..
     ('glide_path.length', 40.0, 'length of the glide-path line, centred on the vehicle [m]',
      _positive),
 )
+
+#: The frame parameters: each names another frame (``frames.enu`` may be empty).
+FRAMES = ('frames.world', 'frames.body', 'frames.truth', 'frames.enu')
 
 DEFAULTS = {name: default for name, default, _, _ in PARAMETERS}
 _CHECKS = {name: check for name, _, _, check in PARAMETERS}
@@ -165,7 +189,7 @@ class LiveViewConfig:
                 value = float(value)
             error = check(name, value)
             if error:
-                raise LiveViewConfigError(f'{name}={value!r}: {error}')
+                raise LiveViewConfigError(f'{name}={value!r}: {error}', (name,))
             values[name] = value
         v = values.get
         scene = SceneConfig(
@@ -182,7 +206,13 @@ class LiveViewConfig:
                 or scene.topic == scene.transforms_topic:
             raise LiveViewConfigError(
                 f'scene.topic={scene.topic!r} and scene.transforms_topic='
-                f'{scene.transforms_topic!r} must be two different non-empty names')
+                f'{scene.transforms_topic!r} must be two different non-empty names',
+                ('scene.topic', 'scene.transforms_topic'))
+        frames = {name: v(name) for name in FRAMES if v(name)}
+        if len(set(frames.values())) < len(frames):
+            raise LiveViewConfigError(
+                ', '.join(f'{k}={f!r}' for k, f in frames.items())
+                + ' must be different frames', FRAMES)
         return cls(host=v('host').strip(), port=int(v('port')),
                    retry_period=float(v('retry_period')),
                    message_backlog=int(v('message_backlog')),

@@ -30,6 +30,7 @@ come and go. At shutdown one ``live_view: {json}`` line reports the messages ser
 channel and the rejections.
 """
 
+import dataclasses
 import functools
 import json
 import sys
@@ -42,8 +43,9 @@ from rclpy.serialization import deserialize_message
 from glider_bag.definitions import DefinitionError, message_definition
 from glider_bag.discovery import TopicDiscovery, resolve
 from glider_bag.live_server import LiveServer
-from glider_bag.live_view import PARAMETERS, LiveViewConfig, LiveViewConfigError, check
-from glider_bag.scene import ESTIMATE, TRUTH, Scene
+from glider_bag.live_view import (DEFAULTS, PARAMETERS, LiveViewConfig, LiveViewConfigError,
+                                  check)
+from glider_bag.scene import ESTIMATE, TRUTH, Scene, SceneInputError
 from glider_ros.conversions import msg_to_glide_path, msg_to_state, time_to_ns
 from glider_ros.node_tools import GliderNode, spin
 
@@ -63,11 +65,11 @@ class LiveViewNode(GliderNode):
                   for name, default, description, _ in PARAMETERS}
         try:
             self.config = LiveViewConfig.from_parameters(values)
-        except LiveViewConfigError as exc:
-            self.rejections.reject('parameter', f'{exc}; using the default channel names')
+        except LiveViewConfigError as exc:     # names that do not go together
+            self.rejections.reject('parameter', f'{exc}; using the defaults of '
+                                                f'{", ".join(exc.names)}')
             self.config = LiveViewConfig.from_parameters(
-                {k: v for k, v in values.items()
-                 if k not in ('scene.topic', 'scene.transforms_topic')})
+                {k: v for k, v in values.items() if k not in exc.names})
         cfg, ns = self.config, self.get_namespace()
         sc = cfg.scene
         self.scene = Scene(sc)
@@ -89,6 +91,7 @@ class LiveViewNode(GliderNode):
         self.handlers = {}
         self._estimated = False                 # an estimate topic is subscribed to
         self.subscriptions_by_topic = {}
+        self.refused = set()                    # topics rmw would not subscribe to
         outputs = [self.live.scene_topic, self.live.transforms_topic]
         self.discovery = TopicDiscovery(
             self, [resolve(t, ns) for t in cfg.topics], [resolve(t, ns) for t in cfg.exclude],
@@ -101,10 +104,20 @@ class LiveViewNode(GliderNode):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._retry = None
         if not self.start_server() and cfg.retry_period > 0:
-            self._retry = self.create_timer(cfg.retry_period, self.start_server,
-                                            clock=self._wall)
-        self._discovery = self.create_timer(cfg.discovery_period, self.tick, clock=self._wall)
+            self._retry = self._timer('retry_period', cfg.retry_period, self.start_server)
+        self._discovery = self._timer('discovery_period', cfg.discovery_period, self.tick)
         self.tick()
+
+    def _timer(self, name, period, callback):
+        """A wall-clock timer of ``period`` [s]; one that rclpy refuses is rejected (kind
+        ``parameter``) and made with the parameter's default period."""
+        try:
+            return self.create_timer(period, callback, clock=self._wall)
+        except (ValueError, OverflowError, TypeError, RuntimeError) as exc:
+            default = DEFAULTS[name]
+            self.rejections.reject('parameter', f'{name}={period!r}: no timer ({exc}); '
+                                                f'using the default {default!r}')
+            return self.create_timer(default, callback, clock=self._wall)
 
     # -- server -------------------------------------------------------------------------------
     def start_server(self):
@@ -161,10 +174,16 @@ class LiveViewNode(GliderNode):
         self._estimated = self._estimated or body == ESTIMATE
 
     def _subscribe(self, found):
-        if found.topic not in self.subscriptions_by_topic:
+        if found.topic in self.subscriptions_by_topic or found.topic in self.refused:
+            return
+        try:
             self.subscriptions_by_topic[found.topic] = self.create_subscription(
                 found.msg_class, found.topic, functools.partial(self.on_message, found.topic),
                 found.qos, raw=True)
+        except Exception as exc:             # rmw refused it (QoS, type): not served
+            self.rejections.reject('topic', f'{found.topic}: cannot subscribe '
+                                            f'({type(exc).__name__}: {exc})')
+            self.refused.add(found.topic)                       # not tried again
 
     # -- messages -----------------------------------------------------------------------------
     def on_message(self, topic, data):
@@ -176,6 +195,10 @@ class LiveViewNode(GliderNode):
         if handler is not None:
             try:
                 handler(data, now)
+            except SceneInputError as exc:     # a pose the scene does not take
+                bad = exc.rejection
+                self.rejections.refuse(dataclasses.replace(
+                    bad, message=f'{topic}: {bad.message}'))
             except Exception as exc:           # untrusted input: never let it stop the node
                 self.rejections.reject('message', f'{topic}: {type(exc).__name__}: {exc}')
         self.live.broadcast_time(now)

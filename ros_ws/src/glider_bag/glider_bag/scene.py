@@ -12,6 +12,13 @@ downwards.
 
 Quaternions are ``(x, y, z, w)`` arrays, positions ``(x, y, z)`` arrays [m]; times integer
 nanoseconds.
+
+A pose is taken only when it holds finite values, is in the world frame (or has no
+frame_id: then it is taken in the world frame; glider_ros.validation's frame check) and is
+stamped no earlier than the body's last pose; the same stamp again is a repeat (the same
+pose: ignored) or a duplicate (another pose: the first is kept), as glider_ros's
+DuplicateStamps judges them. Anything else raises :class:`SceneInputError` and changes
+nothing.
 """
 
 import math
@@ -21,6 +28,7 @@ import numpy as np
 from foxglove import messages as fm
 
 from glider_bag.live_view import SceneConfig
+from glider_ros.validation import DuplicateStamps, InputLimits, Rejection
 
 NS = 1_000_000_000
 #: Rotation of ENU (x east, y north, z up) onto NED: swap x and y, flip z; as (x, y, z, w).
@@ -28,6 +36,16 @@ ENU_FROM_NED = np.array([math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0])
 ESTIMATE, TRUTH = 'estimate', 'truth'
 HULL_COLORS = {ESTIMATE: (1.0, 0.8, 0.1, 1.0), TRUTH: (0.55, 0.6, 0.65, 0.45)}
 GLIDE_PATH_COLOR = (0.1, 0.8, 0.9, 1.0)
+
+
+class SceneInputError(ValueError):
+    """A pose the scene does not take; ``rejection`` (a glider_ros.validation.Rejection)
+    has its kind (``message``, ``frame``, ``stamp``, ``duplicate``, ``repeat``: ignored)
+    and its one-line message."""
+
+    def __init__(self, rejection: Rejection):
+        super().__init__(rejection.message)
+        self.rejection = rejection
 
 
 def pitch_quaternion(theta: float) -> np.ndarray:
@@ -106,6 +124,8 @@ class Scene:
         self.frames = {ESTIMATE: config.body_frame, TRUTH: config.truth_frame}
         self.poses: Dict[str, tuple] = {}          # body -> (t_ns, world, position, q, psi)
         self._from_pose = set()                    # bodies moved by 3-D poses
+        self._frames = InputLimits(world_frame=config.world_frame)
+        self._stamps = DuplicateStamps()
 
     def set_glide_path(self, xi: float) -> None:
         """Glide angle ``xi`` [rad] (negative: down) of the line from now on."""
@@ -119,19 +139,37 @@ class Scene:
         """Record the pose of ``body`` (ESTIMATE or TRUTH) at ``t_ns`` in frame ``world``
         and its heading ``psi`` [rad] (None: from ``q``, see :func:`heading`); return the
         FrameTransforms (world in ENU, body in world), or None for a 2-D state of a body
-        that 3-D poses move."""
-        if from_pose:
-            self._from_pose.add(body)
-        elif body in self._from_pose:
+        that 3-D poses move.
+
+        Raises
+        ------
+        SceneInputError
+            For a pose that is not taken (see the module docstring); nothing changes.
+        """
+        if not from_pose and body in self._from_pose:
             return None
         position = np.asarray(position, dtype=float)
         q = np.asarray(q, dtype=float)
         norm = float(np.linalg.norm(q))
         if position.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(position)) \
                 or not math.isfinite(norm) or norm < 1e-9:
-            raise ValueError(f'pose must be a finite position and a non-zero quaternion '
-                             f'(got {position.tolist()}, {q.tolist()})')
+            raise SceneInputError(Rejection(
+                'message', f'pose must be a finite position and a non-zero quaternion '
+                           f'(got {position.tolist()}, {q.tolist()})'))
         world = world or self.config.world_frame
+        source = f'{body} pose' if from_pose else f'{body} state'   # may share a stamp
+        bad = self._frames.frame(source, world, self.config.world_frame)
+        if bad is None and body in self.poses and int(t_ns) < self.poses[body][0]:
+            bad = Rejection('stamp', f'{source} stamped {int(t_ns) / NS:.3f} s, before the '
+                                     f'last pose of {body} ({self.poses[body][0] / NS:.3f} s)')
+        content = (world, tuple(position.tolist()), tuple(q.tolist()), psi)
+        if bad is None:
+            bad = self._stamps.check(source, int(t_ns), content)
+        if bad is not None:
+            raise SceneInputError(bad)
+        self._stamps.taken(source, int(t_ns), content)
+        if from_pose:
+            self._from_pose.add(body)
         q = q / norm
         psi = heading(q) if psi is None else float(psi)
         self.poses[body] = (int(t_ns), world, position, q, psi)
