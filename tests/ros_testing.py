@@ -109,3 +109,63 @@ def get_parameter(probe, fqn, name, timeout=10.0):
 #: The session's graph sawtooth: the shipped plan with fewer, shallower yos (about 600 s
 #: simulated instead of 1300 s; every leg still has over 60 s of steady glide).
 SAWTOOTH_PLAN = {'yos': 2, 'bottom_depth': 20.0}
+
+
+def send_queue_filler(send, local_port: int, remote_port: int, rounds: int = 3):
+    """A predicate for :func:`wait_until`: it calls ``send()`` (which sends a batch of
+    messages to the client at ``remote_port``) and is true once the server socket's send
+    queue holds at least half of the kernel's largest send buffer and has not moved over
+    ``rounds`` batches in a row: full, as only a client that does not read leaves it (on
+    loopback a reading client takes everything at once)."""
+    with open('/proc/sys/net/ipv4/tcp_wmem') as wmem:
+        least = int(wmem.read().split()[2]) // 2
+    seen = []
+
+    def full():
+        send()
+        seen.append(send_queue(local_port, remote_port) or 0)
+        last = seen[-rounds - 1:]
+        return len(last) == rounds + 1 and last[0] >= least and len(set(last)) == 1
+    return full
+
+
+def stalled_foxglove_client(port: int, topic: str, timeout: float = 30.0):
+    """A raw socket to the Foxglove WebSocket server on 127.0.0.1:``port`` that makes the
+    handshake, subscribes to ``topic`` once it is advertised, and then never reads (a
+    frozen browser tab): a small receive buffer, so that the server's send queue fills."""
+    import base64
+    import json
+    import re
+    import socket
+    sock = socket.create_connection(('127.0.0.1', port), timeout=timeout)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f'GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n'
+                  f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n'
+                  f'Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1'
+                  '\r\n\r\n').encode())
+    pattern = re.compile(r'"id":(\d+)[^{}]*"topic":"%s"' % re.escape(topic))
+    seen = ''
+    while not (match := pattern.search(seen)):      # the advertise of the topic
+        chunk = sock.recv(65536)
+        assert chunk, f'the server closed the connection before advertising {topic}'
+        seen += chunk.decode('latin1')
+    payload = json.dumps({'op': 'subscribe', 'subscriptions': [
+        {'id': 1, 'channelId': int(match.group(1))}]}).encode()
+    assert len(payload) < 126
+    mask = os.urandom(4)
+    sock.sendall(bytes([0x81, 0x80 | len(payload)]) + mask
+                 + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+    return sock
+
+
+def send_queue(local_port: int, remote_port: int):
+    """Bytes in the send queue of the IPv4 TCP socket ``local_port`` -> ``remote_port``
+    (``tx_queue`` of /proc/net/tcp), or None when there is none."""
+    with open('/proc/net/tcp') as table:
+        for line in table.read().splitlines()[1:]:
+            fields = line.split()
+            local, remote = (int(a.split(':')[1], 16) for a in fields[1:3])
+            if (local, remote) == (local_port, remote_port):
+                return int(fields[4].split(':')[0], 16)
+    return None

@@ -174,6 +174,44 @@ def test_parameters_rclpy_cannot_take_are_rejected_and_the_defaults_used(
         destroy_nodes([node])
 
 
+def test_a_client_that_stopped_reading_does_not_hold_the_shutdown(launch, ros_node,
+                                                                  wait_until):
+    """A client that subscribed and then stopped reading (a frozen tab) fills the server's
+    send queue, and foxglove-sdk's stop() then waits for ever: the live view ignored SIGINT
+    and its report was lost (SIGKILL). Now it prints the report, abandons the stop after
+    its bound and exits 0 on SIGINT."""
+    from glider_bringup.launcher import NodeSpec
+    from std_msgs.msg import String
+
+    from glider_ros.qos import DATA_QOS
+    from ros_testing import send_queue_filler, stalled_foxglove_client
+    flood = '/glider/live_test/flood'
+    group = launch(NodeSpec('glider_bag', 'live_view', ['--ros-args', '-p', 'port:=0']),
+                   ns='/glider')
+    url = wait_until(lambda: served_url(group.output('live_view')), 60,
+                     message='the live view did not say where it serves')
+    port = int(url.rsplit(':', 1)[1])
+    pub = ros_node('live_test_flood').create_publisher(String, flood, DATA_QOS)
+    sock = stalled_foxglove_client(port, flood, timeout=60)
+    try:
+        data = String(data='y' * 1000)
+
+        def send():
+            for _ in range(1000):
+                pub.publish(data)
+        wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 180,
+                   message='the send queue did not fill')
+        assert group.stop(), group.output('live_view')[-2000:]       # SIGINT was enough
+    finally:
+        sock.close()
+    assert group.processes['live_view'].returncode == 0
+    output = group.output('live_view')
+    report = json.loads([x for x in output.splitlines()
+                         if x.startswith('live_view: ')][-1][len('live_view: '):])
+    assert report['served'][flood] > 0 and report['subscriptions'] == 1
+    assert 'abandoned' in output
+
+
 @pytest.fixture
 def flight(launch, ros_node, tmp_path, wait_until):
     """The demo's graph and the live view as real processes, held at the start by a gate

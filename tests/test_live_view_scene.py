@@ -318,3 +318,76 @@ def test_live_server_sends_the_last_messages_again_to_a_new_subscriber():
             assert live.served == {'/t/x': 2, '/t/tf': 2, '/t/scene': 1}
     finally:
         live.stop()
+
+
+def test_live_server_resends_a_channel_once_and_not_what_came_after_the_subscription():
+    """Subscriptions are noted per channel, not queued one a subscription: 200 subscribe /
+    unsubscribe pairs of one client cost one resend (the other client got the latched
+    message 201 times), and a message logged after the latest subscription (which reached
+    the subscribers live) is not resent."""
+    import json
+
+    from glider_bag.live_server import LiveServer
+    from glider_bag.ws_client import FoxgloveClient
+    live = LiveServer('/t/scene', '/t/tf')
+    assert live.start('127.0.0.1', 0, 1000) is None
+    try:
+        live.add_topic('/t/x', 'std_msgs/msg/String', 'string data\n')
+        live.forward('/t/x', b'latched', 1)
+        url = f'ws://127.0.0.1:{live.port}'
+        with FoxgloveClient(url) as victim, FoxgloveClient(url) as spammer:
+            for c in (victim, spammer):
+                c.wait_for(lambda c=c: '/t/x' in c.channels, 10)
+            victim.subscribe(['/t/x'])
+            victim.wait_for(lambda: live.pending == 1, 10)
+            assert live.resend() == 1
+            victim.wait_for(lambda: victim.messages['/t/x'], 10)
+            cid = spammer.channels['/t/x']['id']
+            for i in range(200):
+                for op in ({'op': 'subscribe', 'subscriptions': [{'id': 100 + i,
+                                                                  'channelId': cid}]},
+                           {'op': 'unsubscribe', 'subscriptionIds': [100 + i]}):
+                    spammer._call(spammer._ws.send(json.dumps(op)), 10)
+            victim.wait_for(lambda: live.subscriptions == 201, 30)
+            assert live.pending == 1 and live.resend() == 1 and live.pending == 0
+            live.forward('/t/x', b'end', 2)         # the victim's end marker
+            victim.wait_for(lambda: len(victim.messages['/t/x']) == 3, 10)
+            assert victim.messages['/t/x'] == [(1, b'latched')] * 2 + [(2, b'end')]
+            # Logged after the subscription: it went out live, no resend.
+            spammer.subscribe(['/t/x'])
+            spammer.wait_for(lambda: live.pending == 1, 10)
+            live.forward('/t/x', b'live', 3)
+            assert live.resend() == 0 and live.pending == 0
+            spammer.wait_for(lambda: spammer.messages['/t/x'], 10)
+            assert spammer.messages['/t/x'][-1] == (3, b'live')
+    finally:
+        live.stop()
+
+
+def test_live_server_stop_is_bounded_when_a_client_stopped_reading():
+    """foxglove-sdk's stop() waits for every connection to close, for ever while a client
+    that does not read has the server's send queue full; LiveServer.stop leaves it to a
+    daemon thread after its timeout and says so (False); with no such client it stops."""
+    from glider_bag.live_server import LiveServer
+    from ros_testing import send_queue_filler, stalled_foxglove_client, wait_until
+    live = LiveServer('/t/scene', '/t/tf')
+    assert live.start('127.0.0.1', 0, 10000) is None
+    live.add_topic('/t/x', 'std_msgs/msg/String', 'string data\n')
+    port = live.port
+    sock = stalled_foxglove_client(port, '/t/x')
+    try:
+        wait_until(lambda: live.subscriptions == 1, 10, message='no subscription')
+        data = b'\x00\x01\x00\x00' + b'y' * 1000
+
+        def send():
+            for i in range(1000):
+                live.forward('/t/x', data, i)
+        wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 120, interval=0,
+                   message='the send queue did not fill')
+        assert live.stop(timeout=0.5) is False
+        assert live.server is None and live.stop() is True          # once only
+    finally:
+        sock.close()
+    other = LiveServer('/u/scene', '/u/tf')
+    assert other.start('127.0.0.1', 0, 100) is None
+    assert other.stop() is True

@@ -5,12 +5,24 @@
 the scene channels (foxglove.FrameTransforms, foxglove.SceneUpdate). It keeps the last
 message of every channel (of the transforms channel: the last per body) and sends
 it again when a client subscribes, so that latched topics and the last scene show at once;
-the server's subscribe callbacks (on its own threads) only queue the channel, and
-:meth:`resend` (called from the owner's thread) logs. It counts what it logged per channel
-and tells clients the time (the Time capability).
+the server's subscribe callbacks (on its own threads) only note the channel, and
+:meth:`resend` (called from the owner's thread) logs. A channel is resent at most once per
+call, however many subscriptions came since, and only the last messages logged before the
+latest of them (one logged after it reached the subscribers live). foxglove-sdk 0.30.3
+cannot send to one client (``Channel.log``'s ``sink_id`` names a sink, and the server is
+one sink for all its clients), so the clients subscribed before get a resent message
+too. It counts what it logged per channel and tells clients the time (the Time
+capability).
+
+:meth:`stop` never blocks for longer than its ``timeout``: the SDK's ``stop()`` waits for
+every client's connection to close, which never happens while a client that stopped
+reading (a frozen browser tab, a laptop asleep) has its TCP window full; it is then left
+to a daemon thread and abandoned.
 """
 
 import collections
+import itertools
+import threading
 from typing import Dict, Optional
 
 import foxglove
@@ -18,16 +30,30 @@ from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.websocket import Capability
 
 
-class _Listener:
-    """Server callbacks: note the channels subscribed to (thread-safe deque)."""
+#: Longest wait [s wall] of :meth:`LiveServer.stop` for foxglove-sdk's ``stop()``.
+STOP_TIMEOUT = 2.0
 
-    def __init__(self):
-        self.subscribed = collections.deque()
+
+class _Listener:
+    """Server callbacks (on the server's threads): note, per channel subscribed to, the
+    sequence number of the last message logged before its latest subscription."""
+
+    def __init__(self, sequence):
+        self._sequence = sequence               # () -> the last sequence number logged
+        self._lock = threading.Lock()
+        self.subscribed: Dict[str, int] = {}
         self.subscriptions = 0
 
     def on_subscribe(self, client, channel):
-        self.subscriptions += 1
-        self.subscribed.append(channel.topic)
+        with self._lock:
+            self.subscriptions += 1
+            self.subscribed[channel.topic] = self._sequence()
+
+    def take(self) -> Dict[str, int]:
+        """The subscribed channels noted since the last call, and forget them."""
+        with self._lock:
+            taken, self.subscribed = self.subscribed, {}
+        return taken
 
     def on_unsubscribe(self, client, channel):
         return None
@@ -52,8 +78,10 @@ class LiveServer:
         self._transforms = FrameTransformsChannel(transforms_topic, context=self.context)
         self.channels: Dict[str, foxglove.Channel] = {}
         self.served = collections.Counter()          # channel topic -> messages logged
-        self._last = {}                              # channel topic -> [(log, msg, time)]
-        self._listener = _Listener()
+        self._last = {}                  # channel topic -> {key: (log, msg, time, sequence)}
+        self._counter = itertools.count(1)
+        self._sequence = 0                           # of the last message logged
+        self._listener = _Listener(lambda: self._sequence)
         self._time_sent = None
         self.server = None
 
@@ -64,7 +92,7 @@ class LiveServer:
 
     @property
     def pending(self) -> int:
-        """Subscriptions whose last message is not sent again yet."""
+        """Channels subscribed to whose last messages are not sent again yet."""
         return len(self._listener.subscribed)
 
     @property
@@ -85,10 +113,18 @@ class LiveServer:
             return str(exc)
         return None
 
-    def stop(self) -> None:
-        if self.server is not None:
-            self.server.stop()
-            self.server = None
+    def stop(self, timeout: float = STOP_TIMEOUT) -> bool:
+        """Stop the server, waiting at most ``timeout`` [s wall]; True when it stopped (or
+        was not running), False when it was abandoned still stopping (a client that does
+        not read keeps its connection, and the SDK's stop, from ending)."""
+        server, self.server = self.server, None
+        if server is None:
+            return True
+        stopping = threading.Thread(target=server.stop, name='live view server stop',
+                                    daemon=True)
+        stopping.start()
+        stopping.join(timeout)
+        return not stopping.is_alive()
 
     def add_topic(self, topic: str, type_name: str, definition: str) -> None:
         """Serve ROS topic ``topic`` of ``type_name`` (its ros2msg ``definition``)."""
@@ -98,12 +134,17 @@ class LiveServer:
                                                 context=self.context)
 
     def _log(self, topic, log, message, log_time, key=None):
+        sequence = next(self._counter)
+        # Numbered before it is logged: a subscription noted from now on has it resent
+        # (perhaps twice), one noted before gets it live and no resend.
+        self._sequence = sequence
         log(message, log_time=log_time)
         self.served[topic] += 1
+        entry = (log, message, log_time, sequence)
         if key is None:
-            self._last[topic] = {None: (log, message, log_time)}
+            self._last[topic] = {None: entry}
         else:
-            self._last.setdefault(topic, {})[key] = (log, message, log_time)
+            self._last.setdefault(topic, {})[key] = entry
 
     def forward(self, topic: str, data: bytes, log_time: int) -> bool:
         """Log the serialized message of a served topic; False if it is not served."""
@@ -128,12 +169,12 @@ class LiveServer:
             self.server.broadcast_time(t_ns)
 
     def resend(self) -> int:
-        """Log the last message(s) of each channel subscribed to since the last call;
-        return how many."""
+        """Log once the last message(s) of each channel subscribed to since the last call,
+        but those logged after its latest subscription; return how many."""
         sent = 0
-        while self._listener.subscribed:
-            topic = self._listener.subscribed.popleft()
-            for log, message, log_time in self._last.get(topic, {}).values():
-                log(message, log_time=log_time)
-                sent += 1
+        for topic, seen in self._listener.take().items():
+            for log, message, log_time, sequence in list(self._last.get(topic, {}).values()):
+                if sequence <= seen:
+                    log(message, log_time=log_time)
+                    sent += 1
         return sent

@@ -42,7 +42,7 @@ from rclpy.serialization import deserialize_message
 
 from glider_bag.definitions import DefinitionError, message_definition
 from glider_bag.discovery import TopicDiscovery, resolve
-from glider_bag.live_server import LiveServer
+from glider_bag.live_server import STOP_TIMEOUT, LiveServer
 from glider_bag.live_view import (DEFAULTS, PARAMETERS, LiveViewConfig, LiveViewConfigError,
                                   check)
 from glider_bag.scene import ESTIMATE, TRUTH, Scene, SceneInputError
@@ -229,12 +229,16 @@ class LiveViewNode(GliderNode):
 
     # -- shutdown -----------------------------------------------------------------------------
     def on_shutdown(self):
-        """Stop the server and report what was served."""
-        self.live.stop()
+        """Report what was served, then stop the server (abandoned, with a warning, when it
+        does not stop within STOP_TIMEOUT: a client that stopped reading holds it)."""
         report = {'url': self.url, 'served': dict(sorted(self.live.served.items())),
                   'subscriptions': self.live.subscriptions,
                   'rejected': dict(self.rejections.counts)}
         print('live_view: ' + json.dumps(report), flush=True)
+        if not self.live.stop(STOP_TIMEOUT):
+            self.get_logger().warn(
+                f'the WebSocket server did not stop within {STOP_TIMEOUT:g} s (a client '
+                'that does not read holds its connection): abandoned')
 
 
 def main(args=None):
