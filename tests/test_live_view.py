@@ -66,6 +66,45 @@ def test_figure_script_names_a_bad_argument_or_an_absent_server_in_one_line():
         assert len(result.stderr.splitlines()) == 1 and text in result.stderr
 
 
+def test_figure_draws_what_a_live_view_without_estimates_sent_or_says_it_has_nothing(
+        tmp_path):
+    """A live view serving only the truth's scene (no state channels, no estimate hull)
+    is drawn (it raised KeyError on the state channels not advertised, then divided None);
+    one that sent nothing is one line and exit 2 (it was a traceback)."""
+    import subprocess
+    import sys
+
+    from glider_bag.live_server import LiveServer
+    from glider_bag.live_view import LiveViewConfig
+    from glider_bag.scene import TRUTH as BODY, Scene
+    from glider_bringup import live_view_figure
+    from ros_testing import SCRIPTS_DIR
+    live = LiveServer(SCENE, TF)
+    assert live.start('127.0.0.1', 0, 100) is None
+    try:
+        url = f'ws://127.0.0.1:{live.port}'
+        result = subprocess.run([sys.executable, str(SCRIPTS_DIR / 'live_view_figure.py'),
+                                 '--url', url, '--seconds', '0.5', '--out',
+                                 str(tmp_path / 'none.png')],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.splitlines()) == 1 and 'nothing to draw' in result.stderr
+        scene = Scene(LiveViewConfig.from_parameters().scene)
+        for k in range(1, 4):
+            live.log_transforms(BODY, scene.move_state(BODY, k * NS, '', 0.5 * k, 1.0, 0.1), k)
+            live.log_scene(scene.update(k * NS), k)
+        with FoxgloveClient(url) as client:
+            client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
+            client.subscribe([SCENE, TF])
+            client.wait_for(lambda: live.pending == 2, 10)
+            live.resend()
+            client.wait_for(lambda: client.messages[SCENE] and client.messages[TF], 10)
+        live_view_figure.draw(client, url, tmp_path / 'truth.png')
+        assert (tmp_path / 'truth.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    finally:
+        live.stop()
+
+
 def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_until):
     busy = socket.socket()
     busy.bind(('127.0.0.1', 0))

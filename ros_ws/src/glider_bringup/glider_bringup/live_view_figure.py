@@ -135,22 +135,42 @@ def silhouettes(entity, transform):
     return out
 
 
+class NothingToDraw(RuntimeError):
+    """The client received nothing the figure shows."""
+
+
+def _decoded(client, topic):
+    """What ``client`` received on ``topic`` (none when it was not advertised)."""
+    return client.decoded(topic) if topic in client.channels else []
+
+
 def draw(client, url, out):
+    """Draw what ``client`` received from the live view at ``url`` into the PNG ``out``.
+
+    Raises
+    ------
+    NothingToDraw
+        When no state, transform or scene update was received.
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
 
     states = {topic: [(m.header.stamp.sec + m.header.stamp.nanosec / NS, m)
-                      for _, m in client.decoded(topic)] for topic in (TRUTH, ESTIMATE)}
+                      for _, m in _decoded(client, topic)] for topic in (TRUTH, ESTIMATE)}
     transforms = {}
-    for _, msg in client.decoded(TF):
+    tf_messages = _decoded(client, TF)
+    updates = [u for _, u in _decoded(client, SCENE)]
+    if not (states[TRUTH] or states[ESTIMATE] or tf_messages or updates):
+        raise NothingToDraw(f'nothing to draw: no state, transform or scene update '
+                            f'received from {url}')
+    for _, msg in tf_messages:
         for tf in msg.transforms:
             if tf.parent_frame_id != 'map':
                 transforms.setdefault(tf.child_frame_id, {})[_stamp(tf.timestamp)] = (
                     tf.translation, tf.rotation)
-    updates = [u for _, u in client.decoded(SCENE)]
-    counts = {t: len(client.messages[t]) for t in (ESTIMATE, TRUTH, SCENE, TF)}
+    counts = {t: len(client.messages.get(t, ())) for t in (ESTIMATE, TRUTH, SCENE, TF)}
 
     fig = plt.figure(figsize=(13, 8))
     grid = fig.add_gridspec(2, 2, width_ratios=[1.25, 1], hspace=0.35, wspace=0.22)
@@ -175,7 +195,7 @@ def draw(client, url, out):
                     continue
                 truth = entity.id.endswith('truth')
                 for outline in silhouettes(entity, poses[t]):
-                    ax.fill(outline[:, 0], outline[:, 1], color=colors[entity.frame_id],
+                    ax.fill(outline[:, 0], outline[:, 1], color=colors.get(entity.frame_id, 'k'),
                             alpha=0.45 if truth else 0.95, lw=0, zorder=3)
         ax.plot([], [], color='#18c5d8', lw=0.9, label='glide path (SceneUpdate line)')
         if zoom is not None:
@@ -199,7 +219,8 @@ def draw(client, url, out):
         centre = transforms.get('base_link_frd', {}).get(t)
         ax_zoom = fig.add_subplot(grid[1, 0])
         scene(ax_zoom, [last], zoom=((centre[0].x, centre[0].z), 2.5) if centre else None)
-        ax_zoom.set_title(f'the last scene update (t = {t / NS:.1f} s): estimate hull, '
+        when = 'no estimate hull' if t is None else f't = {t / NS:.1f} s'
+        ax_zoom.set_title(f'the last scene update ({when}): estimate hull, '
                           'truth ghost, glide path', fontsize=10)
 
     ax_v = fig.add_subplot(grid[0, 1])
@@ -217,10 +238,12 @@ def draw(client, url, out):
         ax_p.plot(t, xi, style, color='#9467bd', label=f'glide angle {label}')
     ax_v.set_ylabel('[m/s]')
     ax_v.set_title('estimate/state and truth/state (cdr, ros2msg schema)')
-    ax_v.legend(fontsize=8, ncol=2)
+    if ax_v.get_legend_handles_labels()[0]:
+        ax_v.legend(fontsize=8, ncol=2)
     ax_p.set_ylabel('[deg]')
     ax_p.set_xlabel('header stamp [s] (simulated)')
-    ax_p.legend(fontsize=8, ncol=2)
+    if ax_p.get_legend_handles_labels()[0]:
+        ax_p.legend(fontsize=8, ncol=2)
     for a in (ax_v, ax_p):
         a.grid(alpha=0.3)
     fig.suptitle(f'What a Foxglove WebSocket client received from the live view ({url}, '
@@ -254,7 +277,11 @@ def main(argv=None):
     except (OSError, RuntimeError, AssertionError, ImportError) as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
-    draw(client, url, Path(args.out))
+    try:
+        draw(client, url, Path(args.out))
+    except Exception as exc:            # what a live view sent: one line, never a traceback
+        print(f'{PROG}: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+        return 2
     print(args.out)
     return 0
 
