@@ -313,8 +313,10 @@ def test_live_server_sends_the_last_messages_again_to_a_new_subscriber():
             assert frames == {'base_link_frd', 'base_link_frd_truth'}
             assert len(client.decoded('/t/scene')[0][1].entities) == 3
             live.broadcast_time(7)
-            live.broadcast_time(7)
-            client.wait_for(lambda: client.times, 10)
+            live.broadcast_time(7)                  # unchanged: not sent again
+            live.broadcast_time(8)
+            client.wait_for(lambda: 8 in client.times, 10)
+            assert client.times == [7, 8]
             assert live.served == {'/t/x': 2, '/t/tf': 2, '/t/scene': 1}
     finally:
         live.stop()
