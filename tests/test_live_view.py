@@ -40,7 +40,7 @@ def proto_stamp(ts):
 
 
 def served_url(output):
-    match = re.search(r'serving (ws://[\d.]+:\d+):', output)
+    match = re.search(r'serving (ws://(?:[\d.]+|\[[\da-fA-F:.]+\]):\d+):', output)
     return match.group(1) if match else None
 
 
@@ -125,6 +125,32 @@ def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_
         assert client._loop.is_closed()
     finally:
         spin.stop()
+        node.on_shutdown()
+        destroy_nodes([node])
+
+
+def test_a_host_it_cannot_listen_on_is_reported_once_and_ipv6_is_bracketed(
+        rclpy_context, wait_until):
+    """An unknown host is no port in use: one report, no retries (it retried for ever with
+    a hint about another live view); the node stays up. An IPv6 host is served as
+    ws://[::1]:port (it was ws://::1:port)."""
+    node = live_view_node(rclpy_context, host='nonexistent.invalid', port=0,
+                          retry_period=0.05)
+    try:
+        assert node.url is None and node.rejections.counts == {'server': 1}
+        assert not node.retrying and node._retry is None and node.attempts == 1
+    finally:
+        node.on_shutdown()
+        destroy_nodes([node])
+    node = live_view_node(rclpy_context, host='::1', port=0)
+    try:
+        if node.url is None:
+            pytest.skip('no IPv6 loopback here')
+        assert re.fullmatch(r'ws://\[::1\]:\d+', node.url)
+        assert served_url(f'serving {node.url}: open it') == node.url
+        with FoxgloveClient(node.url) as client:
+            client.wait_for(lambda: SCENE in client.channels, 10)
+    finally:
         node.on_shutdown()
         destroy_nodes([node])
 

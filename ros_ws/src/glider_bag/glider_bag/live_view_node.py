@@ -55,6 +55,16 @@ POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 GLIDE_PATH_TYPE = 'glider_msgs/msg/GlidePath'
 
 
+def address_in_use(error: str) -> bool:
+    """True when the server's start ``error`` is a port in use (worth trying again)."""
+    return 'in use' in error.lower()
+
+
+def url_host(host: str) -> str:
+    """``host`` as the host of a URL: an IPv6 address in brackets (RFC 3986)."""
+    return f'[{host}]' if ':' in host and not host.startswith('[') else host
+
+
 class LiveViewNode(GliderNode):
     """The live view; see the module docstring."""
 
@@ -103,7 +113,8 @@ class LiveViewNode(GliderNode):
         self.attempts = 0
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._retry = None
-        if not self.start_server() and cfg.retry_period > 0:
+        self.retrying = True                    # False after a bind error a retry cannot mend
+        if not self.start_server() and self.retrying and cfg.retry_period > 0:
             self._retry = self._timer('retry_period', cfg.retry_period, self.start_server)
         self._discovery = self._timer('discovery_period', cfg.discovery_period, self.tick)
         self.tick()
@@ -121,12 +132,24 @@ class LiveViewNode(GliderNode):
 
     # -- server -------------------------------------------------------------------------------
     def start_server(self):
-        """Start the WebSocket server; on a port in use report once and return False."""
+        """Start the WebSocket server; on a port in use report once and return False (tried
+        again every retry_period); on another bind error (an unknown host, an address not
+        on this machine) report it and return False, never to try again."""
         if self.url is not None:
             return True
         cfg = self.config
         self.attempts += 1
         error = self.live.start(cfg.host, cfg.port, cfg.message_backlog)
+        if error is not None and not address_in_use(error):
+            # Not a port someone else holds (an unknown host, an address not here):
+            # trying again cannot help; the node stays up, serving nothing.
+            self.rejections.reject('server', f'cannot listen on {cfg.host}:{cfg.port} '
+                                             f'({error}); not trying again (-p host:=...)')
+            if self._retry is not None:
+                self._retry.cancel()
+            self._retry = None
+            self.retrying = False
+            return False
         if error is not None:
             if self.attempts == 1:
                 retry = (f'trying again every {cfg.retry_period:g} s' if cfg.retry_period > 0
@@ -138,7 +161,7 @@ class LiveViewNode(GliderNode):
         if self._retry is not None:
             self._retry.cancel()
             self._retry = None
-        self.url = f'ws://{cfg.host}:{self.live.port}'
+        self.url = f'ws://{url_host(cfg.host)}:{self.live.port}'
         self.get_logger().info(f'serving {self.url}: open it in Foxglove (Open connection > '
                                f'Foxglove WebSocket); scene on {self.live.scene_topic}, '
                                f'{self.live.transforms_topic}')

@@ -57,7 +57,8 @@ def fly(duration, log_dir):
         deadline = time.monotonic() + 60
         url = None
         while url is None and time.monotonic() < deadline:
-            match = re.search(r'serving (ws://[\d.]+:\d+):', group.output('live_view'))
+            match = re.search(r'serving (ws://(?:[\d.]+|\[[\da-fA-F:.]+\]):\d+):',
+                              group.output('live_view'))
             url = match.group(1) if match else time.sleep(0.1)
         if url is None:
             raise RuntimeError('the live view did not start (see its log in '
