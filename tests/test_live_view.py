@@ -40,7 +40,7 @@ def proto_stamp(ts):
 
 
 def served_url(output):
-    match = re.search(r'serving (ws://[\d.]+:\d+):', output)
+    match = re.search(r'serving (ws://(?:[\d.]+|\[[\da-fA-F:.]+\]):\d+):', output)
     return match.group(1) if match else None
 
 
@@ -66,6 +66,45 @@ def test_figure_script_names_a_bad_argument_or_an_absent_server_in_one_line():
         assert len(result.stderr.splitlines()) == 1 and text in result.stderr
 
 
+def test_figure_draws_what_a_live_view_without_estimates_sent_or_says_it_has_nothing(
+        tmp_path):
+    """A live view serving only the truth's scene (no state channels, no estimate hull)
+    is drawn (it raised KeyError on the state channels not advertised, then divided None);
+    one that sent nothing is one line and exit 2 (it was a traceback)."""
+    import subprocess
+    import sys
+
+    from glider_bag.live_server import LiveServer
+    from glider_bag.live_view import LiveViewConfig
+    from glider_bag.scene import TRUTH as BODY, Scene
+    from glider_bringup import live_view_figure
+    from ros_testing import SCRIPTS_DIR
+    live = LiveServer(SCENE, TF)
+    assert live.start('127.0.0.1', 0, 100) is None
+    try:
+        url = f'ws://127.0.0.1:{live.port}'
+        result = subprocess.run([sys.executable, str(SCRIPTS_DIR / 'live_view_figure.py'),
+                                 '--url', url, '--seconds', '0.5', '--out',
+                                 str(tmp_path / 'none.png')],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.splitlines()) == 1 and 'nothing to draw' in result.stderr
+        scene = Scene(LiveViewConfig.from_parameters().scene)
+        for k in range(1, 4):
+            live.log_transforms(BODY, scene.move_state(BODY, k * NS, '', 0.5 * k, 1.0, 0.1), k)
+            live.log_scene(scene.update(k * NS), k)
+        with FoxgloveClient(url) as client:
+            client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
+            client.subscribe([SCENE, TF])
+            client.wait_for(lambda: live.pending == 2, 10)
+            live.resend()
+            client.wait_for(lambda: client.messages[SCENE] and client.messages[TF], 10)
+        live_view_figure.draw(client, url, tmp_path / 'truth.png')
+        assert (tmp_path / 'truth.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    finally:
+        live.stop()
+
+
 def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_until):
     busy = socket.socket()
     busy.bind(('127.0.0.1', 0))
@@ -86,6 +125,32 @@ def test_a_port_in_use_is_reported_once_and_taken_once_free(rclpy_context, wait_
         assert client._loop.is_closed()
     finally:
         spin.stop()
+        node.on_shutdown()
+        destroy_nodes([node])
+
+
+def test_a_host_it_cannot_listen_on_is_reported_once_and_ipv6_is_bracketed(
+        rclpy_context, wait_until):
+    """An unknown host is no port in use: one report, no retries (it retried for ever with
+    a hint about another live view); the node stays up. An IPv6 host is served as
+    ws://[::1]:port (it was ws://::1:port)."""
+    node = live_view_node(rclpy_context, host='nonexistent.invalid', port=0,
+                          retry_period=0.05)
+    try:
+        assert node.url is None and node.rejections.counts == {'server': 1}
+        assert not node.retrying and node._retry is None and node.attempts == 1
+    finally:
+        node.on_shutdown()
+        destroy_nodes([node])
+    node = live_view_node(rclpy_context, host='::1', port=0)
+    try:
+        if node.url is None:
+            pytest.skip('no IPv6 loopback here')
+        assert re.fullmatch(r'ws://\[::1\]:\d+', node.url)
+        assert served_url(f'serving {node.url}: open it') == node.url
+        with FoxgloveClient(node.url) as client:
+            client.wait_for(lambda: SCENE in client.channels, 10)
+    finally:
         node.on_shutdown()
         destroy_nodes([node])
 
@@ -123,16 +188,20 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
         bad.theta = math.nan
         pub.publish(bad)
         pub.publish(b'\x00\x01\x00\x00garbage')         # not a GliderState at all
+        body_frame = good(2 * NS)                       # a self-loop base_link_frd -> itself
+        body_frame.header.frame_id = 'base_link_frd'
+        pub.publish(body_frame)
+        pub.publish(good(NS // 2))                      # stale: the body would jump back
         pub.publish(good(3 * NS))
         c = clients[1]
         c.wait_for(lambda: len(c.messages[SCENE]) == 2, 20, 'scene after the bad ones')
-        c.wait_for(lambda: len(c.messages[ESTIMATE]) == 4, 20, 'forwarded messages')
-        assert node.rejections.counts == {'message': 2}
-        assert node.live.served[ESTIMATE] == 4 and node.live.served[SCENE] == 2
+        c.wait_for(lambda: len(c.messages[ESTIMATE]) == 6, 20, 'forwarded messages')
+        assert node.rejections.counts == {'message': 2, 'frame': 1, 'stamp': 1}
+        assert node.live.served[ESTIMATE] == 6 and node.live.served[SCENE] == 2
         # Forwarded as they came, the garbage too; the scene moved on with the good one.
         assert c.messages[ESTIMATE][2][1] == b'\x00\x01\x00\x00garbage'
         decode = ros2msg_decoder('glider_msgs/msg/GliderState', c.channels[ESTIMATE]['schema'])
-        assert stamp(decode(c.messages[ESTIMATE][3][1])) == 3 * NS
+        assert stamp(decode(c.messages[ESTIMATE][5][1])) == 3 * NS
         assert math.isnan(decode(c.messages[ESTIMATE][1][1]).theta)
         assert [proto_stamp(u.entities[0].timestamp) for _, u in c.decoded(SCENE)] == \
             [NS, 3 * NS]
@@ -141,6 +210,71 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
         spin.stop()
         node.on_shutdown()
         destroy_nodes([node])
+
+
+def test_parameters_rclpy_cannot_take_are_rejected_and_the_defaults_used(
+        rclpy_context, ros_node, wait_until):
+    """A depth beyond rmw's C int and periods no timer can have were taken (then killed the
+    node, in its constructor or its timers); now each is rejected once and the node runs
+    with the default."""
+    from std_msgs.msg import String
+
+    from glider_bag.live_view import DEFAULTS
+    bad = {'qos.depth': 2 ** 31, 'discovery_period': 1e300, 'retry_period': 1e12}
+    node = live_view_node(rclpy_context, port=0, **bad)
+    spin = BackgroundSpin(node)
+    try:
+        assert node.rejections.counts == {'parameter': 3}
+        cfg = node.config
+        assert (cfg.depth, cfg.discovery_period, cfg.retry_period) == \
+            (DEFAULTS['qos.depth'], DEFAULTS['discovery_period'], DEFAULTS['retry_period'])
+        pub = ros_node('live_test_params').create_publisher(String, '/glider/params_x', 10)
+        pub.publish(String(data='x'))
+        wait_until(lambda: '/glider/params_x' in node.subscriptions_by_topic, 20,
+                   message='the topic was not served')
+        assert node.rejections.counts == {'parameter': 3}
+    finally:
+        spin.stop()
+        node.on_shutdown()
+        destroy_nodes([node])
+
+
+def test_a_client_that_stopped_reading_does_not_hold_the_shutdown(launch, ros_node,
+                                                                  wait_until):
+    """A client that subscribed and then stopped reading (a frozen tab) fills the server's
+    send queue, and foxglove-sdk's stop() then waits for ever: the live view ignored SIGINT
+    and its report was lost (SIGKILL). Now it prints the report, abandons the stop after
+    its bound and exits 0 on SIGINT."""
+    from glider_bringup.launcher import NodeSpec
+    from std_msgs.msg import String
+
+    from glider_ros.qos import DATA_QOS
+    from ros_testing import send_queue_filler, stalled_foxglove_client
+    flood = '/glider/live_test/flood'
+    group = launch(NodeSpec('glider_bag', 'live_view', ['--ros-args', '-p', 'port:=0']),
+                   ns='/glider')
+    url = wait_until(lambda: served_url(group.output('live_view')), 60,
+                     message='the live view did not say where it serves')
+    port = int(url.rsplit(':', 1)[1])
+    pub = ros_node('live_test_flood').create_publisher(String, flood, DATA_QOS)
+    sock = stalled_foxglove_client(port, flood, timeout=60)
+    try:
+        data = String(data='y' * 1000)
+
+        def send():
+            for _ in range(1000):
+                pub.publish(data)
+        wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 180,
+                   message='the send queue did not fill')
+        assert group.stop(), group.output('live_view')[-2000:]       # SIGINT was enough
+    finally:
+        sock.close()
+    assert group.processes['live_view'].returncode == 0
+    output = group.output('live_view')
+    report = json.loads([x for x in output.splitlines()
+                         if x.startswith('live_view: ')][-1][len('live_view: '):])
+    assert report['served'][flood] > 0 and report['subscriptions'] == 1
+    assert 'abandoned' in output
 
 
 @pytest.fixture

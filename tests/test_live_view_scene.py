@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from glider_bag.ws_client import layout_topics, protobuf_decoder
 from ros_testing import REPO_ROOT
 
+NS = 1_000_000_000
 CONFIG = REPO_ROOT / 'ros_ws' / 'src' / 'glider_bag' / 'config' / 'live_view.yaml'
 
 
@@ -153,6 +154,74 @@ def test_a_3d_pose_supersedes_the_state_of_its_body():
         s.move(ESTIMATE, 7, 'map_ned', (math.nan, 0.0, 0.0), q, from_pose=True)
 
 
+def test_a_bad_pose_changes_nothing_and_its_body_still_moves_by_its_state():
+    """A non-finite 3-D pose is rejected before it supersedes the state: the next state
+    still moves the body (it froze it for good)."""
+    from glider_bag.scene import ESTIMATE, SceneInputError
+    s = scene()
+    assert s.move_state(ESTIMATE, 1, 'map_ned', 1.0, 1.0, 0.0) is not None
+    with pytest.raises(SceneInputError) as bad:
+        s.move(ESTIMATE, 2, 'map_ned', (math.nan, 0.0, 0.0), (0, 0, 0, 1), from_pose=True)
+    assert bad.value.rejection.kind == 'message'
+    tf = decode(s.move_state(ESTIMATE, 3, 'map_ned', 2.0, 2.5, 0.0))
+    assert tf.transforms[-1].translation.x == 2.0 and s.poses[ESTIMATE][0] == 3
+
+
+def test_a_pose_in_another_frame_or_stamped_before_the_last_is_rejected():
+    """Only the world frame (or none) is a parent; a stamp before the body's last pose is
+    stale; the same stamp again is a repeat (same pose, ignored) or a duplicate (the first
+    pose kept). A rejected pose changes nothing."""
+    from glider_bag.scene import ESTIMATE, TRUTH, SceneInputError
+
+    def refused(body, t, frame, x=1.0):
+        with pytest.raises(SceneInputError) as bad:
+            s.move_state(body, t, frame, x, 2.0, 0.1)
+        return bad.value.rejection
+
+    s = scene()
+    for frame in ('base_link_frd', 'base_link_frd_truth', 'map'):   # self-loop, re-parent
+        bad = refused(ESTIMATE, NS, frame)
+        assert bad.kind == 'frame' and repr(frame) in bad.message
+    assert s.poses == {}
+    for t, frame in ((NS, ''), (2 * NS, 'map_ned')):
+        tf = decode(s.move_state(ESTIMATE, t, frame, t / NS, 2.0, 0.1))
+        assert [(f.parent_frame_id, f.child_frame_id) for f in tf.transforms] == \
+            [('map', 'map_ned'), ('map_ned', 'base_link_frd')]
+    bad = refused(ESTIMATE, NS, 'map_ned', x=50.0)                  # stale: no jump back
+    assert bad.kind == 'stamp' and s.poses[ESTIMATE][0] == 2 * NS
+    again = refused(ESTIMATE, 2 * NS, 'map_ned', x=2.0)             # the same pose again
+    assert (again.kind, again.ignore) == ('repeat', True)
+    other = refused(ESTIMATE, 2 * NS, 'map_ned', x=7.0)
+    assert (other.kind, other.ignore) == ('duplicate', False)
+    assert s.poses[ESTIMATE][2][0] == 2.0                           # the first one kept
+    assert s.move_state(TRUTH, NS, 'map_ned', 1.0, 2.0, 0.1) is not None   # its own stamps
+    # A 3-D pose of the last state's stamp takes over (it is not a duplicate of the state).
+    assert s.move(ESTIMATE, 2 * NS, '', (3.0, 0.0, 2.0), (0, 0, 0, 1), from_pose=True)
+    assert s.poses[ESTIMATE][2][0] == 3.0
+
+
+def test_from_parameters_bounds_depth_and_periods_and_wants_distinct_frames():
+    """Values rclpy or rmw cannot take (depth beyond a C int, periods of 1e12 s) are
+    rejected by the config's checks, and two frames of one name too."""
+    from glider_bag.live_view import LiveViewConfig, LiveViewConfigError, check
+    for name, value in (('qos.depth', 2 ** 31), ('qos.depth', 0), ('discovery_period', 1e12),
+                        ('discovery_period', 1e300), ('retry_period', 1e12),
+                        ('message_backlog', 2 ** 40)):
+        assert check(name, value)
+        with pytest.raises(LiveViewConfigError, match=name.replace('.', r'\.')) as bad:
+            LiveViewConfig.from_parameters({name: value})
+        assert bad.value.names == (name,)
+    cfg = LiveViewConfig.from_parameters({'qos.depth': 100000, 'discovery_period': 1e6,
+                                          'retry_period': 0})
+    assert (cfg.depth, cfg.discovery_period, cfg.retry_period) == (100000, 1e6, 0.0)
+    for frames in ({'frames.body': 'map_ned'}, {'frames.truth': 'base_link_frd'},
+                   {'frames.enu': 'base_link_frd_truth'}):
+        with pytest.raises(LiveViewConfigError, match='different frames') as bad:
+            LiveViewConfig.from_parameters(frames)
+        assert set(frames) <= set(bad.value.names)
+    assert LiveViewConfig.from_parameters({'frames.enu': ''}).scene.enu_frame == ''
+
+
 # -- the Foxglove layout -----------------------------------------------------------------------
 LAYOUT = REPO_ROOT / 'ros_ws' / 'src' / 'glider_bag' / 'config' / 'foxglove_layout.json'
 
@@ -244,8 +313,83 @@ def test_live_server_sends_the_last_messages_again_to_a_new_subscriber():
             assert frames == {'base_link_frd', 'base_link_frd_truth'}
             assert len(client.decoded('/t/scene')[0][1].entities) == 3
             live.broadcast_time(7)
-            live.broadcast_time(7)
-            client.wait_for(lambda: client.times, 10)
+            live.broadcast_time(7)                  # unchanged: not sent again
+            live.broadcast_time(8)
+            client.wait_for(lambda: 8 in client.times, 10)
+            assert client.times == [7, 8]
             assert live.served == {'/t/x': 2, '/t/tf': 2, '/t/scene': 1}
     finally:
         live.stop()
+
+
+def test_live_server_resends_a_channel_once_and_not_what_came_after_the_subscription():
+    """Subscriptions are noted per channel, not queued one a subscription: 200 subscribe /
+    unsubscribe pairs of one client cost one resend (the other client got the latched
+    message 201 times), and a message logged after the latest subscription (which reached
+    the subscribers live) is not resent."""
+    import json
+
+    from glider_bag.live_server import LiveServer
+    from glider_bag.ws_client import FoxgloveClient
+    live = LiveServer('/t/scene', '/t/tf')
+    assert live.start('127.0.0.1', 0, 1000) is None
+    try:
+        live.add_topic('/t/x', 'std_msgs/msg/String', 'string data\n')
+        live.forward('/t/x', b'latched', 1)
+        url = f'ws://127.0.0.1:{live.port}'
+        with FoxgloveClient(url) as victim, FoxgloveClient(url) as spammer:
+            for c in (victim, spammer):
+                c.wait_for(lambda c=c: '/t/x' in c.channels, 10)
+            victim.subscribe(['/t/x'])
+            victim.wait_for(lambda: live.pending == 1, 10)
+            assert live.resend() == 1
+            victim.wait_for(lambda: victim.messages['/t/x'], 10)
+            cid = spammer.channels['/t/x']['id']
+            for i in range(200):
+                for op in ({'op': 'subscribe', 'subscriptions': [{'id': 100 + i,
+                                                                  'channelId': cid}]},
+                           {'op': 'unsubscribe', 'subscriptionIds': [100 + i]}):
+                    spammer._call(spammer._ws.send(json.dumps(op)), 10)
+            victim.wait_for(lambda: live.subscriptions == 201, 30)
+            assert live.pending == 1 and live.resend() == 1 and live.pending == 0
+            live.forward('/t/x', b'end', 2)         # the victim's end marker
+            victim.wait_for(lambda: len(victim.messages['/t/x']) == 3, 10)
+            assert victim.messages['/t/x'] == [(1, b'latched')] * 2 + [(2, b'end')]
+            # Logged after the subscription: it went out live, no resend.
+            spammer.subscribe(['/t/x'])
+            spammer.wait_for(lambda: live.pending == 1, 10)
+            live.forward('/t/x', b'live', 3)
+            assert live.resend() == 0 and live.pending == 0
+            spammer.wait_for(lambda: spammer.messages['/t/x'], 10)
+            assert spammer.messages['/t/x'][-1] == (3, b'live')
+    finally:
+        live.stop()
+
+
+def test_live_server_stop_is_bounded_when_a_client_stopped_reading():
+    """foxglove-sdk's stop() waits for every connection to close, for ever while a client
+    that does not read has the server's send queue full; LiveServer.stop leaves it to a
+    daemon thread after its timeout and says so (False); with no such client it stops."""
+    from glider_bag.live_server import LiveServer
+    from ros_testing import send_queue_filler, stalled_foxglove_client, wait_until
+    live = LiveServer('/t/scene', '/t/tf')
+    assert live.start('127.0.0.1', 0, 10000) is None
+    live.add_topic('/t/x', 'std_msgs/msg/String', 'string data\n')
+    port = live.port
+    sock = stalled_foxglove_client(port, '/t/x')
+    try:
+        wait_until(lambda: live.subscriptions == 1, 10, message='no subscription')
+        data = b'\x00\x01\x00\x00' + b'y' * 1000
+
+        def send():
+            for i in range(1000):
+                live.forward('/t/x', data, i)
+        wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 120, interval=0,
+                   message='the send queue did not fill')
+        assert live.stop(timeout=0.5) is False
+        assert live.server is None and live.stop() is True          # once only
+    finally:
+        sock.close()
+    other = LiveServer('/u/scene', '/u/tf')
+    assert other.start('127.0.0.1', 0, 100) is None
+    assert other.stop() is True
