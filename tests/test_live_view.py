@@ -323,7 +323,10 @@ def flight(launch, ros_node, tmp_path, wait_until):
         group.stop()
     bags = sorted(out.glob('*.mcap'))
     assert len(bags) == 1
-    return dict(client=client, bag=bags[0], output=group.output('live_view'))
+    finished = json.loads([x for x in group.output('simulator').splitlines()
+                           if x.startswith('finished: ')][-1][len('finished: '):])
+    return dict(client=client, bag=bags[0], output=group.output('live_view'),
+                reasks=finished['reasks'])
 
 
 def bag_messages(bag, topic):
@@ -362,7 +365,15 @@ def test_live_view_serves_what_the_bag_holds(flight, tmp_path):
     # Every estimate, in order, the same bytes and (decoded with the advertised schema by
     # mcap_ros2; the bag's by rosbags) the same fields.
     received = client.decoded(ESTIMATE)
-    assert [stamp(m) for _, m in received] == sorted(estimates)
+    # A step asked again after a stall (a loaded machine) has its estimate published, and
+    # forwarded, again: the same bytes right after the first.
+    again = [i for i in range(1, len(received))
+             if stamp(received[i][1]) == stamp(received[i - 1][1])]
+    assert len(again) <= flight['reasks']
+    assert all(client.messages[ESTIMATE][i][1] == client.messages[ESTIMATE][i - 1][1]
+               for i in again)
+    assert [stamp(m) for i, (_, m) in enumerate(received) if i not in again] == \
+        sorted(estimates)
     for (_, data), (_, msg) in zip(client.messages[ESTIMATE], received):
         raw, expected = estimates[stamp(msg)]
         assert data == raw
@@ -429,5 +440,6 @@ def test_live_view_serves_what_the_bag_holds(flight, tmp_path):
 
     report = json.loads([x for x in flight['output'].splitlines()
                          if x.startswith('live_view: ')][-1][len('live_view: '):])
-    assert report['rejected'] == {}
-    assert report['served'][ESTIMATE] == STEPS and report['served'][SCENE] == len(updates)
+    assert report['rejected'] == {}          # a repeated estimate is ignored, not rejected
+    assert report['served'][ESTIMATE] == STEPS + len(again)
+    assert report['served'][SCENE] == len(updates)
