@@ -111,31 +111,60 @@ def get_parameter(probe, fqn, name, timeout=10.0):
 SAWTOOTH_PLAN = {'yos': 2, 'bottom_depth': 20.0}
 
 
-def send_queue_filler(send, local_port: int, remote_port: int, rounds: int = 3):
+def send_queue_filler(send, local_port: int, remote_port: int, rounds: int = 5):
     """A predicate for :func:`wait_until`: it calls ``send()`` (which sends a batch of
     messages to the client at ``remote_port``) and is true once the server socket's send
-    queue holds at least half of the kernel's largest send buffer and has not moved over
-    ``rounds`` batches in a row: full, as only a client that does not read leaves it (on
-    loopback a reading client takes everything at once)."""
-    with open('/proc/sys/net/ipv4/tcp_wmem') as wmem:
-        least = int(wmem.read().split()[2]) // 2
+    queue holds data and has not moved over ``rounds`` batches in a row although each sent
+    more: full, as only a client that does not read leaves it (on loopback the bytes of a
+    reading client are taken at once, and a queue with room grows with each batch)."""
     seen = []
 
     def full():
         send()
         seen.append(send_queue(local_port, remote_port) or 0)
         last = seen[-rounds - 1:]
-        return len(last) == rounds + 1 and last[0] >= least and len(set(last)) == 1
+        return len(last) == rounds + 1 and last[0] > 0 and len(set(last)) == 1
     return full
 
 
-def stalled_foxglove_client(port: int, topic: str, timeout: float = 30.0):
+class _Frames:
+    """Server-to-client WebSocket frames (unmasked, unfragmented) read from a socket."""
+
+    def __init__(self, sock, data=b''):
+        self.sock, self.buf = sock, data
+
+    def _need(self, n):
+        while len(self.buf) < n:
+            chunk = self.sock.recv(65536)
+            assert chunk, 'the server closed the connection'
+            self.buf += chunk
+
+    def next(self):
+        """``(opcode, payload)`` of the next frame."""
+        import struct
+        self._need(2)
+        n, at = self.buf[1] & 0x7f, 2
+        if n == 126:
+            self._need(4)
+            n, at = struct.unpack('>H', self.buf[2:4])[0], 4
+        elif n == 127:
+            self._need(10)
+            n, at = struct.unpack('>Q', self.buf[2:10])[0], 10
+        self._need(at + n)
+        opcode, payload = self.buf[0] & 0x0f, self.buf[at:at + n]
+        self.buf = self.buf[at + n:]
+        return opcode, payload
+
+
+def stalled_foxglove_client(port: int, topic: str, send, timeout: float = 30.0):
     """A raw socket to the Foxglove WebSocket server on 127.0.0.1:``port`` that makes the
-    handshake, subscribes to ``topic`` once it is advertised, and then never reads (a
-    frozen browser tab): a small receive buffer, so that the server's send queue fills."""
+    handshake, subscribes to ``topic`` once it is advertised, reads until a message of it
+    arrives (``send()`` sends a batch; a subscription the server refused as an unknown
+    channel, as foxglove-sdk does when the subscribe comes right after the advertise, is
+    sent again) and then never reads (a frozen browser tab): a small receive buffer, so
+    that the server's send queue fills."""
     import base64
     import json
-    import re
     import socket
     sock = socket.create_connection(('127.0.0.1', port), timeout=timeout)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
@@ -144,19 +173,48 @@ def stalled_foxglove_client(port: int, topic: str, timeout: float = 30.0):
                   f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n'
                   f'Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1'
                   '\r\n\r\n').encode())
-    pattern = re.compile(r'"id":(\d+)[^{}]*"topic":"%s"' % re.escape(topic))
-    seen = ''
-    while not (match := pattern.search(seen)):      # the advertise of the topic
+    head = b''
+    while b'\r\n\r\n' not in head:
         chunk = sock.recv(65536)
-        assert chunk, f'the server closed the connection before advertising {topic}'
-        seen += chunk.decode('latin1')
-    payload = json.dumps({'op': 'subscribe', 'subscriptions': [
-        {'id': 1, 'channelId': int(match.group(1))}]}).encode()
-    assert len(payload) < 126
-    mask = os.urandom(4)
-    sock.sendall(bytes([0x81, 0x80 | len(payload)]) + mask
-                 + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
-    return sock
+        assert chunk, 'the server closed the connection in the handshake'
+        head += chunk
+    head, rest = head.split(b'\r\n\r\n', 1)
+    assert b' 101 ' in head.split(b'\r\n', 1)[0], head
+    frames = _Frames(sock, rest)
+    channel = None
+    while channel is None:                              # the advertise of the topic
+        opcode, payload = frames.next()
+        if opcode == 1:
+            op = json.loads(payload)
+            if op.get('op') == 'advertise':
+                channel = next((c['id'] for c in op['channels'] if c['topic'] == topic), None)
+
+    def subscribe():
+        payload = json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': 1, 'channelId': channel}]}).encode()
+        assert len(payload) < 126
+        mask = os.urandom(4)
+        sock.sendall(bytes([0x81, 0x80 | len(payload)]) + mask
+                     + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+    # The subscription takes effect some time after it is sent: batches go out until the
+    # first message arrives (the reads time out between them; the deadline is the bound).
+    subscribe()
+    deadline = time.monotonic() + timeout
+    sock.settimeout(0.2)
+    while True:
+        assert time.monotonic() < deadline, f'no message of {topic} after subscribing'
+        send()
+        try:
+            while True:
+                opcode, payload = frames.next()
+                if opcode == 2 and payload[:5] == b'\x01\x01\x00\x00\x00':  # sub 1's data
+                    sock.settimeout(timeout)
+                    return sock
+                if opcode == 1 and 'Unknown channel ID' in str(
+                        json.loads(payload).get('message', '')):
+                    subscribe()
+        except socket.timeout:
+            continue
 
 
 def send_queue(local_port: int, remote_port: int):

@@ -257,13 +257,13 @@ def test_a_client_that_stopped_reading_does_not_hold_the_shutdown(launch, ros_no
                      message='the live view did not say where it serves')
     port = int(url.rsplit(':', 1)[1])
     pub = ros_node('live_test_flood').create_publisher(String, flood, DATA_QOS)
-    sock = stalled_foxglove_client(port, flood, timeout=60)
-    try:
-        data = String(data='y' * 1000)
+    data = String(data='y' * 1000)
 
-        def send():
-            for _ in range(1000):
-                pub.publish(data)
+    def send():
+        for _ in range(1000):
+            pub.publish(data)
+    sock = stalled_foxglove_client(port, flood, send, timeout=60)
+    try:
         wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 180,
                    message='the send queue did not fill')
         assert group.stop(), group.output('live_view')[-2000:]       # SIGINT was enough

@@ -376,14 +376,14 @@ def test_live_server_stop_is_bounded_when_a_client_stopped_reading():
     assert live.start('127.0.0.1', 0, 10000) is None
     live.add_topic('/t/x', 'std_msgs/msg/String', 'string data\n')
     port = live.port
-    sock = stalled_foxglove_client(port, '/t/x')
-    try:
-        wait_until(lambda: live.subscriptions == 1, 10, message='no subscription')
-        data = b'\x00\x01\x00\x00' + b'y' * 1000
+    data = b'\x00\x01\x00\x00' + b'y' * 1000
 
-        def send():
-            for i in range(1000):
-                live.forward('/t/x', data, i)
+    def send():
+        for i in range(1000):
+            live.forward('/t/x', data, i)
+    sock = stalled_foxglove_client(port, '/t/x', send)
+    try:
+        assert live.subscriptions == 1
         wait_until(send_queue_filler(send, port, sock.getsockname()[1]), 120, interval=0,
                    message='the send queue did not fill')
         assert live.stop(timeout=0.5) is False
