@@ -260,6 +260,32 @@ def test_an_infeasible_run_is_a_row_with_its_error(tmp_path):
     assert summary['not_flown'] == 1 and summary['success']['flown'] == 1
 
 
+def test_a_run_whose_numbers_break_down_is_a_row_with_its_error(monkeypatch):
+    """A grid case whose LQR design has no finite solution (R = 1e300) and a flight that
+    overflows are rows with their error, as an infeasible run is: the other runs of the
+    batch are kept and the campaign can finish (it once failed on every rerun with
+    'runs 2..2 failed: LinAlgError')."""
+    from glider_sim import fast_time
+    from glider_sim.campaign.spec import CampaignSpec
+    from glider_sim.campaign.worker import run_batch
+    spec = CampaignSpec.from_parameters({
+        'mission': 'section4', 'runs': 1, 'seed': 1, 'duration': 5.0, 'success': {'by': 2.0},
+        'grid': {'weights': {'cases': {'paper': {}, 'cheap': {
+            'controller:lqr.R': [1.0e+300, 1.0e+300, 1.0e+300]}}}}})
+    rows = run_batch(spec, [0, 1])
+    assert rows[0]['error'] == '' and rows[0]['glide_angle_deg'] is not None
+    assert 'LQR design has no finite solution' in rows[1]['error']
+    assert rows[1]['glide_angle_deg'] is None and rows[1]['failed'] == 'error'
+
+    def overflow(*args, **kwargs):
+        raise OverflowError('cannot convert float infinity to integer')
+
+    monkeypatch.setattr(fast_time, 'fly', overflow)
+    row, = run_batch(spec, [0])
+    assert row['error'] == 'OverflowError: cannot convert float infinity to integer'
+    assert row['success'] is False
+
+
 def test_wilson_interval_against_scipy():
     from scipy.stats import binomtest
     from glider_sim.campaign.metrics import wilson_interval

@@ -241,6 +241,18 @@ def test_dimension_errors():
         output_matrix(('depth',))
 
 
+def test_a_design_without_finite_solution_is_a_domain_error():
+    """Weights hundreds of orders of magnitude apart (R = 1e300: a campaign's case) leave
+    the Riccati solvers without a finite solution: a GliderError naming the design, not
+    scipy's LinAlgError (which a campaign run took for a bug)."""
+    from glider_dynamics import GliderError
+    v = rogue()
+    eq = paper_glides(v)[-30]
+    for period, kind in ((None, 'continuous'), (0.1, 'discrete')):
+        with pytest.raises(GliderError, match=f'the {kind} LQR design has no finite solution'):
+            design_lqr(v, eq, R=np.diag([1e300] * 3), period=period)
+
+
 def test_second_vehicle_is_controllable():
     v = Vehicle.from_yaml(TEST_VEHICLE)
     for deg in (-30, 30):

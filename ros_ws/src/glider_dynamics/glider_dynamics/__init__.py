@@ -24,7 +24,7 @@ from .environment import DensityProfile, Environment, net_buoyancy
 from .equilibrium import (
     GlideEquilibrium, angle_of_attack, feasible_glide_angles, paper_glides, steady_glide)
 from .exceptions import (
-    DimensionError, GliderError, InfeasibleGlideError, InfeasibleSpiralError,
+    DesignError, DimensionError, GliderError, InfeasibleGlideError, InfeasibleSpiralError,
     VehicleParameterError)
 from .linearization import (
     PAPER_STATE_NAMES, c2d, ctrb, ctrb_rank, linearize, linearize_1dof, linearize_full, obsv,
@@ -48,7 +48,7 @@ __all__ = [
     'design_lqr', 'dlqr', 'integral_output_matrix', 'integral_outputs', 'lqr', 'saturate',
     'DensityProfile', 'Environment', 'net_buoyancy', 'GlideEquilibrium', 'angle_of_attack',
     'feasible_glide_angles', 'paper_glides',
-    'steady_glide', 'DimensionError', 'GliderError', 'InfeasibleGlideError',
+    'steady_glide', 'DesignError', 'DimensionError', 'GliderError', 'InfeasibleGlideError',
     'VehicleParameterError', 'InfeasibleSpiralError', 'PAPER_STATE_NAMES', 'c2d', 'ctrb',
     'ctrb_rank', 'linearize',
     'linearize_1dof', 'linearize_full', 'obsv', 'obsv_rank', 'output_matrix', 'paper_state',

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .exceptions import DimensionError
+from .exceptions import DesignError, DimensionError
 from .linearization import PAPER_STATE_NAMES, c2d, linearize, paper_state
 from .model import IX
 
@@ -53,11 +53,20 @@ def lqr(A, B, Q, R):
         Solution of the continuous algebraic Riccati equation.
     E : numpy.ndarray, shape (n,)
         Closed-loop eigenvalues, ``eig(A - B K)``.
+
+    Raises
+    ------
+    DesignError
+        The Riccati equation has no finite solution for these weights.
     """
     A, B, Q, R = _check_weights(A, B, Q, R)
     import scipy.linalg     # here: a node that never designs a controller need not
-    S = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    K = np.linalg.solve(R, B.T @ S)
+    try:
+        S = scipy.linalg.solve_continuous_are(A, B, Q, R)
+        K = np.linalg.solve(R, B.T @ S)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        raise _design_error('continuous', exc) from exc
+    _check_gain(K, 'continuous')
     return K, S, np.linalg.eigvals(A - B @ K)
 
 
@@ -68,12 +77,32 @@ def dlqr(F, G, Q, R):
     -------
     K, S, E
         Gain, discrete Riccati solution and closed-loop eigenvalues ``eig(F - G K)``.
+
+    Raises
+    ------
+    DesignError
+        The Riccati equation has no finite solution for these weights.
     """
     F, G, Q, R = _check_weights(F, G, Q, R)
     import scipy.linalg
-    S = scipy.linalg.solve_discrete_are(F, G, Q, R)
-    K = np.linalg.solve(R + G.T @ S @ G, G.T @ S @ F)
+    try:
+        S = scipy.linalg.solve_discrete_are(F, G, Q, R)
+        K = np.linalg.solve(R + G.T @ S @ G, G.T @ S @ F)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        raise _design_error('discrete', exc) from exc
+    _check_gain(K, 'discrete')
     return K, S, np.linalg.eigvals(F - G @ K)
+
+
+def _design_error(kind, exc):
+    return DesignError(f'the {kind} LQR design has no finite solution for these weights '
+                       f'({type(exc).__name__}: {exc})')
+
+
+def _check_gain(K, kind):
+    if not np.all(np.isfinite(K)):
+        raise DesignError(f'the {kind} LQR design gave a gain that is not finite (check the '
+                          'weights Q and R)')
 
 
 def design_lqr(vehicle, eq, Q=None, R=None, period=None):

@@ -27,6 +27,11 @@ class InfeasibleGlideError(GliderError):
     """No steady glide exists for the requested glide angle, speed or ballast."""
 
 
+class DesignError(GliderError):
+    """An LQR design has no finite solution (the Riccati solver failed, e.g. for weights
+    that differ by hundreds of orders of magnitude)."""
+
+
 class DimensionError(GliderError):
     """An array argument has the wrong shape."""
 

@@ -6,13 +6,17 @@ the worker, the batch or the order), the spec's parameters with the run's values
 configs built strictly by :func:`glider_sim.fast_time.flight_from_parameters`, the flight
 flown by :func:`glider_sim.fast_time.fly`, its metrics and success. A run whose values
 cannot be flown (an infeasible initial glide, a glide path outside the limits) is a row
-with ``error`` set and no metrics; the vehicle lost in flight is a failed run with
-``lost`` set.
+with ``error`` set and no metrics; so is a run whose numbers break down (a numerical
+error: ``LinAlgError``, ``OverflowError``, ``ZeroDivisionError``, ...: the row's error
+names it), so that one such run does not stop the campaign. The vehicle lost in flight is a
+failed run with ``lost`` set.
 """
 
 import time
 from collections import OrderedDict
 from typing import Dict, Iterable, List
+
+import numpy as np
 
 from glider_dynamics import GliderError
 from glider_ros.config import ConfigError
@@ -72,6 +76,8 @@ def run_one(spec, index: int) -> Dict:
         metrics = flight_metrics(result, flight, spec, slocum)
     except (ConfigError, GliderError) as exc:
         error = ' '.join(str(exc).split())
+    except (np.linalg.LinAlgError, ArithmeticError) as exc:     # the numbers broke down
+        error = ' '.join(f'{type(exc).__name__}: {exc}'.split())
     if metrics is None:
         row.update({m: None for m in spec.metrics})
         row.update(success=False, failed='error')
