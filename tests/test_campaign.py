@@ -181,6 +181,17 @@ def cluster(tmp_path_factory):
     ({'mission': 'loop'}, "mission: 'loop' is not one of"),
     ({'success': {'glide_within': 0}}, 'success.glide_within'),
     ({'metrics': ['nope']}, "unknown metric 'nope'"),
+    # Not strings where names are expected: one line, not TypeError (unhashable).
+    ({'mission': ['section4']}, "mission: ['section4'] is not one of"),
+    ({'mission': {'a': 1}}, "mission: {'a': 1} is not one of"),
+    ({'plot': {'kind': ['envelope']}}, "plot.kind: ['envelope'] is not one of"),
+    # Sizes past the limits (a linspace of 1e9 values took 24 GB; 1e15 runs were accepted).
+    ({'grid': {'simulator:initial.glide_angle': {'linspace': [-40, -50, 1000000000]}}},
+     'count 1000000000: at most 10000 values (MAX_LINSPACE)'),
+    ({'runs': 10**15}, 'runs=1000000000000000: at most 10000000 runs in a campaign'),
+    ({'grid': {'delta': {'linspace': [0.0, 0.2, 10000]}, 'eps': {'linspace': [0, 1, 2000]}}},
+     '20000000 grid points x 10 runs = 200000000 runs: at most 10000000'),
+    ({'duration': 1e300}, 'duration: 1e+300: at most 100000 s (MAX_DURATION)'),
 ])
 def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, change, message):
     from glider_sim.cli import main

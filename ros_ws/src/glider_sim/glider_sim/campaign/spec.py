@@ -66,6 +66,15 @@ PLOT_KINDS = {'envelope': ('x', 'metrics', 'label', 'xlabel'),
 #: Columns every results table has, besides the axes, the draws and the metrics.
 RUN_COLUMNS = ('run', 'seed')
 OUTCOME_COLUMNS = ('success', 'failed', 'error', 'wall_s')
+#: The most runs a campaign may have (``runs`` times the grid points): its list of runs and
+#: its table must fit in the client's memory (10 million rows are about 2 GB of table).
+MAX_RUNS = 10_000_000
+#: The most values a ``linspace`` axis may have (each value is checked when the spec is
+#: read; a grid is a product of its axes, so :data:`MAX_RUNS` bounds it as a whole).
+MAX_LINSPACE = 10_000
+#: The longest simulated time of a run [s] (about 28 h; the longest shipped flight is
+#: 30000 s): a run keeps its trajectory in memory.
+MAX_DURATION = 100_000.0
 
 _TARGET = re.compile(r'^(?P<node>[a-z_]+):(?P<key>[A-Za-z0-9_.]+)(?:\[(?P<index>\d+)\])?$')
 _NUM = r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?'
@@ -269,7 +278,7 @@ class CampaignSpec:
     @property
     def points(self) -> int:
         """Grid points (1 without a grid)."""
-        return int(np.prod(self.shape)) if self.grid else 1
+        return math.prod(self.shape) if self.grid else 1
 
     @property
     def total(self) -> int:
@@ -368,7 +377,7 @@ class CampaignSpec:
             if key not in data:
                 _fail('', f'missing key {key!r}')
         mission = data['mission']
-        if mission not in MISSIONS:
+        if not isinstance(mission, str) or mission not in MISSIONS:
             _fail('mission', f'{mission!r} is not one of {", ".join(MISSIONS)}')
         runs = _count('runs', data['runs'], 1)
         seed = _count('seed', data['seed'], 0)
@@ -407,11 +416,19 @@ class CampaignSpec:
             duration = data['duration']
             if not (_finite(duration) and duration > 0):
                 _fail('duration', f'{duration!r}: must be a finite number > 0 [s]')
+            if duration > MAX_DURATION:
+                _fail('duration', f'{duration!r}: at most {MAX_DURATION:g} s (MAX_DURATION)')
             duration = float(duration)
         else:
             duration = float(params['simulator'].get('duration', 0.0))
+        if runs > MAX_RUNS:
+            _fail('', f'runs={runs!r}: at most {MAX_RUNS} runs in a campaign (MAX_RUNS)')
 
         grid = _grid(data.get('grid', {}), params, vehicle)
+        points = math.prod(len(a.values) for a in grid)
+        if points * runs > MAX_RUNS:
+            _fail('grid', f'{points} grid points x {runs} runs = {points * runs} runs: at most '
+                  f'{MAX_RUNS} runs in a campaign (MAX_RUNS)')
         levels = {a.name: a.values for a in grid}
         draw = _draws(data.get('draw', {}), params, vehicle, levels)
         _no_overlap(grid, draw)
@@ -689,6 +706,9 @@ def _grid(grid, params, vehicle):
                         and _finite(ls[1]) and isinstance(ls[2], int)
                         and not isinstance(ls[2], bool) and ls[2] >= 1):
                     _fail(f'{where}.linspace', f'{ls!r}: must be [start, stop, count >= 1]')
+                if ls[2] > MAX_LINSPACE:
+                    _fail(f'{where}.linspace', f'count {ls[2]}: at most {MAX_LINSPACE} values '
+                          '(MAX_LINSPACE)')
                 value = [float(v) for v in np.linspace(ls[0], ls[1], ls[2])]
             else:
                 _fail(where, f'{sorted(value)!r}: give values: [...] or linspace: '
@@ -880,7 +900,7 @@ def _plot(value, grid, metrics, names):
     if not isinstance(value, dict) or 'kind' not in value:
         _fail('plot', f'must be a mapping with kind ({", ".join(PLOT_KINDS)})')
     kind = value['kind']
-    if kind not in PLOT_KINDS:
+    if not isinstance(kind, str) or kind not in PLOT_KINDS:
         _fail('plot.kind', f'{kind!r} is not one of {", ".join(PLOT_KINDS)}')
     for key in value:
         if key != 'kind' and key not in PLOT_KINDS[kind]:
