@@ -330,9 +330,16 @@ def test_the_table_on_a_dask_cluster_equals_one_worker_row_for_row(
         tmp_path, spec_file, cluster, expected_rows):
     """20 runs through --scheduler on a real scheduler with two worker processes, and the
     same with --workers 1 (an embedded LocalCluster): every column but the wall time is
-    equal, and equal to the runs computed here one by one."""
+    equal, and equal to the runs computed here one by one; the scheduler's task stream
+    shows both workers computed batches of it."""
+    import time
+    cluster.client.get_task_stream()                # the scheduler records from now on
+    since = time.time()
     on_cluster = campaign_cli(spec_file, '--out', tmp_path / 'cluster', '--scheduler',
                               cluster.address, '--batch', '2')
+    names = cluster.names()
+    flew = {names.get(t['worker']) for t in cluster.client.get_task_stream(start=since)
+            if str(t['key']).startswith('glider-campaign-')}
     assert on_cluster.returncode == 0, on_cluster.stderr
     one = campaign_cli(spec_file, '--out', tmp_path / 'one', '--workers', '1')
     assert one.returncode == 0, one.stderr
@@ -340,6 +347,7 @@ def test_the_table_on_a_dask_cluster_equals_one_worker_row_for_row(
     assert_rows_equal(rows_cluster, rows_one)
     assert_rows_equal(rows_cluster, expected_rows)
     # Both workers flew runs, and the runs differ (the draws are not all the same).
+    assert flew == {'wA', 'wB'}
     assert len({r['simulator:mismatch.K_L'] for r in rows_cluster}) == 11
     summary = json.loads((tmp_path / 'cluster' / 'summary.json').read_text())
     assert summary['runs'] == TOTAL and summary['this_invocation']['workers'] == 2
@@ -430,20 +438,27 @@ def test_the_plots_of_the_three_kinds(tmp_path, cluster):
 
 
 class _Future:
-    """A finished batch's future as distributed gives it: ``exception()`` and ``result()``
-    (the waiting while a lost result is computed again is distributed's own)."""
+    """A finished batch's future as distributed's Future behaves (distributed/client.py,
+    Future._exception and Future._result): ``exception()`` is the task's exception when it
+    erred and None otherwise, a cancelled future's too; ``result()`` raises the task's
+    exception, or the cancellation (a FutureCancelledError with its reason), or what the
+    gather of the result raised (the waiting while a lost result is computed again is
+    distributed's own)."""
 
-    def __init__(self, rows=None, exc=None, raises=None):
-        self.rows, self.exc, self.raises = rows, exc, raises
+    def __init__(self, rows=None, exc=None, cancelled=None, gather=None):
+        self.rows, self.exc, self.cancel_reason, self.gather = rows, exc, cancelled, gather
 
     def exception(self):
-        if self.raises is not None:
-            raise self.raises
         return self.exc
 
     def result(self):
+        from distributed.client import FutureCancelledError
         if self.exc is not None:
             raise self.exc
+        if self.cancel_reason is not None:
+            raise FutureCancelledError('batch', self.cancel_reason)
+        if self.gather is not None:
+            raise self.gather
         return self.rows
 
 
@@ -452,8 +467,10 @@ def test_a_batch_lost_with_its_worker_is_stored_resubmitted_or_failed_by_what_it
     future as 'lost', and distributed computes it again. That batch is stored once it is
     there (it was once reported 'failed: NoneType: None', which ended the campaign); a
     KilledWorker or a cancellation is resubmitted, up to RESUBMIT times; an exception inside
-    the batch ends the campaign."""
-    from distributed import CancelledError
+    the batch ends the campaign; a cancellation because the scheduler was lost, or a result
+    that cannot be fetched from it, is 'lost' (the campaign ends: scheduler lost)."""
+    from distributed.client import FutureCancelledError
+    from distributed.comm import CommClosedError
     from distributed.scheduler import KilledWorker
 
     from glider_sim.campaign import runner
@@ -463,21 +480,29 @@ def test_a_batch_lost_with_its_worker_is_stored_resubmitted_or_failed_by_what_it
     killed = KilledWorker('batch', 'tcp://127.0.0.1:1', 3)
     status, rows, exc = settle(_Future(exc=killed))
     assert (status, rows, exc) == ('error', None, killed)
-    cancelled = CancelledError('batch')
-    assert settle(_Future(raises=cancelled)) == ('cancelled', None, cancelled)
+    status, rows, cancelled = settle(_Future(cancelled='unknown'))
+    assert (status, rows, type(cancelled)) == ('cancelled', None, FutureCancelledError)
+    status, _, lost = settle(_Future(cancelled=runner.LOST))
+    assert status == 'cancelled' and lost.reason == 'scheduler-connection-lost'
+    status, _, broken = settle(_Future(gather=CommClosedError('in ConnectionPool.gather')))
+    assert status == 'unreachable'
 
     outcome = runner.batch_outcome
     assert outcome('finished', None, 0) == 'store'
-    for exc in (killed, cancelled):
-        assert [outcome('error', exc, a) for a in range(runner.RESUBMIT + 1)] == \
+    for status, exc in (('error', killed), ('cancelled', cancelled)):
+        assert [outcome(status, exc, a) for a in range(runner.RESUBMIT + 1)] == \
             ['resubmit'] * runner.RESUBMIT + ['fail']
     assert outcome('error', ValueError('inside the batch'), 0) == 'fail'
+    assert outcome('cancelled', lost, 0) == 'lost' and outcome('unreachable', broken, 0) == 'lost'
 
 
 def test_a_worker_killed_mid_campaign_loses_nothing(tmp_path, spec_file, cluster,
                                                     expected_rows):
-    """SIGKILL to a worker that holds runs, once 4 runs are stored: the campaign completes
-    on the other worker, with every run stored exactly once and the same rows."""
+    """SIGKILL to a worker that holds runs, once 4 runs are stored (stopped first, so that
+    the batches it holds are the ones it loses): the scheduler records them released with
+    the worker's cleanup, and the campaign completes on the other worker, with every run
+    stored exactly once and the same rows. The worker is started again afterwards (the
+    cluster is the module's)."""
     out = tmp_path / 'killed'
     proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign', str(spec_file),
                              '--out', str(out), '--scheduler', cluster.address, '--batch',
@@ -497,22 +522,256 @@ def test_a_worker_killed_mid_campaign_loses_nothing(tmp_path, spec_file, cluster
             for addr, keys in cluster.client.processing().items():
                 if keys and names.get(addr) in cluster.workers:
                     victim['name'], victim['stored'] = names[addr], stored()
+                    victim['address'] = addr
                     return True
             return False
 
         wait_until(busy_worker, 120, message='no worker was busy after 4 runs were stored')
         assert victim['stored'] < TOTAL
-        cluster.workers[victim['name']].kill()
-        cluster.workers[victim['name']].wait(timeout=30)
+        dying = cluster.workers[victim['name']]
+        dying.send_signal(signal.SIGSTOP)           # it finishes nothing more
+        held = [str(k) for k in cluster.client.processing()[victim['address']]]
+        dying.kill()
+        dying.wait(timeout=30)
         stdout, stderr = proc.communicate(timeout=240)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        if victim.get('name') and cluster.workers[victim['name']].poll() is not None:
+            cluster.add_worker(victim['name'])      # the module's cluster, as it was
+            cluster.wait_for_workers(2)
     assert proc.returncode == 0, stderr
+
+    def lost(dask_scheduler, keys):
+        return [k for k in keys if any(
+            t[1] == 'processing' and str(t[4]).startswith('handle-worker-cleanup')
+            for t in dask_scheduler.story(k))]
+
+    assert held and cluster.client.run_on_scheduler(lost, keys=held) == held
     import pyarrow.parquet as pq
     runs = sorted(r for p in (out / 'parts').glob('part-*.parquet')
                   for r in pq.read_table(p).column('run').to_pylist())
     assert runs == list(range(TOTAL))               # none missing, none twice
     assert_rows_equal(read_rows(out), expected_rows)
-    assert victim['name'] not in cluster.names().values()
+    assert sorted(cluster.names().values()) == ['wA', 'wB']
+
+
+# -- a scheduler that cannot be used, or is lost ----------------------------------------------
+@pytest.mark.parametrize('address, message', [
+    ('', '--scheduler: an empty address'),
+    ('nonsense', "scheduler address 'nonsense': missing port number"),
+    ('http://127.0.0.1:1', "the scheme 'http' is not one of tcp, tls, ws, wss"),
+    ('tcp://127.0.0.1:notaport', "scheduler address 'tcp://127.0.0.1:notaport': invalid"),
+    ('inproc://x', "the scheme 'inproc' is not one of"),
+    ('tcp://127.0.0.1:70000', 'port 70000 is not in 1..65535'),
+])
+def test_a_malformed_scheduler_address_is_one_line_and_exit_2(tmp_path, capsys, address,
+                                                              message):
+    """Each was a traceback (or, for '', silently a LocalCluster); nothing is written."""
+    from glider_sim.cli import main
+    status = main(['campaign', str(write_spec(tmp_path)), '--out', str(tmp_path / 'o'),
+                   '--scheduler', address, '--no-progress'])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1 and message in err, err
+    assert not (tmp_path / 'o').exists()
+
+
+def test_something_else_listening_at_the_address_is_one_line_and_exit_2(tmp_path):
+    """An HTTP server at the scheduler's address (a dashboard's port given by mistake) took
+    the connection and never answered the handshake: the campaign hung past its 20 s
+    timeout (dask/distributed#8071). Now the whole connection has the connect timeout (3 s
+    here): rc 2, one line naming the address, no --out folder."""
+    import http.server
+    import threading
+    server = http.server.ThreadingHTTPServer(('127.0.0.1', 0),
+                                             http.server.SimpleHTTPRequestHandler)
+    server.RequestHandlerClass.log_message = lambda *args: None
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    address = f'tcp://127.0.0.1:{server.server_address[1]}'
+    try:
+        env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='3s')
+        result = subprocess.run(
+            [sys.executable, '-m', 'glider_sim', 'campaign', str(write_spec(tmp_path)),
+             '--out', str(tmp_path / 'o'), '--scheduler', address, '--no-progress'],
+            capture_output=True, text=True, env=env, timeout=120)
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join()
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        f'python -m glider_sim: error: no Dask scheduler answered at {address} within 3 s '
+        '(distributed.comm.timeouts.connect)']
+    assert not (tmp_path / 'o').exists()
+
+
+def _lines(stream):
+    """A queue of the lines of ``stream``, read by a thread (so that waiting for one has a
+    failure bound)."""
+    import queue
+    import threading
+    lines = queue.Queue()
+
+    def read():
+        for line in stream:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+def test_a_scheduler_without_workers_is_waited_for_and_a_lost_one_is_one_line(
+        tmp_path, cluster, expected_rows):
+    """A scheduler with no workers: one line says so and the campaign waits (it waited for
+    ever without a word); a worker joins and runs are stored. Then the scheduler is killed:
+    rc 2 and one line, 'scheduler lost' (it was rc 1 and 36 lines of CommClosedError), the
+    parts stored are kept, the invocation is recorded, and a rerun on another scheduler
+    computes only the rest."""
+    from glider_sim.campaign.runner import run_campaign
+    from glider_sim.campaign.spec import CampaignSpec
+    data = dict(SPEC, runs=30)                      # 60 runs on one worker: time to kill
+    spec_path = write_spec(tmp_path, data)
+    (tmp_path / 'dask').mkdir()
+    own = DaskCluster(tmp_path / 'dask')
+    out = tmp_path / 'lost'
+    env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='5s')
+    proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign', str(spec_path),
+                             '--out', str(out), '--scheduler', own.address, '--batch', '1',
+                             '--no-progress'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        err = _lines(proc.stderr)
+        first = err.get(timeout=120)                # a failure bound
+        assert first.strip() == (f'the Dask scheduler at {own.address} has no workers yet: '
+                                 'waiting for one (Ctrl-C to stop)')
+        own.add_worker('wC')
+
+        def stored():
+            return len(list((out / 'parts').glob('part-*.parquet'))) \
+                if (out / 'parts').is_dir() else 0
+
+        wait_until(lambda: stored() >= 2, 120, message='no runs were stored')
+        os.killpg(own.scheduler.pid, signal.SIGKILL)
+        own.scheduler.wait(timeout=30)
+        proc.wait(timeout=180)
+        rest = []
+        while (line := err.get(timeout=30)) is not None:
+            rest.append(line)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        own.close()
+    assert proc.returncode == 2, rest
+    assert len(rest) == 1 and 'scheduler lost' in rest[0] and 'rerun to resume' in rest[0], rest
+    import pyarrow.parquet as pq
+    kept = sorted(r for p in (out / 'parts').glob('part-*.parquet')
+                  for r in pq.read_table(p).column('run').to_pylist())
+    assert 2 <= len(kept) < 60
+    line = json.loads((out / 'invocations.jsonl').read_text().splitlines()[-1])
+    assert line['outcome'].startswith('failed: SchedulerError') and line['computed'] == len(kept)
+    again = run_campaign(CampaignSpec.from_yaml(spec_path), out, scheduler=cluster.address,
+                         progress=False, log=lambda m: None)
+    assert again['this_invocation']['stored_before'] == len(kept)
+    assert again['this_invocation']['computed'] == 60 - len(kept)
+
+
+def test_a_failed_campaign_cancels_its_other_batches(tmp_path, monkeypatch):
+    """A batch that raises ends the campaign and the other batches are cancelled on the
+    scheduler (client.cancel was given key strings, which cancel nothing: with a client
+    passed in, the tasks kept running). On an in-process cluster, with the batches held on
+    an Event until the check is made; the invocation is recorded as failed."""
+    from distributed import Client, Event, LocalCluster
+    from glider_sim.campaign import runner, worker
+    from glider_sim.campaign.spec import CampaignSpec
+    spec = CampaignSpec.from_parameters(dict(SPEC, runs=4))
+    out = tmp_path / 'failed'
+
+    def batch(spec, indices):
+        if indices[0] == 0:
+            raise RuntimeError('a bug in the batch')
+        Event('glider-test-release').wait()
+        return [worker.run_one(spec, i) for i in indices]
+
+    monkeypatch.setattr(worker, 'run_batch', batch)
+    monkeypatch.setattr(runner, 'RETRIES', 0)
+
+    def campaign_tasks(dask_scheduler):
+        return {str(k): ts.state for k, ts in dask_scheduler.tasks.items()
+                if str(k).startswith('glider-campaign-')}
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cl, Client(cl) as client:
+        release = Event('glider-test-release', client=client)
+        try:
+            with pytest.raises(runner.CampaignError, match='a bug in the batch') as info:
+                runner.run_campaign(spec, out, client=client, batch=1, progress=False,
+                                    log=lambda m: None)
+            # (info keeps run_campaign's frames, and so its futures, alive.)
+            assert info.value is not None
+            assert client.run_on_scheduler(campaign_tasks) == {}
+        finally:
+            release.set()
+    line = json.loads((out / 'invocations.jsonl').read_text().splitlines()[-1])
+    assert line['outcome'].startswith('failed: CampaignError: runs 0..0 failed')
+
+
+def test_a_damaged_results_folder_is_one_line_and_exit_2(tmp_path, capsys):
+    """A part file cut to zero bytes (a pyarrow traceback), a campaign.json that is not a
+    mapping (AttributeError), an --out under a file ('cannot use the local cluster: Not a
+    directory'): one line naming the file, exit 2, before any cluster is started."""
+    from glider_sim.cli import main
+    from glider_sim.campaign.runner import prepare
+    from glider_sim.campaign.spec import CampaignSpec
+    spec_path = write_spec(tmp_path)
+    spec = CampaignSpec.from_yaml(spec_path)
+
+    def campaign(out):
+        status = main(['campaign', str(spec_path), '--out', str(out), '--no-progress',
+                       '--workers', '1'])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert status == 2 and len(err) == 1, err
+        return err[0]
+
+    cut = prepare(spec, tmp_path / 'cut')
+    part = cut / 'parts' / 'part-000002-0001.parquet'
+    part.write_bytes(b'')
+    assert f'{part} cannot be read' in campaign(cut)
+    listed = prepare(spec, tmp_path / 'listed')
+    (listed / 'campaign.json').write_text('[1, 2]\n')
+    assert 'campaign.json is not a campaign record' in campaign(listed)
+    message = campaign(spec_path / 'x')
+    assert f'{spec_path} is not a folder' in message and 'cluster' not in message
+
+
+def test_ctrl_c_is_one_line_and_recorded(tmp_path):
+    """SIGINT to the campaign's process group (Ctrl-C) once runs are stored: rc 130, one
+    line on stderr (the LocalCluster's workers printed 67 lines of KeyboardInterrupt; they
+    ignore SIGINT now), the parts kept, and the invocation's line in invocations.jsonl
+    (none was written)."""
+    out = tmp_path / 'stopped'
+    proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign',
+                             str(write_spec(tmp_path)), '--out', str(out), '--workers', '2',
+                             '--batch', '1', '--no-progress'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        wait_until(lambda: (out / 'parts').is_dir()
+                   and len(list((out / 'parts').glob('part-*.parquet'))) >= 2, 120,
+                   message='no runs were stored')
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines() == [
+        f'python -m glider_sim: interrupted: the runs stored in {out} are kept; rerun the '
+        'same command to resume']
+    line = json.loads((out / 'invocations.jsonl').read_text().splitlines()[-1])
+    stored = len(list((out / 'parts').glob('part-*.parquet')))
+    assert line['outcome'] == 'interrupted' and line['computed'] == stored >= 2

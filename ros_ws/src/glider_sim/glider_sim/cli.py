@@ -12,7 +12,8 @@ bad parameter (one line on stderr).
 [--batch N] [--no-progress]`` flies the campaign of SPEC (docs/campaigns.md) and writes
 results.parquet and summary.json into DIR; rerun into the same DIR, it computes only the
 runs missing. Exit status: 0 when every run is stored, 1 when a batch failed, 2 for a bad
-spec, a DIR holding another campaign or a scheduler that cannot be reached (one line).
+spec, a DIR holding another campaign (or damaged, or that cannot be written), a scheduler
+that cannot be reached or was lost mid-campaign (one line; the runs stored are kept).
 ``python -m glider_sim campaign-plot DIR [DIR ...] [--out PNG]`` draws the campaigns' plot.
 """
 
@@ -91,8 +92,11 @@ def _one_line(exc):
 
 
 def _campaign(args):
+    import logging
+
     from glider_ros.config import ConfigError
-    from glider_sim.campaign.runner import CampaignDirError, CampaignError, run_campaign
+    from glider_sim.campaign.runner import (
+        CampaignDirError, CampaignError, SchedulerError, run_campaign)
     from glider_sim.campaign.spec import CampaignSpec
     if args.workers is not None and args.workers < 1:
         print(f'{PROG}: error: --workers must be >= 1 (got {args.workers})', file=sys.stderr)
@@ -106,16 +110,19 @@ def _campaign(args):
     except ConfigError as exc:
         print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         return 2
+    # The client's own log of a lost scheduler (its reconnection's tracebacks) is left out:
+    # SchedulerError says it in one line. (After distributed's import: it sets the level.)
+    import distributed  # noqa: F401
+    logging.getLogger('distributed.client').setLevel(logging.CRITICAL)
     try:
         summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                                batch=args.batch, progress=not args.no_progress,
                                spec_text=text)
-    except CampaignDirError as exc:
+    except (CampaignDirError, SchedulerError) as exc:
         print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         return 2
-    except OSError as exc:
-        where = f'scheduler {args.scheduler}' if args.scheduler else 'the local cluster'
-        print(f'{PROG}: error: cannot use {where}: {_one_line(exc)}', file=sys.stderr)
+    except OSError as exc:                      # e.g. a part that cannot be written
+        print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         return 2
     except CampaignError as exc:
         print(f'{PROG}: campaign failed: {_one_line(exc)} (the runs stored are kept: rerun '
