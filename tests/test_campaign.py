@@ -705,7 +705,7 @@ def test_a_failed_campaign_cancels_its_other_batches(tmp_path, monkeypatch):
                 if str(k).startswith('glider-campaign-')}
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cl, Client(cl) as client:
+                      **runner.LOCAL_CLUSTER_OPTIONS) as cl, Client(cl) as client:
         release = Event('glider-test-release', client=client)
         try:
             with pytest.raises(runner.CampaignError, match='a bug in the batch') as info:

@@ -470,7 +470,7 @@ def run_campaign(spec, out, *, workers: Optional[int] = None, scheduler: Optiona
         if own is not None:
             _close(*own[:2])
         if info['outcome'] is not None:
-            _record_invocation(out, info, started)
+            _record_invocation(out, info, started, spec)
     table = stored_table(spec, out)
     runs = [] if table is None else table.column('run').to_pylist()
     if runs != list(range(spec.total)):
@@ -499,18 +499,38 @@ def _code_text(code) -> str:
             if isinstance(code, dict) else repr(code))
 
 
-def _record_invocation(out: Path, info: Dict, started: float):
-    """One line in ``invocations.jsonl`` (when the folder was made)."""
+def _record_invocation(out: Path, info: Dict, started: float, spec=None):
+    """One line in ``invocations.jsonl`` (when the folder was made); with ``spec``, the
+    runs computed are counted again from the parts (an interruption may come between a
+    part's write and its count)."""
     info['wall_s'] = time.perf_counter() - started
     info['finished'] = time.strftime('%Y-%m-%dT%H:%M:%S%z')
     if not (out / 'campaign.json').is_file():
         return
+    if spec is not None:
+        try:
+            table = stored_table(spec, out)
+            info['computed'] = (0 if table is None else table.num_rows) - info['stored_before']
+        except Exception:               # noqa: B902 (the count kept is the loop's)
+            pass
     with open(out / 'invocations.jsonl', 'a') as stream:
         stream.write(json.dumps(_json_safe(info)) + '\n')
 
 
+def _quiet_logs():
+    import logging
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+
+
 def _close(client, cluster):
+    """Close the client, and the embedded cluster with its workers' logs quietened first
+    (a worker closed while its heartbeat is under way logs an error: not the campaign's)."""
     try:
+        if cluster is not None:
+            try:
+                client.run(_quiet_logs, on_error='ignore')
+            except Exception:           # noqa: B902 (closing anyway)
+                pass
         client.close()
     finally:
         if cluster is not None:
