@@ -212,6 +212,42 @@ def test_bad_messages_and_a_client_dropped_mid_stream_do_not_stop_it(
         destroy_nodes([node])
 
 
+def test_a_clock_that_goes_back_starts_the_scene_again(rclpy_context, ros_node, wait_until):
+    """On sim time, /clock set back (a new run, a looped replay with --clock): the states
+    of the new run, stamped before the last one, move the body (they were refused as stale,
+    and a looped replay's body stood still for its whole second loop)."""
+    from builtin_interfaces.msg import Time
+    from glider_msgs.msg import GliderState
+    from rosgraph_msgs.msg import Clock
+
+    from glider_ros.conversions import state_to_msg
+    from glider_ros.qos import DATA_QOS
+    node = live_view_node(rclpy_context, port=0, use_sim_time=True)
+    spin = BackgroundSpin(node)
+    pub_node = ros_node('live_test_clock')
+    clock = pub_node.create_publisher(Clock, '/clock', 10)
+    pub = pub_node.create_publisher(GliderState, ESTIMATE, DATA_QOS)
+    try:
+        wait_until(lambda: ESTIMATE in node.live.channels
+                   and node.count_publishers('/clock') == 1, 20, message='not served')
+        for t, x in ((20 * NS, 20.0), (2 * NS, 2.0), (3 * NS, 3.0)):
+            clock.publish(Clock(clock=Time(sec=t // NS)))
+            wait_until(lambda t=t: node.get_clock().now().nanoseconds == t, 20,
+                       message=f'the clock did not reach {t / NS} s')
+            state = np.zeros(11)
+            state[0] = x
+            pub.publish(state_to_msg(state, t, 'map_ned', np.eye(11)))
+            wait_until(lambda t=t: node.scene.poses.get('estimate', (None,))[0] == t
+                       or node.rejections.counts, 20, message=f'the state at {t / NS} s')
+            assert not node.rejections.counts, node.rejections.counts
+            assert node.scene.poses['estimate'][2][0] == x
+        assert node.restarts == 1
+    finally:
+        spin.stop()
+        node.on_shutdown()
+        destroy_nodes([node])
+
+
 def test_parameters_rclpy_cannot_take_are_rejected_and_the_defaults_used(
         rclpy_context, ros_node, wait_until):
     """A depth beyond rmw's C int and periods no timer can have were taken (then killed the

@@ -198,6 +198,13 @@ def test_a_pose_in_another_frame_or_stamped_before_the_last_is_rejected():
     # A 3-D pose of the last state's stamp takes over (it is not a duplicate of the state).
     assert s.move(ESTIMATE, 2 * NS, '', (3.0, 0.0, 2.0), (0, 0, 0, 1), from_pose=True)
     assert s.poses[ESTIMATE][2][0] == 3.0
+    # The clock starts again (a new run, a looped replay): the earlier stamps are taken.
+    s.restart()
+    assert s.poses == {}
+    assert s.move(ESTIMATE, NS, '', (50.0, 0.0, 2.0), (0, 0, 0, 1), from_pose=True)
+    assert s.poses[ESTIMATE][:1] == (NS,) and s.poses[ESTIMATE][2][0] == 50.0
+    assert s.move_state(TRUTH, NS // 2, 'map_ned', 7.0, 2.0, 0.1) is not None
+    assert s.move_state(ESTIMATE, 3 * NS, '', 1.0, 2.0, 0.1) is None  # still moved by poses
 
 
 def test_from_parameters_bounds_depth_and_periods_and_wants_distinct_frames():

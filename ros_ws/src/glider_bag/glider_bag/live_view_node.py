@@ -102,6 +102,8 @@ class LiveViewNode(GliderNode):
         self._estimated = False                 # an estimate topic is subscribed to
         self.subscriptions_by_topic = {}
         self.refused = set()                    # topics rmw would not subscribe to
+        self._last_now = None                   # the clock at the last message [ns]
+        self.restarts = 0                       # times the clock went back
         outputs = [self.live.scene_topic, self.live.transforms_topic]
         self.discovery = TopicDiscovery(
             self, [resolve(t, ns) for t in cfg.topics], [resolve(t, ns) for t in cfg.exclude],
@@ -213,6 +215,14 @@ class LiveViewNode(GliderNode):
         """Forward the serialized message; feed the scene when the topic is one of its
         inputs (a message it cannot use is rejected, the forwarding stands)."""
         now = self.get_clock().now().nanoseconds
+        if self._last_now is not None and now < self._last_now:
+            # The clock went back (a new simulated run, a looped replay with --clock): the
+            # poses stamped before the bodies' last are the new run's, not stale ones.
+            self.restarts += 1
+            self.get_logger().info(f'the clock went back from {self._last_now / 1e9:.3f} s '
+                                   f'to {now / 1e9:.3f} s: the scene starts again')
+            self.scene.restart()
+        self._last_now = now
         self.live.forward(topic, data, now)
         handler = self.handlers.get(topic)
         if handler is not None:

@@ -15,10 +15,10 @@ nanoseconds.
 
 A pose is taken only when it holds finite values, is in the world frame (or has no
 frame_id: then it is taken in the world frame; glider_ros.validation's frame check) and is
-stamped no earlier than the body's last pose; the same stamp again is a repeat (the same
-pose: ignored) or a duplicate (another pose: the first is kept), as glider_ros's
-DuplicateStamps judges them. Anything else raises :class:`SceneInputError` and changes
-nothing.
+stamped no earlier than the body's last pose (until :meth:`Scene.restart`, when the
+clock starts again); the same stamp again is a repeat (the same pose: ignored) or a
+duplicate (another pose: the first is kept), as glider_ros's DuplicateStamps judges them.
+Anything else raises :class:`SceneInputError` and changes nothing.
 """
 
 import math
@@ -125,6 +125,12 @@ class Scene:
         self.poses: Dict[str, tuple] = {}          # body -> (t_ns, world, position, q, psi)
         self._from_pose = set()                    # bodies moved by 3-D poses
         self._frames = InputLimits(world_frame=config.world_frame)
+        self._stamps = DuplicateStamps()
+
+    def restart(self) -> None:
+        """Forget every body's last pose and stamps: the clock started again (a new run, a
+        looped replay), so the next poses are taken whatever their stamps."""
+        self.poses.clear()
         self._stamps = DuplicateStamps()
 
     def set_glide_path(self, xi: float) -> None:
