@@ -754,8 +754,11 @@ def test_ctrl_c_is_one_line_and_recorded(tmp_path):
     ignore SIGINT now), the parts kept, and the invocation's line in invocations.jsonl
     (none was written)."""
     out = tmp_path / 'stopped'
+    # 1000 runs (minutes of work): the signal comes while most are still to do (with the
+    # 20 of SPEC the campaign could end between the second part and the signal: rc 0).
     proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign',
-                             str(write_spec(tmp_path)), '--out', str(out), '--workers', '2',
+                             str(write_spec(tmp_path, dict(SPEC, runs=500))), '--out',
+                             str(out), '--workers', '2',
                              '--batch', '1', '--no-progress'], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:

@@ -228,12 +228,17 @@ def test_a_clock_that_goes_back_starts_the_scene_again(rclpy_context, ros_node, 
     clock = pub_node.create_publisher(Clock, '/clock', 10)
     pub = pub_node.create_publisher(GliderState, ESTIMATE, DATA_QOS)
     try:
-        wait_until(lambda: ESTIMATE in node.live.channels
-                   and node.count_publishers('/clock') == 1, 20, message='not served')
-        for t, x in ((20 * NS, 20.0), (2 * NS, 2.0), (3 * NS, 3.0)):
+        wait_until(lambda: ESTIMATE in node.live.channels and pub.get_subscription_count()
+                   and clock.get_subscription_count(), 20, message='not served')
+
+        def tick(t):
+            # Sent until the node's clock shows it (a tick sent before the node's reader
+            # matched the writer is lost: discovery is not symmetric; a repeat changes
+            # nothing).
             clock.publish(Clock(clock=Time(sec=t // NS)))
-            wait_until(lambda t=t: node.get_clock().now().nanoseconds == t, 20,
-                       message=f'the clock did not reach {t / NS} s')
+            return node.get_clock().now().nanoseconds == t
+        for t, x in ((20 * NS, 20.0), (2 * NS, 2.0), (3 * NS, 3.0)):
+            wait_until(lambda t=t: tick(t), 20, message=f'the clock did not reach {t / NS} s')
             state = np.zeros(11)
             state[0] = x
             pub.publish(state_to_msg(state, t, 'map_ned', np.eye(11)))

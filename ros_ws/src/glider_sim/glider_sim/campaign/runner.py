@@ -517,16 +517,34 @@ def _record_invocation(out: Path, info: Dict, started: float, spec=None):
         stream.write(json.dumps(_json_safe(info)) + '\n')
 
 
+#: The loggers a cluster that closes mid-campaign writes to (distributed's, and tornado's
+#: for a callback of distributed's event loop that fails as it closes).
+CLOSING_LOGGERS = ('distributed', 'tornado.application')
+
+
 def _quiet_logs():
+    """Nothing from :data:`CLOSING_LOGGERS` in this process from now on (CRITICAL too);
+    returns ``{name: level}`` they had."""
     import logging
-    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+    levels = {}
+    for name in CLOSING_LOGGERS:
+        logger = logging.getLogger(name)
+        levels[name] = logger.level
+        logger.setLevel(logging.CRITICAL + 1)
+    return levels
 
 
 def _close(client, cluster):
-    """Close the client, and the embedded cluster with its workers' logs quietened first
-    (a worker closed while its heartbeat is under way logs an error: not the campaign's)."""
+    """Close the client, and the embedded cluster with its workers' and its scheduler's
+    logs quietened first: a worker closed while its heartbeat is under way logs an error,
+    and the scheduler, on a Ctrl-C mid-campaign, a CRITICAL CommClosedError with its
+    traceback for each result it can no longer send to the closed client; neither is the
+    campaign's (its own line says how it ended)."""
+    import logging
+    levels = None
     try:
         if cluster is not None:
+            levels = _quiet_logs()      # the embedded scheduler runs in this process
             try:
                 client.run(_quiet_logs, on_error='ignore')
             except Exception:           # noqa: B902 (closing anyway)
@@ -534,7 +552,11 @@ def _close(client, cluster):
         client.close()
     finally:
         if cluster is not None:
-            cluster.close()
+            try:
+                cluster.close()
+            finally:
+                for name, level in (levels or {}).items():   # for a caller that goes on
+                    logging.getLogger(name).setLevel(level)
 
 
 def _client(workers, address, log):
