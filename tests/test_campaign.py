@@ -748,19 +748,26 @@ def test_a_damaged_results_folder_is_one_line_and_exit_2(tmp_path, capsys):
     assert f'{spec_path} is not a folder' in message and 'cluster' not in message
 
 
+def terminal_sigint():
+    """In the child: SIGINT as in a terminal. A suite started in the background by a
+    non-interactive shell (``.ci/run &``) has SIGINT ignored, and Python keeps an ignored
+    SIGINT: the campaign ran to its end (fresh runs 114-117: exit 0)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_is_one_line_and_recorded(tmp_path):
     """SIGINT to the campaign's process group (Ctrl-C) once runs are stored: rc 130, one
     line on stderr (the LocalCluster's workers printed 67 lines of KeyboardInterrupt; they
     ignore SIGINT now), the parts kept, and the invocation's line in invocations.jsonl
     (none was written)."""
     out = tmp_path / 'stopped'
-    # 1000 runs (minutes of work): the signal comes while most are still to do (with the
-    # 20 of SPEC the campaign could end between the second part and the signal: rc 0).
+    # 1000 runs (minutes of work): the signal comes while most are still to do.
     proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign',
                              str(write_spec(tmp_path, dict(SPEC, runs=500))), '--out',
                              str(out), '--workers', '2',
                              '--batch', '1', '--no-progress'], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=terminal_sigint)
     try:
         wait_until(lambda: (out / 'parts').is_dir()
                    and len(list((out / 'parts').glob('part-*.parquet'))) >= 2, 120,

@@ -78,7 +78,7 @@ def test_figure_draws_what_a_live_view_without_estimates_sent_or_says_it_has_not
     from glider_bag.live_view import LiveViewConfig
     from glider_bag.scene import TRUTH as BODY, Scene
     from glider_bringup import live_view_figure
-    from ros_testing import SCRIPTS_DIR
+    from ros_testing import SCRIPTS_DIR, wait_until
     live = LiveServer(SCENE, TF)
     assert live.start('127.0.0.1', 0, 100) is None
     try:
@@ -90,15 +90,26 @@ def test_figure_draws_what_a_live_view_without_estimates_sent_or_says_it_has_not
         assert result.returncode == 2, result.stderr
         assert len(result.stderr.splitlines()) == 1 and 'nothing to draw' in result.stderr
         scene = Scene(LiveViewConfig.from_parameters().scene)
-        for k in range(1, 4):
+        k = 0
+
+        def step():
+            nonlocal k
+            k += 1
             live.log_transforms(BODY, scene.move_state(BODY, k * NS, '', 0.5 * k, 1.0, 0.1), k)
             live.log_scene(scene.update(k * NS), k)
+        for _ in range(3):
+            step()
         with FoxgloveClient(url) as client:
             client.wait_for(lambda: SCENE in client.channels and TF in client.channels, 10)
             client.subscribe([SCENE, TF])
-            client.wait_for(lambda: live.pending == 2, 10)
-            live.resend()
-            client.wait_for(lambda: client.messages[SCENE] and client.messages[TF], 10)
+
+            # Flown on until both channels have arrived (a subscription takes effect some
+            # time after the server's on_subscribe; a message logged before is not sent).
+            def arrived():
+                live.resend()
+                step()
+                return client.messages[SCENE] and client.messages[TF]
+            wait_until(arrived, 10, message='the scene and transforms did not arrive')
         live_view_figure.draw(client, url, tmp_path / 'truth.png')
         assert (tmp_path / 'truth.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     finally:
