@@ -755,11 +755,14 @@ def terminal_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_ctrl_c_is_one_line_and_recorded(tmp_path):
+@pytest.mark.parametrize('signum, code, said', [
+    (signal.SIGINT, 130, 'interrupted'), (signal.SIGTERM, 143, 'interrupted (SIGTERM)')])
+def test_ctrl_c_is_one_line_and_recorded(tmp_path, signum, code, said):
     """SIGINT to the campaign's process group (Ctrl-C) once runs are stored: rc 130, one
     line on stderr (the LocalCluster's workers printed 67 lines of KeyboardInterrupt; they
     ignore SIGINT now), the parts kept, and the invocation's line in invocations.jsonl
-    (none was written)."""
+    (none was written). SIGTERM (what a batch system sends) the same, rc 143 (it killed the
+    process without a word or a record)."""
     out = tmp_path / 'stopped'
     # 1000 runs (minutes of work): the signal comes while most are still to do.
     proc = subprocess.Popen([sys.executable, '-m', 'glider_sim', 'campaign',
@@ -772,15 +775,15 @@ def test_ctrl_c_is_one_line_and_recorded(tmp_path):
         wait_until(lambda: (out / 'parts').is_dir()
                    and len(list((out / 'parts').glob('part-*.parquet'))) >= 2, 120,
                    message='no runs were stored')
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, signum)
         _, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == code, stderr
     assert stderr.strip().splitlines() == [
-        f'python -m glider_sim: interrupted: the runs stored in {out} are kept; rerun the '
+        f'python -m glider_sim: {said}: the runs stored in {out} are kept; rerun the '
         'same command to resume']
     line = json.loads((out / 'invocations.jsonl').read_text().splitlines()[-1])
     stored = len(list((out / 'parts').glob('part-*.parquet')))

@@ -20,6 +20,7 @@ that cannot be reached or was lost mid-campaign (one line; the runs stored are k
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -114,6 +115,12 @@ def _campaign(args):
     # SchedulerError says it in one line. (After distributed's import: it sets the level.)
     import distributed  # noqa: F401
     logging.getLogger('distributed.client').setLevel(logging.CRITICAL)
+    stopped = []
+
+    def on_sigterm(signum, _frame):         # what a batch system sends: stop as Ctrl-C does
+        stopped.append(signum)
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                                batch=args.batch, progress=not args.no_progress,
@@ -129,9 +136,12 @@ def _campaign(args):
               'to resume)', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f'{PROG}: interrupted: the runs stored in {args.out} are kept; rerun the same '
-              'command to resume', file=sys.stderr)
-        return 130
+        print(f'{PROG}: interrupted' + (' (SIGTERM)' if stopped else '') + f': the runs '
+              f'stored in {args.out} are kept; rerun the same command to resume',
+              file=sys.stderr)
+        return 128 + signal.SIGTERM if stopped else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     s = summary['success']
     now = summary['this_invocation']
     lo, hi = s['ci95']
