@@ -399,7 +399,10 @@ def test_live_view_serves_what_the_bag_holds(flight, tmp_path):
     client, bag = flight['client'], flight['bag']
     info = client.server_info
     assert 'time' in info['capabilities']
-    assert client.times and max(client.times) == int(DURATION * NS)
+    # The time is broadcast at each message, by the live view's clock then: in order, and
+    # within the run (its last /clock ticks may come after the last messages: run 120).
+    assert client.times and client.times == sorted(client.times)
+    assert 0 < max(client.times) <= int(DURATION * NS)
     channel = client.channels[ESTIMATE]
     assert (channel['encoding'], channel['schemaEncoding'], channel['schemaName']) == \
         ('cdr', 'ros2msg', 'glider_msgs/msg/GliderState')
