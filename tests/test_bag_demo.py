@@ -12,6 +12,7 @@ from collections import Counter
 
 import pytest
 
+from bench.benchlib import json_line
 from glider_bringup import demo
 from glider_dynamics import STATE_NAMES
 from ros_testing import REPO_ROOT, BackgroundSpin
@@ -46,9 +47,9 @@ def demo_run(tmp_path_factory, request):
 def finished(out):
     """The ``finished`` line of the simulator of the run in ``out`` (docs/lockstep.md)."""
     for path in sorted((out / 'logs').glob('*.log')):
-        for line in path.read_text(errors='replace').splitlines():
-            if line.startswith('finished: {'):
-                return json.loads(line[len('finished: '):])
+        line = json_line(path.read_text(errors='replace'), 'finished')
+        if line is not None:
+            return line
     raise AssertionError(f'no finished line in {out / "logs"}')
 
 
@@ -205,7 +206,7 @@ def test_bag_holds_every_message_the_graph_published(demo_run):
     assert set(counts) == {'/glider/diagnostics'} and counts['/glider/diagnostics'] >= 1
     # The recorder's own account: everything it received was written.
     log = (demo_run['out'] / 'logs' / 'recorder.log').read_text()
-    report = json.loads([x for x in log.splitlines() if x.startswith('recorded: ')][-1][10:])
+    report = json_line(log, 'recorded')
     assert all(c['received'] == c['written'] for c in report['topics'].values())
     assert report['topics']['/glider/estimate/state']['written'] == \
         len(stamps['/glider/estimate/state'])

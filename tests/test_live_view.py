@@ -4,7 +4,6 @@ of the same run; a port in use, bad messages and a client that drops mid-stream 
 stop the node."""
 
 import contextlib
-import json
 import math
 import re
 import socket
@@ -13,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from bench.benchlib import json_line
 from glider_bag.ws_client import FoxgloveClient, layout_topics, ros2msg_decoder
 from glider_bringup import demo
 from glider_ros.node_tools import destroy_nodes
@@ -323,8 +323,7 @@ def test_a_client_that_stopped_reading_does_not_hold_the_shutdown(launch, ros_no
         sock.close()
     assert group.processes['live_view'].returncode == 0
     output = group.output('live_view')
-    report = json.loads([x for x in output.splitlines()
-                         if x.startswith('live_view: ')][-1][len('live_view: '):])
+    report = json_line(output, 'live_view')
     assert report['served'][flood] > 0 and report['subscriptions'] == 1
     assert 'abandoned' in output
 
@@ -375,8 +374,8 @@ def flight(launch, ros_node, tmp_path, wait_until):
         group.stop()
     bags = sorted(out.glob('*.mcap'))
     assert len(bags) == 1
-    finished = json.loads([x for x in group.output('simulator').splitlines()
-                           if x.startswith('finished: ')][-1][len('finished: '):])
+    finished = json_line(group.output('simulator'), 'finished')
+    assert finished, group.output('simulator')[-3000:]
     return dict(client=client, bag=bags[0], output=group.output('live_view'),
                 reasks=finished['reasks'])
 
@@ -493,8 +492,7 @@ def test_live_view_serves_what_the_bag_holds(flight, tmp_path):
     data = (tmp_path / 'live_view.png').read_bytes()
     assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 50000
 
-    report = json.loads([x for x in flight['output'].splitlines()
-                         if x.startswith('live_view: ')][-1][len('live_view: '):])
+    report = json_line(flight['output'], 'live_view')
     assert report['rejected'] == {}          # a repeated estimate is ignored, not rejected
     assert report['served'][ESTIMATE] == STEPS + len(again)
     assert report['served'][SCENE] == len(updates)
