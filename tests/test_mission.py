@@ -26,6 +26,7 @@ from test_graph import glide_deg, read_trajectory, speed
     (dict(speed=2.0), 'outside the actuator limits'),
     (dict(depth=3.0), "unknown plan key 'depth'"),
     (dict(surface='yes'), 'surface must be true or false'),
+    (dict(bottom_depth=10 ** 400), 'bottom_depth must be finite'),
 ])
 def test_bad_plans_are_rejected_at_load(change, match):
     with pytest.raises(MissionPlanError, match=match):

@@ -11,7 +11,8 @@ import pytest
 
 from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
-from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
+from glider_control.waypoints import (
+    WaypointPlan, WaypointPlanError, great_circle, project, unproject)
 from glider_dynamics import steady_glide
 from glider_dynamics.model3d import (
     GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
@@ -576,6 +577,14 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
     ({'defaults': {'top_depth': 200.0}}, 'top_depth'),
     ({'defaults': {'dive_angle': -80.0}}, 'dive_angle'),
     ({'waypoints': []}, 'non-empty'),
+    ({'waypoints': [{'x': 10 ** 400, 'y': 0.0}]}, 'x must be finite'),
+    ({'waypoints': [{'x': 1000.0, 'y': 0.0, 'capture_radius': 1e12}]}, 'capture_radius'),
+    ({'waypoints': [{'lat': 89.9, 'lon': 90.0}], 'origin': {'lat': 89.9, 'lon': 0.0}},
+     'near a pole'),
+    ({'waypoints': [{'lat': 90.0, 'lon': 90.0}], 'origin': {'lat': 89.95, 'lon': 0.0}},
+     'near a pole'),
+    ({'waypoints': [{'lat': 89.95, 'lon': 180.0}], 'origin': {'lat': 89.9, 'lon': 0.0}},
+     'near a pole'),
 ])
 def test_bad_waypoint_plans_are_rejected_at_load(change, match):
     with pytest.raises(WaypointPlanError, match=match):
@@ -612,6 +621,16 @@ def test_the_course_follows_the_track_line_and_homing_does_not(tmp_path):
                                       strict=True, vehicle=SLOCUM)
 
 
+def test_lat_lon_waypoints_across_the_antimeridian_and_far_north_are_taken():
+    plan = WaypointPlan.from_mapping({'origin': {'lat': 10.0, 'lon': 179.9},
+                                      'waypoints': [{'lat': 10.0, 'lon': -179.9}]}, SLOCUM)
+    assert plan.waypoints[0].y == pytest.approx(21_901.2, abs=0.5)
+    plan = WaypointPlan.from_mapping({'origin': {'lat': 78.0, 'lon': 15.0},     # Svalbard
+                                      'waypoints': [{'lat': 78.2, 'lon': 16.0}]}, SLOCUM)
+    assert math.hypot(plan.waypoints[0].x, plan.waypoints[0].y) == pytest.approx(
+        great_circle(78.2, 16.0, 78.0, 15.0), rel=0.01)
+
+
 def test_flat_earth_projection_round_trips():
     x, y = project(41.51, -70.69, 41.50, -70.70)
     assert x == pytest.approx(1111.95, abs=0.1) and y == pytest.approx(832.9, abs=0.5)
@@ -629,6 +648,13 @@ def test_mission_cli_checks_a_waypoint_plan(tmp_path):
                          capture_output=True, text=True, check=False)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     assert 'out of range' in out.stderr
+    binary = tmp_path / 'binary.yaml'
+    binary.write_bytes(b'\xff\xfe\x00waypoints')
+    for module in ('glider_control.waypoints', 'glider_control.mission'):
+        out = subprocess.run([sys.executable, '-m', module, str(binary)],
+                             capture_output=True, text=True, check=False)
+        assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+        assert 'not UTF-8 text' in out.stderr
 
 
 # -- a small box in fast time ----------------------------------------------------------------

@@ -78,7 +78,11 @@ class YoPlan:
             v = values[key]
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise MissionPlanError(f'{key} must be a number (got {v!r})')
-            values[key] = float(v)
+            try:
+                values[key] = float(v)
+            except OverflowError:       # an integer beyond the floats
+                raise MissionPlanError(f'{key} must be finite (got an integer too large for '
+                                       'a float)') from None
             if key != 'rp3' and not math.isfinite(values[key]):
                 raise MissionPlanError(f'{key} must be finite (got {v!r})')
         yos = values['yos']

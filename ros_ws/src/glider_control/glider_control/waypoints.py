@@ -23,8 +23,12 @@ A plan is a YAML mapping::
 
 **Projection.** lat/lon become local metres by a flat-earth (equirectangular) projection
 about the origin: ``x = R (lat - lat0)``, ``y = R cos(lat0) (lon - lon0)`` with ``R =
-6 371 008.8 m`` (mean Earth radius) and angles in radians; its error is below 0.1 % of the
-distance within :data:`MAX_RANGE` (100 km) of the origin, which every waypoint must be.
+6 371 008.8 m`` (mean Earth radius) and angles in radians. Every waypoint must be within
+:data:`MAX_RANGE` (100 km) of the origin. The projected distance from the origin is off the
+great-circle distance by up to 0.3 % at 100 km at latitude 45 deg, 0.5 % at 60 deg and 1.8 %
+at 80 deg; near a pole the projection breaks down (the pole is one point at every
+longitude), and a lat/lon waypoint whose error exceeds :data:`MAX_PROJECTION_ERROR` (2 %) is
+rejected.
 
 **Sequencing** (:class:`WaypointMission`): the depth samples turn the yos (dive until
 ``bottom_depth``, climb until ``top_depth``; after ``surface_every`` yos the climb goes on
@@ -67,6 +71,9 @@ from glider_dynamics import GliderError, load_vehicle, steady_glide
 EARTH_RADIUS = 6_371_008.8
 #: Largest distance of a waypoint from the origin [m].
 MAX_RANGE = 100_000.0
+#: Largest relative error of a lat/lon waypoint's projected distance from the origin against
+#: the great-circle distance (near a pole the flat-earth projection breaks down).
+MAX_PROJECTION_ERROR = 0.02
 WAYPOINT_DEFAULTS = dict(capture_radius=50.0, top_depth=5.0, bottom_depth=100.0,
                          dive_angle=-26.0, climb_angle=26.0, speed=0.35, surface_every=2)
 #: A waypoint is reached when the estimated distance plus this many standard deviations of
@@ -91,6 +98,15 @@ def project(lat: float, lon: float, lat0: float, lon0: float) -> Tuple[float, fl
     y = EARTH_RADIUS * math.cos(math.radians(lat0)) * math.radians(
         math.remainder(lon - lon0, 360.0))
     return x, y
+
+
+def great_circle(lat: float, lon: float, lat0: float, lon0: float) -> float:
+    """Great-circle distance [m] of (lat, lon) from (lat0, lon0) [deg] (haversine, on the
+    sphere of :data:`EARTH_RADIUS`)."""
+    p, p0 = math.radians(lat), math.radians(lat0)
+    h = (math.sin(0.5 * (p - p0)) ** 2
+         + math.cos(p) * math.cos(p0) * math.sin(0.5 * math.radians(lon - lon0)) ** 2)
+    return 2.0 * EARTH_RADIUS * math.asin(min(1.0, math.sqrt(h)))
 
 
 def unproject(x: float, y: float, lat0: float, lon0: float) -> Tuple[float, float]:
@@ -120,9 +136,14 @@ class Waypoint:
 def _number(where, key, value, finite=True):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise WaypointPlanError(f'{where}: {key} must be a number (got {value!r})')
+    try:
+        value = float(value)
+    except OverflowError:               # an integer beyond the floats
+        raise WaypointPlanError(f'{where}: {key} must be finite (got an integer too large '
+                                'for a float)') from None
     if finite and not math.isfinite(value):
         raise WaypointPlanError(f'{where}: {key} must be finite (got {value!r})')
-    return float(value)
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +213,9 @@ class WaypointPlan:
                 data = yaml.safe_load(stream)
         except OSError as exc:
             raise WaypointPlanError(f'cannot read plan {path}: {exc.strerror}') from exc
+        except UnicodeDecodeError as exc:
+            raise WaypointPlanError(f'plan {path} is not UTF-8 text: {exc.reason} at byte '
+                                    f'{exc.start}') from exc
         except yaml.YAMLError as exc:
             raise WaypointPlanError(f'plan {path} is not valid YAML: '
                                     + ' '.join(str(exc).split())) from exc
@@ -243,6 +267,12 @@ def _waypoint(k, item, defaults, origin, surface_depth):
             raise WaypointPlanError(f'{where}: ({lat}, {lon}) is out of range (lat in [-90, '
                                     '90], lon in [-180, 180])')
         x, y = project(lat, lon, *origin)
+        true = great_circle(lat, lon, *origin)
+        if abs(math.hypot(x, y) - true) > MAX_PROJECTION_ERROR * true:
+            raise WaypointPlanError(
+                f'{where}: ({lat}, {lon}) is {true / 1000:.1f} km from the origin, but '
+                f'{math.hypot(x, y) / 1000:.1f} km in the flat-earth projection (near a pole): '
+                'give x and y, or an origin nearer the waypoints')
     else:
         x, y = _number(where, 'x', item['x']), _number(where, 'y', item['y'])
     if math.hypot(x, y) > MAX_RANGE:
@@ -258,8 +288,9 @@ def _waypoint(k, item, defaults, origin, surface_depth):
                                         f'(got {n!r})')
             continue
         values[key] = _number(where, key, values[key])
-    if not values['capture_radius'] > 0.0:
-        raise WaypointPlanError(f'{where}: capture_radius must be > 0 m')
+    if not 0.0 < values['capture_radius'] <= MAX_RANGE:
+        raise WaypointPlanError(f'{where}: capture_radius must be > 0 m and at most '
+                                f'{MAX_RANGE / 1000:g} km (got {values["capture_radius"]:g} m)')
     if not surface_depth < values['top_depth'] < values['bottom_depth']:
         raise WaypointPlanError(f'{where}: need surface depth {surface_depth:g} m < top_depth '
                                 f'{values["top_depth"]:g} m < bottom_depth '
