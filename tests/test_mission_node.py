@@ -183,3 +183,32 @@ def test_a_mission_without_a_plan_leaves_the_lockstep_at_once(rclpy_context, mon
         assert [(m.measurements, m.header.frame_id) for m in sent] == [(0, '')]
     finally:
         destroy_nodes([node])
+
+
+def test_a_navigation_with_an_unknown_variance_reaches_no_waypoint(rclpy_context, tmp_path):
+    """On waypoint A, but the estimate's variance is NaN or negative: rejected (counted) and
+    answered, A not reached; with the variance known it is."""
+    from glider_msgs.msg import Navigation
+
+    from glider_ros.conversions import ns_to_time
+    plan = tmp_path / 'a.yaml'
+    plan.write_text('start_at_surface: false\nwaypoints:\n  - {name: A, x: 100.0, y: 0.0}\n')
+    node = _mission(rclpy_context, use_sim_time=True, vehicle_file='slocum',
+                    plan_file=str(plan))
+    try:
+        sent = []
+        _record(node, sent)
+        node.course_pub.publish = node.progress_pub.publish = lambda msg: None
+        now = _clock(node, 4000 * 10 ** 9)
+        for k, (vx, vy) in enumerate([(math.nan, 1.0), (1.0, math.nan), (-1.0, 1.0),
+                                      (1.0, 1.0)]):
+            msg = Navigation(x=100.0, y=0.0, variance_x=vx, variance_y=vy, fixes=1)
+            msg.header.stamp, msg.header.frame_id = ns_to_time(now + k * 10 ** 8), 'map_ned'
+            node.on_navigation(msg)
+            assert len(node.core.reached) == (k == 3)
+        assert node.rejections.counts['navigation'] == 3
+        assert [r[1] for r in node.core.reached] == ['A']
+        answers = [_stamp(m) for kind, m in sent if kind == 'answer']
+        assert answers == [now + k * 10 ** 8 for k in range(4)]
+    finally:
+        destroy_nodes([node])

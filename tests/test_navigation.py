@@ -12,7 +12,7 @@ import pytest
 from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
 from glider_control.waypoints import (
-    WaypointPlan, WaypointPlanError, great_circle, project, unproject)
+    WaypointMission, WaypointPlan, WaypointPlanError, great_circle, project, unproject)
 from glider_dynamics import steady_glide
 from glider_dynamics.model3d import (
     GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
@@ -629,6 +629,40 @@ def test_lat_lon_waypoints_across_the_antimeridian_and_far_north_are_taken():
                                       'waypoints': [{'lat': 78.2, 'lon': 16.0}]}, SLOCUM)
     assert math.hypot(plan.waypoints[0].x, plan.waypoints[0].y) == pytest.approx(
         great_circle(78.2, 16.0, 78.0, 15.0), rel=0.01)
+
+
+def _one_leg(**waypoint):
+    plan = WaypointPlan.from_mapping({'start_at_surface': False, 'waypoints': [
+        dict({'name': 'A', 'x': 100.0, 'y': 0.0}, **waypoint)]}, SLOCUM)
+    mission = WaypointMission(plan)
+    mission.start()
+    return mission
+
+
+@pytest.mark.parametrize('variance', [math.inf, math.nan, -1.0])
+def test_no_waypoint_is_reached_on_an_unknown_position(variance):
+    """On the waypoint, but with a variance that says nothing of where the glider is:
+    not reached (before, it was reached as if the position were exact)."""
+    mission = _one_leg()
+    assert mission.navigate(10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, variance) is None
+    assert mission.index == 0 and mission.reached == []
+    mission.navigate(2 * 10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, 1.0)
+    assert [r[1] for r in mission.reached] == ['A']
+
+
+def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once():
+    """A 2 m capture radius against 3 sigma of 6 m at a fix: the mission would circle the
+    waypoint for ever; it says so once per leg, counted."""
+    mission = _one_leg(capture_radius=2.0)
+    for k in range(1, 4):
+        mission.navigate(k * 10 ** 9, 100.0, 0.0, k, (0.0, 0.0), False, 4.0)
+    assert mission.reached == [] and mission.unreachable == 1
+    assert [text for _, text in mission.events] == [
+        'cannot reach A: 3 sigma of the position at a fix (6.0 m) is not inside its capture '
+        'radius 2 m']
+    fine = _one_leg(capture_radius=10.0)
+    fine.navigate(10 ** 9, 50.0, 0.0, 1, (0.0, 0.0), False, 4.0)
+    assert fine.unreachable == 0 and fine.events == []
 
 
 def test_flat_earth_projection_round_trips():

@@ -132,12 +132,17 @@ class MissionNode(GliderNode):
         if not all(math.isfinite(v) for v in values):
             self.rejections.reject('navigation', f'non-finite navigation {list(values)}')
             return
+        variances = (msg.variance_x, msg.variance_y)
+        if not all(v >= 0.0 for v in variances):    # NaN too (infinite: no position known)
+            self.rejections.reject('navigation', f'navigation position variances '
+                                   f'{list(variances)} must be >= 0')
+            return
         core = self.core
         leg = core.navigate(t_ns, msg.x, msg.y, msg.fixes, (msg.current_x, msg.current_y),
                             msg.current_valid, max(msg.variance_x, msg.variance_y))
         for t, text in core.events[self._events:]:
             self.get_logger().info(f'{text} (t = {t:.1f} s)')
-            if text.startswith('cannot make way'):
+            if text.startswith(('cannot make way', 'cannot reach')):
                 self.rejections.reject('cannot make way', text)
         self._events = len(core.events)
         if leg is not None:

@@ -349,6 +349,9 @@ class WaypointMission:
         self.reached = []                           # (t [s], name, x, y) estimated
         self.no_way = 0
         self._no_way_leg = None
+        self.unreachable = 0                        # legs whose waypoint cannot be captured
+        self._unreachable_leg = None
+        self._fixes_seen = 0
         self.progress: Optional[Progress] = None
         self.events = []                            # (t [s], text) to log
 
@@ -400,12 +403,17 @@ class WaypointMission:
         """Take the navigation estimate at ``t_ns``: position (north, east) [m], the fix
         count, the current estimate [m/s] and the position's variance [m^2]. Returns the leg
         it starts, or None. A waypoint is reached when the estimated position is inside its
-        capture radius by :data:`CAPTURE_SIGMAS` standard deviations."""
+        capture radius by :data:`CAPTURE_SIGMAS` standard deviations (never on a variance
+        that is NaN, negative or infinite). When that margin alone is not inside the capture
+        radius at a fix (the best the estimate gets), the waypoint cannot be reached: said
+        once per leg, counted in ``unreachable``."""
         t = t_ns / 1e9
         new = None
         wp = self.waypoint
-        margin = (CAPTURE_SIGMAS * math.sqrt(position_var)
-                  if math.isfinite(position_var) and position_var > 0.0 else 0.0)
+        # A variance that is not a number >= 0 (NaN, negative) or infinite says nothing of
+        # where the glider is: no waypoint is reached on it.
+        margin = (CAPTURE_SIGMAS * math.sqrt(position_var) if position_var >= 0.0
+                  else math.inf)
         if wp is not None and math.hypot(wp.x - x, wp.y - y) + margin <= wp.capture_radius:
             self.reached.append((t, wp.name, x, y))
             self.events.append((t, f'waypoint {wp.name} reached at ({x:.1f}, {y:.1f}) m'))
@@ -420,6 +428,14 @@ class WaypointMission:
                 elif self.phase == 'float':
                     self.phase = 'done'
                     new = self._leg()
+        if wp is not None and fixes > self._fixes_seen and math.isfinite(margin) \
+                and margin >= wp.capture_radius and self._unreachable_leg != self.index:
+            self._unreachable_leg = self.index
+            self.unreachable += 1
+            self.events.append((t, f'cannot reach {wp.name}: {CAPTURE_SIGMAS:g} sigma of the '
+                                f'position at a fix ({margin:.1f} m) is not inside its capture '
+                                f'radius {wp.capture_radius:g} m'))
+        self._fixes_seen = max(self._fixes_seen, fixes)
         if self.phase == 'float':
             if self._surfaced_ns is None:
                 self._surfaced_ns, self._fixes = t_ns, fixes
