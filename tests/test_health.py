@@ -226,3 +226,25 @@ def test_a_fix_waits_for_the_first_fused_measurement_newer_than_it(guarded, monk
     assert guarded.fixes == [] and guarded.fixes_applied == 2 and guarded.last_fused == 4 * NS
     # Reset at the filter's time (2 s), then 2 s of glide (0.1-0.5 m/s) to the 4 s stamp.
     assert 9.0 + 2 * 0.1 < guarded.core.x[IX['x']] < 9.0 + 2 * 0.5
+
+
+def test_navigating_fixes_that_came_out_of_order_are_applied_in_stamp_order():
+    """Two GPS fixes delivered late and out of order before the next measurement: applied
+    oldest first (the position is the newest fix's); one older than a fix already applied
+    is rejected as a late fix, not applied (nor called submerged)."""
+    cfg = ObserverConfig.from_parameters({'navigation.enabled': True}, strict=True)
+    events, applied = [], []
+    nav = cfg.build_navigator()
+    g = cfg.build_guarded(on_reject=lambda *args: events.append(args), nav=nav,
+                          on_fix=lambda fix, what: applied.append(fix[0]))
+    z = g.core.x[IX['z']]
+    assert g.measurement(NS, 'depth', [z], [1e-4])
+    g.add_fix((3 * NS, 30.0, 3.0, 4.0))
+    g.add_fix((2 * NS, 20.0, 2.0, 4.0))
+    assert g.measurement(4 * NS, 'depth', [z], [1e-4])
+    assert applied == [2 * NS, 3 * NS] and events == []
+    assert nav.last_fix_ns == 3 * NS and nav.position.tolist() == [30.0, 3.0]
+    g.add_fix((2 * NS + 1, 21.0, 2.0, 4.0))
+    assert g.measurement(5 * NS, 'depth', [z], [1e-4])
+    assert applied == [2 * NS, 3 * NS] and [e[0] for e in events] == ['late fix']
+    assert nav.position.tolist() == [30.0, 3.0]

@@ -19,7 +19,7 @@ from glider_dynamics.model3d import (
 from glider_dynamics.model import IX
 from glider_dynamics.surface import HullSurface, MassHold, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
-from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_estimator.navigation import LateFixError, NavigationConfig, NavigationError
 from glider_msgs.msg import ActuatorCommand
 from glider_ros.conversions import BadMessageError, command_to_msg, msg_to_hold
 from glider_ros.config import ConfigError
@@ -460,6 +460,26 @@ def test_navigator_estimates_the_current_from_a_dive_and_rejects_bad_fixes():
     assert nav.fix(1000 * NS + NS // 2, *true, 4.0) == 'current from the dive'
     assert np.abs(nav.current - c).max() < 0.005
     assert np.allclose(nav.position, true)
+
+
+def test_navigator_rejects_a_fix_older_than_the_last_one():
+    """A fix stamped before the last fix applied (a late GPS message) would reset the
+    position to where the glider was and move the dive's anchor back in time: refused,
+    nothing changed."""
+    nav = NavigationConfig(enabled=True).build()
+    NS = 1_000_000_000
+    nav.measure_heading(0, 0.0, 1e-4)
+    nav.step(0, _glide(z=0.1))
+    nav.fix(10 * NS, 5.0, 1.0, 4.0)
+    nav.step(11 * NS, _glide(z=0.1))
+    before = (nav.position.copy(), nav.position_var, nav.fixes, nav.last_fix_ns)
+    with pytest.raises(LateFixError, match='out of order'):
+        nav.fix(9 * NS, 0.0, 0.0, 4.0)
+    assert isinstance(LateFixError('x'), NavigationError)
+    assert np.array_equal(nav.position, before[0])
+    assert (nav.position_var, nav.fixes, nav.last_fix_ns) == before[1:]
+    assert nav.fix(10 * NS, 5.5, 1.0, 4.0) == 'reset'         # the same stamp: taken
+    assert nav.fixes == 2 and nav.last_fix_ns == 10 * NS
 
 
 # -- heading control ---------------------------------------------------------------------------

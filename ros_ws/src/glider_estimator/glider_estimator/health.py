@@ -32,7 +32,7 @@ import numpy as np
 from glider_dynamics.model import IX, N_STATE
 from glider_ros.config import Param, positive
 from glider_estimator.core import LateMeasurementError
-from glider_estimator.navigation import NavigationError
+from glider_estimator.navigation import LateFixError, NavigationError
 from glider_ros.validation import NOISE_SIGMAS, NUMERIC_ERRORS, InputLimits
 
 NS = 1_000_000_000
@@ -224,7 +224,7 @@ class GuardedFilter:
 
     def _apply_fixes(self, t_ns):
         keep = []
-        for fix in self.fixes:
+        for fix in sorted(self.fixes, key=lambda f: f[0]):     # in stamp order
             if fix[0] >= t_ns:
                 keep.append(fix)
                 continue
@@ -232,6 +232,9 @@ class GuardedFilter:
                 stamp, x, y, var = fix
                 try:
                     what = self.nav.fix(stamp, x, y, var)
+                except LateFixError as exc:             # older than one applied before
+                    self._reject('late fix', str(exc))
+                    continue
                 except NavigationError as exc:          # while submerged (a bad driver)
                     self._reject('submerged fix', str(exc))
                     continue

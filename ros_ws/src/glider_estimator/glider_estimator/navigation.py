@@ -24,9 +24,10 @@ resets its position to the fix:
   the dead reckoning over at least ``surface_min_time`` seconds (the surface current, which
   equals the depth average in a uniform current) gives the first estimate.
 
-A fix that is not finite, has no variance, or comes while the estimated depth is below
-``fix_max_depth`` (from a bad driver: GPS does not work under water) raises
-:class:`NavigationError` and changes nothing. Times are integer nanoseconds.
+A fix that is not finite, has no variance, is stamped before the last fix applied (out of
+order: it would move the anchor of the current estimate back in time), or comes while the
+estimated depth is below ``fix_max_depth`` (from a bad driver: GPS does not work under
+water) raises :class:`NavigationError` and changes nothing. Times are integer nanoseconds.
 """
 
 import dataclasses
@@ -43,6 +44,10 @@ TWO_PI = 2.0 * math.pi
 
 class NavigationError(ValueError):
     """A fix or a heading that the navigator refuses (the message says why)."""
+
+
+class LateFixError(NavigationError):
+    """A fix stamped before the last fix applied (out of order)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +209,8 @@ class Navigator:
         Raises
         ------
         NavigationError
-            For a non-finite fix or variance, or a fix while the glider is submerged.
+            For a non-finite fix or variance, a fix older than the last one, or a fix while
+            the glider is submerged.
         """
         c = self.config
         if not all(math.isfinite(v) for v in (x, y, variance)) or not variance > 0.0:
@@ -215,6 +221,9 @@ class Navigator:
                                   f'{self.z:.1f} m (deeper than {c.fix_max_depth:g} m): GPS '
                                   'does not work under water')
         t_ns = int(t_ns)
+        if self.last_fix_ns is not None and t_ns < self.last_fix_ns:
+            raise LateFixError(f'fix at {t_ns / NS:.3f} s is older than the last fix applied '
+                               f'({self.last_fix_ns / NS:.3f} s): out of order')
         p = np.array([float(x), float(y)])
         D = self.displacement.copy()
         what = 'reset'
