@@ -212,3 +212,19 @@ def test_a_navigation_with_an_unknown_variance_reaches_no_waypoint(rclpy_context
         assert answers == [now + k * 10 ** 8 for k in range(4)]
     finally:
         destroy_nodes([node])
+
+
+def test_a_parameter_set_at_run_time_is_refused_and_counted(rclpy_context):
+    """``ros2 param set`` on a running mission (here a bad yo count): refused with a reason,
+    logged and counted as a rejected parameter; the mission flies on."""
+    from rclpy.parameter import Parameter
+    node, sent, now = _one_yo(rclpy_context)
+    try:
+        result, = node.set_parameters([Parameter('plan.yos', value=0)])
+        assert not result.successful and 'read-only' in result.reason
+        assert node.get_parameter('plan.yos').value == 1
+        assert node.rejections.counts['parameter'] == 1
+        _depth(node, 10.5, now)                           # past the bottom: the climb
+        assert [kind for kind, _ in sent] == ['path', 'answer']
+    finally:
+        destroy_nodes([node])

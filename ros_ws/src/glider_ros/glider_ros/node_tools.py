@@ -95,7 +95,7 @@ class Parameters:
 
     A value of the wrong type, or one that fails its check, is rejected (logged and
     counted) and the default is used instead. Parameters are read-only after start-up:
-    ``ros2 param set`` on them is refused with a reason.
+    ``ros2 param set`` on them is refused with a reason (a rejected parameter, counted).
     """
 
     def __init__(self, node, rejections):
@@ -108,8 +108,10 @@ class Parameters:
         from rcl_interfaces.msg import SetParametersResult
         for param in params:
             if param.name in self._read_only:
-                return SetParametersResult(
-                    successful=False, reason=f'{param.name} is read-only after start-up')
+                reason = f'{param.name} is read-only after start-up'
+                self._rejections.reject('parameter', f'set {param.name}={param.value!r} '
+                                        f'refused: {reason}')
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def declare(self, name, default, description='', check=None):
