@@ -685,6 +685,23 @@ def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once():
     assert fine.unreachable == 0 and fine.events == []
 
 
+def test_the_float_ends_after_the_first_fix_of_a_restarted_observer():
+    """The observer restarts during a float (its fix count back to 0): the first fix it
+    then takes starts the surface time (before, the float waited until the count passed the
+    old one: 200 s late here)."""
+    plan = WaypointPlan.from_mapping({'surface': {'time': 60.0, 'max_time': 1800.0},
+                                      'waypoints': [{'x': 1000.0, 'y': 0.0}]}, SLOCUM)
+    mission = WaypointMission(plan)
+    assert mission.start()[0] == 'float'
+    mission.navigate(0, 0.0, 0.0, 20, (0.0, 0.0), False, 4.0)
+    dive = None
+    for k in range(1, 100):                 # every 10 s; restarted at 10 s, fixes from 30 s
+        if mission.navigate(k * 10 ** 10, 0.0, 0.0, max(0, k - 2), (0.0, 0.0), False, 4.0):
+            dive = k * 10
+            break
+    assert dive == 90 and mission.phase == 'dive'
+
+
 def test_flat_earth_projection_round_trips():
     x, y = project(41.51, -70.69, 41.50, -70.70)
     assert x == pytest.approx(1111.95, abs=0.1) and y == pytest.approx(832.9, abs=0.5)

@@ -435,10 +435,12 @@ class WaypointMission:
             self.events.append((t, f'cannot reach {wp.name}: {CAPTURE_SIGMAS:g} sigma of the '
                                 f'position at a fix ({margin:.1f} m) is not inside its capture '
                                 f'radius {wp.capture_radius:g} m'))
-        self._fixes_seen = max(self._fixes_seen, fixes)
+        self._fixes_seen = fixes
         if self.phase == 'float':
             if self._surfaced_ns is None:
                 self._surfaced_ns, self._fixes = t_ns, fixes
+            elif fixes < self._fixes:       # a restarted observer counts from 0 again
+                self._fixes = fixes
             if fixes > self._fixes and self._first_fix_ns is None:
                 self._first_fix_ns = t_ns
             at = (t_ns - self._surfaced_ns) / 1e9
