@@ -482,6 +482,21 @@ def test_navigator_rejects_a_fix_older_than_the_last_one():
     assert nav.fixes == 2 and nav.last_fix_ns == 10 * NS
 
 
+def test_a_fix_stamped_ahead_of_the_dead_reckoning_never_shrinks_the_variance():
+    """A fix stamped 1000 s ahead, then 200 s of dead reckoning: the position variance
+    grew from the fix's 4 m^2 (before, it shrank and went negative: -5 m^2)."""
+    nav = NavigationConfig(enabled=True).build()
+    NS = 1_000_000_000
+    nav.measure_heading(0, 0.0, 1e-4)
+    nav.step(0, _glide(z=0.1))
+    nav.fix(1000 * NS, 0.0, 0.0, 4.0)
+    variances = []
+    for k in range(1, 400):
+        nav.step(k * NS // 2, _glide(z=0.1))
+        variances.append(nav.position_var)
+    assert min(variances) >= 4.0 and np.all(np.diff(variances) >= 0.0)
+
+
 # -- heading control ---------------------------------------------------------------------------
 def test_heading_gains_stabilise_the_3d_linearization():
     for xi in (-26.0, 26.0):                       # the Slocum steers its dives and climbs

@@ -183,7 +183,10 @@ class Navigator:
             growth = self.config.speed_std ** 2 + (
                 0.5 * (self.current_P[0, 0] + self.current_P[1, 1]) if self.current_valid
                 else 0.0)
-            T = (t_ns - (self.last_fix_ns if self.last_fix_ns is not None else 0)) / NS
+            # (>= 0: after a fix stamped ahead of the dead reckoning the variance must not
+            # shrink, nor go negative)
+            T = max(0.0, (t_ns - (self.last_fix_ns if self.last_fix_ns is not None else 0))
+                    / NS)
             self.position_var += growth * 2.0 * T * dt
         self.t_ns = t_ns
         self._velocity = vel
