@@ -184,3 +184,31 @@ def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
     finally:
         executor.shutdown()
         destroy_nodes([observer, driver])
+
+
+def test_a_navsatfix_that_is_no_position_does_not_become_the_origin(rclpy_context):
+    """Without ``inputs.origin`` the first fix is the map origin: a first NavSatFix with a
+    NaN latitude (a driver without a fix that does not say STATUS_NO_FIX) is rejected and
+    not taken as the origin, so the next good fix is (before, the origin was NaN and every
+    later fix was lost)."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import NavSatFix
+
+    from glider_estimator.observer_node import ObserverNode
+    observer = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('inputs.fix', value='navsatfix')])
+    try:
+        bad = NavSatFix(latitude=math.nan, longitude=-63.5,
+                        position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+        bad.header.stamp.sec = 7
+        observer.standard.on_navsatfix(bad)
+        assert observer.standard.origin is None and observer.filter.fixes == []
+        assert observer.rejections.counts['gps fix'] == 1
+        good = NavSatFix(latitude=44.5, longitude=-63.5,
+                         position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+        good.header.stamp.sec = 8
+        observer.standard.on_navsatfix(good)
+        assert observer.standard.origin == (44.5, -63.5)
+        assert observer.filter.fixes == [(8 * NS, 0.0, 4.0)]        # the 2 m default std
+    finally:
+        destroy_nodes([observer])

@@ -91,16 +91,19 @@ class StandardSubscriptions:
         if msg.status.status == NavSatStatus.STATUS_NO_FIX:
             self.node.rejections.reject('gps fix', 'NavSatFix without a fix (STATUS_NO_FIX)')
             return
-        if self.origin is None:
-            self.origin = (float(msg.latitude), float(msg.longitude))
-            self.node.get_logger().info(f'map_ned origin at the first fix: {self.origin}')
+        # The origin is the first fix that is a position (a NaN one would be the origin of
+        # every later fix: all rejected).
+        origin = self.origin or (float(msg.latitude), float(msg.longitude))
         known = msg.position_covariance_type != NavSatFix.COVARIANCE_TYPE_UNKNOWN
         try:
             x, var, _, _ = navsatfix_to_fix(msg.latitude, msg.longitude,
-                                            msg.position_covariance, self.origin,
+                                            msg.position_covariance, origin,
                                             self.config.plane_heading, self.config.fix_std,
                                             known)
         except StandardInputError as exc:
             self._reject('gps fix', exc)
             return
+        if self.origin is None:
+            self.origin = origin
+            self.node.get_logger().info(f'map_ned origin at the first fix: {self.origin}')
         self._fix(time_to_ns(msg.header.stamp), x, var)
