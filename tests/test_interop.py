@@ -171,6 +171,19 @@ def test_navsatfix_projection_along_the_plane():
     assert unknown == 25.0
 
 
+def test_navsatfix_across_the_antimeridian():
+    """A fix 0.02 deg of longitude east of an origin at 179.99 deg (at -179.99 deg), or an
+    origin given as 190 deg east (the config allows up to 360): 2.2 km east (before: 40 000
+    km west)."""
+    from glider_estimator.standard_inputs import navsatfix_to_fix
+    cov = [4.0, 0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 25.0]
+    d_east = _haversine(0.0, 179.99, 0.0, -179.99)
+    for origin, lon in (((0.0, 179.99), -179.99), ((0.0, 190.0), -169.98)):
+        x, _, north, east = navsatfix_to_fix(0.0, lon, cov, origin, math.pi / 2)
+        assert east == pytest.approx(d_east, rel=1e-4) and x == pytest.approx(east)
+        assert north == 0.0
+
+
 def test_inputs_config_defaults_and_bad_values():
     from glider_estimator.standard_inputs import InputsConfig
     cfg = InputsConfig.from_parameters({})

@@ -39,8 +39,10 @@ def segments(flag):
 
 
 def local_en(lat, lon, lat0, lon0):
-    """East and north [m] of (lat, lon) [deg] from (lat0, lon0) (equirectangular)."""
-    east = np.radians(np.asarray(lon) - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0))
+    """East and north [m] of (lat, lon) [deg] from (lat0, lon0) (equirectangular; the
+    longitude difference wrapped to [-180, 180) deg, so across the antimeridian too)."""
+    dlon = (np.asarray(lon, dtype=float) - lon0 + 180.0) % 360.0 - 180.0
+    east = np.radians(dlon) * EARTH_RADIUS * math.cos(math.radians(lat0))
     north = np.radians(np.asarray(lat) - lat0) * EARTH_RADIUS
     return east, north
 
