@@ -11,14 +11,15 @@ import pytest
 
 from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
-from glider_control.waypoints import WaypointPlan, WaypointPlanError, project, unproject
+from glider_control.waypoints import (
+    WaypointMission, WaypointPlan, WaypointPlanError, great_circle, project, unproject)
 from glider_dynamics import steady_glide
 from glider_dynamics.model3d import (
     GliderModel3D, embed_planar, quaternion_from_euler, roll_pitch_heading, rotation_matrix)
 from glider_dynamics.model import IX
 from glider_dynamics.surface import HullSurface, MassHold, SurfaceGliderModel, floating_state
 from glider_dynamics.vehicle import shipped_vehicle
-from glider_estimator.navigation import NavigationConfig, NavigationError
+from glider_estimator.navigation import LateFixError, NavigationConfig, NavigationError
 from glider_msgs.msg import ActuatorCommand
 from glider_ros.conversions import BadMessageError, command_to_msg, msg_to_hold
 from glider_ros.config import ConfigError
@@ -461,6 +462,41 @@ def test_navigator_estimates_the_current_from_a_dive_and_rejects_bad_fixes():
     assert np.allclose(nav.position, true)
 
 
+def test_navigator_rejects_a_fix_older_than_the_last_one():
+    """A fix stamped before the last fix applied (a late GPS message) would reset the
+    position to where the glider was and move the dive's anchor back in time: refused,
+    nothing changed."""
+    nav = NavigationConfig(enabled=True).build()
+    NS = 1_000_000_000
+    nav.measure_heading(0, 0.0, 1e-4)
+    nav.step(0, _glide(z=0.1))
+    nav.fix(10 * NS, 5.0, 1.0, 4.0)
+    nav.step(11 * NS, _glide(z=0.1))
+    before = (nav.position.copy(), nav.position_var, nav.fixes, nav.last_fix_ns)
+    with pytest.raises(LateFixError, match='out of order'):
+        nav.fix(9 * NS, 0.0, 0.0, 4.0)
+    assert isinstance(LateFixError('x'), NavigationError)
+    assert np.array_equal(nav.position, before[0])
+    assert (nav.position_var, nav.fixes, nav.last_fix_ns) == before[1:]
+    assert nav.fix(10 * NS, 5.5, 1.0, 4.0) == 'reset'         # the same stamp: taken
+    assert nav.fixes == 2 and nav.last_fix_ns == 10 * NS
+
+
+def test_a_fix_stamped_ahead_of_the_dead_reckoning_never_shrinks_the_variance():
+    """A fix stamped 1000 s ahead, then 200 s of dead reckoning: the position variance
+    grew from the fix's 4 m^2 (before, it shrank and went negative: -5 m^2)."""
+    nav = NavigationConfig(enabled=True).build()
+    NS = 1_000_000_000
+    nav.measure_heading(0, 0.0, 1e-4)
+    nav.step(0, _glide(z=0.1))
+    nav.fix(1000 * NS, 0.0, 0.0, 4.0)
+    variances = []
+    for k in range(1, 400):
+        nav.step(k * NS // 2, _glide(z=0.1))
+        variances.append(nav.position_var)
+    assert min(variances) >= 4.0 and np.all(np.diff(variances) >= 0.0)
+
+
 # -- heading control ---------------------------------------------------------------------------
 def test_heading_gains_stabilise_the_3d_linearization():
     for xi in (-26.0, 26.0):                       # the Slocum steers its dives and climbs
@@ -576,6 +612,14 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
     ({'defaults': {'top_depth': 200.0}}, 'top_depth'),
     ({'defaults': {'dive_angle': -80.0}}, 'dive_angle'),
     ({'waypoints': []}, 'non-empty'),
+    ({'waypoints': [{'x': 10 ** 400, 'y': 0.0}]}, 'x must be finite'),
+    ({'waypoints': [{'x': 1000.0, 'y': 0.0, 'capture_radius': 1e12}]}, 'capture_radius'),
+    ({'waypoints': [{'lat': 89.9, 'lon': 90.0}], 'origin': {'lat': 89.9, 'lon': 0.0}},
+     'near a pole'),
+    ({'waypoints': [{'lat': 90.0, 'lon': 90.0}], 'origin': {'lat': 89.95, 'lon': 0.0}},
+     'near a pole'),
+    ({'waypoints': [{'lat': 89.95, 'lon': 180.0}], 'origin': {'lat': 89.9, 'lon': 0.0}},
+     'near a pole'),
 ])
 def test_bad_waypoint_plans_are_rejected_at_load(change, match):
     with pytest.raises(WaypointPlanError, match=match):
@@ -612,6 +656,67 @@ def test_the_course_follows_the_track_line_and_homing_does_not(tmp_path):
                                       strict=True, vehicle=SLOCUM)
 
 
+def test_lat_lon_waypoints_across_the_antimeridian_and_far_north_are_taken():
+    plan = WaypointPlan.from_mapping({'origin': {'lat': 10.0, 'lon': 179.9},
+                                      'waypoints': [{'lat': 10.0, 'lon': -179.9}]}, SLOCUM)
+    assert plan.waypoints[0].y == pytest.approx(21_901.2, abs=0.5)
+    plan = WaypointPlan.from_mapping({'origin': {'lat': 78.0, 'lon': 15.0},     # Svalbard
+                                      'waypoints': [{'lat': 78.2, 'lon': 16.0}]}, SLOCUM)
+    assert math.hypot(plan.waypoints[0].x, plan.waypoints[0].y) == pytest.approx(
+        great_circle(78.2, 16.0, 78.0, 15.0), rel=0.01)
+
+
+def _one_leg(**waypoint):
+    plan = WaypointPlan.from_mapping({'start_at_surface': False, 'waypoints': [
+        dict({'name': 'A', 'x': 100.0, 'y': 0.0}, **waypoint)]}, SLOCUM)
+    mission = WaypointMission(plan)
+    mission.start()
+    return mission
+
+
+@pytest.mark.parametrize('variance', [math.inf, math.nan, -1.0])
+def test_no_waypoint_is_reached_on_an_unknown_position(variance):
+    """On the waypoint, but with a variance that says nothing of where the glider is:
+    not reached (before, it was reached as if the position were exact)."""
+    mission = _one_leg()
+    assert mission.navigate(10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, variance) is None
+    assert mission.index == 0 and mission.reached == []
+    mission.navigate(2 * 10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, 1.0)
+    assert [r[1] for r in mission.reached] == ['A']
+
+
+def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once():
+    """A 2 m capture radius against 3 sigma of 6 m at a fix: the mission would circle the
+    waypoint for ever; it says so once per leg, counted."""
+    mission = _one_leg(capture_radius=2.0)
+    for k in range(1, 4):
+        mission.navigate(k * 10 ** 9, 100.0, 0.0, k, (0.0, 0.0), False, 4.0)
+    assert mission.reached == [] and mission.unreachable == 1
+    assert [text for _, text in mission.events] == [
+        'cannot reach A: 3 sigma of the position at a fix (6.0 m) is not inside its capture '
+        'radius 2 m']
+    fine = _one_leg(capture_radius=10.0)
+    fine.navigate(10 ** 9, 50.0, 0.0, 1, (0.0, 0.0), False, 4.0)
+    assert fine.unreachable == 0 and fine.events == []
+
+
+def test_the_float_ends_after_the_first_fix_of_a_restarted_observer():
+    """The observer restarts during a float (its fix count back to 0): the first fix it
+    then takes starts the surface time (before, the float waited until the count passed the
+    old one: 200 s late here)."""
+    plan = WaypointPlan.from_mapping({'surface': {'time': 60.0, 'max_time': 1800.0},
+                                      'waypoints': [{'x': 1000.0, 'y': 0.0}]}, SLOCUM)
+    mission = WaypointMission(plan)
+    assert mission.start()[0] == 'float'
+    mission.navigate(0, 0.0, 0.0, 20, (0.0, 0.0), False, 4.0)
+    dive = None
+    for k in range(1, 100):                 # every 10 s; restarted at 10 s, fixes from 30 s
+        if mission.navigate(k * 10 ** 10, 0.0, 0.0, max(0, k - 2), (0.0, 0.0), False, 4.0):
+            dive = k * 10
+            break
+    assert dive == 90 and mission.phase == 'dive'
+
+
 def test_flat_earth_projection_round_trips():
     x, y = project(41.51, -70.69, 41.50, -70.70)
     assert x == pytest.approx(1111.95, abs=0.1) and y == pytest.approx(832.9, abs=0.5)
@@ -629,6 +734,13 @@ def test_mission_cli_checks_a_waypoint_plan(tmp_path):
                          capture_output=True, text=True, check=False)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     assert 'out of range' in out.stderr
+    binary = tmp_path / 'binary.yaml'
+    binary.write_bytes(b'\xff\xfe\x00waypoints')
+    for module in ('glider_control.waypoints', 'glider_control.mission'):
+        out = subprocess.run([sys.executable, '-m', module, str(binary)],
+                             capture_output=True, text=True, check=False)
+        assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+        assert 'not UTF-8 text' in out.stderr
 
 
 # -- a small box in fast time ----------------------------------------------------------------

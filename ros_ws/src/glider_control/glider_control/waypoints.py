@@ -23,8 +23,12 @@ A plan is a YAML mapping::
 
 **Projection.** lat/lon become local metres by a flat-earth (equirectangular) projection
 about the origin: ``x = R (lat - lat0)``, ``y = R cos(lat0) (lon - lon0)`` with ``R =
-6 371 008.8 m`` (mean Earth radius) and angles in radians; its error is below 0.1 % of the
-distance within :data:`MAX_RANGE` (100 km) of the origin, which every waypoint must be.
+6 371 008.8 m`` (mean Earth radius) and angles in radians. Every waypoint must be within
+:data:`MAX_RANGE` (100 km) of the origin. The projected distance from the origin is off the
+great-circle distance by up to 0.3 % at 100 km at latitude 45 deg, 0.5 % at 60 deg and 1.8 %
+at 80 deg; near a pole the projection breaks down (the pole is one point at every
+longitude), and a lat/lon waypoint whose error exceeds :data:`MAX_PROJECTION_ERROR` (2 %) is
+rejected.
 
 **Sequencing** (:class:`WaypointMission`): the depth samples turn the yos (dive until
 ``bottom_depth``, climb until ``top_depth``; after ``surface_every`` yos the climb goes on
@@ -67,6 +71,9 @@ from glider_dynamics import GliderError, load_vehicle, steady_glide
 EARTH_RADIUS = 6_371_008.8
 #: Largest distance of a waypoint from the origin [m].
 MAX_RANGE = 100_000.0
+#: Largest relative error of a lat/lon waypoint's projected distance from the origin against
+#: the great-circle distance (near a pole the flat-earth projection breaks down).
+MAX_PROJECTION_ERROR = 0.02
 WAYPOINT_DEFAULTS = dict(capture_radius=50.0, top_depth=5.0, bottom_depth=100.0,
                          dive_angle=-26.0, climb_angle=26.0, speed=0.35, surface_every=2)
 #: A waypoint is reached when the estimated distance plus this many standard deviations of
@@ -91,6 +98,15 @@ def project(lat: float, lon: float, lat0: float, lon0: float) -> Tuple[float, fl
     y = EARTH_RADIUS * math.cos(math.radians(lat0)) * math.radians(
         math.remainder(lon - lon0, 360.0))
     return x, y
+
+
+def great_circle(lat: float, lon: float, lat0: float, lon0: float) -> float:
+    """Great-circle distance [m] of (lat, lon) from (lat0, lon0) [deg] (haversine, on the
+    sphere of :data:`EARTH_RADIUS`)."""
+    p, p0 = math.radians(lat), math.radians(lat0)
+    h = (math.sin(0.5 * (p - p0)) ** 2
+         + math.cos(p) * math.cos(p0) * math.sin(0.5 * math.radians(lon - lon0)) ** 2)
+    return 2.0 * EARTH_RADIUS * math.asin(min(1.0, math.sqrt(h)))
 
 
 def unproject(x: float, y: float, lat0: float, lon0: float) -> Tuple[float, float]:
@@ -120,9 +136,14 @@ class Waypoint:
 def _number(where, key, value, finite=True):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise WaypointPlanError(f'{where}: {key} must be a number (got {value!r})')
+    try:
+        value = float(value)
+    except OverflowError:               # an integer beyond the floats
+        raise WaypointPlanError(f'{where}: {key} must be finite (got an integer too large '
+                                'for a float)') from None
     if finite and not math.isfinite(value):
         raise WaypointPlanError(f'{where}: {key} must be finite (got {value!r})')
-    return float(value)
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +213,9 @@ class WaypointPlan:
                 data = yaml.safe_load(stream)
         except OSError as exc:
             raise WaypointPlanError(f'cannot read plan {path}: {exc.strerror}') from exc
+        except UnicodeDecodeError as exc:
+            raise WaypointPlanError(f'plan {path} is not UTF-8 text: {exc.reason} at byte '
+                                    f'{exc.start}') from exc
         except yaml.YAMLError as exc:
             raise WaypointPlanError(f'plan {path} is not valid YAML: '
                                     + ' '.join(str(exc).split())) from exc
@@ -243,6 +267,12 @@ def _waypoint(k, item, defaults, origin, surface_depth):
             raise WaypointPlanError(f'{where}: ({lat}, {lon}) is out of range (lat in [-90, '
                                     '90], lon in [-180, 180])')
         x, y = project(lat, lon, *origin)
+        true = great_circle(lat, lon, *origin)
+        if abs(math.hypot(x, y) - true) > MAX_PROJECTION_ERROR * true:
+            raise WaypointPlanError(
+                f'{where}: ({lat}, {lon}) is {true / 1000:.1f} km from the origin, but '
+                f'{math.hypot(x, y) / 1000:.1f} km in the flat-earth projection (near a pole): '
+                'give x and y, or an origin nearer the waypoints')
     else:
         x, y = _number(where, 'x', item['x']), _number(where, 'y', item['y'])
     if math.hypot(x, y) > MAX_RANGE:
@@ -258,8 +288,9 @@ def _waypoint(k, item, defaults, origin, surface_depth):
                                         f'(got {n!r})')
             continue
         values[key] = _number(where, key, values[key])
-    if not values['capture_radius'] > 0.0:
-        raise WaypointPlanError(f'{where}: capture_radius must be > 0 m')
+    if not 0.0 < values['capture_radius'] <= MAX_RANGE:
+        raise WaypointPlanError(f'{where}: capture_radius must be > 0 m and at most '
+                                f'{MAX_RANGE / 1000:g} km (got {values["capture_radius"]:g} m)')
     if not surface_depth < values['top_depth'] < values['bottom_depth']:
         raise WaypointPlanError(f'{where}: need surface depth {surface_depth:g} m < top_depth '
                                 f'{values["top_depth"]:g} m < bottom_depth '
@@ -318,6 +349,9 @@ class WaypointMission:
         self.reached = []                           # (t [s], name, x, y) estimated
         self.no_way = 0
         self._no_way_leg = None
+        self.unreachable = 0                        # legs whose waypoint cannot be captured
+        self._unreachable_leg = None
+        self._fixes_seen = 0
         self.progress: Optional[Progress] = None
         self.events = []                            # (t [s], text) to log
 
@@ -369,12 +403,17 @@ class WaypointMission:
         """Take the navigation estimate at ``t_ns``: position (north, east) [m], the fix
         count, the current estimate [m/s] and the position's variance [m^2]. Returns the leg
         it starts, or None. A waypoint is reached when the estimated position is inside its
-        capture radius by :data:`CAPTURE_SIGMAS` standard deviations."""
+        capture radius by :data:`CAPTURE_SIGMAS` standard deviations (never on a variance
+        that is NaN, negative or infinite). When that margin alone is not inside the capture
+        radius at a fix (the best the estimate gets), the waypoint cannot be reached: said
+        once per leg, counted in ``unreachable``."""
         t = t_ns / 1e9
         new = None
         wp = self.waypoint
-        margin = (CAPTURE_SIGMAS * math.sqrt(position_var)
-                  if math.isfinite(position_var) and position_var > 0.0 else 0.0)
+        # A variance that is not a number >= 0 (NaN, negative) or infinite says nothing of
+        # where the glider is: no waypoint is reached on it.
+        margin = (CAPTURE_SIGMAS * math.sqrt(position_var) if position_var >= 0.0
+                  else math.inf)
         if wp is not None and math.hypot(wp.x - x, wp.y - y) + margin <= wp.capture_radius:
             self.reached.append((t, wp.name, x, y))
             self.events.append((t, f'waypoint {wp.name} reached at ({x:.1f}, {y:.1f}) m'))
@@ -389,9 +428,19 @@ class WaypointMission:
                 elif self.phase == 'float':
                     self.phase = 'done'
                     new = self._leg()
+        if wp is not None and fixes > self._fixes_seen and math.isfinite(margin) \
+                and margin >= wp.capture_radius and self._unreachable_leg != self.index:
+            self._unreachable_leg = self.index
+            self.unreachable += 1
+            self.events.append((t, f'cannot reach {wp.name}: {CAPTURE_SIGMAS:g} sigma of the '
+                                f'position at a fix ({margin:.1f} m) is not inside its capture '
+                                f'radius {wp.capture_radius:g} m'))
+        self._fixes_seen = fixes
         if self.phase == 'float':
             if self._surfaced_ns is None:
                 self._surfaced_ns, self._fixes = t_ns, fixes
+            elif fixes < self._fixes:       # a restarted observer counts from 0 again
+                self._fixes = fixes
             if fixes > self._fixes and self._first_fix_ns is None:
                 self._first_fix_ns = t_ns
             at = (t_ns - self._surfaced_ns) / 1e9
