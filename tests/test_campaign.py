@@ -608,6 +608,37 @@ def test_something_else_listening_at_the_address_is_one_line_and_exit_2(tmp_path
     assert not (tmp_path / 'o').exists()
 
 
+@pytest.mark.parametrize('where', ['refused', 'unknown host'])
+def test_a_refused_port_or_an_unknown_host_is_said_as_such(tmp_path, where):
+    """A port where nothing listens (here a socket bound but not listening, which refuses
+    the connection), or a host that does not resolve: the campaign waited the whole connect
+    timeout (distributed retries a refusal) and then said only that nothing answered. Now
+    the line says why, without waiting: rc 2, one line, no --out folder. The connect timeout
+    is set to 10 minutes, so a wait for it would show as the subprocess' timeout."""
+    import socket
+    listener = socket.socket()
+    listener.bind(('127.0.0.1', 0))
+    address = (f'tcp://127.0.0.1:{listener.getsockname()[1]}' if where == 'refused'
+               else 'tcp://no-such-host.invalid:8786')
+    try:
+        env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='600s')
+        result = subprocess.run(
+            [sys.executable, '-m', 'glider_sim', 'campaign', str(write_spec(tmp_path)),
+             '--out', str(tmp_path / 'o'), '--scheduler', address, '--no-progress'],
+            capture_output=True, text=True, env=env, timeout=300)
+    finally:
+        listener.close()
+    said = (f'nothing listens at {address}: the connection was refused (is the Dask '
+            'scheduler running, on that port?)' if where == 'refused' else
+            f"cannot reach a Dask scheduler at {address}: the host 'no-such-host.invalid' "
+            'is not known')
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'python -m glider_sim: error: {said}'), \
+        result.stderr
+    assert not (tmp_path / 'o').exists()
+
+
 def _lines(stream):
     """A queue of the lines of ``stream``, read by a thread (so that waiting for one has a
     failure bound)."""

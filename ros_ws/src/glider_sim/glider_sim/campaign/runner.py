@@ -36,7 +36,8 @@ The scheduler's address is checked (``tcp://host:port``, or ``tls``, ``ws``, ``w
 reached before the results folder is made, within Dask's connect timeout
 (``distributed.comm.timeouts.connect``, 30 s; ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT``)
 including the handshake (so that something else listening there, e.g. a dashboard's HTTP
-server, is an error, not a hang). A scheduler without workers is said once; the campaign
+server, is an error, not a hang); a port that refuses the connection, or an unknown host,
+is an error at once. A scheduler without workers is said once; the campaign
 waits for a worker.
 """
 
@@ -160,6 +161,28 @@ def connect_timeout() -> float:
     return float(parse_timedelta(dask.config.get('distributed.comm.timeouts.connect'), 's'))
 
 
+def _reach(address: str, timeout: float):
+    """Open (and close) a TCP connection to the host and port of ``address`` within
+    ``timeout`` seconds. Raise :class:`SchedulerError` at once when the host is unknown or
+    refuses the port (distributed's connect retries a refusal until its timeout ends, and
+    then does not say it was refused). Other failures are left to the handshake."""
+    import socket
+
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+    host, port = parse_host_port(parse_address(address)[1])
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except ConnectionRefusedError:
+        raise SchedulerError(f'nothing listens at {address}: the connection was refused '
+                             '(is the Dask scheduler running, on that port?)') from None
+    except socket.gaierror as exc:
+        raise SchedulerError(f'cannot reach a Dask scheduler at {address}: the host '
+                             f'{host!r} is not known ({exc.strerror})') from None
+    except OSError:                     # a timeout, unreachable: said by the handshake
+        pass
+
+
 def probe_scheduler(address: str, timeout: Optional[float] = None) -> dict:
     """The identity of the scheduler at ``address`` (a checked address), asked within
     ``timeout`` seconds in all (default :func:`connect_timeout`), the handshake included
@@ -170,10 +193,13 @@ def probe_scheduler(address: str, timeout: Optional[float] = None) -> dict:
     from distributed.core import rpc
     from distributed.security import Security
     timeout = connect_timeout() if timeout is None else float(timeout)
+    deadline = time.monotonic() + timeout
+    _reach(address, timeout)
+    left = max(deadline - time.monotonic(), 0.1)       # for the handshake
     args = Security().get_connection_args('client')
 
     async def identity():
-        remote = rpc(address, timeout=timeout, connection_args=args)
+        remote = rpc(address, timeout=left, connection_args=args)
         try:
             return await remote.identity()
         finally:
@@ -183,13 +209,13 @@ def probe_scheduler(address: str, timeout: Optional[float] = None) -> dict:
 
     def ask():                          # its own thread and event loop, as a Client's
         try:
-            answer['identity'] = asyncio.run(asyncio.wait_for(identity(), timeout))
+            answer['identity'] = asyncio.run(asyncio.wait_for(identity(), left))
         except BaseException as exc:    # noqa: B902 (given to the caller)
             answer['error'] = exc
 
     thread = threading.Thread(target=ask, name='glider-campaign-probe', daemon=True)
     thread.start()
-    thread.join(timeout + 10.0)         # wait_for ends it; this only bounds a stuck loop
+    thread.join(left + 10.0)            # wait_for ends it; this only bounds a stuck loop
     error = answer.get('error')
     if thread.is_alive() or isinstance(error, (asyncio.TimeoutError, TimeoutError)):
         raise SchedulerError(f'no Dask scheduler answered at {address} within {timeout:g} s '
