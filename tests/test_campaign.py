@@ -374,8 +374,19 @@ def test_resume_computes_only_the_missing_runs(tmp_path, spec_file, cluster, exp
     kept = {p: p.read_bytes() for p in parts if p not in removed}
     for p in removed:
         p.unlink()
+    # The runs stored came from other code (another commit, as after a `git pull`): the
+    # resume says so once, naming both, and goes on.
+    record = json.loads((out / 'campaign.json').read_text())
+    here = record['code']
+    record['code'] = {'version': '0.0.1', 'commit': 'f' * 40}
+    (out / 'campaign.json').write_text(json.dumps(record))
+    said = []
     again = run_campaign(spec, out, scheduler=cluster.address, batch=3, progress=False,
-                         log=lambda m: None)
+                         log=said.append)
+    assert [m for m in said if m.startswith('warning')] == [
+        f'warning: the runs stored in {out} were computed by code 0.0.1 ({"f" * 40}), '
+        f"these by {here['version'] or '?'} ({here['commit'] or 'no commit'}): the table "
+        'may mix rows of the two'], said
     now = again['this_invocation']
     assert now['computed'] == 6 and now['stored_before'] == 14
     assert all(p.read_bytes() == data for p, data in kept.items())   # not recomputed
