@@ -435,6 +435,68 @@ def test_replay_of_an_empty_cut_bag_is_an_error(ros_workspace, ros_env, tmp_path
     assert 'no readable message' in line
 
 
+def test_replay_of_selected_topics_without_a_message_is_an_error_even_with_loop(
+        ros_workspace, ros_env, tmp_path):
+    """A bag whose chosen topics hold no message: one line, exit 2 (with --loop it used to
+    spin for ever at 100 % CPU playing nothing)."""
+    from glider_bag.writer import BagWriter
+    bag = tmp_path / 'silent.mcap'
+    with BagWriter(str(bag)) as writer:
+        writer.add_topic('/glider/sensors/pitch', PITCH, [LATCHED])
+    result = replay(bag, '--loop', env=ros_env, timeout=30)
+    assert result.returncode == 2, result
+    (line,) = result.stderr.splitlines()
+    assert line == (f'replay: error: no message on /glider/sensors/pitch in {bag}: '
+                    'nothing to play')
+    assert result.stdout == ''
+
+
+def test_replay_does_not_publish_messages_that_are_not_cdr(ros_workspace, ros_env, tmp_path):
+    """A foreign bag with a JSON channel of a ROS type name: its bytes are not CDR, so it is
+    named on one line and not played (it was published as if it were CDR)."""
+    import json
+    from mcap.writer import Writer
+    bag = tmp_path / 'foreign.mcap'
+    with open(bag, 'wb') as f:
+        writer = Writer(f)
+        writer.start(profile='', library='another tool')
+        schema = writer.register_schema('std_msgs/msg/String', 'jsonschema', b'{}')
+        chatter = writer.register_channel('/chatter', 'json', schema)
+        pitch = writer.register_channel(
+            '/glider/sensors/pitch', 'cdr',
+            writer.register_schema(PITCH, 'ros2msg', b''))
+        for i in range(3):
+            writer.add_message(chatter, i, json.dumps({'data': 'hi'}).encode(), i)
+            writer.add_message(pitch, i, pitch_data(i), i)
+        writer.finish()
+    result = replay(bag, '--rate', '1000', env=ros_env)
+    assert result.returncode == 0, result.stderr
+    assert 'replay: /chatter: messages encoded as json, not cdr; not played' in \
+        result.stderr.splitlines()
+    assert 'played 3 messages on 1 topics' in result.stdout
+    assert result.stdout.rstrip().endswith(': /glider/sensors/pitch 3'), result.stdout
+
+
+def test_replay_interrupted_while_it_scans_a_bag_says_so_on_one_line(
+        tmp_path, monkeypatch, capsys):
+    """Ctrl-C while a large bag is still being scanned (before any ROS set-up): one line,
+    no traceback."""
+    from glider_bag import replay as replay_module
+    from glider_bag.reader import BagReader
+    make_bag(tmp_path / 'ok.mcap', n=3)
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(BagReader, 'scan', interrupted)
+    try:
+        code = replay_module.main([str(tmp_path / 'ok.mcap')])
+    except KeyboardInterrupt:
+        pytest.fail('the interrupt escaped replay.main as a traceback')
+    assert code == 0
+    captured = capsys.readouterr()
+    assert captured.err == 'replay: interrupted before playing\n' and captured.out == ''
+
+
 def test_remap_and_selection_helpers():
     from glider_bag.replay import parse_remaps, remapped, select_topics
     remaps = parse_remaps(['/glider/:=/replayed/', '/clock:=/bag_clock'])

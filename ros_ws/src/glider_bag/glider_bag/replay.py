@@ -250,9 +250,17 @@ def main(argv=None):
             what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
             raise UsageError(f'no topic of {", ".join(args.bags)} matches {what} '
                              f'(topics: {", ".join(names) or "none"})')
+        if not any(info.topics[t].count for _, info in bags for t in chosen
+                   if t in info.topics):
+            # Nothing to play (with --loop: nothing to wait for, a busy loop for ever).
+            raise UsageError(f'no message on {", ".join(chosen)} in {", ".join(args.bags)}: '
+                             'nothing to play')
     except UsageError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:       # Ctrl-C while a large bag is scanned: nothing played
+        print(f'{PROG}: interrupted before playing', file=sys.stderr)
+        return 0
     for _, info in bags:
         for problem in info.problems:
             print(f'{PROG}: {problem}', file=sys.stderr, flush=True)
@@ -377,6 +385,10 @@ class Player:
         pubs = {}
         for name in self.topics:
             topic = types[name]
+            if topic.message_encoding != 'cdr':     # e.g. json: its bytes are not CDR
+                print(f'{PROG}: {name}: messages encoded as {topic.message_encoding or "?"}, '
+                      'not cdr; not played', file=sys.stderr)
+                continue
             try:
                 cls = self._message_class(topic.type_name)
             except (ImportError, AttributeError, ValueError):
