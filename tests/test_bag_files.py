@@ -497,6 +497,20 @@ def test_replay_interrupted_while_it_scans_a_bag_says_so_on_one_line(
     assert captured.err == 'replay: interrupted before playing\n' and captured.out == ''
 
 
+def test_a_definition_mcap_ros2_cannot_parse_gives_no_line_of_its_own(tmp_path, capfd):
+    """The Translator's error names the problem; mcap_ros2's parser printed a line of its
+    own on stderr before (two lines for one problem)."""
+    from glider_bag.definitions import message_definition
+    from glider_bag.migrate import Translator
+    from glider_bag.reader import TopicInfo
+    from glider_msgs.msg import Pitch
+    topic = TopicInfo(1, '/glider/sensors/pitch', PITCH, 'cdr', 'ros2msg',
+                      'garbage definition !!! [[[', [], '', {})
+    with pytest.raises(Exception, match='invalid message name'):
+        Translator(topic, Pitch, message_definition(PITCH))
+    assert capfd.readouterr().err == ''
+
+
 def test_remap_and_selection_helpers():
     from glider_bag.replay import parse_remaps, remapped, select_topics
     remaps = parse_remaps(['/glider/:=/replayed/', '/clock:=/bag_clock'])

@@ -12,8 +12,10 @@ of value, or out of its integer or float32 range) makes the message untranslatab
 other way round.
 """
 
+import contextlib
 import functools
 import importlib
+import io
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -193,7 +195,10 @@ class Translator:
 
     def __init__(self, topic, cls: type, installed_definition: str):
         self.cls = cls
-        self._decode = decoder_for(topic)
+        # mcap_ros2's parser prints a line of its own on stderr before it raises on a
+        # definition it cannot read: the caller says so, once, in its words.
+        with contextlib.redirect_stderr(io.StringIO()):
+            self._decode = decoder_for(topic)
         old, new = structure(topic.definition), structure(installed_definition)
         old_top = dict((n, t) for t, n in old[''])
         new_top = dict((n, t) for t, n in new[''])
