@@ -147,6 +147,84 @@ def test_repair_refuses_a_non_bag_and_an_existing_output(tmp_path):
     assert read_back(tmp_path / 'again.mcap')[0][TOPIC] == 1
 
 
+def _good_bag(tmp_path, n=3):
+    from glider_bag.writer import BagWriter
+    with BagWriter(tmp_path / 'good.mcap') as writer:
+        writer.add_topic(TOPIC, 'glider_msgs/msg/Pitch')
+        for i in range(n):
+            writer.write(TOPIC, pitch_bytes(i), i)
+    return tmp_path / 'good.mcap'
+
+
+def test_repair_into_a_missing_folder_or_of_nothing_readable_is_one_line(tmp_path):
+    """An --out that cannot be created (it was a FileNotFoundError traceback, exit 1), and
+    a bag of which nothing is readable (it wrote an empty 'repaired' bag, exit 0)."""
+    good = _good_bag(tmp_path)
+    result = repair(good, tmp_path / 'missing' / 'fixed.mcap')
+    assert result.returncode == 2, result
+    assert result.stderr == (f'python -m glider_bag repair: error: cannot write '
+                             f'{tmp_path}/missing/fixed.mcap: No such file or directory\n')
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(good.read_bytes()[:40])
+    result = repair(cut, tmp_path / 'fixed.mcap')
+    assert result.returncode == 2, result
+    (line,) = result.stderr.splitlines()
+    assert 'nothing to repair' in line and not (tmp_path / 'fixed.mcap').exists()
+
+
+def test_a_repair_whose_write_fails_leaves_nothing_and_says_so_on_one_line(
+        tmp_path, monkeypatch, capsys):
+    import errno
+    from mcap.writer import Writer
+    from glider_bag import repair as repair_module
+    good = _good_bag(tmp_path)
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, 'No space left on device')
+    monkeypatch.setattr(Writer, 'add_message', full)
+    assert repair_module.main([str(good), '--out', str(tmp_path / 'fixed.mcap')]) == 2
+    err = capsys.readouterr().err
+    assert err == (f'python -m glider_bag repair: error: cannot write {tmp_path}/fixed.mcap: '
+                   'No space left on device\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['good.mcap']
+
+
+@pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
+def test_a_repair_interrupted_removes_its_partial_output(tmp_path, monkeypatch, capsys,
+                                                         signum):
+    """SIGINT or SIGTERM while the messages are written (sent by the first add_message):
+    one line, exit 128 + signal, no partial file (SIGINT was a traceback, SIGTERM left
+    the '.part-PID' file)."""
+    import os
+    import signal
+    from mcap.writer import Writer
+    from glider_bag import repair as repair_module
+    good = _good_bag(tmp_path)
+    sig = getattr(signal, signum)
+    add_message = Writer.add_message
+
+    def interrupted(self, *args, **kwargs):
+        os.kill(os.getpid(), sig)
+        return add_message(self, *args, **kwargs)
+    monkeypatch.setattr(Writer, 'add_message', interrupted)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def guard(*_):      # were the signal not handled by main, it would end this session
+        raise KeyboardInterrupt
+    signal.signal(sig, guard)
+    try:
+        code = repair_module.main([str(good), '--out', str(tmp_path / 'fixed.mcap')])
+    except KeyboardInterrupt:
+        pytest.fail('the interrupt escaped repair.main as a traceback')
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    assert code == 128 + sig
+    assert capsys.readouterr().err == (f'python -m glider_bag repair: interrupted '
+                                       f'({signum}); nothing written\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['good.mcap']
+
+
 # -- the graph on a full disk ------------------------------------------------------------------
 @pytest.mark.timeout(300)
 def test_a_full_disk_leaves_the_graph_flying_and_the_loss_reported_exactly(

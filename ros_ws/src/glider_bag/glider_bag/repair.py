@@ -13,11 +13,14 @@ statistics, chunk and message indexes, summary offsets, footer and end magic.
 The output (default: ``<name>-repaired.mcap`` beside the input) must not exist yet; it is
 written to a temporary name first, so a repair never leaves a half-written file. Prints
 what it kept and what it could not read; exits 0 when the output is written, 2 with one
-line for an input that is not a readable MCAP file or a bad command line.
+line for an input that is not a readable MCAP file, an output that cannot be written or a
+bad command line; on SIGINT or SIGTERM it removes the partial output and exits 128 + the
+signal number with one line.
 """
 
 import argparse
 import os
+import signal
 import sys
 
 from mcap.writer import CompressionType, Writer
@@ -31,6 +34,18 @@ CHUNK_SIZE = 1024 * 1024
 
 class RepairError(ValueError):
     """A bag that cannot be repaired (not MCAP, nothing readable, output exists)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM during a repair (``signum``): the partial output is removed."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interrupt(signum, _frame):
+    raise Interrupted(signum)
 
 
 def default_output(path) -> str:
@@ -59,7 +74,8 @@ def repair(path, out=None) -> dict:
     Raises
     ------
     RepairError
-        When the input is not a readable MCAP file or ``out`` exists.
+        When the input is not a readable MCAP file (or nothing of it is readable), ``out``
+        exists or cannot be written (nothing is left behind then).
     """
     path = str(path)
     out = str(out) if out is not None else default_output(path)
@@ -72,10 +88,17 @@ def repair(path, out=None) -> dict:
         info = reader.scan()                # the topics, before any message is written
     except BagReadError as exc:
         raise RepairError(str(exc)) from None
+    if not info.topics and info.problems:
+        raise RepairError(f'{info.problems[0]} (no readable channel or message: nothing to '
+                          'repair)')
     tmp = f'{out}.part-{os.getpid()}'
     topics = {}
     try:
-        with open(tmp, 'xb') as stream:
+        stream = open(tmp, 'xb')
+    except OSError as exc:
+        raise RepairError(f'cannot write {out}: {exc.strerror}') from None
+    try:
+        with stream:
             writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
             writer.start(profile=info.profile or 'ros2',
                          library=f'{info.library or "unknown"}; repaired by glider_bag '
@@ -98,6 +121,8 @@ def repair(path, out=None) -> dict:
                 topics[msg.topic.topic] += 1
             writer.finish()
         os.replace(tmp, out)
+    except OSError as exc:      # a full disk, an I/O error: nothing is left behind
+        raise RepairError(f'cannot write {out}: {exc.strerror or exc}') from None
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
@@ -117,12 +142,20 @@ def main(argv=None) -> int:
     parser.add_argument('bag', help='the MCAP bag to repair')
     parser.add_argument('--out', metavar='FIXED',
                         help='the finalized bag to write (default: <name>-repaired.mcap)')
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
         result = repair(args.bag, args.out)
     except RepairError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f'{PROG}: interrupted ({signal.Signals(exc.signum).name}); nothing written',
+              file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     for problem in result['problems']:
         print(f'{PROG}: {problem}', file=sys.stderr)
     state = 'was finalized already' if result['finished'] else 'was not finalized'
