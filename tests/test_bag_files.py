@@ -374,6 +374,15 @@ def replay(*args, env=None, timeout=60):
     (lambda d: [d / 'ok.mcap', '--remap', 'a=b'], '--remap needs FROM:=TO'),
     (lambda d: [d / 'ok.mcap', '--topics', '/nothing/*'], 'no topic of'),
     (lambda d: [d / 'ok.mcap', '--lockstep', 'rel/topic'], 'absolute topic name'),
+    # names rclpy refuses, two types on one name: these were rclpy tracebacks
+    (lambda d: [d / 'ok.mcap', '--lockstep', '/bad/'], "--lockstep /bad/: topic name must "
+     "not end with a '/'"),
+    (lambda d: [d / 'ok.mcap', '--remap', '/clock:=/2clock'], '--remap makes /clock into '
+     '/2clock, not a topic name: topic name must not have a token that starts with a number'),
+    (lambda d: [d / 'ok.mcap', '--remap', '/clock:=/glider/sensors/pitch'],
+     'would both be published on /glider/sensors/pitch'),
+    (lambda d: [d / 'ok.mcap', '--clock', '--remap', '/glider/sensors/pitch:=/clock'],
+     'and --clock (rosgraph_msgs/msg/Clock) would both be published on /clock'),
     (lambda d: [], 'the following arguments are required: BAG'),
 ])
 def test_replay_usage_errors_exit_2_with_one_line(ros_workspace, ros_env, tmp_path, make_args,
@@ -451,9 +460,11 @@ def test_replay_of_selected_topics_without_a_message_is_an_error_even_with_loop(
     assert result.stdout == ''
 
 
-def test_replay_does_not_publish_messages_that_are_not_cdr(ros_workspace, ros_env, tmp_path):
+def test_replay_does_not_publish_messages_that_are_not_cdr_or_on_a_non_ros_name(
+        ros_workspace, ros_env, tmp_path):
     """A foreign bag with a JSON channel of a ROS type name: its bytes are not CDR, so it is
-    named on one line and not played (it was published as if it were CDR)."""
+    named on one line and not played (it was published as if it were CDR); a channel whose
+    name is not a ROS topic name likewise (it was an rclpy traceback)."""
     import json
     from mcap.writer import Writer
     bag = tmp_path / 'foreign.mcap'
@@ -465,14 +476,18 @@ def test_replay_does_not_publish_messages_that_are_not_cdr(ros_workspace, ros_en
         pitch = writer.register_channel(
             '/glider/sensors/pitch', 'cdr',
             writer.register_schema(PITCH, 'ros2msg', b''))
+        dashed = writer.register_channel('/camera-front', 'cdr', schema)
         for i in range(3):
             writer.add_message(chatter, i, json.dumps({'data': 'hi'}).encode(), i)
+            writer.add_message(dashed, i, b'', i)
             writer.add_message(pitch, i, pitch_data(i), i)
         writer.finish()
     result = replay(bag, '--rate', '1000', env=ros_env)
     assert result.returncode == 0, result.stderr
-    assert 'replay: /chatter: messages encoded as json, not cdr; not played' in \
-        result.stderr.splitlines()
+    lines = result.stderr.splitlines()
+    assert 'replay: /chatter: messages encoded as json, not cdr; not played' in lines
+    assert ("replay: /camera-front: not a ROS topic name (topic name must not contain "
+            "characters other than alphanumerics, '_', or '/'); not played") in lines
     assert 'played 3 messages on 1 topics' in result.stdout
     assert result.stdout.rstrip().endswith(': /glider/sensors/pitch 3'), result.stdout
 

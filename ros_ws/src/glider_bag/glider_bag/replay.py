@@ -48,7 +48,9 @@ Options::
                            exit
 
 A truncated or damaged bag is played as far as it is readable; what could not be read is
-said on stderr, one line per problem (byte offset, what was skipped). Exit status: 0 when
+said on stderr, one line per problem (byte offset, what was skipped). A topic that cannot be
+published as recorded (a type not installed, messages not encoded as cdr, a name that is not
+a ROS topic name: a foreign bag's) is named on one line and not played. Exit status: 0 when
 played (or interrupted with Ctrl-C), 2 with one line on stderr for bad usage or a bag with
 nothing readable.
 """
@@ -227,6 +229,50 @@ def describe(info):
     return lines
 
 
+def _name_error(name):
+    """Why ``name`` is not a valid absolute ROS topic name (one line), or None."""
+    from rclpy.exceptions import NameValidationException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    try:
+        validate_full_topic_name(name)
+    except NameValidationException as exc:
+        return str(exc).splitlines()[0].replace('Invalid topic name: ', '').rstrip(':')
+    return None
+
+
+def check_names(bags, chosen, args):
+    """The ``chosen`` topics that can be published: a recorded name that is not a ROS
+    topic name (a foreign bag's) is left out with one line on stderr; a --remap or
+    --lockstep name that is not one, or two topics of different types remapped onto one
+    name (rclpy refuses the second publisher), is a :class:`UsageError`."""
+    if args.lockstep is not None and _name_error(args.lockstep):
+        raise UsageError(f'--lockstep {args.lockstep}: {_name_error(args.lockstep)}')
+    types = {}
+    for _, info in bags:
+        for name, topic in info.topics.items():
+            types.setdefault(name, topic.type_name)
+    targets = {'/clock': ('rosgraph_msgs/msg/Clock', '--clock')} if args.clock else {}
+    kept = []
+    for name in chosen:
+        target = remapped(name, args.remaps)
+        problem = _name_error(target)
+        if problem and target != name:
+            raise UsageError(f'--remap makes {name} into {target}, not a topic name: '
+                             f'{problem}')
+        if problem:
+            print(f'{PROG}: {name}: not a ROS topic name ({problem}); not played',
+                  file=sys.stderr)
+            continue
+        other = targets.setdefault(target, (types[name], name))
+        if other[0] != types[name] and other[0] and types[name]:
+            raise UsageError(f'{name} ({types[name]}) and {other[1]} ({other[0]}) would both '
+                             f'be published on {target}: remap one elsewhere')
+        kept.append(name)
+    if not kept:
+        raise UsageError(f'no topic of {", ".join(args.bags)} can be played')
+    return kept
+
+
 def main(argv=None):
     """Entry point of ``ros2 run glider_bag replay``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -250,6 +296,7 @@ def main(argv=None):
             what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
             raise UsageError(f'no topic of {", ".join(args.bags)} matches {what} '
                              f'(topics: {", ".join(names) or "none"})')
+        chosen = check_names(bags, chosen, args)
         if not any(info.topics[t].count for _, info in bags for t in chosen
                    if t in info.topics):
             # Nothing to play (with --loop: nothing to wait for, a busy loop for ever).
