@@ -351,6 +351,42 @@ def test_damaged_record_header_resumes_at_the_next_chunk_of_a_finished_bag(tmp_p
     assert got[0] == 0.0 and got[-1] == 299.0 and len(got) < 300
 
 
+def test_a_second_channel_of_another_type_on_a_topic_is_skipped_and_counted(tmp_path):
+    """A foreign MCAP with two channels on one topic, of two types: the reader kept one type
+    per topic and gave the second channel's messages the first one's, so a repair relabelled
+    Strings as Int32 (data=3) and the replay published them as Int32. They are skipped,
+    counted and named now."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    from glider_bag.reader import BagReader
+    from glider_bag.repair import repair
+    bag = tmp_path / 'two.mcap'
+    with open(bag, 'wb') as f:
+        writer = Writer(f)
+        writer.start(profile='ros2', library='another tool')
+        ints = writer.register_channel('/x', 'cdr', writer.register_schema(
+            'std_msgs/msg/Int32', 'ros2msg', b'int32 data'))
+        strings = writer.register_channel('/x', 'cdr', writer.register_schema(
+            'std_msgs/msg/String', 'ros2msg', b'string data'))
+        for i in range(3):
+            writer.add_message(ints, i, b'\x00\x01\x00\x00' + i.to_bytes(4, 'little'), i)
+            writer.add_message(strings, i, b'\x00\x01\x00\x00\x03\x00\x00\x00hi\x00', i)
+        writer.finish()
+    info = BagReader(bag).scan()
+    assert info.topics['/x'].type_name == 'std_msgs/msg/Int32'
+    assert info.message_count == 3 and info.lost_messages == 3
+    assert [str(p) for p in info.problems] == [
+        '3 messages of channel 2 on /x (std_msgs/msg/String, cdr), another type than its '
+        'channel 1 (std_msgs/msg/Int32, cdr): skipped (one type per topic)']
+    assert [m.data[-4:] for m in BagReader(bag).messages()] == [
+        i.to_bytes(4, 'little') for i in range(3)]
+    result = repair(bag, tmp_path / 'fixed.mcap')
+    assert result['messages'] == 3 and result['lost'] == 3
+    with open(tmp_path / 'fixed.mcap', 'rb') as f:
+        kept = [(s.name, m.data[-4:]) for s, _, m in make_reader(f).iter_messages()]
+    assert kept == [('std_msgs/msg/Int32', i.to_bytes(4, 'little')) for i in range(3)]
+
+
 def test_not_an_mcap_file(tmp_path):
     from glider_bag.reader import BagReader, BagReadError
     path = tmp_path / 'no.mcap'

@@ -143,9 +143,12 @@ class BagReader:
         self._damaged = None
         schemas, channels = {}, {}
         unknown = {}
+        # Channels on a topic that another channel of another type (or definition, or
+        # message encoding) holds already: {channel id: what}, {channel id: messages}.
+        conflicts, conflicting = {}, {}
         summary, chunk_indexes = self._read_summary(info)
         for record in summary:
-            self._take_definition(record, schemas, channels, info)
+            self._take_definition(record, schemas, channels, info, conflicts)
         chunk_starts = sorted(i.chunk_start_offset for i in chunk_indexes)
         with open(self.path, 'rb') as stream:
             stream.seek(len(MAGIC))
@@ -192,11 +195,12 @@ class BagReader:
                                 f'bytes) is unreadable ({exc}); skipped'))
                 for record in records:
                     if isinstance(record, (Schema, Channel)):
-                        self._take_definition(record, schemas, channels, info)
+                        self._take_definition(record, schemas, channels, info, conflicts)
                     elif isinstance(record, Message):
                         topic = channels.get(record.channel_id)
                         if topic is None:
-                            unknown[record.channel_id] = unknown.get(record.channel_id, 0) + 1
+                            skipped = conflicting if record.channel_id in conflicts else unknown
+                            skipped[record.channel_id] = skipped.get(record.channel_id, 0) + 1
                             continue
                         self._count(topic, record, info)
                         if want_data:
@@ -220,6 +224,9 @@ class BagReader:
         for channel_id, n in sorted(unknown.items()):
             info.problems.append(Problem(0, f'{n} messages on channel {channel_id}, whose '
                                             'definition was in a damaged part, skipped', n))
+        for channel_id, n in sorted(conflicting.items()):
+            info.problems.append(Problem(0, f'{n} messages of {conflicts[channel_id]}: '
+                                            'skipped (one type per topic)', n))
 
     def _cut_text(self, offset, what):
         return (f'{self.path} is truncated or damaged at byte {offset} of {self.size}: '
@@ -360,20 +367,37 @@ class BagReader:
         return records, indexes
 
     @staticmethod
-    def _take_definition(record, schemas, channels, info):
+    def _take_definition(record, schemas, channels, info, conflicts):
         if isinstance(record, Schema):
             schemas.setdefault(record.id, record)
             return
         if record.id in channels:
             return
         schema = schemas.get(record.schema_id)
+        known = info.topics.get(record.topic)
+        if known is not None and (
+                known.type_name, known.schema_encoding, known.definition,
+                known.message_encoding) != (
+                schema.name if schema else '', schema.encoding if schema else '',
+                schema.data.decode('utf-8', 'replace') if schema else '',
+                record.message_encoding):
+            # Its messages are not the topic's type: played or repaired as that type they
+            # would be garbage. Skipped and counted instead.
+            name = schema.name if schema else ''
+            what = ('another definition of' if (name, record.message_encoding) == (
+                known.type_name, known.message_encoding) else 'another type than')
+            conflicts[record.id] = (
+                f'channel {record.id} on {record.topic} ({name or "?"}, '
+                f'{record.message_encoding}), {what} its channel {known.channel_id} '
+                f'({known.type_name or "?"}, {known.message_encoding})')
+            return
         metadata = dict(record.metadata)
         try:
             qos = load_profiles(metadata.get('offered_qos_profiles', ''))
         except QosFormatError as exc:
             qos = []
             info.problems.append(Problem(0, f'channel {record.topic}: {exc}'))
-        topic = info.topics.get(record.topic)
+        topic = known
         if topic is None:
             topic = TopicInfo(
                 channel_id=record.id, topic=record.topic,
