@@ -528,6 +528,27 @@ def test_replay_does_not_publish_messages_that_are_not_cdr_or_on_a_non_ros_name(
     assert result.stdout.rstrip().endswith(': /glider/sensors/pitch 3'), result.stdout
 
 
+def test_replay_of_two_bags_with_two_types_on_a_topic_plays_only_the_first(
+        ros_workspace, ros_env, tmp_path):
+    """The publisher of a topic has the first bag's type: a later bag's messages of another
+    type on it are named and counted, not published as that type (they were, raw)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from glider_bag.writer import BagWriter
+    make_bag(tmp_path / 'a.mcap', n=3)
+    with BagWriter(str(tmp_path / 'b.mcap')) as writer:
+        writer.add_topic('/glider/sensors/pitch', 'std_msgs/msg/String')
+        for i in range(2):
+            writer.write('/glider/sensors/pitch', serialize_message(String(data='x')), i)
+    result = replay(tmp_path / 'a.mcap', tmp_path / 'b.mcap', '--rate', '1000', env=ros_env)
+    assert result.returncode == 0, result.stderr
+    assert (f'replay: /glider/sensors/pitch: std_msgs/msg/String (cdr) in {tmp_path}/b.mcap, '
+            'published as glider_msgs/msg/Pitch; its messages are not played (counted)'
+            ) in result.stderr.splitlines()
+    assert 'played 6 messages on 2 topics' in result.stdout
+    assert 'not translatable: /glider/sensors/pitch 2' in result.stdout
+
+
 def test_replay_interrupted_while_it_scans_a_bag_says_so_on_one_line(
         tmp_path, monkeypatch, capsys):
     """Ctrl-C while a large bag is still being scanned (before any ROS set-up): one line,

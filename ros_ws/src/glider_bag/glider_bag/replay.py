@@ -445,7 +445,7 @@ class Player:
             pubs[name] = self.node.create_publisher(
                 cls, remapped(name, self.args.remaps),
                 self._qos(topic.qos_profiles, self.args.qos_depth))
-        self._translators(pubs)
+        self._translators(pubs, types)
         if self.args.clock and pubs:
             from rosgraph_msgs.msg import Clock
             # Volatile (a late subscriber has no use for old time) but with the publishers'
@@ -456,7 +456,7 @@ class Player:
                                              'durability': 'volatile'}], self.args.qos_depth))
         return pubs
 
-    def _translators(self, pubs):
+    def _translators(self, pubs, types=None):
         """A :class:`glider_bag.migrate.Translator` per played topic recorded with another
         definition of its type than the installed one (an older bag); a topic that cannot be
         translated is not played (one line each)."""
@@ -464,12 +464,25 @@ class Player:
         from glider_bag.migrate import Translator, needs_translation
 
         self.translators, self.untranslatable = {}, {}
+        if types is None:
+            types = {}
+            for _, info in self.bags:
+                for name, topic in info.topics.items():
+                    types.setdefault(name, topic)
         for _, info in self.bags:
             for name, topic in info.topics.items():
                 key = (name, topic.definition)
                 if name not in pubs or key in self.translators:
                     continue
                 cls = pubs[name].msg_type
+                played = types[name]
+                if (topic.type_name, topic.message_encoding) != (played.type_name, 'cdr'):
+                    # Another bag's type (or encoding) on this topic: not the publisher's.
+                    print(f'{PROG}: {name}: {topic.type_name or "?"} ({topic.message_encoding}) '
+                          f'in {info.path}, published as {played.type_name}; its messages '
+                          'are not played (counted)', file=sys.stderr)
+                    self.translators[key] = False
+                    continue
                 try:
                     installed = message_definition(topic.type_name)
                 except DefinitionError:
