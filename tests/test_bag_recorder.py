@@ -257,6 +257,78 @@ class Collector:
         self._spin.stop()
 
 
+@pytest.mark.parametrize('first_clock', [1_700_000_000 * NS, 0, None])
+def test_with_sim_time_what_arrives_before_the_first_clock_gets_its_time_not_0(
+        rclpy_context, tmp_path, capsys, first_clock):
+    """use_sim_time: the clock reads 0 until its first /clock, so a latched message taken
+    before it was logged at 0, ahead of a simulated time like the wall clock's (a real
+    flight replayed with --clock): a replay of the bag then waited 54 years after it. Such
+    messages are held and written at the first /clock's stamp (0 for a simulation that
+    starts at 0, as before); without any /clock, at 0 at the end. Nothing is lost. (The
+    recorder's callback is called directly: no DDS timing.)"""
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from glider_bag.reader import BagReader
+    from glider_bag.recorder_node import RecorderNode
+    params = {'use_sim_time': True, 'output_dir': str(tmp_path), 'file_name': 'sim.mcap',
+              'min_free_space': 0, 'ready.topic': ''}
+    node = RecorderNode(context=rclpy_context(), namespace='/glider', parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+    try:
+        assert node.get_clock().now().nanoseconds == 0
+        node.writer.add_topic('/glider/sensors/pitch', 'glider_msgs/msg/Pitch')
+        node.writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        node.on_message('/glider/sensors/pitch', serialize_message(pitch(1)))
+        if first_clock is not None:
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = divmod(first_clock, NS)
+            node.on_message('/clock', serialize_message(clock))
+            node.on_message('/glider/sensors/pitch', serialize_message(pitch(2)))
+        node.on_shutdown()
+    finally:
+        node.destroy_node()
+    report = json.loads([x for x in capsys.readouterr().out.splitlines()
+                         if x.startswith('recorded: ')][-1][len('recorded: '):])
+    assert report['lost'] == 0
+    logged = [(m.topic.topic, m.log_time) for m in BagReader(tmp_path / 'sim.mcap').messages()]
+    if first_clock is None:
+        assert logged == [('/glider/sensors/pitch', 0)]
+    else:
+        assert logged == [('/glider/sensors/pitch', first_clock), ('/clock', first_clock),
+                          ('/glider/sensors/pitch', first_clock)]
+
+
+@pytest.mark.parametrize('temporary', ['writable', 'read-only'])
+def test_an_unwritable_output_dir_and_working_directory_fall_back_to_the_temporary_one(
+        rclpy_context, tmp_path, monkeypatch, temporary):
+    """output_dir and the working directory (a recorder started from / by a service
+    manager) not writable: the recorder records into the temporary directory, said on one
+    line; where nothing is writable it exits 2 with one error line. Both were a traceback
+    from the constructor (FileNotFoundError), exit 1."""
+    import tempfile
+    from rclpy.parameter import Parameter
+    from glider_bag.recorder_node import RecorderNode
+    monkeypatch.setattr(os, 'getcwd', lambda: '/proc')
+    monkeypatch.setattr(tempfile, 'gettempdir', lambda: str(tmp_path) if temporary ==
+                        'writable' else '/proc/sys')
+    params = [Parameter('output_dir', value='/proc/no/such'), Parameter('file_name',
+              value='x.mcap'), Parameter('min_free_space', value=0)]
+    if temporary == 'read-only':
+        with pytest.raises(SystemExit) as exc:
+            RecorderNode(context=rclpy_context(), parameter_overrides=params)
+        assert exc.value.code == 2
+        return
+    node = RecorderNode(context=rclpy_context(), parameter_overrides=params)
+    try:
+        assert node.writer.path == str(tmp_path / 'x.mcap')
+        assert node.rejections.counts['parameter'] == 2      # output_dir, then /proc
+        node.on_shutdown()
+    finally:
+        node.destroy_node()
+    assert (tmp_path / 'x.mcap').stat().st_size > 0
+
+
 def small_bag(path, n=50, period_ns=20_000_000):
     from glider_bag.writer import BagWriter
     from rclpy.serialization import serialize_message

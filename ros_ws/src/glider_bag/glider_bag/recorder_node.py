@@ -10,8 +10,9 @@ rosbag2 does (reliable / transient_local when every publisher offers it) and a h
 
 The bag (see glider_bag.writer) gets, per topic, the type's full message definition and
 the offered QoS profiles; each message's log time is its receive time on the recorder's
-clock (simulated time with use_sim_time), its publish time the header stamp when the
-type has a header. Files: ``output_dir``/``file_name`` (default
+clock (simulated time with use_sim_time; what arrives before the first /clock is held and
+logged at its stamp, not at 0), its publish time the header stamp when the type has a
+header. Files: ``output_dir``/``file_name`` (default
 ``<prefix>_<YYYYmmdd-HHMMSS>.mcap``); an existing file is never replaced unless
 ``overwrite`` is true (the recorder writes ``name-2.mcap`` instead and says so); with
 ``split.max_size`` [bytes] or ``split.max_duration`` [s] the bag is a series
@@ -45,11 +46,13 @@ import functools
 import json
 import os
 import sys
+import tempfile
 from collections import Counter
 
 from rclpy.clock import Clock, ClockType
 from std_msgs.msg import String
 
+from glider_bag.definitions import cdr_header_stamp
 from glider_bag.discovery import TopicDiscovery, resolve
 from glider_bag.writer import (
     BagError, BagWriter, free_path, split_name, timestamped_name)
@@ -132,6 +135,13 @@ class RecorderNode(GliderNode):
         self._ready_pub = None
         self._ready_sub = None
         self._finished = False
+        # With use_sim_time the clock reads 0 until its first /clock: what arrives before
+        # (latched topics) is held and written at the first time known (a recorded /clock's
+        # stamp, or the clock once it moves), not at log time 0 ahead of a wall-clock-like
+        # simulated time, which a replay would wait decades to reach.
+        self._held = []
+        self._time_known = False
+        self._first_clock = 0
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(discovery_period, self.discover, clock=wall)
         self._flusher = (self.create_timer(flush_period, self.flush, clock=wall)
@@ -149,7 +159,8 @@ class RecorderNode(GliderNode):
         kwargs = dict(overwrite=overwrite, compression=compression, chunk_size=chunk_size,
                       split_size=split_size, split_duration=split_duration,
                       min_free_space=self.min_free_space)
-        for attempt in range(3):
+        tried = []
+        for attempt in range(5):
             first = split_name(path, 0) if split else path
             if not overwrite and os.path.exists(first):
                 new = free_path(path, split)
@@ -162,9 +173,17 @@ class RecorderNode(GliderNode):
             except FileExistsError:
                 continue            # created meanwhile: pick the next free name
             except OSError as exc:
-                fallback = os.path.join(os.getcwd(), os.path.basename(path))
-                if os.path.abspath(fallback) == os.path.abspath(path):
-                    raise
+                # Then the working directory, then the temporary one (a recorder started
+                # from a read-only directory, e.g. / by a service manager).
+                tried.append(os.path.dirname(os.path.abspath(path)))
+                folders = [d for d in (os.getcwd(), tempfile.gettempdir())
+                           if os.path.abspath(d) not in tried]
+                if not folders:
+                    self.get_logger().error(
+                        f'cannot write {path} ({exc.strerror}), nor into '
+                        f'{", ".join(tried[:-1])}: nothing to record into; exiting')
+                    raise SystemExit(2)
+                fallback = os.path.join(folders[0], os.path.basename(path))
                 self.rejections.reject('parameter', f'cannot write {path} ({exc.strerror}); '
                                                     f'recording to {fallback} instead')
                 path = fallback
@@ -210,7 +229,29 @@ class RecorderNode(GliderNode):
     def on_message(self, topic, data):
         self.messages_handled += 1
         self.received[topic] += 1
-        self._write(topic, data, self.get_clock().now().nanoseconds)
+        self._write_or_hold(topic, data, self.get_clock().now().nanoseconds)
+
+    def _write_or_hold(self, topic, data, now):
+        clock = self.get_clock()
+        if now or not getattr(clock, 'ros_time_is_active', False):
+            self._time_known = True
+        elif topic == '/clock' and not self._time_known:
+            stamp = cdr_header_stamp(data)      # a Clock's time leads its CDR as a stamp
+            if stamp is not None:
+                self._time_known, self._first_clock = True, stamp
+        if not self._time_known:
+            self._held.append((topic, data))
+            return
+        if now == 0 and self._first_clock:
+            now = self._first_clock             # the clock has not taken the /clock yet
+        self._release(now)
+        self._write(topic, data, now)
+
+    def _release(self, log_time):
+        """Write the messages held before the first simulated time, at ``log_time``."""
+        held, self._held = self._held, []
+        for topic, data in held:
+            self._write(topic, data, log_time)
 
     def _write(self, topic, data, log_time):
         try:
@@ -252,6 +293,7 @@ class RecorderNode(GliderNode):
         drained = 0 if self._handled_at_stop is None \
             else self.messages_handled - self._handled_at_stop
         self._finished = True
+        self._release(self._first_clock or self.get_clock().now().nanoseconds)
         try:
             files = self.writer.finish()
         except OSError as exc:
