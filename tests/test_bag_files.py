@@ -253,6 +253,34 @@ def test_split_bags_are_numbered_complete_files_that_lose_nothing(tmp_path, limi
         assert all(i.duration < NS for i in infos)
 
 
+def test_a_split_part_left_by_an_earlier_recording_is_a_taken_name_and_a_counted_stop(
+        tmp_path):
+    """A later part (name_1.mcap) left by an earlier recording: a free name is one whose
+    parts are all free (only name_0 was looked at); a writer that reaches an existing part
+    anyway stops there, its parts so far whole, every later message counted as lost (each
+    write raised FileExistsError, uncounted, before)."""
+    from glider_bag.reader import BagReader
+    from glider_bag.writer import BagWriter, free_path, taken
+    (tmp_path / 'rec_1.mcap').write_bytes(b'an earlier recording')
+    (tmp_path / 'rec_notes.mcap').write_bytes(b'')         # not a part
+    assert taken(str(tmp_path / 'rec.mcap'), split=True)
+    assert not taken(str(tmp_path / 'rec.mcap'))
+    assert free_path(str(tmp_path / 'rec.mcap'), split=True) == str(tmp_path / 'rec-2.mcap')
+    assert not taken(str(tmp_path / 'other.mcap'), split=True)
+    writer = BagWriter(str(tmp_path / 'rec.mcap'), split_duration=NS // 10)
+    writer.add_topic('/glider/sensors/pitch', PITCH)
+    written = [writer.write('/glider/sensors/pitch', pitch_data(i), i * NS // 100)
+               for i in range(30)]
+    assert written == [True] * 10 + [False] * 20
+    assert writer.finish() == [str(tmp_path / 'rec_0.mcap')]
+    assert writer.counts == {'/glider/sensors/pitch': 10}
+    assert writer.lost == {'/glider/sensors/pitch': 20} and writer.finalized
+    assert writer.stopped.startswith(f'cannot start the next part of {tmp_path}/rec.mcap: ')
+    info = BagReader(tmp_path / 'rec_0.mcap').scan()
+    assert info.finished and info.message_count == 10 and not info.problems
+    assert (tmp_path / 'rec_1.mcap').read_bytes() == b'an earlier recording'
+
+
 def test_lz4_and_uncompressed_bags(tmp_path):
     from glider_bag.reader import BagReader
     for compression in ('lz4', 'none'):

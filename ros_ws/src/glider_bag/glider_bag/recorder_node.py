@@ -55,7 +55,7 @@ from std_msgs.msg import String
 from glider_bag.definitions import cdr_header_stamp
 from glider_bag.discovery import TopicDiscovery, resolve
 from glider_bag.writer import (
-    BagError, BagWriter, free_path, split_name, timestamped_name)
+    BagError, BagWriter, free_path, split_name, taken, timestamped_name)
 from glider_ros.node_tools import GliderNode, non_negative, one_of, positive, spin
 from glider_ros.qos import LATCHED_QOS
 
@@ -161,11 +161,12 @@ class RecorderNode(GliderNode):
                       min_free_space=self.min_free_space)
         tried = []
         for attempt in range(5):
-            first = split_name(path, 0) if split else path
-            if not overwrite and os.path.exists(first):
+            first = split_name(path, 0) if split else path      # said when it exists
+            if not overwrite and taken(path, split):
                 new = free_path(path, split)
+                what = first if not split else f'a part {split_name(path, "<n>")}'
                 self.rejections.reject(
-                    'parameter', f'{first} exists (set overwrite:=true to replace it); '
+                    'parameter', f'{what} exists (set overwrite:=true to replace it); '
                                  f'recording to {split_name(new, 0) if split else new} instead')
                 path = new
             try:

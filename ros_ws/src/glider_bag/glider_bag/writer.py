@@ -69,12 +69,26 @@ def split_name(path, index):
     return f'{root}_{index}{ext or ".mcap"}'
 
 
+def taken(path, split=False):
+    """Whether ``path`` exists (with ``split``: any part ``name_<n>.mcap`` of it, as a later
+    part left by an earlier recording would stop this one when it is reached)."""
+    if not split:
+        return os.path.exists(path)
+    root, ext = os.path.splitext(path)
+    prefix, suffix = os.path.basename(root) + '_', ext or '.mcap'
+    try:
+        names = os.listdir(os.path.dirname(path) or '.')
+    except OSError:
+        return os.path.exists(split_name(path, 0))
+    return any(n.startswith(prefix) and n.endswith(suffix)
+               and n[len(prefix):len(n) - len(suffix)].isdigit() for n in names)
+
+
 def free_path(path, split=False):
-    """``path``, or ``name-2.mcap``, ``name-3.mcap``, ... whichever does not exist yet
-    (with ``split``: whose first part does not exist yet)."""
+    """``path``, or ``name-2.mcap``, ``name-3.mcap``, ... whichever is not :func:`taken`."""
     root, ext = os.path.splitext(path)
     candidate, n = path, 1
-    while os.path.exists(split_name(candidate, 0) if split else candidate):
+    while taken(candidate, split):
         n += 1
         candidate = f'{root}-{n}{ext}'
     return candidate
@@ -375,10 +389,14 @@ class BagWriter:
             publish_time = self.publish_time(topic, data, log_time)
         if self._file_start is not None and self._should_split(log_time):
             self._close_current()
+            if self.stopped is None:
+                try:
+                    self._open_next()
+                except OSError as exc:      # e.g. the part exists: the parts so far are whole
+                    self.stopped = f'cannot start the next part of {self.base_path}: {exc}'
             if self.stopped is not None:
                 self.lost[topic] += 1
                 return False
-            self._open_next()
         if self._file_start is None:
             self._file_start = log_time
         entry.added += 1
