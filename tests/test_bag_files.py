@@ -436,6 +436,8 @@ def replay(*args, env=None, timeout=60):
     (lambda d: [d / 'ok.mcap', '--rate', '0'], '--rate must be a number > 0'),
     (lambda d: [d / 'ok.mcap', '--rate', 'fast'], "invalid float value: 'fast'"),
     (lambda d: [d / 'ok.mcap', '--remap', 'a=b'], '--remap needs FROM:=TO'),
+    (lambda d: [d / 'ok.mcap', '--qos-depth', '0'], '--qos-depth must be 1 to 2147483647'),
+    (lambda d: [d / 'ok.mcap', '--qos-depth', str(2 ** 31)], '(got 2147483648)'),
     (lambda d: [d / 'ok.mcap', '--topics', '/nothing/*'], 'no topic of'),
     (lambda d: [d / 'ok.mcap', '--lockstep', 'rel/topic'], 'absolute topic name'),
     # names rclpy refuses, two types on one name: these were rclpy tracebacks

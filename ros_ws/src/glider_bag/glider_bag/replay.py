@@ -104,8 +104,8 @@ def parse_args(argv):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0.0):
             raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (got {value})")
-    if args.qos_depth < 1:
-        raise UsageError(f'--qos-depth must be >= 1 (got {args.qos_depth})')
+    if not 1 <= args.qos_depth <= 2 ** 31 - 1:     # a DDS history depth is an int32
+        raise UsageError(f'--qos-depth must be 1 to {2 ** 31 - 1} (got {args.qos_depth})')
     if args.lockstep is not None:
         if not args.lockstep.startswith('/'):
             raise UsageError(f"--lockstep needs an absolute topic name, not '{args.lockstep}'")
