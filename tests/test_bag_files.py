@@ -524,6 +524,12 @@ def test_replay_of_selected_topics_without_a_message_is_an_error_even_with_loop(
     assert line == (f'replay: error: no message on /glider/sensors/pitch in {bag}: '
                     'nothing to play')
     assert result.stdout == ''
+    with BagWriter(str(tmp_path / 'empty.mcap')):
+        pass
+    result = replay(tmp_path / 'empty.mcap', '--loop', env=ros_env, timeout=30)
+    assert result.returncode == 2, result
+    assert result.stderr == (f'replay: error: {tmp_path}/empty.mcap: no topic, no message '
+                             '(an empty bag): nothing to play\n')
 
 
 def test_replay_does_not_publish_messages_that_are_not_cdr_or_on_a_non_ros_name(

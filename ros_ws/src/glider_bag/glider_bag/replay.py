@@ -291,6 +291,9 @@ def main(argv=None):
             if info.message_count == 0 and info.problems:
                 raise UsageError(f'{info.problems[0]} (no readable message)')
         names = sorted({name for _, info in bags for name in info.topics})
+        if not names:
+            raise UsageError(f'{", ".join(args.bags)}: no topic, no message (an empty bag): '
+                             'nothing to play')
         chosen = select_topics(names, args.topics, args.exclude, args.clock)
         if not chosen:
             what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
