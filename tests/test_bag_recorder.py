@@ -413,6 +413,43 @@ class FakePublisher:
         self.sent.append((self.clock.now, msg))
 
 
+def test_replay_waits_for_acknowledgments_once_in_all_and_not_after_a_stop(
+        tmp_path, monkeypatch):
+    """The wait at the end for the played messages to be acknowledged, on a fake clock: a
+    subscriber that never acknowledges (a hung process) costs DELIVERY_TIMEOUT in all, not
+    5 s per topic; and a Ctrl-C during the wait ends it (it was not heard: measured, 7.6 s
+    from SIGINT to the exit, and 'played', with a SIGSTOPped subscriber of two topics)."""
+    import types
+
+    from glider_bag import replay
+
+    class Unacked:
+        def __init__(self, clock):
+            self.clock, self.waits = clock, 0
+
+        def wait_for_all_acked(self, timeout):
+            self.waits += 1
+            self.clock.now += timeout.nanoseconds / NS
+            return False
+
+    bag = tmp_path / 'small.mcap'
+    small_bag(bag, n=2)
+    clock = FakeClock()
+    monkeypatch.setattr(replay, 'time', types.SimpleNamespace(monotonic=clock.monotonic))
+    args = replay.parse_args([str(bag)])
+    player = replay.Player(args, replay.open_bags(args.bags), ['/glider/sensors/pitch'], [])
+    player._live = lambda: True
+    pubs = {f'/t{i}': Unacked(clock) for i in range(13)}
+    start = clock.now
+    assert player._await_delivery(pubs) is True
+    assert replay.DELIVERY_TIMEOUT <= clock.now - start < replay.DELIVERY_TIMEOUT + 1.0
+    live = iter([True, False])
+    player._live = lambda: next(live)
+    start = clock.now
+    assert player._await_delivery(pubs) is False
+    assert clock.now - start == pytest.approx(13 * 0.05)      # one round, then the stop
+
+
 def test_replay_publishes_each_message_at_its_time_over_the_rate(tmp_path, monkeypatch):
     """The player's pacing, on a fake clock (no wall-clock margin): each message goes out
     at the start plus its log time since the first over --rate, never before, and /clock

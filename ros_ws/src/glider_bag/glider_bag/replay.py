@@ -67,6 +67,9 @@ from glider_bag.reader import BagInfo, BagReader, BagReadError
 
 PROG = 'replay'
 NS = 1_000_000_000
+#: At the end, at most this long [s] is spent waiting for the played messages to be
+#: acknowledged by their subscribers.
+DELIVERY_TIMEOUT = 5.0
 
 
 class UsageError(Exception):
@@ -348,7 +351,6 @@ class Player:
         # SIGINT and SIGTERM only set self.stop (rclpy's handler, not installed, would shut
         # the context down under a spin: an RCLError from the wait set, not a clean stop).
         import rclpy
-        from rclpy.duration import Duration
         from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
@@ -391,8 +393,7 @@ class Player:
             interrupted = interrupted or not self._live()
             wall = time.monotonic() - start
             if not interrupted:
-                for pub in pubs.values():
-                    pub.wait_for_all_acked(Duration(seconds=5.0))
+                interrupted = not self._await_delivery(pubs)
             total = sum(self.published.values())
             extra = (f'; {self.lockstep_timeouts} lockstep timeouts'
                      if self.lockstep_timeouts else '')
@@ -411,6 +412,20 @@ class Player:
             self.executor.shutdown()
             destroy_nodes([node])
             rclpy.try_shutdown()
+
+    def _await_delivery(self, pubs):
+        """At the end, wait until the subscribers have acknowledged what was played, for
+        :data:`DELIVERY_TIMEOUT` in all (not per topic: a subscriber that hangs cost that
+        long for each of its topics) and no longer once stopped (Ctrl-C was not heard
+        during that wait). False when stopped meanwhile."""
+        from rclpy.duration import Duration
+        deadline = time.monotonic() + DELIVERY_TIMEOUT
+        pending = list(pubs.values())
+        while pending and time.monotonic() < deadline:
+            if not self._live():
+                return False
+            pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.05))]
+        return True
 
     # -- set-up -------------------------------------------------------------------------------
     @staticmethod
