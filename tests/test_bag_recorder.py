@@ -450,6 +450,30 @@ def test_replay_waits_for_acknowledgments_once_in_all_and_not_after_a_stop(
     assert clock.now - start == pytest.approx(13 * 0.05)      # one round, then the stop
 
 
+def test_a_looped_bag_removed_while_it_plays_is_one_line_and_exit_2(
+        ros_node, ros_env, tmp_path, wait_until):
+    """--loop reads the bag again each time: once it is gone (removed when its first
+    message arrived here), one line and exit 2; it was a FileNotFoundError traceback."""
+    import subprocess
+    from glider_msgs.msg import Pitch
+    bag = tmp_path / 'gone.mcap'
+    small_bag(bag, n=3)
+    node = ros_node('gone_listener')
+    node.create_subscription(Pitch, '/glider/sensors/pitch',
+                             lambda msg: bag.unlink(missing_ok=True), 10)
+    spin = BackgroundSpin(node)
+    try:
+        exe = REPO_ROOT / 'ros_ws' / 'install' / 'glider_bag' / 'lib' / 'glider_bag' / 'replay'
+        result = subprocess.run([str(exe), str(bag), '--loop', '--rate', '100',
+                                 '--wait-for-subscribers'], capture_output=True, text=True,
+                                timeout=120, env=ros_env)
+    finally:
+        spin.stop()
+    assert result.returncode == 2, result
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f'replay: error: {bag}: No such file or directory (after '), line
+
+
 def test_replay_publishes_each_message_at_its_time_over_the_rate(tmp_path, monkeypatch):
     """The player's pacing, on a fake clock (no wall-clock margin): each message goes out
     at the start plus its log time since the first over --rate, never before, and /clock

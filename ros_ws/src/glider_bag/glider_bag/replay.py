@@ -390,6 +390,11 @@ class Player:
                         break
             except (KeyboardInterrupt, ExternalShutdownException):
                 interrupted = True
+            except OSError as exc:      # a bag removed or unreadable since it was scanned
+                print(f'{PROG}: error: {exc.filename or "a bag"}: {exc.strerror or exc} '
+                      f'(after {sum(self.published.values())} messages played)',
+                      file=sys.stderr)
+                return 2
             interrupted = interrupted or not self._live()
             wall = time.monotonic() - start
             if not interrupted:
