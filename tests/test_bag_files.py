@@ -253,6 +253,34 @@ def test_split_bags_are_numbered_complete_files_that_lose_nothing(tmp_path, limi
         assert all(i.duration < NS for i in infos)
 
 
+def test_a_split_part_left_by_an_earlier_recording_is_a_taken_name_and_a_counted_stop(
+        tmp_path):
+    """A later part (name_1.mcap) left by an earlier recording: a free name is one whose
+    parts are all free (only name_0 was looked at); a writer that reaches an existing part
+    anyway stops there, its parts so far whole, every later message counted as lost (each
+    write raised FileExistsError, uncounted, before)."""
+    from glider_bag.reader import BagReader
+    from glider_bag.writer import BagWriter, free_path, taken
+    (tmp_path / 'rec_1.mcap').write_bytes(b'an earlier recording')
+    (tmp_path / 'rec_notes.mcap').write_bytes(b'')         # not a part
+    assert taken(str(tmp_path / 'rec.mcap'), split=True)
+    assert not taken(str(tmp_path / 'rec.mcap'))
+    assert free_path(str(tmp_path / 'rec.mcap'), split=True) == str(tmp_path / 'rec-2.mcap')
+    assert not taken(str(tmp_path / 'other.mcap'), split=True)
+    writer = BagWriter(str(tmp_path / 'rec.mcap'), split_duration=NS // 10)
+    writer.add_topic('/glider/sensors/pitch', PITCH)
+    written = [writer.write('/glider/sensors/pitch', pitch_data(i), i * NS // 100)
+               for i in range(30)]
+    assert written == [True] * 10 + [False] * 20
+    assert writer.finish() == [str(tmp_path / 'rec_0.mcap')]
+    assert writer.counts == {'/glider/sensors/pitch': 10}
+    assert writer.lost == {'/glider/sensors/pitch': 20} and writer.finalized
+    assert writer.stopped.startswith(f'cannot start the next part of {tmp_path}/rec.mcap: ')
+    info = BagReader(tmp_path / 'rec_0.mcap').scan()
+    assert info.finished and info.message_count == 10 and not info.problems
+    assert (tmp_path / 'rec_1.mcap').read_bytes() == b'an earlier recording'
+
+
 def test_lz4_and_uncompressed_bags(tmp_path):
     from glider_bag.reader import BagReader
     for compression in ('lz4', 'none'):
@@ -351,6 +379,42 @@ def test_damaged_record_header_resumes_at_the_next_chunk_of_a_finished_bag(tmp_p
     assert got[0] == 0.0 and got[-1] == 299.0 and len(got) < 300
 
 
+def test_a_second_channel_of_another_type_on_a_topic_is_skipped_and_counted(tmp_path):
+    """A foreign MCAP with two channels on one topic, of two types: the reader kept one type
+    per topic and gave the second channel's messages the first one's, so a repair relabelled
+    Strings as Int32 (data=3) and the replay published them as Int32. They are skipped,
+    counted and named now."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    from glider_bag.reader import BagReader
+    from glider_bag.repair import repair
+    bag = tmp_path / 'two.mcap'
+    with open(bag, 'wb') as f:
+        writer = Writer(f)
+        writer.start(profile='ros2', library='another tool')
+        ints = writer.register_channel('/x', 'cdr', writer.register_schema(
+            'std_msgs/msg/Int32', 'ros2msg', b'int32 data'))
+        strings = writer.register_channel('/x', 'cdr', writer.register_schema(
+            'std_msgs/msg/String', 'ros2msg', b'string data'))
+        for i in range(3):
+            writer.add_message(ints, i, b'\x00\x01\x00\x00' + i.to_bytes(4, 'little'), i)
+            writer.add_message(strings, i, b'\x00\x01\x00\x00\x03\x00\x00\x00hi\x00', i)
+        writer.finish()
+    info = BagReader(bag).scan()
+    assert info.topics['/x'].type_name == 'std_msgs/msg/Int32'
+    assert info.message_count == 3 and info.lost_messages == 3
+    assert [str(p) for p in info.problems] == [
+        '3 messages of channel 2 on /x (std_msgs/msg/String, cdr), another type than its '
+        'channel 1 (std_msgs/msg/Int32, cdr): skipped (one type per topic)']
+    assert [m.data[-4:] for m in BagReader(bag).messages()] == [
+        i.to_bytes(4, 'little') for i in range(3)]
+    result = repair(bag, tmp_path / 'fixed.mcap')
+    assert result['messages'] == 3 and result['lost'] == 3
+    with open(tmp_path / 'fixed.mcap', 'rb') as f:
+        kept = [(s.name, m.data[-4:]) for s, _, m in make_reader(f).iter_messages()]
+    assert kept == [('std_msgs/msg/Int32', i.to_bytes(4, 'little')) for i in range(3)]
+
+
 def test_not_an_mcap_file(tmp_path):
     from glider_bag.reader import BagReader, BagReadError
     path = tmp_path / 'no.mcap'
@@ -372,8 +436,19 @@ def replay(*args, env=None, timeout=60):
     (lambda d: [d / 'ok.mcap', '--rate', '0'], '--rate must be a number > 0'),
     (lambda d: [d / 'ok.mcap', '--rate', 'fast'], "invalid float value: 'fast'"),
     (lambda d: [d / 'ok.mcap', '--remap', 'a=b'], '--remap needs FROM:=TO'),
+    (lambda d: [d / 'ok.mcap', '--qos-depth', '0'], '--qos-depth must be 1 to 2147483647'),
+    (lambda d: [d / 'ok.mcap', '--qos-depth', str(2 ** 31)], '(got 2147483648)'),
     (lambda d: [d / 'ok.mcap', '--topics', '/nothing/*'], 'no topic of'),
     (lambda d: [d / 'ok.mcap', '--lockstep', 'rel/topic'], 'absolute topic name'),
+    # names rclpy refuses, two types on one name: these were rclpy tracebacks
+    (lambda d: [d / 'ok.mcap', '--lockstep', '/bad/'], "--lockstep /bad/: topic name must "
+     "not end with a '/'"),
+    (lambda d: [d / 'ok.mcap', '--remap', '/clock:=/2clock'], '--remap makes /clock into '
+     '/2clock, not a topic name: topic name must not have a token that starts with a number'),
+    (lambda d: [d / 'ok.mcap', '--remap', '/clock:=/glider/sensors/pitch'],
+     'would both be published on /glider/sensors/pitch'),
+    (lambda d: [d / 'ok.mcap', '--clock', '--remap', '/glider/sensors/pitch:=/clock'],
+     'and --clock (rosgraph_msgs/msg/Clock) would both be published on /clock'),
     (lambda d: [], 'the following arguments are required: BAG'),
 ])
 def test_replay_usage_errors_exit_2_with_one_line(ros_workspace, ros_env, tmp_path, make_args,
@@ -433,6 +508,115 @@ def test_replay_of_an_empty_cut_bag_is_an_error(ros_workspace, ros_env, tmp_path
     assert result.returncode == 2
     (line,) = result.stderr.splitlines()
     assert 'no readable message' in line
+
+
+def test_replay_of_selected_topics_without_a_message_is_an_error_even_with_loop(
+        ros_workspace, ros_env, tmp_path):
+    """A bag whose chosen topics hold no message: one line, exit 2 (with --loop it used to
+    spin for ever at 100 % CPU playing nothing)."""
+    from glider_bag.writer import BagWriter
+    bag = tmp_path / 'silent.mcap'
+    with BagWriter(str(bag)) as writer:
+        writer.add_topic('/glider/sensors/pitch', PITCH, [LATCHED])
+    result = replay(bag, '--loop', env=ros_env, timeout=30)
+    assert result.returncode == 2, result
+    (line,) = result.stderr.splitlines()
+    assert line == (f'replay: error: no message on /glider/sensors/pitch in {bag}: '
+                    'nothing to play')
+    assert result.stdout == ''
+    with BagWriter(str(tmp_path / 'empty.mcap')):
+        pass
+    result = replay(tmp_path / 'empty.mcap', '--loop', env=ros_env, timeout=30)
+    assert result.returncode == 2, result
+    assert result.stderr == (f'replay: error: {tmp_path}/empty.mcap: no topic, no message '
+                             '(an empty bag): nothing to play\n')
+
+
+def test_replay_does_not_publish_messages_that_are_not_cdr_or_on_a_non_ros_name(
+        ros_workspace, ros_env, tmp_path):
+    """A foreign bag with a JSON channel of a ROS type name: its bytes are not CDR, so it is
+    named on one line and not played (it was published as if it were CDR); a channel whose
+    name is not a ROS topic name likewise (it was an rclpy traceback)."""
+    import json
+    from mcap.writer import Writer
+    bag = tmp_path / 'foreign.mcap'
+    with open(bag, 'wb') as f:
+        writer = Writer(f)
+        writer.start(profile='', library='another tool')
+        schema = writer.register_schema('std_msgs/msg/String', 'jsonschema', b'{}')
+        chatter = writer.register_channel('/chatter', 'json', schema)
+        pitch = writer.register_channel(
+            '/glider/sensors/pitch', 'cdr',
+            writer.register_schema(PITCH, 'ros2msg', b''))
+        dashed = writer.register_channel('/camera-front', 'cdr', schema)
+        for i in range(3):
+            writer.add_message(chatter, i, json.dumps({'data': 'hi'}).encode(), i)
+            writer.add_message(dashed, i, b'', i)
+            writer.add_message(pitch, i, pitch_data(i), i)
+        writer.finish()
+    result = replay(bag, '--rate', '1000', env=ros_env)
+    assert result.returncode == 0, result.stderr
+    lines = result.stderr.splitlines()
+    assert 'replay: /chatter: messages encoded as json, not cdr; not played' in lines
+    assert ("replay: /camera-front: not a ROS topic name (topic name must not contain "
+            "characters other than alphanumerics, '_', or '/'); not played") in lines
+    assert 'played 3 messages on 1 topics' in result.stdout
+    assert result.stdout.rstrip().endswith(': /glider/sensors/pitch 3'), result.stdout
+
+
+def test_replay_of_two_bags_with_two_types_on_a_topic_plays_only_the_first(
+        ros_workspace, ros_env, tmp_path):
+    """The publisher of a topic has the first bag's type: a later bag's messages of another
+    type on it are named and counted, not published as that type (they were, raw)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from glider_bag.writer import BagWriter
+    make_bag(tmp_path / 'a.mcap', n=3)
+    with BagWriter(str(tmp_path / 'b.mcap')) as writer:
+        writer.add_topic('/glider/sensors/pitch', 'std_msgs/msg/String')
+        for i in range(2):
+            writer.write('/glider/sensors/pitch', serialize_message(String(data='x')), i)
+    result = replay(tmp_path / 'a.mcap', tmp_path / 'b.mcap', '--rate', '1000', env=ros_env)
+    assert result.returncode == 0, result.stderr
+    assert (f'replay: /glider/sensors/pitch: std_msgs/msg/String (cdr) in {tmp_path}/b.mcap, '
+            'published as glider_msgs/msg/Pitch; its messages are not played (counted)'
+            ) in result.stderr.splitlines()
+    assert 'played 6 messages on 2 topics' in result.stdout
+    assert 'not translatable: /glider/sensors/pitch 2' in result.stdout
+
+
+def test_replay_interrupted_while_it_scans_a_bag_says_so_on_one_line(
+        tmp_path, monkeypatch, capsys):
+    """Ctrl-C while a large bag is still being scanned (before any ROS set-up): one line,
+    no traceback."""
+    from glider_bag import replay as replay_module
+    from glider_bag.reader import BagReader
+    make_bag(tmp_path / 'ok.mcap', n=3)
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(BagReader, 'scan', interrupted)
+    try:
+        code = replay_module.main([str(tmp_path / 'ok.mcap')])
+    except KeyboardInterrupt:
+        pytest.fail('the interrupt escaped replay.main as a traceback')
+    assert code == 0
+    captured = capsys.readouterr()
+    assert captured.err == 'replay: interrupted before playing\n' and captured.out == ''
+
+
+def test_a_definition_mcap_ros2_cannot_parse_gives_no_line_of_its_own(tmp_path, capfd):
+    """The Translator's error names the problem; mcap_ros2's parser printed a line of its
+    own on stderr before (two lines for one problem)."""
+    from glider_bag.definitions import message_definition
+    from glider_bag.migrate import Translator
+    from glider_bag.reader import TopicInfo
+    from glider_msgs.msg import Pitch
+    topic = TopicInfo(1, '/glider/sensors/pitch', PITCH, 'cdr', 'ros2msg',
+                      'garbage definition !!! [[[', [], '', {})
+    with pytest.raises(Exception, match='invalid message name'):
+        Translator(topic, Pitch, message_definition(PITCH))
+    assert capfd.readouterr().err == ''
 
 
 def test_remap_and_selection_helpers():

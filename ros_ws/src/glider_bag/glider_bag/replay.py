@@ -48,7 +48,9 @@ Options::
                            exit
 
 A truncated or damaged bag is played as far as it is readable; what could not be read is
-said on stderr, one line per problem (byte offset, what was skipped). Exit status: 0 when
+said on stderr, one line per problem (byte offset, what was skipped). A topic that cannot be
+published as recorded (a type not installed, messages not encoded as cdr, a name that is not
+a ROS topic name: a foreign bag's) is named on one line and not played. Exit status: 0 when
 played (or interrupted with Ctrl-C), 2 with one line on stderr for bad usage or a bag with
 nothing readable.
 """
@@ -65,6 +67,9 @@ from glider_bag.reader import BagInfo, BagReader, BagReadError
 
 PROG = 'replay'
 NS = 1_000_000_000
+#: At the end, at most this long [s] is spent waiting for the played messages to be
+#: acknowledged by their subscribers.
+DELIVERY_TIMEOUT = 5.0
 
 
 class UsageError(Exception):
@@ -102,8 +107,8 @@ def parse_args(argv):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0.0):
             raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (got {value})")
-    if args.qos_depth < 1:
-        raise UsageError(f'--qos-depth must be >= 1 (got {args.qos_depth})')
+    if not 1 <= args.qos_depth <= 2 ** 31 - 1:     # a DDS history depth is an int32
+        raise UsageError(f'--qos-depth must be 1 to {2 ** 31 - 1} (got {args.qos_depth})')
     if args.lockstep is not None:
         if not args.lockstep.startswith('/'):
             raise UsageError(f"--lockstep needs an absolute topic name, not '{args.lockstep}'")
@@ -227,6 +232,50 @@ def describe(info):
     return lines
 
 
+def _name_error(name):
+    """Why ``name`` is not a valid absolute ROS topic name (one line), or None."""
+    from rclpy.exceptions import NameValidationException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    try:
+        validate_full_topic_name(name)
+    except NameValidationException as exc:
+        return str(exc).splitlines()[0].replace('Invalid topic name: ', '').rstrip(':')
+    return None
+
+
+def check_names(bags, chosen, args):
+    """The ``chosen`` topics that can be published: a recorded name that is not a ROS
+    topic name (a foreign bag's) is left out with one line on stderr; a --remap or
+    --lockstep name that is not one, or two topics of different types remapped onto one
+    name (rclpy refuses the second publisher), is a :class:`UsageError`."""
+    if args.lockstep is not None and _name_error(args.lockstep):
+        raise UsageError(f'--lockstep {args.lockstep}: {_name_error(args.lockstep)}')
+    types = {}
+    for _, info in bags:
+        for name, topic in info.topics.items():
+            types.setdefault(name, topic.type_name)
+    targets = {'/clock': ('rosgraph_msgs/msg/Clock', '--clock')} if args.clock else {}
+    kept = []
+    for name in chosen:
+        target = remapped(name, args.remaps)
+        problem = _name_error(target)
+        if problem and target != name:
+            raise UsageError(f'--remap makes {name} into {target}, not a topic name: '
+                             f'{problem}')
+        if problem:
+            print(f'{PROG}: {name}: not a ROS topic name ({problem}); not played',
+                  file=sys.stderr)
+            continue
+        other = targets.setdefault(target, (types[name], name))
+        if other[0] != types[name] and other[0] and types[name]:
+            raise UsageError(f'{name} ({types[name]}) and {other[1]} ({other[0]}) would both '
+                             f'be published on {target}: remap one elsewhere')
+        kept.append(name)
+    if not kept:
+        raise UsageError(f'no topic of {", ".join(args.bags)} can be played')
+    return kept
+
+
 def main(argv=None):
     """Entry point of ``ros2 run glider_bag replay``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -245,14 +294,26 @@ def main(argv=None):
             if info.message_count == 0 and info.problems:
                 raise UsageError(f'{info.problems[0]} (no readable message)')
         names = sorted({name for _, info in bags for name in info.topics})
+        if not names:
+            raise UsageError(f'{", ".join(args.bags)}: no topic, no message (an empty bag): '
+                             'nothing to play')
         chosen = select_topics(names, args.topics, args.exclude, args.clock)
         if not chosen:
             what = f"--topics {' '.join(args.topics)}" if args.topics else 'the selection'
             raise UsageError(f'no topic of {", ".join(args.bags)} matches {what} '
                              f'(topics: {", ".join(names) or "none"})')
+        chosen = check_names(bags, chosen, args)
+        if not any(info.topics[t].count for _, info in bags for t in chosen
+                   if t in info.topics):
+            # Nothing to play (with --loop: nothing to wait for, a busy loop for ever).
+            raise UsageError(f'no message on {", ".join(chosen)} in {", ".join(args.bags)}: '
+                             'nothing to play')
     except UsageError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:       # Ctrl-C while a large bag is scanned: nothing played
+        print(f'{PROG}: interrupted before playing', file=sys.stderr)
+        return 0
     for _, info in bags:
         for problem in info.problems:
             print(f'{PROG}: {problem}', file=sys.stderr, flush=True)
@@ -290,7 +351,6 @@ class Player:
         # SIGINT and SIGTERM only set self.stop (rclpy's handler, not installed, would shut
         # the context down under a spin: an RCLError from the wait set, not a clean stop).
         import rclpy
-        from rclpy.duration import Duration
         from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
@@ -330,11 +390,15 @@ class Player:
                         break
             except (KeyboardInterrupt, ExternalShutdownException):
                 interrupted = True
+            except OSError as exc:      # a bag removed or unreadable since it was scanned
+                print(f'{PROG}: error: {exc.filename or "a bag"}: {exc.strerror or exc} '
+                      f'(after {sum(self.published.values())} messages played)',
+                      file=sys.stderr)
+                return 2
             interrupted = interrupted or not self._live()
             wall = time.monotonic() - start
             if not interrupted:
-                for pub in pubs.values():
-                    pub.wait_for_all_acked(Duration(seconds=5.0))
+                interrupted = not self._await_delivery(pubs)
             total = sum(self.published.values())
             extra = (f'; {self.lockstep_timeouts} lockstep timeouts'
                      if self.lockstep_timeouts else '')
@@ -353,6 +417,20 @@ class Player:
             self.executor.shutdown()
             destroy_nodes([node])
             rclpy.try_shutdown()
+
+    def _await_delivery(self, pubs):
+        """At the end, wait until the subscribers have acknowledged what was played, for
+        :data:`DELIVERY_TIMEOUT` in all (not per topic: a subscriber that hangs cost that
+        long for each of its topics) and no longer once stopped (Ctrl-C was not heard
+        during that wait). False when stopped meanwhile."""
+        from rclpy.duration import Duration
+        deadline = time.monotonic() + DELIVERY_TIMEOUT
+        pending = list(pubs.values())
+        while pending and time.monotonic() < deadline:
+            if not self._live():
+                return False
+            pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.05))]
+        return True
 
     # -- set-up -------------------------------------------------------------------------------
     @staticmethod
@@ -377,6 +455,10 @@ class Player:
         pubs = {}
         for name in self.topics:
             topic = types[name]
+            if topic.message_encoding != 'cdr':     # e.g. json: its bytes are not CDR
+                print(f'{PROG}: {name}: messages encoded as {topic.message_encoding or "?"}, '
+                      'not cdr; not played', file=sys.stderr)
+                continue
             try:
                 cls = self._message_class(topic.type_name)
             except (ImportError, AttributeError, ValueError):
@@ -386,7 +468,7 @@ class Player:
             pubs[name] = self.node.create_publisher(
                 cls, remapped(name, self.args.remaps),
                 self._qos(topic.qos_profiles, self.args.qos_depth))
-        self._translators(pubs)
+        self._translators(pubs, types)
         if self.args.clock and pubs:
             from rosgraph_msgs.msg import Clock
             # Volatile (a late subscriber has no use for old time) but with the publishers'
@@ -397,7 +479,7 @@ class Player:
                                              'durability': 'volatile'}], self.args.qos_depth))
         return pubs
 
-    def _translators(self, pubs):
+    def _translators(self, pubs, types=None):
         """A :class:`glider_bag.migrate.Translator` per played topic recorded with another
         definition of its type than the installed one (an older bag); a topic that cannot be
         translated is not played (one line each)."""
@@ -405,12 +487,25 @@ class Player:
         from glider_bag.migrate import Translator, needs_translation
 
         self.translators, self.untranslatable = {}, {}
+        if types is None:
+            types = {}
+            for _, info in self.bags:
+                for name, topic in info.topics.items():
+                    types.setdefault(name, topic)
         for _, info in self.bags:
             for name, topic in info.topics.items():
                 key = (name, topic.definition)
                 if name not in pubs or key in self.translators:
                     continue
                 cls = pubs[name].msg_type
+                played = types[name]
+                if (topic.type_name, topic.message_encoding) != (played.type_name, 'cdr'):
+                    # Another bag's type (or encoding) on this topic: not the publisher's.
+                    print(f'{PROG}: {name}: {topic.type_name or "?"} ({topic.message_encoding}) '
+                          f'in {info.path}, published as {played.type_name}; its messages '
+                          'are not played (counted)', file=sys.stderr)
+                    self.translators[key] = False
+                    continue
                 try:
                     installed = message_definition(topic.type_name)
                 except DefinitionError:
