@@ -54,6 +54,8 @@ def test_parse_several_nodes_with_their_own_args():
     (['--ns'], '--ns needs a value'),
     (['--ns', 'glider', 'a', 'b'], 'absolute namespace'),
     (['--stop-timeout', 'soon', 'a', 'b'], "not 'soon'"),
+    (['--stop-timeout', 'nan', 'a', 'b'], "needs a finite number of seconds, not 'nan'"),
+    (['--stop-timeout', 'inf', 'a', 'b'], "needs a finite number of seconds, not 'inf'"),
     (['--params-file', '/nonexistent.yaml', 'a', 'b'], 'no such file'),
     (['--frobnicate', 'a', 'b'], "unknown option '--frobnicate'"),
     (['a', 'b', '+', '--ns', '/x'], 'launcher options go before the first node'),
@@ -183,6 +185,22 @@ def test_cli_usage_error_is_one_line_and_exit_2(ros_env, ros_workspace):
     assert 'simulator' in result.stderr and result.stderr.count('\n') == 1
 
 
+def test_cli_unusable_log_dir_is_one_line_and_exit_2(ros_env, tmp_path):
+    taken = tmp_path / 'a_file'
+    taken.write_text('')
+    for log_dir, problem in ((taken, f'cannot create the log folder {taken}: '),
+                             (taken / 'logs', f'cannot create the log folder {taken}/logs: ')):
+        result = run_cli(['--log-dir', str(log_dir), '--cmd', 'true'], ros_env)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.startswith(f'launch: {problem}') and \
+            result.stderr.count('\n') == 1, result.stderr
+    (tmp_path / 'logs' / 'true.log').mkdir(parents=True)      # a log that cannot be written
+    result = run_cli(['--log-dir', str(tmp_path / 'logs'), '--cmd', 'true'], ros_env)
+    assert result.returncode == 2
+    assert result.stderr == f"launch: cannot write the log {tmp_path / 'logs' / 'true.log'}: " \
+        'Is a directory\n'
+
+
 def test_cli_dry_run_prints_resolved_commands(ros_env, ros_workspace):
     result = run_cli(['--dry-run', '--no-ros2', '--ns', '/glider', 'glider_sim', 'simulator',
                       '+', 'glider_control', 'controller'], ros_env)
@@ -240,6 +258,31 @@ def test_cli_exits_nonzero_when_a_node_dies(cli, ros_node):
     assert '[launch] stopping simulator (SIGINT)' in out
     assert '[launch] failed: controller died' in out
     assert not pid_alive(pids['simulator'])
+
+
+def test_cli_names_the_log_of_a_child_that_dies_at_start(cli, tmp_path):
+    launch = cli('--cmd', 'sh', '-c', 'echo bad config >&2; exit 3', '+', '--cmd', 'sleep', '60')
+    assert launch.wait(timeout=30) == 1, launch.details()
+    assert f"[launch] sh died (exit code 3), output in {tmp_path / 'logs' / 'sh.log'}" \
+        in launch.output
+    assert 'bad config' in launch.log('sh')
+
+
+def test_cli_leaves_no_orphan_when_a_child_ends_before_its_children(cli):
+    """Like a node whose `ros2 run` wrapper ended: what is left in the child's process
+    group is stopped too (SIGINT first), not left running after the launcher."""
+    wrapper = ('import subprocess; p = subprocess.Popen(["sleep", "300"]); '
+               'print("child", p.pid, flush=True)')
+    launch = cli('--cmd', sys.executable, '-c', wrapper, '+', '--cmd', 'sleep', '300')
+    name = os.path.basename(sys.executable)
+    assert launch.wait(timeout=30) == 0, launch.details()
+    child = int(re.search(r'child (\d+)', launch.log(name)).group(1))
+    try:
+        assert not pid_alive(child), launch.details()
+    finally:
+        if pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+    assert f'[launch] stopping what {name} left running (SIGINT' in launch.output
 
 
 def test_cli_node_with_bad_arguments_fails_the_launch(cli):

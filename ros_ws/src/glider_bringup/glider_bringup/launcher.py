@@ -43,7 +43,9 @@ child runs in its own process group. On Ctrl-C, SIGTERM or SIGHUP the launcher s
 SIGINT to every child, escalates to SIGTERM and then SIGKILL for those still running after
 --stop-timeout (just before SIGKILL it sends SIGUSR1, on which a glider node writes the
 stack of each of its threads to its output), and exits; a second Ctrl-C skips straight to
-SIGKILL. When a child exits on its own the launcher stops the others.
+SIGKILL. A stop waits for each child's whole process group (and stops what a child that
+ended left in it), so no process is left behind. When a child exits on its own the launcher
+stops the others; one that died is reported with the path of its log.
 
 Exit status: 0 when every child stopped cleanly on request or exited with status 0 on its
 own; 1 when a child died (non-zero status or killed by a signal it did not get from the
@@ -59,6 +61,7 @@ Python API (standard library only)::
     # leaving the block stops the rest; group.stopped_cleanly tells how it went
 """
 
+import math
 import os
 import shlex
 import shutil
@@ -256,6 +259,10 @@ def parse_args(argv: Sequence[str]):
                 options.stop_timeout = float(raw)
             except ValueError:
                 raise LaunchError(f"--stop-timeout needs a number of seconds, not '{raw}'")
+            if not math.isfinite(options.stop_timeout):
+                # nan would never expire (a stop would wait for ever): a number of seconds
+                raise LaunchError(f"--stop-timeout needs a finite number of seconds, not "
+                                  f"'{raw}'")
             if options.stop_timeout < 0:
                 raise LaunchError('--stop-timeout must not be negative')
         elif opt == '--no-ros2':
@@ -326,6 +333,17 @@ class ManagedProcess:
         except PermissionError:
             self.popen.send_signal(sig)
 
+    def group_alive(self) -> bool:
+        """The child runs, or something it started is left in its process group (a node
+        whose ``ros2 run`` wrapper ended, a command's background job)."""
+        if self.popen.poll() is None:
+            return True
+        try:
+            os.killpg(self.popen.pid, 0)
+        except (ProcessLookupError, PermissionError):
+            return False
+        return True
+
     @property
     def clean(self) -> bool:
         """Ended well: stopped on request with a clean status, or exited 0 by itself."""
@@ -393,12 +411,20 @@ class LaunchGroup:
     def start(self) -> 'LaunchGroup':
         log_dir = Path(self.options.log_dir) if self.options.log_dir else None
         if log_dir:
-            log_dir.mkdir(parents=True, exist_ok=True)
+            try:
+                log_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                problem = 'not a folder' if isinstance(exc, FileExistsError) else exc.strerror
+                raise LaunchError(f'cannot create the log folder {log_dir}: {problem}') from None
         try:
             for name, argv, env in self._commands:
                 self.echo(f'[launch] $ {shlex.join(argv)}')
                 log_path = log_dir / f'{name}.log' if log_dir else None
-                out = open(log_path, 'wb') if log_path else None
+                try:
+                    out = open(log_path, 'wb') if log_path else None
+                except OSError as exc:
+                    raise LaunchError(f'cannot write the log {log_path}: '
+                                      f'{exc.strerror}') from None
                 try:
                     popen = subprocess.Popen(
                         argv, env=env, stdin=subprocess.DEVNULL, stdout=out,
@@ -435,7 +461,8 @@ class LaunchGroup:
                 self.echo(f'[launch] {name} finished (exit code 0)')
             else:
                 self.died.append(name)
-                self.echo(f'[launch] {name} died ({describe_exit(code)})')
+                where = f', output in {proc.log_path}' if proc.log_path else ''
+                self.echo(f'[launch] {name} died ({describe_exit(code)}){where}')
         return ended
 
     def wait_for_exit(self, name: str, timeout: float) -> int:
@@ -459,7 +486,7 @@ class LaunchGroup:
     def _wait_all(self, procs: List[ManagedProcess], timeout: float) -> List[ManagedProcess]:
         deadline = time.monotonic() + timeout
         while True:
-            alive = [p for p in procs if p.returncode is None]
+            alive = [p for p in procs if p.group_alive()]
             if not alive or self._force or time.monotonic() >= deadline:
                 return alive
             time.sleep(POLL_INTERVAL)
@@ -473,8 +500,15 @@ class LaunchGroup:
             proc.exit_reported = True
             self.echo(f'[launch] stopping {proc.name} (SIGINT)')
             proc.signal_group(signal.SIGINT)
+        # A child that ended by itself may have left processes in its group (a node whose
+        # `ros2 run` wrapper was killed): they are stopped too, never left orphaned.
+        left = [p for p in self.processes.values() if p not in alive and p.group_alive()]
+        for proc in left:
+            self.echo(f'[launch] stopping what {proc.name} left running (SIGINT to its '
+                      f'process group {proc.pid})')
+            proc.signal_group(signal.SIGINT)
         timeout = self.options.stop_timeout
-        alive = self._wait_all(alive, timeout)
+        alive = self._wait_all(alive + left, timeout)
         for sig in (signal.SIGTERM, signal.SIGKILL):
             if not alive:
                 break
@@ -482,12 +516,12 @@ class LaunchGroup:
                 alive = self._ask_for_stacks(alive)
             for proc in alive:
                 proc.force_stopped = True
-                self.echo(f'[launch] {proc.name} still running: sending {sig.name}')
+                self.echo(f'[launch] {self._what(proc)} still running: sending {sig.name}')
                 proc.signal_group(sig)
             alive = self._wait_all(alive, timeout if sig == signal.SIGTERM else 5.0)
         for proc in self.processes.values():
-            # Kill what may be left of a stopped child's process group (grandchildren).
-            if proc.stop_requested:
+            # Kill what may be left of a child's process group (grandchildren).
+            if proc.stop_requested or proc.group_alive():
                 proc.signal_group(signal.SIGKILL)
         for proc in self.processes.values():
             if proc.stop_requested and proc.returncode is not None:
@@ -502,10 +536,14 @@ class LaunchGroup:
         running after at most :data:`STACKS_WAIT`."""
         for proc in procs:
             proc.force_stopped = True
-            self.echo(f'[launch] {proc.name} still running: asking for its stacks '
+            self.echo(f'[launch] {self._what(proc)} still running: asking for its stacks '
                       f'({STACKS_SIGNAL.name}, written to its output)')
             proc.signal_group(STACKS_SIGNAL)
         return self._wait_all(procs, STACKS_WAIT)
+
+    @staticmethod
+    def _what(proc: ManagedProcess) -> str:
+        return proc.name if proc.returncode is None else f'what {proc.name} left'
 
     @property
     def stopped_cleanly(self) -> bool:
