@@ -3,18 +3,50 @@
 $GLIDER_DEMO_DOMAIN_ID forces one."""
 
 import socket
+import subprocess
+import sys
 
 import pytest
 
 from glider_bringup import demo
 
 
+@pytest.fixture(autouse=True)
+def own_claims(monkeypatch, tmp_path):
+    """The demo's domain claims of these tests in a folder of their own (not a real demo's)."""
+    monkeypatch.setattr(demo, 'LOCK_DIR', str(tmp_path / 'claims'), raising=False)
+    monkeypatch.setattr(demo, '_CLAIMS', {}, raising=False)
+    (tmp_path / 'claims').mkdir()
+
+
 def test_a_free_domain_is_picked_from_the_seed_skipping_used_ones():
     used = {demo.MIN_DOMAIN + 5, demo.MIN_DOMAIN + 6}
-    assert demo.free_domain(5, is_free=lambda d: d not in used) == demo.MIN_DOMAIN + 7
-    assert demo.free_domain(0, is_free=lambda d: True) == demo.MIN_DOMAIN
+    anyone = dict(claim=lambda d: True)
+    assert demo.free_domain(5, is_free=lambda d: d not in used, **anyone) == demo.MIN_DOMAIN + 7
+    assert demo.free_domain(0, is_free=lambda d: True, **anyone) == demo.MIN_DOMAIN
     span = demo.MAX_DOMAIN - demo.MIN_DOMAIN + 1
-    assert demo.free_domain(span + 3, is_free=lambda d: True) == demo.MIN_DOMAIN + 3
+    assert demo.free_domain(span + 3, is_free=lambda d: True, **anyone) == demo.MIN_DOMAIN + 3
+
+
+def test_two_demos_started_at_once_get_different_domains(tmp_path):
+    """Both see the same ports free (their nodes bind them only seconds later): the first
+    demo's claim (a lock file, held while it runs) sends the second to the next domain."""
+    first = demo.free_domain(5, is_free=lambda d: True)
+    assert first == demo.MIN_DOMAIN + 5
+    # Another demo process: the claim of this one is a lock it cannot take.
+    other = subprocess.run(
+        [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+         'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: True))',
+         str(tmp_path / 'claims')], capture_output=True, text=True, timeout=60)
+    assert other.returncode == 0, other.stderr
+    assert int(other.stdout) == demo.MIN_DOMAIN + 6
+    # Once a demo has ended (here: its claim released), its domain is free again.
+    demo._CLAIMS.pop(first).close()
+    again = subprocess.run(
+        [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+         'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: True))',
+         str(tmp_path / 'claims')], capture_output=True, text=True, timeout=60)
+    assert int(again.stdout) == first, again.stderr
 
 
 def test_a_domain_in_use_is_seen_as_used():
@@ -41,3 +73,12 @@ def test_the_domain_can_be_forced(monkeypatch, tmp_path):
         with pytest.raises(SystemExit) as exc:
             demo.parse_args(['--out', str(tmp_path / 'b')] + argv)
         assert exc.value.code == 2
+
+
+def test_an_out_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, capsys):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    assert demo.main(['--out', str(blocker / 'run'), '--domain-id', '7']) == 2
+    err = capsys.readouterr().err
+    assert err == f'demo.sh: error: --out {blocker / "run"}: cannot create it (Not a ' \
+        'directory)\n'

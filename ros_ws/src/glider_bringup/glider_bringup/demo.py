@@ -18,10 +18,12 @@ import (docs/live_view.md). Run it through
 """
 
 import datetime
+import fcntl
 import json
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from glider_bringup import launcher
@@ -242,14 +244,47 @@ def domain_free(domain_id):
     return domain_port_free(domain_id)
 
 
-def free_domain(seed, is_free=domain_free):
-    """The first free domain of MIN_DOMAIN..MAX_DOMAIN from one that ``seed`` picks."""
+#: Where a demo claims its domain (:func:`claim_domain`): one lock file per domain.
+LOCK_DIR = tempfile.gettempdir()
+#: The claims of this process (kept open, so locked, until it exits).
+_CLAIMS = {}
+
+
+def claim_domain(domain_id):
+    """Claim ``domain_id`` for this process: an exclusive lock on
+    ``LOCK_DIR/glider-demo-domain-<id>.lock``, held until the process exits (the launched
+    nodes do not inherit it). False when another demo holds it. Two demos started at once
+    both see a domain's port free (their nodes bind it seconds later): the lock is what
+    keeps them apart."""
+    if domain_id in _CLAIMS:
+        return True
+    path = Path(LOCK_DIR) / f'glider-demo-domain-{domain_id}.lock'
+    try:
+        stream = open(path, 'a')
+    except OSError:                     # another user's claim
+        return False
+    try:
+        fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        stream.close()
+        return False
+    _CLAIMS[domain_id] = stream
+    return True
+
+
+def free_domain(seed, is_free=domain_free, claim=claim_domain):
+    """The first free domain of MIN_DOMAIN..MAX_DOMAIN from one that ``seed`` picks, claimed
+    for this process (:func:`claim_domain`); when none is both, the first no other demo
+    claimed."""
     span = MAX_DOMAIN - MIN_DOMAIN + 1
-    for step in range(span):
-        candidate = MIN_DOMAIN + (seed + step) % span
-        if is_free(candidate):
+    candidates = [MIN_DOMAIN + (seed + step) % span for step in range(span)]
+    for candidate in candidates:
+        if is_free(candidate) and claim(candidate):
             return candidate
-    return MIN_DOMAIN + seed % span
+    for candidate in candidates:
+        if claim(candidate):
+            return candidate
+    return candidates[0]
 
 
 def report(summary):
@@ -279,7 +314,11 @@ def report(summary):
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'{PROG}: error: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
+        return 2
     domain = args.domain_id if args.domain_id is not None else free_domain(os.getpid())
     print(f'{PROG}: ROS domain {domain} '
           + ('(forced)' if args.domain_id is not None else
