@@ -80,6 +80,31 @@ def test_bad_input_one_line_exit_2(args, needle):
     assert len(lines) == 1 and needle in lines[0], out.stderr
 
 
+@pytest.mark.parametrize('args', [
+    ['equilibrium', '--glide-angle', '-30', '--speed', '1e200'],
+    ['equilibrium', '--glide-angle', '-30', '--ballast', '1e300'],
+    ['equilibrium', '--glide-angle', '-30', '--speed', '0.3', '--rp3', '1e300'],
+    ['spiral', '--radius', '20', '--glide-angle', '-30', '--speed', '1e300'],
+    ['spiral', '--roll-mass-angle', '10', '--rp1', '1e300', '--ballast', '0.05'],
+])
+def test_huge_values_are_one_line_and_exit_2(args):
+    """Values so far out of range that the model's arithmetic overflows: one line, no
+    traceback and no numpy warnings."""
+    out = run_cli(*args)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('glider_dynamics: error: '), out.stderr
+
+
+@pytest.mark.parametrize('duration', ['1e300', '1e9'])
+def test_reproduce_duration_beyond_an_hour_is_one_line_and_exit_2(tmp_path, duration):
+    out = run_cli('reproduce', '--out', str(tmp_path / 'r'), '--duration', duration)
+    assert out.returncode == 2
+    assert out.stderr == ('glider_dynamics: error: --duration must be more than 5 s and at '
+                          f'most 3600 s (got {float(duration)})\n')
+    assert not (tmp_path / 'r').exists()
+
+
 def test_bad_yaml_one_line_exit_2(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('m: 11.22\nm_h: [8\n')

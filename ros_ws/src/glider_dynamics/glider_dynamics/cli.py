@@ -18,6 +18,9 @@ from .linearization import (
 from .vehicle import load_vehicle
 
 PROG = 'glider_dynamics'
+#: The longest ``reproduce`` experiment [s]: its runs are kept in memory at 50 samples/s
+#: (an hour is 180 000 steps; 1e9 s would not fit, 1e300 s not even as an array size).
+MAX_REPRODUCE_DURATION = 3600.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -183,16 +186,23 @@ def main(argv=None):
     except _UsageError as exc:
         return _fail(str(exc))
     try:
-        if args.command == 'spiral':
-            return _spiral(args)
-        vehicle = load_vehicle(args.vehicle)
-        if args.command == 'equilibrium':
-            return _equilibrium(args, vehicle)
-        return _reproduce(args, vehicle)
+        # numpy's RuntimeWarnings of such values would be more lines than the one error
+        with np.errstate(all='ignore'):
+            if args.command == 'spiral':
+                return _spiral(args)
+            vehicle = load_vehicle(args.vehicle)
+            if args.command == 'equilibrium':
+                return _equilibrium(args, vehicle)
+            return _reproduce(args, vehicle)
     except GliderError as exc:
         return _fail(str(exc))
     except OSError as exc:
         return _fail(f'{exc.filename or ""}: {exc.strerror}')
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:
+        # A number so far out of the vehicle's range (a speed of 1e200 m/s, an r_p3 of
+        # 1e300 m) that the model's arithmetic overflows: the values, not the model.
+        return _fail(f'{args.command}: the model cannot be evaluated for these values '
+                     f'({type(exc).__name__}): one of them is far out of range')
 
 
 def _equilibrium(args, vehicle):
@@ -209,8 +219,9 @@ def _equilibrium(args, vehicle):
 
 def _reproduce(args, vehicle):
     from . import paper, zhang2013
-    if not (math.isfinite(args.duration) and args.duration > 5.0):
-        return _fail(f'--duration must be more than 5 s (got {args.duration})')
+    if not (math.isfinite(args.duration) and 5.0 < args.duration <= MAX_REPRODUCE_DURATION):
+        return _fail(f'--duration must be more than 5 s and at most '
+                     f'{MAX_REPRODUCE_DURATION:g} s (got {args.duration})')
     for path in paper.write_outputs(vehicle, args.out, duration=args.duration):
         print(path)
     for path in zhang2013.write_outputs(args.out):
