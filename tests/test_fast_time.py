@@ -115,9 +115,20 @@ def test_cli_writes_the_outputs_and_a_bag(tmp_path):
     (['fly', '--out', '{out}', '--params-file', '/no/such.yaml'], 'no such file'),
     (['fly', '--out', '{out}', '--duration', '-1'], '--duration must be > 0'),
     (['fly', '--out', '{out}', '--mission', 'loop'], 'invalid choice'),
+    (['fly', '--out', '{out}', '--duration', '1e300'], '--duration must be at most 86400 s'),
+    (['fly', '--out', '{out}', '--duration', '1e9'], '--duration must be at most 86400 s'),
+    (['fly', '--out', '{out}', '--duration', '1', '--after', 'nan'],
+     '--after must be >= 0 and at most 86400 s (got nan)'),
+    (['fly', '--out', '{out}', '--duration', '1', '--after', '-5'], '--after must be >= 0'),
+    (['fly', '--out', '{out}', '--duration', '1', '--after', '1e300'], '--after must be >= 0'),
+    (['fly', '--out', '{file}/run', '--duration', '1'],
+     '--out {file}/run: cannot create it (Not a directory)'),
 ])
 def test_cli_errors_are_one_line_and_status_2(tmp_path, args, message):
-    result = _cli(*[a.replace('{out}', str(tmp_path / 'o')) for a in args])
+    (tmp_path / 'file').write_text('')
+    message = message.replace('{file}', str(tmp_path / 'file'))
+    result = _cli(*[a.replace('{out}', str(tmp_path / 'o')).replace('{file}', str(
+        tmp_path / 'file')) for a in args])
     assert result.returncode == 2 and result.stderr.count('\n') == 1, result.stderr
     assert message in result.stderr and result.stderr.startswith('python -m glider_sim: ')
 

@@ -25,6 +25,8 @@ import sys
 from pathlib import Path
 
 PROG = 'python -m glider_sim'
+#: The longest ``fly`` [s] (--duration, --after): a day of simulated time.
+MAX_FLY_DURATION = 86400.0
 
 
 class _UsageError(Exception):
@@ -185,6 +187,14 @@ def main(argv=None):
         if args.duration is not None and not (math.isfinite(args.duration)
                                               and args.duration > 0.0):
             raise _UsageError(f'--duration must be > 0 (got {args.duration})')
+        # The run is kept in memory (about 1 kB per 0.1-s step): 1e9 s would not fit and
+        # 1e300 s overflowed.
+        if args.duration is not None and args.duration > MAX_FLY_DURATION:
+            raise _UsageError(f'--duration must be at most {MAX_FLY_DURATION:g} s '
+                              f'(got {args.duration:g})')
+        if not (math.isfinite(args.after) and 0.0 <= args.after <= MAX_FLY_DURATION):
+            raise _UsageError(f'--after must be >= 0 and at most {MAX_FLY_DURATION:g} s '
+                              f'(got {args.after:g})')
         out = Path(args.out)
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise _UsageError(f'--out {out} exists and is not an empty folder')
@@ -199,11 +209,17 @@ def main(argv=None):
         if args.bag:
             from glider_bag.writer import timestamped_name
             bag = out / timestamped_name()
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f'--out {out}: cannot create it ({exc.strerror})') from None
         result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
                                after=args.after, out_dir=out, bag=bag)
     except (ConfigError, ValueError) as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
+        return 2
+    except OSError as exc:                      # an output that cannot be written
+        print(f'{PROG}: error: {exc.filename or out}: {exc.strerror}', file=sys.stderr)
         return 2
     summary = json.loads((out / 'summary.json').read_text())
     print(f'simulated {result.t[-1]:.1f} s in {result.wall_s:.2f} s wall (real-time factor '
