@@ -82,3 +82,13 @@ def test_an_out_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, caps
     err = capsys.readouterr().err
     assert err == f'demo.sh: error: --out {blocker / "run"}: cannot create it (Not a ' \
         'directory)\n'
+
+
+@pytest.mark.parametrize('duration', ['1e300', '1e12'])
+def test_a_duration_beyond_a_day_is_a_usage_error(tmp_path, capsys, duration):
+    """1e300 s overflowed the simulator's nanosecond clock: it died at its first step."""
+    with pytest.raises(SystemExit) as exc:
+        demo.parse_args(['--out', str(tmp_path / 'o'), '--duration', duration])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == \
+        f'demo.sh: error: --duration must be at most 86400 s (got {float(duration):g})\n'

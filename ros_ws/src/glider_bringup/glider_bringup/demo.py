@@ -32,6 +32,9 @@ from glider_bringup.domains import domain_port_free
 from glider_bringup.layout import COMPOSE_MODES, GraphNode, node_specs, process_of
 
 PROG = 'demo.sh'
+#: The longest run [s]: a day of simulated time (the waypoint mission's 30000 s fit; 1e300 s
+#: overflowed the simulator's nanosecond clock).
+MAX_DURATION = 86400.0
 
 
 def config(package, name, folder='config'):
@@ -92,6 +95,8 @@ def parse_args(argv):
             parser.error(f'--port must be in 0..65535 (got {args.port})')
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
+    if args.duration > MAX_DURATION:
+        parser.error(f'--duration must be at most {MAX_DURATION:g} s (got {args.duration:g})')
     if args.out is None:
         stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
         args.out = str(Path('runs') / stamp)
