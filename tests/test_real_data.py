@@ -351,6 +351,26 @@ def test_calibration_refuses_more_than_three_constants_and_empty_windows(
     assert not (tmp_path / 'v.yaml').exists()
 
 
+def test_calibration_with_an_output_it_cannot_write_writes_nothing(gf_array, tmp_path, capsys):
+    """An --observer-params (or --out) that cannot be written is found before the fit: one
+    line, exit 2, and no vehicle file left behind by a run that failed."""
+    from glider_estimator import flight_calibrate
+    src = tmp_path / 'dive.npy'
+    np.save(src, one_dive(gf_array))
+    bag = import_bag([src], tmp_path)
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    out = tmp_path / 'v.yaml'
+    for args, words in (
+            (['--out', str(out), '--observer-params', str(blocker / 'o.yaml')],
+             f'--observer-params {blocker / "o.yaml"}: Not a directory'),
+            (['--out', str(tmp_path)], f'--out {tmp_path}: a folder')):
+        code = flight_calibrate.main([str(bag), '--window', '0', '660', *args])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and not out.exists(), err
+        assert len(err) == 1 and words in err[0], err
+
+
 def test_calibration_refers_the_hull_to_the_logs_water_or_says_it_hit_a_limit(
         real_data, tmp_path, capsys):
     """A North Sea log (1025 kg/m^3) calibrated from the Baltic Slocum (1004 kg/m^3): by

@@ -453,6 +453,22 @@ def write_vehicle(vehicle, path, report, source):
 
 
 # -- command line -----------------------------------------------------------------------------
+def check_writable(path, flag):
+    """Raise :class:`CalibrationError` unless the file ``path`` can be written (checked
+    before the fit, so that a failed run writes neither the vehicle nor the observer's
+    parameters; a file that did not exist is not left behind)."""
+    if os.path.isdir(path):
+        raise CalibrationError(f'{flag} {path}: a folder (give the file to write)')
+    existed = os.path.exists(path)
+    try:
+        with open(path, 'a', encoding='utf-8'):
+            pass
+    except OSError as exc:
+        raise CalibrationError(f'{flag} {path}: {exc.strerror}') from None
+    if not existed:
+        os.remove(path)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise CalibrationError(message)
@@ -499,6 +515,9 @@ def main(argv=None):
             raise CalibrationError(str(exc)) from None
         if not os.path.exists(args.bag):
             raise CalibrationError(f'{args.bag}: no such file')
+        check_writable(args.out, '--out')
+        if args.observer_params:
+            check_writable(args.observer_params, '--observer-params')
         series = read_series(args.bag, args.ns)
         arrays = on_depth_stamps(series, vehicle.rho0)
         t = arrays[0]
