@@ -169,10 +169,18 @@ def main(argv=None):
     if 'truth' not in data and 'estimate' not in data:
         parser.error(f'{bag} has no truth/state or estimate/state messages')
     out_dir = Path(args.out) if args.out else bag.resolve().parent
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f'--out {out_dir}: cannot create it '
+                     f"({'not a folder' if out_dir.exists() else exc.strerror})")
     for problem in info.problems:
         print(f'{PROG}: {problem}', file=sys.stderr)
-    for path in plot(data, out_dir, args.prefix or bag.stem, bag.stem):
+    try:
+        paths = plot(data, out_dir, args.prefix or bag.stem, bag.stem)
+    except OSError as exc:                      # e.g. a --prefix naming a folder
+        parser.error(f'cannot write {exc.filename}: {exc.strerror}')
+    for path in paths:
         print(path)
     return 0
 

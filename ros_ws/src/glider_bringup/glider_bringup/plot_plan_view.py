@@ -138,6 +138,9 @@ def main(argv=None):
                         help='the true current north and east [m/s]')
     parser.add_argument('--out', metavar='FILE', help='output PNG')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.true_current is not None and not all(map(math.isfinite, args.true_current)):
+        parser.error(f'--true-current takes finite north and east speeds [m/s] (got '
+                     f'{" ".join(map(str, args.true_current))})')
     from glider_bag.reader import BagReadError
     from glider_control.waypoints import WaypointPlanError
     from glider_dynamics import GliderError
@@ -152,7 +155,12 @@ def main(argv=None):
     for problem in info.problems:
         print(f'{PROG}: {problem}', file=sys.stderr)
     out = Path(args.out) if args.out else bag.resolve().parent / f'{bag.stem}_plan_view.png'
-    print(plot(data, out, waypoints, args.true_current, bag.stem))
+    try:
+        print(plot(data, out, waypoints, args.true_current, bag.stem))
+    except OSError as exc:
+        parser.error(f'cannot write {out}: {exc.strerror}')
+    except ValueError as exc:                   # matplotlib: a file type it does not write
+        parser.error(f'cannot write {out}: {exc}')
     return 0
 
 
