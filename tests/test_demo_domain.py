@@ -92,3 +92,26 @@ def test_a_duration_beyond_a_day_is_a_usage_error(tmp_path, capsys, duration):
     assert exc.value.code == 2
     assert capsys.readouterr().err == \
         f'demo.sh: error: --duration must be at most 86400 s (got {float(duration):g})\n'
+
+
+def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
+        monkeypatch, tmp_path, capsys):
+    """Ctrl-C or SIGTERM right after the start: the monitor's summary.json has no statistics
+    yet (what the graph wrote is kept); the demo says so instead of a KeyError."""
+    out = tmp_path / 'run'
+
+    class StoppedAtOnce:
+        def __init__(self, specs, **kwargs):
+            self.specs = specs
+
+        def run(self):
+            (out / 'logs').mkdir()
+            (out / 'summary.json').write_text(
+                '{"rejected": {}, "late_messages": 0, "complete": true}')
+            return 0
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', StoppedAtOnce)
+    assert demo.main(['--out', str(out), '--domain-id', '7']) == 0
+    captured = capsys.readouterr()
+    assert captured.err == f'demo.sh: the run stopped before its first step: nothing to ' \
+        f'report (its outputs and logs are in {out})\n'
+    assert (out / 'summary.json').exists()

@@ -348,6 +348,12 @@ def main(argv=None):
         return 1
     summary = json.loads(summary_path.read_text())
     summary['mission'] = args.mission
+    if 't_end' not in summary:
+        # Stopped (Ctrl-C, SIGTERM, a node that died) before the monitor had a row: its
+        # summary has no statistics and there is nothing to report or draw.
+        print(f'{PROG}: the run stopped before its first step: nothing to report (its '
+              f'outputs and logs are in {out})', file=sys.stderr)
+        return code
     print()
     for line in mission_lines(out / 'logs', args.mission):
         print(line)
