@@ -53,6 +53,10 @@ def test_parse_several_nodes_with_their_own_args():
     (['--cmd'], '--cmd needs a program'),
     (['--ns'], '--ns needs a value'),
     (['--ns', 'glider', 'a', 'b'], 'absolute namespace'),
+    (['--ns', '/glider/', 'a', 'b'], "--ns '/glider/' is not a ROS namespace"),
+    (['--ns', '/a//b', 'a', 'b'], "--ns '/a//b' is not a ROS namespace"),
+    (['--ns', '/9x', 'a', 'b'], "--ns '/9x' is not a ROS namespace"),
+    (['--ns', '/a b', 'a', 'b'], "--ns '/a b' is not a ROS namespace"),
     (['--stop-timeout', 'soon', 'a', 'b'], "not 'soon'"),
     (['--stop-timeout', 'nan', 'a', 'b'], "needs a finite number of seconds, not 'nan'"),
     (['--stop-timeout', 'inf', 'a', 'b'], "needs a finite number of seconds, not 'inf'"),
@@ -63,6 +67,11 @@ def test_parse_several_nodes_with_their_own_args():
 def test_parse_errors(argv, message):
     with pytest.raises(LaunchError, match=re.escape(message)):
         launcher.parse_args(argv)
+
+
+@pytest.mark.parametrize('ns', ['/', '/glider', '/a_b/c9', '/_x/Y'])
+def test_valid_namespaces_are_taken(ns):
+    assert launcher.parse_args(['--ns', ns, 'a', 'b'])[0].ns == ns
 
 
 def test_global_ros_args():

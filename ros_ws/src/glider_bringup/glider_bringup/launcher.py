@@ -63,6 +63,7 @@ Python API (standard library only)::
 
 import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -101,6 +102,10 @@ STACKS_WAIT = 1.0
 # 0, killed by that very signal, or the shell convention 128 + signal.
 CLEAN_STOP_CODES = {0, -signal.SIGINT, 128 + signal.SIGINT, -signal.SIGTERM,
                     128 + signal.SIGTERM}
+
+
+#: A valid absolute ROS namespace (rmw_validate_namespace): ``/`` or ``/name[/name...]``.
+NAMESPACE = re.compile(r'/|(/[A-Za-z_][A-Za-z0-9_]*)+')
 
 
 class LaunchError(Exception):
@@ -244,6 +249,11 @@ def parse_args(argv: Sequence[str]):
             if not options.ns.startswith('/'):
                 raise LaunchError(f"--ns must be an absolute namespace like /glider, not "
                                   f"'{options.ns}'")
+            if not NAMESPACE.fullmatch(options.ns):
+                # rcl would refuse it: every node would die at its start
+                raise LaunchError(f"--ns '{options.ns}' is not a ROS namespace (names of "
+                                  f"letters, digits and _, not starting with a digit, "
+                                  f"joined by single /, no / at the end)")
         elif opt == '--sim-time':
             options.sim_time = True
         elif opt == '--params-file':
