@@ -115,3 +115,41 @@ def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
     assert captured.err == f'demo.sh: the run stopped before its first step: nothing to ' \
         f'report (its outputs and logs are in {out})\n'
     assert (out / 'summary.json').exists()
+
+
+def test_a_forced_domain_is_claimed_too(monkeypatch, tmp_path, capsys):
+    """A demo choosing its own domain skips the one a demo was told to use."""
+    forced = demo.MIN_DOMAIN + 5
+
+    class Run:
+        def __init__(self, specs, **kwargs):
+            self.other = None
+
+        def run(self):
+            # another demo, started meanwhile from the same seed: the next domain
+            self.other = subprocess.run(
+                [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+                 'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: '
+                 'True))', demo.LOCK_DIR], capture_output=True, text=True, timeout=60)
+            return 0
+    runs = []
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup',
+                        lambda specs, **kw: runs.append(Run(specs)) or runs[-1])
+    demo.main(['--out', str(tmp_path / 'run'), '--domain-id', str(forced)])
+    other = runs[0].other
+    assert other.stdout.split() == [str(forced + 1)], other.stderr
+
+
+def test_a_forced_domain_another_demo_uses_is_warned_about(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(demo, 'claim_domain', lambda domain: False)     # held by another
+
+    class Run:
+        def __init__(self, specs, **kwargs):
+            pass
+
+        def run(self):
+            return 0
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', Run)
+    demo.main(['--out', str(tmp_path / 'run'), '--domain-id', '9'])
+    assert 'demo.sh: warning: another demo runs on ROS domain 9: the two runs will see ' \
+        'each other\n' in capsys.readouterr().err

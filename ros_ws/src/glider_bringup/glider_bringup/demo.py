@@ -325,6 +325,10 @@ def main(argv=None):
         print(f'{PROG}: error: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
         return 2
     domain = args.domain_id if args.domain_id is not None else free_domain(os.getpid())
+    if args.domain_id is not None and not claim_domain(domain):
+        # a forced domain is claimed too, so that a demo choosing its own avoids it
+        print(f'{PROG}: warning: another demo runs on ROS domain {domain}: the two runs will '
+              'see each other', file=sys.stderr, flush=True)
     print(f'{PROG}: ROS domain {domain} '
           + ('(forced)' if args.domain_id is not None else
              f'(a free one; --domain-id N or {DOMAIN_ENV}=N to choose)'), flush=True)
