@@ -153,3 +153,31 @@ def test_a_forced_domain_another_demo_uses_is_warned_about(monkeypatch, tmp_path
     demo.main(['--out', str(tmp_path / 'run'), '--domain-id', '9'])
     assert 'demo.sh: warning: another demo runs on ROS domain 9: the two runs will see ' \
         'each other\n' in capsys.readouterr().err
+
+
+def test_ctrl_c_while_drawing_keeps_the_run_and_says_so(monkeypatch, tmp_path, capsys):
+    out = tmp_path / 'run'
+
+    class Finished:
+        def __init__(self, specs, **kwargs):
+            self.specs = specs
+
+        def run(self):
+            (out / 'logs').mkdir()
+            (out / 'summary.json').write_text(
+                '{"t_end": 120.0, "wall_time": 5.0, "real_time_factor": 24.0, '
+                '"glide_angle_deg": -30.0, "speed": 0.3, "complete": true}')
+            return 0
+
+    def interrupted(out_dir, bags):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', Finished)
+    monkeypatch.setattr(demo, 'draw_figures', interrupted)
+    try:
+        code = demo.main(['--out', str(out), '--domain-id', '7', '--no-bag'])
+    except KeyboardInterrupt:
+        pytest.fail('the Ctrl-C ended the demo with a traceback')
+    assert code == 130
+    assert capsys.readouterr().err == f"demo.sh: interrupted while drawing the figures: the " \
+        f"run's outputs are kept in {out} (plot_bag draws them)\n"
+    assert (out / 'summary.json').exists()

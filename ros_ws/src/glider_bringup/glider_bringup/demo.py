@@ -381,6 +381,10 @@ def main(argv=None):
         except Exception as exc:                # a figure is never worth the run's outputs
             print(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
             code = code or 1
+        except KeyboardInterrupt:               # Ctrl-C while drawing: the run is complete
+            print(f'{PROG}: interrupted while drawing the figures: the run\'s outputs are '
+                  f'kept in {out} (plot_bag draws them)', file=sys.stderr)
+            return 130
     names.append('logs/')
     print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
