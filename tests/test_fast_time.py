@@ -121,6 +121,7 @@ def test_cli_writes_the_outputs_and_a_bag(tmp_path):
      '--after must be >= 0 and at most 86400 s (got nan)'),
     (['fly', '--out', '{out}', '--duration', '1', '--after', '-5'], '--after must be >= 0'),
     (['fly', '--out', '{out}', '--duration', '1', '--after', '1e300'], '--after must be >= 0'),
+    (['fly', '--out', '{out}', '--duration', '1', '--seed', '-1'], '--seed must be >= 0'),
     (['fly', '--out', '{file}/run', '--duration', '1'],
      '--out {file}/run: cannot create it (Not a directory)'),
 ])

@@ -192,6 +192,8 @@ def main(argv=None):
         if args.duration is not None and args.duration > MAX_FLY_DURATION:
             raise _UsageError(f'--duration must be at most {MAX_FLY_DURATION:g} s '
                               f'(got {args.duration:g})')
+        if args.seed is not None and args.seed < 0:
+            raise _UsageError(f'--seed must be >= 0 (got {args.seed})')
         if not (math.isfinite(args.after) and 0.0 <= args.after <= MAX_FLY_DURATION):
             raise _UsageError(f'--after must be >= 0 and at most {MAX_FLY_DURATION:g} s '
                               f'(got {args.after:g})')
