@@ -644,7 +644,8 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     """``python -m glider_bringup.speed_through_water`` (the README's command for your own
     logs) flies an imported dive through the node with the parameter file given: a row per
     depth on the data's own clock, speed and speed_std those of the core fed the same
-    samples with the same parameters; a parameter the node rejects is said on stderr."""
+    samples with the same parameters (one the node would reject is refused before it starts:
+    test_speed_through_water_bad_input_gets_one_line_and_exit_2)."""
     import csv
 
     dive = one_dive(gf_array)[:, :150]
@@ -653,7 +654,7 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     bag = import_bag([src], tmp_path)
     params = tmp_path / 'observer.yaml'
     params.write_text('/**/flight_observer:\n  ros__parameters:\n    depth_std: 0.07\n'
-                      '    accel_noise: -1.0\n    start_type_description_service: true\n'
+                      '    start_type_description_service: true\n'
                       '    use_sim_time: false\n')
     out = tmp_path / 'speed.csv'
     proc = subprocess.run([sys.executable, '-m', 'glider_bringup.speed_through_water',
@@ -662,7 +663,7 @@ def test_speed_through_water_writes_the_node_estimate_of_each_depth_to_a_csv(
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert 'Traceback' not in proc.stderr
     complaints = [line for line in proc.stderr.splitlines() if 'flight_observer' in line]
-    assert len(complaints) == 1 and 'accel_noise=-1.0' in complaints[0], proc.stderr
+    assert not complaints, proc.stderr
     with open(out, newline='') as stream:
         rows = list(csv.reader(stream))
     assert rows[0] == ['time', 'speed', 'speed_std']
@@ -683,8 +684,23 @@ def _bad_speed_inputs(tmp, bag):
     (tmp / 'other.yaml').write_text('/**/observer:\n  ros__parameters:\n    x: 1\n')
     (tmp / 'unknown.yaml').write_text('/**/flight_observer:\n  ros__parameters:\n'
                                       '    vehicle: x.yaml\n')
+    (tmp / 'wrong_type.yaml').write_text('/**/flight_observer:\n  ros__parameters:\n'
+                                         '    depth_std: abc\n')
+    (tmp / 'refused.yaml').write_text('/**/flight_observer:\n  ros__parameters:\n'
+                                      '    depth_std: 0.07\n    accel_noise: -1.0\n')
+    (tmp / 'no_vehicle.yaml').write_text('/**/flight_observer:\n  ros__parameters:\n'
+                                         f'    vehicle_file: {tmp / "nope.yaml"}\n')
     out = str(tmp / 'speed.csv')
     return {
+        'params of a wrong type': ([bag, '--out', out, '--observer-params',
+                                    str(tmp / 'wrong_type.yaml')],
+                                   "depth_std='abc': must be a number"),
+        'params with a value it refuses': ([bag, '--out', out, '--observer-params',
+                                            str(tmp / 'refused.yaml')],
+                                           'accel_noise=-1.0: must be a finite number >= 0'),
+        'params with a missing vehicle': ([bag, '--out', out, '--observer-params',
+                                           str(tmp / 'no_vehicle.yaml')],
+                                          'vehicle_file: cannot read vehicle file'),
         'no bag': ([str(tmp / 'nope.mcap'), '--out', out], 'nope.mcap: no such file'),
         'a folder': ([str(tmp / 'folder'), '--out', out], 'a folder, not a bag'),
         'not a bag': ([str(tmp / 'not_a_bag.mcap'), '--out', out], 'no MCAP magic'),

@@ -14,8 +14,9 @@ warnings and errors (a rejected parameter, a rejected prediction) are repeated o
 folder, removed).
 
 A bad command line, a bag that is missing, unreadable or without the sensors the observer
-needs, a parameter file that is missing, not YAML, not for the flight observer or with a
-parameter it does not have, or an output or log folder that cannot be written gets one
+needs, a parameter file that is missing, not YAML, not for the flight observer, with a
+parameter it does not have or a value it would refuse (a wrong type, a vehicle file it
+cannot read), or an output or log folder that cannot be written gets one
 line and exit status 2; a failed replay exits 1; Ctrl-C or SIGTERM stops the nodes it
 started and exits 130 or 143.
 """
@@ -135,6 +136,15 @@ def observer_parameters(path, ns='/glider') -> dict:
         known = sorted({p.name for p in SCHEMA} | set(ROS_PARAMETERS))
         raise UsageError(f'{path}: the flight observer has no parameter '
                          f'{", ".join(sorted(unknown))} (its parameters: {", ".join(known)})')
+    # A value the observer would reject (a wrong type, a vehicle file it cannot read): the
+    # node would fly on its default instead, and the speeds be another glider's.
+    from glider_estimator.flight import FlightObserverConfig
+    from glider_ros.config import ConfigError
+    try:
+        FlightObserverConfig.from_parameters(params, strict=True)
+    except ConfigError as exc:
+        problem = ' '.join(str(exc).split()).split('; using ')[0]    # refused, not replaced
+        raise UsageError(f'{path}: {problem}') from None
     return params
 
 
