@@ -294,6 +294,34 @@ def test_cli_leaves_no_orphan_when_a_child_ends_before_its_children(cli):
     assert f'[launch] stopping what {name} left running (SIGINT' in launch.output
 
 
+def test_cli_stops_its_children_when_its_output_is_gone(ros_env, tmp_path):
+    """`launch ... | tee log` and a Ctrl-C that ends tee as well: the launcher's next line
+    meets a closed pipe. It still stops every child (it used to die on BrokenPipeError
+    and leave them running)."""
+    pidfile = tmp_path / 'child.pid'
+    proc = subprocess.Popen(
+        [sys.executable, str(LAUNCHER), '--cmd', 'sh', '-c',
+         f'echo $$ > {pidfile}; exec sleep 300'],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    child = None
+    try:
+        assert proc.stdout.readline().startswith(b'[launch] $ sh -c')
+        child = int(wait_until(lambda: pidfile.exists() and pidfile.read_text().strip(), 30))
+        proc.stdout.close()                         # the reader is gone
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 0
+        stderr = proc.stderr.read().decode()
+        assert not pid_alive(child), stderr
+        assert 'Traceback' not in stderr and 'Broken pipe' not in stderr, stderr
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if child is not None and pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+        proc.stderr.close()
+
+
 def test_cli_node_with_bad_arguments_fails_the_launch(cli):
     launch = cli('glider_sim', 'simulator', '+',
                  'glider_control', 'controller', '--ros-args', '--no-such-ros-flag')

@@ -372,6 +372,17 @@ def describe_exit(code: int) -> str:
     return f'exit code {code}'
 
 
+def _print_line(line: str) -> None:
+    """Print a line of the launcher; once its output is gone (a closed pipe: ``launch ... |
+    head``, or a ``| tee`` ended by the same Ctrl-C) the lines go to /dev/null instead."""
+    try:
+        print(line, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 class LaunchGroup:
     """Start a set of nodes/commands, watch them, and stop them all cleanly.
 
@@ -389,7 +400,15 @@ class LaunchGroup:
             raise LaunchError('nothing to launch')
         self.options = options or LaunchOptions(**option_fields)
         self.env = dict(os.environ if env is None else env)
-        self.echo = echo or (lambda line: print(line, flush=True))
+        show = echo or _print_line
+
+        def safe_echo(line):
+            # What is printed never stops the launcher from stopping its children.
+            try:
+                show(line)
+            except (OSError, ValueError):
+                pass
+        self.echo = safe_echo
         self.processes: Dict[str, ManagedProcess] = {}
         self.died: List[str] = []
         self._stop_signal: Optional[int] = None
