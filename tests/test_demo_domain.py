@@ -3,18 +3,50 @@
 $GLIDER_DEMO_DOMAIN_ID forces one."""
 
 import socket
+import subprocess
+import sys
 
 import pytest
 
 from glider_bringup import demo
 
 
+@pytest.fixture(autouse=True)
+def own_claims(monkeypatch, tmp_path):
+    """The demo's domain claims of these tests in a folder of their own (not a real demo's)."""
+    monkeypatch.setattr(demo, 'LOCK_DIR', str(tmp_path / 'claims'), raising=False)
+    monkeypatch.setattr(demo, '_CLAIMS', {}, raising=False)
+    (tmp_path / 'claims').mkdir()
+
+
 def test_a_free_domain_is_picked_from_the_seed_skipping_used_ones():
     used = {demo.MIN_DOMAIN + 5, demo.MIN_DOMAIN + 6}
-    assert demo.free_domain(5, is_free=lambda d: d not in used) == demo.MIN_DOMAIN + 7
-    assert demo.free_domain(0, is_free=lambda d: True) == demo.MIN_DOMAIN
+    anyone = dict(claim=lambda d: True)
+    assert demo.free_domain(5, is_free=lambda d: d not in used, **anyone) == demo.MIN_DOMAIN + 7
+    assert demo.free_domain(0, is_free=lambda d: True, **anyone) == demo.MIN_DOMAIN
     span = demo.MAX_DOMAIN - demo.MIN_DOMAIN + 1
-    assert demo.free_domain(span + 3, is_free=lambda d: True) == demo.MIN_DOMAIN + 3
+    assert demo.free_domain(span + 3, is_free=lambda d: True, **anyone) == demo.MIN_DOMAIN + 3
+
+
+def test_two_demos_started_at_once_get_different_domains(tmp_path):
+    """Both see the same ports free (their nodes bind them only seconds later): the first
+    demo's claim (a lock file, held while it runs) sends the second to the next domain."""
+    first = demo.free_domain(5, is_free=lambda d: True)
+    assert first == demo.MIN_DOMAIN + 5
+    # Another demo process: the claim of this one is a lock it cannot take.
+    other = subprocess.run(
+        [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+         'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: True))',
+         str(tmp_path / 'claims')], capture_output=True, text=True, timeout=60)
+    assert other.returncode == 0, other.stderr
+    assert int(other.stdout) == demo.MIN_DOMAIN + 6
+    # Once a demo has ended (here: its claim released), its domain is free again.
+    demo._CLAIMS.pop(first).close()
+    again = subprocess.run(
+        [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+         'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: True))',
+         str(tmp_path / 'claims')], capture_output=True, text=True, timeout=60)
+    assert int(again.stdout) == first, again.stderr
 
 
 def test_a_domain_in_use_is_seen_as_used():
@@ -41,3 +73,111 @@ def test_the_domain_can_be_forced(monkeypatch, tmp_path):
         with pytest.raises(SystemExit) as exc:
             demo.parse_args(['--out', str(tmp_path / 'b')] + argv)
         assert exc.value.code == 2
+
+
+def test_an_out_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, capsys):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    assert demo.main(['--out', str(blocker / 'run'), '--domain-id', '7']) == 2
+    err = capsys.readouterr().err
+    assert err == f'demo.sh: error: --out {blocker / "run"}: cannot create it (Not a ' \
+        'directory)\n'
+
+
+@pytest.mark.parametrize('duration', ['1e300', '1e12'])
+def test_a_duration_beyond_a_day_is_a_usage_error(tmp_path, capsys, duration):
+    """1e300 s overflowed the simulator's nanosecond clock: it died at its first step."""
+    with pytest.raises(SystemExit) as exc:
+        demo.parse_args(['--out', str(tmp_path / 'o'), '--duration', duration])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == \
+        f'demo.sh: error: --duration must be at most 86400 s (got {float(duration):g})\n'
+
+
+def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
+        monkeypatch, tmp_path, capsys):
+    """Ctrl-C or SIGTERM right after the start: the monitor's summary.json has no statistics
+    yet (what the graph wrote is kept); the demo says so instead of a KeyError."""
+    out = tmp_path / 'run'
+
+    class StoppedAtOnce:
+        def __init__(self, specs, **kwargs):
+            self.specs = specs
+
+        def run(self):
+            (out / 'logs').mkdir()
+            (out / 'summary.json').write_text(
+                '{"rejected": {}, "late_messages": 0, "complete": true}')
+            return 0
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', StoppedAtOnce)
+    assert demo.main(['--out', str(out), '--domain-id', '7']) == 0
+    captured = capsys.readouterr()
+    assert captured.err == f'demo.sh: the run stopped before its first step: nothing to ' \
+        f'report (its outputs and logs are in {out})\n'
+    assert (out / 'summary.json').exists()
+
+
+def test_a_forced_domain_is_claimed_too(monkeypatch, tmp_path, capsys):
+    """A demo choosing its own domain skips the one a demo was told to use."""
+    forced = demo.MIN_DOMAIN + 5
+
+    class Run:
+        def __init__(self, specs, **kwargs):
+            self.other = None
+
+        def run(self):
+            # another demo, started meanwhile from the same seed: the next domain
+            self.other = subprocess.run(
+                [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+                 'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(5, is_free=lambda d: '
+                 'True))', demo.LOCK_DIR], capture_output=True, text=True, timeout=60)
+            return 0
+    runs = []
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup',
+                        lambda specs, **kw: runs.append(Run(specs)) or runs[-1])
+    demo.main(['--out', str(tmp_path / 'run'), '--domain-id', str(forced)])
+    other = runs[0].other
+    assert other.stdout.split() == [str(forced + 1)], other.stderr
+
+
+def test_a_forced_domain_another_demo_uses_is_warned_about(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(demo, 'claim_domain', lambda domain: False)     # held by another
+
+    class Run:
+        def __init__(self, specs, **kwargs):
+            pass
+
+        def run(self):
+            return 0
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', Run)
+    demo.main(['--out', str(tmp_path / 'run'), '--domain-id', '9'])
+    assert 'demo.sh: warning: another demo runs on ROS domain 9: the two runs will see ' \
+        'each other\n' in capsys.readouterr().err
+
+
+def test_ctrl_c_while_drawing_keeps_the_run_and_says_so(monkeypatch, tmp_path, capsys):
+    out = tmp_path / 'run'
+
+    class Finished:
+        def __init__(self, specs, **kwargs):
+            self.specs = specs
+
+        def run(self):
+            (out / 'logs').mkdir()
+            (out / 'summary.json').write_text(
+                '{"t_end": 120.0, "wall_time": 5.0, "real_time_factor": 24.0, '
+                '"glide_angle_deg": -30.0, "speed": 0.3, "complete": true}')
+            return 0
+
+    def interrupted(out_dir, bags):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', Finished)
+    monkeypatch.setattr(demo, 'draw_figures', interrupted)
+    try:
+        code = demo.main(['--out', str(out), '--domain-id', '7', '--no-bag'])
+    except KeyboardInterrupt:
+        pytest.fail('the Ctrl-C ended the demo with a traceback')
+    assert code == 130
+    assert capsys.readouterr().err == f"demo.sh: interrupted while drawing the figures: the " \
+        f"run's outputs are kept in {out} (plot_bag draws them)\n"
+    assert (out / 'summary.json').exists()

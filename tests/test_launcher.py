@@ -53,7 +53,13 @@ def test_parse_several_nodes_with_their_own_args():
     (['--cmd'], '--cmd needs a program'),
     (['--ns'], '--ns needs a value'),
     (['--ns', 'glider', 'a', 'b'], 'absolute namespace'),
+    (['--ns', '/glider/', 'a', 'b'], "--ns '/glider/' is not a ROS namespace"),
+    (['--ns', '/a//b', 'a', 'b'], "--ns '/a//b' is not a ROS namespace"),
+    (['--ns', '/9x', 'a', 'b'], "--ns '/9x' is not a ROS namespace"),
+    (['--ns', '/a b', 'a', 'b'], "--ns '/a b' is not a ROS namespace"),
     (['--stop-timeout', 'soon', 'a', 'b'], "not 'soon'"),
+    (['--stop-timeout', 'nan', 'a', 'b'], "needs a finite number of seconds, not 'nan'"),
+    (['--stop-timeout', 'inf', 'a', 'b'], "needs a finite number of seconds, not 'inf'"),
     (['--params-file', '/nonexistent.yaml', 'a', 'b'], 'no such file'),
     (['--frobnicate', 'a', 'b'], "unknown option '--frobnicate'"),
     (['a', 'b', '+', '--ns', '/x'], 'launcher options go before the first node'),
@@ -61,6 +67,11 @@ def test_parse_several_nodes_with_their_own_args():
 def test_parse_errors(argv, message):
     with pytest.raises(LaunchError, match=re.escape(message)):
         launcher.parse_args(argv)
+
+
+@pytest.mark.parametrize('ns', ['/', '/glider', '/a_b/c9', '/_x/Y'])
+def test_valid_namespaces_are_taken(ns):
+    assert launcher.parse_args(['--ns', ns, 'a', 'b'])[0].ns == ns
 
 
 def test_global_ros_args():
@@ -183,6 +194,22 @@ def test_cli_usage_error_is_one_line_and_exit_2(ros_env, ros_workspace):
     assert 'simulator' in result.stderr and result.stderr.count('\n') == 1
 
 
+def test_cli_unusable_log_dir_is_one_line_and_exit_2(ros_env, tmp_path):
+    taken = tmp_path / 'a_file'
+    taken.write_text('')
+    for log_dir, problem in ((taken, f'cannot create the log folder {taken}: '),
+                             (taken / 'logs', f'cannot create the log folder {taken}/logs: ')):
+        result = run_cli(['--log-dir', str(log_dir), '--cmd', 'true'], ros_env)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.startswith(f'launch: {problem}') and \
+            result.stderr.count('\n') == 1, result.stderr
+    (tmp_path / 'logs' / 'true.log').mkdir(parents=True)      # a log that cannot be written
+    result = run_cli(['--log-dir', str(tmp_path / 'logs'), '--cmd', 'true'], ros_env)
+    assert result.returncode == 2
+    assert result.stderr == f"launch: cannot write the log {tmp_path / 'logs' / 'true.log'}: " \
+        'Is a directory\n'
+
+
 def test_cli_dry_run_prints_resolved_commands(ros_env, ros_workspace):
     result = run_cli(['--dry-run', '--no-ros2', '--ns', '/glider', 'glider_sim', 'simulator',
                       '+', 'glider_control', 'controller'], ros_env)
@@ -240,6 +267,59 @@ def test_cli_exits_nonzero_when_a_node_dies(cli, ros_node):
     assert '[launch] stopping simulator (SIGINT)' in out
     assert '[launch] failed: controller died' in out
     assert not pid_alive(pids['simulator'])
+
+
+def test_cli_names_the_log_of_a_child_that_dies_at_start(cli, tmp_path):
+    launch = cli('--cmd', 'sh', '-c', 'echo bad config >&2; exit 3', '+', '--cmd', 'sleep', '60')
+    assert launch.wait(timeout=30) == 1, launch.details()
+    assert f"[launch] sh died (exit code 3), output in {tmp_path / 'logs' / 'sh.log'}" \
+        in launch.output
+    assert 'bad config' in launch.log('sh')
+
+
+def test_cli_leaves_no_orphan_when_a_child_ends_before_its_children(cli):
+    """Like a node whose `ros2 run` wrapper ended: what is left in the child's process
+    group is stopped too (SIGINT first), not left running after the launcher."""
+    wrapper = ('import subprocess; p = subprocess.Popen(["sleep", "300"]); '
+               'print("child", p.pid, flush=True)')
+    launch = cli('--cmd', sys.executable, '-c', wrapper, '+', '--cmd', 'sleep', '300')
+    name = os.path.basename(sys.executable)
+    assert launch.wait(timeout=30) == 0, launch.details()
+    child = int(re.search(r'child (\d+)', launch.log(name)).group(1))
+    try:
+        assert not pid_alive(child), launch.details()
+    finally:
+        if pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+    assert f'[launch] stopping what {name} left running (SIGINT' in launch.output
+
+
+def test_cli_stops_its_children_when_its_output_is_gone(ros_env, tmp_path):
+    """`launch ... | tee log` and a Ctrl-C that ends tee as well: the launcher's next line
+    meets a closed pipe. It still stops every child (it used to die on BrokenPipeError
+    and leave them running)."""
+    pidfile = tmp_path / 'child.pid'
+    proc = subprocess.Popen(
+        [sys.executable, str(LAUNCHER), '--cmd', 'sh', '-c',
+         f'echo $$ > {pidfile}; exec sleep 300'],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    child = None
+    try:
+        assert proc.stdout.readline().startswith(b'[launch] $ sh -c')
+        child = int(wait_until(lambda: pidfile.exists() and pidfile.read_text().strip(), 30))
+        proc.stdout.close()                         # the reader is gone
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 0
+        stderr = proc.stderr.read().decode()
+        assert not pid_alive(child), stderr
+        assert 'Traceback' not in stderr and 'Broken pipe' not in stderr, stderr
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if child is not None and pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+        proc.stderr.close()
 
 
 def test_cli_node_with_bad_arguments_fails_the_launch(cli):

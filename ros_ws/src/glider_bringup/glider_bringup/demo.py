@@ -18,10 +18,12 @@ import (docs/live_view.md). Run it through
 """
 
 import datetime
+import fcntl
 import json
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from glider_bringup import launcher
@@ -30,6 +32,9 @@ from glider_bringup.domains import domain_port_free
 from glider_bringup.layout import COMPOSE_MODES, GraphNode, node_specs, process_of
 
 PROG = 'demo.sh'
+#: The longest run [s]: a day of simulated time (the waypoint mission's 30000 s fit; 1e300 s
+#: overflowed the simulator's nanosecond clock).
+MAX_DURATION = 86400.0
 
 
 def config(package, name, folder='config'):
@@ -90,6 +95,8 @@ def parse_args(argv):
             parser.error(f'--port must be in 0..65535 (got {args.port})')
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         parser.error(f'--duration must be > 0 (got {args.duration})')
+    if args.duration > MAX_DURATION:
+        parser.error(f'--duration must be at most {MAX_DURATION:g} s (got {args.duration:g})')
     if args.out is None:
         stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
         args.out = str(Path('runs') / stamp)
@@ -242,14 +249,47 @@ def domain_free(domain_id):
     return domain_port_free(domain_id)
 
 
-def free_domain(seed, is_free=domain_free):
-    """The first free domain of MIN_DOMAIN..MAX_DOMAIN from one that ``seed`` picks."""
+#: Where a demo claims its domain (:func:`claim_domain`): one lock file per domain.
+LOCK_DIR = tempfile.gettempdir()
+#: The claims of this process (kept open, so locked, until it exits).
+_CLAIMS = {}
+
+
+def claim_domain(domain_id):
+    """Claim ``domain_id`` for this process: an exclusive lock on
+    ``LOCK_DIR/glider-demo-domain-<id>.lock``, held until the process exits (the launched
+    nodes do not inherit it). False when another demo holds it. Two demos started at once
+    both see a domain's port free (their nodes bind it seconds later): the lock is what
+    keeps them apart."""
+    if domain_id in _CLAIMS:
+        return True
+    path = Path(LOCK_DIR) / f'glider-demo-domain-{domain_id}.lock'
+    try:
+        stream = open(path, 'a')
+    except OSError:                     # another user's claim
+        return False
+    try:
+        fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        stream.close()
+        return False
+    _CLAIMS[domain_id] = stream
+    return True
+
+
+def free_domain(seed, is_free=domain_free, claim=claim_domain):
+    """The first free domain of MIN_DOMAIN..MAX_DOMAIN from one that ``seed`` picks, claimed
+    for this process (:func:`claim_domain`); when none is both, the first no other demo
+    claimed."""
     span = MAX_DOMAIN - MIN_DOMAIN + 1
-    for step in range(span):
-        candidate = MIN_DOMAIN + (seed + step) % span
-        if is_free(candidate):
+    candidates = [MIN_DOMAIN + (seed + step) % span for step in range(span)]
+    for candidate in candidates:
+        if is_free(candidate) and claim(candidate):
             return candidate
-    return MIN_DOMAIN + seed % span
+    for candidate in candidates:
+        if claim(candidate):
+            return candidate
+    return candidates[0]
 
 
 def report(summary):
@@ -279,8 +319,16 @@ def report(summary):
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'{PROG}: error: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
+        return 2
     domain = args.domain_id if args.domain_id is not None else free_domain(os.getpid())
+    if args.domain_id is not None and not claim_domain(domain):
+        # a forced domain is claimed too, so that a demo choosing its own avoids it
+        print(f'{PROG}: warning: another demo runs on ROS domain {domain}: the two runs will '
+              'see each other', file=sys.stderr, flush=True)
     print(f'{PROG}: ROS domain {domain} '
           + ('(forced)' if args.domain_id is not None else
              f'(a free one; --domain-id N or {DOMAIN_ENV}=N to choose)'), flush=True)
@@ -304,6 +352,12 @@ def main(argv=None):
         return 1
     summary = json.loads(summary_path.read_text())
     summary['mission'] = args.mission
+    if 't_end' not in summary:
+        # Stopped (Ctrl-C, SIGTERM, a node that died) before the monitor had a row: its
+        # summary has no statistics and there is nothing to report or draw.
+        print(f'{PROG}: the run stopped before its first step: nothing to report (its '
+              f'outputs and logs are in {out})', file=sys.stderr)
+        return code
     print()
     for line in mission_lines(out / 'logs', args.mission):
         print(line)
@@ -327,6 +381,10 @@ def main(argv=None):
         except Exception as exc:                # a figure is never worth the run's outputs
             print(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
             code = code or 1
+        except KeyboardInterrupt:               # Ctrl-C while drawing: the run is complete
+            print(f'{PROG}: interrupted while drawing the figures: the run\'s outputs are '
+                  f'kept in {out} (plot_bag draws them)', file=sys.stderr)
+            return 130
     names.append('logs/')
     print(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code

@@ -43,7 +43,9 @@ child runs in its own process group. On Ctrl-C, SIGTERM or SIGHUP the launcher s
 SIGINT to every child, escalates to SIGTERM and then SIGKILL for those still running after
 --stop-timeout (just before SIGKILL it sends SIGUSR1, on which a glider node writes the
 stack of each of its threads to its output), and exits; a second Ctrl-C skips straight to
-SIGKILL. When a child exits on its own the launcher stops the others.
+SIGKILL. A stop waits for each child's whole process group (and stops what a child that
+ended left in it), so no process is left behind. When a child exits on its own the launcher
+stops the others; one that died is reported with the path of its log.
 
 Exit status: 0 when every child stopped cleanly on request or exited with status 0 on its
 own; 1 when a child died (non-zero status or killed by a signal it did not get from the
@@ -59,7 +61,9 @@ Python API (standard library only)::
     # leaving the block stops the rest; group.stopped_cleanly tells how it went
 """
 
+import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -98,6 +102,10 @@ STACKS_WAIT = 1.0
 # 0, killed by that very signal, or the shell convention 128 + signal.
 CLEAN_STOP_CODES = {0, -signal.SIGINT, 128 + signal.SIGINT, -signal.SIGTERM,
                     128 + signal.SIGTERM}
+
+
+#: A valid absolute ROS namespace (rmw_validate_namespace): ``/`` or ``/name[/name...]``.
+NAMESPACE = re.compile(r'/|(/[A-Za-z_][A-Za-z0-9_]*)+')
 
 
 class LaunchError(Exception):
@@ -241,6 +249,11 @@ def parse_args(argv: Sequence[str]):
             if not options.ns.startswith('/'):
                 raise LaunchError(f"--ns must be an absolute namespace like /glider, not "
                                   f"'{options.ns}'")
+            if not NAMESPACE.fullmatch(options.ns):
+                # rcl would refuse it: every node would die at its start
+                raise LaunchError(f"--ns '{options.ns}' is not a ROS namespace (names of "
+                                  f"letters, digits and _, not starting with a digit, "
+                                  f"joined by single /, no / at the end)")
         elif opt == '--sim-time':
             options.sim_time = True
         elif opt == '--params-file':
@@ -256,6 +269,10 @@ def parse_args(argv: Sequence[str]):
                 options.stop_timeout = float(raw)
             except ValueError:
                 raise LaunchError(f"--stop-timeout needs a number of seconds, not '{raw}'")
+            if not math.isfinite(options.stop_timeout):
+                # nan would never expire (a stop would wait for ever): a number of seconds
+                raise LaunchError(f"--stop-timeout needs a finite number of seconds, not "
+                                  f"'{raw}'")
             if options.stop_timeout < 0:
                 raise LaunchError('--stop-timeout must not be negative')
         elif opt == '--no-ros2':
@@ -326,6 +343,17 @@ class ManagedProcess:
         except PermissionError:
             self.popen.send_signal(sig)
 
+    def group_alive(self) -> bool:
+        """The child runs, or something it started is left in its process group (a node
+        whose ``ros2 run`` wrapper ended, a command's background job)."""
+        if self.popen.poll() is None:
+            return True
+        try:
+            os.killpg(self.popen.pid, 0)
+        except (ProcessLookupError, PermissionError):
+            return False
+        return True
+
     @property
     def clean(self) -> bool:
         """Ended well: stopped on request with a clean status, or exited 0 by itself."""
@@ -342,6 +370,17 @@ def describe_exit(code: int) -> str:
         except ValueError:
             return f'killed by signal {-code}'
     return f'exit code {code}'
+
+
+def _print_line(line: str) -> None:
+    """Print a line of the launcher; once its output is gone (a closed pipe: ``launch ... |
+    head``, or a ``| tee`` ended by the same Ctrl-C) the lines go to /dev/null instead."""
+    try:
+        print(line, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 class LaunchGroup:
@@ -361,7 +400,15 @@ class LaunchGroup:
             raise LaunchError('nothing to launch')
         self.options = options or LaunchOptions(**option_fields)
         self.env = dict(os.environ if env is None else env)
-        self.echo = echo or (lambda line: print(line, flush=True))
+        show = echo or _print_line
+
+        def safe_echo(line):
+            # What is printed never stops the launcher from stopping its children.
+            try:
+                show(line)
+            except (OSError, ValueError):
+                pass
+        self.echo = safe_echo
         self.processes: Dict[str, ManagedProcess] = {}
         self.died: List[str] = []
         self._stop_signal: Optional[int] = None
@@ -393,12 +440,20 @@ class LaunchGroup:
     def start(self) -> 'LaunchGroup':
         log_dir = Path(self.options.log_dir) if self.options.log_dir else None
         if log_dir:
-            log_dir.mkdir(parents=True, exist_ok=True)
+            try:
+                log_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                problem = 'not a folder' if isinstance(exc, FileExistsError) else exc.strerror
+                raise LaunchError(f'cannot create the log folder {log_dir}: {problem}') from None
         try:
             for name, argv, env in self._commands:
                 self.echo(f'[launch] $ {shlex.join(argv)}')
                 log_path = log_dir / f'{name}.log' if log_dir else None
-                out = open(log_path, 'wb') if log_path else None
+                try:
+                    out = open(log_path, 'wb') if log_path else None
+                except OSError as exc:
+                    raise LaunchError(f'cannot write the log {log_path}: '
+                                      f'{exc.strerror}') from None
                 try:
                     popen = subprocess.Popen(
                         argv, env=env, stdin=subprocess.DEVNULL, stdout=out,
@@ -435,7 +490,8 @@ class LaunchGroup:
                 self.echo(f'[launch] {name} finished (exit code 0)')
             else:
                 self.died.append(name)
-                self.echo(f'[launch] {name} died ({describe_exit(code)})')
+                where = f', output in {proc.log_path}' if proc.log_path else ''
+                self.echo(f'[launch] {name} died ({describe_exit(code)}){where}')
         return ended
 
     def wait_for_exit(self, name: str, timeout: float) -> int:
@@ -459,7 +515,7 @@ class LaunchGroup:
     def _wait_all(self, procs: List[ManagedProcess], timeout: float) -> List[ManagedProcess]:
         deadline = time.monotonic() + timeout
         while True:
-            alive = [p for p in procs if p.returncode is None]
+            alive = [p for p in procs if p.group_alive()]
             if not alive or self._force or time.monotonic() >= deadline:
                 return alive
             time.sleep(POLL_INTERVAL)
@@ -473,8 +529,15 @@ class LaunchGroup:
             proc.exit_reported = True
             self.echo(f'[launch] stopping {proc.name} (SIGINT)')
             proc.signal_group(signal.SIGINT)
+        # A child that ended by itself may have left processes in its group (a node whose
+        # `ros2 run` wrapper was killed): they are stopped too, never left orphaned.
+        left = [p for p in self.processes.values() if p not in alive and p.group_alive()]
+        for proc in left:
+            self.echo(f'[launch] stopping what {proc.name} left running (SIGINT to its '
+                      f'process group {proc.pid})')
+            proc.signal_group(signal.SIGINT)
         timeout = self.options.stop_timeout
-        alive = self._wait_all(alive, timeout)
+        alive = self._wait_all(alive + left, timeout)
         for sig in (signal.SIGTERM, signal.SIGKILL):
             if not alive:
                 break
@@ -482,12 +545,12 @@ class LaunchGroup:
                 alive = self._ask_for_stacks(alive)
             for proc in alive:
                 proc.force_stopped = True
-                self.echo(f'[launch] {proc.name} still running: sending {sig.name}')
+                self.echo(f'[launch] {self._what(proc)} still running: sending {sig.name}')
                 proc.signal_group(sig)
             alive = self._wait_all(alive, timeout if sig == signal.SIGTERM else 5.0)
         for proc in self.processes.values():
-            # Kill what may be left of a stopped child's process group (grandchildren).
-            if proc.stop_requested:
+            # Kill what may be left of a child's process group (grandchildren).
+            if proc.stop_requested or proc.group_alive():
                 proc.signal_group(signal.SIGKILL)
         for proc in self.processes.values():
             if proc.stop_requested and proc.returncode is not None:
@@ -502,10 +565,14 @@ class LaunchGroup:
         running after at most :data:`STACKS_WAIT`."""
         for proc in procs:
             proc.force_stopped = True
-            self.echo(f'[launch] {proc.name} still running: asking for its stacks '
+            self.echo(f'[launch] {self._what(proc)} still running: asking for its stacks '
                       f'({STACKS_SIGNAL.name}, written to its output)')
             proc.signal_group(STACKS_SIGNAL)
         return self._wait_all(procs, STACKS_WAIT)
+
+    @staticmethod
+    def _what(proc: ManagedProcess) -> str:
+        return proc.name if proc.returncode is None else f'what {proc.name} left'
 
     @property
     def stopped_cleanly(self) -> bool:
