@@ -88,6 +88,66 @@ def test_bad_messages_are_rejected_and_the_graph_flies_on(graph, ros_node, wait_
                message='the lockstep stopped stepping')
 
 
+def test_a_clock_before_0_is_rejected_by_every_node_which_flies_on(
+        launch, tmp_path, ros_node, wait_until):
+    """A /clock before 0 on the graph: rclpy's time source refuses it with a ValueError out
+    of the executor, which killed every node on simulated time. Now each node rejects it
+    (logged, counted) and keeps its clock. The graph without its controller, so that no
+    /clock of the simulator's (it waits for the graph) overwrites ours in the time source's
+    one-deep queue; then the controller joins and the lockstep flies."""
+    from rosgraph_msgs.msg import Clock
+    specs = demo.specs(tmp_path, 3600.0, 'estimate')
+    waiting = launch(*[s for s in specs if s.executable != 'controller'], ns='/glider',
+                     sim_time=True)
+    names = waiting.running()
+    assert names == ['simulator', 'observer', 'monitor', 'recorder']
+    node = ros_node('bad_clock')
+    pub = node.create_publisher(Clock, '/clock', 10)
+    bad = Clock()
+    bad.clock.sec = -5
+    said = 'rejected clock (#1): /clock at -5 s 0 ns: a time before 0'
+
+    def all_rejected():             # sent again until each node has heard one (discovery)
+        pub.publish(bad)
+        return all('rejected clock (#' in waiting.output(n) for n in names)
+
+    wait_until(all_rejected, 20, interval=0.2, message='a node did not reject the /clock')
+    for name in names:
+        assert said in waiting.output(name), waiting.output(name)[-2000:]
+    assert waiting.running() == names
+    launch(*[s for s in specs if s.executable == 'controller'], ns='/glider', sim_time=True)
+    wait_for_text(waiting, 'simulator', 'graph ready: lockstep starts', timeout=30)
+    wait_until(lambda: sim_time(node, wait_until) > 1.0, 30, message='not flying')
+    assert waiting.running() == names
+
+
+def test_a_clock_before_0_is_rejected_also_after_use_sim_time_is_set_at_run_time(
+        rclpy_context):
+    """A node that turns ``use_sim_time`` on at run time gets a new /clock subscription
+    from rclpy's time source: a /clock before 0 is rejected there too, and a good one sets
+    the node's time."""
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from glider_ros.node_tools import GliderNode
+    node = GliderNode('clocked', context=rclpy_context())
+    try:
+        assert node.set_parameters([Parameter('use_sim_time', value=True)])[0].successful
+        clock_subs = [s for s in node.subscriptions if s.topic_name == '/clock']
+        assert len(clock_subs) == 1
+        bad = Clock()
+        bad.clock.sec = -1
+        clock_subs[0].callback(bad)                 # as the executor calls it
+        assert node.rejections.counts['clock'] == 1
+        good = Clock()
+        good.clock.sec, good.clock.nanosec = 7, 5
+        clock_subs[0].callback(good)
+        assert node.get_clock().now().nanoseconds == 7_000_000_005
+        assert node.rejections.counts['clock'] == 1
+    finally:
+        node.destroy_node()
+
+
 def test_a_dead_controller_is_reported_as_a_stall(graph, ros_node, wait_until):
     node = ros_node('clock_reader')
     wait_until(lambda: sim_time(node, wait_until) > 2.0, 30, message='not flying')

@@ -7,6 +7,7 @@ rejects the input, logs it, counts it and keeps going. And Ctrl-C never crashes 
 
 import collections
 import faulthandler
+import functools
 import signal
 import sys
 import time
@@ -19,6 +20,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.time_source import TimeSource
 
 from glider_ros.config import coerce
 from glider_ros.param_files import params_file_problem
@@ -214,6 +216,24 @@ class GliderNode(Node):
         self.parameters = Parameters(self, self.rejections)
         self.inputs = InputSubscriptions(self)     # subscriptions that hear any driver's QoS
         self.exit_code = None
+        self._guard_clock()
+        self.add_post_set_parameters_callback(lambda params: self._guard_clock())
+
+    def _guard_clock(self):
+        """Check each /clock message before rclpy's time source takes it (wrapping the
+        callback of the subscription it makes with ``use_sim_time``): a negative time, which
+        rclpy's ``Time`` refuses with a ValueError out of the executor, killed the node;
+        now it is rejected (counted, logged) and the clock keeps its time."""
+        for sub in self.subscriptions:
+            if isinstance(getattr(sub.callback, '__self__', None), TimeSource):
+                sub.callback = functools.partial(self._checked_clock, sub.callback)
+
+    def _checked_clock(self, take, msg):
+        if msg.clock.sec < 0:
+            self.rejections.reject('clock', f'/clock at {msg.clock.sec} s '
+                                   f'{msg.clock.nanosec} ns: a time before 0')
+            return
+        take(msg)
 
     #: Seconds to go on handling delivered messages after a stop (see :func:`spin`); a
     #: draining node counts what it handled in ``messages_handled``.
