@@ -299,6 +299,33 @@ def test_with_sim_time_what_arrives_before_the_first_clock_gets_its_time_not_0(
                           ('/glider/sensors/pitch', first_clock)]
 
 
+def test_with_sim_time_and_no_clock_at_all_only_a_bounded_number_is_held(
+        rclpy_context, tmp_path, monkeypatch):
+    """use_sim_time but no /clock ever (no clock publisher): the messages held for the first
+    /clock would grow without bound, all lost to a SIGKILL; past ``MAX_HELD`` (3 here) they
+    are written at 0 as they come, said once."""
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from glider_bag import recorder_node
+    monkeypatch.setattr(recorder_node, 'MAX_HELD', 3)
+    params = {'use_sim_time': True, 'output_dir': str(tmp_path), 'file_name': 'sim.mcap',
+              'min_free_space': 0, 'ready.topic': ''}
+    node = recorder_node.RecorderNode(
+        context=rclpy_context(), namespace='/glider',
+        parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    try:
+        node.writer.add_topic('/glider/sensors/pitch', 'glider_msgs/msg/Pitch')
+        for k in range(5):
+            node.on_message('/glider/sensors/pitch', serialize_message(pitch(k)))
+            assert node.writer.message_count == (0 if k < 3 else k + 1)
+        node.on_shutdown()
+    finally:
+        node.destroy_node()
+    from glider_bag.reader import BagReader
+    logged = [m.log_time for m in BagReader(tmp_path / 'sim.mcap').messages()]
+    assert logged == [0] * 5
+
+
 @pytest.mark.parametrize('temporary', ['writable', 'read-only'])
 def test_an_unwritable_output_dir_and_working_directory_fall_back_to_the_temporary_one(
         rclpy_context, tmp_path, monkeypatch, temporary):

@@ -77,6 +77,11 @@ def non_negative_int(value):
     return None
 
 
+#: With use_sim_time, at most this many messages are held until the first /clock (see
+#: ``_write_or_hold``); past that they are logged at 0 as they come.
+MAX_HELD = 10_000
+
+
 class RecorderNode(GliderNode):
     """The recorder; see the module docstring."""
 
@@ -241,8 +246,15 @@ class RecorderNode(GliderNode):
             if stamp is not None:
                 self._time_known, self._first_clock = True, stamp
         if not self._time_known:
-            self._held.append((topic, data))
-            return
+            if len(self._held) < MAX_HELD:
+                self._held.append((topic, data))
+                return
+            # No /clock comes (a graph on simulated time without a clock publisher): what
+            # is held would grow without bound and be lost to a SIGKILL. Logged at 0.
+            self.get_logger().warning(
+                f'use_sim_time, but no /clock after {MAX_HELD} messages: they are logged at '
+                'time 0 (is a clock publisher running, and /clock recorded?)')
+            self._time_known = True
         if now == 0 and self._first_clock:
             now = self._first_clock             # the clock has not taken the /clock yet
         self._release(now)
