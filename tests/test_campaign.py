@@ -589,6 +589,17 @@ def test_a_malformed_scheduler_address_is_one_line_and_exit_2(tmp_path, capsys, 
     assert not (tmp_path / 'o').exists()
 
 
+def campaign_on(tmp_path, address, connect_timeout):
+    """The campaign CLI on a spec in ``tmp_path``, --out ``tmp_path/o``, with ``--scheduler
+    address`` and Dask's connect timeout ``connect_timeout`` (e.g. '3s'): its
+    CompletedProcess."""
+    env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=connect_timeout)
+    return subprocess.run(
+        [sys.executable, '-m', 'glider_sim', 'campaign', str(write_spec(tmp_path)),
+         '--out', str(tmp_path / 'o'), '--scheduler', address, '--no-progress'],
+        capture_output=True, text=True, env=env, timeout=300)
+
+
 def test_something_else_listening_at_the_address_is_one_line_and_exit_2(tmp_path):
     """An HTTP server at the scheduler's address (a dashboard's port given by mistake) took
     the connection and never answered the handshake: the campaign hung past its 20 s
@@ -603,11 +614,7 @@ def test_something_else_listening_at_the_address_is_one_line_and_exit_2(tmp_path
     thread.start()
     address = f'tcp://127.0.0.1:{server.server_address[1]}'
     try:
-        env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='3s')
-        result = subprocess.run(
-            [sys.executable, '-m', 'glider_sim', 'campaign', str(write_spec(tmp_path)),
-             '--out', str(tmp_path / 'o'), '--scheduler', address, '--no-progress'],
-            capture_output=True, text=True, env=env, timeout=120)
+        result = campaign_on(tmp_path, address, '3s')
     finally:
         server.shutdown()
         server.server_close()
@@ -632,11 +639,7 @@ def test_a_refused_port_or_an_unknown_host_is_said_as_such(tmp_path, where):
     address = (f'tcp://127.0.0.1:{listener.getsockname()[1]}' if where == 'refused'
                else 'tcp://no-such-host.invalid:8786')
     try:
-        env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='600s')
-        result = subprocess.run(
-            [sys.executable, '-m', 'glider_sim', 'campaign', str(write_spec(tmp_path)),
-             '--out', str(tmp_path / 'o'), '--scheduler', address, '--no-progress'],
-            capture_output=True, text=True, env=env, timeout=300)
+        result = campaign_on(tmp_path, address, '600s')
     finally:
         listener.close()
     said = (f'nothing listens at {address}: the connection was refused (is the Dask '

@@ -94,22 +94,27 @@ def test_a_duration_beyond_a_day_is_a_usage_error(tmp_path, capsys, duration):
         f'demo.sh: error: --duration must be at most 86400 s (got {float(duration):g})\n'
 
 
-def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
-        monkeypatch, tmp_path, capsys):
-    """Ctrl-C or SIGTERM right after the start: the monitor's summary.json has no statistics
-    yet (what the graph wrote is kept); the demo says so instead of a KeyError."""
-    out = tmp_path / 'run'
-
-    class StoppedAtOnce:
+def run_writing(out, summary):
+    """A stand-in for the launcher's LaunchGroup whose run writes ``out/logs/`` and the
+    monitor's ``summary`` (JSON text) into ``out``, and exits 0."""
+    class Run:
         def __init__(self, specs, **kwargs):
             self.specs = specs
 
         def run(self):
             (out / 'logs').mkdir()
-            (out / 'summary.json').write_text(
-                '{"rejected": {}, "late_messages": 0, "complete": true}')
+            (out / 'summary.json').write_text(summary)
             return 0
-    monkeypatch.setattr(demo.launcher, 'LaunchGroup', StoppedAtOnce)
+    return Run
+
+
+def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
+        monkeypatch, tmp_path, capsys):
+    """Ctrl-C or SIGTERM right after the start: the monitor's summary.json has no statistics
+    yet (what the graph wrote is kept); the demo says so instead of a KeyError."""
+    out = tmp_path / 'run'
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', run_writing(
+        out, '{"rejected": {}, "late_messages": 0, "complete": true}'))
     assert demo.main(['--out', str(out), '--domain-id', '7']) == 0
     captured = capsys.readouterr()
     assert captured.err == f'demo.sh: the run stopped before its first step: nothing to ' \
@@ -158,20 +163,11 @@ def test_a_forced_domain_another_demo_uses_is_warned_about(monkeypatch, tmp_path
 def test_ctrl_c_while_drawing_keeps_the_run_and_says_so(monkeypatch, tmp_path, capsys):
     out = tmp_path / 'run'
 
-    class Finished:
-        def __init__(self, specs, **kwargs):
-            self.specs = specs
-
-        def run(self):
-            (out / 'logs').mkdir()
-            (out / 'summary.json').write_text(
-                '{"t_end": 120.0, "wall_time": 5.0, "real_time_factor": 24.0, '
-                '"glide_angle_deg": -30.0, "speed": 0.3, "complete": true}')
-            return 0
-
     def interrupted(out_dir, bags):
         raise KeyboardInterrupt
-    monkeypatch.setattr(demo.launcher, 'LaunchGroup', Finished)
+    monkeypatch.setattr(demo.launcher, 'LaunchGroup', run_writing(
+        out, '{"t_end": 120.0, "wall_time": 5.0, "real_time_factor": 24.0, '
+        '"glide_angle_deg": -30.0, "speed": 0.3, "complete": true}'))
     monkeypatch.setattr(demo, 'draw_figures', interrupted)
     try:
         code = demo.main(['--out', str(out), '--domain-id', '7', '--no-bag'])

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from glider_control.config import MissionConfig
 from glider_control.heading import design_heading_gains, lateral_model, turn_gain
@@ -666,47 +667,57 @@ def test_lat_lon_waypoints_across_the_antimeridian_and_far_north_are_taken():
         great_circle(78.2, 16.0, 78.0, 15.0), rel=0.01)
 
 
-def _one_leg(**waypoint):
-    plan = WaypointPlan.from_mapping({'start_at_surface': False, 'waypoints': [
-        dict({'name': 'A', 'x': 100.0, 'y': 0.0}, **waypoint)]}, SLOCUM)
-    mission = WaypointMission(plan)
+def _mission(folder, plan, name='plan.yaml'):
+    """The waypoint mission of ``plan`` (a mapping), built as the node builds it: from a
+    plan file, through MissionConfig."""
+    path = folder / name
+    path.write_text(yaml.safe_dump(plan))
+    mission = MissionConfig.from_parameters({'plan_file': str(path)}, strict=True,
+                                            vehicle=SLOCUM).build()
+    assert isinstance(mission, WaypointMission)
+    return mission
+
+
+def _one_leg(folder, **waypoint):
+    mission = _mission(folder, {'start_at_surface': False, 'waypoints': [
+        dict({'name': 'A', 'x': 100.0, 'y': 0.0}, **waypoint)]},
+        f'leg{len(list(folder.glob("leg*.yaml")))}.yaml')
     mission.start()
     return mission
 
 
 @pytest.mark.parametrize('variance', [math.inf, math.nan, -1.0])
-def test_no_waypoint_is_reached_on_an_unknown_position(variance):
+def test_no_waypoint_is_reached_on_an_unknown_position(tmp_path, variance):
     """On the waypoint, but with a variance that says nothing of where the glider is:
     not reached (before, it was reached as if the position were exact)."""
-    mission = _one_leg()
+    mission = _one_leg(tmp_path)
     assert mission.navigate(10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, variance) is None
     assert mission.index == 0 and mission.reached == []
     mission.navigate(2 * 10 ** 9, 100.0, 0.0, 0, (0.0, 0.0), False, 1.0)
     assert [r[1] for r in mission.reached] == ['A']
 
 
-def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once():
+def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once(tmp_path):
     """A 2 m capture radius against 3 sigma of 6 m at a fix: the mission would circle the
     waypoint for ever; it says so once per leg, counted."""
-    mission = _one_leg(capture_radius=2.0)
+    mission = _one_leg(tmp_path, capture_radius=2.0)
     for k in range(1, 4):
         mission.navigate(k * 10 ** 9, 100.0, 0.0, k, (0.0, 0.0), False, 4.0)
     assert mission.reached == [] and mission.unreachable == 1
     assert [text for _, text in mission.events] == [
         'cannot reach A: 3 sigma of the position at a fix (6.0 m) is not inside its capture '
         'radius 2 m']
-    fine = _one_leg(capture_radius=10.0)
+    fine = _one_leg(tmp_path, capture_radius=10.0)
     fine.navigate(10 ** 9, 50.0, 0.0, 1, (0.0, 0.0), False, 4.0)
     assert fine.unreachable == 0 and fine.events == []
 
 
-def test_the_float_ends_after_the_first_fix_of_a_restarted_observer():
+def test_the_float_ends_after_the_first_fix_of_a_restarted_observer(tmp_path):
     """The observer restarts during a float (its fix count back to 0): the first fix it
     then takes starts the surface time (before, the float waited until the count passed the
     old one: 200 s late here)."""
-    plan = WaypointPlan.from_mapping({'surface': {'time': 60.0, 'max_time': 1800.0},
-                                      'waypoints': [{'x': 1000.0, 'y': 0.0}]}, SLOCUM)
-    mission = WaypointMission(plan)
+    mission = _mission(tmp_path, {'surface': {'time': 60.0, 'max_time': 1800.0},
+                                  'waypoints': [{'x': 1000.0, 'y': 0.0}]})
     assert mission.start()[0] == 'float'
     mission.navigate(0, 0.0, 0.0, 20, (0.0, 0.0), False, 4.0)
     dive = None
