@@ -43,7 +43,7 @@ def test_defaults_are_valid_and_every_schema_key_is_unique(cls):
 
 
 @pytest.mark.parametrize('cls, key, value, expect', [
-    (SimulatorConfig, 'step', -1.0, 'step=-1.0: must be a finite number > 0'),
+    (SimulatorConfig, 'step', -1.0, 'step=-1.0: must be a time in 1e-09..2147483647 s'),
     (SimulatorConfig, 'sensors.depth.rate', 3.0, 'sensors.depth.rate=3.0: rate 3.0 Hz is not'),
     (SimulatorConfig, 'actuator.noise', [0.1, -0.1, 0.0], 'must be 3 finite numbers >= 0'),
     (SimulatorConfig, 'pacing', 'fast', 'pacing=\'fast\': must be one of lockstep, realtime'),

@@ -53,7 +53,8 @@ from std_msgs.msg import String
 from glider_bag.discovery import TopicDiscovery, resolve
 from glider_bag.writer import (
     BagError, BagWriter, free_path, split_name, timestamped_name)
-from glider_ros.node_tools import GliderNode, non_negative, one_of, positive, spin
+from glider_ros.config import period, time_span
+from glider_ros.node_tools import GliderNode, one_of, spin
 from glider_ros.qos import LATCHED_QOS
 
 NODE_NAME = 'recorder'
@@ -96,20 +97,20 @@ class RecorderNode(GliderNode):
         chunk_size = p('chunk_size', 1024 * 1024, 'uncompressed chunk size [bytes]',
                        positive_int)
         flush_period = p('flush_period', 1.0, 'write the chunk in progress at least this '
-                         'often [s wall] (0: only full chunks)', non_negative)
+                         'often [s wall] (0: only full chunks)', time_span)
         split_size = p('split.max_size', 0, 'start a new file beyond this size [bytes] (0: '
                        'never)', non_negative_int)
         split_duration = p('split.max_duration', 0.0, 'start a new file after this much log '
-                           'time [s] (0: never)', non_negative)
+                           'time [s] (0: never)', time_span)
         self.min_free_space = p('min_free_space', 50_000_000, 'stop writing, with the bag '
                                 'finalized, below this much free disk space [bytes] (0: '
                                 'write until a write fails)', non_negative_int)
         self.depth = p('qos.depth', 10000, 'history depth of the recording subscriptions',
                        positive_int)
         discovery_period = p('discovery_period', 0.1, 'graph polling period [s wall]',
-                             positive)
+                             period)
         self.drain_timeout = p('drain_timeout', 1.0, 'at shutdown, keep taking queued '
-                               'messages for up to this long [s wall]', non_negative)
+                               'messages for up to this long [s wall]', time_span)
         # glider_ros.node_tools.spin delivers what is queued after a stop (on_stop, then
         # on_message until messages_handled rests, at most drain_timeout), then on_shutdown.
         self.drain_on_stop = self.drain_timeout

@@ -28,7 +28,7 @@ from glider_dynamics import (
 from glider_control.safety import SAFETY_SCHEMA
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
-    non_negative, number_list, one_of, positive)
+    non_negative, number_list, one_of, positive, time_span)
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
@@ -36,7 +36,7 @@ from glider_ros.watch import WATCH_SCHEMA
 CONTROLLER_SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
     Param('period', 0.1, 'control period of the discrete LQR design [s]', positive),
-    Param('enable_time', 0.0, 'commands are zero before this time [s]', non_negative),
+    Param('enable_time', 0.0, 'commands are zero before this time [s]', time_span),
     Param('feedback', 'estimate', 'estimate or truth', one_of('estimate', 'truth')),
     Param('glide_path.angle', -30.0, 'initial glide path angle [deg]', finite),
     Param('glide_path.speed', 0.3, 'initial glide path speed [m/s]', positive),

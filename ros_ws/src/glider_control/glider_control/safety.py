@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from glider_ros.config import Param, positive
+from glider_ros.config import Param, period
 
 NS = 1_000_000_000
 #: The command held without a usable estimate: no moving-mass force, the pump stopped.
@@ -26,7 +26,7 @@ SAFE_COMMAND.flags.writeable = False
 
 SAFETY_SCHEMA = (
     Param('safety.stale_after', 1.0, 'an estimate older than this on the node clock is stale: '
-          'the controller holds the safe command (u = 0) [s]', positive),
+          'the controller holds the safe command (u = 0) [s]', period),
 )
 
 

@@ -17,7 +17,7 @@ from glider_estimator.health import HEALTH_SCHEMA, EstimatorHealth, GuardedFilte
 from glider_estimator.navigation import NavigationConfig, Navigator
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
-    non_negative, number_list, one_of, positive)
+    non_negative, number_list, one_of, period, positive)
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
@@ -29,7 +29,7 @@ SCHEMA = (
     Param('glide_path.rp3', math.nan, 'initial glide path r_p3 [m] (NaN: nominal)'),
     Param('input_noise', [0.001, 0.001, 1e-5], 'std of applied minus commanded (u1, u3, u4)',
           number_list(3, 0.0)),
-    Param('noise_period', 0.1, 'hold period of the input errors [s]', positive),
+    Param('noise_period', 0.1, 'hold period of the input errors [s]', period),
     Param('state_noise', [0.0] * len(STATE_NAMES),
           'extra white process noise per state (x, z, theta, omega2, v1, v3, rp1, rp3, pp1, '
           'pp3, mb), a std growth [SI/sqrt(s)]: model uncertainty',
@@ -42,7 +42,7 @@ SCHEMA = (
     Param('lockstep.wait_for_commands', False,
           'hold newer measurements until every estimate is answered'),
     Param('lockstep.wait_timeout', 2.0,
-          'wall time to wait for the answers before going on [s]', positive),
+          'wall time to wait for the answers before going on [s]', period),
     Param('command_reject_factor', 100.0,
           'commands beyond this multiple of the limits are rejected', positive),
     Param('max_command_delay', 1.0,

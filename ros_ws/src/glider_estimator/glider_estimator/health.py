@@ -30,7 +30,7 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from glider_dynamics.model import IX, N_STATE
-from glider_ros.config import Param, positive
+from glider_ros.config import Param, period, positive
 from glider_estimator.core import LateMeasurementError
 from glider_estimator.navigation import NavigationError
 from glider_ros.validation import NOISE_SIGMAS, NUMERIC_ERRORS, InputLimits
@@ -41,7 +41,7 @@ HEALTH_SCHEMA = (
     Param('health.max_variance', 1.0e4, 'a variance beyond this (any state but x) makes the '
           'estimate unhealthy: the filter is reset [SI^2]', positive),
     Param('health.reinit_gap', 10.0, 'a measurement this much newer than the estimate '
-          're-initialises the filter at its stamp (restart, outage) [s]', positive),
+          're-initialises the filter at its stamp (restart, outage) [s]', period),
 )
 _NAMES = tuple(IX)
 _NOT_X = np.array([i for i, name in enumerate(_NAMES) if name != 'x'])

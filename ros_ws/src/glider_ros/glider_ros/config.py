@@ -64,6 +64,49 @@ def finite(value) -> Optional[str]:
     return None
 
 
+#: Nanoseconds per second: the project's times are integer nanoseconds in an int64.
+NS = 1_000_000_000
+#: Longest time [s] whose nanoseconds fit the int64 of every time (t_ns, rcl durations and
+#: timers): 9223372036 s (292 years). A longer time span, period or timeout is not a time.
+MAX_TIME = (2**63 - 1) // NS
+#: Latest simulated time [s]: a /clock (builtin_interfaces/Time) carries its seconds in an
+#: int32, so no simulated time, step or run duration can go beyond 2**31 - 1 s (68 years).
+MAX_STAMP_TIME = 2**31 - 1
+
+
+def time_span(value) -> Optional[str]:
+    """Check: a time span [s] >= 0 whose nanoseconds fit an int64 (<= :data:`MAX_TIME`)."""
+    if non_negative(value) is not None or value > MAX_TIME:
+        return f'must be a time in 0..{MAX_TIME} s (its nanoseconds fit an int64)'
+    return None
+
+
+def period(value) -> Optional[str]:
+    """Check: a period or timeout [s] of at least 1 ns whose nanoseconds fit an int64
+    (a shorter one rounds to 0 ns: no period; a longer one is not a time)."""
+    if positive(value) is not None or value > MAX_TIME or round(value * NS) < 1:
+        return f'must be a time in 1e-09..{MAX_TIME} s (whole nanoseconds in an int64)'
+    return None
+
+
+def stamp_time(value) -> Optional[str]:
+    """Check: a simulated time [s] >= 0 that a /clock stamp can carry (its seconds are an
+    int32 of builtin_interfaces/Time: <= :data:`MAX_STAMP_TIME`)."""
+    if non_negative(value) is not None or value > MAX_STAMP_TIME:
+        return (f'must be a time in 0..{MAX_STAMP_TIME} s (a /clock stamp\'s seconds are '
+                'an int32)')
+    return None
+
+
+def stamp_period(value) -> Optional[str]:
+    """Check: a simulated period [s] of whole nanoseconds, at least 1 ns and at most
+    :data:`MAX_STAMP_TIME` (one step must still be a /clock stamp)."""
+    if period(value) is not None or value > MAX_STAMP_TIME:
+        return (f'must be a time in 1e-09..{MAX_STAMP_TIME} s (whole nanoseconds; a /clock '
+                'stamp\'s seconds are an int32)')
+    return None
+
+
 def one_of(*choices) -> Callable[[Any], Optional[str]]:
     """Check: one of ``choices``."""
     def check(value):

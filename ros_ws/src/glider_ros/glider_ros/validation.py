@@ -36,17 +36,17 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from glider_ros.config import Param, ParameterReader, non_negative
+from glider_ros.config import Param, ParameterReader, non_negative, time_span
 
 NS = 1_000_000_000
 
 VALIDATION_SCHEMA = (
     Param('validation.max_future', 0.5, 'inputs stamped more than this ahead of the node '
           "clock are rejected [s] (at least a few steps: /clock and the data race)",
-          non_negative),
+          time_span),
     Param('validation.max_age', 5.0, 'inputs stamped more than this behind the node clock '
           'are rejected [s]; older than the node start: ignored as late-joiner history',
-          non_negative),
+          time_span),
     Param('validation.margin', 0.1, 'measured values may lie beyond the physical ranges by '
           'this fraction of each range (noise)', non_negative),
 )

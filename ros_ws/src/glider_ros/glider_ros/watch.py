@@ -11,7 +11,7 @@ and key/values.
 import dataclasses
 from typing import Dict, List, Optional, Tuple
 
-from glider_ros.config import Param, positive
+from glider_ros.config import Param, period
 
 NS = 1_000_000_000
 #: Levels of diagnostic_msgs/DiagnosticStatus.
@@ -19,7 +19,7 @@ OK, WARN, ERROR = 0, 1, 2
 
 WATCH_SCHEMA = (
     Param('diagnostics.peer_timeout', 1.0, 'an input heard before and silent for this long '
-          'is reported as a dead peer on diagnostics (ERROR) [s wall]', positive),
+          'is reported as a dead peer on diagnostics (ERROR) [s wall]', period),
 )
 
 

@@ -19,7 +19,7 @@ from glider_dynamics.model3d import embed_planar
 from glider_dynamics.surface import HullSurface, floating_state
 from glider_ros.config import (
     Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none, non_negative,
-    number_list, one_of, positive)
+    number_list, one_of, period, positive, stamp_period, stamp_time, time_span)
 from glider_ros.validation import VALIDATION_SCHEMA, InputLimits
 from glider_ros.watch import WATCH_SCHEMA
 from glider_sim.core import NS, SensorConfig, SimConfigError, SimulatorCore, period_in_steps
@@ -43,6 +43,11 @@ DEFAULT_SENSORS_3D = {
 MISMATCH = {'K_D': ('K_D0', 'K_D'), 'K_L': ('K_L0', 'K_L'), 'K_M': ('K_M0', 'K_M'),
             'added_mass': ('m_f1', 'm_f3')}
 
+#: Most RK4 substeps in one step (``step / substep``): about 0.6 s of this machine, well
+#: within the default ``lockstep.stall_timeout``; a step that needs more (a substep of
+#: 1e-300 s: 1e299 substeps) would never end, and the run would stall on it for ever.
+MAX_SUBSTEPS = 100_000
+
 SCHEMA = (
     Param('vehicle_file', '', 'true vehicle YAML (empty: ROGUE)'),
     Param('model', '2d', '2d: the planar model (19)-(29); 3d: the model of section II (the '
@@ -53,9 +58,11 @@ SCHEMA = (
     Param('realtime_factor', 1.0, 'realtime pacing speed-up', positive),
     Param('realtime.wait_for_graph', False,
           'realtime pacing: start once the graph is ready (as lockstep)'),
-    Param('step', 0.1, 'step [s]: command hold and sensor sampling grid', positive),
-    Param('substep', 0.02, 'largest RK4 step [s]', positive),
-    Param('duration', 0.0, 'simulated time to run [s] (0: forever)', non_negative),
+    Param('step', 0.1, 'step [s]: command hold and sensor sampling grid',
+          stamp_period),
+    Param('substep', 0.02, f'largest RK4 step [s] (at least step / {MAX_SUBSTEPS})', positive),
+    Param('duration', 0.0, 'simulated time to run [s] (0: forever)',
+          stamp_time),
     Param('seed', 1, 'seed of the sensor and actuator noise',
           lambda v: None if v >= 0 else 'must be >= 0'),
     Param('body_frame', 'base_link_frd', 'body frame id (x fwd, z down)'),
@@ -71,10 +78,10 @@ SCHEMA = (
           one_of(*MISSION_ANSWERS)),
     Param('lockstep.stall_timeout', 5.0,
           'wall time without an answer before a stall is reported [s]; in realtime pacing '
-          'the longest the end of a run waits for the answers to its last steps', positive),
+          'the longest the end of a run waits for the answers to its last steps', period),
     Param('lockstep.clock_again', 0.5,
           'wall time a step waits before its /clock is sent again, for a node whose /clock '
-          'subscription matched after the tick [s]; 0: never', non_negative),
+          'subscription matched after the tick [s]; 0: never', time_span),
     Param('lockstep.stall_action', 'wait',
           'on a stall: wait, hold (step on with the last command) or shutdown',
           one_of('wait', 'hold', 'shutdown')),
@@ -110,7 +117,7 @@ SCHEMA = (
     Param('sensors.position_fix.noise', 2.0, 'GPS fix noise std [m]', positive),
     Param('sensors.position_fix.max_depth', 0.5, 'deepest depth with a fix [m]'),
     Param('sensors.position_fix.ttff', 0.0, 'time to first fix after surfacing [s]',
-          non_negative),
+          time_span),
 ) + tuple(
     p for name, (rate, std) in DEFAULT_SENSORS_3D.items() for p in (
         Param(f'sensors.{name}.rate', rate, f'3d: {name} sample rate [Hz] (0: off)',
@@ -267,6 +274,16 @@ class SimulatorConfig:
             vehicle = load_vehicle_parameter(r, role='simulating')
         step = r['step']
         step_ns = int(round(step * NS))
+        substep = r['substep']
+        if step / substep > MAX_SUBSTEPS:
+            fallback = max(r.default('substep'), step / MAX_SUBSTEPS)
+            substep = r.fallback('substep', substep, f'step / substep = {step / substep:g} RK4 '
+                                 f'steps in one step; at most {MAX_SUBSTEPS}', fallback,
+                                 f'using {fallback:g} s')
+        factor = r['realtime_factor']
+        if period(step / factor) is not None:     # the realtime pacing's timer period
+            r.fallback('realtime_factor', factor, f'step / realtime_factor = {step / factor:g} '
+                       's: ' + period(step / factor))
         model = r['model']
         if model == '3d' and vehicle.three_d is None:
             model = r.fallback('model', '3d', f'vehicle {vehicle.name} has no three_d section',
@@ -305,7 +322,7 @@ class SimulatorConfig:
         s3 = initial.embed(s0) if model == '3d' else None
         return cls(
             vehicle=vehicle, true_vehicle=true_vehicle, initial=initial, initial_state=s0,
-            initial_glide_angle=xi0, step=step, substep=r['substep'], seed=r['seed'],
+            initial_glide_angle=xi0, step=step, substep=substep, seed=r['seed'],
             sensors=tuple(sensors), position_fix=fix,
             current=tuple(r['disturbance.current']), actuator_bias=tuple(r['actuator.bias']),
             actuator_noise=tuple(r['actuator.noise']),

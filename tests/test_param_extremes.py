@@ -1,0 +1,124 @@
+"""Every time, period and timeout parameter at an extreme value: rejected by its config's
+``from_parameters`` (a problem naming it, the default used; strict: a ConfigError naming
+it), so no node dies later on nanoseconds that do not fit an int64 (or a /clock stamp's
+int32 seconds), a period of 0 ns, or a step that never ends."""
+
+import pytest
+
+from glider_ros.config import ConfigError
+
+NS = 1_000_000_000
+#: Not a time of the project: nanoseconds beyond an int64 (or inf), or below 1 ns.
+TOO_LONG = (1e300, 1e10, 2**63, 10**30)
+TOO_SHORT = (1e-300,)
+
+
+def _configs():
+    from glider_control.config import ControllerConfig
+    from glider_estimator.config import ObserverConfig
+    from glider_sim.config import SimulatorConfig
+    return {'simulator': SimulatorConfig, 'observer': ObserverConfig,
+            'controller': ControllerConfig}
+
+
+#: (config, parameter, bad values): every one is rejected.
+CASES = [
+    ('simulator', 'duration', TOO_LONG + (2.0**31, -1e300)),
+    ('simulator', 'step', TOO_LONG + TOO_SHORT + (2.0**31, 0.0)),
+    ('simulator', 'substep', TOO_SHORT + (1e-9,)),
+    ('simulator', 'realtime_factor', TOO_SHORT),
+    ('simulator', 'lockstep.stall_timeout', TOO_LONG + TOO_SHORT),
+    ('simulator', 'lockstep.clock_again', TOO_LONG),
+    ('simulator', 'sensors.position_fix.ttff', TOO_LONG[:1]),
+    ('simulator', 'diagnostics.peer_timeout', TOO_LONG + TOO_SHORT),
+    ('simulator', 'validation.max_future', TOO_LONG),
+    ('simulator', 'validation.max_age', TOO_LONG),
+    ('observer', 'lockstep.wait_timeout', TOO_LONG + TOO_SHORT),
+    ('observer', 'noise_period', TOO_LONG + TOO_SHORT),
+    ('observer', 'health.reinit_gap', TOO_LONG + TOO_SHORT),
+    ('observer', 'diagnostics.peer_timeout', TOO_LONG + TOO_SHORT),
+    ('observer', 'validation.max_age', TOO_LONG),
+    ('controller', 'enable_time', TOO_LONG),
+    ('controller', 'safety.stale_after', TOO_LONG + TOO_SHORT),
+    ('controller', 'diagnostics.peer_timeout', TOO_LONG + TOO_SHORT),
+    ('controller', 'validation.max_future', TOO_LONG),
+]
+
+
+@pytest.mark.parametrize('config, name, values', CASES,
+                         ids=[f'{c}-{n}' for c, n, _ in CASES])
+def test_extreme_time_is_rejected(config, name, values):
+    cls = _configs()[config]
+    for value in values:
+        cfg = cls.from_parameters({name: value})
+        assert any(p.startswith(f'{name}=') for p in cfg.problems), (value, cfg.problems)
+        cfg.build()
+        with pytest.raises(ConfigError, match=name.replace('.', r'\.')):
+            cls.from_parameters({name: value}, strict=True)
+
+
+@pytest.mark.parametrize('name, value', [
+    ('duration', 2.0**31 - 1), ('step', 1e-9), ('lockstep.clock_again', 0.0),
+    ('validation.max_age', 0.0), ('diagnostics.peer_timeout', 9223372036.0)])
+def test_extreme_but_valid_time_is_taken(name, value):
+    from glider_sim.config import SimulatorConfig
+    cfg = SimulatorConfig.from_parameters({name: value}, strict=True)
+    assert not cfg.problems
+
+
+def test_runaway_substeps_fall_back():
+    """A substep of 1e-300 s would be 1e299 RK4 steps in each step: one step never ends."""
+    from glider_sim.config import MAX_SUBSTEPS, SimulatorConfig
+    cfg = SimulatorConfig.from_parameters({'substep': 1e-300})
+    assert cfg.substep == 0.02 and cfg.problems[0].startswith('substep=1e-300')
+    core = cfg.build()
+    assert core.n_sub == 5
+    core.advance()
+    # A step so long that even the default substep is too many: step / MAX_SUBSTEPS.
+    cfg = SimulatorConfig.from_parameters({'step': 10000.0, 'sensors.pitch.rate': 0.0,
+                                           'sensors.moving_mass.rate': 0.0,
+                                           'sensors.ballast.rate': 0.0,
+                                           'sensors.depth.rate': 0.0,
+                                           'sensors.position_fix.rate': 0.0})
+    assert cfg.substep == 10000.0 / MAX_SUBSTEPS and cfg.build().n_sub == MAX_SUBSTEPS
+
+
+def test_simulator_node_lives_with_an_endless_duration(rclpy_context):
+    """duration:=1e300 was taken (finite, >= 0), and the first step's end check,
+    int(round(duration * NS)), raised OverflowError: the node died mid-run."""
+    from rclpy.parameter import Parameter
+
+    from glider_ros.node_tools import destroy_nodes
+    from glider_sim.simulator_node import SimulatorNode
+    node = SimulatorNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('duration', value=1e300), Parameter('use_sim_time', value=True)])
+    try:
+        node.finish_step()              # was: OverflowError (float infinity to integer)
+        node.finish_step()
+        assert node.core.k == 2
+        assert node.config.duration == 0.0 and node.rejections.counts['parameter'] == 1
+    finally:
+        destroy_nodes([node])
+
+
+@pytest.mark.parametrize('name, value', [
+    ('discovery_period', 1e10), ('discovery_period', 1e300), ('discovery_period', 1e-300),
+    ('flush_period', 1e300), ('flush_period', 1e10), ('split.max_duration', 1e300),
+    ('drain_timeout', 1e300)])
+def test_recorder_node_lives_with_an_extreme_time(rclpy_context, tmp_path, name, value):
+    """The recorder's timers and split duration: rclpy cannot make a timer whose
+    nanoseconds do not fit an int64 (OverflowError, TypeError), nor int(inf) be taken."""
+    from rclpy.parameter import Parameter
+
+    from glider_bag.recorder_node import RecorderNode
+    from glider_ros.node_tools import destroy_nodes
+    node = RecorderNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)), Parameter('file_name', value='x.mcap'),
+        Parameter(name, value=value)])
+    try:
+        assert node.rejections.counts['parameter'] == 1
+        node.flush()
+    finally:
+        node.on_shutdown()
+        destroy_nodes([node])
+    assert (tmp_path / 'x.mcap').exists()
