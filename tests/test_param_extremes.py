@@ -122,3 +122,39 @@ def test_recorder_node_lives_with_an_extreme_time(rclpy_context, tmp_path, name,
         node.on_shutdown()
         destroy_nodes([node])
     assert (tmp_path / 'x.mcap').exists()
+
+
+def _config(config):
+    from glider_estimator.flight import FlightObserverConfig
+    return dict(_configs(), flight_observer=FlightObserverConfig)[config]
+
+
+#: (config, parameter, value, the start of its problem): each raised at from_parameters or
+#: build (a node died at startup); now a problem naming it, the default used, and a core.
+ESCAPING = [
+    # an exception out of the glide's solution: OverflowError (speed**2), or no glide at
+    # all for the fallback dive on the mismatched vehicle (InfeasibleGlideError)
+    ('simulator', 'initial.speed', 1e300, 'initial glide (initial.glide_angle'),
+    ('simulator', 'mismatch.K_D', 1e10, 'mismatch.K_D=10000000000.0: the true vehicle'),
+    ('simulator', 'mismatch.K_L', 1e-300, 'mismatch.K_L=1e-300: the true vehicle'),
+    # a standard deviation whose square (the variance) overflows
+    ('simulator', 'sensors.position_fix.noise', 1e300, 'sensors.position_fix.noise=1e+300'),
+    ('observer', 'initial.x_std', 1e300, 'initial.x_std=1e+300'),
+    ('flight_observer', 'trim_std', 1e300, 'trim_std=1e+300'),
+    ('flight_observer', 'surface_speed_std', 1e300, 'surface_speed_std=1e+300'),
+    ('flight_observer', 'depth_std', 1e300, 'depth_std=1e+300'),
+    # a speed whose square underflows to 0: "the Jacobian is undefined at zero speed"
+    ('observer', 'glide_path.speed', 1e-300, 'glide path (glide_path.angle'),
+    ('controller', 'glide_path.speed', 1e-300, 'glide path (glide_path.angle'),
+]
+
+
+@pytest.mark.parametrize('config, name, value, problem', ESCAPING,
+                         ids=[f'{c}-{n}-{v!r}' for c, n, v, _ in ESCAPING])
+def test_value_that_raised_out_of_the_config_is_rejected(config, name, value, problem):
+    cls = _config(config)
+    cfg = cls.from_parameters({name: value})
+    assert any(p.startswith(problem) for p in cfg.problems), cfg.problems
+    cfg.build()
+    with pytest.raises(ConfigError):
+        cls.from_parameters({name: value}, strict=True)

@@ -17,7 +17,7 @@ from glider_estimator.health import HEALTH_SCHEMA, EstimatorHealth, GuardedFilte
 from glider_estimator.navigation import NavigationConfig, Navigator
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
-    non_negative, number_list, one_of, period, positive)
+    non_negative, number_list, one_of, period, positive, std)
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
@@ -38,7 +38,7 @@ SCHEMA = (
           'extended: relinearized about the estimate at each prediction',
           one_of('linear', 'extended')),
     Param('initial.x', 0.0, 'initial horizontal position [m] (e.g. a GPS fix)', finite),
-    Param('initial.x_std', 1.0, 'its standard deviation [m]', positive),
+    Param('initial.x_std', 1.0, 'its standard deviation [m]', std),
     Param('lockstep.wait_for_commands', False,
           'hold newer measurements until every estimate is answered'),
     Param('lockstep.wait_timeout', 2.0,

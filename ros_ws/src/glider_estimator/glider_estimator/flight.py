@@ -48,7 +48,7 @@ import numpy as np
 from glider_dynamics import GliderError, Vehicle, load_vehicle, net_buoyancy
 from glider_dynamics.vehicle import slocum_shallow_path
 from glider_ros.config import (
-    ConfigError, Param, ParameterReader, non_negative, positive, schema_defaults)
+    ConfigError, Param, ParameterReader, non_negative, positive, schema_defaults, std)
 
 NS = 1_000_000_000
 STATE_NAMES = ('z', 'v1', 'v3', 'dm')
@@ -99,12 +99,12 @@ def _history(value):
 #: The flight observer's parameters (flat names, defaults, descriptions, checks).
 SCHEMA = (
     Param('vehicle_file', '', 'vehicle YAML (empty: the shipped shallow Slocum)'),
-    Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', positive),
+    Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', std),
     Param('accel_noise', 1.5e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
           non_negative),
     Param('trim_noise', 2.1e-4, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
           non_negative),
-    Param('trim_std', 0.05, 'initial standard deviation of dm [kg]', positive),
+    Param('trim_std', 0.05, 'initial standard deviation of dm [kg]', std),
     Param('speed_rel_std', 0.037, 'relative speed error of the glide-angle model (1 deg at '
           '25 deg glides), added to the published covariance', non_negative),
     Param('input_change_noise', 0.5, 'error of a held pitch or buoyancy input, as a fraction '
@@ -113,7 +113,7 @@ SCHEMA = (
           non_negative),
     Param('surface_speed_std', 0.17, 'standard deviation of v1 (along the body) about rest '
           'at the surface, where the glider may start to sink at any time: a speed between '
-          'rest and a 0.3 m/s glide, 0.3 / sqrt(3) [m/s]', positive),
+          'rest and a 0.3 m/s glide, 0.3 / sqrt(3) [m/s]', std),
     Param('max_step', 1.0, f'longest RK4 step of a prediction [s] (at least {MIN_STEP})',
           _step_length),
     Param('max_gap', 600.0, 'a depth further than this [s] after the estimate (a gap in the '

@@ -17,6 +17,7 @@ itself (:data:`ROS_PARAMETERS`).
 
 import dataclasses
 import math
+import sys
 from typing import Any, Callable, Mapping, Optional, Sequence
 
 #: Parameters that rclpy declares on every node (found in parameter files, never ours).
@@ -104,6 +105,18 @@ def stamp_period(value) -> Optional[str]:
     if period(value) is not None or value > MAX_STAMP_TIME:
         return (f'must be a time in 1e-09..{MAX_STAMP_TIME} s (whole nanoseconds; a /clock '
                 'stamp\'s seconds are an int32)')
+    return None
+
+
+#: Largest standard deviation: its square, the variance, is still a finite float.
+MAX_STD = math.sqrt(sys.float_info.max)
+
+
+def std(value) -> Optional[str]:
+    """Check: a standard deviation > 0 whose square, the variance the filters use, is a
+    finite float > 0 (at most :data:`MAX_STD`, about 1.3e154; 1e300 squared overflows)."""
+    if positive(value) is not None or not 0.0 < value * value <= sys.float_info.max:
+        return f'must be a number > 0 whose square is finite and > 0 (at most {MAX_STD:.3g})'
     return None
 
 

@@ -323,6 +323,9 @@ def glide_path_equilibrium(vehicle, xi: float, speed: float, rp3: Optional[float
     if not 0.0 < speed <= speed_max:
         raise RejectedInput(f'speed {speed:.6g} m/s outside (0, {speed_max:g}] m/s (the '
                             "vehicle's envelope.speed_max)", 'glide path')
+    if not speed * speed > 0.0:
+        raise RejectedInput(f'speed {speed:.6g} m/s: its square underflows to 0, and the '
+                            'linearization is undefined at zero speed', 'glide path')
     if rp3 is not None and not lim.rp3_min <= rp3 <= lim.rp3_max:
         raise RejectedInput(f'rp3 {rp3:.6g} m outside the travel [{lim.rp3_min}, '
                             f'{lim.rp3_max}] m', 'glide path')

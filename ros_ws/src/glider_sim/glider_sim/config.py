@@ -20,6 +20,7 @@ from glider_dynamics.surface import HullSurface, floating_state
 from glider_ros.config import (
     Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none, non_negative,
     number_list, one_of, period, positive, stamp_period, stamp_time, time_span)
+from glider_ros.config import std as std_dev
 from glider_ros.validation import VALIDATION_SCHEMA, InputLimits
 from glider_ros.watch import WATCH_SCHEMA
 from glider_sim.core import NS, SensorConfig, SimConfigError, SimulatorCore, period_in_steps
@@ -114,7 +115,7 @@ SCHEMA = (
 ) + (
     Param('sensors.position_fix.rate', 1.0, 'GPS fix rate at the surface [Hz] (0: off)',
           non_negative),
-    Param('sensors.position_fix.noise', 2.0, 'GPS fix noise std [m]', positive),
+    Param('sensors.position_fix.noise', 2.0, 'GPS fix noise std [m]', std_dev),
     Param('sensors.position_fix.max_depth', 0.5, 'deepest depth with a fix [m]'),
     Param('sensors.position_fix.ttff', 0.0, 'time to first fix after surfacing [s]',
           time_span),
@@ -314,11 +315,22 @@ class SimulatorConfig:
             initial = dataclasses.replace(initial, float=False)
         try:
             s0, xi0 = initial.resolve(true_vehicle, surface)
-        except GliderError as exc:
+        except (GliderError, ArithmeticError) as exc:   # ArithmeticError: speed:=1e300
             r.problem(f'initial glide ({initial.describe()}): {exc}; starting on a 30 deg '
                       'dive at 0.3 m/s')
             initial = InitialGlide(-30.0, 0.3, math.nan, math.nan, initial.x, initial.z)
-            s0, xi0 = initial.resolve(true_vehicle)
+            try:
+                s0, xi0 = initial.resolve(true_vehicle)
+            except (GliderError, ArithmeticError) as exc:
+                # The mismatch left the true vehicle without that glide (mismatch.K_D:=1e10):
+                # it is no vehicle to simulate; the vehicle file's is.
+                for key, scale in scales:
+                    if scale != 1.0:
+                        r.fallback(f'mismatch.{key}', scale, f'the true vehicle has no 30 deg '
+                                   f'dive at 0.3 m/s ({exc})', 1.0)
+                scales = tuple((key, 1.0) for key in MISMATCH)
+                true_vehicle = vehicle
+                s0, xi0 = initial.resolve(true_vehicle)
         s3 = initial.embed(s0) if model == '3d' else None
         return cls(
             vehicle=vehicle, true_vehicle=true_vehicle, initial=initial, initial_state=s0,
