@@ -158,3 +158,57 @@ def test_value_that_raised_out_of_the_config_is_rejected(config, name, value, pr
     cfg.build()
     with pytest.raises(ConfigError):
         cls.from_parameters({name: value}, strict=True)
+
+
+@pytest.mark.parametrize('name, value', [
+    ('period', 1e10), ('period', 1e-300), ('lqr.R', [1e300] * 3), ('lqr.R', [1e10] * 3),
+    ('lqr.integral', [1e300, 1e300]), ('lqr.integral', [1e-300, 1e-300])])
+def test_controller_without_an_lqr_design_falls_back(name, value):
+    """Each passed its check, and the node's build (the LQR design for the initial glide
+    path) raised ConfigError at startup: the controller died."""
+    from glider_control.config import ControllerConfig
+    cfg = ControllerConfig.from_parameters({name: value})
+    assert cfg.problems and cfg.problems[-1].startswith(f'{name}={value!r}: no LQR design')
+    assert cfg.period == 0.1 and cfg.integral is None
+    core = cfg.build()
+    assert core.eq is not None
+    with pytest.raises(ConfigError, match='no LQR design'):
+        ControllerConfig.from_parameters({name: value}, strict=True)
+
+
+def test_controller_node_lives_without_an_lqr_design(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.node_tools import destroy_nodes
+    node = ControllerNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('period', value=1e10), Parameter('use_sim_time', value=True)])
+    try:
+        assert node.core.period == 0.1 and node.rejections.counts['parameter'] == 1
+    finally:
+        destroy_nodes([node])
+
+
+def test_mission_plan_with_an_overflowing_speed_is_a_plan_error():
+    """plan.speed:=1e300 raised OverflowError out of MissionConfig.from_parameters."""
+    from glider_control.config import MissionConfig
+    cfg = MissionConfig.from_parameters({'plan.speed': 1e300})
+    assert cfg.plan is None and 'out of range' in cfg.plan_error
+    with pytest.raises(ConfigError, match='plan: '):
+        MissionConfig.from_parameters({'plan.speed': 1e300}, strict=True)
+
+
+@pytest.mark.parametrize('weights, problem', [
+    ([1e300, 1e300], 'must be 2 angles > 0 [deg] whose costs'),     # was: OverflowError
+    ([1e-300, 1e-300], 'must be 2 angles > 0 [deg] whose costs'),   # was: ZeroDivisionError
+    ([1e-150, 1e-150], 'no heading design')])                       # was: ConfigError
+def test_heading_weights_without_a_design_fall_back(weights, problem):
+    """With heading.enabled on a 3-D vehicle, the controller node's build_heading raised
+    at startup for these."""
+    from glider_control.config import ControllerConfig
+    params = {'vehicle_file': 'slocum', 'heading.enabled': True, 'heading.weights': weights}
+    cfg = ControllerConfig.from_parameters(params)
+    assert cfg.problems[-1].startswith(f'heading.weights={weights!r}: {problem}')
+    assert cfg.build_heading() is not None
+    with pytest.raises(ConfigError, match='heading.weights'):
+        ControllerConfig.from_parameters(params, strict=True)

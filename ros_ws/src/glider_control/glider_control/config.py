@@ -28,10 +28,23 @@ from glider_dynamics import (
 from glider_control.safety import SAFETY_SCHEMA
 from glider_ros.config import (
     ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
-    non_negative, number_list, one_of, positive, time_span)
+    non_negative, number_list, one_of, positive, std, time_span)
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
+
+
+def _heading_weights(value) -> Optional[str]:
+    """Check of ``heading.weights``: two angles [deg] > 0 whose Bryson costs 1 / w**2
+    (w in rad) are finite and > 0, i.e. each a std (:func:`glider_ros.config.std`) whose
+    square is not too small to invert (1e-300 deg: a division by zero; 1e300: an
+    OverflowError in the design)."""
+    error = number_list(2, 0.0, inclusive=False)(value)
+    if error is None and not all(std(math.radians(w)) is None
+                                 and math.isfinite(1.0 / math.radians(w) ** 2) for w in value):
+        error = 'must be 2 angles > 0 [deg] whose costs 1 / w**2 (w in rad) are finite'
+    return error
+
 
 CONTROLLER_SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
@@ -76,7 +89,7 @@ CONTROLLER_SCHEMA = (
     Param('heading.max_crab', 60.0, 'largest crab angle [deg]', positive),
     Param('heading.weights', [5.0, 2.0], 'LQ design: heading error and setting that cost '
           'alike [deg, deg] (a costly setting: the heading and its rate come from a filtered '
-          'compass; docs/navigation.md)', number_list(2, 0.0, inclusive=False)),
+          'compass; docs/navigation.md)', _heading_weights),
     Param('body_frame', 'base_link_frd', 'body frame id of the command'),
     Param('world_frame', 'map_ned', 'inertial frame id of the state it takes'),
 ) + VALIDATION_SCHEMA + SAFETY_SCHEMA + WATCH_SCHEMA
@@ -184,21 +197,64 @@ class ControllerConfig:
                 heading = (actuator, math.radians(r['heading.max_angle']), r['heading.crab'],
                            math.radians(r['heading.max_crab']),
                            tuple(math.radians(w) for w in r['heading.weights']))
-        return cls(vehicle=vehicle, glide_path=path, period=r['period'],
-                   enable_time=r['enable_time'], feedback=r['feedback'], Q=tuple(r['lqr.Q']),
-                   R=tuple(r['lqr.R']),
-                   integral=tuple(integral) if min(integral) > 0.0 else None,
-                   feedforward=r['transition.feedforward'],
-                   transition_threshold=math.radians(r['transition.threshold']),
-                   rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
-                   servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
-                   float_servo_frequency=r['float.servo_frequency'],
-                   float_hold=bool(r['float.hold']),
-                   heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
-                   limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
-                                                  r['world_frame']),
-                   stale_after=r['safety.stale_after'],
-                   peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
+        cfg = cls(vehicle=vehicle, glide_path=path, period=r['period'],
+                  enable_time=r['enable_time'], feedback=r['feedback'], Q=tuple(r['lqr.Q']),
+                  R=tuple(r['lqr.R']),
+                  integral=tuple(integral) if min(integral) > 0.0 else None,
+                  feedforward=r['transition.feedforward'],
+                  transition_threshold=math.radians(r['transition.threshold']),
+                  rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
+                  servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
+                  float_servo_frequency=r['float.servo_frequency'],
+                  float_hold=bool(r['float.hold']),
+                  heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
+                  limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
+                                                 r['world_frame']),
+                  stale_after=r['safety.stale_after'],
+                  peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
+        return cfg._designable(r)
+
+    #: The parameters of the LQR design: with no finite design, those changed fall back.
+    DESIGN = ('period', 'lqr.Q', 'lqr.R', 'lqr.integral')
+
+    def _designable(self, r: ParameterReader) -> 'ControllerConfig':
+        """This config, or (when its LQR design for the initial glide path fails: the
+        node's build would raise at startup, e.g. period:=1e10 or lqr.R:=[1e300, ...]) the
+        one with the default design parameters, the failure a problem naming them."""
+        cfg = self
+        try:
+            cfg.build()
+        except (ConfigError, ValueError, ArithmeticError) as exc:
+            changed = [k for k in self.DESIGN if r[k] != r.default(k)]
+            if not changed:
+                raise               # the defaults fail too: the vehicle's design
+            r.problem(f'{", ".join(f"{k}={r[k]!r}" for k in changed)}: no LQR design '
+                      f'({exc}); using the default {", ".join(changed)}')
+            d = r.default
+            cfg = dataclasses.replace(
+                cfg, period=d('period'), Q=tuple(d('lqr.Q')), R=tuple(d('lqr.R')),
+                integral=tuple(d('lqr.integral')) if min(d('lqr.integral')) > 0.0 else None)
+        if cfg.heading is not None:
+            try:
+                cfg.build_heading()
+            except (ConfigError, ValueError, ArithmeticError) as exc:
+                # heading.weights:=[1e-150, 1e-150]: no stabilising heading gain
+                weights = r['heading.weights']
+                default = r.default('heading.weights')
+                heading = cfg.heading[:4] + (tuple(math.radians(w) for w in default),)
+                try:
+                    if weights != default:
+                        dataclasses.replace(cfg, heading=heading).build_heading()
+                except (ConfigError, ValueError, ArithmeticError):
+                    weights = default           # the default weights fail too
+                if weights != default:
+                    r.fallback('heading.weights', weights, f'no heading design ({exc})')
+                else:
+                    r.fallback('heading.enabled', True, f'no heading design ({exc})', False,
+                               'no heading control')
+                    heading = None
+                cfg = dataclasses.replace(cfg, heading=heading)
+        return dataclasses.replace(cfg, problems=tuple(r.problems))
 
     def build(self, vehicle: Optional[Vehicle] = None) -> ControllerCore:
         """The controller core designed for the initial glide path, on the configured
@@ -280,7 +336,8 @@ class MissionConfig:
             plan_file = r['plan_file']
             plan = (load_plan(plan_file, vehicle) if plan_file else
                     YoPlan.from_mapping({k: r[f'plan.{k}'] for k in PLAN_DEFAULTS}, vehicle))
-        except (MissionPlanError, WaypointPlanError, GliderError) as exc:
+        except (MissionPlanError, WaypointPlanError, GliderError, ArithmeticError) as exc:
+            # ArithmeticError: an OverflowError out of the legs' glides (plan.speed:=1e300)
             if strict:
                 key = 'plan_file' if r['plan_file'] else 'plan'
                 raise ConfigError(f'{key}: {exc}') from exc
