@@ -3,6 +3,8 @@
 it), so no node dies later on nanoseconds that do not fit an int64 (or a /clock stamp's
 int32 seconds), a period of 0 ns, or a step that never ends."""
 
+import math
+
 import pytest
 
 from glider_ros.config import ConfigError
@@ -212,3 +214,26 @@ def test_heading_weights_without_a_design_fall_back(weights, problem):
     assert cfg.build_heading() is not None
     with pytest.raises(ConfigError, match='heading.weights'):
         ControllerConfig.from_parameters(params, strict=True)
+
+
+@pytest.mark.parametrize('name', ['accel_noise', 'trim_noise', 'speed_rel_std'])
+def test_flight_observer_noise_whose_square_overflows_is_rejected(name):
+    """1e300 passed non_negative, and the first predictions (or the published covariance)
+    raised OverflowError, which the flight observer node does not take as a bad input: it
+    died mid-run. Now refused; the flight is the default's."""
+    from glider_estimator.flight import FlightObserverConfig
+    cfg = FlightObserverConfig.from_parameters({name: 1e300})
+    obs = cfg.build()
+    t0 = 1_400_000_000 * NS
+    for k in range(30):             # a steady dive at 1 Hz, as the node gives it
+        t = t0 + k * NS
+        obs.set_pitch(t, -0.45)
+        obs.set_buoyancy_change(t, -2.0e-4)
+        obs.set_density(t, 1004.0)
+        obs.update_depth(t, 2.0 + 0.167 * k, 1e-4)
+        obs.speed()                 # the published speed and its std
+    speed, speed_std = obs.speed()
+    assert 0.0 < speed < 1.0 and math.isfinite(speed_std)
+    assert cfg.problems and cfg.problems[0].startswith(f'{name}=1e+300: must be a number >= 0')
+    with pytest.raises(ConfigError, match=name):
+        FlightObserverConfig.from_parameters({name: 1e300}, strict=True)

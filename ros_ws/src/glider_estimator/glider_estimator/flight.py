@@ -48,7 +48,8 @@ import numpy as np
 from glider_dynamics import GliderError, Vehicle, load_vehicle, net_buoyancy
 from glider_dynamics.vehicle import slocum_shallow_path
 from glider_ros.config import (
-    ConfigError, Param, ParameterReader, non_negative, positive, schema_defaults, std)
+    ConfigError, Param, ParameterReader, noise, non_negative, positive, schema_defaults,
+    std)
 
 NS = 1_000_000_000
 STATE_NAMES = ('z', 'v1', 'v3', 'dm')
@@ -101,12 +102,12 @@ SCHEMA = (
     Param('vehicle_file', '', 'vehicle YAML (empty: the shipped shallow Slocum)'),
     Param('depth_std', 0.052, 'depth noise [m]: sensor, timing jitter and waves', std),
     Param('accel_noise', 1.5e-3, 'white acceleration noise on v1, v3 [m/s/sqrt(s)]',
-          non_negative),
+          noise),
     Param('trim_noise', 2.1e-4, 'random walk of the net-buoyancy trim dm [kg/sqrt(s)]',
-          non_negative),
+          noise),
     Param('trim_std', 0.05, 'initial standard deviation of dm [kg]', std),
     Param('speed_rel_std', 0.037, 'relative speed error of the glide-angle model (1 deg at '
-          '25 deg glides), added to the published covariance', non_negative),
+          '25 deg glides), added to the published covariance', noise),
     Param('input_change_noise', 0.5, 'error of a held pitch or buoyancy input, as a fraction '
           'of its change at the last sample (transitions between samples)', non_negative),
     Param('surface_depth', 0.5, 'shallower than this the glider is at the surface [m]',

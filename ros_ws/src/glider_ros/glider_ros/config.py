@@ -120,6 +120,14 @@ def std(value) -> Optional[str]:
     return None
 
 
+def noise(value) -> Optional[str]:
+    """Check: a noise level (std, density) >= 0 whose square, the variance the filters
+    use, is a finite float (at most :data:`MAX_STD`)."""
+    if non_negative(value) is not None or not value * value <= sys.float_info.max:
+        return f'must be a number >= 0 whose square is finite (at most {MAX_STD:.3g})'
+    return None
+
+
 def one_of(*choices) -> Callable[[Any], Optional[str]]:
     """Check: one of ``choices``."""
     def check(value):
