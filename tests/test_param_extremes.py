@@ -28,7 +28,7 @@ CASES = [
     ('simulator', 'duration', TOO_LONG + (2.0**31, -1e300)),
     ('simulator', 'step', TOO_LONG + TOO_SHORT + (2.0**31, 0.0)),
     ('simulator', 'substep', TOO_SHORT + (1e-9,)),
-    ('simulator', 'realtime_factor', TOO_SHORT),
+    ('simulator', 'realtime_factor', TOO_SHORT + (1e300,)),   # the timer: 0 ns, or beyond int64
     ('simulator', 'lockstep.stall_timeout', TOO_LONG + TOO_SHORT),
     ('simulator', 'lockstep.clock_again', TOO_LONG),
     ('simulator', 'sensors.position_fix.ttff', TOO_LONG[:1]),
