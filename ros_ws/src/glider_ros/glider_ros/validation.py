@@ -36,17 +36,17 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from glider_ros.config import Param, ParameterReader, non_negative
+from glider_ros.config import Param, ParameterReader, non_negative, time_span
 
 NS = 1_000_000_000
 
 VALIDATION_SCHEMA = (
     Param('validation.max_future', 0.5, 'inputs stamped more than this ahead of the node '
           "clock are rejected [s] (at least a few steps: /clock and the data race)",
-          non_negative),
+          time_span),
     Param('validation.max_age', 5.0, 'inputs stamped more than this behind the node clock '
           'are rejected [s]; older than the node start: ignored as late-joiner history',
-          non_negative),
+          time_span),
     Param('validation.margin', 0.1, 'measured values may lie beyond the physical ranges by '
           'this fraction of each range (noise)', non_negative),
 )
@@ -323,6 +323,9 @@ def glide_path_equilibrium(vehicle, xi: float, speed: float, rp3: Optional[float
     if not 0.0 < speed <= speed_max:
         raise RejectedInput(f'speed {speed:.6g} m/s outside (0, {speed_max:g}] m/s (the '
                             "vehicle's envelope.speed_max)", 'glide path')
+    if not speed * speed > 0.0:
+        raise RejectedInput(f'speed {speed:.6g} m/s: its square underflows to 0, and the '
+                            'linearization is undefined at zero speed', 'glide path')
     if rp3 is not None and not lim.rp3_min <= rp3 <= lim.rp3_max:
         raise RejectedInput(f'rp3 {rp3:.6g} m outside the travel [{lim.rp3_min}, '
                             f'{lim.rp3_max}] m', 'glide path')
