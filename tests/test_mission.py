@@ -2,6 +2,8 @@
 ros_testing.SAWTOOTH_PLAN: 2 yos to 20 m)."""
 
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -31,6 +33,36 @@ from test_graph import glide_deg, read_trajectory, speed
 def test_bad_plans_are_rejected_at_load(change, match):
     with pytest.raises(MissionPlanError, match=match):
         YoPlan.from_mapping(change, rogue())
+
+
+def test_a_plan_of_any_number_of_yos_is_as_small_as_one_of_three(tmp_path):
+    """``plan.yos`` of 2**63 - 1 (the largest ROS integer parameter): the mission listed
+    its 2 yos + 1 legs at start (a MemoryError, or the machine's OOM killer; found by a
+    parameter sweep); now each leg is computed from its index, the same legs as listed for
+    a small plan, and the plan checker lists the first and the last ones."""
+    from glider_control.config import MissionConfig
+    huge = 2 ** 63 - 1
+    core = MissionConfig.from_parameters({'plan.yos': huge, 'plan.bottom_depth': 10.0},
+                                         strict=True).build()
+    assert core.start()[:2] == ('dive', 1)
+    assert core.update(10.0)[:2] == ('climb', 1)
+    assert core.plan.leg_count == 2 * huge + 1
+    assert core.plan.leg(2 * huge) == ('surface', huge)
+    assert core.plan.leg(2 * huge - 1) == ('climb', huge)
+    with pytest.raises(IndexError):
+        core.plan.leg(2 * huge + 1)
+    small = YoPlan.from_mapping({'yos': 3, 'surface': False}, rogue())
+    assert [small.leg(i) for i in range(small.leg_count)] == [
+        ('dive', 1), ('climb', 1), ('dive', 2), ('climb', 2), ('dive', 3), ('climb', 3)]
+    path = tmp_path / 'huge.yaml'
+    path.write_text(f'yos: {huge}\n')
+    out = subprocess.run([sys.executable, '-m', 'glider_control.mission', str(path)],
+                         capture_output=True, text=True, timeout=60)
+    lines = out.stdout.splitlines()
+    assert out.returncode == 0 and len(lines) == 41, out.stdout[-2000:] + out.stderr
+    assert lines[:2] == ['yo 1: dive', 'yo 1: climb']
+    assert lines[-4:] == [f'... ({2 * huge + 1} legs in all)', f'yo {huge}: dive',
+                          f'yo {huge}: climb', f'yo {huge}: surface']
 
 
 def test_plan_file_and_legs(tmp_path):

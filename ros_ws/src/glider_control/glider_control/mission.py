@@ -129,14 +129,27 @@ class YoPlan:
         return steady_glide(vehicle, math.radians(getattr(self, name)), speed=self.speed,
                             rp3=None if math.isnan(self.rp3) else self.rp3)
 
+    @property
+    def leg_count(self) -> int:
+        """How many legs: a dive and a climb per yo, and the climb to the surface."""
+        return 2 * self.yos + bool(self.surface)
+
+    def leg(self, index: int):
+        """Leg ``index`` (0-based) of :meth:`legs`: ``(name, yo)``, computed (not listed: a
+        plan of ``yos: 9223372036854775807`` is as small as one of 3)."""
+        if not 0 <= index < self.leg_count:
+            raise IndexError(f'leg {index} of {self.leg_count}')
+        if index == 2 * self.yos:
+            return ('surface', self.yos)
+        return ('dive' if index % 2 == 0 else 'climb', index // 2 + 1)
+
     def legs(self):
         """The leg sequence: ``[('dive', 1), ('climb', 1), ..., ('surface', yos)]``."""
-        out = []
-        for k in range(1, self.yos + 1):
-            out += [('dive', k), ('climb', k)]
-        if self.surface:
-            out.append(('surface', self.yos))
-        return out
+        return [self.leg(i) for i in range(self.leg_count)]
+
+
+#: The plan checker lists at most this many legs (the first ones and the last three).
+MAX_LISTED = 40
 
 
 def load_plan(path, vehicle):
@@ -165,13 +178,12 @@ class MissionCore:
 
     def __init__(self, plan):
         self.plan = plan
-        self._legs = plan.legs()
         self.index = -1
 
     def _leg(self):
-        if self.index >= len(self._legs):
+        if self.index >= self.plan.leg_count:
             return ('done', self.plan.yos, math.nan, math.nan, math.nan)
-        name, yo = self._legs[self.index]
+        name, yo = self.plan.leg(self.index)
         angle = self.plan.dive_angle if name == 'dive' else self.plan.climb_angle
         return (name, yo, math.radians(angle), self.plan.speed, self.plan.rp3)
 
@@ -187,9 +199,9 @@ class MissionCore:
 
     def update(self, depth):
         """The next leg if ``depth`` [m] ends the current one, else None."""
-        if self.index < 0 or self.index >= len(self._legs):
+        if self.index < 0 or self.index >= self.plan.leg_count:
             return None
-        name, _ = self._legs[self.index]
+        name, _ = self.plan.leg(self.index)
         plan = self.plan
         ended = ((name == 'dive' and depth >= plan.bottom_depth)
                  or (name == 'climb' and depth <= plan.top_depth)
@@ -224,7 +236,13 @@ def main(argv=None):
         for line in plan.legs():
             print(line)
         return 0
-    for name, yo in plan.legs():
+    shown = range(plan.leg_count) if plan.leg_count <= MAX_LISTED else \
+        list(range(MAX_LISTED - 3)) + [None] + list(range(plan.leg_count - 3, plan.leg_count))
+    for index in shown:
+        if index is None:
+            print(f'... ({plan.leg_count} legs in all)')
+            continue
+        name, yo = plan.leg(index)
         print(f'yo {yo}: {name}')
     return 0
 
