@@ -85,7 +85,7 @@ def test_fallbacks_are_the_defaults():
 def test_unknown_keys_are_problems_but_ros_own_are_not():
     config = ObserverConfig.from_parameters({'use_sim_time': True, 'modle': 'extended'})
     assert config.problems == ("unknown parameter 'modle'; ignored",)
-    with pytest.raises(ConfigError, match="unknown parameter 'modle'"):
+    with pytest.raises(ConfigError, match="^unknown parameter 'modle'$"):   # not 'ignored'
         ObserverConfig.from_parameters({'modle': 'extended'}, strict=True)
 
 

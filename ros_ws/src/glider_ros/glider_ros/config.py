@@ -217,7 +217,7 @@ class ParameterReader:
         self.schema = {p.name: p for p in schema}
         self._values = {}
         for key in unknown_parameters(schema, mapping):
-            self.problem(f'unknown parameter {key!r}; ignored')
+            self.problem(f'unknown parameter {key!r}' + ('' if self.strict else '; ignored'))
         for p in schema:
             value = mapping.get(p.name, p.default)
             self._values[p.name] = self._check(p, value)
