@@ -176,7 +176,7 @@ def test_bad_parameters_and_a_malformed_params_file(launch, tmp_path, ros_node, 
     wait_for_text(group, 'controller', f'malformed parameters file {bad}: ignored')
     wait_for_text(group, 'observer', 'input_noise=[1.0]: must be 3 finite numbers')
     wait_for_text(group, 'observer', "model='magic': must be one of linear, extended")
-    wait_for_text(group, 'simulator', 'step=-1.0: must be a finite number > 0')
+    wait_for_text(group, 'simulator', 'step=-1.0: must be a time in 1e-09..2147483647 s')
     wait_for_text(group, 'simulator', 'cannot read vehicle file /no/such.yaml')
     wait_for_text(group, 'simulator', 'initial glide')
     wait_for_text(group, 'simulator', 'lockstep pacing, step 0.1 s')   # it started

@@ -697,7 +697,8 @@ def _bad_speed_inputs(tmp, bag):
                                    "depth_std='abc': must be a number"),
         'params with a value it refuses': ([bag, '--out', out, '--observer-params',
                                             str(tmp / 'refused.yaml')],
-                                           'accel_noise=-1.0: must be a finite number >= 0'),
+                                           'accel_noise=-1.0: must be a number >= 0 '
+                                           'whose square is finite'),
         'params with a missing vehicle': ([bag, '--out', out, '--observer-params',
                                            str(tmp / 'no_vehicle.yaml')],
                                           'vehicle_file: cannot read vehicle file'),
