@@ -709,7 +709,15 @@ def test_a_waypoint_its_capture_margin_cannot_fit_in_is_reported_once(tmp_path):
         'radius 2 m']
     fine = _one_leg(tmp_path, capture_radius=10.0)
     fine.navigate(10 ** 9, 50.0, 0.0, 1, (0.0, 0.0), False, 4.0)
+    fine.navigate(2 * 10 ** 9, 50.0, 0.0, 2, (0.0, 0.0), False, 4.0)
     assert fine.unreachable == 0 and fine.events == []
+    # A mission started late, under water: its first estimate has 30 fixes and the variance
+    # grown since the last (2000 m^2): not a fix, nothing said (it said 'cannot reach').
+    late = _one_leg(tmp_path)
+    late.navigate(10 ** 9, 0.0, 0.0, 30, (0.0, 0.0), False, 2000.0)
+    late.navigate(2 * 10 ** 9, 0.0, 0.0, 30, (0.0, 0.0), False, 2100.0)
+    late.navigate(3 * 10 ** 9, 0.0, 0.0, 31, (0.0, 0.0), False, 4.0)
+    assert late.unreachable == 0 and late.events == []
 
 
 def test_the_float_ends_after_the_first_fix_of_a_restarted_observer(tmp_path):

@@ -351,7 +351,7 @@ class WaypointMission:
         self._no_way_leg = None
         self.unreachable = 0                        # legs whose waypoint cannot be captured
         self._unreachable_leg = None
-        self._fixes_seen = 0
+        self._fixes_seen = None                     # the fix count of the last estimate
         self.progress: Optional[Progress] = None
         self.events = []                            # (t [s], text) to log
 
@@ -428,7 +428,10 @@ class WaypointMission:
                 elif self.phase == 'float':
                     self.phase = 'done'
                     new = self._leg()
-        if wp is not None and fixes > self._fixes_seen and math.isfinite(margin) \
+        # At a fix: the count went up since the last estimate (the first one an estimate
+        # gives, e.g. to a mission started late, may come long after its last fix).
+        if wp is not None and self._fixes_seen is not None and fixes > self._fixes_seen \
+                and math.isfinite(margin) \
                 and margin >= wp.capture_radius and self._unreachable_leg != self.index:
             self._unreachable_leg = self.index
             self.unreachable += 1
