@@ -294,6 +294,21 @@ def test_cli_leaves_no_orphan_when_a_child_ends_before_its_children(cli):
     assert f'[launch] stopping what {name} left running (SIGINT' in launch.output
 
 
+def test_a_group_found_empty_after_its_child_exited_is_never_signalled_again(monkeypatch):
+    """Once a child has exited and its process group is empty, the kernel may give its id
+    to another process (another test's node): the stop of a group started long before
+    must not probe or signal that id again."""
+    proc = launcher.ManagedProcess('true', ['true'], subprocess.Popen(
+        ['true'], start_new_session=True))
+    proc.popen.wait(timeout=30)
+    assert proc.returncode == 0 and not proc.group_alive() and proc.group_gone
+    sent = []
+    monkeypatch.setattr(launcher.os, 'killpg', lambda pid, sig: sent.append((pid, sig)))
+    proc.signal_group(signal.SIGKILL)
+    assert not proc.group_alive() and proc.returncode == 0
+    assert sent == []
+
+
 def test_cli_stops_its_children_when_its_output_is_gone(ros_env, tmp_path):
     """`launch ... | tee log` and a Ctrl-C that ends tee as well: the launcher's next line
     meets a closed pipe. It still stops every child (it used to die on BrokenPipeError

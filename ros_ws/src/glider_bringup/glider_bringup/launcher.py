@@ -326,6 +326,10 @@ class ManagedProcess:
     stop_requested: bool = False
     force_stopped: bool = False
     exit_reported: bool = field(default=False, repr=False)
+    #: The child exited and its process group was then found empty: its id may since be
+    #: another process's (the kernel reuses a pid once no group holds it), so it is never
+    #: probed or signalled again.
+    group_gone: bool = field(default=False, repr=False)
 
     @property
     def pid(self) -> int:
@@ -333,9 +337,14 @@ class ManagedProcess:
 
     @property
     def returncode(self) -> Optional[int]:
-        return self.popen.poll()
+        code = self.popen.poll()
+        if code is not None and not self.group_gone:
+            self.group_alive()          # found empty as early as the exit is seen
+        return code
 
     def signal_group(self, sig: int) -> None:
+        if self.group_gone:
+            return
         try:
             os.killpg(self.popen.pid, sig)
         except ProcessLookupError:
@@ -346,11 +355,14 @@ class ManagedProcess:
     def group_alive(self) -> bool:
         """The child runs, or something it started is left in its process group (a node
         whose ``ros2 run`` wrapper ended, a command's background job)."""
+        if self.group_gone:
+            return False
         if self.popen.poll() is None:
             return True
         try:
             os.killpg(self.popen.pid, 0)
         except (ProcessLookupError, PermissionError):
+            self.group_gone = True
             return False
         return True
 
