@@ -168,14 +168,21 @@ def test_value_that_raised_out_of_the_config_is_rejected(config, name, value, pr
 def test_controller_without_an_lqr_design_falls_back(name, value):
     """Each passed its check, and the node's build (the LQR design for the initial glide
     path) raised ConfigError at startup: the controller died."""
+    import warnings
+
     from glider_control.config import ControllerConfig
-    cfg = ControllerConfig.from_parameters({name: value})
+    with warnings.catch_warnings(record=True) as caught:    # said once, as the problem
+        warnings.simplefilter('always')
+        cfg = ControllerConfig.from_parameters({name: value})
+    assert [str(w.message) for w in caught] == []
     assert cfg.problems and cfg.problems[-1].startswith(f'{name}={value!r}: no LQR design')
+    assert cfg.problems[-1].endswith(f'; using the default {name}')
     assert cfg.period == 0.1 and cfg.integral is None
     core = cfg.build()
     assert core.eq is not None
-    with pytest.raises(ConfigError, match='no LQR design'):
+    with pytest.raises(ConfigError, match='no LQR design') as strict:
         ControllerConfig.from_parameters({name: value}, strict=True)
+    assert 'using the default' not in str(strict.value)     # strict: refused, not replaced
 
 
 def test_controller_node_lives_without_an_lqr_design(rclpy_context):

@@ -9,8 +9,10 @@ and the one construction path of :class:`~glider_control.core.ControllerCore` an
 leg sequencer.
 """
 
+import contextlib
 import dataclasses
 import math
+import warnings
 from typing import Mapping, Optional, Tuple
 
 import numpy as np
@@ -32,6 +34,15 @@ from glider_ros.config import (
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
+
+
+@contextlib.contextmanager
+def _quiet_numerics():
+    """numpy's and scipy's RuntimeWarnings of a design that is being tried (overflow in the
+    matrix exponential of period:=1e10, ...): a failure is said as one problem instead."""
+    with warnings.catch_warnings(), np.errstate(all='ignore'):
+        warnings.simplefilter('ignore', RuntimeWarning)
+        yield
 
 
 def _heading_weights(value) -> Optional[str]:
@@ -223,20 +234,23 @@ class ControllerConfig:
         one with the default design parameters, the failure a problem naming them."""
         cfg = self
         try:
-            cfg.build()
+            with _quiet_numerics():
+                cfg.build()
         except (ConfigError, ValueError, ArithmeticError) as exc:
             changed = [k for k in self.DESIGN if r[k] != r.default(k)]
             if not changed:
                 raise               # the defaults fail too: the vehicle's design
             r.problem(f'{", ".join(f"{k}={r[k]!r}" for k in changed)}: no LQR design '
-                      f'({exc}); using the default {", ".join(changed)}')
+                      f'({exc})' + ('' if r.strict else
+                                    f'; using the default {", ".join(changed)}'))
             d = r.default
             cfg = dataclasses.replace(
                 cfg, period=d('period'), Q=tuple(d('lqr.Q')), R=tuple(d('lqr.R')),
                 integral=tuple(d('lqr.integral')) if min(d('lqr.integral')) > 0.0 else None)
         if cfg.heading is not None:
             try:
-                cfg.build_heading()
+                with _quiet_numerics():
+                    cfg.build_heading()
             except (ConfigError, ValueError, ArithmeticError) as exc:
                 # heading.weights:=[1e-150, 1e-150]: no stabilising heading gain
                 weights = r['heading.weights']
@@ -244,7 +258,8 @@ class ControllerConfig:
                 heading = cfg.heading[:4] + (tuple(math.radians(w) for w in default),)
                 try:
                     if weights != default:
-                        dataclasses.replace(cfg, heading=heading).build_heading()
+                        with _quiet_numerics():
+                            dataclasses.replace(cfg, heading=heading).build_heading()
                 except (ConfigError, ValueError, ArithmeticError):
                     weights = default           # the default weights fail too
                 if weights != default:
