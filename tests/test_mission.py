@@ -29,6 +29,7 @@ from test_graph import glide_deg, read_trajectory, speed
     (dict(depth=3.0), "unknown plan key 'depth'"),
     (dict(surface='yes'), 'surface must be true or false'),
     (dict(bottom_depth=10 ** 400), 'bottom_depth must be finite'),
+    (dict(speed=1e300), 'at 1e[+]300 m/s: no glide'),        # was an OverflowError
 ])
 def test_bad_plans_are_rejected_at_load(change, match):
     with pytest.raises(MissionPlanError, match=match):

@@ -614,6 +614,7 @@ BOX = {'waypoints': [{'name': 'A', 'x': 1000.0, 'y': 0.0}]}
     ({'defaults': {'dive_angle': -80.0}}, 'dive_angle'),
     ({'waypoints': []}, 'non-empty'),
     ({'waypoints': [{'x': 10 ** 400, 'y': 0.0}]}, 'x must be finite'),
+    ({'waypoints': [{'x': 1000.0, 'y': 0.0, 'speed': 1e300}]}, 'no glide'),
     ({'waypoints': [{'x': 1000.0, 'y': 0.0, 'capture_radius': 1e12}]}, 'capture_radius'),
     ({'waypoints': [{'lat': 89.9, 'lon': 90.0}], 'origin': {'lat': 89.9, 'lon': 0.0}},
      'near a pole'),

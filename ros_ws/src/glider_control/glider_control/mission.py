@@ -43,6 +43,9 @@ def checked_glide(solve, vehicle, what: str, speed: float, error: type):
         eq = solve()
     except GliderError as exc:
         raise error(f'{what}: {exc}') from exc
+    except ArithmeticError:             # speed: 1.0e+300 (its square overflows)
+        raise error(f'{what} at {speed:g} m/s: no glide (the model overflows: the speed is '
+                    'far out of range)') from None
     bad = eq.limit_violations(vehicle)
     if bad:
         raise error(f'{what} at {speed:g} m/s is outside the actuator limits: '
