@@ -28,7 +28,6 @@ CASES = [
     ('simulator', 'duration', TOO_LONG + (2.0**31, -1e300)),
     ('simulator', 'step', TOO_LONG + TOO_SHORT + (2.0**31, 0.0)),
     ('simulator', 'substep', TOO_SHORT + (1e-9,)),
-    ('simulator', 'realtime_factor', TOO_SHORT + (1e300,)),   # the timer: 0 ns, or beyond int64
     ('simulator', 'lockstep.stall_timeout', TOO_LONG + TOO_SHORT),
     ('simulator', 'lockstep.clock_again', TOO_LONG),
     ('simulator', 'sensors.position_fix.ttff', TOO_LONG[:1]),
@@ -66,6 +65,21 @@ def test_extreme_but_valid_time_is_taken(name, value):
     from glider_sim.config import SimulatorConfig
     cfg = SimulatorConfig.from_parameters({name: value}, strict=True)
     assert not cfg.problems
+
+
+@pytest.mark.parametrize('factor', TOO_SHORT + (1e300,))
+def test_a_realtime_factor_with_no_timer_period_is_rejected_in_realtime_pacing(factor):
+    """The realtime pacing's timer period is step / realtime_factor: 0 ns, or beyond an
+    int64, killed the node at startup. Lockstep pacing does not use the factor, so there
+    it is taken."""
+    from glider_sim.config import SimulatorConfig
+    cfg = SimulatorConfig.from_parameters({'pacing': 'realtime', 'realtime_factor': factor})
+    assert cfg.problems and cfg.problems[0].startswith(f'realtime_factor={factor!r}')
+    assert cfg.realtime_factor == 1.0
+    with pytest.raises(ConfigError, match='realtime_factor'):
+        SimulatorConfig.from_parameters({'pacing': 'realtime', 'realtime_factor': factor},
+                                        strict=True)
+    assert not SimulatorConfig.from_parameters({'realtime_factor': factor}).problems
 
 
 def test_runaway_substeps_fall_back():

@@ -282,7 +282,8 @@ class SimulatorConfig:
                                  f'steps in one step; at most {MAX_SUBSTEPS}', fallback,
                                  f'using {fallback:g} s')
         factor = r['realtime_factor']
-        if period(step / factor) is not None:     # the realtime pacing's timer period
+        # the realtime pacing's timer period (lockstep pacing does not use the factor)
+        if r['pacing'] == 'realtime' and period(step / factor) is not None:
             r.fallback('realtime_factor', factor, f'step / realtime_factor = {step / factor:g} '
                        's: ' + period(step / factor))
         model = r['model']
