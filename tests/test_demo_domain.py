@@ -2,13 +2,19 @@
 (so two demos on one machine never cross-talk), printed; --domain-id or
 $GLIDER_DEMO_DOMAIN_ID forces one."""
 
+import os
+import shutil
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from glider_bringup import demo
+
+#: A Python that another user may run (the project's .venv is root's alone).
+SYSTEM_PYTHON = '/usr/bin/python3'
 
 
 @pytest.fixture(autouse=True)
@@ -120,6 +126,37 @@ def test_a_run_stopped_before_its_first_step_is_reported_without_a_traceback(
     assert captured.err == f'demo.sh: the run stopped before its first step: nothing to ' \
         f'report (its outputs and logs are in {out})\n'
     assert (out / 'summary.json').exists()
+
+
+@pytest.mark.skipif(not hasattr(os, 'geteuid') or os.geteuid() != 0
+                    or shutil.which('setpriv') is None or not os.path.exists(SYSTEM_PYTHON),
+                    reason='needs root, setpriv and the system python3 to act as another user')
+def test_another_users_claim_file_can_be_claimed_once_released(tmp_path):
+    """A shared /tmp: one user's claim file (0644) must not stand as a claim for every other
+    user for ever (it was opened for appending, which another user may not)."""
+    import tempfile
+    shared = Path(tempfile.mkdtemp(prefix='glider-claims-', dir='/tmp'))
+    try:
+        shared.chmod(0o1777)
+        taken = shared / 'glider-demo-domain-7.lock'
+        taken.touch()
+        taken.chmod(0o644)                          # root's, released
+        # A copy of the package the other user can read (the checkout may not be).
+        package = shared / 'src' / 'glider_bringup'
+        shutil.copytree(Path(demo.__file__).resolve().parent, package,
+                        ignore=shutil.ignore_patterns('__pycache__'))
+        for path in [shared / 'src', package, *package.iterdir()]:
+            path.chmod(0o755 if path.is_dir() else 0o644)
+        script = ('import sys; from glider_bringup import demo; demo.LOCK_DIR = sys.argv[1]; '
+                  'print(demo.claim_domain(7), demo.claim_domain(8))')
+        out = subprocess.run(
+            ['setpriv', '--reuid=65534', '--regid=65534', '--clear-groups', 'env', '-i',
+             f'PYTHONPATH={shared / "src"}', SYSTEM_PYTHON, '-s', '-B', '-c', script,
+             str(shared)],
+            capture_output=True, text=True, timeout=60, cwd='/tmp')
+        assert out.stdout.split() == ['True', 'True'], out.stdout + out.stderr
+    finally:
+        shutil.rmtree(shared, ignore_errors=True)
 
 
 def test_a_forced_domain_is_claimed_too(monkeypatch, tmp_path, capsys):

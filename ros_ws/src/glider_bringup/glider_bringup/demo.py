@@ -264,10 +264,20 @@ def claim_domain(domain_id):
     if domain_id in _CLAIMS:
         return True
     path = Path(LOCK_DIR) / f'glider-demo-domain-{domain_id}.lock'
+    # Read-only (a lock needs no write), so that one user's claim file is another's too; a
+    # new one is made readable by all (a shared /tmp). Not removed: an unlink would race
+    # with the next demo's lock.
     try:
-        stream = open(path, 'a')
-    except OSError:                     # another user's claim
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    except FileNotFoundError:
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            os.fchmod(fd, 0o644)
+        except OSError:
+            return False
+    except OSError:                     # unreadable: taken as another's claim
         return False
+    stream = open(fd, 'rb')
     try:
         fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
