@@ -35,6 +35,21 @@ PLAN_DEFAULTS = dict(dive_angle=-30.0, climb_angle=30.0, speed=0.3, rp3=math.nan
                      surface_depth=0.3)
 
 
+def plan_number(name: str, value, error: type, finite: bool = True) -> float:
+    """A plan's number ``value`` (of ``name``, which the messages give) as a float; raise
+    ``error(message)`` (a plan error class) when it is not a number, an integer too large
+    for a float, or (``finite``) not finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise error(f'{name} must be a number (got {value!r})')
+    try:
+        number = float(value)
+    except OverflowError:               # an integer beyond the floats
+        raise error(f'{name} must be finite (got an integer too large for a float)') from None
+    if finite and not math.isfinite(number):
+        raise error(f'{name} must be finite (got {value!r})')
+    return number
+
+
 def checked_glide(solve, vehicle, what: str, speed: float, error: type):
     """The steady glide ``solve()`` of a plan's leg, checked: ``error(message)`` (a plan
     error class) when it has no solution or breaks the vehicle's actuator limits; ``what``
@@ -78,16 +93,7 @@ class YoPlan:
         values = dict(PLAN_DEFAULTS, **data)
         for key in ('dive_angle', 'climb_angle', 'speed', 'rp3', 'top_depth', 'bottom_depth',
                     'surface_depth'):
-            v = values[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise MissionPlanError(f'{key} must be a number (got {v!r})')
-            try:
-                values[key] = float(v)
-            except OverflowError:       # an integer beyond the floats
-                raise MissionPlanError(f'{key} must be finite (got an integer too large for '
-                                       'a float)') from None
-            if key != 'rp3' and not math.isfinite(values[key]):
-                raise MissionPlanError(f'{key} must be finite (got {v!r})')
+            values[key] = plan_number(key, values[key], MissionPlanError, finite=key != 'rp3')
         yos = values['yos']
         if isinstance(yos, bool) or not isinstance(yos, int) or yos < 1:
             raise MissionPlanError(f'yos must be a whole number >= 1 (got {yos!r})')

@@ -64,7 +64,7 @@ from typing import List, Optional, Tuple
 
 import yaml
 
-from glider_control.mission import checked_glide
+from glider_control.mission import checked_glide, plan_number
 from glider_dynamics import GliderError, load_vehicle, steady_glide
 
 #: Mean Earth radius [m] of the flat-earth projection.
@@ -134,16 +134,7 @@ class Waypoint:
 
 
 def _number(where, key, value, finite=True):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise WaypointPlanError(f'{where}: {key} must be a number (got {value!r})')
-    try:
-        value = float(value)
-    except OverflowError:               # an integer beyond the floats
-        raise WaypointPlanError(f'{where}: {key} must be finite (got an integer too large '
-                                'for a float)') from None
-    if finite and not math.isfinite(value):
-        raise WaypointPlanError(f'{where}: {key} must be finite (got {value!r})')
-    return value
+    return plan_number(f'{where}: {key}', value, WaypointPlanError, finite)
 
 
 @dataclasses.dataclass(frozen=True)
