@@ -351,8 +351,7 @@ class MissionConfig:
             plan_file = r['plan_file']
             plan = (load_plan(plan_file, vehicle) if plan_file else
                     YoPlan.from_mapping({k: r[f'plan.{k}'] for k in PLAN_DEFAULTS}, vehicle))
-        except (MissionPlanError, WaypointPlanError, GliderError, ArithmeticError) as exc:
-            # ArithmeticError: an OverflowError out of the legs' glides (plan.speed:=1e300)
+        except (MissionPlanError, WaypointPlanError, GliderError) as exc:
             if strict:
                 key = 'plan_file' if r['plan_file'] else 'plan'
                 raise ConfigError(f'{key}: {exc}') from exc
