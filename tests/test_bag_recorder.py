@@ -523,7 +523,7 @@ def test_replay_publishes_each_message_at_its_time_over_the_rate(tmp_path, monke
         player._live = lambda: True
         player.clock_pub = FakePublisher(clock)
         pubs = {'/glider/sensors/pitch': FakePublisher(clock, Pitch)}
-        player._translators(pubs)           # none: the bag has the installed definition
+        player._translators(pubs, replay.first_topics(bags))    # none: the installed one
         assert set(player.translators.values()) == {None}
         player._play_once(pubs)
         pub = pubs['/glider/sensors/pitch']

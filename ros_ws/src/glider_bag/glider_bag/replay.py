@@ -243,6 +243,16 @@ def _name_error(name):
     return None
 
 
+def first_topics(bags):
+    """``{topic name: TopicInfo}`` of ``bags`` (``[(path, BagInfo)]``), each name's from
+    the first bag that has it: the type a topic is played as."""
+    topics = {}
+    for _, info in bags:
+        for name, topic in info.topics.items():
+            topics.setdefault(name, topic)
+    return topics
+
+
 def check_names(bags, chosen, args):
     """The ``chosen`` topics that can be published: a recorded name that is not a ROS
     topic name (a foreign bag's) is left out with one line on stderr; a --remap or
@@ -250,10 +260,7 @@ def check_names(bags, chosen, args):
     name (rclpy refuses the second publisher), is a :class:`UsageError`."""
     if args.lockstep is not None and _name_error(args.lockstep):
         raise UsageError(f'--lockstep {args.lockstep}: {_name_error(args.lockstep)}')
-    types = {}
-    for _, info in bags:
-        for name, topic in info.topics.items():
-            types.setdefault(name, topic.type_name)
+    types = {name: topic.type_name for name, topic in first_topics(bags).items()}
     targets = {'/clock': ('rosgraph_msgs/msg/Clock', '--clock')} if args.clock else {}
     kept = []
     for name in chosen:
@@ -367,10 +374,7 @@ class Player:
         self.executor = SingleThreadedExecutor(context=node.context)
         self.executor.add_node(node)
         try:
-            types = {}
-            for _, info in self.bags:
-                for name, topic in info.topics.items():
-                    types.setdefault(name, topic)
+            types = first_topics(self.bags)
             pubs = self._publishers(types)
             if not pubs:
                 print(f'{PROG}: error: none of the selected topics has an installed type',
@@ -479,7 +483,7 @@ class Player:
                                              'durability': 'volatile'}], self.args.qos_depth))
         return pubs
 
-    def _translators(self, pubs, types=None):
+    def _translators(self, pubs, types):
         """A :class:`glider_bag.migrate.Translator` per played topic recorded with another
         definition of its type than the installed one (an older bag); a topic that cannot be
         translated is not played (one line each)."""
@@ -487,11 +491,6 @@ class Player:
         from glider_bag.migrate import Translator, needs_translation
 
         self.translators, self.untranslatable = {}, {}
-        if types is None:
-            types = {}
-            for _, info in self.bags:
-                for name, topic in info.topics.items():
-                    types.setdefault(name, topic)
         for _, info in self.bags:
             for name, topic in info.topics.items():
                 key = (name, topic.definition)
