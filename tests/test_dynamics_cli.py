@@ -71,6 +71,7 @@ def test_text_report_and_other_vehicle():
      '--period must be > 0'),
     (['--vehicle', '/nonexistent.yaml', '--glide-angle', '-30', '--speed', '0.3'],
      'cannot read vehicle file'),
+    (['--glide-angle', '-90', '--speed', '0.3', '--rp3', 'nan'], 'rp3 must be finite'),
 ])
 def test_bad_input_one_line_exit_2(args, needle):
     out = run_cli('equilibrium', *args)

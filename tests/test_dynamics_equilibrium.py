@@ -75,6 +75,11 @@ def test_vertical_glide_43_and_47():
     assert eq.rp1 == 0.01
     with pytest.raises(InfeasibleGlideError, match=r'needs rp3'):
         steady_glide(v, -math.pi / 2, speed=0.4, rp3=0.04)
+    # a NaN is no r_p3 that satisfies (47), and no free r_p1 either
+    for kwargs in (dict(rp3=math.nan), dict(rp1=math.nan), dict(rp1=math.inf)):
+        name = next(iter(kwargs))
+        with pytest.raises(InfeasibleGlideError, match=f'{name} must be finite'):
+            steady_glide(v, -math.pi / 2, speed=0.4, **kwargs)
     cambered = Vehicle.from_yaml(TEST_VEHICLE)
     eq = steady_glide(cambered, math.pi / 2, speed=0.3, rp3=0.02)
     assert eq.alpha == pytest.approx(-cambered.K_L0 / cambered.K_L)
@@ -100,6 +105,9 @@ def test_speed_ballast_and_gamma_parametrisations_agree():
     (dict(ballast=0.9), 'needs the vehicle heavy'),     # light vehicle cannot glide down
     (dict(), 'exactly one of speed and ballast'),
     (dict(speed=0.3, ballast=1.3), 'exactly one of speed and ballast'),
+    (dict(speed=0.3, gamma=math.inf), 'gamma must be finite'),
+    (dict(speed=0.3, gamma=math.nan), 'gamma must be finite'),
+    (dict(speed=0.3, rp3=math.nan), 'rp3 must be finite'),
 ])
 def test_bad_glide_requests(kwargs, match):
     with pytest.raises(InfeasibleGlideError, match=match):

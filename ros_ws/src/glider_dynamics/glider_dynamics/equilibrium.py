@@ -172,7 +172,8 @@ def steady_glide(vehicle, xi, speed=None, ballast=None, rp3=None, gamma=None, rp
     ------
     InfeasibleGlideError
         For an infeasible angle (41), a non-positive or non-finite speed, a ballast that
-        cannot produce the glide, or a vertical glide whose r_p3 violates (47).
+        cannot produce the glide, a non-finite ``rp3``, ``gamma`` or ``rp1``, or a
+        vertical glide whose r_p3 violates (47).
     VehicleParameterError
         For a vehicle the planar model cannot represent (``three_d.hull_cg`` or
         ``three_d.D_f`` nonzero): use :func:`~glider_dynamics.spiral.straight_glide3d`.
@@ -183,6 +184,9 @@ def steady_glide(vehicle, xi, speed=None, ballast=None, rp3=None, gamma=None, rp
         raise InfeasibleGlideError('give exactly one of speed and ballast')
     if rp3 is not None and gamma is not None:
         raise InfeasibleGlideError('give at most one of rp3 and gamma')
+    for name, value in (('rp3', rp3), ('gamma', gamma), ('rp1', rp1)):
+        if value is not None and not math.isfinite(value):
+            raise InfeasibleGlideError(f'{name} must be finite (got {value})')
     xi = float(xi)
     alpha = angle_of_attack(p, xi)
     theta = xi + alpha
@@ -223,8 +227,6 @@ def steady_glide(vehicle, xi, speed=None, ballast=None, rp3=None, gamma=None, rp
         rp3 = c * st + gamma * ct
     else:
         rp3 = p.actuators.rp3_nominal if rp3 is None else float(rp3)
-        if not math.isfinite(rp3):
-            raise InfeasibleGlideError(f'rp3 must be finite (got {rp3})')
         rp1 = -rp3 * math.tan(theta) + c / ct                                   # (46)
     return GlideEquilibrium(
         xi=xi, theta=theta, alpha=alpha, speed=speed, v1=v1, v3=v3, rp1=rp1, rp3=rp3,
