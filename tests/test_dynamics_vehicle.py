@@ -66,6 +66,8 @@ def _mapping():
     (lambda d: d.update(g=0.0), 'g'),
     (lambda d: d.update(K_D='a lot'), 'K_D'),
     (lambda d: d.update(K_D=True), 'K_D'),
+    (lambda d: d.update(m_bar=10 ** 400), 'm_bar'),      # a YAML integer beyond the floats
+    (lambda d: d['actuators'].update(u4_max=-10 ** 400), 'actuators.u4_max'),
     (lambda d: d['actuators'].update(mb_min=2.5), 'actuators.mb_min'),
     (lambda d: d['actuators'].update(u1_max=0.0), 'actuators.u1_max'),
     (lambda d: d['actuators'].update(rp3_nominal=0.5), 'actuators.rp3_nominal'),
@@ -90,3 +92,12 @@ def test_bad_yaml_file(tmp_path):
         Vehicle.from_yaml(path)
     with pytest.raises(VehicleParameterError, match='cannot read'):
         Vehicle.from_yaml(tmp_path / 'missing.yaml')
+    with open(rogue_path(), encoding='utf-8') as stream:
+        text = stream.read()
+    path.write_text(text.replace('m_bar: 2.0', 'm_bar: 2' + '0' * 400))
+    with pytest.raises(VehicleParameterError, match="'m_bar' must be finite"):
+        Vehicle.from_yaml(path)
+    for value in ('2' + '0' * 5000, '2024-13-45'):      # beyond what the YAML types hold
+        path.write_text(text.replace('m_bar: 2.0', 'm_bar: ' + value))
+        with pytest.raises(VehicleParameterError, match='has a value YAML cannot read'):
+            Vehicle.from_yaml(path)

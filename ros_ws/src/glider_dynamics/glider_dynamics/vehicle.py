@@ -526,6 +526,9 @@ class Vehicle:
         except yaml.YAMLError as exc:
             raise VehicleParameterError(
                 f'vehicle file {path} is not valid YAML: {_one_line(exc)}') from exc
+        except ValueError as exc:       # a scalar the YAML types cannot hold: an integer of
+            raise VehicleParameterError(    # more than 4300 digits, a date 2024-13-45
+                f'vehicle file {path} has a value YAML cannot read: {_one_line(exc)}') from exc
         name = os.path.splitext(os.path.basename(str(path)))[0]
         try:
             return cls.from_mapping(data, name=name)
@@ -596,7 +599,12 @@ def _as_float(key, value):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise VehicleParameterError(
             f'vehicle key {key!r} must be a number, got {value!r}', key)
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:               # a YAML integer beyond the floats: 10**400
+        raise VehicleParameterError(
+            f'vehicle key {key!r} must be finite (got an integer beyond the floats)',
+            key) from None
 
 
 def _vector(key, value):
