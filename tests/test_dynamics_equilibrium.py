@@ -102,6 +102,7 @@ def test_speed_ballast_and_gamma_parametrisations_agree():
     (dict(speed=0.0), 'speed must be > 0'),
     (dict(speed=-0.1), 'speed must be > 0'),
     (dict(speed=math.nan), 'speed must be > 0'),
+    (dict(speed=math.inf), 'speed must be > 0 m/s and finite'),
     (dict(ballast=0.9), 'needs the vehicle heavy'),     # light vehicle cannot glide down
     (dict(), 'exactly one of speed and ballast'),
     (dict(speed=0.3, ballast=1.3), 'exactly one of speed and ballast'),

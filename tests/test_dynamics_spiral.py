@@ -185,6 +185,18 @@ def test_infeasible_requests_are_reported(models):
     with pytest.raises(VehicleParameterError, match='no roll mass'):
         steady_spiral(slocum, 0.0, 1.2, roll_angle=0.1)
     assert issubclass(InfeasibleSpiralError, ValueError)
+    # A NaN is named, not flown on: as a depth it made the spiral's state z = NaN.
+    for kwargs in (dict(depth=math.nan), dict(rp3=math.nan), dict(mb=math.nan)):
+        name = next(iter(kwargs))
+        args = dict(dict(rp1=0.01, mb=1.2, rudder=0.1), **kwargs)
+        with pytest.raises(InfeasibleSpiralError, match=f'{name} must be finite'):
+            steady_spiral(slocum, **args)
+        args = dict(dict(mb=1.2), **kwargs)
+        with pytest.raises(InfeasibleSpiralError, match=f'{name} must be finite'):
+            spiral_for(slocum, 30.0, math.radians(-30), **args)
+    for bad in (dict(radius=math.inf, mb=1.2), dict(radius=30.0, speed=math.inf)):
+        with pytest.raises(InfeasibleSpiralError, match='> 0 m.* and finite'):
+            spiral_for(slocum, glide_angle=math.radians(-30), **bad)
     # Settings beyond the limits still solve, and say so.
     eq = steady_spiral(slocum, 0.01, 1.2, rudder=math.radians(30))
     assert any('rudder' in v for v in eq.limit_violations(slocum.vehicle))

@@ -209,7 +209,7 @@ def _equilibrium(args, vehicle):
     if args.period is not None and not args.lqr:
         return _fail('--period needs --lqr')
     if args.period is not None and not (math.isfinite(args.period) and args.period > 0.0):
-        return _fail(f'--period must be > 0 s (got {args.period})')
+        return _fail(f'--period must be > 0 s and finite (got {args.period})')
     eq = steady_glide(vehicle, math.radians(args.glide_angle), speed=args.speed,
                       ballast=args.ballast, rp3=args.rp3)
     res = analyse(vehicle, eq, args.lqr, args.period)

@@ -195,7 +195,7 @@ def steady_glide(vehicle, xi, speed=None, ballast=None, rp3=None, gamma=None, rp
     if speed is not None:
         speed = float(speed)
         if not math.isfinite(speed) or speed <= 0.0:
-            raise InfeasibleGlideError(f'glide speed must be > 0 m/s (got {speed})')
+            raise InfeasibleGlideError(f'glide speed must be > 0 m/s and finite (got {speed})')
         mb = neutral + coeff * speed ** 2 / p.g                                   # (44)
     else:
         mb = float(ballast)

@@ -229,6 +229,13 @@ def _newton(fun, x0):
     return sol.x
 
 
+def _check_finite(**values):
+    # NaN passes every comparison's else branch: it would fly on as a setting or depth
+    for name, value in values.items():
+        if value is not None and not math.isfinite(value):
+            raise InfeasibleSpiralError(f'{name} must be finite (got {value})')
+
+
 def _check_model(model):
     if not isinstance(model, GliderModel3D):
         raise TypeError('steady spirals need a GliderModel3D (glider_dynamics.model3d)')
@@ -335,18 +342,16 @@ def steady_spiral(model, rp1: float, mb: float, roll_angle: float = 0.0, rudder:
     Raises
     ------
     InfeasibleSpiralError
-        When there is no straight glide to start from, or the continuation in the turning
-        setting loses the spiral (the message gives the last setting reached).
+        For a setting, ``rp3`` or ``depth`` that is not finite, when there is no straight
+        glide to start from, or when the continuation in the turning setting loses the
+        spiral (the message gives the last setting reached).
     VehicleParameterError
         When the vehicle lacks the actuator a setting needs.
     """
     _check_model(model)
     p = model.vehicle
     td = p.require_3d()
-    for name, value in (('roll_angle', roll_angle), ('rudder', rudder), ('rp1', rp1),
-                        ('mb', mb)):
-        if not math.isfinite(value):
-            raise InfeasibleSpiralError(f'{name} must be finite (got {value})')
+    _check_finite(roll_angle=roll_angle, rudder=rudder, rp1=rp1, mb=mb, rp3=rp3, depth=depth)
     if rudder != 0.0 and td.rudder is None:
         raise VehicleParameterError(f'vehicle {p.name} has no rudder (three_d.rudder)',
                                     'three_d.rudder')
@@ -444,7 +449,8 @@ def spiral_for(model, radius: float, glide_angle: float, mb: Optional[float] = N
     Raises
     ------
     InfeasibleSpiralError
-        For a bad radius or glide angle, or when no spiral of that radius exists at that
+        For a bad radius or glide angle, a ballast, speed, ``rp3`` or ``depth`` that is not
+        finite, or when no spiral of that radius exists at that
         glide angle (the message gives the tightest radius reached).
     """
     _check_model(model)
@@ -453,7 +459,8 @@ def spiral_for(model, radius: float, glide_angle: float, mb: Optional[float] = N
     if (mb is None) == (speed is None):
         raise InfeasibleSpiralError('give exactly one of mb and speed')
     if not (math.isfinite(radius) and radius > 0.0):
-        raise InfeasibleSpiralError(f'the radius must be > 0 m (got {radius})')
+        raise InfeasibleSpiralError(f'the radius must be > 0 m and finite (got {radius})')
+    _check_finite(glide_angle=glide_angle, mb=mb, rp3=rp3, depth=depth)
     if direction not in (1, -1):
         raise ValueError(f'direction must be +1 or -1 (got {direction})')
     turn = turn or (td.turning[0] if td.turning else None)
@@ -467,7 +474,7 @@ def spiral_for(model, radius: float, glide_angle: float, mb: Optional[float] = N
     base = p.m_h + p.m_bar - buoyancy.displaced_mass(p, depth, model.displaced_mass)
     if speed is not None:
         if not (math.isfinite(speed) and speed > 0.0):
-            raise InfeasibleSpiralError(f'speed must be > 0 m/s (got {speed})')
+            raise InfeasibleSpiralError(f'speed must be > 0 m/s and finite (got {speed})')
         mb = coeff * speed ** 2 / p.g - base
     m0 = base + mb
     V2 = p.g * m0 / coeff if coeff != 0.0 else -1.0
