@@ -86,6 +86,23 @@ def test_a_spiral_is_a_relative_equilibrium(models):
         assert math.hypot(d[0], d[1]) == pytest.approx(eq.speed * math.cos(eq.glide_angle))
 
 
+def test_the_settings_of_a_spiral_hold_it_and_an_rp3_off_the_travel_is_a_violation(models):
+    """ROGUE moves its mass along e3: a spiral's rp3 is the signed offset it was solved
+    for (a mass above e1 was reported as below it), the servo of its settings holds it, and
+    an rp3 outside [rp3_min, rp3_max] is listed like rp1 and mb."""
+    model = models['rogue']
+    lim = model.vehicle.actuators
+    for rp1, rp3 in ((-0.01, -0.01), (0.01, 0.12), (0.01, 0.04)):
+        eq = steady_spiral(model, rp1, 1.2, roll_angle=0.05, rp3=rp3)
+        assert eq.rp3 == pytest.approx(rp3, rel=1e-15)
+        servo = model.servo(eq.rp1, eq.roll_angle, eq.rp3)
+        assert np.allclose(servo.target, eq.rp, rtol=0.0, atol=1e-17)
+        d = model.derivatives(eq.state(), [0.0] * 5, servo)
+        assert np.max(np.abs(d[7:19])) < 1e-10       # at rest, the servo's force zero
+        outside = [v for v in eq.limit_violations(model.vehicle) if v.startswith('rp3=')]
+        assert bool(outside) == (not lim.rp3_min <= rp3 <= lim.rp3_max)
+
+
 def test_straight_glide_of_the_3d_model_is_the_planar_one():
     """ROGUE with the Table II settings glides at -30 deg and 0.30 m/s in 3-D too."""
     vehicle = rogue()

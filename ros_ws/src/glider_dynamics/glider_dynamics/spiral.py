@@ -164,6 +164,8 @@ class SpiralEquilibrium:
             out.append(f'mb={self.mb:.4g} kg outside [{lim.mb_min}, {lim.mb_max}]')
         if not lim.rp1_min <= self.rp1 <= lim.rp1_max:
             out.append(f'rp1={self.rp1:.4g} m outside [{lim.rp1_min}, {lim.rp1_max}]')
+        if not lim.rp3_min <= self.rp3 <= lim.rp3_max:
+            out.append(f'rp3={self.rp3:.4g} m outside [{lim.rp3_min}, {lim.rp3_max}]')
         if td.roll_mass is not None and abs(self.roll_angle) > td.roll_mass.angle_max:
             out.append(f'roll-mass angle {math.degrees(self.roll_angle):.4g} deg beyond '
                        f'{math.degrees(td.roll_mass.angle_max):.4g} deg')
@@ -303,7 +305,9 @@ def _equilibrium(model, x, rp1, roll_angle, rudder, mb, rp, depth):
     radius = V * math.cos(xi) / abs(w) if abs(w) > 1e-15 else math.inf
     return SpiralEquilibrium(
         vehicle=p.name, form=model.form, rp1=float(rp1), roll_angle=float(roll_angle),
-        rudder=float(rudder), mb=float(mb), rp3=float(math.hypot(rp[1], rp[2])), speed=V,
+        rudder=float(rudder), mb=float(mb),
+        # the signed offset below e1 of mass_position (a radius would lose a negative one)
+        rp3=float(rp[1] * math.sin(roll_angle) + rp[2] * math.cos(roll_angle)), speed=V,
         alpha=a, beta=b, roll=phi, pitch=th, turn_rate=w, glide_angle=xi, radius=radius,
         m0=buoyancy.excess_mass(p, mb, depth, model.displaced_mass),
         v=tuple(float(c) for c in s[10:13]), omega=tuple(float(c) for c in s[7:10]),
