@@ -7,10 +7,10 @@ import pytest
 import scipy.linalg
 
 from glider_dynamics import (
-    IX, PAPER_Q, PAPER_R, PAPER_STATE_NAMES, DimensionError, GliderModel, GliderModel1DOF,
-    Vehicle, c2d, ctrb_rank, design_integral_lqr, design_lqr, dlqr, integral_output_matrix,
-    integral_outputs, linearize, linearize_1dof, linearize_full, lqr, obsv_rank,
-    output_matrix, paper_glides, paper_state, rogue, steady_glide)
+    IX, PAPER_Q, PAPER_R, PAPER_STATE_NAMES, DimensionError, GlideController, GliderModel,
+    GliderModel1DOF, Vehicle, c2d, ctrb_rank, design_integral_lqr, design_lqr, dlqr,
+    integral_output_matrix, integral_outputs, linearize, linearize_1dof, linearize_full, lqr,
+    obsv_rank, output_matrix, paper_glides, paper_state, rogue, steady_glide)
 from glider_dynamics.linearization import PAPER_STATE_NAMES_1DOF, pbh_uncontrollable_modes
 
 from test_dynamics_model import assert_close_relative, numerical_jacobian
@@ -239,6 +239,24 @@ def test_dimension_errors():
         lqr(A, B, PAPER_Q, np.eye(2))
     with pytest.raises(DimensionError):
         output_matrix(('depth',))
+
+
+def test_controller_commands_for_an_array_of_states_are_those_of_each_state():
+    """An (N, 11) array of states gave -K @ error, shape (3, N) for N = 10 (the rows of
+    K times the states' columns: not the commands) and a matmul error for any other N."""
+    v = rogue()
+    glides = paper_glides(v)
+    controller = GlideController.design(v, glides[-30])
+    states = np.tile(glides[-45].state(), (10, 1))
+    states[:, IX['z']] += np.arange(10.0)
+    states[:, IX['theta']] += np.linspace(-0.1, 0.1, 10)
+    each = np.array([controller.command(s) for s in states])
+    for n in (10, 4):
+        batch = controller.command(states[:n])
+        assert batch.shape == (n, 3)
+        assert np.allclose(batch, each[:n], rtol=1e-14, atol=1e-15)
+    with pytest.raises(DimensionError):
+        controller.command(states[0, :10])
 
 
 def test_a_design_without_finite_solution_is_a_domain_error():

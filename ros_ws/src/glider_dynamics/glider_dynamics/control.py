@@ -246,10 +246,11 @@ class GlideController:
         return paper_state(s, self.eq.xi, self.origin) - _desired(self.eq)
 
     def command(self, s):
-        """Unsaturated command ``(u1, u3, u4)`` [N, N, kg/s] for a full state ``s``."""
+        """Unsaturated command ``(u1, u3, u4)`` [N, N, kg/s] for a full state ``s`` (shape
+        (11,); an array of states, shape (N, 11), gives the commands, shape (N, 3))."""
         s = np.asarray(s, dtype=float)
         if s.shape != (len(IX),):
-            return -self.K @ self.error(s)
+            return -(self.error(s) @ self.K.T)
         # error(s) for one state, with the same operations.
         eq = self.eq
         of, x_d = self._desired_of
