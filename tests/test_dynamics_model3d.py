@@ -288,6 +288,8 @@ def _three_d():
     (lambda d: d['three_d'].update(roll_mass={'angle_max': -0.5, 'rate_max': 0.1}),
      'three_d.roll_mass.angle_max'),
     (lambda d: d.update(three_d=[1, 2]), 'three_d'),
+    (lambda d: d['three_d'].update(servo_omega=math.inf), 'three_d.servo_omega'),  # NaN servo
+    (lambda d: d['three_d'].update(servo_zeta=math.inf), 'three_d.servo_zeta'),
 ])
 def test_bad_three_d_section_names_the_key(mutate, key):
     data = _three_d()

@@ -259,7 +259,7 @@ class ThreeD:
     servo_zeta: float = 1.0
 
     def __post_init__(self):
-        for key in THREE_D_KEYS:
+        for key in list(THREE_D_KEYS) + ['servo_omega', 'servo_zeta']:
             _check_finite('three_d.' + key, getattr(self, key))
         for key in ('J1', 'J3', 'servo_omega', 'servo_zeta'):
             if not getattr(self, key) > 0.0:
