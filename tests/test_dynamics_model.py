@@ -248,3 +248,23 @@ def test_apply_limits_hard_stops():
     assert d[IX['rp1']] == pytest.approx(0.0, abs=1e-12)
     inside, hit = apply_limits(v, paper_glides(v)[-30].state())
     assert hit == ()
+
+
+@pytest.mark.parametrize('rp1', [0.01, -0.02, 0.05])
+def test_a_floating_glider_with_the_mass_off_centre_is_at_rest(rp1):
+    """floating_state is 'the glider at rest at the surface'. With the waterplane
+    hydrostatics (the default) and the mass off centre it balanced the mass against gravity
+    alone (pitch atan2(-rp1, rp3): -45 deg for the Slocum's rp3 of 1 cm and rp1 = 1 cm) and
+    left out the buoyancy's own moment, so the state was not at rest (dOmega2/dt = 8
+    rad/s^2). The model's right-hand side at the state it returns is zero."""
+    from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
+    from glider_dynamics.vehicle import slocum_shallow
+    vehicle = slocum_shallow()
+    surface = HullSurface(0.107)
+    s = floating_state(vehicle, surface, rp1=rp1)
+    assert s[IX['rp1']] == rp1 and s[IX['mb']] == vehicle.actuators.mb_min
+    d = SurfaceGliderModel(vehicle, surface).derivatives(s, np.zeros(3))
+    assert np.max(np.abs(d)) < 1e-10
+    assert math.copysign(1.0, -s[IX['theta']]) == math.copysign(1.0, rp1)   # nose down
+    level = floating_state(vehicle, HullSurface(0.107, waterplane=False), rp1=rp1)
+    assert level[IX['theta']] == math.atan2(-rp1, vehicle.actuators.rp3_nominal)

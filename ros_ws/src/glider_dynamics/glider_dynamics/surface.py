@@ -512,12 +512,40 @@ def floating_state(vehicle, surface: HullSurface, mb: Optional[float] = None,
     """The planar state of the glider at rest at the surface: ballast ``mb`` (default the
     most buoyant), the moving mass at ``rp1`` [m] and the vehicle's nominal ``rp3``, the
     pitch that balances it (``rp1 cos(theta) + rp3 sin(theta) = 0``), at its floating
-    depth."""
+    depth. With ``surface.waterplane`` and the mass off centre (``rp1 != 0``), the depth
+    and pitch at which the displaced mass equals the vehicle's and the buoyancy's moment
+    (:meth:`SurfaceGliderModel.buoyancy_moment`) balances the mass's: a tilted hull also
+    shifts its centre of buoyancy. A glider not lighter than the water it displaces sinks:
+    its state is the one just submerged."""
     lim = vehicle.actuators
     mb = lim.mb_min if mb is None else float(mb)
     rp3 = lim.rp3_nominal
     theta = math.atan2(-rp1, rp3)
+    z = surface.floating_depth(vehicle, mb)
+    mass = vehicle.m_h + vehicle.m_bar + mb
+    if surface.waterplane and rp1 != 0.0 and mass < vehicle.m:
+        z, theta = _floating_attitude(vehicle, surface, mass, rp1, rp3, z)
     s = np.zeros(11)
-    s[IX['x']], s[IX['z']], s[IX['theta']] = x, surface.floating_depth(vehicle, mb), theta
+    s[IX['x']], s[IX['z']], s[IX['theta']] = x, z, theta
     s[IX['rp1']], s[IX['rp3']], s[IX['mb']] = rp1, rp3, mb
     return s
+
+
+def _floating_attitude(vehicle, surface, mass, rp1, rp3, z0):
+    """Depth [m] and pitch [rad] of the floating hull with the mass at (rp1, rp3): the
+    displaced mass is ``mass`` and ``g (h1 cos + h3 sin) = m_bar g (rp1 cos + rp3 sin)``
+    (the right-hand side (22)-(24) at rest); Newton's method from the level hull."""
+    model = SurfaceGliderModel(vehicle, surface)
+    mg = vehicle.m_bar * vehicle.g
+
+    def residual(y):
+        m, moment = model.buoyancy_moment(y[0], y[1])
+        return np.array([(m - mass) / vehicle.m,
+                         (moment - mg * (rp1 * math.cos(y[1]) + rp3 * math.sin(y[1]))) / mg])
+    from scipy.optimize import root         # here: only an off-centre float needs it
+    sol = root(residual, [z0, 0.0], method='hybr', options={'xtol': 1e-13})
+    # the residual decides (hybr may stop short of its xtol right at the root)
+    if not (np.all(np.isfinite(sol.x)) and np.max(np.abs(residual(sol.x))) < 1e-9):
+        raise ValueError(f'no floating attitude of {vehicle.name} with the moving mass at '
+                         f'rp1 = {rp1} m, rp3 = {rp3} m')
+    return float(sol.x[0]), float(sol.x[1])
