@@ -404,3 +404,19 @@ def test_step_is_deterministic_and_integrate_splits_evenly(vehicles):
         b = model.step(b, np.zeros(5), 0.25, servo)
     assert np.array_equal(a, b)
     assert np.linalg.norm(a[3:7]) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_a_run_recorded_every_nth_step_ends_at_its_final_time(vehicles):
+    """record_every kept the steps that are multiples of n only: a 2.1 s run recorded every
+    10th 0.02 s step ended at 2.0 s, and a 0.2 s run recorded every 100th step returned its
+    initial state alone (the steps were flown, their end was dropped)."""
+    model = GliderModel3D(vehicles['rogue'])
+    s0 = embed_planar(paper_glides(vehicles['rogue'])[-30].state())
+    u = [0.01, 0.0, -0.01, 0.0, 0.0]
+    for t_final, keep in ((2.1, 10), (0.2, 100), (2.0, 10)):
+        every = simulate3d(model, s0, t_final, dt=0.02, u0=u)
+        kept = simulate3d(model, s0, t_final, dt=0.02, u0=u, record_every=keep)
+        assert kept.t[-1] == every.t[-1] == pytest.approx(t_final)
+        assert np.array_equal(kept.s[-1], every.s[-1])
+        assert np.array_equal(kept.s[:-1], every.s[:-1:keep][:len(kept.s) - 1])
+        assert np.array_equal(kept.t[:-1], every.t[:-1:keep][:len(kept.t) - 1])

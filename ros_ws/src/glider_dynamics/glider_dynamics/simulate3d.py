@@ -120,7 +120,7 @@ def simulate3d(model: GliderModel3D, s0, t_final: float, dt: float = 0.02,
         Saturate commands (:func:`~glider_dynamics.model3d.saturate3d`) and hold the stops
         (:func:`~glider_dynamics.model3d.apply_limits3d`) after each step.
     record_every : int
-        Keep every n-th step.
+        Keep every n-th step (and the last, so the run ends at ``t_final``).
 
     Returns
     -------
@@ -131,7 +131,7 @@ def simulate3d(model: GliderModel3D, s0, t_final: float, dt: float = 0.02,
     every = 1 if control_period is None else max(1, int(round(control_period / dt)))
     n = int(round(t_final / dt))
     keep = max(1, int(record_every))
-    rows = n // keep + 1
+    rows = n // keep + 1 + (1 if n % keep else 0)
     T = np.empty(rows)
     S = np.empty((rows, N_STATE_3D))
     U = np.zeros((rows, N_INPUT_3D))
@@ -158,7 +158,7 @@ def simulate3d(model: GliderModel3D, s0, t_final: float, dt: float = 0.02,
         s = model.step_list(s, cmd, dt, 1, pack)
         if limits:
             s = apply_limits3d(vehicle, s)[0].tolist()
-        if (k + 1) % keep == 0:
+        if (k + 1) % keep == 0 or k + 1 == n:
             j += 1
             S[j], T[j] = s, (k + 1) * dt
             if not all(math.isfinite(x) for x in s):
