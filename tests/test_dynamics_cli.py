@@ -69,8 +69,12 @@ def test_text_report_and_other_vehicle():
     (['--glide-angle', '-30', '--speed', '0.3', '--period', '0.1'], '--period needs --lqr'),
     (['--glide-angle', '-30', '--speed', '0.3', '--lqr', '--period', '-1'],
      '--period must be > 0'),
+    (['--glide-angle', '-30', '--speed', '0.3', '--lqr', '--period', 'inf'],
+     '--period must be > 0 s and finite'),
+    (['--glide-angle', '-30', '--speed', 'inf'], 'speed must be > 0 m/s and finite'),
     (['--vehicle', '/nonexistent.yaml', '--glide-angle', '-30', '--speed', '0.3'],
      'cannot read vehicle file'),
+    (['--glide-angle', '-90', '--speed', '0.3', '--rp3', 'nan'], 'rp3 must be finite'),
 ])
 def test_bad_input_one_line_exit_2(args, needle):
     out = run_cli('equilibrium', *args)

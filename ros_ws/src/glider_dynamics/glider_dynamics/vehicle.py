@@ -259,7 +259,7 @@ class ThreeD:
     servo_zeta: float = 1.0
 
     def __post_init__(self):
-        for key in THREE_D_KEYS:
+        for key in list(THREE_D_KEYS) + ['servo_omega', 'servo_zeta']:
             _check_finite('three_d.' + key, getattr(self, key))
         for key in ('J1', 'J3', 'servo_omega', 'servo_zeta'):
             if not getattr(self, key) > 0.0:
@@ -526,6 +526,9 @@ class Vehicle:
         except yaml.YAMLError as exc:
             raise VehicleParameterError(
                 f'vehicle file {path} is not valid YAML: {_one_line(exc)}') from exc
+        except ValueError as exc:       # a scalar the YAML types cannot hold: an integer of
+            raise VehicleParameterError(    # more than 4300 digits, a date 2024-13-45
+                f'vehicle file {path} has a value YAML cannot read: {_one_line(exc)}') from exc
         name = os.path.splitext(os.path.basename(str(path)))[0]
         try:
             return cls.from_mapping(data, name=name)
@@ -596,7 +599,12 @@ def _as_float(key, value):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise VehicleParameterError(
             f'vehicle key {key!r} must be a number, got {value!r}', key)
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:               # a YAML integer beyond the floats: 10**400
+        raise VehicleParameterError(
+            f'vehicle key {key!r} must be finite (got an integer beyond the floats)',
+            key) from None
 
 
 def _vector(key, value):
