@@ -5,6 +5,7 @@ made). The DDS domain of a session comes from :mod:`glider_bringup.domains`.
 """
 
 import os
+import signal
 import threading
 import time
 from pathlib import Path
@@ -34,6 +35,15 @@ def wait_until(predicate, timeout: float, interval: float = 0.05, message: str =
         if time.monotonic() >= deadline:
             raise AssertionError(message or f'condition not met within {timeout} s')
         time.sleep(interval)
+
+
+def terminal_sigint():
+    """A child's ``preexec_fn``: SIGINT as in a terminal. A suite started in the background
+    by a non-interactive shell (``.ci/run &``) has SIGINT ignored; its children inherit
+    that, and Python and :func:`glider_ros.signals.signals_as_interrupt` keep an ignored
+    SIGINT, so a test's Ctrl-C would not reach them (fresh runs 114-117: a campaign ran to
+    its end)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def pid_alive(pid: int) -> bool:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ros_testing import wait_until
+from ros_testing import terminal_sigint, wait_until
 
 SPEC = {
     'name': 'test-small',
@@ -791,13 +791,6 @@ def test_a_damaged_results_folder_is_one_line_and_exit_2(tmp_path, capsys):
     assert 'campaign.json is not a campaign record' in campaign(listed)
     message = campaign(spec_path / 'x')
     assert f'{spec_path} is not a folder' in message and 'cluster' not in message
-
-
-def terminal_sigint():
-    """In the child: SIGINT as in a terminal. A suite started in the background by a
-    non-interactive shell (``.ci/run &``) has SIGINT ignored, and Python keeps an ignored
-    SIGINT: the campaign ran to its end (fresh runs 114-117: exit 0)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.mark.parametrize('signum, code, said', [

@@ -610,7 +610,8 @@ def test_a_signal_while_real_flight_replays_stops_its_nodes_with_one_line(
               'sys.exit(r.interruptible(r.fly, *sys.argv[1:]))')
     proc = subprocess.Popen([sys.executable, '-c', driver, str(bag), str(params),
                              str(tmp_path / 'out'), 'dive'], env=ros_env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=ros_testing.terminal_sigint)
     try:
         # The replay is under way (one estimate of its 660 lockstep steps is out).
         wait_until(lambda: got or proc.poll() is not None, timeout=120,

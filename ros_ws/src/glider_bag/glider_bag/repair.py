@@ -20,13 +20,13 @@ signal number with one line.
 
 import argparse
 import os
-import signal
 import sys
 
 from mcap.writer import CompressionType, Writer
 
 from glider_bag import __version__
 from glider_bag.reader import BagReadError, BagReader
+from glider_ros.signals import SignalInterrupt, exit_status, signals_as_interrupt
 
 PROG = 'python -m glider_bag repair'
 CHUNK_SIZE = 1024 * 1024
@@ -34,18 +34,6 @@ CHUNK_SIZE = 1024 * 1024
 
 class RepairError(ValueError):
     """A bag that cannot be repaired (not MCAP, nothing readable, output exists)."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM during a repair (``signum``): the partial output is removed."""
-
-    def __init__(self, signum):
-        super().__init__(signum)
-        self.signum = signum
-
-
-def _interrupt(signum, _frame):
-    raise Interrupted(signum)
 
 
 def default_output(path) -> str:
@@ -142,20 +130,16 @@ def main(argv=None) -> int:
     parser.add_argument('bag', help='the MCAP bag to repair')
     parser.add_argument('--out', metavar='FIXED',
                         help='the finalized bag to write (default: <name>-repaired.mcap)')
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-        result = repair(args.bag, args.out)
-    except RepairError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except Interrupted as exc:
-        print(f'{PROG}: interrupted ({signal.Signals(exc.signum).name}); nothing written',
-              file=sys.stderr)
-        return 128 + exc.signum
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with signals_as_interrupt():            # a second signal cannot cut the cleanup short
+        try:
+            args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+            result = repair(args.bag, args.out)
+        except RepairError as exc:
+            print(f'{PROG}: error: {exc}', file=sys.stderr)
+            return 2
+        except SignalInterrupt as exc:
+            print(f'{PROG}: interrupted ({exc.name}); nothing written', file=sys.stderr)
+            return exit_status(exc)
     for problem in result['problems']:
         print(f'{PROG}: {problem}', file=sys.stderr)
     state = 'was finalized already' if result['finished'] else 'was not finalized'

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from glider_bringup.launcher import LaunchGroup, NodeSpec
+from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
 
 NS = 1_000_000_000
 TOPIC_NS = '/glider'
@@ -403,19 +404,11 @@ def isolate_domain():
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
-class _Interrupt(KeyboardInterrupt):
-    """SIGINT or SIGTERM, raised in the main thread (``signum``)."""
-
-    def __init__(self, signum):
-        super().__init__(signum)
-        self.signum = signum
-
-
 def interruptible(func, *args, prog='real_flight'):
-    """``func(*args)`` with SIGINT and SIGTERM raised as an interrupt, so that each
-    LaunchGroup and subprocess on the way out stops what it started (a plain SIGTERM would
-    end this process and leave the nodes running). Further signals during that cleanup are
-    ignored.
+    """``func(*args)`` with SIGINT and SIGTERM raised as an interrupt
+    (:func:`glider_ros.signals.signals_as_interrupt`), so that each LaunchGroup and
+    subprocess on the way out stops what it started (a plain SIGTERM would end this process
+    and leave the nodes running). Further signals during that cleanup are ignored.
 
     Returns
     -------
@@ -423,27 +416,17 @@ def interruptible(func, *args, prog='real_flight'):
         ``func``'s return value, 1 after ``prog: `` and the message of a
         :class:`FlightError`, or 128 + the signal number after one line on stderr.
     """
-    seen = []
-
-    def on_signal(signum, _frame):
-        if not seen:
-            seen.append(signum)
-            raise _Interrupt(signum)
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        return func(*args)
-    except FlightError as exc:
-        print(f'{prog}: {exc}', file=sys.stderr, flush=True)
-        return 1
-    except KeyboardInterrupt as exc:
-        signum = getattr(exc, 'signum', signal.SIGINT)
-        print(f'{prog}: stopped by {signal.Signals(signum).name}; the nodes it started '
-              'were stopped and its outputs are incomplete', file=sys.stderr, flush=True)
-        return 128 + signum
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with signals_as_interrupt():
+        try:
+            return func(*args)
+        except FlightError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr, flush=True)
+            return 1
+        except KeyboardInterrupt as exc:
+            name = signal.Signals(signal_number(exc)).name
+            print(f'{prog}: stopped by {name}; the nodes it started were stopped and its '
+                  'outputs are incomplete', file=sys.stderr, flush=True)
+            return exit_status(exc)
 
 
 def main(argv=None):

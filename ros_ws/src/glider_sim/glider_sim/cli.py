@@ -117,16 +117,13 @@ def _campaign(args):
     # SchedulerError says it in one line. (After distributed's import: it sets the level.)
     import distributed  # noqa: F401
     logging.getLogger('distributed.client').setLevel(logging.CRITICAL)
-    stopped = []
-
-    def on_sigterm(signum, _frame):         # what a batch system sends: stop as Ctrl-C does
-        stopped.append(signum)
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
+    # SIGTERM (what a batch system sends) stops the campaign as Ctrl-C does.
     try:
-        summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                               batch=args.batch, progress=not args.no_progress,
-                               spec_text=text)
+        with signals_as_interrupt():
+            summary = run_campaign(spec, args.out, workers=args.workers,
+                                   scheduler=args.scheduler, batch=args.batch,
+                                   progress=not args.no_progress, spec_text=text)
     except (CampaignDirError, SchedulerError) as exc:
         print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         return 2
@@ -137,13 +134,12 @@ def _campaign(args):
         print(f'{PROG}: campaign failed: {_one_line(exc)} (the runs stored are kept: rerun '
               'to resume)', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f'{PROG}: interrupted' + (' (SIGTERM)' if stopped else '') + f': the runs '
-              f'stored in {args.out} are kept; rerun the same command to resume',
-              file=sys.stderr)
-        return 128 + signal.SIGTERM if stopped else 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    except KeyboardInterrupt as exc:
+        signum = signal_number(exc)
+        how = '' if signum == signal.SIGINT else f' ({signal.Signals(signum).name})'
+        print(f'{PROG}: interrupted{how}: the runs stored in {args.out} are kept; rerun the '
+              'same command to resume', file=sys.stderr)
+        return exit_status(exc)
     s = summary['success']
     now = summary['this_invocation']
     lo, hi = s['ci95']
