@@ -23,7 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.time_source import TimeSource
 
 from glider_ros.config import coerce
-from glider_ros.param_files import params_file_problem
+from glider_ros.param_files import addressed_parameters, params_file_problem, ros_arguments
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
 from glider_ros.fastdds import DETACH_TIMEOUT, detach_participant_listener
@@ -167,6 +167,40 @@ class Parameters:
         config's ``from_parameters`` checks the values again, and finds them good)."""
         return {p.name: self.declare(p.name, p.default, p.description, p.check)
                 for p in schema}
+
+
+def report_unknown_parameters(nodes, args=None) -> None:
+    """Reject (log, count) each parameter the command line gives that no node declared,
+    which rclpy ignores without a word: a misspelt ``depht_std`` in a ``--params-file``
+    would fly the default. Names in a file's section addressed to a node by its name are
+    checked against that node's parameters; ``-p`` names, which every node of the process
+    takes, against all of them (the first node reports those). ``use_sim_time`` and the
+    other parameters rclpy declares count as declared; ``qos_overrides.*`` are left alone.
+    Nothing is refused: the node goes on with the parameters it has.
+
+    Parameters
+    ----------
+    nodes : sequence of GliderNode
+        The nodes of the process, built (their parameters declared).
+    args : list of str, optional
+        The command line they were started with (default ``sys.argv``).
+    """
+    files, overrides = ros_arguments(sys.argv if args is None else args)
+
+    def declared(name):
+        return name.startswith('qos_overrides.') or any(n.has_parameter(name) for n in nodes)
+    for node in nodes:
+        for name, path in addressed_parameters(files, node.get_fully_qualified_name()).items():
+            if not name.startswith('qos_overrides.') and not node.has_parameter(name):
+                node.rejections.reject('parameter', f'{name} (in {path}) is not a parameter '
+                                       f'of {node.get_fully_qualified_name()}: ignored')
+    for item in overrides:
+        name = item.partition(':=')[0].strip()
+        if nodes and name and not declared(name):
+            nodes[0].rejections.reject('parameter', f'{name} (given with -p) is not a '
+                                       'parameter of ' + ', '.join(
+                                           n.get_fully_qualified_name() for n in nodes)
+                                       + ': ignored')
 
 
 def init(args=None):
@@ -390,6 +424,7 @@ def spin(node_classes, args=None) -> int:
             for cls in classes:
                 nodes.append(cls(startup_errors=errors))
                 executor.add_node(nodes[-1])
+            report_unknown_parameters(nodes, args)
             context = executor.context
             while not stop.requested and context.ok():
                 ended = [n.exit_code for n in nodes if getattr(n, 'exit_code', None) is not None]

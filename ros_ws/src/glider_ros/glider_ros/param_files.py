@@ -140,6 +140,63 @@ def node_parameters(paths: Union[str, Path, Iterable[Union[str, Path]]], node: s
     return out
 
 
+#: The ``--ros-args`` flags that take a value, besides ``-p``/``--param`` and
+#: ``--params-file`` (rcl's arguments; ``--log-level`` and the like).
+_FLAGS_WITH_VALUE = ('-r', '--remap', '-e', '--enclave', '--log-level', '--log-file-name',
+                     '--log-config-file')
+
+
+def ros_arguments(args: Iterable[str]) -> tuple:
+    """The parameter files and ``k:=v`` overrides of a command line's ``--ros-args`` parts.
+
+    Parameters
+    ----------
+    args : sequence of str
+        A command line as ``rclpy.init`` takes it (``sys.argv``).
+
+    Returns
+    -------
+    (list of str, list of str)
+        The ``--params-file`` paths and the ``-p``/``--param`` items, in their order.
+    """
+    files, overrides = [], []
+    args = list(args)
+    inside, i = False, 0
+    while i < len(args):
+        arg = args[i]
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--' and inside:
+            inside = False
+        elif inside and i + 1 < len(args) and arg in ('-p', '--param', '--params-file'):
+            (files if arg == '--params-file' else overrides).append(args[i + 1])
+            i += 1
+        elif inside and arg in _FLAGS_WITH_VALUE:
+            i += 1
+        i += 1
+    return files, overrides
+
+
+def addressed_parameters(paths: Iterable[Union[str, Path]], fqn: str) -> dict:
+    """The parameters the files ``paths`` give the node ``fqn`` by its name: in sections
+    whose pattern ends in the node's own name (``/**/observer``, ``/glider/observer``), not
+    in wildcard sections (``/**``), which address every node and so hold names meant for
+    some only. ``{flat name: path}``; files that cannot be read are left out (the node
+    reports them at start: :func:`params_file_problem`)."""
+    node = fqn.rstrip('/').rsplit('/', 1)[-1]
+    out = {}
+    for path in paths:
+        try:
+            sections = read_file(path)
+        except ParameterFileError:
+            continue
+        for name, section in sections.items():
+            if str(name).rstrip('/').rsplit('/', 1)[-1] == node and _match(str(name), fqn):
+                for key in _flatten(section.get('ros__parameters') or {}):
+                    out.setdefault(key, str(path))
+    return out
+
+
 def params_file_problem(path: str) -> str:
     """What is wrong with a ``--params-file`` that rcl could not parse, in a few words:
     missing, unreadable, not UTF-8 text, or malformed."""
