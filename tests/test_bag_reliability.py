@@ -264,3 +264,42 @@ def test_a_full_disk_leaves_the_graph_flying_and_the_loss_reported_exactly(
     rosbags, mcap, _ = read_back(fixed)
     assert dict(rosbags) == dict(mcap) == {n: c['written'] for n, c in topics.items()
                                            if c['written']}
+
+
+def test_repair_keeps_a_schemaless_channel_schemaless_and_says_what_it_left_out(tmp_path):
+    """A channel without a schema (schema id 0, as MCAP allows for JSON) is written again
+    without one: repair registered an empty schema (no name, no encoding) for it. Messages
+    of a second type on a topic are left out (one type per topic) and the summary says
+    "left out", not "in unreadable parts": nothing of the file was unreadable."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    src = tmp_path / 'mixed.mcap'
+    with open(src, 'wb') as stream:
+        writer = Writer(stream)
+        writer.start(profile='', library='test')
+        plain = writer.register_channel(topic='/notes', message_encoding='json', schema_id=0)
+        first = writer.register_schema(name='A', encoding='jsonschema', data=b'{}')
+        second = writer.register_schema(name='B', encoding='jsonschema', data=b'{}')
+        a = writer.register_channel(topic='/x', message_encoding='json', schema_id=first)
+        b = writer.register_channel(topic='/x', message_encoding='json', schema_id=second)
+        for i in range(3):
+            writer.add_message(channel_id=plain, log_time=i, data=b'{"n": %d}' % i,
+                               publish_time=i)
+            writer.add_message(channel_id=a, log_time=i, data=b'{}', publish_time=i)
+            writer.add_message(channel_id=b, log_time=i, data=b'{}', publish_time=i)
+        writer.finish()
+    out = tmp_path / 'fixed.mcap'
+    result = repair(src, out)
+    assert result.returncode == 0, result
+    assert result.stdout.strip().endswith('6 messages on 2 topics; 3 messages left out'), \
+        result.stdout
+    assert 'unreadable' not in result.stdout + result.stderr, result
+    with open(out, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert channels['/notes'].schema_id == 0
+    assert [s.name for s in summary.schemas.values()] == ['A']
+    with open(out, 'rb') as stream:
+        notes = [m.data for _, c, m in make_reader(stream).iter_messages()
+                 if c.topic == '/notes']
+    assert notes == [b'{"n": 0}', b'{"n": 1}', b'{"n": 2}']

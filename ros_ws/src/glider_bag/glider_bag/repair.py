@@ -12,7 +12,7 @@ statistics, chunk and message indexes, summary offsets, footer and end magic.
 
 The output (default: ``<name>-repaired.mcap`` beside the input) must not exist yet; it is
 written to a temporary name first, so a repair never leaves a half-written file. Prints
-what it kept and what it could not read; exits 0 when the output is written, 2 with one
+what it kept and what it could not read or left out; exits 0 when the output is written, 2 with one
 line for an input that is not a readable MCAP file, an output that cannot be written or a
 bad command line; on SIGINT or SIGTERM it removes the partial output and exits 128 + the
 signal number with one line.
@@ -57,7 +57,8 @@ def repair(path, out=None) -> dict:
     dict
         ``out``, ``messages`` (written), ``topics`` ({topic: messages}), ``finished`` (the
         input was already finalized), ``problems`` (what could not be read, as text) and
-        ``lost`` (messages known to be in unreadable parts).
+        ``lost`` (messages left out: known to be in unreadable parts, or of a second type
+        on a topic; ``problems`` says which).
 
     Raises
     ------
@@ -94,7 +95,9 @@ def repair(path, out=None) -> dict:
             schema_ids, channel_ids = {}, {}
             for name, topic in info.topics.items():
                 key = (topic.type_name, topic.schema_encoding, topic.definition)
-                if key not in schema_ids:
+                if key == ('', '', ''):         # a channel without a schema (id 0) stays so
+                    schema_ids[key] = 0
+                elif key not in schema_ids:
                     schema_ids[key] = writer.register_schema(
                         name=topic.type_name, encoding=topic.schema_encoding,
                         data=topic.definition.encode('utf-8'))
@@ -143,7 +146,7 @@ def main(argv=None) -> int:
     for problem in result['problems']:
         print(f'{PROG}: {problem}', file=sys.stderr)
     state = 'was finalized already' if result['finished'] else 'was not finalized'
-    lost = f'; {result["lost"]} messages in unreadable parts' if result['lost'] else ''
+    lost = f'; {result["lost"]} messages left out' if result['lost'] else ''
     print(f'repaired {args.bag} ({state}) into {result["out"]}: {result["messages"]} '
           f'messages on {len(result["topics"])} topics{lost}')
     return 0
