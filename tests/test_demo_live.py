@@ -41,6 +41,7 @@ def test_live_lines_name_the_url_and_an_existing_layout():
 @pytest.mark.parametrize('argv, problem', [
     (['--speed', '2'], '--speed and --port go with --live'),
     (['--live', '--speed', '0'], '--speed must be > 0'),
+    (['--live', '--speed', '1e9'], '--speed must be > 0 and at most 1000 (got 1e+09)'),
     (['--live', '--port', '70000'], '--port must be in 0..65535'),
 ])
 def test_bad_live_options_exit_2_with_one_line(argv, problem, capsys, tmp_path):

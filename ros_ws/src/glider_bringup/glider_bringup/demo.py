@@ -89,8 +89,8 @@ def parse_args(argv):
         parser.error('--speed and --port go with --live')
     if args.live:
         args.speed = 1.0 if args.speed is None else args.speed
-        if not (math.isfinite(args.speed) and args.speed > 0.0):
-            parser.error(f'--speed must be > 0 (got {args.speed})')
+        if not (math.isfinite(args.speed) and 0.0 < args.speed <= MAX_SPEED):
+            parser.error(f'--speed must be > 0 and at most {MAX_SPEED:g} (got {args.speed:g})')
         if args.port is not None and not 0 <= args.port <= 65535:
             parser.error(f'--port must be in 0..65535 (got {args.port})')
     if not (math.isfinite(args.duration) and args.duration > 0.0):
@@ -127,6 +127,12 @@ WAYPOINTS_NODES = ('simulator', 'observer', 'controller', 'mission')
 #: What each mission answers in the lockstep (the simulator waits for it at each step:
 #: docs/lockstep.md).
 MISSION_ANSWERS = {'sawtooth': 'depth', 'waypoints': 'depth_and_navigation'}
+
+
+#: The fastest ``--live --speed`` [x real time]. Far above what the graph can fly (about
+#: 40x on a laptop: faster, it goes as fast as it can); beyond, the simulator's timer period
+#: would drop below 1 ns and it would refuse the factor and fly at 1x.
+MAX_SPEED = 1000.0
 
 
 def live_overrides(speed):
