@@ -71,3 +71,24 @@ def test_figures_of_a_run_without_a_bag_come_from_its_trajectory(tmp_path):
     t, command = data['command']
     ok = np.isfinite(run.command).all(axis=1)
     assert np.allclose(t, run.t[ok]) and np.allclose(command, run.command[ok])
+
+
+def test_the_demo_goes_on_to_its_outputs_once_its_reader_is_gone(tmp_path):
+    """``./scripts/demo.sh | tee log`` and Ctrl-C: tee ends with the run, and the demo's
+    report lines after it met a closed pipe (a BrokenPipeError traceback, the figures not
+    drawn). Now its lines go to /dev/null and it goes on: here, after 2000 lines into a
+    pipe closed at once, it still writes a file and exits 0, with no traceback."""
+    import subprocess
+    import sys
+    done = tmp_path / 'done'
+    script = ('import sys; from pathlib import Path; from glider_bringup import demo\n'
+              'for _ in range(2000):\n'
+              '    demo._say("x" * 100)\n'
+              f'Path({str(done)!r}).write_text("drawn")\n')
+    proc = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()                 # the reader is gone before the first line
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=60) == 0, stderr
+    assert 'Traceback' not in stderr and 'BrokenPipeError' not in stderr, stderr
+    assert done.read_text() == 'drawn'

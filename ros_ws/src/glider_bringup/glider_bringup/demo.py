@@ -332,21 +332,35 @@ def report(summary):
     return lines
 
 
+def _say(line: str, file=None, flush: bool = False) -> None:
+    """Print ``line`` to ``file`` (stdout). Once its reader is gone (``| tee`` or ``| head``
+    ended, e.g. by the Ctrl-C that stopped the run), what is left of that stream goes to
+    /dev/null (Python's advice for a closed pipe) and the demo goes on to its outputs:
+    a BrokenPipeError traceback ended it before its figures were drawn."""
+    stream = sys.stdout if file is None else file
+    try:
+        print(line, file=stream, flush=flush)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+
+
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        print(f'{PROG}: error: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
+        _say(f'{PROG}: error: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
         return 2
     domain = args.domain_id if args.domain_id is not None else free_domain(os.getpid())
     if args.domain_id is not None and not claim_domain(domain):
         # a forced domain is claimed too, so that a demo choosing its own avoids it
-        print(f'{PROG}: warning: another demo runs on ROS domain {domain}: the two runs will '
-              'see each other', file=sys.stderr, flush=True)
-    print(f'{PROG}: ROS domain {domain} '
-          + ('(forced)' if args.domain_id is not None else
+        _say(f'{PROG}: warning: another demo runs on ROS domain {domain}: the two runs will '
+             'see each other', file=sys.stderr, flush=True)
+    _say(f'{PROG}: ROS domain {domain} '
+         + ('(forced)' if args.domain_id is not None else
              f'(a free one; --domain-id N or {DOMAIN_ENV}=N to choose)'), flush=True)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     try:
@@ -356,37 +370,37 @@ def main(argv=None):
                   port=args.port),
             ns='/glider', sim_time=True, log_dir=out / 'logs', env=env)
     except launcher.LaunchError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        _say(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     if args.live:
         for line in live_lines(args.speed, args.port):
-            print(f'{PROG}: {line}', flush=True)
+            _say(f'{PROG}: {line}', flush=True)
     code = group.run()
     summary_path = out / 'summary.json'
     if not summary_path.exists():
-        print(f'{PROG}: error: the run wrote no summary (see {out / "logs"})', file=sys.stderr)
+        _say(f'{PROG}: error: the run wrote no summary (see {out / "logs"})', file=sys.stderr)
         return 1
     summary = json.loads(summary_path.read_text())
     summary['mission'] = args.mission
     if 't_end' not in summary:
         # Stopped (Ctrl-C, SIGTERM, a node that died) before the monitor had a row: its
         # summary has no statistics and there is nothing to report or draw.
-        print(f'{PROG}: the run stopped before its first step: nothing to report (its '
-              f'outputs and logs are in {out})', file=sys.stderr)
+        _say(f'{PROG}: the run stopped before its first step: nothing to report (its '
+             f'outputs and logs are in {out})', file=sys.stderr)
         return code
-    print()
+    _say('')
     for line in mission_lines(out / 'logs', args.mission):
-        print(line)
+        _say(line)
     for line in report(summary):
-        print(line)
+        _say(line)
     bags = sorted(out.glob('*.mcap'))
     if not args.no_bag:
         if bags:
             for bag in bags:
-                print(f'bag: {bag}')
+                _say(f'bag: {bag}')
         else:
             log = out / 'logs' / f'{process_of(group.specs, "recorder")}.log'
-            print(f'{PROG}: error: the run wrote no bag (see {log})', file=sys.stderr)
+            _say(f'{PROG}: error: the run wrote no bag (see {log})', file=sys.stderr)
             code = code or 1
     names = ['trajectory.csv', 'summary.json'] + [b.name for b in bags]
     if not args.no_plots:
@@ -395,14 +409,14 @@ def main(argv=None):
             if args.mission == 'waypoints':
                 names += plan_view(out, bags)
         except Exception as exc:                # a figure is never worth the run's outputs
-            print(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
+            _say(f'{PROG}: error: no figures ({type(exc).__name__}: {exc})', file=sys.stderr)
             code = code or 1
         except KeyboardInterrupt:               # Ctrl-C while drawing: the run is complete
-            print(f'{PROG}: interrupted while drawing the figures: the run\'s outputs are '
-                  f'kept in {out} (plot_bag draws them)', file=sys.stderr)
+            _say(f'{PROG}: interrupted while drawing the figures: the run\'s outputs are '
+                 f'kept in {out} (plot_bag draws them)', file=sys.stderr)
             return 130
     names.append('logs/')
-    print(f'outputs: {out}{os.sep} ({", ".join(names)})')
+    _say(f'outputs: {out}{os.sep} ({", ".join(names)})')
     return code
 
 
@@ -420,7 +434,7 @@ def plan_view(out, bags):
     path = plot_plan_view.plot(
         data, out / 'plan_view.png', plot_plan_view.plan_waypoints(config(*WAYPOINTS_PLAN)),
         field.at(0.0) if field is not None else None, 'box mission')
-    print(f'plan view: {path}')
+    _say(f'plan view: {path}')
     return [path.name]
 
 
