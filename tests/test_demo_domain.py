@@ -214,3 +214,28 @@ def test_ctrl_c_while_drawing_keeps_the_run_and_says_so(monkeypatch, tmp_path, c
     assert capsys.readouterr().err == f"demo.sh: interrupted while drawing the figures: the " \
         f"run's outputs are kept in {out} (plot_bag draws them)\n"
     assert (out / 'summary.json').exists()
+
+
+def test_real_flight_takes_a_free_domain_claimed_as_a_demo_does(monkeypatch):
+    """scripts/real_flight.sh (and speed_through_water) without $ROS_DOMAIN_ID: a free
+    domain of 1..101, claimed, so a demo started meanwhile takes another (it was
+    102 + pid % 100: not probed, not claimed, its ports in Linux's ephemeral range), and
+    discovery on this host only. A $ROS_DOMAIN_ID given is kept."""
+    from glider_bringup import real_flight
+    monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    real_flight.isolate_domain()
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    assert demo.MIN_DOMAIN <= domain <= demo.MAX_DOMAIN
+    assert list(demo._CLAIMS) == [domain]
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    other = subprocess.run(
+        [sys.executable, '-c', 'import sys; from glider_bringup import demo; '
+         'demo.LOCK_DIR = sys.argv[1]; print(demo.free_domain(int(sys.argv[2]), '
+         'is_free=lambda d: True))', demo.LOCK_DIR, str(domain - demo.MIN_DOMAIN)],
+        capture_output=True, text=True, timeout=60)
+    assert other.returncode == 0 and int(other.stdout) != domain, other.stderr
+    demo._CLAIMS.pop(domain).close()
+    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
+    real_flight.isolate_domain()
+    assert os.environ['ROS_DOMAIN_ID'] == '42' and not demo._CLAIMS

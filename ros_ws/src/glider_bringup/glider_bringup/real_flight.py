@@ -399,8 +399,14 @@ def plot(path, t, est, std, gf, dvl, t_half):
 
 # -- main -------------------------------------------------------------------------------------
 def isolate_domain():
+    """A ROS domain of this run's own, unless ``$ROS_DOMAIN_ID`` is set: a free one, claimed
+    as the demo claims its own (:func:`glider_bringup.demo.free_domain`, in 1..101, so Fast
+    DDS's ports stay below Linux's ephemeral range), and discovery on this host only. (It
+    was 102 + pid % 100, unprobed: two runs could share one, and their ports lay in the
+    ephemeral range.)"""
     if 'ROS_DOMAIN_ID' not in os.environ:
-        os.environ['ROS_DOMAIN_ID'] = str(102 + os.getpid() % 100)
+        from glider_bringup.demo import free_domain
+        os.environ['ROS_DOMAIN_ID'] = str(free_domain(os.getpid()))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
