@@ -108,9 +108,11 @@ SHIPPED = sorted(str(p.relative_to(SRC)) for p in SRC.glob('*/config/*.yaml')
 
 @pytest.mark.parametrize('path', SHIPPED)
 def test_the_shipped_parameter_files_name_only_parameters_of_their_nodes(
-        path, ros_workspace, ros_domain_id):
+        path, ros_workspace, ros_domain_id, tmp_path, monkeypatch):
     """Each node a shipped file addresses, started with it: no parameter of the file is
-    unknown to it (a false alarm, or a file that says what no node reads)."""
+    unknown to it (a false alarm, or a file that says what no node reads). (In a folder
+    of its own: the recorder opens its bag where it starts.)"""
+    monkeypatch.chdir(tmp_path)
     from glider_ros.node_tools import report_unknown_parameters
     from glider_ros.param_files import read_file
     classes = _shipped()
@@ -126,3 +128,48 @@ def test_the_shipped_parameter_files_name_only_parameters_of_their_nodes(
         finally:
             node.destroy_node()
             context.try_shutdown()
+
+
+def _controller():
+    from glider_control.controller_node import ControllerNode
+    return ControllerNode
+
+
+def _simulator():
+    from glider_sim.simulator_node import SimulatorNode
+    return SimulatorNode
+
+
+@pytest.mark.parametrize('cls, given, shown', [
+    # step / substep beyond MAX_SUBSTEPS RK4 steps: the default substep
+    (_simulator, ['substep:=1e-7'], {'substep': 0.02}),
+    # no LQR design for this R: the default design parameters
+    (_controller, ['lqr.R:=[1e300, 1e300, 1e300]'], {'lqr.R': None}),
+    # the initial float needs the surface: no initial float
+    (_observer, ['initial.float:=true'], {'initial.float': False}),
+], ids=['simulator-substep', 'controller-lqr', 'observer-initial-float'])
+def test_a_parameter_a_config_fell_back_on_reads_the_value_flown(
+        cls, given, shown, ros_workspace, ros_domain_id):
+    """A value each check alone takes, but the config refuses with another parameter (after
+    the declaration): the problem is rejected as before, and the parameter now reads the
+    value the node runs with (``ros2 param get``), as a value the declaration rejected
+    does; it showed the value given. (None: the schema's default.)"""
+    cls = cls()
+    args = [cls.__name__, '--ros-args', '-r', '__ns:=/glider']
+    for item in given:
+        args += ['-p', item]
+    node, context = _node(cls, args)
+    try:
+        assert node.rejections.counts['parameter'] == 1, node.rejections.counts
+        for name, value in shown.items():
+            if value is None:
+                value = next(p.default for p in type(node.config).SCHEMA if p.name == name)
+            assert node.get_parameter(name).value == pytest.approx(value), name
+        # still read-only after start-up
+        from rclpy.parameter import Parameter
+        name = next(iter(shown))
+        assert not node.set_parameters([Parameter(name, value=node.get_parameter(
+            name).value)])[0].successful
+    finally:
+        node.destroy_node()
+        context.try_shutdown()

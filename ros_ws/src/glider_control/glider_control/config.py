@@ -13,7 +13,7 @@ import contextlib
 import dataclasses
 import math
 import warnings
-from typing import Mapping, Optional, Tuple
+from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -162,6 +162,8 @@ class ControllerConfig:
     stale_after: float = 1.0                # glider_control.safety
     peer_timeout: float = 1.0
     problems: Tuple[str, ...] = ()
+    #: ``(name, value used)`` of each parameter that fell back (the node writes them back).
+    fallbacks: Tuple[Tuple[str, Any], ...] = ()
 
     SCHEMA = CONTROLLER_SCHEMA
 
@@ -188,6 +190,8 @@ class ControllerConfig:
                       f'glide_path.rp3={r["glide_path.rp3"]!r}): {exc}; using the 30 deg '
                       'dive at 0.3 m/s')
             path = (-math.pi / 6, 0.3, None)
+            for key in ('glide_path.angle', 'glide_path.speed', 'glide_path.rp3'):
+                r.replace(key, r.default(key))
         heading = None
         if r['heading.enabled']:
             actuator = r['heading.actuator']
@@ -222,7 +226,8 @@ class ControllerConfig:
                   limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
                                                  r['world_frame']),
                   stale_after=r['safety.stale_after'],
-                  peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
+                  peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems),
+                  fallbacks=tuple(r.fallbacks.items()))
         return cfg._designable(r)
 
     #: The parameters of the LQR design: with no finite design, those changed fall back.
@@ -244,6 +249,8 @@ class ControllerConfig:
                       f'({exc})' + ('' if r.strict else
                                     f'; using the default {", ".join(changed)}'))
             d = r.default
+            for k in changed:
+                r.replace(k, d(k))
             cfg = dataclasses.replace(
                 cfg, period=d('period'), Q=tuple(d('lqr.Q')), R=tuple(d('lqr.R')),
                 integral=tuple(d('lqr.integral')) if min(d('lqr.integral')) > 0.0 else None)
@@ -269,7 +276,8 @@ class ControllerConfig:
                                'no heading control')
                     heading = None
                 cfg = dataclasses.replace(cfg, heading=heading)
-        return dataclasses.replace(cfg, problems=tuple(r.problems))
+        return dataclasses.replace(cfg, problems=tuple(r.problems),
+                                   fallbacks=tuple(r.fallbacks.items()))
 
     def build(self, vehicle: Optional[Vehicle] = None) -> ControllerCore:
         """The controller core designed for the initial glide path, on the configured
@@ -333,6 +341,8 @@ class MissionConfig:
     #: Waypoint plans: (line following, look-ahead [m], largest intercept [rad]).
     track: Tuple[bool, float, float] = (True, LOOK_AHEAD, MAX_INTERCEPT)
     problems: Tuple[str, ...] = ()
+    #: ``(name, value used)`` of each parameter that fell back (the node writes them back).
+    fallbacks: Tuple[Tuple[str, Any], ...] = ()
 
     SCHEMA = MISSION_SCHEMA
 
@@ -364,7 +374,7 @@ class MissionConfig:
                    start=tuple(r['start']),
                    track=(bool(r['track.follow']), float(r['track.look_ahead']),
                           math.radians(r['track.max_intercept'])),
-                   problems=tuple(r.problems))
+                   problems=tuple(r.problems), fallbacks=tuple(r.fallbacks.items()))
 
     @property
     def rp3(self) -> float:

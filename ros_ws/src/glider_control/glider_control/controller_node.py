@@ -56,8 +56,7 @@ class ControllerNode(GliderNode):
         super().__init__(NODE_NAME, startup_errors, **node_options)
         self.config = cfg = ControllerConfig.from_parameters(
             self.parameters.declare_all(ControllerConfig.SCHEMA))
-        for problem in cfg.problems:
-            self.rejections.reject('parameter', problem)
+        self.take_config(cfg)
         self.core = cfg.build()
         self._log_path(self.core.eq)
         self._mode = None

@@ -46,8 +46,7 @@ class MissionNode(GliderNode):
         super().__init__(NODE_NAME, startup_errors, **node_options)
         self.config = cfg = MissionConfig.from_parameters(
             self.parameters.declare_all(MissionConfig.SCHEMA))
-        for problem in cfg.problems:
-            self.rejections.reject('parameter', problem)
+        self.take_config(cfg)
         self.path_pub = self.create_publisher(GlidePath, 'control/glide_path', LATCHED_QOS)
         self.answer_pub = self.create_publisher(StepMeasurements, 'lockstep/mission', DATA_QOS)
         self._path_sent = False

@@ -8,7 +8,7 @@ node (:data:`SCHEMA`), loads the vehicle file and solves the initial glide path;
 
 import dataclasses
 import math
-from typing import Callable, Mapping, Optional, Tuple
+from typing import Any, Callable, Mapping, Optional, Tuple
 
 from glider_dynamics import STATE_NAMES, GlideEquilibrium, GliderError, Vehicle, steady_glide
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel, floating_state
@@ -105,6 +105,8 @@ class ObserverConfig:
     initial_float: bool = False
     navigation: NavigationConfig = NavigationConfig()
     problems: Tuple[str, ...] = ()
+    #: ``(name, value used)`` of each parameter that fell back (the node writes them back).
+    fallbacks: Tuple[Tuple[str, Any], ...] = ()
 
     SCHEMA = SCHEMA
 
@@ -155,7 +157,8 @@ class ObserverConfig:
                    limits=InputLimits.from_reader(r, vehicle, r['body_frame'],
                                                   r['world_frame']),
                    max_variance=r['health.max_variance'], reinit_gap=r['health.reinit_gap'],
-                   peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
+                   peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems),
+                   fallbacks=tuple(r.fallbacks.items()))
 
     def build(self, vehicle: Optional[Vehicle] = None) -> GlideObserver:
         """The filter, about the initial glide path: on the configured vehicle, or on

@@ -70,8 +70,7 @@ class ObserverNode(GliderNode):
             self.parameters.declare_all(ObserverConfig.SCHEMA))
         self.inputs_config = InputsConfig.from_parameters(
             self.parameters.declare_all(InputsConfig.SCHEMA))
-        for problem in cfg.problems + self.inputs_config.problems:
-            self.rejections.reject('parameter', problem)
+        self.take_config(cfg, self.inputs_config)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
         self.nav = cfg.build_navigator()
         self.filter = cfg.build_guarded(on_reset=self._on_reset,

@@ -25,7 +25,7 @@ body in an east-north-up world), which is the default of ``inputs.imu_convention
 
 import dataclasses
 import math
-from typing import Mapping, Optional, Sequence, Tuple
+from typing import Any, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -88,6 +88,8 @@ class InputsConfig:
     plane_heading: float = 0.0          # [rad]
     fix_std: float = 2.0
     problems: Tuple[str, ...] = ()
+    #: ``(name, value used)`` of each parameter that fell back (the node writes them back).
+    fallbacks: Tuple[Tuple[str, Any], ...] = ()
 
     SCHEMA = SCHEMA
 
@@ -118,7 +120,8 @@ class InputsConfig:
                    atmospheric_pressure=r['inputs.atmospheric_pressure'],
                    depth_std=r['inputs.depth_std'], fix=r['inputs.fix'], origin=origin,
                    plane_heading=math.radians(r['inputs.plane_heading']),
-                   fix_std=r['inputs.fix_std'], problems=tuple(r.problems))
+                   fix_std=r['inputs.fix_std'], problems=tuple(r.problems),
+                   fallbacks=tuple(r.fallbacks.items()))
 
     @property
     def replaced(self) -> set:

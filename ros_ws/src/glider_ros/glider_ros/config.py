@@ -209,6 +209,10 @@ class ParameterReader:
     problems : list of str
         One line per problem (non-strict), e.g. ``"step=-1.0: must be a finite number > 0;
         using the default 0.1"``.
+    fallbacks : dict
+        ``{name: value used}`` of each parameter that fell back (:meth:`fallback`,
+        :meth:`replace`): what a node writes back, so that ``ros2 param get`` shows the
+        value it runs with.
     """
 
     def __init__(self, schema: Sequence[Param], mapping: Mapping[str, Any], strict=False):
@@ -216,6 +220,7 @@ class ParameterReader:
         self.problems = []
         self.schema = {p.name: p for p in schema}
         self._values = {}
+        self.fallbacks = {}
         for key in unknown_parameters(schema, mapping):
             self.problem(f'unknown parameter {key!r}' + ('' if self.strict else '; ignored'))
         for p in schema:
@@ -250,8 +255,14 @@ class ParameterReader:
             raise ConfigError(f'{name}={value!r}: {error}')
         self.problems.append(f'{name}={value!r}: {error}; '
                              + (using or f'using the default {default!r}'))
-        self._values[name] = default
+        self.replace(name, default)
         return default
+
+    def replace(self, name: str, value) -> None:
+        """``name`` is used with ``value`` instead of the value given (a fallback whose
+        problem :meth:`problem` reports, e.g. for several parameters at once)."""
+        self._values[name] = value
+        self.fallbacks[name] = value
 
     def default(self, name: str):
         """The schema default of ``name``."""

@@ -159,6 +159,26 @@ class Parameters:
         self._read_only.add(name)
         return value
 
+    def show(self, fallbacks) -> None:
+        """Set each parameter of ``fallbacks`` (``(name, value used)``: a config's
+        ``fallbacks``, the values its checks across parameters fell back to after the
+        declaration, e.g. a ``substep`` too small for the ``step``, or the default LQR
+        design) to the value the node runs with, so that ``ros2 param get`` shows it, as
+        it does for a value :meth:`declare` rejected. A value ROS cannot hold is left as
+        given (logged)."""
+        node = self._node
+        for name, value in fallbacks:
+            if not node.has_parameter(name) or node.get_parameter(name).value == value:
+                continue
+            self._read_only.discard(name)
+            try:
+                node.set_parameters([rclpy.parameter.Parameter(name, value=value)])
+            except (ParameterException, TypeError, ValueError) as exc:
+                node.get_logger().warn(f'parameter {name} cannot show the value used '
+                                       f'{value!r}: {exc}')
+            finally:
+                self._read_only.add(name)
+
     def declare_all(self, schema):
         """Declare every :class:`glider_ros.config.Param` of ``schema`` (name, default,
         description, check); returns ``{name: value}``. A value of the wrong type or one
@@ -254,6 +274,14 @@ class GliderNode(Node):
         self.exit_code = None
         self._guard_clock()
         self.add_post_set_parameters_callback(lambda params: self._guard_clock())
+
+    def take_config(self, *configs) -> None:
+        """Reject (log, count) each of the configs' ``problems``, and set the parameters
+        that fell back to the values used (their ``fallbacks``: :meth:`Parameters.show`)."""
+        for cfg in configs:
+            for problem in cfg.problems:
+                self.rejections.reject('parameter', problem)
+            self.parameters.show(getattr(cfg, 'fallbacks', ()))
 
     def _guard_clock(self):
         """Check each /clock message before rclpy's time source takes it (wrapping the

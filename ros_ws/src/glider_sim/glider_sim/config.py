@@ -10,7 +10,7 @@ all build the simulator this way.
 
 import dataclasses
 import math
-from typing import Mapping, Optional, Tuple
+from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -252,6 +252,8 @@ class SimulatorConfig:
     ttff: float = 0.0
     initial_state3d: Optional[Tuple[float, ...]] = None    # (20 values) with model 3d
     problems: Tuple[str, ...] = ()
+    #: ``(name, value used)`` of each parameter that fell back (the node writes them back).
+    fallbacks: Tuple[Tuple[str, Any], ...] = ()
 
     SCHEMA = SCHEMA
 
@@ -350,7 +352,8 @@ class SimulatorConfig:
             world_frame=r['world_frame'], model=model, form=r['form'], surface=surface,
             field=field, ttff=r['sensors.position_fix.ttff'], initial_state3d=s3,
             limits=InputLimits.from_reader(r, vehicle, r['body_frame'], r['world_frame']),
-            peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems))
+            peer_timeout=r['diagnostics.peer_timeout'], problems=tuple(r.problems),
+            fallbacks=tuple(r.fallbacks.items()))
 
     def build(self, vehicle: Optional[Vehicle] = None, seed: Optional[int] = None
               ) -> SimulatorCore:

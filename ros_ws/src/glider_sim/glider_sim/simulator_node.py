@@ -66,8 +66,7 @@ class SimulatorNode(GliderNode):
         super().__init__(NODE_NAME, startup_errors, **node_options)
         self.config = cfg = SimulatorConfig.from_parameters(
             self.parameters.declare_all(SimulatorConfig.SCHEMA))
-        for problem in cfg.problems:
-            self.rejections.reject('parameter', problem)
+        self.take_config(cfg)
         self.core = cfg.build()
         self.pacing, self.feedback = cfg.pacing, cfg.feedback
         self.barrier = StepBarrier(int(cfg.stall_timeout * NS), int(cfg.clock_again * NS))
