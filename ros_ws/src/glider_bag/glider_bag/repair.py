@@ -12,7 +12,7 @@ statistics, chunk and message indexes, summary offsets, footer and end magic.
 
 The output (default: ``<name>-repaired.mcap`` beside the input) must not exist yet; it is
 written to a temporary name first, so a repair never leaves a half-written file. Prints
-what it kept and what it could not read; exits 0 when the output is written, 2 with one
+what it kept and what it could not read or left out; exits 0 when the output is written, 2 with one
 line for an input that is not a readable MCAP file, an output that cannot be written or a
 bad command line; on SIGINT or SIGTERM it removes the partial output and exits 128 + the
 signal number with one line.
@@ -20,13 +20,13 @@ signal number with one line.
 
 import argparse
 import os
-import signal
 import sys
 
 from mcap.writer import CompressionType, Writer
 
 from glider_bag import __version__
 from glider_bag.reader import BagReadError, BagReader
+from glider_ros.signals import SignalInterrupt, exit_status, signals_as_interrupt
 
 PROG = 'python -m glider_bag repair'
 CHUNK_SIZE = 1024 * 1024
@@ -34,18 +34,6 @@ CHUNK_SIZE = 1024 * 1024
 
 class RepairError(ValueError):
     """A bag that cannot be repaired (not MCAP, nothing readable, output exists)."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM during a repair (``signum``): the partial output is removed."""
-
-    def __init__(self, signum):
-        super().__init__(signum)
-        self.signum = signum
-
-
-def _interrupt(signum, _frame):
-    raise Interrupted(signum)
 
 
 def default_output(path) -> str:
@@ -69,7 +57,8 @@ def repair(path, out=None) -> dict:
     dict
         ``out``, ``messages`` (written), ``topics`` ({topic: messages}), ``finished`` (the
         input was already finalized), ``problems`` (what could not be read, as text) and
-        ``lost`` (messages known to be in unreadable parts).
+        ``lost`` (messages left out: known to be in unreadable parts, or of a second type
+        on a topic; ``problems`` says which).
 
     Raises
     ------
@@ -106,7 +95,9 @@ def repair(path, out=None) -> dict:
             schema_ids, channel_ids = {}, {}
             for name, topic in info.topics.items():
                 key = (topic.type_name, topic.schema_encoding, topic.definition)
-                if key not in schema_ids:
+                if key == ('', '', ''):         # a channel without a schema (id 0) stays so
+                    schema_ids[key] = 0
+                elif key not in schema_ids:
                     schema_ids[key] = writer.register_schema(
                         name=topic.type_name, encoding=topic.schema_encoding,
                         data=topic.definition.encode('utf-8'))
@@ -142,24 +133,20 @@ def main(argv=None) -> int:
     parser.add_argument('bag', help='the MCAP bag to repair')
     parser.add_argument('--out', metavar='FIXED',
                         help='the finalized bag to write (default: <name>-repaired.mcap)')
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-        result = repair(args.bag, args.out)
-    except RepairError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except Interrupted as exc:
-        print(f'{PROG}: interrupted ({signal.Signals(exc.signum).name}); nothing written',
-              file=sys.stderr)
-        return 128 + exc.signum
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with signals_as_interrupt():            # a second signal cannot cut the cleanup short
+        try:
+            args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+            result = repair(args.bag, args.out)
+        except RepairError as exc:
+            print(f'{PROG}: error: {exc}', file=sys.stderr)
+            return 2
+        except SignalInterrupt as exc:
+            print(f'{PROG}: interrupted ({exc.name}); nothing written', file=sys.stderr)
+            return exit_status(exc)
     for problem in result['problems']:
         print(f'{PROG}: {problem}', file=sys.stderr)
     state = 'was finalized already' if result['finished'] else 'was not finalized'
-    lost = f'; {result["lost"]} messages in unreadable parts' if result['lost'] else ''
+    lost = f'; {result["lost"]} messages left out' if result['lost'] else ''
     print(f'repaired {args.bag} ({state}) into {result["out"]}: {result["messages"]} '
           f'messages on {len(result["topics"])} topics{lost}')
     return 0

@@ -23,7 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.time_source import TimeSource
 
 from glider_ros.config import coerce
-from glider_ros.param_files import params_file_problem
+from glider_ros.param_files import addressed_parameters, params_file_problem, ros_arguments
 from glider_ros.config import non_negative, one_of, positive  # noqa: F401 (re-exported)
 from glider_ros.executor import make_executor
 from glider_ros.fastdds import DETACH_TIMEOUT, detach_participant_listener
@@ -159,6 +159,26 @@ class Parameters:
         self._read_only.add(name)
         return value
 
+    def show(self, fallbacks) -> None:
+        """Set each parameter of ``fallbacks`` (``(name, value used)``: a config's
+        ``fallbacks``, the values its checks across parameters fell back to after the
+        declaration, e.g. a ``substep`` too small for the ``step``, or the default LQR
+        design) to the value the node runs with, so that ``ros2 param get`` shows it, as
+        it does for a value :meth:`declare` rejected. A value ROS cannot hold is left as
+        given (logged)."""
+        node = self._node
+        for name, value in fallbacks:
+            if not node.has_parameter(name) or node.get_parameter(name).value == value:
+                continue
+            self._read_only.discard(name)
+            try:
+                node.set_parameters([rclpy.parameter.Parameter(name, value=value)])
+            except (ParameterException, TypeError, ValueError) as exc:
+                node.get_logger().warn(f'parameter {name} cannot show the value used '
+                                       f'{value!r}: {exc}')
+            finally:
+                self._read_only.add(name)
+
     def declare_all(self, schema):
         """Declare every :class:`glider_ros.config.Param` of ``schema`` (name, default,
         description, check); returns ``{name: value}``. A value of the wrong type or one
@@ -167,6 +187,40 @@ class Parameters:
         config's ``from_parameters`` checks the values again, and finds them good)."""
         return {p.name: self.declare(p.name, p.default, p.description, p.check)
                 for p in schema}
+
+
+def report_unknown_parameters(nodes, args=None) -> None:
+    """Reject (log, count) each parameter the command line gives that no node declared,
+    which rclpy ignores without a word: a misspelt ``depht_std`` in a ``--params-file``
+    would fly the default. Names in a file's section addressed to a node by its name are
+    checked against that node's parameters; ``-p`` names, which every node of the process
+    takes, against all of them (the first node reports those). ``use_sim_time`` and the
+    other parameters rclpy declares count as declared; ``qos_overrides.*`` are left alone.
+    Nothing is refused: the node goes on with the parameters it has.
+
+    Parameters
+    ----------
+    nodes : sequence of GliderNode
+        The nodes of the process, built (their parameters declared).
+    args : list of str, optional
+        The command line they were started with (default ``sys.argv``).
+    """
+    files, overrides = ros_arguments(sys.argv if args is None else args)
+
+    def declared(name):
+        return name.startswith('qos_overrides.') or any(n.has_parameter(name) for n in nodes)
+    for node in nodes:
+        for name, path in addressed_parameters(files, node.get_fully_qualified_name()).items():
+            if not name.startswith('qos_overrides.') and not node.has_parameter(name):
+                node.rejections.reject('parameter', f'{name} (in {path}) is not a parameter '
+                                       f'of {node.get_fully_qualified_name()}: ignored')
+    for item in overrides:
+        name = item.partition(':=')[0].strip()
+        if nodes and name and not declared(name):
+            nodes[0].rejections.reject('parameter', f'{name} (given with -p) is not a '
+                                       'parameter of ' + ', '.join(
+                                           n.get_fully_qualified_name() for n in nodes)
+                                       + ': ignored')
 
 
 def init(args=None):
@@ -220,6 +274,14 @@ class GliderNode(Node):
         self.exit_code = None
         self._guard_clock()
         self.add_post_set_parameters_callback(lambda params: self._guard_clock())
+
+    def take_config(self, *configs) -> None:
+        """Reject (log, count) each of the configs' ``problems``, and set the parameters
+        that fell back to the values used (their ``fallbacks``: :meth:`Parameters.show`)."""
+        for cfg in configs:
+            for problem in cfg.problems:
+                self.rejections.reject('parameter', problem)
+            self.parameters.show(getattr(cfg, 'fallbacks', ()))
 
     def _guard_clock(self):
         """Check each /clock message before rclpy's time source takes it (wrapping the
@@ -390,6 +452,7 @@ def spin(node_classes, args=None) -> int:
             for cls in classes:
                 nodes.append(cls(startup_errors=errors))
                 executor.add_node(nodes[-1])
+            report_unknown_parameters(nodes, args)
             context = executor.context
             while not stop.requested and context.ok():
                 ended = [n.exit_code for n in nodes if getattr(n, 'exit_code', None) is not None]
