@@ -142,7 +142,9 @@ def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
     origin = [44.5, -63.5]
     observer = ObserverNode(context=context, parameter_overrides=[
         Parameter('inputs.attitude', value='imu'), Parameter('inputs.fix', value='navsatfix'),
-        Parameter('inputs.origin', value=origin)])
+        Parameter('inputs.origin', value=origin), Parameter('use_sim_time', value=True)])
+    from rclpy.time import Time
+    observer.get_clock().set_ros_time_override(Time(nanoseconds=7 * NS))    # the stamps' time
     driver = rclpy.create_node('driver', context=context)
     executor = SingleThreadedExecutor(context=context)
     for node in (observer, driver):
@@ -195,8 +197,10 @@ def test_a_navsatfix_that_is_no_position_does_not_become_the_origin(rclpy_contex
     from sensor_msgs.msg import NavSatFix
 
     from glider_estimator.observer_node import ObserverNode
+    from rclpy.time import Time
     observer = ObserverNode(context=rclpy_context(), parameter_overrides=[
-        Parameter('inputs.fix', value='navsatfix')])
+        Parameter('inputs.fix', value='navsatfix'), Parameter('use_sim_time', value=True)])
+    observer.get_clock().set_ros_time_override(Time(nanoseconds=8 * NS))    # the stamps' time
     try:
         bad = NavSatFix(latitude=math.nan, longitude=-63.5,
                         position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)

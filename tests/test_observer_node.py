@@ -367,6 +367,46 @@ def test_a_navigating_observer_checks_the_stamp_and_frame_of_its_fixes(rclpy_con
         destroy_nodes([node])
 
 
+def test_a_navsatfix_is_judged_by_its_stamp_as_a_native_fix(rclpy_context):
+    """A fix converted from a NavSatFix goes through the stamp checks of a native
+    PositionFix: one stamped an hour ahead of the clock, one far behind it and the same
+    stamp again are rejected (before, all were taken: the future one stayed pending for
+    ever, the old one reset x to where the glider was long ago); one that comes before the
+    clock runs is held and then taken."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import NavSatFix
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('inputs.fix', value='navsatfix'),
+        Parameter('inputs.origin', value=[44.5, -63.5])])
+
+    def fix(t_ns):
+        msg = NavSatFix(latitude=44.5, longitude=-63.5,
+                        position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+        msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), 'gps'
+        return msg
+    try:
+        t0 = 100 * NS
+        node.standard.on_navsatfix(fix(t0))             # before the clock: held
+        assert node.filter.fixes == [] and len(node.held) == 1
+        _clock(node, t0)
+        assert node.filter.fixes == [(t0, 0.0, 4.0)]
+        node.standard.on_navsatfix(fix(t0))
+        t1 = t0 + 120 * NS
+        _clock(node, t1)
+        node.standard.on_navsatfix(fix(t1 + 3600 * NS))
+        node.standard.on_navsatfix(fix(t1 - 60 * NS))
+        assert dict(node.rejections.counts) == {'future stamp': 1, 'old stamp': 1,
+                                                'duplicate': 1}
+        assert node.filter.fixes == [(t0, 0.0, 4.0)]
+        node.standard.on_navsatfix(fix(t1))
+        assert node.filter.fixes == [(t0, 0.0, 4.0), (t1, 0.0, 4.0)]
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
     and takes nothing from a step: the step at that stamp still takes its own pitch, and a

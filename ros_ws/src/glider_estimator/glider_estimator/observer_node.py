@@ -116,7 +116,7 @@ class ObserverNode(GliderNode):
             self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
                                   DATA_QOS)
         self.standard = StandardSubscriptions(self, self.inputs_config, self.on_converted,
-                                              self.add_fix, self.on_unreadable)
+                                              self.on_gps_fix, self.on_unreadable)
         if cfg.wait_for_commands:
             self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),
@@ -265,6 +265,16 @@ class ObserverNode(GliderNode):
             self.filter.add_fix((t_ns, x, y, 0.5 * (var + var_y)))
         else:
             self.add_fix(t_ns, x, var)
+
+    def on_gps_fix(self, t_ns, x, var):
+        """A position fix converted from a NavSatFix: its stamp judged as a native fix's
+        (the window, duplicates; its frame is the receiver's, not checked), then
+        :meth:`add_fix`."""
+        if self.rejections.refuse(self.held.keep(self.guard.stamped(
+                'gps fix', None, None, t_ns, self._now(), source='gps_fix'), self.on_gps_fix,
+                t_ns, x, var)):
+            return
+        self.add_fix(t_ns, x, var)
 
     def add_fix(self, t_ns, x, var):
         """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
