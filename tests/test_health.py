@@ -109,6 +109,52 @@ def test_a_filter_that_fails_but_stays_healthy_is_not_reset(guarded, monkeypatch
     assert np.array_equal(guarded.core.x, x)
 
 
+def test_a_prediction_that_fails_resets_the_filter_at_the_stamp(guarded, monkeypatch):
+    """The prediction to a new stamp raises (the extended model held on an absurd mass hold
+    divides by zero): the measurement is rejected as a ``prediction``, the filter is reset
+    at its stamp (counted, reported) and goes on from there, for a measurement and for an
+    estimate alike. Before, the filter stayed at its old time, healthy, and refused every
+    later measurement the same way without a reset: nothing more was fused, and the
+    estimates published under the new stamps were the old time's."""
+    assert _depth(guarded, NS)
+    guarded.estimate(NS)
+    core = guarded.core
+    predict = core._predict
+
+    def failing(dt_ns, held):
+        raise ZeroDivisionError('float division by zero')
+    monkeypatch.setattr(core, '_predict', failing)
+    assert not _depth(guarded, 2 * NS)
+    [(what, kind, message), (then, *reset)] = guarded.events
+    assert (what, kind, then) == ('reject', 'prediction', 'reset')
+    assert message == 'prediction to 2.000 s: ZeroDivisionError: float division by zero'
+    assert core.t_ns == 2 * NS and guarded.health.resets == 1
+    x, _ = guarded.estimate(3 * NS)                 # every measurement of 3 s refused
+    assert core.t_ns == 3 * NS and guarded.health.resets == 2
+    assert np.isfinite(x).all()
+    monkeypatch.setattr(core, '_predict', predict)
+    assert _depth(guarded, 3 * NS)                  # the stamp reset to takes measurements
+    assert _depth(guarded, 4 * NS) and core.t_ns == 4 * NS
+
+
+@pytest.mark.filterwarnings('ignore::RuntimeWarning')      # numpy's overflows on the way
+def test_an_absurd_mass_hold_does_not_wedge_the_extended_filter():
+    """The extended model on a mass held 1e20 m away divides by zero in its prediction:
+    each measurement is rejected and the filter reset at its stamp (counted), rather than
+    left at the time before the hold refusing everything without a reset."""
+    cfg = ObserverConfig.from_parameters({'model': 'extended'}, strict=True)
+    rejected = []
+    g = cfg.build_guarded(on_reject=lambda kind, message: rejected.append(kind))
+    assert g.measurement(NS // 10, 'pitch', [-0.4], [1e-6])
+    g.estimate(NS // 10)
+    g.core.set_input(NS // 10, np.zeros(3), (1e20, 0.0))
+    for k in range(2, 5):
+        g.measurement(k * NS // 10, 'pitch', [-0.4], [1e-6])
+        x, P = g.estimate(k * NS // 10)
+        assert g.core.t_ns == k * NS // 10 and np.isfinite(x).all()
+    assert g.health.resets == 3 and 'prediction' in rejected
+
+
 def test_a_measurement_far_newer_than_the_estimate_reinitialises_it(guarded):
     _depth(guarded, NS)
     guarded.estimate(NS)

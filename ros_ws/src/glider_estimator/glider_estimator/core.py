@@ -47,6 +47,11 @@ class LateMeasurementError(ValueError):
     """A measurement is older than the filter's current time."""
 
 
+class PredictionError(ValueError):
+    """The prediction to a measurement's stamp failed (a numeric error of the model, e.g.
+    the extended model on an absurd input); the filter is left at its time before it."""
+
+
 def van_loan(A, B, Qc, dt):
     """Discretize ``dx/dt = A x + B u + w`` with white ``w`` of spectral density ``Qc``.
 
@@ -302,6 +307,8 @@ class GlideObserver:
         ------
         LateMeasurementError
             For a stamp older than the current batch.
+        PredictionError
+            When the prediction to a new stamp fails.
         ValueError
             For an unknown sensor or non-finite or wrongly shaped values.
         """
@@ -320,7 +327,11 @@ class GlideObserver:
                 raise LateMeasurementError(
                     f'{sensor} at {t_ns / NS:.3f} s is older than the estimate '
                     f'({self.t_ns / NS:.3f} s)')
-            self.predict_to(t_ns)
+            try:
+                self.predict_to(t_ns)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+                raise PredictionError(f'prediction to {t_ns / NS:.3f} s: '
+                                      f'{type(exc).__name__}: {exc}') from exc
             self._batch_prior = (t_ns, self._x, self._P)
             self._batch = {}
         self._batch[sensor] = (z, R)    # a repeat replaces the earlier one

@@ -31,7 +31,7 @@ import numpy as np
 
 from glider_dynamics.model import IX, N_STATE
 from glider_ros.config import Param, period, positive
-from glider_estimator.core import LateMeasurementError
+from glider_estimator.core import LateMeasurementError, PredictionError
 from glider_estimator.navigation import LateFixError, NavigationError
 from glider_ros.validation import NOISE_SIGMAS, NUMERIC_ERRORS, InputLimits
 
@@ -265,8 +265,10 @@ class GuardedFilter:
         navigator); True when it was fused.
 
         One that is not goes to ``on_reject``: as ``'late measurement'`` (older than the
-        estimate's batch) or as ``'measurement'`` (the filter, or the navigator, could not
-        fuse it; after the filter, the estimate is then checked, and reset if unhealthy).
+        estimate's batch), as ``'prediction'`` (the filter could not be predicted to its
+        stamp: it is reset there, and goes on from it) or as ``'measurement'`` (the filter,
+        or the navigator, could not fuse it; after the filter, the estimate is then
+        checked, and reset if unhealthy).
         """
         if sensor in ('heading', 'roll') and self.nav is not None:
             fuse = self.nav.measure_heading if sensor == 'heading' else self.nav.measure_roll
@@ -281,11 +283,20 @@ class GuardedFilter:
         except LateMeasurementError as exc:
             self._reject('late measurement', str(exc))
             return False
+        except PredictionError as exc:
+            self._prediction_failed(t_ns, str(exc))
+            return False
         except NUMERIC_ERRORS as exc:
             self._reject('measurement', f'{sensor}: {type(exc).__name__}: {exc}')
             self.check(t_ns)
             return False
         return True
+
+    def _prediction_failed(self, t_ns, problem):
+        # Reset at the stamp: left behind, the filter would refuse every later stamp alike
+        # (healthy, never reset) and publish its old time's estimate under the new stamps.
+        self._reject('prediction', problem)
+        self.reset(t_ns, problem)
 
     def _reject(self, kind, message):
         if self.on_reject is not None:
@@ -310,9 +321,9 @@ class GuardedFilter:
         if self.core.t_ns < t_ns:
             try:
                 self.core.predict_to(t_ns)
-            except NUMERIC_ERRORS as exc:       # the check below resets what it left
-                self._reject('prediction', f'prediction to {t_ns / NS:.3f} s: '
-                                           f'{type(exc).__name__}: {exc}')
+            except NUMERIC_ERRORS as exc:
+                self._prediction_failed(t_ns, f'prediction to {t_ns / NS:.3f} s: '
+                                              f'{type(exc).__name__}: {exc}')
         x, P = self.check(t_ns)
         self.health.good(t_ns, x, P)
         return x, P
