@@ -274,6 +274,19 @@ def test_a_fix_waits_for_the_first_fused_measurement_newer_than_it(guarded, monk
     assert 9.0 + 2 * 0.1 < guarded.core.x[IX['x']] < 9.0 + 2 * 0.5
 
 
+def test_a_fix_the_filter_cannot_take_is_rejected_not_raised(guarded):
+    """A held planar fix with a NaN x (what a NavSatFix with a longitude of 1e308 deg gave)
+    is rejected when it comes due and the measurement is fused; before, reset_x's
+    ValueError went out of the measurement (the observer's subscription callback)."""
+    assert guarded.measurement(NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    guarded.add_fix((NS, math.nan, 4.0))
+    assert guarded.measurement(2 * NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    assert guarded.events == [('reject', 'position fix',
+                               'a position fix needs a finite x and a variance > 0')]
+    assert guarded.fixes == [] and guarded.fixes_applied == 0
+    assert np.isfinite(guarded.core.x).all()
+
+
 def test_navigating_fixes_that_came_out_of_order_are_applied_in_stamp_order():
     """Two GPS fixes delivered late and out of order before the next measurement: applied
     oldest first (the position is the newest fix's); one older than a fix already applied

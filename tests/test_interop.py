@@ -184,6 +184,19 @@ def test_navsatfix_across_the_antimeridian():
         assert north == 0.0
 
 
+def test_a_navsatfix_whose_longitude_is_no_position_is_refused():
+    """A longitude beyond [-180, 360] deg (the range the origin takes) is no position: it is
+    refused. Before, it was taken: as the first fix (no ``inputs.origin``) 1e308 deg became
+    the origin, a later fix's x was then NaN, and that NaN raised out of the observer's
+    next measurement callback."""
+    from glider_estimator.standard_inputs import StandardInputError, navsatfix_to_fix
+    cov = [4.0, 0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 25.0]
+    for lon in (1e308, -1e308, 400.0, -180.5):
+        with pytest.raises(StandardInputError, match='longitude'):
+            navsatfix_to_fix(44.0, lon, cov, (44.0, -63.5))
+    assert navsatfix_to_fix(44.0, 360.0, cov, (44.0, 0.0))[0] == pytest.approx(0.0)
+
+
 def test_inputs_config_defaults_and_bad_values():
     from glider_estimator.standard_inputs import InputsConfig
     cfg = InputsConfig.from_parameters({})

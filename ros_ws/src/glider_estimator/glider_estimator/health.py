@@ -241,7 +241,11 @@ class GuardedFilter:
             else:
                 _, x, var = fix
                 before = float(self.core.x[0])
-                self.core.reset_x(x, var)
+                try:
+                    self.core.reset_x(x, var)
+                except ValueError as exc:               # not finite, no variance
+                    self._reject('position fix', str(exc))
+                    continue
                 what = f'x reset from {before:.2f} m to {x:.2f} m'
             self.fixes_applied += 1
             if self.on_fix is not None:

@@ -278,10 +278,18 @@ def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[flo
     x, variance, north, east : float
         x [m] along the plane, its variance [m^2], and the fix in map_ned [m] (the
         projection of :func:`glider_estimator.flight_analysis.local_en`).
+
+    Raises
+    ------
+    StandardInputError
+        For a latitude outside [-90, 90] deg or a longitude outside [-180, 360] deg (the
+        range of ``inputs.origin``), or a variance along the plane that is not finite and
+        > 0.
     """
     lat, lon = float(latitude), float(longitude)
-    if not (math.isfinite(lat) and math.isfinite(lon) and -90.0 <= lat <= 90.0):
-        raise StandardInputError(f'fix at latitude {lat}, longitude {lon} is not a position')
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 360.0):       # (NaN too)
+        raise StandardInputError(f'fix at latitude {lat}, longitude {lon} is not a position '
+                                 '(latitude in [-90, 90], longitude in [-180, 360] deg)')
     east, north = local_en(lat, lon, origin[0], origin[1])
     east, north = float(east), float(north)
     # The unit vector of x in (east, north).
