@@ -407,6 +407,44 @@ def test_a_navsatfix_is_judged_by_its_stamp_as_a_native_fix(rclpy_context):
         destroy_nodes([node])
 
 
+def test_a_navigating_observer_takes_heading_and_roll_from_the_imu(rclpy_context):
+    """With ``navigation.enabled`` and ``inputs.attitude: imu`` the Imu's heading and roll
+    go to the navigator, as its pitch goes to the filter (the Imu replaces the native
+    heading and roll topics as it replaces the pitch one). Before, they were computed and
+    dropped: the navigator had no heading and dead-reckoned north whatever the course."""
+    from rclpy.parameter import Parameter
+    from scipy.spatial.transform import Rotation
+    from sensor_msgs.msg import Imu
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('navigation.enabled', value=True),
+        Parameter('inputs.attitude', value='imu')])
+    try:
+        topics = {i.topic for i in node.inputs.inputs}
+        assert 'sensors/imu' in topics
+        assert not topics & {'sensors/pitch', 'sensors/heading', 'sensors/roll'}
+        t0 = 100 * NS
+        _clock(node, t0)
+        heading, pitch, roll = math.radians(250.0), math.radians(-20.0), math.radians(5.0)
+        # REP-103 (ENU world, FLU body): yaw = pi/2 - heading, about the left axis -pitch.
+        q = Rotation.from_euler('ZYX', [math.pi / 2 - heading, -pitch, roll]).as_quat()
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = ns_to_time(t0), 'imu_link'
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
+            (float(v) for v in q)
+        imu.orientation_covariance = [1e-4, 0.0, 0.0, 0.0, 1e-6, 0.0, 0.0, 0.0, 4e-4]
+        node.standard.on_imu(imu)
+        assert node.rejections.total == 0
+        assert node.nav.heading == pytest.approx(math.remainder(heading, 2 * math.pi))
+        assert node.nav.heading_variance == pytest.approx(4e-4)
+        assert node.nav.roll == pytest.approx(roll)
+        assert node.core.x[2] == pytest.approx(pitch, abs=1e-3)
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
     and takes nothing from a step: the step at that stamp still takes its own pitch, and a

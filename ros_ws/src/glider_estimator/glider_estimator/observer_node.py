@@ -15,7 +15,8 @@ history is ignored), and the estimate is checked before it is published
 ``diagnostics``, 1 Hz, which also names a silent peer).
 
 With ``navigation.enabled`` (:mod:`glider_estimator.navigation`) it also takes
-``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step), fixes of (x, y),
+``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step; with
+``inputs.attitude: imu`` the Imu's heading and roll instead), fixes of (x, y),
 and publishes, before each estimate, ``estimate/navigation`` (glider_msgs/Navigation: the
 dead-reckoned position, heading and the current in use) and, at each new current estimate,
 ``estimate/current`` (geometry_msgs/TwistWithCovarianceStamped, map_ned: linear.x north,
@@ -74,6 +75,8 @@ class ObserverNode(GliderNode):
             self.rejections.reject('parameter', problem)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
         self.nav = cfg.build_navigator()
+        if self.nav is not None and 'pitch' in replaced:
+            replaced |= {'heading', 'roll'}             # the Imu's too
         self.filter = cfg.build_guarded(on_reset=self._on_reset,
                                         on_reject=self.rejections.reject, nav=self.nav,
                                         on_fix=self._on_fix)
@@ -116,7 +119,8 @@ class ObserverNode(GliderNode):
             self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
                                   DATA_QOS)
         self.standard = StandardSubscriptions(self, self.inputs_config, self.on_converted,
-                                              self.on_gps_fix, self.on_unreadable)
+                                              self.on_gps_fix, self.on_unreadable,
+                                              navigating=self.nav is not None)
         if cfg.wait_for_commands:
             self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),

@@ -27,6 +27,9 @@ class StandardSubscriptions:
     unreadable : callable
         ``unreadable(sensor, kind, message, t_ns)`` for a message of ``sensor`` that cannot
         be converted (kind ``imu`` or ``pressure``).
+    navigating : bool
+        The node navigates (``navigation.enabled``): the Imu's heading and roll are
+        measured too (sensors ``heading`` and ``roll``), after its pitch.
 
     Attributes
     ----------
@@ -37,9 +40,13 @@ class StandardSubscriptions:
         The density the pressure conversion uses now [kg/m^3].
     """
 
-    def __init__(self, node, config: InputsConfig, measure, fix, unreadable):
+    def __init__(self, node, config: InputsConfig, measure, fix, unreadable,
+                 navigating: bool = False):
         self.node, self.config = node, config
         self._measure, self._fix, self._unreadable = measure, fix, unreadable
+        #: The Imu's measurements: (sensor, index of (roll, pitch, heading)).
+        self._attitude = (('pitch', 1), ('heading', 2), ('roll', 0)) if navigating \
+            else (('pitch', 1),)
         self.attitude = None
         self.density = config.water_density
         self.origin = config.origin
@@ -64,10 +71,13 @@ class StandardSubscriptions:
                 msg.orientation_covariance, self.config.imu_convention,
                 self.config.attitude_std)
         except StandardInputError as exc:
-            self._unreadable('pitch', 'imu', str(exc), time_to_ns(msg.header.stamp))
+            for sensor, _ in self._attitude:
+                self._unreadable(sensor, 'imu', str(exc), time_to_ns(msg.header.stamp))
             return
         self.attitude = (angles, var)
-        self._measure('pitch', time_to_ns(msg.header.stamp), angles[1:2], var[1:2])
+        t_ns = time_to_ns(msg.header.stamp)
+        for sensor, k in self._attitude:
+            self._measure(sensor, t_ns, angles[k:k + 1], var[k:k + 1])
 
     def on_pressure(self, msg):
         cfg = self.config
