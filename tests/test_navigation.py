@@ -498,6 +498,24 @@ def test_a_fix_stamped_ahead_of_the_dead_reckoning_never_shrinks_the_variance():
     assert min(variances) >= 4.0 and np.all(np.diff(variances) >= 0.0)
 
 
+def test_the_position_variance_before_any_fix_does_not_depend_on_the_clocks_origin():
+    """Dead reckoning from the initial position for 100 s grows its variance the same on a
+    clock that starts at 0 (simulated time) and on one at the epoch (wall time, a real
+    deployment): before, the growth was measured from t = 0 when there was no fix yet, so
+    on wall time the std was kilometres after a second."""
+    NS = 1_000_000_000
+    grown = []
+    for t0 in (0, 1_797_000_000 * NS):
+        nav = NavigationConfig(enabled=True, position_std=10.0).build()
+        nav.measure_heading(t0, 0.0, 1e-4)
+        for k in range(201):
+            nav.step(t0 + k * NS // 2, _glide())
+        grown.append(nav.position_var)
+    # speed_std 5 mm/s over 100 s: (0.005 * 100)^2 = 0.25 m^2 on the initial 100 m^2.
+    assert grown[0] == pytest.approx(100.0 + 0.25, abs=0.01)    # (in steps of 0.5 s)
+    assert grown[1] == pytest.approx(grown[0])
+
+
 # -- heading control ---------------------------------------------------------------------------
 def test_heading_gains_stabilise_the_3d_linearization():
     for xi in (-26.0, 26.0):                       # the Slocum steers its dives and climbs

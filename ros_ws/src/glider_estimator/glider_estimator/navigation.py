@@ -79,6 +79,7 @@ class Navigator:
     def __init__(self, config: NavigationConfig):
         self.config = c = config
         self.t_ns: Optional[int] = None
+        self._start_ns: Optional[int] = None       # the first step: the initial position's
         self.position = np.array([c.x0, c.y0], dtype=float)
         self.position_var = c.position_std ** 2
         self.displacement = np.zeros(2)            # through the water, since the start
@@ -183,11 +184,14 @@ class Navigator:
             growth = self.config.speed_std ** 2 + (
                 0.5 * (self.current_P[0, 0] + self.current_P[1, 1]) if self.current_valid
                 else 0.0)
-            # (>= 0: after a fix stamped ahead of the dead reckoning the variance must not
-            # shrink, nor go negative)
-            T = max(0.0, (t_ns - (self.last_fix_ns if self.last_fix_ns is not None else 0))
-                    / NS)
+            # The time since the position was known: the last fix, else the start (not the
+            # clock's origin: on wall time that is the epoch). (>= 0: after a fix stamped
+            # ahead of the dead reckoning the variance must not shrink, nor go negative)
+            known = self.last_fix_ns if self.last_fix_ns is not None else self._start_ns
+            T = max(0.0, (t_ns - known) / NS)
             self.position_var += growth * 2.0 * T * dt
+        if self._start_ns is None:
+            self._start_ns = t_ns
         self.t_ns = t_ns
         self._velocity = vel
         if self.z > self._deepest:
