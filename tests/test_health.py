@@ -287,6 +287,30 @@ def test_a_fix_the_filter_cannot_take_is_rejected_not_raised(guarded):
     assert np.isfinite(guarded.core.x).all()
 
 
+def test_a_planar_fix_older_than_the_last_one_applied_is_rejected_as_late(guarded):
+    """A planar fix delivered after a newer one was applied (a late GPS message) would
+    reset x to where the glider was seconds ago: rejected as a ``late fix``, as the
+    navigator rejects one, and the estimate is the one without it; a fix of the same
+    stamp is still taken. Before, x was pulled back to the old fix (by 10 m here) without
+    a word."""
+    twin = ObserverConfig.from_parameters({}, strict=True).build_guarded()
+    z = guarded.core.x[IX['z']]
+    for g in (guarded, twin):
+        assert g.measurement(9 * NS, 'depth', [z], [1e-4])
+        g.add_fix((10 * NS, 100.0, 1.0))
+        assert g.measurement(11 * NS, 'depth', [z + 0.3], [1e-4])
+    guarded.add_fix((5 * NS, 90.0, 1.0))
+    for g in (guarded, twin):
+        assert g.measurement(12 * NS, 'depth', [z + 0.45], [1e-4])
+    [(what, kind, message)] = guarded.events
+    assert (what, kind) == ('reject', 'late fix') and 'out of order' in message
+    assert guarded.fixes_applied == 1
+    assert np.array_equal(guarded.core.x, twin.core.x)
+    guarded.add_fix((10 * NS, 101.0, 1.0))
+    assert guarded.measurement(13 * NS, 'depth', [z + 0.6], [1e-4])
+    assert guarded.fixes_applied == 2
+
+
 def test_navigating_fixes_that_came_out_of_order_are_applied_in_stamp_order():
     """Two GPS fixes delivered late and out of order before the next measurement: applied
     oldest first (the position is the newest fix's); one older than a fix already applied

@@ -201,6 +201,7 @@ class GuardedFilter:
         self.on_fix = on_fix
         self.fixes: List[tuple] = []            # pending, in arrival order
         self.fixes_applied = 0
+        self.last_fix: Optional[int] = None     # stamp of the last planar fix applied [ns]
         self.last_fused: Optional[int] = None   # stamp of the last measurement fused [ns]
 
     def add_fix(self, fix: tuple):
@@ -239,13 +240,20 @@ class GuardedFilter:
                     self._reject('submerged fix', str(exc))
                     continue
             else:
-                _, x, var = fix
+                stamp, x, var = fix
+                if self.last_fix is not None and stamp < self.last_fix:
+                    # (as the navigator's LateFixError) x would go back to an old position
+                    self._reject('late fix', f'fix at {stamp / NS:.3f} s is older than the '
+                                             f'last fix applied ({self.last_fix / NS:.3f} s): '
+                                             'out of order')
+                    continue
                 before = float(self.core.x[0])
                 try:
                     self.core.reset_x(x, var)
                 except ValueError as exc:               # not finite, no variance
                     self._reject('position fix', str(exc))
                     continue
+                self.last_fix = stamp
                 what = f'x reset from {before:.2f} m to {x:.2f} m'
             self.fixes_applied += 1
             if self.on_fix is not None:
