@@ -217,6 +217,23 @@ def test_inputs_config_defaults_and_bad_values():
         InputsConfig.from_parameters({'inputs.depth': 'sonar'}, strict=True)
 
 
+def test_a_bad_origin_parameter_is_named_for_what_is_wrong():
+    """The origin's problem names the coordinate at fault: a longitude of 400 deg was
+    reported as a latitude outside [-90, 90]; half an origin (one NaN) was silently the
+    first fix's."""
+    from glider_estimator.standard_inputs import InputsConfig
+    lon = InputsConfig.from_parameters({'inputs.origin': [44.5, 400.0]})
+    assert lon.origin is None
+    assert [p for p in lon.problems if 'longitude must be in [-180, 360] deg' in p]
+    assert not [p for p in lon.problems if 'latitude' in p]
+    lat = InputsConfig.from_parameters({'inputs.origin': [95.0, 0.0]})
+    assert [p for p in lat.problems if 'latitude must be in [-90, 90] deg' in p]
+    half = InputsConfig.from_parameters({'inputs.origin': [44.5, math.nan]})
+    assert half.origin is None and len(half.problems) == 1
+    assert 'inputs.origin' in half.problems[0]
+    assert InputsConfig.from_parameters({}).problems == ()
+
+
 # -- odometry ---------------------------------------------------------------------------------
 def test_odometry_message_of_an_estimate():
     from scipy.spatial.transform import Rotation

@@ -103,13 +103,19 @@ class InputsConfig:
             origin = r.fallback('inputs.origin', origin, 'must be [latitude, longitude]')
         origin = [float(v) for v in origin]
         if all(map(math.isfinite, origin)):
-            if not (-90.0 <= origin[0] <= 90.0 and -180.0 <= origin[1] <= 360.0):
-                r.fallback('inputs.origin', origin, 'latitude must be in [-90, 90] deg',
+            wrong = [f'{name} must be in [{lo:g}, {hi:g}] deg' for name, v, lo, hi in (
+                ('latitude', origin[0], -90.0, 90.0), ('longitude', origin[1], -180.0, 360.0))
+                if not lo <= v <= hi]
+            if wrong:
+                r.fallback('inputs.origin', origin, ', '.join(wrong),
                            using='using the first fix')
                 origin = None
             else:
                 origin = tuple(origin)
         else:
+            if any(map(math.isfinite, origin)):     # half an origin: a mistake
+                r.fallback('inputs.origin', origin, 'give both coordinates, or NaN for both '
+                           '(the first fix)', using='using the first fix')
             origin = None
         return cls(attitude=r['inputs.attitude'], imu_convention=r['inputs.imu_convention'],
                    attitude_std=r['inputs.attitude_std'], depth=r['inputs.depth'],
