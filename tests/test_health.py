@@ -155,6 +155,33 @@ def test_an_absurd_mass_hold_does_not_wedge_the_extended_filter():
     assert g.health.resets == 3 and 'prediction' in rejected
 
 
+@pytest.mark.parametrize('name, value', [
+    ('navigation.heading_accel', 1e300), ('navigation.speed_std', 1e300),
+    ('navigation.current_drift', 1e300), ('input_noise', [1e300, 0.001, 1e-5]),
+    ('state_noise', [0.0] * 5 + [1e160] + [0.0] * 5)])
+def test_a_noise_whose_square_overflows_is_a_parameter_problem(name, value):
+    """A noise level whose square (the variance the filters use) overflows is refused and
+    the default used. Before, it was taken: a heading acceleration or a speed std of 1e300
+    raised OverflowError out of the navigator at the first heading or step (the observer
+    node's callback: it died), and a process noise of 1e300 (or 1e160) made every estimate
+    non-finite, so that the filter was reset at every step."""
+    from glider_ros.config import ConfigError
+    params = {name: value, 'navigation.enabled': True}
+    cfg = ObserverConfig.from_parameters(params)
+    assert len(cfg.problems) == 1 and cfg.problems[0].startswith(f'{name}=')
+    with pytest.raises(ConfigError, match=name):
+        ObserverConfig.from_parameters(params, strict=True)
+    nav = cfg.build_navigator()
+    g = cfg.build_guarded(nav=nav)
+    z = cfg.glide.state()[IX['z']]
+    for k in range(1, 11):
+        assert g.measurement(k * NS, 'heading', [0.1], [1e-4])
+        assert g.measurement(k * NS, 'depth', [z + 0.15 * k], [1e-4])
+        x, _ = g.estimate(k * NS)
+        nav.step(k * NS, x)
+    assert g.health.resets == 0 and np.isfinite(nav.position).all()
+
+
 def test_a_measurement_far_newer_than_the_estimate_reinitialises_it(guarded):
     _depth(guarded, NS)
     guarded.estimate(NS)

@@ -16,11 +16,25 @@ from glider_estimator.core import GlideObserver
 from glider_estimator.health import HEALTH_SCHEMA, EstimatorHealth, GuardedFilter
 from glider_estimator.navigation import NavigationConfig, Navigator
 from glider_ros.config import (
-    ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
-    non_negative, number_list, one_of, period, positive, std)
+    MAX_STD, ConfigError, Param, ParameterReader, finite, load_vehicle_parameter, nan_to_none,
+    noise, number_list, one_of, period, positive, std)
 from glider_ros.validation import (
     VALIDATION_SCHEMA, InputLimits, RejectedInput, glide_path_equilibrium)
 from glider_ros.watch import WATCH_SCHEMA
+
+
+def _noises(n: int):
+    """Check: ``n`` noise levels, each a number >= 0 whose square (the variance the filter
+    uses) is finite (:func:`glider_ros.config.noise`)."""
+    listed = number_list(n, 0.0)
+
+    def check(value):
+        bad = listed(value)
+        if bad is None and any(noise(v) is not None for v in value):
+            bad = f'must be {n} numbers >= 0 whose squares are finite (at most {MAX_STD:.3g})'
+        return bad
+    return check
+
 
 SCHEMA = (
     Param('vehicle_file', '', 'assumed vehicle YAML (empty: ROGUE)'),
@@ -28,12 +42,12 @@ SCHEMA = (
     Param('glide_path.speed', 0.3, 'initial glide path speed [m/s]', positive),
     Param('glide_path.rp3', math.nan, 'initial glide path r_p3 [m] (NaN: nominal)'),
     Param('input_noise', [0.001, 0.001, 1e-5], 'std of applied minus commanded (u1, u3, u4)',
-          number_list(3, 0.0)),
+          _noises(3)),
     Param('noise_period', 0.1, 'hold period of the input errors [s]', period),
     Param('state_noise', [0.0] * len(STATE_NAMES),
           'extra white process noise per state (x, z, theta, omega2, v1, v3, rp1, rp3, pp1, '
           'pp3, mb), a std growth [SI/sqrt(s)]: model uncertainty',
-          number_list(len(STATE_NAMES), 0.0)),
+          _noises(len(STATE_NAMES))),
     Param('model', 'linear', 'linear: KF on the linearization about the glide path; '
           'extended: relinearized about the estimate at each prediction',
           one_of('linear', 'extended')),
@@ -60,7 +74,7 @@ SCHEMA = (
     Param('navigation.enabled', False, 'dead-reckon x, y from the heading, take (x, y) fixes, '
           'estimate the depth-averaged current (sensors/heading, sensors/roll)'),
     Param('navigation.heading_accel', 0.005, 'heading filter: std of the heading '
-          'acceleration [rad/s^2/sqrt(Hz)]', positive),
+          'acceleration [rad/s^2/sqrt(Hz)]', std),
     Param('navigation.fix_max_depth', 1.0, 'a fix while the estimated depth is deeper is '
           'rejected [m]', positive),
     Param('navigation.surface_depth', 0.5, 'at the surface above this depth [m]', positive),
@@ -68,9 +82,9 @@ SCHEMA = (
     Param('navigation.min_dive_time', 120.0, 'shortest time between fixes for a current '
           'estimate from a dive [s]', positive),
     Param('navigation.speed_std', 0.005, 'error of the dead-reckoned speed through the water '
-          '[m/s] (in the current covariance)', non_negative),
+          '[m/s] (in the current covariance)', noise),
     Param('navigation.current_drift', 1e-4, 'random walk of the current [m/s/sqrt(s)]',
-          non_negative),
+          noise),
     Param('navigation.surface_min_time', 60.0, 'shortest span of surface fixes for the first '
           'current estimate [s]', positive),
     Param('navigation.use_current', True, 'dead-reckon with the current estimate'),
