@@ -124,6 +124,18 @@ def test_imu_without_orientation_or_covariance():
     assert var.tolist() == pytest.approx([1e-4] * 3)
 
 
+def test_an_imu_variance_left_at_zero_is_unknown_on_its_own():
+    """An Imu whose orientation covariance gives the heading's variance but leaves roll and
+    pitch at 0 (a driver that knows only its yaw uncertainty): the zero entries are unknown
+    and take ``default_std``; before, the pitch variance stayed 0 and every such message
+    was refused by the input checks (variance not > 0)."""
+    from glider_estimator.standard_inputs import imu_attitude
+    _, var = imu_attitude([0, 0, 0, 1], [0.0, 0, 0, 0, 0.0, 0, 0, 0, 3e-3], default_std=0.01)
+    assert var.tolist() == pytest.approx([1e-4, 1e-4, 3e-3])
+    _, var = imu_attitude([0, 0, 0, 1], [2e-6, 0, 0, 0, 5e-6, 0, 0, 0, 3e-3])
+    assert var.tolist() == [2e-6, 5e-6, 3e-3]
+
+
 # -- depth, fixes ---------------------------------------------------------------------------
 def test_pressure_to_depth_inverts_the_hydrostatic_pressure():
     from glider_estimator.standard_inputs import (

@@ -43,8 +43,8 @@ SCHEMA = (
           '(REP-103, ROS drivers) or ned_frd (map_ned / base_link_frd)',
           one_of('enu_flu', 'ned_frd')),
     Param('inputs.attitude_std', 0.0017453292519943296,
-          'pitch std [rad] when the Imu orientation covariance is unknown (all zero)',
-          positive),
+          'attitude std [rad] where the Imu orientation covariance is unknown (a zero '
+          'diagonal entry; all zero)', positive),
     Param('inputs.depth', 'native', 'native: glider_msgs/Depth on sensors/depth; pressure: '
           'sensor_msgs/FluidPressure on sensors/pressure', one_of('native', 'pressure')),
     Param('inputs.water_density', 1025.0, 'water density of the pressure-to-depth '
@@ -196,8 +196,8 @@ def imu_attitude(orientation: Sequence[float], covariance: Sequence[float],
     covariance : sequence of 9 float
         ``orientation_covariance`` (row major, about x, y, z). Its diagonal is taken as
         the variances of roll, pitch and heading (what AHRS drivers report; the sign flips
-        of ``enu_flu`` leave variances unchanged). All zero: unknown, ``default_std`` ** 2
-        is used for each.
+        of ``enu_flu`` leave variances unchanged). A zero entry (all zero: the message's
+        "unknown") is unknown: ``default_std`` ** 2 is used for it.
     convention : {'enu_flu', 'ned_frd'}
     default_std : float
         [rad].
@@ -219,8 +219,7 @@ def imu_attitude(orientation: Sequence[float], covariance: Sequence[float],
     if not np.isfinite(var).all() or (var < 0).any():
         raise StandardInputError(f'orientation variances {var.tolist()} must be finite and '
                                  '>= 0')
-    if not (var > 0).any():
-        var = np.full(3, default_std ** 2)
+    var = np.where(var > 0, var, default_std ** 2)     # a zero entry: that one unknown
     return angles, var
 
 
