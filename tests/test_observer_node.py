@@ -445,6 +445,44 @@ def test_a_navigating_observer_takes_heading_and_roll_from_the_imu(rclpy_context
         destroy_nodes([node])
 
 
+@pytest.mark.parametrize('again', [100 * NS, NS], ids=['bag-loop', 'restarted-simulator'])
+def test_after_the_clock_went_back_the_observer_starts_again(rclpy_context, again):
+    """The simulated clock goes back (a bag played again with ``--loop --clock``, or a
+    simulator restarted at 1 s): the observer starts again (input checks, lockstep
+    bookkeeping, the filter re-initialised at the next measurement) and publishes the new
+    run's estimates. Before, every later measurement was refused as late (or ignored as
+    history, before the node's start) and nothing more was published."""
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import measurement_to_msg
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    published = []
+    node.state_pub.publish = published.append
+
+    def run(t0):
+        for k in range(20):
+            t = t0 + k * NS // 10
+            _clock(node, t)
+            node.on_measurement('depth', measurement_to_msg('depth', [10.0 + 0.015 * k],
+                                                            [1e-4], t, 'map_ned'))
+    try:
+        run(100 * NS)
+        assert len(published) == 20 and node.rejections.total == 0
+        guarded = node.filter
+        _clock(node, 101 * NS)                  # back by 0.9 s: not a new run
+        assert node.filter is guarded
+        run(again)
+        assert node.filter is not guarded
+        assert len(published) == 40, (dict(node.rejections.counts),
+                                      dict(node.rejections.ignored))
+        assert _stamps(published)[20:] == [again + k * NS // 10 for k in range(20)]
+        assert node.rejections.total == 0 and node.core.t_ns == again + 19 * NS // 10
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
     and takes nothing from a step: the step at that stamp still takes its own pitch, and a

@@ -8,6 +8,9 @@ covariance), ``estimate/velocity`` (TwistWithCovarianceStamped, body frame) and
 ``estimate/odometry`` (nav_msgs/Odometry, :mod:`glider_ros.odometry`) after every update,
 or in lockstep once per step (:class:`glider_estimator.lockstep.StepGate`).
 
+When the clock goes back by a second or more (a simulator restarted, a bag played again
+with ``--loop --clock``) the observer starts again: a new run.
+
 Every input is validated first (:mod:`glider_ros.validation`: frames, stamps within
 ``validation.*`` of the node's clock, duplicates, the vehicle's physical ranges; late-joiner
 history is ignored), and the estimate is checked before it is published
@@ -39,7 +42,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
     ActuatorCommand, GlidePath, GliderState, Navigation, PositionFix, StepMeasurements)
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 
 from diagnostic_msgs.msg import DiagnosticArray
 
@@ -60,6 +64,9 @@ from glider_ros.watch import (
 
 NODE_NAME = 'observer'
 NS = 1_000_000_000
+#: The clock going back by this much or more is a new run [ns] (a smaller step back heals
+#: by itself: the inputs are late only until the clock is past the estimate again).
+CLOCK_BACK_NS = NS
 
 
 class ObserverNode(GliderNode):
@@ -74,25 +81,18 @@ class ObserverNode(GliderNode):
         for problem in cfg.problems + self.inputs_config.problems:
             self.rejections.reject('parameter', problem)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
-        self.nav = cfg.build_navigator()
-        if self.nav is not None and 'pitch' in replaced:
-            replaced |= {'heading', 'roll'}             # the Imu's too
-        self.filter = cfg.build_guarded(on_reset=self._on_reset,
-                                        on_reject=self.rejections.reject, nav=self.nav,
-                                        on_fix=self._on_fix)
-        self.core = self.filter.core
-        self.health = self.filter.health
         self.vehicle = cfg.vehicle
         lim = self.vehicle.actuators
         self._bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
-        self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
-                             cfg.wait_for_commands, int(cfg.wait_timeout * NS))
-        self.guard = InputGuard(cfg.limits)
+        self._start_run()
+        if self.nav is not None and 'pitch' in replaced:
+            replaced |= {'heading', 'roll'}             # the Imu's too
         self.held = clock_wait(self)
+        self._clock_back = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-CLOCK_BACK_NS)),
+            post_callback=self._on_clock_back)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
-        self._current_updates = 0
-        self._last_command = None       # (stamp, u, hold) of the last command taken
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
@@ -131,6 +131,40 @@ class ObserverNode(GliderNode):
         self.get_logger().info(
             f'observing {self.vehicle.name} ({cfg.model} model) about the '
             f'{math.degrees(cfg.glide.xi):.1f} deg, {cfg.glide.speed:.3f} m/s glide')
+
+    def _start_run(self):
+        """The state of one run: the navigator, the filter behind its health checks, the
+        lockstep gate and the input checks (at start-up, and again when the clock goes
+        back)."""
+        cfg = self.config
+        self.nav = cfg.build_navigator()
+        self.filter = cfg.build_guarded(on_reset=self._on_reset,
+                                        on_reject=self.rejections.reject, nav=self.nav,
+                                        on_fix=self._on_fix)
+        self.core = self.filter.core
+        self.health = self.filter.health
+        self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
+                             cfg.wait_for_commands, int(cfg.wait_timeout * NS))
+        self.guard = InputGuard(cfg.limits)
+        self._current_updates = 0
+        self._last_command = None       # (stamp, u, hold) of the last command taken
+
+    def _on_clock_back(self, jump):
+        """The clock went back by :data:`CLOCK_BACK_NS` or more (a simulator restarted, a
+        bag played again with ``--loop --clock``): a new run. Its inputs would all be older
+        than the estimate (late) or than the node's start (history): the run's state starts
+        again, the filter on the last glide path heard, re-initialised at the first
+        measurement."""
+        try:
+            eq = self.core.eq
+            self._start_run()
+            if self.core.eq is not eq:
+                self.core.set_glide(eq)
+            self.get_logger().warn(f'the clock went back by {-jump.delta.nanoseconds / NS:.3f} '
+                                   's: starting the estimate again (a new run)')
+        except Exception as exc:        # noqa: BLE001 (a jump callback must not raise)
+            self.get_logger().error(f'starting again after the clock went back failed: '
+                                    f'{exc!r}')
 
     @property
     def updates(self):
