@@ -246,6 +246,17 @@ def test_a_bad_origin_parameter_is_named_for_what_is_wrong():
     assert InputsConfig.from_parameters({}).problems == ()
 
 
+def test_a_water_density_parameter_that_is_no_water_density_is_a_problem():
+    """``inputs.water_density`` is checked as a density on ``sensors/density`` is (500 to
+    2000 kg/m^3): 1.025 (g/cm^3 by mistake) made every depth 1000 times too deep, each one
+    then refused as out of range; now it is a parameter problem and 1025 is used."""
+    from glider_estimator.standard_inputs import InputsConfig
+    cfg = InputsConfig.from_parameters({'inputs.water_density': 1.025})
+    assert cfg.water_density == 1025.0 and len(cfg.problems) == 1
+    assert cfg.problems[0].startswith('inputs.water_density=1.025')
+    assert InputsConfig.from_parameters({'inputs.water_density': 1000.0}).problems == ()
+
+
 # -- odometry ---------------------------------------------------------------------------------
 def test_odometry_message_of_an_estimate():
     from scipy.spatial.transform import Rotation

@@ -35,6 +35,17 @@ from glider_ros.config import Param, ParameterReader, finite, one_of, positive
 
 #: Standard atmosphere at sea level [Pa]: the default atmospheric reference.
 STANDARD_ATMOSPHERE = 101325.0
+#: Open bounds of a water density [kg/m^3] (the parameter's and ``sensors/density``'s).
+WATER_DENSITY_RANGE = (500.0, 2000.0)
+
+
+def water_density(value) -> Optional[str]:
+    """Check: a water density [kg/m^3], within :data:`WATER_DENSITY_RANGE`."""
+    lo, hi = WATER_DENSITY_RANGE
+    if positive(value) is not None or not lo < value < hi:
+        return f'must be a water density in ({lo:g}, {hi:g}) kg/m^3'
+    return None
+
 
 SCHEMA = (
     Param('inputs.attitude', 'native', 'native: glider_msgs/Pitch on sensors/pitch; imu: '
@@ -48,7 +59,7 @@ SCHEMA = (
     Param('inputs.depth', 'native', 'native: glider_msgs/Depth on sensors/depth; pressure: '
           'sensor_msgs/FluidPressure on sensors/pressure', one_of('native', 'pressure')),
     Param('inputs.water_density', 1025.0, 'water density of the pressure-to-depth '
-          'conversion [kg/m^3]', positive),
+          'conversion [kg/m^3]', water_density),
     Param('inputs.density_topic', False, 'take the density from glider_msgs/WaterDensity on '
           'sensors/density once one arrives (until then inputs.water_density)'),
     Param('inputs.atmospheric_pressure', STANDARD_ATMOSPHERE,

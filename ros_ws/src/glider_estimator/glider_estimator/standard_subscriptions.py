@@ -7,7 +7,8 @@ from glider_msgs.msg import WaterDensity
 from sensor_msgs.msg import FluidPressure, Imu, NavSatFix, NavSatStatus
 
 from glider_estimator.standard_inputs import (
-    InputsConfig, StandardInputError, imu_attitude, navsatfix_to_fix, pressure_to_depth)
+    InputsConfig, StandardInputError, imu_attitude, navsatfix_to_fix, pressure_to_depth,
+    water_density)
 from glider_ros.conversions import time_to_ns
 from glider_ros.qos import DATA_QOS
 
@@ -91,7 +92,7 @@ class StandardSubscriptions:
 
     def on_density(self, msg):
         rho = float(msg.rho)
-        if not (500.0 < rho < 2000.0):
+        if water_density(rho) is not None:
             self.node.rejections.reject('density', f'rho={rho} kg/m^3 is not a water '
                                                    f'density; keeping {self.density}')
             return
