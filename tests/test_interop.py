@@ -11,6 +11,7 @@ import pytest
 from glider_ros.input_qos import (
     BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE, advice, choose, mismatches)
 
+NS = 1_000_000_000
 POLICIES = list(itertools.product((RELIABLE, BEST_EFFORT), (TRANSIENT_LOCAL, VOLATILE)))
 #: The DDS request/offer rule, written out: an offer matches when it is at least the
 #: request in both policies.
@@ -282,6 +283,37 @@ def test_odometry_message_of_an_estimate():
     t = msg.twist.twist
     assert (t.linear.x, t.linear.z, t.angular.y) == (0.3, 0.02, -0.01)
     assert np.asarray(msg.twist.covariance).reshape(6, 6)[4, 4] == 3e-4
+
+
+def test_odometry_of_a_navigating_estimate_is_the_navigators_pose():
+    """Navigating, the odometry's pose is the navigator's position (north, east) and the
+    attitude (heading, pitch, roll) in map_ned, with their variances; before, it was the
+    planar (x, 0, z) with the pitch alone: the distance along the glide plane given as
+    map_ned's north, whatever the course."""
+    from scipy.spatial.transform import Rotation
+
+    from glider_dynamics import IX, STATE_NAMES
+    from glider_ros.odometry import odometry_to_msg
+    rng = np.random.default_rng(8)
+    s = rng.normal(size=len(STATE_NAMES))
+    A = rng.normal(size=(11, 11))
+    P = A @ A.T
+    horizontal = (120.0, -45.0, 9.0, math.radians(250.0), 4e-4, math.radians(5.0), 1e-4)
+    msg = odometry_to_msg(s, P, np.array([0.3, 0.02, -0.01]), np.eye(3) * 1e-4, 5 * NS,
+                          'map_ned', 'base_link_frd', horizontal)
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    assert (p.x, p.y, p.z) == (120.0, -45.0, s[IX['z']])
+    expected = Rotation.from_euler('ZYX', [horizontal[3], s[IX['theta']], horizontal[5]])
+    got = Rotation.from_quat([o.x, o.y, o.z, o.w])
+    assert (got.inv() * expected).magnitude() == pytest.approx(0.0, abs=1e-12)
+    cov = np.asarray(msg.pose.covariance).reshape(6, 6)
+    zt = [IX['z'], IX['theta']]
+    assert cov[np.ix_((2, 4), (2, 4))] == pytest.approx(P[np.ix_(zt, zt)])
+    assert np.diag(cov).tolist() == pytest.approx(
+        [9.0, 9.0, P[IX['z'], IX['z']], 1e-4, P[IX['theta'], IX['theta']], 4e-4])
+    off = cov - np.diag(np.diag(cov))
+    off[2, 4] = off[4, 2] = 0.0
+    assert not off.any()
 
 
 def test_a_refilled_odometry_message_equals_a_new_one():

@@ -483,6 +483,38 @@ def test_after_the_clock_went_back_the_observer_starts_again(rclpy_context, agai
         destroy_nodes([node])
 
 
+def test_a_navigating_observers_odometry_is_in_map_ned(rclpy_context):
+    """Navigating east (heading 90 deg), the odometry's pose is the navigator's: east on
+    map_ned's y, the heading in its orientation. Before, it was the planar x (the distance
+    along the glide plane) on map_ned's north axis, with no heading."""
+    from rclpy.parameter import Parameter
+    from scipy.spatial.transform import Rotation
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import measurement_to_msg
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('navigation.enabled', value=True)])
+    odometry = []
+    node.odometry_pub.publish = odometry.append
+    try:
+        for k in range(100):
+            t = 100 * NS + k * NS // 10
+            _clock(node, t)
+            node.on_measurement('heading', measurement_to_msg(
+                'heading', [math.pi / 2], [1e-4], t, 'base_link_frd'))
+            node.on_measurement('depth', measurement_to_msg(
+                'depth', [10.0 + 0.015 * k], [1e-4], t, 'map_ned'))
+        assert node.rejections.total == 0
+        msg = odometry[-1]
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        north, east = node.nav.position
+        assert east > 2.0 and (p.x, p.y) == (north, east) and abs(north) < 1e-6 * east
+        heading = Rotation.from_quat([o.x, o.y, o.z, o.w]).as_euler('ZYX')[0]
+        assert heading == pytest.approx(math.pi / 2, abs=1e-6)
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
     and takes nothing from a step: the step at that stamp still takes its own pitch, and a

@@ -92,6 +92,7 @@ class Navigator:
         self._Ph = [1.0, 0.0, 0.0, 0.01]           # heading filter covariance, row-major
         self._th_ns: Optional[int] = None
         self.roll = 0.0
+        self.roll_variance = 1.0                   # [rad^2] (none measured yet: as _Ph's)
         # current
         self.current = np.zeros(2)
         self.current_P = np.eye(2) * 1.0
@@ -140,15 +141,24 @@ class Navigator:
         self._th_ns = int(t_ns)
 
     def measure_roll(self, t_ns: int, roll: float, variance: float):
-        """Keep the measured roll [rad]."""
-        if not math.isfinite(roll):
-            raise NavigationError('a roll needs a finite value')
-        self.roll = float(roll)
+        """Keep the measured roll [rad] and its variance [rad^2]."""
+        if not (math.isfinite(roll) and math.isfinite(variance) and variance > 0.0):
+            raise NavigationError('a roll needs a finite value and a variance > 0')
+        self.roll, self.roll_variance = float(roll), float(variance)
 
     @property
     def heading_variance(self) -> float:
         """Variance of the filtered heading [rad^2]."""
         return float(self._Ph[0])
+
+    def pose(self) -> tuple:
+        """``(north, east, variance, heading, heading_variance, roll, roll_variance)`` [m,
+        m^2, rad, rad^2] of the dead reckoning now (the odometry's pose,
+        :meth:`glider_ros.odometry.OdometryMessage.fill`; before any heading, the heading 0
+        it dead-reckons with, with the heading filter's initial variance)."""
+        heading = self.heading if self.heading is not None else 0.0
+        return (float(self.position[0]), float(self.position[1]), float(self.position_var),
+                heading, self.heading_variance, self.roll, self.roll_variance)
 
     # -- dead reckoning -----------------------------------------------------------------------
     def _through_water(self, s):

@@ -358,13 +358,15 @@ class ObserverNode(GliderNode):
     def _publish(self, t_ns):
         cfg = self.config
         x, P = self.filter.estimate(t_ns)
+        horizontal = None
         if self.nav is not None:
             self._publish_navigation(t_ns)
+            horizontal = self.nav.pose()            # the odometry's pose in map_ned
         self.state_pub.publish(state_to_msg(x, t_ns, cfg.world_frame, P))
         v, Pv = self.core.velocity()
         velocity = velocity_to_msg(v, Pv, t_ns, cfg.body_frame)
         self.velocity_pub.publish(velocity)
-        self.odometry_pub.publish(self._odometry.fill(x, P, velocity))
+        self.odometry_pub.publish(self._odometry.fill(x, P, velocity, horizontal))
 
     def publish_diagnostics(self):
         """Health on ``diagnostics``: ERROR after a reset (for 5 s) or with a silent peer,

@@ -405,14 +405,15 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             E[m] = x
             if P is not None:
                 P[m] = Px
-            if recorder:
-                recorder.estimate(t_ns, x, Px, obs.velocity())
             if nav is not None:
                 N['position'][m] = nav.step(t_ns, x)
                 N['heading'][m] = nav.heading if nav.heading is not None else math.nan
                 N['current'][m] = (*nav.current, nav.current_valid)
                 if steer is not None:
                     steer.set_current(nav.current, nav.current_valid)
+            if recorder:                # (navigating, the odometry is the navigator's pose)
+                recorder.estimate(t_ns, x, Px, obs.velocity(),
+                                  nav.pose() if nav is not None else None)
         if nav is not None:
             pos, _ = sim.pose()
             N['pose'][m] = (*pos, *sim.euler())
@@ -576,14 +577,14 @@ class _BagSink:
         self._write(self.ns + 'truth/state',
                     self.conv.state_to_msg(s, t_ns, self.sim.world_frame), t_ns)
 
-    def estimate(self, t_ns, x, P, velocity):
+    def estimate(self, t_ns, x, P, velocity, horizontal=None):
         self._write(self.ns + 'estimate/state',
                     self.conv.state_to_msg(x, t_ns, self.obs.world_frame, P), t_ns)
         v, Pv = velocity
         self._write(self.ns + 'estimate/velocity',
                     self.conv.velocity_to_msg(v, Pv, t_ns, self.obs.body_frame), t_ns)
         self._write(self.ns + 'estimate/odometry', self.odometry(
-            x, P, v, Pv, t_ns, self.obs.world_frame, self.obs.body_frame), t_ns)
+            x, P, v, Pv, t_ns, self.obs.world_frame, self.obs.body_frame, horizontal), t_ns)
 
     def command(self, t_ns, u, hold=None):
         self._write(self.ns + 'control/command',
