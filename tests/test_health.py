@@ -109,6 +109,79 @@ def test_a_filter_that_fails_but_stays_healthy_is_not_reset(guarded, monkeypatch
     assert np.array_equal(guarded.core.x, x)
 
 
+def test_a_prediction_that_fails_resets_the_filter_at_the_stamp(guarded, monkeypatch):
+    """The prediction to a new stamp raises (the extended model held on an absurd mass hold
+    divides by zero): the measurement is rejected as a ``prediction``, the filter is reset
+    at its stamp (counted, reported) and goes on from there, for a measurement and for an
+    estimate alike. Before, the filter stayed at its old time, healthy, and refused every
+    later measurement the same way without a reset: nothing more was fused, and the
+    estimates published under the new stamps were the old time's."""
+    assert _depth(guarded, NS)
+    guarded.estimate(NS)
+    core = guarded.core
+    predict = core._predict
+
+    def failing(dt_ns, held):
+        raise ZeroDivisionError('float division by zero')
+    monkeypatch.setattr(core, '_predict', failing)
+    assert not _depth(guarded, 2 * NS)
+    [(what, kind, message), (then, *reset)] = guarded.events
+    assert (what, kind, then) == ('reject', 'prediction', 'reset')
+    assert message == 'prediction to 2.000 s: ZeroDivisionError: float division by zero'
+    assert core.t_ns == 2 * NS and guarded.health.resets == 1
+    x, _ = guarded.estimate(3 * NS)                 # every measurement of 3 s refused
+    assert core.t_ns == 3 * NS and guarded.health.resets == 2
+    assert np.isfinite(x).all()
+    monkeypatch.setattr(core, '_predict', predict)
+    assert _depth(guarded, 3 * NS)                  # the stamp reset to takes measurements
+    assert _depth(guarded, 4 * NS) and core.t_ns == 4 * NS
+
+
+@pytest.mark.filterwarnings('ignore::RuntimeWarning')      # numpy's overflows on the way
+def test_an_absurd_mass_hold_does_not_wedge_the_extended_filter():
+    """The extended model on a mass held 1e20 m away divides by zero in its prediction:
+    each measurement is rejected and the filter reset at its stamp (counted), rather than
+    left at the time before the hold refusing everything without a reset."""
+    cfg = ObserverConfig.from_parameters({'model': 'extended'}, strict=True)
+    rejected = []
+    g = cfg.build_guarded(on_reject=lambda kind, message: rejected.append(kind))
+    assert g.measurement(NS // 10, 'pitch', [-0.4], [1e-6])
+    g.estimate(NS // 10)
+    g.core.set_input(NS // 10, np.zeros(3), (1e20, 0.0))
+    for k in range(2, 5):
+        g.measurement(k * NS // 10, 'pitch', [-0.4], [1e-6])
+        x, P = g.estimate(k * NS // 10)
+        assert g.core.t_ns == k * NS // 10 and np.isfinite(x).all()
+    assert g.health.resets == 3 and 'prediction' in rejected
+
+
+@pytest.mark.parametrize('name, value', [
+    ('navigation.heading_accel', 1e300), ('navigation.speed_std', 1e300),
+    ('navigation.current_drift', 1e300), ('input_noise', [1e300, 0.001, 1e-5]),
+    ('state_noise', [0.0] * 5 + [1e160] + [0.0] * 5)])
+def test_a_noise_whose_square_overflows_is_a_parameter_problem(name, value):
+    """A noise level whose square (the variance the filters use) overflows is refused and
+    the default used. Before, it was taken: a heading acceleration or a speed std of 1e300
+    raised OverflowError out of the navigator at the first heading or step (the observer
+    node's callback: it died), and a process noise of 1e300 (or 1e160) made every estimate
+    non-finite, so that the filter was reset at every step."""
+    from glider_ros.config import ConfigError
+    params = {name: value, 'navigation.enabled': True}
+    cfg = ObserverConfig.from_parameters(params)
+    assert len(cfg.problems) == 1 and cfg.problems[0].startswith(f'{name}=')
+    with pytest.raises(ConfigError, match=name):
+        ObserverConfig.from_parameters(params, strict=True)
+    nav = cfg.build_navigator()
+    g = cfg.build_guarded(nav=nav)
+    z = cfg.glide.state()[IX['z']]
+    for k in range(1, 11):
+        assert g.measurement(k * NS, 'heading', [0.1], [1e-4])
+        assert g.measurement(k * NS, 'depth', [z + 0.15 * k], [1e-4])
+        x, _ = g.estimate(k * NS)
+        nav.step(k * NS, x)
+    assert g.health.resets == 0 and np.isfinite(nav.position).all()
+
+
 def test_a_measurement_far_newer_than_the_estimate_reinitialises_it(guarded):
     _depth(guarded, NS)
     guarded.estimate(NS)
@@ -226,6 +299,43 @@ def test_a_fix_waits_for_the_first_fused_measurement_newer_than_it(guarded, monk
     assert guarded.fixes == [] and guarded.fixes_applied == 2 and guarded.last_fused == 4 * NS
     # Reset at the filter's time (2 s), then 2 s of glide (0.1-0.5 m/s) to the 4 s stamp.
     assert 9.0 + 2 * 0.1 < guarded.core.x[IX['x']] < 9.0 + 2 * 0.5
+
+
+def test_a_fix_the_filter_cannot_take_is_rejected_not_raised(guarded):
+    """A held planar fix with a NaN x (what a NavSatFix with a longitude of 1e308 deg gave)
+    is rejected when it comes due and the measurement is fused; before, reset_x's
+    ValueError went out of the measurement (the observer's subscription callback)."""
+    assert guarded.measurement(NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    guarded.add_fix((NS, math.nan, 4.0))
+    assert guarded.measurement(2 * NS, 'depth', [guarded.core.x[IX['z']]], [1e-4])
+    assert guarded.events == [('reject', 'position fix',
+                               'a position fix needs a finite x and a variance > 0')]
+    assert guarded.fixes == [] and guarded.fixes_applied == 0
+    assert np.isfinite(guarded.core.x).all()
+
+
+def test_a_planar_fix_older_than_the_last_one_applied_is_rejected_as_late(guarded):
+    """A planar fix delivered after a newer one was applied (a late GPS message) would
+    reset x to where the glider was seconds ago: rejected as a ``late fix``, as the
+    navigator rejects one, and the estimate is the one without it; a fix of the same
+    stamp is still taken. Before, x was pulled back to the old fix (by 10 m here) without
+    a word."""
+    twin = ObserverConfig.from_parameters({}, strict=True).build_guarded()
+    z = guarded.core.x[IX['z']]
+    for g in (guarded, twin):
+        assert g.measurement(9 * NS, 'depth', [z], [1e-4])
+        g.add_fix((10 * NS, 100.0, 1.0))
+        assert g.measurement(11 * NS, 'depth', [z + 0.3], [1e-4])
+    guarded.add_fix((5 * NS, 90.0, 1.0))
+    for g in (guarded, twin):
+        assert g.measurement(12 * NS, 'depth', [z + 0.45], [1e-4])
+    [(what, kind, message)] = guarded.events
+    assert (what, kind) == ('reject', 'late fix') and 'out of order' in message
+    assert guarded.fixes_applied == 1
+    assert np.array_equal(guarded.core.x, twin.core.x)
+    guarded.add_fix((10 * NS, 101.0, 1.0))
+    assert guarded.measurement(13 * NS, 'depth', [z + 0.6], [1e-4])
+    assert guarded.fixes_applied == 2
 
 
 def test_navigating_fixes_that_came_out_of_order_are_applied_in_stamp_order():

@@ -11,6 +11,7 @@ import pytest
 from glider_ros.input_qos import (
     BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE, advice, choose, mismatches)
 
+NS = 1_000_000_000
 POLICIES = list(itertools.product((RELIABLE, BEST_EFFORT), (TRANSIENT_LOCAL, VOLATILE)))
 #: The DDS request/offer rule, written out: an offer matches when it is at least the
 #: request in both policies.
@@ -124,6 +125,18 @@ def test_imu_without_orientation_or_covariance():
     assert var.tolist() == pytest.approx([1e-4] * 3)
 
 
+def test_an_imu_variance_left_at_zero_is_unknown_on_its_own():
+    """An Imu whose orientation covariance gives the heading's variance but leaves roll and
+    pitch at 0 (a driver that knows only its yaw uncertainty): the zero entries are unknown
+    and take ``default_std``; before, the pitch variance stayed 0 and every such message
+    was refused by the input checks (variance not > 0)."""
+    from glider_estimator.standard_inputs import imu_attitude
+    _, var = imu_attitude([0, 0, 0, 1], [0.0, 0, 0, 0, 0.0, 0, 0, 0, 3e-3], default_std=0.01)
+    assert var.tolist() == pytest.approx([1e-4, 1e-4, 3e-3])
+    _, var = imu_attitude([0, 0, 0, 1], [2e-6, 0, 0, 0, 5e-6, 0, 0, 0, 3e-3])
+    assert var.tolist() == [2e-6, 5e-6, 3e-3]
+
+
 # -- depth, fixes ---------------------------------------------------------------------------
 def test_pressure_to_depth_inverts_the_hydrostatic_pressure():
     from glider_estimator.standard_inputs import (
@@ -184,6 +197,19 @@ def test_navsatfix_across_the_antimeridian():
         assert north == 0.0
 
 
+def test_a_navsatfix_whose_longitude_is_no_position_is_refused():
+    """A longitude beyond [-180, 360] deg (the range the origin takes) is no position: it is
+    refused. Before, it was taken: as the first fix (no ``inputs.origin``) 1e308 deg became
+    the origin, a later fix's x was then NaN, and that NaN raised out of the observer's
+    next measurement callback."""
+    from glider_estimator.standard_inputs import StandardInputError, navsatfix_to_fix
+    cov = [4.0, 0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 25.0]
+    for lon in (1e308, -1e308, 400.0, -180.5):
+        with pytest.raises(StandardInputError, match='longitude'):
+            navsatfix_to_fix(44.0, lon, cov, (44.0, -63.5))
+    assert navsatfix_to_fix(44.0, 360.0, cov, (44.0, 0.0))[0] == pytest.approx(0.0)
+
+
 def test_inputs_config_defaults_and_bad_values():
     from glider_estimator.standard_inputs import InputsConfig
     cfg = InputsConfig.from_parameters({})
@@ -202,6 +228,34 @@ def test_inputs_config_defaults_and_bad_values():
     from glider_ros.config import ConfigError
     with pytest.raises(ConfigError, match='inputs.depth'):
         InputsConfig.from_parameters({'inputs.depth': 'sonar'}, strict=True)
+
+
+def test_a_bad_origin_parameter_is_named_for_what_is_wrong():
+    """The origin's problem names the coordinate at fault: a longitude of 400 deg was
+    reported as a latitude outside [-90, 90]; half an origin (one NaN) was silently the
+    first fix's."""
+    from glider_estimator.standard_inputs import InputsConfig
+    lon = InputsConfig.from_parameters({'inputs.origin': [44.5, 400.0]})
+    assert lon.origin is None
+    assert [p for p in lon.problems if 'longitude must be in [-180, 360] deg' in p]
+    assert not [p for p in lon.problems if 'latitude' in p]
+    lat = InputsConfig.from_parameters({'inputs.origin': [95.0, 0.0]})
+    assert [p for p in lat.problems if 'latitude must be in [-90, 90] deg' in p]
+    half = InputsConfig.from_parameters({'inputs.origin': [44.5, math.nan]})
+    assert half.origin is None and len(half.problems) == 1
+    assert 'inputs.origin' in half.problems[0]
+    assert InputsConfig.from_parameters({}).problems == ()
+
+
+def test_a_water_density_parameter_that_is_no_water_density_is_a_problem():
+    """``inputs.water_density`` is checked as a density on ``sensors/density`` is (500 to
+    2000 kg/m^3): 1.025 (g/cm^3 by mistake) made every depth 1000 times too deep, each one
+    then refused as out of range; now it is a parameter problem and 1025 is used."""
+    from glider_estimator.standard_inputs import InputsConfig
+    cfg = InputsConfig.from_parameters({'inputs.water_density': 1.025})
+    assert cfg.water_density == 1025.0 and len(cfg.problems) == 1
+    assert cfg.problems[0].startswith('inputs.water_density=1.025')
+    assert InputsConfig.from_parameters({'inputs.water_density': 1000.0}).problems == ()
 
 
 # -- odometry ---------------------------------------------------------------------------------
@@ -229,6 +283,37 @@ def test_odometry_message_of_an_estimate():
     t = msg.twist.twist
     assert (t.linear.x, t.linear.z, t.angular.y) == (0.3, 0.02, -0.01)
     assert np.asarray(msg.twist.covariance).reshape(6, 6)[4, 4] == 3e-4
+
+
+def test_odometry_of_a_navigating_estimate_is_the_navigators_pose():
+    """Navigating, the odometry's pose is the navigator's position (north, east) and the
+    attitude (heading, pitch, roll) in map_ned, with their variances; before, it was the
+    planar (x, 0, z) with the pitch alone: the distance along the glide plane given as
+    map_ned's north, whatever the course."""
+    from scipy.spatial.transform import Rotation
+
+    from glider_dynamics import IX, STATE_NAMES
+    from glider_ros.odometry import odometry_to_msg
+    rng = np.random.default_rng(8)
+    s = rng.normal(size=len(STATE_NAMES))
+    A = rng.normal(size=(11, 11))
+    P = A @ A.T
+    horizontal = (120.0, -45.0, 9.0, math.radians(250.0), 4e-4, math.radians(5.0), 1e-4)
+    msg = odometry_to_msg(s, P, np.array([0.3, 0.02, -0.01]), np.eye(3) * 1e-4, 5 * NS,
+                          'map_ned', 'base_link_frd', horizontal)
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    assert (p.x, p.y, p.z) == (120.0, -45.0, s[IX['z']])
+    expected = Rotation.from_euler('ZYX', [horizontal[3], s[IX['theta']], horizontal[5]])
+    got = Rotation.from_quat([o.x, o.y, o.z, o.w])
+    assert (got.inv() * expected).magnitude() == pytest.approx(0.0, abs=1e-12)
+    cov = np.asarray(msg.pose.covariance).reshape(6, 6)
+    zt = [IX['z'], IX['theta']]
+    assert cov[np.ix_((2, 4), (2, 4))] == pytest.approx(P[np.ix_(zt, zt)])
+    assert np.diag(cov).tolist() == pytest.approx(
+        [9.0, 9.0, P[IX['z'], IX['z']], 1e-4, P[IX['theta'], IX['theta']], 4e-4])
+    off = cov - np.diag(np.diag(cov))
+    off[2, 4] = off[4, 2] = 0.0
+    assert not off.any()
 
 
 def test_a_refilled_odometry_message_equals_a_new_one():

@@ -367,6 +367,154 @@ def test_a_navigating_observer_checks_the_stamp_and_frame_of_its_fixes(rclpy_con
         destroy_nodes([node])
 
 
+def test_a_navsatfix_is_judged_by_its_stamp_as_a_native_fix(rclpy_context):
+    """A fix converted from a NavSatFix goes through the stamp checks of a native
+    PositionFix: one stamped an hour ahead of the clock, one far behind it and the same
+    stamp again are rejected (before, all were taken: the future one stayed pending for
+    ever, the old one reset x to where the glider was long ago); one that comes before the
+    clock runs is held and then taken."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import NavSatFix
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('inputs.fix', value='navsatfix'),
+        Parameter('inputs.origin', value=[44.5, -63.5])])
+
+    def fix(t_ns):
+        msg = NavSatFix(latitude=44.5, longitude=-63.5,
+                        position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+        msg.header.stamp, msg.header.frame_id = ns_to_time(t_ns), 'gps'
+        return msg
+    try:
+        t0 = 100 * NS
+        node.standard.on_navsatfix(fix(t0))             # before the clock: held
+        assert node.filter.fixes == [] and len(node.held) == 1
+        _clock(node, t0)
+        assert node.filter.fixes == [(t0, 0.0, 4.0)]
+        node.standard.on_navsatfix(fix(t0))
+        t1 = t0 + 120 * NS
+        _clock(node, t1)
+        node.standard.on_navsatfix(fix(t1 + 3600 * NS))
+        node.standard.on_navsatfix(fix(t1 - 60 * NS))
+        assert dict(node.rejections.counts) == {'future stamp': 1, 'old stamp': 1,
+                                                'duplicate': 1}
+        assert node.filter.fixes == [(t0, 0.0, 4.0)]
+        node.standard.on_navsatfix(fix(t1))
+        assert node.filter.fixes == [(t0, 0.0, 4.0), (t1, 0.0, 4.0)]
+    finally:
+        destroy_nodes([node])
+
+
+def test_a_navigating_observer_takes_heading_and_roll_from_the_imu(rclpy_context):
+    """With ``navigation.enabled`` and ``inputs.attitude: imu`` the Imu's heading and roll
+    go to the navigator, as its pitch goes to the filter (the Imu replaces the native
+    heading and roll topics as it replaces the pitch one). Before, they were computed and
+    dropped: the navigator had no heading and dead-reckoned north whatever the course."""
+    from rclpy.parameter import Parameter
+    from scipy.spatial.transform import Rotation
+    from sensor_msgs.msg import Imu
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import ns_to_time
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('navigation.enabled', value=True),
+        Parameter('inputs.attitude', value='imu')])
+    try:
+        topics = {i.topic for i in node.inputs.inputs}
+        assert 'sensors/imu' in topics
+        assert not topics & {'sensors/pitch', 'sensors/heading', 'sensors/roll'}
+        t0 = 100 * NS
+        _clock(node, t0)
+        heading, pitch, roll = math.radians(250.0), math.radians(-20.0), math.radians(5.0)
+        # REP-103 (ENU world, FLU body): yaw = pi/2 - heading, about the left axis -pitch.
+        q = Rotation.from_euler('ZYX', [math.pi / 2 - heading, -pitch, roll]).as_quat()
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = ns_to_time(t0), 'imu_link'
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = \
+            (float(v) for v in q)
+        imu.orientation_covariance = [1e-4, 0.0, 0.0, 0.0, 1e-6, 0.0, 0.0, 0.0, 4e-4]
+        node.standard.on_imu(imu)
+        assert node.rejections.total == 0
+        assert node.nav.heading == pytest.approx(math.remainder(heading, 2 * math.pi))
+        assert node.nav.heading_variance == pytest.approx(4e-4)
+        assert node.nav.roll == pytest.approx(roll)
+        assert node.core.x[2] == pytest.approx(pitch, abs=1e-3)
+    finally:
+        destroy_nodes([node])
+
+
+@pytest.mark.parametrize('again', [100 * NS, NS], ids=['bag-loop', 'restarted-simulator'])
+def test_after_the_clock_went_back_the_observer_starts_again(rclpy_context, again):
+    """The simulated clock goes back (a bag played again with ``--loop --clock``, or a
+    simulator restarted at 1 s): the observer starts again (input checks, lockstep
+    bookkeeping, the filter re-initialised at the next measurement) and publishes the new
+    run's estimates. Before, every later measurement was refused as late (or ignored as
+    history, before the node's start) and nothing more was published."""
+    from rclpy.parameter import Parameter
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import measurement_to_msg
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    published = []
+    node.state_pub.publish = published.append
+
+    def run(t0):
+        for k in range(20):
+            t = t0 + k * NS // 10
+            _clock(node, t)
+            node.on_measurement('depth', measurement_to_msg('depth', [10.0 + 0.015 * k],
+                                                            [1e-4], t, 'map_ned'))
+    try:
+        run(100 * NS)
+        assert len(published) == 20 and node.rejections.total == 0
+        guarded = node.filter
+        _clock(node, 101 * NS)                  # back by 0.9 s: not a new run
+        assert node.filter is guarded
+        run(again)
+        assert node.filter is not guarded
+        assert len(published) == 40, (dict(node.rejections.counts),
+                                      dict(node.rejections.ignored))
+        assert _stamps(published)[20:] == [again + k * NS // 10 for k in range(20)]
+        assert node.rejections.total == 0 and node.core.t_ns == again + 19 * NS // 10
+    finally:
+        destroy_nodes([node])
+
+
+def test_a_navigating_observers_odometry_is_in_map_ned(rclpy_context):
+    """Navigating east (heading 90 deg), the odometry's pose is the navigator's: east on
+    map_ned's y, the heading in its orientation. Before, it was the planar x (the distance
+    along the glide plane) on map_ned's north axis, with no heading."""
+    from rclpy.parameter import Parameter
+    from scipy.spatial.transform import Rotation
+
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.conversions import measurement_to_msg
+    node = ObserverNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('navigation.enabled', value=True)])
+    odometry = []
+    node.odometry_pub.publish = odometry.append
+    try:
+        for k in range(100):
+            t = 100 * NS + k * NS // 10
+            _clock(node, t)
+            node.on_measurement('heading', measurement_to_msg(
+                'heading', [math.pi / 2], [1e-4], t, 'base_link_frd'))
+            node.on_measurement('depth', measurement_to_msg(
+                'depth', [10.0 + 0.015 * k], [1e-4], t, 'map_ned'))
+        assert node.rejections.total == 0
+        msg = odometry[-1]
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        north, east = node.nav.position
+        assert east > 2.0 and (p.x, p.y) == (north, east) and abs(north) < 1e-6 * east
+        heading = Rotation.from_quat([o.x, o.y, o.z, o.w]).as_euler('ZYX')[0]
+        assert heading == pytest.approx(math.pi / 2, abs=1e-6)
+    finally:
+        destroy_nodes([node])
+
+
 def test_a_stray_refused_message_takes_no_stamp_from_the_step(observer):
     """A NaN pitch stamped 0.6 s ahead (a stamp no step has yet) or 0 (history) is refused,
     and takes nothing from a step: the step at that stamp still takes its own pitch, and a

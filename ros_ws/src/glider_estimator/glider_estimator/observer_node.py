@@ -8,6 +8,9 @@ covariance), ``estimate/velocity`` (TwistWithCovarianceStamped, body frame) and
 ``estimate/odometry`` (nav_msgs/Odometry, :mod:`glider_ros.odometry`) after every update,
 or in lockstep once per step (:class:`glider_estimator.lockstep.StepGate`).
 
+When the clock goes back by a second or more (a simulator restarted, a bag played again
+with ``--loop --clock``) the observer starts again: a new run.
+
 Every input is validated first (:mod:`glider_ros.validation`: frames, stamps within
 ``validation.*`` of the node's clock, duplicates, the vehicle's physical ranges; late-joiner
 history is ignored), and the estimate is checked before it is published
@@ -15,7 +18,8 @@ history is ignored), and the estimate is checked before it is published
 ``diagnostics``, 1 Hz, which also names a silent peer).
 
 With ``navigation.enabled`` (:mod:`glider_estimator.navigation`) it also takes
-``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step), fixes of (x, y),
+``sensors/heading`` and ``sensors/roll`` (counted in the lockstep step; with
+``inputs.attitude: imu`` the Imu's heading and roll instead), fixes of (x, y),
 and publishes, before each estimate, ``estimate/navigation`` (glider_msgs/Navigation: the
 dead-reckoned position, heading and the current in use) and, at each new current estimate,
 ``estimate/current`` (geometry_msgs/TwistWithCovarianceStamped, map_ned: linear.x north,
@@ -38,7 +42,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from glider_msgs.msg import (
     ActuatorCommand, GlidePath, GliderState, Navigation, PositionFix, StepMeasurements)
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 
 from diagnostic_msgs.msg import DiagnosticArray
 
@@ -59,6 +64,9 @@ from glider_ros.watch import (
 
 NODE_NAME = 'observer'
 NS = 1_000_000_000
+#: The clock going back by this much or more is a new run [ns] (a smaller step back heals
+#: by itself: the inputs are late only until the clock is past the estimate again).
+CLOCK_BACK_NS = NS
 
 
 class ObserverNode(GliderNode):
@@ -72,23 +80,18 @@ class ObserverNode(GliderNode):
             self.parameters.declare_all(InputsConfig.SCHEMA))
         self.take_config(cfg, self.inputs_config)
         replaced = self.inputs_config.replaced       # native inputs a standard one replaces
-        self.nav = cfg.build_navigator()
-        self.filter = cfg.build_guarded(on_reset=self._on_reset,
-                                        on_reject=self.rejections.reject, nav=self.nav,
-                                        on_fix=self._on_fix)
-        self.core = self.filter.core
-        self.health = self.filter.health
         self.vehicle = cfg.vehicle
         lim = self.vehicle.actuators
         self._bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
-        self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
-                             cfg.wait_for_commands, int(cfg.wait_timeout * NS))
-        self.guard = InputGuard(cfg.limits)
+        self._start_run()
+        if self.nav is not None and 'pitch' in replaced:
+            replaced |= {'heading', 'roll'}             # the Imu's too
         self.held = clock_wait(self)
+        self._clock_back = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-CLOCK_BACK_NS)),
+            post_callback=self._on_clock_back)
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self._reset_wall = None
-        self._current_updates = 0
-        self._last_command = None       # (stamp, u, hold) of the last command taken
 
         self.state_pub = self.create_publisher(GliderState, 'estimate/state', DATA_QOS)
         self.velocity_pub = self.create_publisher(
@@ -115,7 +118,8 @@ class ObserverNode(GliderNode):
             self.inputs.subscribe(PositionFix, 'sensors/position_fix', self.on_position_fix,
                                   DATA_QOS)
         self.standard = StandardSubscriptions(self, self.inputs_config, self.on_converted,
-                                              self.add_fix, self.on_unreadable)
+                                              self.on_gps_fix, self.on_unreadable,
+                                              navigating=self.nav is not None)
         if cfg.wait_for_commands:
             self.inputs.subscribe(StepMeasurements, 'lockstep/step', self.on_step, DATA_QOS)
         self.create_timer(0.1, lambda: self.gate.poll(time.monotonic_ns()),
@@ -126,6 +130,40 @@ class ObserverNode(GliderNode):
         self.get_logger().info(
             f'observing {self.vehicle.name} ({cfg.model} model) about the '
             f'{math.degrees(cfg.glide.xi):.1f} deg, {cfg.glide.speed:.3f} m/s glide')
+
+    def _start_run(self):
+        """The state of one run: the navigator, the filter behind its health checks, the
+        lockstep gate and the input checks (at start-up, and again when the clock goes
+        back)."""
+        cfg = self.config
+        self.nav = cfg.build_navigator()
+        self.filter = cfg.build_guarded(on_reset=self._on_reset,
+                                        on_reject=self.rejections.reject, nav=self.nav,
+                                        on_fix=self._on_fix)
+        self.core = self.filter.core
+        self.health = self.filter.health
+        self.gate = StepGate(self._fuse, self._publish, self.rejections.reject,
+                             cfg.wait_for_commands, int(cfg.wait_timeout * NS))
+        self.guard = InputGuard(cfg.limits)
+        self._current_updates = 0
+        self._last_command = None       # (stamp, u, hold) of the last command taken
+
+    def _on_clock_back(self, jump):
+        """The clock went back by :data:`CLOCK_BACK_NS` or more (a simulator restarted, a
+        bag played again with ``--loop --clock``): a new run. Its inputs would all be older
+        than the estimate (late) or than the node's start (history): the run's state starts
+        again, the filter on the last glide path heard, re-initialised at the first
+        measurement."""
+        try:
+            eq = self.core.eq
+            self._start_run()
+            if self.core.eq is not eq:
+                self.core.set_glide(eq)
+            self.get_logger().warn(f'the clock went back by {-jump.delta.nanoseconds / NS:.3f} '
+                                   's: starting the estimate again (a new run)')
+        except Exception as exc:        # noqa: BLE001 (a jump callback must not raise)
+            self.get_logger().error(f'starting again after the clock went back failed: '
+                                    f'{exc!r}')
 
     @property
     def updates(self):
@@ -265,6 +303,16 @@ class ObserverNode(GliderNode):
         else:
             self.add_fix(t_ns, x, var)
 
+    def on_gps_fix(self, t_ns, x, var):
+        """A position fix converted from a NavSatFix: its stamp judged as a native fix's
+        (the window, duplicates; its frame is the receiver's, not checked), then
+        :meth:`add_fix`."""
+        if self.rejections.refuse(self.held.keep(self.guard.stamped(
+                'gps fix', None, None, t_ns, self._now(), source='gps_fix'), self.on_gps_fix,
+                t_ns, x, var)):
+            return
+        self.add_fix(t_ns, x, var)
+
     def add_fix(self, t_ns, x, var):
         """A position fix x [m] with variance [m^2] (native or from a NavSatFix)."""
         if self.nav is not None:            # navigating: (x, y) fixes on sensors/position_fix
@@ -309,13 +357,15 @@ class ObserverNode(GliderNode):
     def _publish(self, t_ns):
         cfg = self.config
         x, P = self.filter.estimate(t_ns)
+        horizontal = None
         if self.nav is not None:
             self._publish_navigation(t_ns)
+            horizontal = self.nav.pose()            # the odometry's pose in map_ned
         self.state_pub.publish(state_to_msg(x, t_ns, cfg.world_frame, P))
         v, Pv = self.core.velocity()
         velocity = velocity_to_msg(v, Pv, t_ns, cfg.body_frame)
         self.velocity_pub.publish(velocity)
-        self.odometry_pub.publish(self._odometry.fill(x, P, velocity))
+        self.odometry_pub.publish(self._odometry.fill(x, P, velocity, horizontal))
 
     def publish_diagnostics(self):
         """Health on ``diagnostics``: ERROR after a reset (for 5 s) or with a silent peer,

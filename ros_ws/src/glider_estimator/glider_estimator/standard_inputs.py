@@ -35,6 +35,17 @@ from glider_ros.config import Param, ParameterReader, finite, one_of, positive
 
 #: Standard atmosphere at sea level [Pa]: the default atmospheric reference.
 STANDARD_ATMOSPHERE = 101325.0
+#: Open bounds of a water density [kg/m^3] (the parameter's and ``sensors/density``'s).
+WATER_DENSITY_RANGE = (500.0, 2000.0)
+
+
+def water_density(value) -> Optional[str]:
+    """Check: a water density [kg/m^3], within :data:`WATER_DENSITY_RANGE`."""
+    lo, hi = WATER_DENSITY_RANGE
+    if positive(value) is not None or not lo < value < hi:
+        return f'must be a water density in ({lo:g}, {hi:g}) kg/m^3'
+    return None
+
 
 SCHEMA = (
     Param('inputs.attitude', 'native', 'native: glider_msgs/Pitch on sensors/pitch; imu: '
@@ -43,12 +54,12 @@ SCHEMA = (
           '(REP-103, ROS drivers) or ned_frd (map_ned / base_link_frd)',
           one_of('enu_flu', 'ned_frd')),
     Param('inputs.attitude_std', 0.0017453292519943296,
-          'pitch std [rad] when the Imu orientation covariance is unknown (all zero)',
-          positive),
+          'attitude std [rad] where the Imu orientation covariance is unknown (a zero '
+          'diagonal entry; all zero)', positive),
     Param('inputs.depth', 'native', 'native: glider_msgs/Depth on sensors/depth; pressure: '
           'sensor_msgs/FluidPressure on sensors/pressure', one_of('native', 'pressure')),
     Param('inputs.water_density', 1025.0, 'water density of the pressure-to-depth '
-          'conversion [kg/m^3]', positive),
+          'conversion [kg/m^3]', water_density),
     Param('inputs.density_topic', False, 'take the density from glider_msgs/WaterDensity on '
           'sensors/density once one arrives (until then inputs.water_density)'),
     Param('inputs.atmospheric_pressure', STANDARD_ATMOSPHERE,
@@ -105,13 +116,19 @@ class InputsConfig:
             origin = r.fallback('inputs.origin', origin, 'must be [latitude, longitude]')
         origin = [float(v) for v in origin]
         if all(map(math.isfinite, origin)):
-            if not (-90.0 <= origin[0] <= 90.0 and -180.0 <= origin[1] <= 360.0):
-                r.fallback('inputs.origin', origin, 'latitude must be in [-90, 90] deg',
+            wrong = [f'{name} must be in [{lo:g}, {hi:g}] deg' for name, v, lo, hi in (
+                ('latitude', origin[0], -90.0, 90.0), ('longitude', origin[1], -180.0, 360.0))
+                if not lo <= v <= hi]
+            if wrong:
+                r.fallback('inputs.origin', origin, ', '.join(wrong),
                            using='using the first fix')
                 origin = None
             else:
                 origin = tuple(origin)
         else:
+            if any(map(math.isfinite, origin)):     # half an origin: a mistake
+                r.fallback('inputs.origin', origin, 'give both coordinates, or NaN for both '
+                           '(the first fix)', using='using the first fix')
             origin = None
         return cls(attitude=r['inputs.attitude'], imu_convention=r['inputs.imu_convention'],
                    attitude_std=r['inputs.attitude_std'], depth=r['inputs.depth'],
@@ -193,8 +210,8 @@ def imu_attitude(orientation: Sequence[float], covariance: Sequence[float],
     covariance : sequence of 9 float
         ``orientation_covariance`` (row major, about x, y, z). Its diagonal is taken as
         the variances of roll, pitch and heading (what AHRS drivers report; the sign flips
-        of ``enu_flu`` leave variances unchanged). All zero: unknown, ``default_std`` ** 2
-        is used for each.
+        of ``enu_flu`` leave variances unchanged). A zero entry (all zero: the message's
+        "unknown") is unknown: ``default_std`` ** 2 is used for it.
     convention : {'enu_flu', 'ned_frd'}
     default_std : float
         [rad].
@@ -216,8 +233,7 @@ def imu_attitude(orientation: Sequence[float], covariance: Sequence[float],
     if not np.isfinite(var).all() or (var < 0).any():
         raise StandardInputError(f'orientation variances {var.tolist()} must be finite and '
                                  '>= 0')
-    if not (var > 0).any():
-        var = np.full(3, default_std ** 2)
+    var = np.where(var > 0, var, default_std ** 2)     # a zero entry: that one unknown
     return angles, var
 
 
@@ -281,10 +297,18 @@ def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[flo
     x, variance, north, east : float
         x [m] along the plane, its variance [m^2], and the fix in map_ned [m] (the
         projection of :func:`glider_estimator.flight_analysis.local_en`).
+
+    Raises
+    ------
+    StandardInputError
+        For a latitude outside [-90, 90] deg or a longitude outside [-180, 360] deg (the
+        range of ``inputs.origin``), or a variance along the plane that is not finite and
+        > 0.
     """
     lat, lon = float(latitude), float(longitude)
-    if not (math.isfinite(lat) and math.isfinite(lon) and -90.0 <= lat <= 90.0):
-        raise StandardInputError(f'fix at latitude {lat}, longitude {lon} is not a position')
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 360.0):       # (NaN too)
+        raise StandardInputError(f'fix at latitude {lat}, longitude {lon} is not a position '
+                                 '(latitude in [-90, 90], longitude in [-180, 360] deg)')
     east, north = local_en(lat, lon, origin[0], origin[1])
     east, north = float(east), float(north)
     # The unit vector of x in (east, north).

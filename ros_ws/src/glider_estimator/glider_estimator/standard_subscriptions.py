@@ -7,7 +7,8 @@ from glider_msgs.msg import WaterDensity
 from sensor_msgs.msg import FluidPressure, Imu, NavSatFix, NavSatStatus
 
 from glider_estimator.standard_inputs import (
-    InputsConfig, StandardInputError, imu_attitude, navsatfix_to_fix, pressure_to_depth)
+    InputsConfig, StandardInputError, imu_attitude, navsatfix_to_fix, pressure_to_depth,
+    water_density)
 from glider_ros.conversions import time_to_ns
 from glider_ros.qos import DATA_QOS
 
@@ -27,6 +28,9 @@ class StandardSubscriptions:
     unreadable : callable
         ``unreadable(sensor, kind, message, t_ns)`` for a message of ``sensor`` that cannot
         be converted (kind ``imu`` or ``pressure``).
+    navigating : bool
+        The node navigates (``navigation.enabled``): the Imu's heading and roll are
+        measured too (sensors ``heading`` and ``roll``), after its pitch.
 
     Attributes
     ----------
@@ -37,9 +41,13 @@ class StandardSubscriptions:
         The density the pressure conversion uses now [kg/m^3].
     """
 
-    def __init__(self, node, config: InputsConfig, measure, fix, unreadable):
+    def __init__(self, node, config: InputsConfig, measure, fix, unreadable,
+                 navigating: bool = False):
         self.node, self.config = node, config
         self._measure, self._fix, self._unreadable = measure, fix, unreadable
+        #: The Imu's measurements: (sensor, index of (roll, pitch, heading)).
+        self._attitude = (('pitch', 1), ('heading', 2), ('roll', 0)) if navigating \
+            else (('pitch', 1),)
         self.attitude = None
         self.density = config.water_density
         self.origin = config.origin
@@ -64,10 +72,13 @@ class StandardSubscriptions:
                 msg.orientation_covariance, self.config.imu_convention,
                 self.config.attitude_std)
         except StandardInputError as exc:
-            self._unreadable('pitch', 'imu', str(exc), time_to_ns(msg.header.stamp))
+            for sensor, _ in self._attitude:
+                self._unreadable(sensor, 'imu', str(exc), time_to_ns(msg.header.stamp))
             return
         self.attitude = (angles, var)
-        self._measure('pitch', time_to_ns(msg.header.stamp), angles[1:2], var[1:2])
+        t_ns = time_to_ns(msg.header.stamp)
+        for sensor, k in self._attitude:
+            self._measure(sensor, t_ns, angles[k:k + 1], var[k:k + 1])
 
     def on_pressure(self, msg):
         cfg = self.config
@@ -81,7 +92,7 @@ class StandardSubscriptions:
 
     def on_density(self, msg):
         rho = float(msg.rho)
-        if not (500.0 < rho < 2000.0):
+        if water_density(rho) is not None:
             self.node.rejections.reject('density', f'rho={rho} kg/m^3 is not a water '
                                                    f'density; keeping {self.density}')
             return
