@@ -9,8 +9,6 @@ rename). File checks only: no ROS, no imports of the packages.
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md')), ROOT / 'bench' / 'README.md']
 FENCE = re.compile(r'^```.*?^```', re.M | re.S)
@@ -38,29 +36,31 @@ def test_the_anchor_rule_is_githubs():
     assert 'composition-compose' in anchors(page)
 
 
-@pytest.mark.parametrize('page', PAGES, ids=lambda p: str(p.relative_to(ROOT)))
-def test_relative_links_and_their_anchors_resolve(page):
-    text = FENCE.sub('', page.read_text(encoding='utf-8'))
+def test_relative_links_and_their_anchors_resolve():
     broken = []
-    for link in LINK.findall(text):
-        if re.match(r'[a-z]+:', link):
-            continue
-        path, _, anchor = link.partition('#')
-        target = (page.parent / path).resolve() if path else page
-        if not target.exists():
-            broken.append(f'{link}: no such file')
-        elif anchor and target.suffix == '.md' and anchor not in anchors(target):
-            broken.append(f'{link}: no heading #{anchor} in {target.relative_to(ROOT)}')
+    for page in PAGES:
+        name = page.relative_to(ROOT)
+        for link in LINK.findall(FENCE.sub('', page.read_text(encoding='utf-8'))):
+            if re.match(r'[a-z]+:', link):
+                continue
+            path, _, anchor = link.partition('#')
+            target = (page.parent / path).resolve() if path else page
+            if not target.exists():
+                broken.append(f'{name}: {link}: no such file')
+            elif anchor and target.suffix == '.md' and anchor not in anchors(target):
+                broken.append(f'{name}: {link}: no heading #{anchor} in '
+                              f'{target.relative_to(ROOT)}')
     assert not broken, broken
 
 
-@pytest.mark.parametrize('page', PAGES, ids=lambda p: str(p.relative_to(ROOT)))
-def test_the_tests_a_page_cites_exist(page):
+def test_the_tests_the_pages_cite_exist():
     missing = []
-    for path, name in CITED_TEST.findall(page.read_text(encoding='utf-8')):
-        source = ROOT / path
-        if not source.exists():
-            missing.append(f'{path}: no such file')
-        elif not re.search(rf'^def {name}\(', source.read_text(encoding='utf-8'), re.M):
-            missing.append(f'{path}::{name}: no such test')
+    for page in PAGES:
+        for path, name in CITED_TEST.findall(page.read_text(encoding='utf-8')):
+            source = ROOT / path
+            where = f'{page.relative_to(ROOT)}: {path}'
+            if not source.exists():
+                missing.append(f'{where}: no such file')
+            elif not re.search(rf'^def {name}\(', source.read_text(encoding='utf-8'), re.M):
+                missing.append(f'{where}::{name}: no such test')
     assert not missing, missing
