@@ -163,12 +163,24 @@ def text() -> str:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv:
-        with open(argv[0], 'w', encoding='utf-8') as stream:
-            stream.write(text())
-    else:
+    """``python -m glider_bag.layout [FILE]``; returns the exit status (2 with one line for a
+    bad command line or a FILE that cannot be written)."""
+    import argparse
+    parser = argparse.ArgumentParser(prog='python -m glider_bag.layout',
+                                     description='Write the Foxglove layout of the glider '
+                                                 'topics (Layouts > Import from file...).')
+    parser.add_argument('file', nargs='?', help='the JSON file to write (default: stdout)')
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.file is None:
         sys.stdout.write(text())
+        return 0
+    try:
+        with open(args.file, 'w', encoding='utf-8') as stream:
+            stream.write(text())
+    except OSError as exc:
+        print(f'{parser.prog}: error: cannot write {args.file}: {exc.strerror}',
+              file=sys.stderr)
+        return 2
     return 0
 
 

@@ -129,7 +129,7 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv=None) -> int:
     """``python -m glider_bag repair BAG [--out FIXED]``; returns the exit status."""
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('bag', help='the MCAP bag to repair')
     parser.add_argument('--out', metavar='FIXED',
                         help='the finalized bag to write (default: <name>-repaired.mcap)')

@@ -83,7 +83,7 @@ class _Parser(argparse.ArgumentParser):
 
 def parse_args(argv):
     """Options of the command line (ROS arguments already removed)."""
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0],
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()),
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bags', nargs='+', metavar='BAG', help='MCAP file(s)')
     parser.add_argument('--topics', nargs='+', metavar='PATTERN', default=None)

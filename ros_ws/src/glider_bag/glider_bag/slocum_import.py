@@ -91,7 +91,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_args(argv):
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0],
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()),
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('files', nargs='+', metavar='FILE')
     parser.add_argument('--out', required=True, metavar='BAG')

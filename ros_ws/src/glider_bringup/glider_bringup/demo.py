@@ -44,7 +44,7 @@ def config(package, name, folder='config'):
 
 
 def parse_args(argv):
-    parser = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('--out', metavar='DIR',
                         help='output folder (default: runs/<timestamp>); must be new or empty')
     parser.add_argument('--duration', metavar='S', type=float,

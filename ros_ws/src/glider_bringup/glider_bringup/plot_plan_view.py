@@ -130,7 +130,7 @@ def plan_waypoints(plan_file, vehicle='slocum'):
 
 
 def main(argv=None):
-    parser = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('bag', metavar='BAG')
     parser.add_argument('--plan', metavar='PLAN', help='waypoint plan YAML (its waypoints)')
     parser.add_argument('--vehicle', default='slocum', help='vehicle of the plan check')

@@ -436,7 +436,8 @@ def interruptible(func, *args, prog='real_flight'):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog='real_flight', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='real_flight',
+                                     description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('--out', default=None)
     parser.add_argument('--quick', action='store_true',
                         help='reuse a cached gliderflight dynamic calibration')

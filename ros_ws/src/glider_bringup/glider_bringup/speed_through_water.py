@@ -43,7 +43,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_args(argv) -> argparse.Namespace:
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('bag', metavar='BAG')
     parser.add_argument('--out', required=True, metavar='CSV')
     parser.add_argument('--observer-params', default=None, metavar='FILE')

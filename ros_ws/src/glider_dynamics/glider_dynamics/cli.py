@@ -35,7 +35,7 @@ class _UsageError(Exception):
 
 
 def build_parser():
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', parser_class=_Parser)
     sub.required = True
     eq = sub.add_parser(

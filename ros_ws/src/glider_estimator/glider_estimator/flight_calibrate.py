@@ -475,7 +475,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_args(argv):
-    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = _Parser(prog=PROG, description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('bag')
     parser.add_argument('--out', required=True)
     parser.add_argument('--vehicle', default='')
