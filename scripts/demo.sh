@@ -3,7 +3,7 @@
 # the Kalman observer, switched on at 5 s) flown for 120 s of simulated time by the ROS 2
 # node graph in lockstep. Sets everything up on first use (scripts/setup.sh).
 # Options (see ./scripts/demo.sh --help): --out DIR, --duration S, --feedback estimate|truth,
-# --mission section4|sawtooth, --no-bag, --compose none|onboard|all.
+# --mission section4|sawtooth|waypoints, --no-bag, --compose none|onboard|all.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"

@@ -82,6 +82,22 @@ def test_bad_flight_parameters_raise_naming_the_key():
         fast_time.load_flight('section4', overrides=['mission:plan.yos:=1'])
 
 
+def test_a_bad_flight_parameter_names_its_node_and_a_refused_vehicle_no_fallback(tmp_path):
+    """Strict, as ``fly`` loads: the error names the node whose parameter it is (an unknown
+    ``bogus`` was not said to be the observer's), and a vehicle file that cannot be read
+    is an error without the "simulating ROGUE" of a node's fallback (``fly`` exits 2)."""
+    from glider_ros.config import ConfigError
+    with pytest.raises(ConfigError, match=r"^observer: unknown parameter 'bogus'$"):
+        fast_time.load_flight('section4', overrides=['observer:bogus:=1'])
+    bad = tmp_path / 'bad.yaml'
+    bad.write_bytes(b'name: \xff\xfe\n')
+    with pytest.raises(ConfigError) as exc:
+        fast_time.load_flight('section4', overrides=[f'simulator:vehicle_file:={bad}'])
+    assert str(exc.value).startswith(f'simulator: vehicle_file: vehicle file {bad} is not '
+                                     'UTF-8 text'), exc.value
+    assert 'ROGUE' not in str(exc.value)
+
+
 def _cli(*args, env=None):
     return subprocess.run([sys.executable, '-m', 'glider_sim', *args], capture_output=True,
                           text=True, timeout=300, env=env)

@@ -281,7 +281,7 @@ def load_vehicle_parameter(reader: ParameterReader, key='vehicle_file', role='as
             return shipped_vehicle(path)
         return load_vehicle(path or None)
     except GliderError as exc:
-        reader.problem(f'{key}: {exc}; {role} ROGUE')
+        reader.problem(f'{key}: {exc}' + ('' if reader.strict else f'; {role} ROGUE'))
         return load_vehicle(None)
 
 

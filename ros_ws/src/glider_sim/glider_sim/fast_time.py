@@ -159,11 +159,15 @@ def flight_from_parameters(mission: str, params: Dict[str, dict], strict: bool =
     """The :class:`Flight` of ``{node: flat parameters}`` (as :func:`flight_parameters`
     gives them; a campaign changes some first); ``vehicle``: every config's vehicle instead
     of its ``vehicle_file``."""
-    sim = SimulatorConfig.from_parameters(params['simulator'], strict=strict, vehicle=vehicle)
-    obs = ObserverConfig.from_parameters(params['observer'], strict=strict, vehicle=vehicle)
-    ctl = ControllerConfig.from_parameters(params['controller'], strict=strict, vehicle=vehicle)
-    plan = (MissionConfig.from_parameters(params['mission'], strict=strict, vehicle=vehicle)
-            if 'mission' in params else None)
+    def config(node, cls):
+        try:
+            return cls.from_parameters(params[node], strict=strict, vehicle=vehicle)
+        except ConfigError as exc:              # which node's parameter, as -p NODE:KEY names it
+            raise ConfigError(f'{node}: {exc}') from None
+    sim = config('simulator', SimulatorConfig)
+    obs = config('observer', ObserverConfig)
+    ctl = config('controller', ControllerConfig)
+    plan = config('mission', MissionConfig) if 'mission' in params else None
     if ctl.feedback != sim.feedback:
         raise ConfigError(f'controller feedback {ctl.feedback!r} differs from the '
                           f"simulator's lockstep.feedback {sim.feedback!r}")
