@@ -265,7 +265,7 @@ def test_an_infeasible_run_is_a_row_with_its_error(tmp_path):
         'mission': 'glide_step', 'runs': 1, 'seed': 1, 'duration': 10.0,
         'grid': {'simulator:initial.glide_angle': [-45.0, -2.0]}})
     rows = [run_one(spec, i) for i in range(spec.total)]
-    assert rows[0]['error'] == '' and rows[1]['error'].startswith('initial glide')
+    assert rows[0]['error'] == '' and rows[1]['error'].startswith('simulator: initial glide')
     assert rows[1]['glide_angle_deg'] is None and rows[1]['success'] is False
     summary = summarize(spec, pa.Table.from_pylist(rows, schema=arrow_schema(spec)))
     assert summary['not_flown'] == 1 and summary['success']['flown'] == 1
