@@ -307,6 +307,36 @@ def test_transition_flies_the_pure_model_from_dive_to_climb():
     assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.3) < 1e-3
 
 
+def test_a_small_change_during_a_transition_goes_on_as_a_transition():
+    """A path changed a little (0.3 to 0.31 m/s on the climb) while the dive-to-climb
+    transition is under way is flown as a transition from where the vehicle is: it ended
+    the transition and switched to the new climb's LQR in mid-pitch-over, and the vehicle,
+    outside that LQR's reach, ended 300 s later on no climb near 30 deg at 0.31 m/s, with
+    the moving mass on its stops."""
+    from glider_dynamics import GliderModel, apply_limits, saturate, steady_glide
+    v = rogue()
+    model = GliderModel(v)
+    down = steady_glide(v, math.radians(-30), speed=0.3)
+    ctl = ControllerCore(v, 0.1)
+    ctl.set_glide_path(down.xi, 0.3, None)
+    ctl.set_glide_path(math.radians(30), 0.3, None)
+    s = down.state()
+    stops = 0
+    for k in range(3000):                          # 300 s at 10 Hz
+        if k == 60:                                # 6 s into the transition
+            assert ctl.mode(k * NS // 10) == 'transition'
+            ctl.set_glide_path(math.radians(30), 0.31, None)
+        u, mode = ctl.command(k * NS // 10, s)
+        if k == 60:
+            assert mode == 'transition' and ctl.transitions == 2
+        for _ in range(5):
+            s, hit = apply_limits(v, model.step(s, saturate(v, s, u), 0.02))
+            stops += bool(hit)
+    xi = math.degrees(s[IX['theta']] - math.atan2(s[IX['v3']], s[IX['v1']]))
+    assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.31) < 1e-3
+    assert stops == 0
+
+
 def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
     v = rogue()
     eq = paper_glides(v)[-30]

@@ -6,10 +6,10 @@ and R by default, and recomputed whenever the glide path changes. The desired li
 objective GO2 passes through the vehicle's position when the path takes effect.
 
 A change of glide path that crosses between downward and upward glides, or turns the
-glide by more than ``transition_threshold``, is flown as a
-:class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass driven along
-rate-limited profiles to the new equilibrium), then the command is blended linearly from
-the feedforward to the new LQR over ``blend`` seconds.
+glide by more than ``transition_threshold``, or comes while a transition is under way, is
+flown as a :class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass
+driven along rate-limited profiles to the new equilibrium), then the command is blended
+linearly from the feedforward to the new LQR over ``blend`` seconds.
 
 With ``integral`` weights the LQR also integrates the speed error and the r_p3 error
 (:func:`~glider_dynamics.control.design_integral_lqr`), so that a vehicle that differs
@@ -126,6 +126,7 @@ class ControllerCore:
         self._origin_pending = True
         self._origin_stamp = None
         self._x_last = None             # (t [s], x [m], dx/dt [m/s]) at the last stamp
+        self._last_ns = None            # the stamp of the last command [ns]
         self.position_jumps = 0
         self.servo_frequency = float(servo_frequency)
         self.float_rp1 = float(float_rp1)
@@ -177,12 +178,17 @@ class ControllerCore:
             controller = GlideController(self.vehicle, eq, K[:, :10])
             Kq = K[:, 10:]
         old = self.eq
+        # A transition still under way: the vehicle is between two glides, as far from the
+        # new path's LQR as from the old one's, however close the two paths are.
+        moving = self._pending or (self._last_ns is not None
+                                   and self.mode(self._last_ns) == 'transition')
         self.eq, self.controller, self._Kq = eq, controller, Kq
         self.q = np.zeros(2)
         self._q_last = None
         self._origin_pending = True
         big = old is not None and (math.copysign(1.0, old.xi) != math.copysign(1.0, eq.xi)
-                                   or abs(eq.xi - old.xi) > self.threshold) or self.floating
+                                   or abs(eq.xi - old.xi) > self.threshold) \
+            or self.floating or moving
         self.floating, self._float_profile = False, None
         self._pending = self.feedforward and big
         if not self._pending:
@@ -240,6 +246,7 @@ class ControllerCore:
         if values is None or not all(map(math.isfinite, values)):
             raise ValueError('the state must be 11 finite numbers')
         mode = self.mode(t_ns)
+        self._last_ns = t_ns
         self.hold = None
         if mode == 'off':
             return np.zeros(3), mode
