@@ -1,6 +1,7 @@
 """The ROS-free cores of the nodes, and the message conversions (no rclpy.init)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from glider_estimator.core import GlideObserver, LateMeasurementError, van_loan
 from glider_sim.core import SensorConfig, SimConfigError, SimulatorCore
 
 NS = 1_000_000_000
+VEHICLES = Path(__file__).resolve().parent.parent / 'ros_ws' / 'src' / 'glider_dynamics' \
+    / 'glider_dynamics' / 'vehicles'
 SENSORS = [SensorConfig('pitch', 10.0, (math.radians(0.1),)),
            SensorConfig('moving_mass', 10.0, (5e-4, 5e-4)),
            SensorConfig('ballast', 5.0, (1e-3,)),
@@ -91,6 +94,42 @@ def test_actuator_errors_change_the_applied_input():
     biased = SimulatorCore(rogue(), paper_glides(rogue())[-30].state(),
                            actuator_bias=(0.0, 0.0, 1e-3))
     assert biased.advance().applied[2] == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize('model', ['2d', '3d'])
+def test_a_mass_hold_beyond_the_travel_is_held_at_its_end(model):
+    """A hold of the moving mass (the command's HOLD) beyond the mass's travel is held at
+    the end of the travel, as the servo at its stop: without noise, a hold at 1e6 m raised
+    ZeroDivisionError out of advance() (uncaught: the simulator node would die) and one at
+    1e300 m drove the plant out of the model (PlantDivergedError: the run ended)."""
+    from glider_sim.config import SimulatorConfig
+    params = {'actuator.noise': [0.0, 0.0, 0.0]}
+    if model == '3d':
+        params.update(model='3d', vehicle_file=str(VEHICLES / 'slocum.yaml'))
+    cfg = SimulatorConfig.from_parameters(params, strict=True)
+    lim = cfg.true_vehicle.actuators
+    rp3 = lim.rp3_nominal
+    end = cfg.build()
+    end.set_mass_hold((lim.rp1_max, rp3))
+    for _ in range(20):
+        end.advance()
+    with pytest.raises(ValueError, match='finite'):
+        cfg.build().set_mass_hold((math.inf, rp3))
+    for hold in [(1e6, rp3), (1e300, rp3)]:
+        sim = cfg.build()
+        sim.set_mass_hold(hold)
+        for _ in range(20):
+            sim.advance()
+        assert np.array_equal(sim.state, end.state), hold
+        assert lim.rp1_min <= sim.state[IX['rp1']] <= lim.rp1_max
+    if model == '2d':                           # the planar hold of rp3 too
+        low, sim = cfg.build(), cfg.build()
+        low.set_mass_hold((0.0, lim.rp3_min))
+        sim.set_mass_hold((0.0, -1e300))
+        for _ in range(20):
+            low.advance()
+            sim.advance()
+        assert np.array_equal(sim.state, low.state)
 
 
 @pytest.mark.parametrize('kwargs, match', [

@@ -83,6 +83,23 @@ class _Normals:
         return self._buffer[k:k + n]
 
 
+def hold_in_travel(vehicle, hold):
+    """The mass hold ``(rp1, rp3)`` [m] within the vehicle's travel (``rp1_min`` to
+    ``rp1_max``, ``rp3_min`` to ``rp3_max``): a servo cannot drive the mass beyond its stops,
+    and a target far beyond them (1e6 m) drove the simulated plant out of the model.
+
+    Raises
+    ------
+    ValueError
+        If ``hold`` is not two finite numbers.
+    """
+    rp1, rp3 = (float(v) for v in hold)
+    if not (math.isfinite(rp1) and math.isfinite(rp3)):
+        raise ValueError(f'a mass hold must be two finite numbers (got {rp1}, {rp3})')
+    lim = vehicle.actuators
+    return min(max(rp1, lim.rp1_min), lim.rp1_max), min(max(rp3, lim.rp3_min), lim.rp3_max)
+
+
 def period_in_steps(rate, step_ns, name):
     """Sample period of a sensor as a whole number of steps (0 for a disabled sensor)."""
     if not math.isfinite(rate) or rate < 0.0:
@@ -206,7 +223,9 @@ class SimulatorCore:
     def set_mass_hold(self, hold):
         """From now on hold the moving mass at ``hold = (rp1, rp3)`` [m] with the vehicle's
         own position servo (:class:`~glider_dynamics.surface.MassHold`: the command's u1 and
-        u3 are ignored), or drive it by the command's forces (``None``, the default).
+        u3 are ignored), or drive it by the command's forces (``None``, the default). A
+        position beyond the mass's travel is held at the end of the travel, as a servo does
+        (:func:`hold_in_travel`).
 
         Raises
         ------
@@ -216,7 +235,7 @@ class SimulatorCore:
         if hold is None:
             self.hold = None
             return
-        rp1, rp3 = (float(v) for v in hold)
+        rp1, rp3 = hold_in_travel(self.vehicle, hold)
         if self.hold is None or (self.hold.rp1, self.hold.rp3) != (rp1, rp3):
             self.hold = MassHold.of(self.vehicle, rp1, rp3)
 
@@ -253,7 +272,7 @@ class SimulatorCore:
                 state = self.model._rk4(self.state.tolist(), a1, a3, a4, h, self.n_sub, hit)
             else:                       # the servo's forces replace u1 and u3
                 state = self.hold.rk4(self.model, self.state.tolist(), a4, h, self.n_sub, hit)
-        except (ValueError, OverflowError) as exc:      # math.sin(inf) and the like
+        except (ValueError, OverflowError, ZeroDivisionError) as exc:  # math.sin(inf), ...
             raise PlantDivergedError(
                 f'the simulated glider left the model at t = {self.t:.2f} s ({exc})') from exc
         speed = math.hypot(state[4], state[5])

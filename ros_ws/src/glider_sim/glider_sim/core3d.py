@@ -39,7 +39,7 @@ from glider_dynamics.model3d import (
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel
 from glider_sim.core import (
     IX, MAX_SPEED, NS, SENSOR_FIELDS, PlantDivergedError, SimConfigError, SimulatorCore,
-    StepReport, period_in_steps)
+    StepReport, hold_in_travel, period_in_steps)
 from glider_sim.water import CurrentField
 
 #: Measured quantities of each sensor of the 3-D simulator, in publication order.
@@ -244,15 +244,13 @@ class SimulatorCore3D:
         servo (:class:`~glider_dynamics.model3d.MassServo`) then drives e1 too, to ``rp1``
         (the command's ``u1`` is ignored), while e2, e3 stay held at the roll-mass setting
         as always (``rp3`` is the planar plant's: the 3-D mass sits at the nominal offset).
-        ``None`` (the default): e1 driven by ``u1``. ValueError if not None or two finite
-        numbers (the hold is unchanged)."""
+        ``None`` (the default): e1 driven by ``u1``. An ``rp1`` beyond the travel is held at
+        its end (:func:`~glider_sim.core.hold_in_travel`). ValueError if not None or two
+        finite numbers (the hold is unchanged)."""
         if hold is None:
             self.hold = None
             return
-        rp1, rp3 = (float(v) for v in hold)
-        if not (math.isfinite(rp1) and math.isfinite(rp3)):
-            raise ValueError(f'a mass hold must be two finite numbers (got {rp1}, {rp3})')
-        self.hold = rp1
+        self.hold = hold_in_travel(self.vehicle, hold)[0]
 
     def set_turn(self, roll_angle: float, rudder: float):
         """Command the turning settings [rad] (clipped to the vehicle's angle limits; an

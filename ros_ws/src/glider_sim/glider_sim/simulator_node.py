@@ -19,7 +19,9 @@ it asks again: the step's /clock, sensor messages and ``lockstep/step`` are publ
 more, so that a restarted observer or controller rejoins the run. ``realtime`` steps on a
 wall timer with the latest command, and reports a controller silent for
 ``diagnostics.peer_timeout`` as ERROR on diagnostics. A command in another frame than
-``body_frame``, or stamped beyond ``validation.max_future`` ahead of the step, is rejected.
+``body_frame``, or stamped beyond ``validation.max_future`` ahead of the step, or beyond
+``command_reject_factor`` times the limits (a mass hold: times the travel), is rejected; a
+mass hold beyond the travel is held at its end.
 A run with a ``duration`` ends with one ``finished: {json}`` line on stdout.
 
 Parameters: :data:`glider_sim.config.SCHEMA` (``pacing``, ``duration``, ``seed``,
@@ -371,6 +373,12 @@ class SimulatorNode(GliderNode):
             hold = msg_to_hold(msg)
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
+            return
+        if hold is not None and (
+                abs(hold[0]) > factor * max(abs(lim.rp1_min), abs(lim.rp1_max))
+                or abs(hold[1]) > factor * max(abs(lim.rp3_min), abs(lim.rp3_max))):
+            self.rejections.reject('command', f'absurd mass hold {list(hold)} (more than '
+                                              f'{factor:g} x the travel)')
             return
         self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
