@@ -114,3 +114,41 @@ def test_the_safe_command_keeps_the_float_hold(rclpy_context):
         assert node.rejections.counts['state'] == 2 and node.safety.holding
     finally:
         destroy_nodes([node])
+
+
+def test_a_glide_path_stamped_far_ahead_is_rejected_not_held_for_ever(rclpy_context):
+    """A path on control/glide_path takes effect from the first state stamped after it. One
+    stamped far ahead of the node's clock (the wall clock's stamp under simulated time)
+    waited for such a state for ever, silently, while the observer re-linearized about it
+    at once: it is rejected, logged and counted, and the previous path kept. A path stamped
+    within validation.max_future still waits for its state and then takes effect."""
+    import math
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.conversions import glide_path_to_msg, state_to_msg
+
+    node = ControllerNode(context=rclpy_context())
+    sent = []
+
+    class Recorder:                             # the command publisher, recorded
+        def publish(self, msg):
+            sent.append(msg)
+    node.command_pub = Recorder()
+    try:
+        s, frame = node.core.eq.state(), node.config.world_frame
+        rp3 = node.core.vehicle.actuators.rp3_nominal
+        start = node.get_clock().now().nanoseconds
+        node.on_glide_path(glide_path_to_msg(math.radians(-20), 0.3, rp3, start + 10 ** 12))
+        node.on_state(state_to_msg(s, start + 10 ** 8, frame))
+        assert node.rejections.counts['glide path'] == 1 and node._pending_path is None
+        assert node.core.eq.xi == pytest.approx(math.radians(-30)) and len(sent) == 1
+
+        t = node.get_clock().now().nanoseconds + 3 * 10 ** 8          # 0.3 s ahead: waits
+        node.on_glide_path(glide_path_to_msg(math.radians(-20), 0.3, rp3, t))
+        node.on_state(state_to_msg(s, t - 10 ** 8, frame))
+        assert node.core.eq.xi == pytest.approx(math.radians(-30))
+        node.on_state(state_to_msg(s, t + 10 ** 8, frame))
+        assert node.core.eq.xi == pytest.approx(math.radians(-20))
+        assert node.rejections.counts['glide path'] == 1 and len(sent) == 3
+    finally:
+        destroy_nodes([node])

@@ -4,7 +4,10 @@ Subscribes: ``estimate/state`` (or ``truth/state`` with ``feedback: truth``),
 ``control/glide_path`` (latched). Publishes: ``control/command``, one per feedback message
 and stamped with it; ``control/glide_path`` for a path set through the ``set_glide_path``
 service. An infeasible path is rejected and the previous one kept. A path with mode FLOAT
-holds the glider at the surface.
+holds the glider at the surface. A path (or course) from a topic takes effect from the
+first feedback stamped after it; one stamped more than ``validation.max_future`` ahead of
+the node's clock (the wall clock's stamp under simulated time) is rejected, the previous
+one kept.
 
 With ``heading.enabled`` (:mod:`glider_control.heading`) it also takes ``control/course``
 (glider_msgs/Course) and ``estimate/navigation`` (glider_msgs/Navigation: heading, its
@@ -136,11 +139,11 @@ class ControllerNode(GliderNode):
             bad = self.config.limits.state(msg.header.frame_id, s, P)
             if bad:
                 raise BadMessageError(bad.message)
-            pending = self._pending_path
+            pending = self._future('glide path', '_pending_path', max(now, t_ns))
             if pending is not None and t_ns > pending[0]:
                 self._pending_path = None
                 self._apply_pending(*pending[1:])
-            course = self._pending_course
+            course = self._future('course', '_pending_course', max(now, t_ns))
             if course is not None and t_ns > course[0]:
                 self._pending_course = None
                 self.steer.set_course(course[1])
@@ -164,6 +167,22 @@ class ControllerNode(GliderNode):
             turn = (out.roll_angle, out.rudder)
         self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame, turn,
                                                 self.core.hold))
+
+    def _future(self, what, name, now_ns):
+        """The pending input held in attribute ``name``, or None: one stamped more than
+        ``validation.max_future`` ahead of ``now_ns`` (the node's clock, or the state's
+        stamp when that is later) would wait for a state stamped after it for ever (a path
+        stamped with the wall clock under simulated time), and is rejected instead, the
+        previous one kept."""
+        pending = getattr(self, name)
+        limit = self.config.limits.max_future_ns
+        if pending is None or not limit or pending[0] <= now_ns + limit:
+            return pending
+        setattr(self, name, None)
+        self.rejections.reject(what, f'{what} stamped {pending[0] / NS:.3f} s, more than '
+                               f'{limit / NS:g} s (validation.max_future) ahead of the clock '
+                               f'({now_ns / NS:.3f} s); keeping the previous {what}')
+        return None
 
     def on_navigation(self, msg):
         values = (msg.heading, msg.heading_rate, msg.current_x, msg.current_y)
