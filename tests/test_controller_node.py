@@ -152,3 +152,33 @@ def test_a_glide_path_stamped_far_ahead_is_rejected_not_held_for_ever(rclpy_cont
         assert node.rejections.counts['glide path'] == 1 and len(sent) == 3
     finally:
         destroy_nodes([node])
+
+
+def test_a_float_path_through_the_service_floats(rclpy_context):
+    """The set_glide_path service took a FLOAT path as a glide: with xi_d and v_d left 0 (the
+    message says FLOAT ignores them) it was rejected for its speed, and with a feasible
+    glide in them it flew that glide, answered 'glide path set' and republished it as a
+    GLIDE. It floats, as a FLOAT path on control/glide_path does, and republishes FLOAT."""
+    from glider_msgs.msg import GlidePath
+    from glider_msgs.srv import SetGlidePath
+
+    from glider_control.controller_node import ControllerNode
+
+    node = ControllerNode(context=rclpy_context())
+    sent = []
+
+    class Recorder:                             # the path publisher, recorded
+        def publish(self, msg):
+            sent.append(msg)
+    node.path_pub = Recorder()
+    try:
+        for xi, v in ((0.0, 0.0), (-0.4, 0.3)):
+            node.core.set_glide_path(node.core.eq.xi, node.core.eq.speed, node.core.eq.rp3)
+            request = SetGlidePath.Request()
+            request.path = GlidePath(mode=GlidePath.FLOAT, xi_d=xi, v_d=v, rp3_d=0.04)
+            response = node.on_set_path(request, SetGlidePath.Response())
+            assert response.success, response.message
+            assert node.core.floating and sent[-1].mode == GlidePath.FLOAT
+        assert node.rejections.total == 0 and len(sent) == 2
+    finally:
+        destroy_nodes([node])

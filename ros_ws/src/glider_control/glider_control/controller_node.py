@@ -4,10 +4,10 @@ Subscribes: ``estimate/state`` (or ``truth/state`` with ``feedback: truth``),
 ``control/glide_path`` (latched). Publishes: ``control/command``, one per feedback message
 and stamped with it; ``control/glide_path`` for a path set through the ``set_glide_path``
 service. An infeasible path is rejected and the previous one kept. A path with mode FLOAT
-holds the glider at the surface. A path (or course) from a topic takes effect from the
-first feedback stamped after it; one stamped more than ``validation.max_future`` ahead of
-the node's clock (the wall clock's stamp under simulated time) is rejected, the previous
-one kept.
+(on the topic or through the service) holds the glider at the surface. A path (or course)
+from a topic takes effect from the first feedback stamped after it; one stamped more than
+``validation.max_future`` ahead of the node's clock (the wall clock's stamp under
+simulated time) is rejected, the previous one kept.
 
 With ``heading.enabled`` (:mod:`glider_control.heading`) it also takes ``control/course``
 (glider_msgs/Course) and ``estimate/navigation`` (glider_msgs/Navigation: heading, its
@@ -271,6 +271,14 @@ class ControllerNode(GliderNode):
         self._pending_path = (time_to_ns(msg.header.stamp), xi, v, rp3)
 
     def on_set_path(self, request, response):
+        if request.path.mode == GlidePath.FLOAT:     # as on the topic: xi_d, v_d ignored
+            self.core.set_float()
+            msg = glide_path_to_msg(0.0, 0.0, self.core.eq.rp3, frame_id='')
+            msg.mode = GlidePath.FLOAT
+            self.path_pub.publish(msg)
+            self.get_logger().info('floating at the surface (set_glide_path FLOAT)')
+            response.success, response.message = True, 'floating at the surface'
+            return response
         try:
             xi, v, rp3 = msg_to_glide_path(request.path)
         except BadMessageError as exc:
