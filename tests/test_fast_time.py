@@ -110,6 +110,41 @@ def test_cli_writes_the_outputs_and_a_bag(tmp_path):
     assert counts['/glider/sensors/position_fix'] >= 1       # it starts at the surface
 
 
+@pytest.mark.parametrize('how, status', [('SIGINT', 130), ('SIGTERM', 143)])
+def test_an_interrupted_cli_flight_writes_what_was_flown_in_one_line(
+        tmp_path, monkeypatch, capsys, how, status):
+    """Ctrl-C (or SIGTERM, what a batch system sends) in ``fly`` printed a traceback and
+    left trajectory.csv with its header only and no summary.json (the rows were written
+    after the flight), SIGTERM nothing at all. It says so in one line, exits 130 (143), and
+    the outputs hold the flight up to then."""
+    import os
+    import signal
+
+    from glider_sim import cli
+    from glider_sim.core import SimulatorCore
+    advance = SimulatorCore.advance
+
+    def interrupted(self):                      # the interrupt comes at step 30
+        if self.k == 30:
+            if how == 'SIGINT':
+                raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGTERM)
+        return advance(self)
+    monkeypatch.setattr(SimulatorCore, 'advance', interrupted)
+    out = tmp_path / 'run'
+    assert cli.main(['fly', '--duration', '10', '--out', str(out)]) == status
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and err.startswith('python -m glider_sim: interrupted'), err
+    assert ('(SIGTERM)' in err) == (how == 'SIGTERM') and 'holds the flight up to then' in err
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['interrupted'] is True and summary['complete'] is True
+    rows = read_csv_rows(out / 'trajectory.csv')
+    assert len(rows) == summary['rows'] == 31          # steps 0 to 30: up to the interrupt
+    monkeypatch.setattr(SimulatorCore, 'advance', advance)
+    flight = fast_time.fly(fast_time.load_flight('section4'), duration=10.0)
+    assert [[float(v) for v in r[1:12]] for r in rows] == flight.truth[:len(rows)].tolist()
+
+
 @pytest.mark.parametrize('args, message', [
     (['fly', '--out', '{out}', '-p', 'observer:model:=magic'], "model='magic'"),
     (['fly', '--out', '{out}', '--params-file', '/no/such.yaml'], 'no such file'),

@@ -6,7 +6,8 @@
 the demo's flight with the demo's parameter files in fast time and writes trajectory.csv
 and summary.json (and with ``--bag`` an MCAP bag of the graph's topics) into DIR. Exit
 status: 0 when the flight completed, 1 when the vehicle was lost, 2 for a usage error or a
-bad parameter (one line on stderr).
+bad parameter (one line on stderr); 130 (143 on SIGTERM) when interrupted, DIR holding the
+flight up to then (summary.json: ``interrupted``).
 
 ``python -m glider_sim campaign SPEC.yaml --out DIR [--workers N | --scheduler ADDRESS]
 [--batch N] [--no-progress]`` flies the campaign of SPEC (docs/campaigns.md) and writes
@@ -205,6 +206,7 @@ def main(argv=None):
         return 2
     from glider_ros.config import ConfigError
     from glider_sim import fast_time
+    stopped = []
     try:
         flight = fast_time.load_flight(args.mission, args.params_file, args.overrides)
         bag = None
@@ -215,8 +217,22 @@ def main(argv=None):
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f'--out {out}: cannot create it ({exc.strerror})') from None
-        result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
-                               after=args.after, out_dir=out, bag=bag)
+
+        def on_sigterm(signum, _frame):     # what a batch system sends: stop as Ctrl-C does
+            stopped.append(signum)
+            raise KeyboardInterrupt
+        previous = signal.signal(signal.SIGTERM, on_sigterm)
+        try:
+            result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
+                                   after=args.after, out_dir=out, bag=bag)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    except KeyboardInterrupt:
+        where = (f': {out}/ holds the flight up to then' if (out / 'summary.json').exists()
+                 else ' before the flight')
+        print(f'{PROG}: interrupted' + (' (SIGTERM)' if stopped else '') + where,
+              file=sys.stderr)
+        return 128 + signal.SIGTERM if stopped else 130
     except (ConfigError, ValueError) as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return 2

@@ -268,6 +268,9 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     ------
     ConfigError
         Without a duration, or when a core cannot be built on ``vehicle``.
+    KeyboardInterrupt
+        Interrupted: raised again once the outputs hold the flight so far (summary.json
+        with ``interrupted: true``; the bag finished).
     """
     duration = flight.simulator.duration if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > 0.0):
@@ -354,128 +357,132 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             depth_limits = depth_limits.with_vehicle(vehicle)
     m = 0                                   # rows recorded
     start, cpu_start = time.perf_counter(), time.process_time()
-    while True:
-        t_ns = sim.t_ns
-        due = sim.sensors_due()
-        incomplete = False
-        try:
-            for name in due:
-                values, variances = sample(name)
-                if recorder:
-                    recorder.measurement(t_ns, name, values, variances)
-                if on_measurement is not None:
-                    on_measurement(t_ns, name, values)
-                bad = check(name, SENSOR_QUANTITIES[name], frame[name], values, variances)
-                if bad is not None:     # refused before the filter (the node's StepGate.refused)
-                    reject(bad.kind)
-                    incomplete = True
-                elif not measure(t_ns, name, values, variances):   # (the estimate checked)
-                    incomplete = True
-                if mission is not None and name == 'depth' and done_at is None:
-                    bad = depth_limits.measurement(name, SENSOR_QUANTITIES[name],
-                                                   frame[name], values, variances)
-                    if bad is not None:
-                        reject(f'mission {bad.kind}')
-                        continue
-                    new = mission.update(float(values[0]))
-                    if new is not None and publish(new, t_ns):
-                        done_at = t_ns + after_ns
-        except ValueError as exc:       # a sample or fix the observer cannot take at all
-            lost = f'observer: {exc}'
-            break
-        if recorder:
-            recorder.step(t_ns, len(due))
-        found = sim.position_fix()
-        if found is not None:
-            guarded.add_fix((t_ns, *found))
-            if on_measurement is not None:
-                on_measurement(t_ns, 'position_fix', np.array(found, dtype=float))
-            if recorder:
-                recorder.fix(t_ns, *found)
-            if nav is not None:
-                nav_fixes.append((t_ns / NS, found[0], found[1]))
-        state = sim.state
-        T[m] = state
-        if recorder:
-            recorder.truth(t_ns, state)
-        if due:                                     # the step's (last) estimate, checked
-            if incomplete:      # as the node's StepGate counts a refused measurement
-                reject('missing measurement')
-            x, Px = guarded.estimate(t_ns)
-            E[m] = x
-            if P is not None:
-                P[m] = Px
-            if recorder:
-                recorder.estimate(t_ns, x, Px, obs.velocity())
-            if nav is not None:
-                N['position'][m] = nav.step(t_ns, x)
-                N['heading'][m] = nav.heading if nav.heading is not None else math.nan
-                N['current'][m] = (*nav.current, nav.current_valid)
-                if steer is not None:
-                    steer.set_current(nav.current, nav.current_valid)
-        if nav is not None:
-            pos, _ = sim.pose()
-            N['pose'][m] = (*pos, *sim.euler())
-            N['true_current'][m] = sim.current_at(pos[2])
-        m += 1
-        if due or truth_feedback:                   # answered by one command stamped t
+    interrupted = False
+    try:
+        while True:
+            t_ns = sim.t_ns
+            due = sim.sensors_due()
+            incomplete = False
             try:
-                u, mode = command(t_ns, state if truth_feedback else x)
-            except ValueError as exc:
-                lost = f'controller: {exc}'
+                for name in due:
+                    values, variances = sample(name)
+                    if recorder:
+                        recorder.measurement(t_ns, name, values, variances)
+                    if on_measurement is not None:
+                        on_measurement(t_ns, name, values)
+                    bad = check(name, SENSOR_QUANTITIES[name], frame[name], values, variances)
+                    if bad is not None:     # refused before the filter (StepGate.refused)
+                        reject(bad.kind)
+                        incomplete = True
+                    elif not measure(t_ns, name, values, variances):   # (the estimate checked)
+                        incomplete = True
+                    if mission is not None and name == 'depth' and done_at is None:
+                        bad = depth_limits.measurement(name, SENSOR_QUANTITIES[name],
+                                                       frame[name], values, variances)
+                        if bad is not None:
+                            reject(f'mission {bad.kind}')
+                            continue
+                        new = mission.update(float(values[0]))
+                        if new is not None and publish(new, t_ns):
+                            done_at = t_ns + after_ns
+            except ValueError as exc:       # a sample or fix the observer cannot take at all
+                lost = f'observer: {exc}'
                 break
-            if mode != mode_was:
-                modes.append((t_ns / NS, mode))
-                mode_was = mode
-            hold = ctl.hold                 # the command's mass hold (floating), or None
-            # Clipped to the limits, as the observer node does (np.clip's values, on floats).
-            u1, u3, u4 = u.tolist()
-            obs.set_input(t_ns, np.array([min(max(u1, -b1), b1), min(max(u3, -b3), b3),
-                                          min(max(u4, -b4), b4)]), hold)
-            U[m - 1] = u
-            if steer is not None:
-                steer.active = mode in ('feedback', 'blend')
-                if mode in ('off', 'float') or nav.heading is None:
-                    turn = (0.0, 0.0)
-                    N['heading_cmd'][m - 1] = math.nan
-                else:
-                    out = steer.command(nav.heading, nav.heading_rate)
-                    turn = (out.roll_angle, out.rudder)
-                    N['heading_cmd'][m - 1] = out.heading_cmd
-                N['turn'][m - 1] = turn
             if recorder:
-                recorder.command(t_ns, u, hold)
-        if waypoints and due and done_at is None:
-            # The mission takes the step's navigation after the controller answered: its
-            # course and legs reach the controller from the next step on.
-            new = mission.navigate(t_ns, *nav.position, nav.fixes, nav.current,
-                                   nav.current_valid, nav.position_var)
-            steer.set_course(mission.course)
-            if new is not None and publish(new, t_ns):
-                done_at = t_ns + after_ns
-        if pending:                                 # the new leg's path, from the next step
-            new = pending.pop()
-            if new[0] in ('float', 'done'):
-                ctl.set_float()
-            else:
-                try:
-                    ctl.set_glide_path(new[2], new[3], rp3)
+                recorder.step(t_ns, len(due))
+            found = sim.position_fix()
+            if found is not None:
+                guarded.add_fix((t_ns, *found))
+                if on_measurement is not None:
+                    on_measurement(t_ns, 'position_fix', np.array(found, dtype=float))
+                if recorder:
+                    recorder.fix(t_ns, *found)
+                if nav is not None:
+                    nav_fixes.append((t_ns / NS, found[0], found[1]))
+            state = sim.state
+            T[m] = state
+            if recorder:
+                recorder.truth(t_ns, state)
+            if due:                                     # the step's (last) estimate, checked
+                if incomplete:      # as the node's StepGate counts a refused measurement
+                    reject('missing measurement')
+                x, Px = guarded.estimate(t_ns)
+                E[m] = x
+                if P is not None:
+                    P[m] = Px
+                if recorder:
+                    recorder.estimate(t_ns, x, Px, obs.velocity())
+                if nav is not None:
+                    N['position'][m] = nav.step(t_ns, x)
+                    N['heading'][m] = nav.heading if nav.heading is not None else math.nan
+                    N['current'][m] = (*nav.current, nav.current_valid)
                     if steer is not None:
-                        steer.set_glide(new[2], new[3])
-                except GliderError:
-                    rejected['controller glide path'] = (
-                        rejected.get('controller glide path', 0) + 1)
-        if t_ns >= end_ns or (done_at is not None and t_ns >= done_at):
-            break
-        sim.set_command(u)
-        sim.set_mass_hold(hold)
-        if steer is not None:
-            sim.set_turn(*turn)
-        try:
-            sim.advance()
-        except PlantDivergedError as exc:           # the simulator node stops the run
-            lost = str(exc)
-            break
+                        steer.set_current(nav.current, nav.current_valid)
+            if nav is not None:
+                pos, _ = sim.pose()
+                N['pose'][m] = (*pos, *sim.euler())
+                N['true_current'][m] = sim.current_at(pos[2])
+            m += 1
+            if due or truth_feedback:                   # answered by one command stamped t
+                try:
+                    u, mode = command(t_ns, state if truth_feedback else x)
+                except ValueError as exc:
+                    lost = f'controller: {exc}'
+                    break
+                if mode != mode_was:
+                    modes.append((t_ns / NS, mode))
+                    mode_was = mode
+                hold = ctl.hold                 # the command's mass hold (floating), or None
+                # Clipped to the limits, as the observer node does (np.clip's values, on floats).
+                u1, u3, u4 = u.tolist()
+                obs.set_input(t_ns, np.array([min(max(u1, -b1), b1), min(max(u3, -b3), b3),
+                                              min(max(u4, -b4), b4)]), hold)
+                U[m - 1] = u
+                if steer is not None:
+                    steer.active = mode in ('feedback', 'blend')
+                    if mode in ('off', 'float') or nav.heading is None:
+                        turn = (0.0, 0.0)
+                        N['heading_cmd'][m - 1] = math.nan
+                    else:
+                        out = steer.command(nav.heading, nav.heading_rate)
+                        turn = (out.roll_angle, out.rudder)
+                        N['heading_cmd'][m - 1] = out.heading_cmd
+                    N['turn'][m - 1] = turn
+                if recorder:
+                    recorder.command(t_ns, u, hold)
+            if waypoints and due and done_at is None:
+                # The mission takes the step's navigation after the controller answered: its
+                # course and legs reach the controller from the next step on.
+                new = mission.navigate(t_ns, *nav.position, nav.fixes, nav.current,
+                                       nav.current_valid, nav.position_var)
+                steer.set_course(mission.course)
+                if new is not None and publish(new, t_ns):
+                    done_at = t_ns + after_ns
+            if pending:                                 # the new leg's path, from the next step
+                new = pending.pop()
+                if new[0] in ('float', 'done'):
+                    ctl.set_float()
+                else:
+                    try:
+                        ctl.set_glide_path(new[2], new[3], rp3)
+                        if steer is not None:
+                            steer.set_glide(new[2], new[3])
+                    except GliderError:
+                        rejected['controller glide path'] = (
+                            rejected.get('controller glide path', 0) + 1)
+            if t_ns >= end_ns or (done_at is not None and t_ns >= done_at):
+                break
+            sim.set_command(u)
+            sim.set_mass_hold(hold)
+            if steer is not None:
+                sim.set_turn(*turn)
+            try:
+                sim.advance()
+            except PlantDivergedError as exc:           # the simulator node stops the run
+                lost = str(exc)
+                break
+    except KeyboardInterrupt:       # Ctrl-C (the CLI's SIGTERM too): what was flown is written
+        interrupted = True
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     t = np.arange(m) * (sim.step_ns / NS)
     result = FlightResult(t=t, truth=T[:m], estimate=E[:m], command=U[:m],
@@ -495,12 +502,17 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             est = E[j] if not np.isnan(E[j, 0]) else None
             writer.row(j * sim.step_ns, T[j], est, P[j] if est is not None else None,
                        U[j] if not np.isnan(U[j, 0]) else None)
-        writer.extra = {'wall_time': wall, 'real_time_factor': result.real_time_factor,
+        writer.extra = {'wall_time': wall,
+                        'real_time_factor': result.real_time_factor if m else 0.0,
                         'mission': flight.mission, 'saturation_steps': result.saturation,
                         'lost': lost, 'observer_resets': result.resets, 'fast_time': True}
+        if interrupted:
+            writer.extra['interrupted'] = True
         writer.close()
     if recorder:
         recorder.finish()
+    if interrupted:
+        raise KeyboardInterrupt
     return result
 
 
