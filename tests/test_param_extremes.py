@@ -177,6 +177,29 @@ def test_value_that_raised_out_of_the_config_is_rejected(config, name, value, pr
 
 
 @pytest.mark.parametrize('name, value', [
+    ('sensors.pitch.noise', [0.0]), ('sensors.pitch.noise', [1e300]),
+    ('sensors.moving_mass.noise', [5e-4, 1e-300])])
+def test_a_sensor_noise_that_is_no_variance_is_a_parameter_problem(name, value):
+    """A sensor noise whose square is no variance the observer takes was taken: 0 (a
+    perfect sensor), 1e300 (the square overflows) or 1e-300 (it underflows to 0); the
+    observer then rejected every message of that sensor and flew without it (in fast time
+    201 of 201 in 20 s). It is a parameter problem, the default noise used (strict: an
+    error), and that flight fuses every sample."""
+    from glider_sim import fast_time
+    from glider_sim.config import DEFAULT_SENSORS, SimulatorConfig
+    cfg = SimulatorConfig.from_parameters({name: value})
+    assert any(p.startswith(f'{name}={value!r}') for p in cfg.problems), cfg.problems
+    sensor = name.split('.')[1]
+    config, = [c for c in cfg.sensors if c.name == sensor]
+    assert list(config.noise) == DEFAULT_SENSORS[sensor][1]
+    override = f'simulator:{name}:={value!r}'
+    with pytest.raises(ConfigError, match=name):
+        fast_time.load_flight('section4', overrides=[override])
+    flight = fast_time.load_flight('section4', overrides=[override], strict=False)
+    assert fast_time.fly(flight, duration=20.0).rejected == {}
+
+
+@pytest.mark.parametrize('name, value', [
     ('period', 1e10), ('period', 1e-300), ('lqr.R', [1e300] * 3), ('lqr.R', [1e10] * 3),
     ('lqr.integral', [1e300, 1e300]), ('lqr.integral', [1e-300, 1e-300])])
 def test_controller_without_an_lqr_design_falls_back(name, value):

@@ -44,6 +44,23 @@ DEFAULT_SENSORS_3D = {
 MISMATCH = {'K_D': ('K_D0', 'K_D'), 'K_L': ('K_L0', 'K_L'), 'K_M': ('K_M0', 'K_M'),
             'added_mass': ('m_f1', 'm_f3')}
 
+
+def sensor_noise(n: int):
+    """Check of ``sensors.<name>.noise``: ``n`` standard deviations [SI], each > 0 with a
+    square (the variance the message carries) finite and > 0: the observer refuses a
+    measurement whose variance is 0 or not finite, so a noise of 0 (a perfect sensor) or
+    1e300 left that sensor unused, every sample rejected."""
+    numbers = number_list(n, 0.0, inclusive=False)
+
+    def check(value):
+        error = numbers(value)
+        if error is None and any(std_dev(v) is not None for v in value):
+            error = (f'must be {n} numbers > 0 whose squares (the variances) are finite and '
+                     '> 0')
+        return error
+    return check
+
+
 #: Most RK4 substeps in one step (``step / substep``): about 0.6 s of this machine, well
 #: within the default ``lockstep.stall_timeout``; a step that needs more (a substep of
 #: 1e-300 s: 1e299 substeps) would never end, and the run would stall on it for ever.
@@ -110,8 +127,8 @@ SCHEMA = (
 ) + tuple(
     p for name, (rate, std) in DEFAULT_SENSORS.items() for p in (
         Param(f'sensors.{name}.rate', rate, f'{name} sample rate [Hz] (0: off)', non_negative),
-        Param(f'sensors.{name}.noise', std, f'{name} noise std [SI]',
-              number_list(len(std), 0.0)))
+        Param(f'sensors.{name}.noise', std, f'{name} noise std [SI] (> 0)',
+              sensor_noise(len(std))))
 ) + (
     Param('sensors.position_fix.rate', 1.0, 'GPS fix rate at the surface [Hz] (0: off)',
           non_negative),
@@ -123,8 +140,8 @@ SCHEMA = (
     p for name, (rate, std) in DEFAULT_SENSORS_3D.items() for p in (
         Param(f'sensors.{name}.rate', rate, f'3d: {name} sample rate [Hz] (0: off)',
               non_negative),
-        Param(f'sensors.{name}.noise', std, f'3d: {name} noise std [rad]',
-              number_list(len(std), 0.0)))
+        Param(f'sensors.{name}.noise', std, f'3d: {name} noise std [rad] (> 0)',
+              sensor_noise(len(std))))
 ) + tuple(
     Param(f'mismatch.{key}', 1.0, f'scale of the true {"/".join(names)}', positive)
     for key, names in MISMATCH.items()
