@@ -94,6 +94,28 @@ def test_running_statistics_equal_the_batch_ones(tmp_path):
     assert json.loads((tmp_path / 'summary.json').read_text()) == summary
 
 
+def test_an_estimate_with_a_covariance_that_is_not_one_is_no_nees_sample(tmp_path):
+    """The row of an estimate whose covariance is singular (zero: a foreign estimator on
+    estimate/state) raised LinAlgError out of the running summary, and the monitor node
+    died; an indefinite one gave a negative NEES. The row is written, the NEES sample
+    skipped (counted) and taken from the next row; the rest of the summary is the batch
+    one's over the same samples."""
+    rows = _rows(1200)
+    bad = {300: np.zeros((11, 11)), 321: -np.eye(11)}       # NEES samples (every 2 s)
+    flown = [(t, truth, est, bad.get(k, cov), cmd)
+             for k, (t, truth, est, cov, cmd) in enumerate(rows)]
+    w = TrajectoryWriter(tmp_path)
+    for row in flown:
+        w.row(*row)
+    summary = w.close()
+    assert summary['anees_skipped'] == 2 and summary['rows'] == 1200
+    expected = _batch_summary([rows[k] for k in range(1200) if k not in (300, 321)])
+    assert summary['anees'] == pytest.approx(expected['anees'], rel=1e-12)
+    assert summary['anees_samples'] == expected['anees_samples']
+    written = read_csv_rows(tmp_path / 'trajectory.csv')
+    assert [float(v) for v in written[300][26:]] == [0.0] * 121
+
+
 def test_late_and_missing_messages(tmp_path):
     w = TrajectoryWriter(tmp_path, lag=2, max_lag=2)
     s = np.zeros(11)

@@ -50,7 +50,8 @@ class RunningSummary:
     the end and at ``report_time``, ``rms_error_v1``/``rms_error_v3`` [m/s] after
     ``settle_time``, and ``anees``: the average NEES of the dynamic states over
     t >= ``settle_time``, sampled every ``nees_every`` seconds (``anees_samples``,
-    ``anees_dof``).
+    ``anees_dof``); a sample whose covariance is not positive definite (singular, from a
+    foreign estimator) is skipped, the next row sampled instead (``anees_skipped``).
     """
 
     def __init__(self, settle_time=30.0, report_time=60.0, nees_every=2.0):
@@ -65,6 +66,7 @@ class RunningSummary:
         self._settled = 0
         self._nees_sum = 0.0
         self._nees_n = 0
+        self._nees_skipped = 0
         self._next_nees = None
 
     def add(self, t, truth, estimate=None, covariance=None):
@@ -88,6 +90,11 @@ class RunningSummary:
             err = np.asarray(truth, dtype=float) - np.asarray(estimate, dtype=float)
             e = err[_NEES_IDX]
             P = np.asarray(covariance, dtype=float).reshape(N, N)[np.ix_(_NEES_IDX, _NEES_IDX)]
+            try:
+                np.linalg.cholesky(P)       # a singular P raised out of the monitor
+            except np.linalg.LinAlgError:
+                self._nees_skipped += 1
+                return
             self._nees_sum += float(e @ np.linalg.solve(P, e))
             self._nees_n += 1
             self._next_nees = t + self.nees_every
@@ -109,6 +116,8 @@ class RunningSummary:
             out['anees'] = self._nees_sum / self._nees_n if self._nees_n else math.nan
             out['anees_samples'] = self._nees_n
             out['anees_dof'] = len(_NEES_IDX)
+            if self._nees_skipped:
+                out['anees_skipped'] = self._nees_skipped
         return out
 
 
