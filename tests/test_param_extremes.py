@@ -199,6 +199,24 @@ def test_a_sensor_noise_that_is_no_variance_is_a_parameter_problem(name, value):
     assert fast_time.fly(flight, duration=20.0).rejected == {}
 
 
+def test_a_float_setting_beyond_the_travel_is_a_parameter_problem():
+    """float.rp1:=0.5 on ROGUE (travel +-0.1 m) was taken: floating, the controller held the
+    mass at 0.5 m, against its stop, and the observer's model of that hold put its r_p1
+    estimate beyond the travel (0.121 m at the end of the sawtooth's float). It is a
+    parameter problem, the default used (strict: an error)."""
+    from glider_control.config import ControllerConfig
+    cfg = ControllerConfig.from_parameters({'float.rp1': 0.5})
+    assert cfg.problems == ("float.rp1=0.5: outside the moving mass's travel [-0.1, 0.1] m "
+                            'of ROGUE; using the default 0.0',)
+    core = cfg.build()
+    core.set_float()
+    core.command(0, core.eq.state())
+    assert core.hold[0] == 0.0
+    assert ControllerConfig.from_parameters({'float.rp1': -0.1}).problems == ()
+    with pytest.raises(ConfigError, match='float.rp1'):
+        ControllerConfig.from_parameters({'float.rp1': 0.5}, strict=True)
+
+
 @pytest.mark.parametrize('name, value', [
     ('period', 1e10), ('period', 1e-300), ('lqr.R', [1e300] * 3), ('lqr.R', [1e10] * 3),
     ('lqr.integral', [1e300, 1e300]), ('lqr.integral', [1e-300, 1e-300])])

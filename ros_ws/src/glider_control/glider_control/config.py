@@ -82,8 +82,8 @@ CONTROLLER_SCHEMA = (
     Param('transition.blend', 10.0, 'feedforward-to-LQR blend time [s]', non_negative),
     Param('transition.servo_frequency', 4.0, 'natural frequency of the moving-mass servo of '
           'transitions and of the float [rad/s] (at most about 1 / period)', positive),
-    Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m]',
-          finite),
+    Param('float.rp1', 0.0, 'moving-mass position along e1 while floating at the surface [m] '
+          "(within the vehicle's travel)", finite),
     Param('float.hold', True, "while floating, the vehicle's own position servo holds the "
           "moving mass at (float.rp1, the glide path's rp3): the command's mass hold "
           "(docs/navigation.md); false: the controller's sampled servo through u1, u3"),
@@ -188,6 +188,15 @@ class ControllerConfig:
                       f'glide_path.rp3={r["glide_path.rp3"]!r}): {exc}; using the 30 deg '
                       'dive at 0.3 m/s')
             path = (-math.pi / 6, 0.3, None)
+        lim = vehicle.actuators
+        float_rp1 = r['float.rp1']
+        if not lim.rp1_min <= float_rp1 <= lim.rp1_max:
+            # The mass would be held against its stop, the observer's model of the hold
+            # beyond it (its r_p1 estimate off the travel).
+            default = min(max(r.default('float.rp1'), lim.rp1_min), lim.rp1_max)
+            float_rp1 = r.fallback('float.rp1', float_rp1, f'outside the moving mass\'s travel '
+                                   f'[{lim.rp1_min:g}, {lim.rp1_max:g}] m of {vehicle.name}',
+                                   default)
         heading = None
         if r['heading.enabled']:
             actuator = r['heading.actuator']
@@ -215,7 +224,7 @@ class ControllerConfig:
                   feedforward=r['transition.feedforward'],
                   transition_threshold=math.radians(r['transition.threshold']),
                   rate_fraction=r['transition.rate_fraction'], blend=r['transition.blend'],
-                  servo_frequency=r['transition.servo_frequency'], float_rp1=r['float.rp1'],
+                  servo_frequency=r['transition.servo_frequency'], float_rp1=float_rp1,
                   float_servo_frequency=r['float.servo_frequency'],
                   float_hold=bool(r['float.hold']),
                   heading=heading, body_frame=r['body_frame'], world_frame=r['world_frame'],
