@@ -38,3 +38,28 @@ def test_an_absurd_mass_hold_is_rejected_and_one_beyond_the_travel_held_at_its_e
         assert node.rejections.counts['command'] == 2
     finally:
         destroy_nodes([node])
+
+
+def test_steps_that_ask_for_nothing_are_a_loop_not_a_chain_of_calls(rclpy_context):
+    """With estimate feedback a step with no sensor due asks for no answer and the lockstep
+    steps on at once: publish_step and finish_step called each other, and with every sensor
+    off the chain raised RecursionError at the 496th step (the node died). The steps are
+    integrated in a loop, FREE_STEPS in one callback, the poll timer going on with the
+    rest, to the end of the run."""
+    from rclpy.parameter import Parameter
+
+    from glider_sim import simulator_node
+    off = [Parameter(f'sensors.{name}.rate', value=0.0)
+           for name in ('pitch', 'moving_mass', 'ballast', 'depth')]
+    node = simulator_node.SimulatorNode(context=rclpy_context(), parameter_overrides=off + [
+        Parameter('duration', value=250.0)])
+    try:
+        node.publish_step()                     # was: RecursionError
+        free = simulator_node.FREE_STEPS
+        assert node.core.k == free and node.exit_code is None and node._step_on
+        node.on_poll()
+        assert node.core.k == 2 * free and node.exit_code is None
+        node.on_poll()
+        assert node.core.k == 2500 and node.exit_code == 0
+    finally:
+        destroy_nodes([node])

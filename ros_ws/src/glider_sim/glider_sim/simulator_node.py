@@ -59,6 +59,10 @@ NODE_NAME = 'simulator'
 LATENCY_WARMUP = 10
 #: Wall time after the graph is ready before it is measured in realtime pacing [s].
 LATENCY_WARMUP_WALL = 2.0
+#: Lockstep steps that ask for nothing (no sensor due with estimate feedback) integrated in
+#: one callback: then the poll timer goes on with them, and the executor serves the rest
+#: (a stop, the diagnostics) in between.
+FREE_STEPS = 1000
 
 
 class SimulatorNode(GliderNode):
@@ -99,6 +103,7 @@ class SimulatorNode(GliderNode):
                                   DATA_QOS)
 
         self._started = False
+        self._step_on = False           # lockstep: finish_step stopped after FREE_STEPS
         self._said_no_mission = False
         self._t_start = None
         self._t_end = None              # realtime: the wall time the last step was taken
@@ -152,6 +157,10 @@ class SimulatorNode(GliderNode):
                    for t in self.config.ready_topics)
 
     def on_poll(self):
+        if self._step_on:                       # the steps that ask for nothing go on
+            self._step_on = False
+            self.finish_step()
+            return
         if not self._started:
             if self.graph_ready():
                 self._started = True
@@ -190,7 +199,13 @@ class SimulatorNode(GliderNode):
 
     def publish_step(self, final=False):
         """Publish /clock, the sensors due and the truth at the current time; unless
-        ``final``, wait for the answers (lockstep)."""
+        ``final``, wait for the answers (lockstep), or step on at once when none is asked."""
+        if self._publish(final):
+            self.finish_step()
+
+    def _publish(self, final):
+        """:meth:`publish_step`'s publications; True when the lockstep steps on at once
+        (nothing asked: no sensor due with estimate feedback)."""
         core, cfg = self.core, self.config
         t_ns = core.t_ns
         clock = self._clock_msg = ClockMsg(clock=ns_to_time(t_ns))
@@ -233,8 +248,8 @@ class SimulatorNode(GliderNode):
         self.truth_pub.publish(msg)
         if self.pacing == 'lockstep' and not final:
             expected = expected_answers(due, by_estimate, cfg.mission_answers)
-            if not self.barrier.ask(t_ns, expected, time.monotonic_ns()):
-                self.finish_step()
+            return not self.barrier.ask(t_ns, expected, time.monotonic_ns())
+        return False
 
     def publish_pose(self, t_ns):
         """truth/pose and truth/transform of the 3-D plant."""
@@ -253,7 +268,17 @@ class SimulatorNode(GliderNode):
         self.tf_pub.publish(tf)
 
     def finish_step(self):
-        """Integrate one step with the held command, then publish the next or stop."""
+        """Integrate one step with the held command, then publish the next or stop; the
+        steps that ask for nothing are integrated in turn (a loop: in a chain of calls, one
+        of 500 such steps raised RecursionError), at most :data:`FREE_STEPS` in one call,
+        the timer going on with the rest."""
+        for _ in range(FREE_STEPS):
+            if not (self._integrate() and self._publish(False)):
+                return
+        self._step_on = True
+
+    def _integrate(self):
+        """Integrate one step; True when the lockstep publishes the next one."""
         self.barrier.stepped()
         core = self.core
         try:
@@ -262,23 +287,22 @@ class SimulatorNode(GliderNode):
             self.get_logger().error(f'{exc}: stopping the run')
             self.publish_diagnostics()
             self.end_run(4)
-            return
+            return False
         if report.saturated and core.k % 50 == 1:
             self.get_logger().warn(f'saturated at t = {core.t:.2f} s: '
                                    + ', '.join(report.saturated))
         duration = self.config.duration
         if duration > 0.0 and core.t_ns >= int(round(duration * NS)):
-            self.publish_step(final=True)
+            self._publish(final=True)
             if self.pacing == 'realtime' and self.latency.pending:
                 # The answers to the last steps are still on their way: the run ends when
                 # they are in (or after lockstep.stall_timeout), not with them lost.
                 self._t_end = time.monotonic()
                 self._drain_until = self._t_end + self.config.stall_timeout
-                return
+                return False
             self.finish_run()
-            return
-        if self.pacing == 'lockstep':
-            self.publish_step()
+            return False
+        return self.pacing == 'lockstep'
 
     def finish_run(self):
         end = self._t_end if self._t_end is not None else time.monotonic()
