@@ -200,6 +200,28 @@ def test_the_sawtooth_mission_equals_the_graph_bit_for_bit(sawtooth_flight, tmp_
     print(f'{n} rows equal, {run.legs}')
 
 
+def test_the_states_the_controller_refuses_get_the_safe_command_as_in_the_graph(
+        launch, tmp_path):
+    """Slow sensors (pitch and depth at 2 Hz, the moving mass at 1 Hz, the ballast at
+    0.5 Hz: most steps ask for nothing) and an observer that cannot keep up: its estimate
+    leaves the vehicle's speed range, and the controller node answers each such state with
+    the safe command (u = 0). Fast time flew on those states (u1 = 5 N where the graph
+    had 0 at t = 9 s); it refuses them too, and the 30 s equal the graph's bit for bit."""
+    from test_graph import run_demo
+    rates = ['sensors.pitch.rate:=2.0', 'sensors.moving_mass.rate:=1.0',
+             'sensors.ballast.rate:=0.5', 'sensors.depth.rate:=2.0']
+    out = tmp_path / 'graph'
+    _, code = run_demo(launch, out, duration=30.0, extra=[a for r in rates for a in ('-p', r)])
+    assert code == 0
+    run = fast_time.fly(fast_time.load_flight(
+        'section4', overrides=[f'simulator:{r}' for r in rates]), duration=30.0,
+        out_dir=tmp_path / 'fast')
+    assert assert_same_trajectory(out / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
+                                  'slow sensors') == 301
+    refused = run.rejected['controller state']
+    assert refused > 0 and np.sum(np.all(run.command == 0.0, axis=1)) >= refused
+
+
 def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(monkeypatch):
     """At 60 s the filter's estimate goes bad (the moving mass 1 m off the centre, and sure
     of it: finite, far beyond its travel). Fast time checks the step's estimate before the

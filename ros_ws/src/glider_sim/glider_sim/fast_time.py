@@ -10,9 +10,10 @@ and called in the order the estimate-feedback lockstep of the graph calls them. 
    once, and to the controller from the next step: the controller node applies a path from
    the first feedback stamped after it);
 2. the simulator's position fix of t, if any, waits for the next step's data;
-3. the one estimate of t is answered by the controller with one command stamped t, which
-   the observer takes as its process input (clipped to the limits, as the observer node
-   does);
+3. the one estimate of t is answered by the controller with one command stamped t (the
+   safe command for one the controller node refuses: outside its frame or the physical
+   ranges), which the observer takes as its process input (clipped to the limits, as the
+   observer node does);
 4. the plant integrates to t + step with that command (with no sensor due, the command
    held).
 
@@ -35,6 +36,7 @@ from typing import Dict, Iterable, List, Optional, Tuple
 import numpy as np
 
 from glider_control.config import ControllerConfig, MissionConfig
+from glider_control.safety import SAFE_COMMAND
 from glider_control.waypoints import WaypointMission
 from glider_dynamics import GliderError, Vehicle, steady_glide
 from glider_estimator.config import ObserverConfig
@@ -202,7 +204,8 @@ class FlightResult:
     rejected : dict
         Glide paths the controller or the observer refused, measurements the observer could
         not fuse (``measurement``) and the estimates published without one (``missing
-        measurement``), by kind (and, navigating, position fixes).
+        measurement``), the estimates the controller refused and answered with the safe
+        command (``controller state``), by kind (and, navigating, position fixes).
     resets : int
         Times the observer's estimate was unhealthy and reset, as the observer node does
         (:class:`glider_estimator.health.GuardedFilter`): the flight goes on.
@@ -298,7 +301,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         writer = TrajectoryWriter(out_dir, flush_rows=1000, summary_period=1.0)
     recorder = _BagSink(bag, flight) if bag else None
 
-    pending = []                            # the controller's next glide path
+    pending = []                            # the controller's next glide path (stamp, leg)
     legs = []
 
     def publish(leg, t_ns):
@@ -308,7 +311,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         legs.append((t_ns / NS, leg[0], leg[1]))
         if leg[0] == 'surface':                 # the surface leg goes on at the climb angle
             return False
-        pending[:] = [leg]                      # the controller's from the next step on
+        pending[:] = [(t_ns, leg)]              # the controller's from the next state on
         if leg[0] in ('float', 'done'):         # at the surface: float there
             if recorder:
                 recorder.glide_path(t_ns, 0.0, 0.0, rp3, mode=1)
@@ -320,6 +323,18 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         except GliderError:
             rejected['observer glide path'] = rejected.get('observer glide path', 0) + 1
         return False
+
+    def apply_path(leg):
+        """The controller takes a leg's glide path (or floats)."""
+        if leg[0] in ('float', 'done'):
+            ctl.set_float()
+            return
+        try:
+            ctl.set_glide_path(leg[2], leg[3], rp3)
+            if steer is not None:
+                steer.set_glide(leg[2], leg[3])
+        except GliderError:
+            rejected['controller glide path'] = rejected.get('controller glide path', 0) + 1
 
     n = int(round(duration * NS / sim.step_ns))
     T = np.full((n + 1, 11), math.nan)
@@ -334,6 +349,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
     lost = None
     modes = []
     mode_was = None
+    mode = None
     u = np.zeros(3)
     hold = None
     waypoints = isinstance(mission, WaypointMission)
@@ -355,6 +371,13 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
         depth_limits = flight.plan.limits
         if vehicle is not None and vehicle is not flight.plan.vehicle:
             depth_limits = depth_limits.with_vehicle(vehicle)
+    # The controller node's check of the state it answers (frame, physical ranges): one it
+    # refuses gets the safe command, the mass hold kept, and a glide path waiting for its
+    # step waits on for the next state it takes.
+    state_limits = flight.controller.limits
+    if vehicle is not None and vehicle is not flight.controller.vehicle:
+        state_limits = state_limits.with_vehicle(vehicle)
+    state_frame = cfg_sim.world_frame if truth_feedback else flight.observer.world_frame
     m = 0                                   # rows recorded
     start, cpu_start = time.perf_counter(), time.process_time()
     interrupted = False
@@ -424,14 +447,23 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 N['true_current'][m] = sim.current_at(pos[2])
             m += 1
             if due or truth_feedback:                   # answered by one command stamped t
-                try:
-                    u, mode = command(t_ns, state if truth_feedback else x)
-                except ValueError as exc:
-                    lost = f'controller: {exc}'
-                    break
-                if mode != mode_was:
-                    modes.append((t_ns / NS, mode))
-                    mode_was = mode
+                feedback = state if truth_feedback else x
+                refused = state_limits.state(state_frame, feedback,
+                                             None if truth_feedback else Px)
+                if refused is not None:
+                    reject('controller state')
+                    u = SAFE_COMMAND
+                else:
+                    if pending and t_ns > pending[0][0]:    # the new leg's path
+                        apply_path(pending.pop()[1])
+                    try:
+                        u, mode = command(t_ns, feedback)
+                    except ValueError as exc:
+                        lost = f'controller: {exc}'
+                        break
+                    if mode != mode_was:
+                        modes.append((t_ns / NS, mode))
+                        mode_was = mode
                 hold = ctl.hold                 # the command's mass hold (floating), or None
                 # Clipped to the limits, as the observer node does (np.clip's values, on floats).
                 u1, u3, u4 = u.tolist()
@@ -440,7 +472,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 U[m - 1] = u
                 if steer is not None:
                     steer.active = mode in ('feedback', 'blend')
-                    if mode in ('off', 'float') or nav.heading is None:
+                    if refused or mode in ('off', 'float') or nav.heading is None:
                         turn = (0.0, 0.0)
                         N['heading_cmd'][m - 1] = math.nan
                     else:
@@ -458,18 +490,6 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                 steer.set_course(mission.course)
                 if new is not None and publish(new, t_ns):
                     done_at = t_ns + after_ns
-            if pending:                                 # the new leg's path, from the next step
-                new = pending.pop()
-                if new[0] in ('float', 'done'):
-                    ctl.set_float()
-                else:
-                    try:
-                        ctl.set_glide_path(new[2], new[3], rp3)
-                        if steer is not None:
-                            steer.set_glide(new[2], new[3])
-                    except GliderError:
-                        rejected['controller glide path'] = (
-                            rejected.get('controller glide path', 0) + 1)
             if t_ns >= end_ns or (done_at is not None and t_ns >= done_at):
                 break
             sim.set_command(u)
