@@ -6,6 +6,8 @@ import pytest
 
 from glider_ros.node_tools import destroy_nodes
 
+NS = 1_000_000_000
+
 
 def _controller(rclpy_context, integral):
     from rclpy.parameter import Parameter
@@ -180,5 +182,45 @@ def test_a_float_path_through_the_service_floats(rclpy_context):
             assert response.success, response.message
             assert node.core.floating and sent[-1].mode == GlidePath.FLOAT
         assert node.rejections.total == 0 and len(sent) == 2
+    finally:
+        destroy_nodes([node])
+
+
+def test_refused_states_are_answered_once_and_the_stale_timer_waits_for_silence(
+        rclpy_context):
+    """A spell of states the controller refuses (each answered with the safe command) made
+    the last good estimate stale after safety.stale_after, and the stale timer then
+    published safe commands of its own, stamped with the node's clock, beside the answers:
+    in lockstep they answered steps in a race with the answer to the step's state, and the
+    run's record differed from run to run. The timer commands only once the states stop
+    (an observer gone silent); the node's clock is a stub here."""
+    import numpy as np
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.conversions import state_to_msg, time_to_ns
+
+    node = ControllerNode(context=rclpy_context())
+    sent = []
+
+    class Recorder:                             # the command publisher, recorded
+        def publish(self, msg):
+            sent.append(time_to_ns(msg.header.stamp))
+    node.command_pub = Recorder()
+    clock = [10 * NS]
+    node._now = lambda: clock[0]
+    try:
+        s, frame = node.core.eq.state(), node.config.world_frame
+        node.on_state(state_to_msg(s, clock[0], frame))                 # flown on
+        for k in range(1, 31):                  # 3 s of states it refuses, one per step
+            clock[0] = 10 * NS + k * NS // 10
+            node.on_state(state_to_msg(s * np.nan, clock[0], frame))
+            node.check_stale()
+        assert sent == [10 * NS + k * NS // 10 for k in range(31)]      # one per state
+        assert node.rejections.counts['state'] == 30
+        assert 'stale state' not in node.rejections.counts
+        clock[0] += 2 * NS                      # then no state for 2 s
+        node.check_stale()
+        assert sent[-1] == clock[0] and len(sent) == 32
+        assert node.safety.holding.startswith('no usable estimate for 5.00 s (the last at 10.0')
     finally:
         destroy_nodes([node])

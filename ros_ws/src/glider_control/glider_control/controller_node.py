@@ -68,6 +68,7 @@ class ControllerNode(GliderNode):
         self.guard = InputGuard(cfg.limits)
         self.held = clock_wait(self)
         self.safety = CommandGuard(int(cfg.stale_after * NS))
+        self._answered = None           # the stamp of the last state answered [ns]
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self.steer = cfg.build_heading()
         self._heading = (math.nan, 0.0)
@@ -155,6 +156,7 @@ class ControllerNode(GliderNode):
         except NUMERIC_ERRORS as exc:       # BadMessageError too
             self._hold(t_ns, f'{exc}')
             return
+        self._answered = t_ns
         ended = self.safety.good(t_ns)
         if ended:
             self.get_logger().info(f'flying on the estimate again at {t_ns / NS:.3f} s '
@@ -211,6 +213,7 @@ class ControllerNode(GliderNode):
         if self.safety.hold(reason):
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
+        self._answered = t_ns
         self.command_pub.publish(self._safe_msg(t_ns))
 
     def _safe_msg(self, t_ns):
@@ -222,8 +225,13 @@ class ControllerNode(GliderNode):
 
     def check_stale(self):
         """Timer: the safe command while the last good estimate is stale (the node's clock
-        runs on without estimates: realtime pacing with a dead observer)."""
+        runs on without estimates: realtime pacing with a dead observer). Not while states
+        come and are answered, each refused one with the safe command: in lockstep the
+        timer's commands, stamped with the clock, answered steps beside them (a race with
+        the answer to the step's state) and made the run's record differ from run to run."""
         now = self._now()
+        if self._answered is not None and now - self._answered <= self.safety.stale_after_ns:
+            return
         reason = self.safety.stale(now)
         if reason is None:
             return
