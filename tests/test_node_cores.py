@@ -419,6 +419,39 @@ def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
     assert np.all(ctl.q == 0.0)
 
 
+def test_the_integrals_hold_over_the_states_not_flown_on():
+    """A spell of states the node refused (answered with the safe command, the core not
+    asked) was integrated as a whole stamp of the last outputs: 20 s of them took the speed
+    integral from 0.004 to 0.4 and the first command after it saturated the pump. With
+    ControllerCore.skip at each refused stamp the integrals take the last outputs up to the
+    first refused stamp, then hold until the next state flown on."""
+    v = rogue()
+    s0 = paper_glides(v)[-30].state()
+    s0[IX['v1']] += 0.02                                  # 0.02 m/s fast
+    th, v1, v3 = s0[IX['theta']], s0[IX['v1']], s0[IX['v3']]
+
+    def state(t):                                         # gliding on at that velocity
+        s = s0.copy()
+        s[IX['x']] = (v1 * math.cos(th) + v3 * math.sin(th)) * t
+        s[IX['z']] = (-v1 * math.sin(th) + v3 * math.cos(th)) * t
+        return s
+    cores = [ControllerCore(v, 0.1, integral=[1.0, 1.0]) for _ in range(2)]
+    for core in cores:
+        core.set_glide_path(math.radians(-30), 0.3, 0.04)
+        for k in range(3):
+            first, _ = core.command(k * NS // 10, state(k / 10))
+    held, plain = cores
+    for k in range(3, 200):                               # refused from 0.3 s to 19.9 s
+        held.skip(k * NS // 10)
+    e = math.hypot(v1, v3) - held.eq.speed
+    u, _ = held.command(20 * NS, state(20.0))
+    assert held.q[0] == pytest.approx(3 * 0.1 * e, rel=1e-12) and held.q[1] == 0.0
+    assert abs(u[2]) < 2 * abs(first[2]) and held.position_jumps == 0
+    u, _ = plain.command(20 * NS, state(20.0))            # without skip: windup
+    assert plain.q[0] == pytest.approx(20.0 * e, rel=1e-12)
+    assert abs(u[2]) == v.actuators.u4_max
+
+
 def test_a_position_fix_moves_the_line_with_the_estimate():
     """z' integrates the glide-angle error; a GPS fix that moves the estimated x by 3 m
     does not make it jump (the vehicle is flown along the line through its new x)."""

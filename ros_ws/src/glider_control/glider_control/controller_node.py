@@ -214,6 +214,7 @@ class ControllerNode(GliderNode):
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
         self._answered = t_ns
+        self.core.skip(t_ns)
         self.command_pub.publish(self._safe_msg(t_ns))
 
     def _safe_msg(self, t_ns):
@@ -240,6 +241,7 @@ class ControllerNode(GliderNode):
                                                   '(u = 0)')
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
+        self.core.skip(now)
         self.command_pub.publish(self._safe_msg(now))
 
     def publish_diagnostics(self):

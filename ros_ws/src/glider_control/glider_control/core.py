@@ -15,8 +15,8 @@ With ``integral`` weights the LQR also integrates the speed error and the r_p3 e
 (:func:`~glider_dynamics.control.design_integral_lqr`), so that a vehicle that differs
 from the vehicle file still settles on the commanded glide (as the observer sees it)
 instead of on the file's equilibrium. The integrals start from zero on every new glide
-path and are held (anti-windup) during transitions and blends and while the command is
-saturated.
+path and are held (anti-windup) during transitions and blends, while the command is
+saturated and while the node holds the safe command (:meth:`ControllerCore.skip`).
 
 ``set_float()`` holds the glider at the surface (mode ``float``): the ballast is driven to
 its most buoyant along the transition's profile, then held there, and the moving mass is
@@ -293,6 +293,20 @@ class ControllerCore:
         if self._q_last is not None and out.tolist() != u.tolist():
             self._q_last = (self._q_last[0], None)      # saturated: this stamp adds nothing
         return out, mode
+
+    def skip(self, t_ns):
+        """The state of stamp ``t_ns`` was not flown on (the node answered it with the safe
+        command): the integrals take the last outputs up to ``t_ns`` and then hold until
+        the next state flown on, as over a saturated stamp (they integrated the last
+        outputs over the whole spell: 0.004 to 0.4 over 20 s of refused states, and the
+        command after it saturated)."""
+        last = self._q_last
+        if last is None:
+            return
+        t = t_ns / NS
+        if last[1] is not None and t > last[0]:
+            self.q = self.q + last[1] * (t - last[0])
+        self._q_last = (max(t, last[0]), None)
 
     def _position_jump(self, t, s):
         """The jump [m] of the estimated x at the first state of a new stamp beyond what

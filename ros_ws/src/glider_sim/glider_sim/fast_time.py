@@ -452,6 +452,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
                                              None if truth_feedback else Px)
                 if refused is not None:
                     reject('controller state')
+                    ctl.skip(t_ns)
                     u = SAFE_COMMAND
                 else:
                     if pending and t_ns > pending[0][0]:    # the new leg's path
