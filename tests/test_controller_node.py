@@ -224,3 +224,32 @@ def test_refused_states_are_answered_once_and_the_stale_timer_waits_for_silence(
         assert node.safety.holding.startswith('no usable estimate for 5.00 s (the last at 10.0')
     finally:
         destroy_nodes([node])
+
+
+def test_the_node_holds_the_integrals_over_the_states_it_refuses(rclpy_context):
+    """The node's refused states (the safe command) reach the core as skips: the integrals
+    do not take the spell (they took 20 s of the last outputs at the next good state)."""
+    import numpy as np
+    from rclpy.parameter import Parameter
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.conversions import state_to_msg
+
+    node = ControllerNode(context=rclpy_context(), parameter_overrides=[
+        Parameter('lqr.integral', value=[1.0, 1.0])])
+    node.command_pub = type('Recorder', (), {'publish': lambda self, msg: None})()
+    clock = [10 * NS]
+    node._now = lambda: clock[0]
+    try:
+        s, frame = node.core.eq.state(), node.config.world_frame
+        s[4] += 0.02                                    # v1: 0.02 m/s fast
+        node.on_state(state_to_msg(s, clock[0], frame))
+        for k in range(1, 200):                         # 19.9 s of refused states
+            clock[0] = 10 * NS + k * NS // 10
+            node.on_state(state_to_msg(s * np.nan, clock[0], frame))
+        clock[0] = 30 * NS
+        node.on_state(state_to_msg(s, clock[0], frame))
+        assert node.rejections.counts['state'] == 199
+        assert node.core.q[0] == pytest.approx(0.1 * (np.hypot(s[4], s[5]) - 0.3), rel=1e-9)
+    finally:
+        destroy_nodes([node])
