@@ -126,6 +126,41 @@ def test_cli_writes_the_outputs_and_a_bag(tmp_path):
     assert counts['/glider/sensors/position_fix'] >= 1       # it starts at the surface
 
 
+@pytest.mark.parametrize('how, status', [('SIGINT', 130), ('SIGTERM', 143)])
+def test_an_interrupted_cli_flight_writes_what_was_flown_in_one_line(
+        tmp_path, monkeypatch, capsys, how, status):
+    """Ctrl-C (or SIGTERM, what a batch system sends) in ``fly`` printed a traceback and
+    left trajectory.csv with its header only and no summary.json (the rows were written
+    after the flight), SIGTERM nothing at all. It says so in one line, exits 130 (143), and
+    the outputs hold the flight up to then."""
+    import os
+    import signal
+
+    from glider_sim import cli
+    from glider_sim.core import SimulatorCore
+    advance = SimulatorCore.advance
+
+    def interrupted(self):                      # the interrupt comes at step 30
+        if self.k == 30:
+            if how == 'SIGINT':
+                raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGTERM)
+        return advance(self)
+    monkeypatch.setattr(SimulatorCore, 'advance', interrupted)
+    out = tmp_path / 'run'
+    assert cli.main(['fly', '--duration', '10', '--out', str(out)]) == status
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and err.startswith('python -m glider_sim: interrupted'), err
+    assert ('(SIGTERM)' in err) == (how == 'SIGTERM') and 'holds the flight up to then' in err
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['interrupted'] is True and summary['complete'] is True
+    rows = read_csv_rows(out / 'trajectory.csv')
+    assert len(rows) == summary['rows'] == 31          # steps 0 to 30: up to the interrupt
+    monkeypatch.setattr(SimulatorCore, 'advance', advance)
+    flight = fast_time.fly(fast_time.load_flight('section4'), duration=10.0)
+    assert [[float(v) for v in r[1:12]] for r in rows] == flight.truth[:len(rows)].tolist()
+
+
 @pytest.mark.parametrize('args, message', [
     (['fly', '--out', '{out}', '-p', 'observer:model:=magic'], "model='magic'"),
     (['fly', '--out', '{out}', '--params-file', '/no/such.yaml'], 'no such file'),
@@ -179,6 +214,28 @@ def test_the_sawtooth_mission_equals_the_graph_bit_for_bit(sawtooth_flight, tmp_
     n = assert_same_trajectory(graph / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
                                'sawtooth')
     print(f'{n} rows equal, {run.legs}')
+
+
+def test_the_states_the_controller_refuses_get_the_safe_command_as_in_the_graph(
+        launch, tmp_path):
+    """Slow sensors (pitch and depth at 2 Hz, the moving mass at 1 Hz, the ballast at
+    0.5 Hz: most steps ask for nothing) and an observer that cannot keep up: its estimate
+    leaves the vehicle's speed range, and the controller node answers each such state with
+    the safe command (u = 0). Fast time flew on those states (u1 = 5 N where the graph
+    had 0 at t = 9 s); it refuses them too, and the 30 s equal the graph's bit for bit."""
+    from test_graph import run_demo
+    rates = ['sensors.pitch.rate:=2.0', 'sensors.moving_mass.rate:=1.0',
+             'sensors.ballast.rate:=0.5', 'sensors.depth.rate:=2.0']
+    out = tmp_path / 'graph'
+    _, code = run_demo(launch, out, duration=30.0, extra=[a for r in rates for a in ('-p', r)])
+    assert code == 0
+    run = fast_time.fly(fast_time.load_flight(
+        'section4', overrides=[f'simulator:{r}' for r in rates]), duration=30.0,
+        out_dir=tmp_path / 'fast')
+    assert assert_same_trajectory(out / 'trajectory.csv', tmp_path / 'fast' / 'trajectory.csv',
+                                  'slow sensors') == 301
+    refused = run.rejected['controller state']
+    assert refused > 0 and np.sum(np.all(run.command == 0.0, axis=1)) >= refused
 
 
 def test_an_unhealthy_estimate_is_reset_as_the_node_does_and_the_flight_goes_on(monkeypatch):

@@ -1,6 +1,7 @@
 """The ROS-free cores of the nodes, and the message conversions (no rclpy.init)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from glider_estimator.core import GlideObserver, LateMeasurementError, van_loan
 from glider_sim.core import SensorConfig, SimConfigError, SimulatorCore
 
 NS = 1_000_000_000
+VEHICLES = Path(__file__).resolve().parent.parent / 'ros_ws' / 'src' / 'glider_dynamics' \
+    / 'glider_dynamics' / 'vehicles'
 SENSORS = [SensorConfig('pitch', 10.0, (math.radians(0.1),)),
            SensorConfig('moving_mass', 10.0, (5e-4, 5e-4)),
            SensorConfig('ballast', 5.0, (1e-3,)),
@@ -91,6 +94,42 @@ def test_actuator_errors_change_the_applied_input():
     biased = SimulatorCore(rogue(), paper_glides(rogue())[-30].state(),
                            actuator_bias=(0.0, 0.0, 1e-3))
     assert biased.advance().applied[2] == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize('model', ['2d', '3d'])
+def test_a_mass_hold_beyond_the_travel_is_held_at_its_end(model):
+    """A hold of the moving mass (the command's HOLD) beyond the mass's travel is held at
+    the end of the travel, as the servo at its stop: without noise, a hold at 1e6 m raised
+    ZeroDivisionError out of advance() (uncaught: the simulator node would die) and one at
+    1e300 m drove the plant out of the model (PlantDivergedError: the run ended)."""
+    from glider_sim.config import SimulatorConfig
+    params = {'actuator.noise': [0.0, 0.0, 0.0]}
+    if model == '3d':
+        params.update(model='3d', vehicle_file=str(VEHICLES / 'slocum.yaml'))
+    cfg = SimulatorConfig.from_parameters(params, strict=True)
+    lim = cfg.true_vehicle.actuators
+    rp3 = lim.rp3_nominal
+    end = cfg.build()
+    end.set_mass_hold((lim.rp1_max, rp3))
+    for _ in range(20):
+        end.advance()
+    with pytest.raises(ValueError, match='finite'):
+        cfg.build().set_mass_hold((math.inf, rp3))
+    for hold in [(1e6, rp3), (1e300, rp3)]:
+        sim = cfg.build()
+        sim.set_mass_hold(hold)
+        for _ in range(20):
+            sim.advance()
+        assert np.array_equal(sim.state, end.state), hold
+        assert lim.rp1_min <= sim.state[IX['rp1']] <= lim.rp1_max
+    if model == '2d':                           # the planar hold of rp3 too
+        low, sim = cfg.build(), cfg.build()
+        low.set_mass_hold((0.0, lim.rp3_min))
+        sim.set_mass_hold((0.0, -1e300))
+        for _ in range(20):
+            low.advance()
+            sim.advance()
+        assert np.array_equal(sim.state, low.state)
 
 
 @pytest.mark.parametrize('kwargs, match', [
@@ -307,6 +346,36 @@ def test_transition_flies_the_pure_model_from_dive_to_climb():
     assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.3) < 1e-3
 
 
+def test_a_small_change_during_a_transition_goes_on_as_a_transition():
+    """A path changed a little (0.3 to 0.31 m/s on the climb) while the dive-to-climb
+    transition is under way is flown as a transition from where the vehicle is: it ended
+    the transition and switched to the new climb's LQR in mid-pitch-over, and the vehicle,
+    outside that LQR's reach, ended 300 s later on no climb near 30 deg at 0.31 m/s, with
+    the moving mass on its stops."""
+    from glider_dynamics import GliderModel, apply_limits, saturate, steady_glide
+    v = rogue()
+    model = GliderModel(v)
+    down = steady_glide(v, math.radians(-30), speed=0.3)
+    ctl = ControllerCore(v, 0.1)
+    ctl.set_glide_path(down.xi, 0.3, None)
+    ctl.set_glide_path(math.radians(30), 0.3, None)
+    s = down.state()
+    stops = 0
+    for k in range(3000):                          # 300 s at 10 Hz
+        if k == 60:                                # 6 s into the transition
+            assert ctl.mode(k * NS // 10) == 'transition'
+            ctl.set_glide_path(math.radians(30), 0.31, None)
+        u, mode = ctl.command(k * NS // 10, s)
+        if k == 60:
+            assert mode == 'transition' and ctl.transitions == 2
+        for _ in range(5):
+            s, hit = apply_limits(v, model.step(s, saturate(v, s, u), 0.02))
+            stops += bool(hit)
+    xi = math.degrees(s[IX['theta']] - math.atan2(s[IX['v3']], s[IX['v1']]))
+    assert abs(xi - 30.0) < 0.05 and abs(math.hypot(s[IX['v1']], s[IX['v3']]) - 0.31) < 1e-3
+    assert stops == 0
+
+
 def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
     v = rogue()
     eq = paper_glides(v)[-30]
@@ -348,6 +417,39 @@ def test_integral_action_integrates_per_stamp_and_holds_outside_feedback():
         assert ctl.command(int(t * NS), s)[1] in ('transition', 'blend')
         t += 0.1
     assert np.all(ctl.q == 0.0)
+
+
+def test_the_integrals_hold_over_the_states_not_flown_on():
+    """A spell of states the node refused (answered with the safe command, the core not
+    asked) was integrated as a whole stamp of the last outputs: 20 s of them took the speed
+    integral from 0.004 to 0.4 and the first command after it saturated the pump. With
+    ControllerCore.skip at each refused stamp the integrals take the last outputs up to the
+    first refused stamp, then hold until the next state flown on."""
+    v = rogue()
+    s0 = paper_glides(v)[-30].state()
+    s0[IX['v1']] += 0.02                                  # 0.02 m/s fast
+    th, v1, v3 = s0[IX['theta']], s0[IX['v1']], s0[IX['v3']]
+
+    def state(t):                                         # gliding on at that velocity
+        s = s0.copy()
+        s[IX['x']] = (v1 * math.cos(th) + v3 * math.sin(th)) * t
+        s[IX['z']] = (-v1 * math.sin(th) + v3 * math.cos(th)) * t
+        return s
+    cores = [ControllerCore(v, 0.1, integral=[1.0, 1.0]) for _ in range(2)]
+    for core in cores:
+        core.set_glide_path(math.radians(-30), 0.3, 0.04)
+        for k in range(3):
+            first, _ = core.command(k * NS // 10, state(k / 10))
+    held, plain = cores
+    for k in range(3, 200):                               # refused from 0.3 s to 19.9 s
+        held.skip(k * NS // 10)
+    e = math.hypot(v1, v3) - held.eq.speed
+    u, _ = held.command(20 * NS, state(20.0))
+    assert held.q[0] == pytest.approx(3 * 0.1 * e, rel=1e-12) and held.q[1] == 0.0
+    assert abs(u[2]) < 2 * abs(first[2]) and held.position_jumps == 0
+    u, _ = plain.command(20 * NS, state(20.0))            # without skip: windup
+    assert plain.q[0] == pytest.approx(20.0 * e, rel=1e-12)
+    assert abs(u[2]) == v.actuators.u4_max
 
 
 def test_a_position_fix_moves_the_line_with_the_estimate():

@@ -4,7 +4,10 @@ Subscribes: ``estimate/state`` (or ``truth/state`` with ``feedback: truth``),
 ``control/glide_path`` (latched). Publishes: ``control/command``, one per feedback message
 and stamped with it; ``control/glide_path`` for a path set through the ``set_glide_path``
 service. An infeasible path is rejected and the previous one kept. A path with mode FLOAT
-holds the glider at the surface.
+(on the topic or through the service) holds the glider at the surface. A path (or course)
+from a topic takes effect from the first feedback stamped after it; one stamped more than
+``validation.max_future`` ahead of the node's clock (the wall clock's stamp under
+simulated time) is rejected, the previous one kept.
 
 With ``heading.enabled`` (:mod:`glider_control.heading`) it also takes ``control/course``
 (glider_msgs/Course) and ``estimate/navigation`` (glider_msgs/Navigation: heading, its
@@ -64,6 +67,7 @@ class ControllerNode(GliderNode):
         self.guard = InputGuard(cfg.limits)
         self.held = clock_wait(self)
         self.safety = CommandGuard(int(cfg.stale_after * NS))
+        self._answered = None           # the stamp of the last state answered [ns]
         self.watch = PeerWatch(int(cfg.peer_timeout * NS))
         self.steer = cfg.build_heading()
         self._heading = (math.nan, 0.0)
@@ -135,11 +139,11 @@ class ControllerNode(GliderNode):
             bad = self.config.limits.state(msg.header.frame_id, s, P)
             if bad:
                 raise BadMessageError(bad.message)
-            pending = self._pending_path
+            pending = self._future('glide path', '_pending_path', max(now, t_ns))
             if pending is not None and t_ns > pending[0]:
                 self._pending_path = None
                 self._apply_pending(*pending[1:])
-            course = self._pending_course
+            course = self._future('course', '_pending_course', max(now, t_ns))
             if course is not None and t_ns > course[0]:
                 self._pending_course = None
                 self.steer.set_course(course[1])
@@ -151,6 +155,7 @@ class ControllerNode(GliderNode):
         except NUMERIC_ERRORS as exc:       # BadMessageError too
             self._hold(t_ns, f'{exc}')
             return
+        self._answered = t_ns
         ended = self.safety.good(t_ns)
         if ended:
             self.get_logger().info(f'flying on the estimate again at {t_ns / NS:.3f} s '
@@ -163,6 +168,22 @@ class ControllerNode(GliderNode):
             turn = (out.roll_angle, out.rudder)
         self.command_pub.publish(command_to_msg(u, t_ns, self.config.body_frame, turn,
                                                 self.core.hold))
+
+    def _future(self, what, name, now_ns):
+        """The pending input held in attribute ``name``, or None: one stamped more than
+        ``validation.max_future`` ahead of ``now_ns`` (the node's clock, or the state's
+        stamp when that is later) would wait for a state stamped after it for ever (a path
+        stamped with the wall clock under simulated time), and is rejected instead, the
+        previous one kept."""
+        pending = getattr(self, name)
+        limit = self.config.limits.max_future_ns
+        if pending is None or not limit or pending[0] <= now_ns + limit:
+            return pending
+        setattr(self, name, None)
+        self.rejections.reject(what, f'{what} stamped {pending[0] / NS:.3f} s, more than '
+                               f'{limit / NS:g} s (validation.max_future) ahead of the clock '
+                               f'({now_ns / NS:.3f} s); keeping the previous {what}')
+        return None
 
     def on_navigation(self, msg):
         values = (msg.heading, msg.heading_rate, msg.current_x, msg.current_y)
@@ -191,6 +212,8 @@ class ControllerNode(GliderNode):
         if self.safety.hold(reason):
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
+        self._answered = t_ns
+        self.core.skip(t_ns)
         self.command_pub.publish(self._safe_msg(t_ns))
 
     def _safe_msg(self, t_ns):
@@ -202,8 +225,13 @@ class ControllerNode(GliderNode):
 
     def check_stale(self):
         """Timer: the safe command while the last good estimate is stale (the node's clock
-        runs on without estimates: realtime pacing with a dead observer)."""
+        runs on without estimates: realtime pacing with a dead observer). Not while states
+        come and are answered, each refused one with the safe command: in lockstep the
+        timer's commands, stamped with the clock, answered steps beside them (a race with
+        the answer to the step's state) and made the run's record differ from run to run."""
         now = self._now()
+        if self._answered is not None and now - self._answered <= self.safety.stale_after_ns:
+            return
         reason = self.safety.stale(now)
         if reason is None:
             return
@@ -212,6 +240,7 @@ class ControllerNode(GliderNode):
                                                   '(u = 0)')
             self.publish_diagnostics()
         self._last = SAFE_COMMAND
+        self.core.skip(now)
         self.command_pub.publish(self._safe_msg(now))
 
     def publish_diagnostics(self):
@@ -251,6 +280,14 @@ class ControllerNode(GliderNode):
         self._pending_path = (time_to_ns(msg.header.stamp), xi, v, rp3)
 
     def on_set_path(self, request, response):
+        if request.path.mode == GlidePath.FLOAT:     # as on the topic: xi_d, v_d ignored
+            self.core.set_float()
+            msg = glide_path_to_msg(0.0, 0.0, self.core.eq.rp3, frame_id='')
+            msg.mode = GlidePath.FLOAT
+            self.path_pub.publish(msg)
+            self.get_logger().info('floating at the surface (set_glide_path FLOAT)')
+            response.success, response.message = True, 'floating at the surface'
+            return response
         try:
             xi, v, rp3 = msg_to_glide_path(request.path)
         except BadMessageError as exc:

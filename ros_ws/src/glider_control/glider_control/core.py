@@ -6,17 +6,17 @@ and R by default, and recomputed whenever the glide path changes. The desired li
 objective GO2 passes through the vehicle's position when the path takes effect.
 
 A change of glide path that crosses between downward and upward glides, or turns the
-glide by more than ``transition_threshold``, is flown as a
-:class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass driven along
-rate-limited profiles to the new equilibrium), then the command is blended linearly from
-the feedforward to the new LQR over ``blend`` seconds.
+glide by more than ``transition_threshold``, or comes while a transition is under way, is
+flown as a :class:`~glider_dynamics.transition.GlideTransition` (ballast and moving mass
+driven along rate-limited profiles to the new equilibrium), then the command is blended
+linearly from the feedforward to the new LQR over ``blend`` seconds.
 
 With ``integral`` weights the LQR also integrates the speed error and the r_p3 error
 (:func:`~glider_dynamics.control.design_integral_lqr`), so that a vehicle that differs
 from the vehicle file still settles on the commanded glide (as the observer sees it)
 instead of on the file's equilibrium. The integrals start from zero on every new glide
-path and are held (anti-windup) during transitions and blends and while the command is
-saturated.
+path and are held (anti-windup) during transitions and blends, while the command is
+saturated and while the node holds the safe command (:meth:`ControllerCore.skip`).
 
 ``set_float()`` holds the glider at the surface (mode ``float``): the ballast is driven to
 its most buoyant along the transition's profile, then held there, and the moving mass is
@@ -126,6 +126,7 @@ class ControllerCore:
         self._origin_pending = True
         self._origin_stamp = None
         self._x_last = None             # (t [s], x [m], dx/dt [m/s]) at the last stamp
+        self._last_ns = None            # the stamp of the last command [ns]
         self.position_jumps = 0
         self.servo_frequency = float(servo_frequency)
         self.float_rp1 = float(float_rp1)
@@ -177,12 +178,17 @@ class ControllerCore:
             controller = GlideController(self.vehicle, eq, K[:, :10])
             Kq = K[:, 10:]
         old = self.eq
+        # A transition still under way: the vehicle is between two glides, as far from the
+        # new path's LQR as from the old one's, however close the two paths are.
+        moving = self._pending or (self._last_ns is not None
+                                   and self.mode(self._last_ns) == 'transition')
         self.eq, self.controller, self._Kq = eq, controller, Kq
         self.q = np.zeros(2)
         self._q_last = None
         self._origin_pending = True
         big = old is not None and (math.copysign(1.0, old.xi) != math.copysign(1.0, eq.xi)
-                                   or abs(eq.xi - old.xi) > self.threshold) or self.floating
+                                   or abs(eq.xi - old.xi) > self.threshold) \
+            or self.floating or moving
         self.floating, self._float_profile = False, None
         self._pending = self.feedforward and big
         if not self._pending:
@@ -240,6 +246,7 @@ class ControllerCore:
         if values is None or not all(map(math.isfinite, values)):
             raise ValueError('the state must be 11 finite numbers')
         mode = self.mode(t_ns)
+        self._last_ns = t_ns
         self.hold = None
         if mode == 'off':
             return np.zeros(3), mode
@@ -286,6 +293,20 @@ class ControllerCore:
         if self._q_last is not None and out.tolist() != u.tolist():
             self._q_last = (self._q_last[0], None)      # saturated: this stamp adds nothing
         return out, mode
+
+    def skip(self, t_ns):
+        """The state of stamp ``t_ns`` was not flown on (the node answered it with the safe
+        command): the integrals take the last outputs up to ``t_ns`` and then hold until
+        the next state flown on, as over a saturated stamp (they integrated the last
+        outputs over the whole spell: 0.004 to 0.4 over 20 s of refused states, and the
+        command after it saturated)."""
+        last = self._q_last
+        if last is None:
+            return
+        t = t_ns / NS
+        if last[1] is not None and t > last[0]:
+            self.q = self.q + last[1] * (t - last[0])
+        self._q_last = (max(t, last[0]), None)
 
     def _position_jump(self, t, s):
         """The jump [m] of the estimated x at the first state of a new stamp beyond what

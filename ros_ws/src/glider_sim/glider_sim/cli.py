@@ -6,7 +6,8 @@
 the demo's flight with the demo's parameter files in fast time and writes trajectory.csv
 and summary.json (and with ``--bag`` an MCAP bag of the graph's topics) into DIR. Exit
 status: 0 when the flight completed, 1 when the vehicle was lost, 2 for a usage error or a
-bad parameter (one line on stderr).
+bad parameter (one line on stderr); 130 (143 on SIGTERM) when interrupted, DIR holding the
+flight up to then (summary.json: ``interrupted``).
 
 ``python -m glider_sim campaign SPEC.yaml --out DIR [--workers N | --scheduler ADDRESS]
 [--batch N] [--no-progress]`` flies the campaign of SPEC (docs/campaigns.md) and writes
@@ -200,6 +201,7 @@ def main(argv=None):
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     from glider_ros.config import ConfigError
+    from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
     from glider_sim import fast_time
     try:
         flight = fast_time.load_flight(args.mission, args.params_file, args.overrides)
@@ -211,8 +213,17 @@ def main(argv=None):
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f'--out {out}: cannot create it ({exc.strerror})') from None
-        result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
-                               after=args.after, out_dir=out, bag=bag)
+        # SIGTERM (what a batch system sends) stops the flight as Ctrl-C does.
+        with signals_as_interrupt():
+            result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
+                                   after=args.after, out_dir=out, bag=bag)
+    except KeyboardInterrupt as exc:
+        signum = signal_number(exc)
+        how = '' if signum == signal.SIGINT else f' ({signal.Signals(signum).name})'
+        where = (f': {out}/ holds the flight up to then' if (out / 'summary.json').exists()
+                 else ' before the flight')
+        print(f'{PROG}: interrupted{how}{where}', file=sys.stderr)
+        return exit_status(exc)
     except (ConfigError, ValueError) as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return 2
