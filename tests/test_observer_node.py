@@ -712,3 +712,27 @@ def test_in_realtime_pacing_an_older_command_is_applied_late_as_the_plant_does(
         assert t_in == t1 and u[2] == 1e-6
     finally:
         destroy_nodes([node])
+
+
+def test_a_mass_hold_beyond_the_travel_is_modelled_as_the_simulator_holds_it(observer):
+    """The simulator holds a mass hold beyond the travel at the end of the travel and
+    rejects one beyond command_reject_factor x the travel as absurd (3d5ef59). The observer
+    took both as given: its model drove r_p1 to 0.5 m where the plant's stopped at 0.1 m
+    (ROGUE's travel), and an absurd hold the simulator refused reset the extended filter at
+    every step. Now it rejects the absurd one alike and models the other at the end of the
+    travel."""
+    import numpy as np
+    from glider_ros.conversions import command_to_msg
+    node, _ = observer
+    lim = node.vehicle.actuators
+    t0 = 170 * NS
+    _clock(node, t0)
+    node.on_command(command_to_msg([0.0, 0.0, 0.0], t0, 'base_link_frd',
+                                   hold=(1e6, lim.rp3_nominal)))
+    assert dict(node.rejections.counts) == {'command': 1}
+    node.on_command(command_to_msg([0.0, 0.0, 0.0], t0, 'base_link_frd',
+                                   hold=(5 * lim.rp1_max, lim.rp3_nominal)))
+    assert dict(node.rejections.counts) == {'command': 1}
+    t_in, (u, hold) = node.core._inputs[-1]        # the model's input from t0 on
+    assert t_in == t0 and not np.any(u)
+    assert (hold.rp1, hold.rp3) == (lim.rp1_max, lim.rp3_nominal)

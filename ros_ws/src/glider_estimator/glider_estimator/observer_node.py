@@ -236,6 +236,14 @@ class ObserverNode(GliderNode):
             self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
                                               f'{factor:g} x the limits)')
             return
+        lim = self.vehicle.actuators
+        if hold is not None and (
+                abs(hold[0]) > factor * max(abs(lim.rp1_min), abs(lim.rp1_max))
+                or abs(hold[1]) > factor * max(abs(lim.rp3_min), abs(lim.rp3_max))):
+            # as the simulator node rejects it: the plant never flies it
+            self.rejections.reject('command', f'absurd mass hold {list(hold)} (more than '
+                                              f'{factor:g} x the travel)')
+            return
         if self.rejections.refuse(self.held.keep(self.guard.stamped(
                 'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),
                 self.on_command, msg)):
@@ -273,7 +281,13 @@ class ObserverNode(GliderNode):
                                               's) and the estimate: not applied')
             return True
         self._last_command = taken
-        # The plant saturates its actuators; so does the model of it.
+        # The plant saturates its actuators; so does the model of it. (The simulator's servo
+        # holds a mass beyond its travel at the end of the travel: glider_sim.core.
+        # hold_in_travel; the model drove r_p1 to the hold, off the travel.)
+        if hold is not None:
+            lim = self.vehicle.actuators
+            hold = (min(max(hold[0], lim.rp1_min), lim.rp1_max),
+                    min(max(hold[1], lim.rp3_min), lim.rp3_max))
         if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')
