@@ -147,7 +147,13 @@ def _simulator():
     (_controller, ['lqr.R:=[1e300, 1e300, 1e300]'], {'lqr.R': None}),
     # the initial float needs the surface: no initial float
     (_observer, ['initial.float:=true'], {'initial.float': False}),
-], ids=['simulator-substep', 'controller-lqr', 'observer-initial-float'])
+    # no glide at 80 deg within the travel: the 30 deg dive at 0.3 m/s (it showed 80)
+    (_observer, ['glide_path.angle:=80.0'], {'glide_path.angle': -30.0}),
+    # no steady glide at 1 deg: the simulator starts on the 30 deg dive (it showed 1, 5)
+    (_simulator, ['initial.glide_angle:=1.0', 'initial.y:=5.0'],
+     {'initial.glide_angle': -30.0, 'initial.y': 0.0}),
+], ids=['simulator-substep', 'controller-lqr', 'observer-initial-float',
+        'observer-glide-path', 'simulator-initial-glide'])
 def test_a_parameter_a_config_fell_back_on_reads_the_value_flown(
         cls, given, shown, ros_workspace, ros_domain_id):
     """A value each check alone takes, but the config refuses with another parameter (after

@@ -144,6 +144,8 @@ class ObserverConfig:
                       'dive at 0.3 m/s')
             path = (-math.pi / 6, 0.3, None)
             eq = steady_glide(vehicle, path[0], speed=path[1])
+            for key in ('glide_path.angle', 'glide_path.speed', 'glide_path.rp3'):
+                r.replace(key, r.default(key))      # (the node shows the path used)
         surface = (HullSurface(r['surface.hull_radius'], waterplane=r['surface.waterplane'])
                    if r['surface.enabled'] else None)
         initial_float = r['initial.float']

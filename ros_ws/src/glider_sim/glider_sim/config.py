@@ -339,6 +339,13 @@ class SimulatorConfig:
             r.problem(f'initial glide ({initial.describe()}): {exc}; starting on a 30 deg '
                       'dive at 0.3 m/s')
             initial = InitialGlide(-30.0, 0.3, math.nan, math.nan, initial.x, initial.z)
+            # The glide used is the schema's defaults (also y, heading, no explicit state,
+            # no float): the node shows them.
+            for key in ('initial.glide_angle', 'initial.speed', 'initial.ballast',
+                        'initial.rp3', 'initial.state', 'initial.y', 'initial.heading',
+                        'initial.float'):
+                if r[key] != r.default(key):
+                    r.replace(key, r.default(key))
             try:
                 s0, xi0 = initial.resolve(true_vehicle)
             except (GliderError, ArithmeticError) as exc:
