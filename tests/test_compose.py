@@ -153,3 +153,32 @@ def test_a_node_that_ends_ends_the_process_after_its_peers_took_its_last_message
     assert len(rows) == 31
     assert all(r['u1'] != 'nan' and r['est_x'] != 'nan' for r in rows), rows[-1]
     assert 'finished 3.0 s of simulated time' in group.output('compose')
+
+
+def test_a_misspelt_per_node_override_is_rejected_as_on_the_command_line(
+        rclpy_context, monkeypatch):
+    """``-p observer:depht_std:=0.1`` becomes an rclpy parameter override of that node,
+    which rclpy ignores without a word when the node has no such parameter; the check of
+    unknown parameters at start (report_unknown_parameters, 3cf80af) sees the --ros-args
+    block only, so the composed node flew the default silently. It is rejected (logged,
+    counted) as a misspelt -p is; the names the node has are not."""
+    from rclpy.parameter import Parameter
+
+    from glider_bringup import compose
+    from glider_estimator.observer_node import ObserverNode
+    from glider_ros.node_tools import Rejections, report_unknown_parameters
+    said = []
+    reject = Rejections.reject
+    monkeypatch.setattr(Rejections, 'reject', lambda self, kind, message: (
+        said.append((kind, message)), reject(self, kind, message)))
+    node = compose._composed(ObserverNode, [Parameter('depht_std', value=0.1),
+                                            Parameter('model', value='extended')],
+                             context=rclpy_context())
+    try:
+        report_unknown_parameters([node], ['compose', '--ros-args', '-r', '__ns:=/glider'])
+        assert said == [('parameter', 'depht_std (given with -p observer:depht_std) is not '
+                                      'a parameter of /observer: ignored')]
+        assert node.rejections.counts['parameter'] == 1
+        assert node.get_parameter('model').value == 'extended'
+    finally:
+        node.destroy_node()

@@ -135,9 +135,17 @@ def node_factories(names: Sequence[str], overrides: Dict[str, Dict[str, object]]
     return factories
 
 
-def _composed(node_class, params, startup_errors=()):
-    node = node_class(startup_errors=startup_errors,
+def _composed(node_class, params, startup_errors=(), **node_options):
+    node = node_class(startup_errors=startup_errors, **node_options,
                       **({'parameter_overrides': params} if params else {}))
+    # rclpy ignores an override the node does not declare without a word, as it does a
+    # name on the command line (glider_ros.node_tools.report_unknown_parameters, which
+    # sees the --ros-args block only): a misspelt -p NODE:NAME is rejected the same way.
+    for p in params:
+        if not p.name.startswith('qos_overrides.') and not node.has_parameter(p.name):
+            fqn = node.get_fully_qualified_name()
+            node.rejections.reject('parameter', f'{p.name} (given with -p {node.get_name()}:'
+                                   f'{p.name}) is not a parameter of {fqn}: ignored')
     node.drain_on_stop = max(getattr(node, 'drain_on_stop', 0.0), COMPOSED_DRAIN)
     return node
 
