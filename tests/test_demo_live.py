@@ -92,3 +92,22 @@ def test_the_demo_goes_on_to_its_outputs_once_its_reader_is_gone(tmp_path):
     assert proc.wait(timeout=60) == 0, stderr
     assert 'Traceback' not in stderr and 'BrokenPipeError' not in stderr, stderr
     assert done.read_text() == 'drawn'
+
+
+def test_a_few_lines_into_a_closed_pipe_end_0_without_pythonunbuffered(tmp_path):
+    """The report is a few lines: in a pipe's buffer (PYTHONUNBUFFERED unset, e.g. python -m
+    glider_bringup.demo without scripts/env.sh) they met the closed pipe only at exit:
+    'Exception ignored ... BrokenPipeError' and exit status 120. Each line is flushed now."""
+    import os
+    import subprocess
+    import sys
+    script = ('from glider_bringup import demo\n'
+              'for _ in range(20):\n'
+              '    demo._say("x" * 60)\n')
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONUNBUFFERED'}
+    proc = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    proc.stdout.close()                 # the reader is gone before the first line
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=60) == 0, stderr
+    assert 'BrokenPipeError' not in stderr, stderr

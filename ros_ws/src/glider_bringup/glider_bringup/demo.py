@@ -332,11 +332,14 @@ def report(summary):
     return lines
 
 
-def _say(line: str, file=None, flush: bool = False) -> None:
+def _say(line: str, file=None, flush: bool = True) -> None:
     """Print ``line`` to ``file`` (stdout). Once its reader is gone (``| tee`` or ``| head``
     ended, e.g. by the Ctrl-C that stopped the run), what is left of that stream goes to
     /dev/null (Python's advice for a closed pipe) and the demo goes on to its outputs:
-    a BrokenPipeError traceback ended it before its figures were drawn."""
+    a BrokenPipeError traceback ended it before its figures were drawn. Flushed (as the
+    launcher's lines are), so that the closed pipe is met here: a line left in a pipe's
+    buffer met it at exit instead ('Exception ignored ... BrokenPipeError', exit 120),
+    unless PYTHONUNBUFFERED (scripts/env.sh) was set."""
     stream = sys.stdout if file is None else file
     try:
         print(line, file=stream, flush=flush)
