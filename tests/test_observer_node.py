@@ -712,3 +712,30 @@ def test_in_realtime_pacing_an_older_command_is_applied_late_as_the_plant_does(
         assert t_in == t1 and u[2] == 1e-6
     finally:
         destroy_nodes([node])
+
+
+def test_an_absurd_mass_hold_is_rejected_as_the_simulator_rejects_it(observer):
+    """A command holding the moving mass at 1e6 m: the simulator rejects it (more than
+    command_reject_factor x the travel: glider_ros.validation.absurd_command), and the
+    observer took it, its model of the mass then far off the travel (the extended model's
+    prediction failed at every step). Now the observer rejects it too, with the same line,
+    and takes a hold within the factor."""
+    from glider_ros.conversions import command_to_msg
+    node, _ = observer
+    said = []
+    reject = node.rejections.reject
+    node.rejections.reject = lambda kind, message: (said.append((kind, message)),
+                                                    reject(kind, message))
+    lim = node.vehicle.actuators
+    frame = node.config.body_frame
+    t_ns = 2 * NS
+    _clock(node, t_ns)
+    for rp1 in (1e6, 1e300):
+        node.on_command(command_to_msg([0.0, 0.0, 0.0], t_ns, frame,
+                                       hold=(rp1, lim.rp3_nominal)))
+    assert [k for k, _ in said] == ['command', 'command']
+    assert all(m.startswith('absurd mass hold') for _, m in said), said
+    assert node._last_command is None                   # neither was taken
+    node.on_command(command_to_msg([0.0, 0.0, 0.0], t_ns, frame,
+                                   hold=(lim.rp1_max, lim.rp3_nominal)))
+    assert len(said) == 2 and node._last_command is not None

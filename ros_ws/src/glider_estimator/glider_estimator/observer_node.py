@@ -58,7 +58,7 @@ from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import (
-    NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, glide_path_equilibrium)
+    NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, absurd_command, glide_path_equilibrium)
 from glider_ros.watch import (
     ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
@@ -231,10 +231,9 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
-        factor = self.config.command_reject_factor
-        if np.any(np.abs(u) > self._bounds * factor):     # the content first, then the stamp
-            self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
-                                              f'{factor:g} x the limits)')
+        # the content first, then the stamp (as the simulator judges it)
+        if self.rejections.refuse(absurd_command(self.vehicle.actuators, u, hold,
+                                                 self.config.command_reject_factor)):
             return
         if self.rejections.refuse(self.held.keep(self.guard.stamped(
                 'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),

@@ -445,6 +445,26 @@ class ClockWait:
         return held
 
 
+def absurd_command(actuators, u, hold, factor: float) -> Optional[Rejection]:
+    """A ``command`` :class:`Rejection` for a command no controller of the vehicle gives:
+    ``u`` (u1, u3, u4) [N, N, kg/s] beyond ``factor`` times the actuator limits, or a mass
+    ``hold`` (rp1, rp3) [m] (None: no hold) beyond ``factor`` times the moving mass's
+    travel; None for a command within them. The simulator and the observer judge a command
+    by it before its stamp (a hold of 1e6 m ended the simulated run, and took the
+    observer's model of the mass out of its travel)."""
+    lim = actuators
+    bounds = np.array([lim.u1_max, lim.u3_max, lim.u4_max])
+    if np.any(np.abs(np.asarray(u, dtype=float)) > bounds * factor):
+        return Rejection('command', f'absurd command {np.asarray(u, dtype=float).tolist()} '
+                                    f'(more than {factor:g} x the limits)')
+    if hold is not None and (
+            abs(hold[0]) > factor * max(abs(lim.rp1_min), abs(lim.rp1_max))
+            or abs(hold[1]) > factor * max(abs(lim.rp3_min), abs(lim.rp3_max))):
+        return Rejection('command', f'absurd mass hold {list(hold)} (more than {factor:g} x '
+                                    'the travel)')
+    return None
+
+
 def not_finite(sensor: str, values, variances) -> Optional[Rejection]:
     """A ``measurement`` :class:`Rejection` for a non-finite value, or a variance that is not
     finite and > 0, of one sensor message."""

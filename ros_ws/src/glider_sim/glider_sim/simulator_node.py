@@ -34,7 +34,6 @@ import math
 import sys
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TransformStamped
@@ -47,7 +46,7 @@ from glider_ros.conversions import (
     msg_to_turn, ns_to_time, state_to_msg, time_to_ns)
 from glider_ros.node_tools import GliderNode, spin
 from glider_ros.qos import CLOCK_QOS, DATA_QOS
-from glider_ros.validation import PLANAR_SENSORS, Rejection
+from glider_ros.validation import PLANAR_SENSORS, Rejection, absurd_command
 from glider_ros.watch import PeerWatch
 from glider_sim.config import SimulatorConfig
 from glider_sim.core import NS, ControlLatency, PlantDivergedError
@@ -369,9 +368,7 @@ class SimulatorNode(GliderNode):
             return
         lim = self.core.vehicle.actuators
         factor = self.config.command_reject_factor
-        if np.any(np.abs(u) > np.array([lim.u1_max, lim.u3_max, lim.u4_max]) * factor):
-            self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
-                                              f'{factor:g} x the limits)')
+        if self.rejections.refuse(absurd_command(lim, u, None, factor)):
             return
         limits = self.config.limits
         bad = limits.frame('command', msg.header.frame_id, limits.body_frame)
@@ -397,11 +394,7 @@ class SimulatorNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
-        if hold is not None and (
-                abs(hold[0]) > factor * max(abs(lim.rp1_min), abs(lim.rp1_max))
-                or abs(hold[1]) > factor * max(abs(lim.rp3_min), abs(lim.rp3_max))):
-            self.rejections.reject('command', f'absurd mass hold {list(hold)} (more than '
-                                              f'{factor:g} x the travel)')
+        if self.rejections.refuse(absurd_command(lim, u, hold, factor)):
             return
         self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
