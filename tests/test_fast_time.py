@@ -394,3 +394,15 @@ def test_a_vehicle_that_loops_keeps_its_pitch_measured():
     assert abs(est[-1] - truth[-1]) < 1e-3                  # the same turn, 1 mrad
     glide = np.degrees(truth - np.arctan2(run.truth[:, IX['v3']], run.truth[:, IX['v1']]))
     assert abs(glide[-1] + 30.0) < 1.0                      # on the dive
+
+
+def test_a_flight_without_a_row_has_a_real_time_factor_of_0():
+    """A flight lost at its first step (the observer refused its first sample) has no row:
+    its real-time factor raised IndexError (and so did fly's summary line)."""
+    import dataclasses
+
+    import numpy as np
+    result = fast_time.fly(fast_time.load_flight('section4'), duration=1.0)
+    assert result.real_time_factor > 0.0
+    empty = dataclasses.replace(result, t=np.zeros(0), truth=result.truth[:0])
+    assert empty.real_time_factor == 0.0

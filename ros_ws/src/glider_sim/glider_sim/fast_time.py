@@ -239,7 +239,10 @@ class FlightResult:
 
     @property
     def real_time_factor(self) -> float:
-        """Simulated time / wall time of the loop."""
+        """Simulated time / wall time of the loop (0 for a flight lost at its first step,
+        which has no row)."""
+        if not len(self.t):
+            return 0.0
         return self.t[-1] / self.wall_s if self.wall_s > 0 else math.inf
 
 
