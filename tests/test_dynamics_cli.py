@@ -40,6 +40,25 @@ def test_json_report_for_the_30_degree_glide():
     assert len(res['open_loop_eigenvalues']) == 10
 
 
+def test_a_shipped_vehicle_by_name_and_a_reader_that_is_gone():
+    """``equilibrium --vehicle slocum`` takes the shipped vehicle as ``spiral`` does (it
+    said "slocum: No such file or directory"); a reader of the output that is gone
+    (``| head``) ends the command quietly with 141 (it was ": Broken pipe", exit 2)."""
+    from glider_dynamics.vehicle import shipped_vehicle
+    out = run_cli('equilibrium', '--vehicle', 'slocum', '--glide-angle', '-30', '--speed',
+                  '0.3', '--json')
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)['vehicle'] == shipped_vehicle('slocum').name
+    proc = subprocess.Popen([sys.executable, '-m', 'glider_dynamics', 'equilibrium',
+                             '--glide-angle', '-30', '--speed', '0.3', '--lqr'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL)
+    proc.stdout.close()                 # the reader is gone before the first line
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141, stderr
+    assert stderr == '', stderr
+
+
 def test_discrete_design_and_ballast_form():
     out = run_cli('equilibrium', '--glide-angle', '-45', '--ballast', '1.3541', '--lqr',
                   '--period', '0.5', '--json')

@@ -6,6 +6,8 @@ Errors print one line naming the problem and exit with code 2.
 import argparse
 import json
 import math
+import os
+import signal
 import sys
 
 import numpy as np
@@ -41,7 +43,9 @@ def build_parser():
     eq = sub.add_parser(
         'equilibrium', help='steady glide, stability, controllability, observability, LQR',
         description='Compute a steady glide path (33)-(47) and analyse its linearization (48).')
-    eq.add_argument('--vehicle', metavar='FILE', help='vehicle YAML file (default: ROGUE)')
+    eq.add_argument('--vehicle', metavar='FILE',
+                    help='vehicle YAML file, or a shipped name (rogue, seawing, slocum; '
+                         'default: ROGUE)')
     eq.add_argument('--glide-angle', metavar='DEG', type=float, required=True,
                     help='glide path angle xi_d [deg], negative downward (e.g. -30)')
     how = eq.add_mutually_exclusive_group(required=True)
@@ -92,7 +96,9 @@ def build_parser():
         description='Regenerate Table II and the section IV experiment (45 deg down, LQR '
                     'for 30 deg down switched on at 5 s), and the Seawing spirals of Zhang et '
                     'al. (2013), writing CSV files and PNG figures.')
-    rep.add_argument('--vehicle', metavar='FILE', help='vehicle YAML file (default: ROGUE)')
+    rep.add_argument('--vehicle', metavar='FILE',
+                     help='vehicle YAML file, or a shipped name (rogue, seawing, slocum; '
+                          'default: ROGUE)')
     rep.add_argument('--out', metavar='DIR', required=True, help='output folder')
     rep.add_argument('--duration', metavar='S', type=float, default=120.0,
                      help='simulated time [s] (default 120)')
@@ -189,13 +195,20 @@ def main(argv=None):
         # numpy's RuntimeWarnings of such values would be more lines than the one error
         with np.errstate(all='ignore'):
             if args.command == 'spiral':
-                return _spiral(args)
-            vehicle = load_vehicle(args.vehicle)
-            if args.command == 'equilibrium':
-                return _equilibrium(args, vehicle)
-            return _reproduce(args, vehicle)
+                code = _spiral(args)
+            elif args.command == 'equilibrium':
+                code = _equilibrium(args, _vehicle(args.vehicle))
+            else:
+                code = _reproduce(args, _vehicle(args.vehicle))
+            sys.stdout.flush()          # a closed pipe is found here, not at the exit
+            return code
     except GliderError as exc:
         return _fail(str(exc))
+    except BrokenPipeError:
+        # The reader of the output is gone (``... | head``): what is left goes to /dev/null
+        # (Python's advice), and the exit status is a shell tool's ended by SIGPIPE.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except OSError as exc:
         return _fail(f'{exc.filename or ""}: {exc.strerror}')
     except (ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -229,8 +242,11 @@ def _reproduce(args, vehicle):
     return 0
 
 
-def _spiral_vehicle(name):
-    import os
+def _vehicle(name):
+    """The vehicle of ``--vehicle``: a file, or a shipped vehicle's name (a file of that
+    name wins); None: ROGUE."""
+    if not name:
+        return load_vehicle(None)
     from .vehicle import SHIPPED_VEHICLES, shipped_vehicle
     if name in SHIPPED_VEHICLES and not os.path.exists(name):
         return shipped_vehicle(name)
@@ -263,7 +279,7 @@ def _spiral(args):
         value = getattr(args, flag)
         if value is not None and not math.isfinite(value):
             return _fail(f'--{flag.replace("_", "-")} must be finite (got {value})')
-    vehicle = _spiral_vehicle(args.vehicle) if args.vehicle else load_vehicle(None)
+    vehicle = _vehicle(args.vehicle)
     model = GliderModel3D(vehicle, form=args.form)
     if inverse:
         eq = spiral_for(model, args.radius, math.radians(args.glide_angle), mb=args.ballast,
