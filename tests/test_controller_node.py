@@ -253,3 +253,22 @@ def test_the_node_holds_the_integrals_over_the_states_it_refuses(rclpy_context):
         assert node.core.q[0] == pytest.approx(0.1 * (np.hypot(s[4], s[5]) - 0.3), rel=1e-9)
     finally:
         destroy_nodes([node])
+
+
+def test_a_glide_path_of_an_unknown_mode_is_rejected(rclpy_context):
+    """A GlidePath whose mode is neither GLIDE nor FLOAT was flown as a GLIDE: now it is
+    rejected (logged, counted) and the path flown is kept."""
+    import math
+
+    from glider_control.controller_node import ControllerNode
+    from glider_ros.conversions import glide_path_to_msg
+
+    node = ControllerNode(context=rclpy_context())
+    try:
+        rp3 = node.core.vehicle.actuators.rp3_nominal
+        msg = glide_path_to_msg(math.radians(-20), 0.3, rp3, node.get_clock().now().nanoseconds)
+        msg.mode = 7
+        node.on_glide_path(msg)
+        assert node.rejections.counts['glide path'] == 1 and node._pending_path is None
+    finally:
+        destroy_nodes([node])

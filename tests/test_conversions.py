@@ -67,6 +67,12 @@ def test_command_and_glide_path_round_trip():
     bad = glide_path_to_msg(-0.5, math.nan, 0.04)
     with pytest.raises(BadMessageError):
         msg_to_glide_path(bad)
+    # A mode neither GLIDE nor FLOAT (a newer sender's, or garbage) was flown as a GLIDE by
+    # the controller and linearized about by the observer.
+    unknown = glide_path_to_msg(-0.5, 0.3, 0.04)
+    unknown.mode = 7
+    with pytest.raises(BadMessageError, match='glide path mode 7: neither GLIDE'):
+        msg_to_glide_path(unknown)
 
 
 def test_velocity_message_layout():

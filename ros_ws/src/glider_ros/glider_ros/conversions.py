@@ -201,8 +201,12 @@ def msg_to_glide_path(msg):
     Raises
     ------
     BadMessageError
-        On a non-finite field.
+        On a non-finite field, or a ``mode`` that is neither GLIDE nor FLOAT (it was flown
+        as a GLIDE).
     """
+    if msg.mode not in (GlidePath.GLIDE, GlidePath.FLOAT):
+        raise BadMessageError(f'glide path mode {msg.mode}: neither GLIDE ({GlidePath.GLIDE}) '
+                              f'nor FLOAT ({GlidePath.FLOAT})')
     values = (msg.xi_d, msg.v_d, msg.rp3_d)
     if not all(math.isfinite(v) for v in values):
         raise BadMessageError(f'glide path has non-finite values: {list(values)}')
