@@ -58,7 +58,8 @@ from glider_ros.node_tools import GliderNode, clock_wait, spin
 from glider_ros.odometry import OdometryMessage
 from glider_ros.qos import DATA_QOS, LATCHED_QOS
 from glider_ros.validation import (
-    NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, glide_path_equilibrium)
+    NUMERIC_ERRORS, PLANAR_SENSORS, InputGuard, absurd_command, glide_path_equilibrium,
+    hold_in_travel)
 from glider_ros.watch import (
     ERROR, OK, Health, PeerWatch, rejections_health, watch_health)
 
@@ -231,18 +232,9 @@ class ObserverNode(GliderNode):
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
-        factor = self.config.command_reject_factor
-        if np.any(np.abs(u) > self._bounds * factor):     # the content first, then the stamp
-            self.rejections.reject('command', f'absurd command {u.tolist()} (more than '
-                                              f'{factor:g} x the limits)')
-            return
-        lim = self.vehicle.actuators
-        if hold is not None and (
-                abs(hold[0]) > factor * max(abs(lim.rp1_min), abs(lim.rp1_max))
-                or abs(hold[1]) > factor * max(abs(lim.rp3_min), abs(lim.rp3_max))):
-            # as the simulator node rejects it: the plant never flies it
-            self.rejections.reject('command', f'absurd mass hold {list(hold)} (more than '
-                                              f'{factor:g} x the travel)')
+        # the content first, then the stamp (as the simulator judges it)
+        if self.rejections.refuse(absurd_command(self.vehicle.actuators, u, hold,
+                                                 self.config.command_reject_factor)):
             return
         if self.rejections.refuse(self.held.keep(self.guard.stamped(
                 'command', msg.header.frame_id, self.config.body_frame, t_ns, self._now()),
@@ -282,12 +274,10 @@ class ObserverNode(GliderNode):
             return True
         self._last_command = taken
         # The plant saturates its actuators; so does the model of it. (The simulator's servo
-        # holds a mass beyond its travel at the end of the travel: glider_sim.core.
-        # hold_in_travel; the model drove r_p1 to the hold, off the travel.)
+        # holds a mass beyond its travel at the end of the travel, hold_in_travel; the model
+        # drove r_p1 to the hold, off the travel.)
         if hold is not None:
-            lim = self.vehicle.actuators
-            hold = (min(max(hold[0], lim.rp1_min), lim.rp1_max),
-                    min(max(hold[1], lim.rp3_min), lim.rp3_max))
+            hold = hold_in_travel(self.vehicle, hold)
         if not self.core.set_input(t_ns, np.clip(u, -self._bounds, self._bounds), hold):
             self.rejections.reject('late command',
                                    f'command stamped {t_ns / 1e9:.3f} s applied late')

@@ -14,7 +14,7 @@ import numpy as np
 from glider_dynamics import GliderModel
 from glider_dynamics.model import IX, as_state
 from glider_dynamics.surface import MassHold
-from glider_ros.validation import PLANAR_SENSORS, SENSOR_QUANTITIES
+from glider_ros.validation import PLANAR_SENSORS, SENSOR_QUANTITIES, hold_in_travel
 
 #: Measured quantities of each sensor, in message order.
 SENSOR_FIELDS = {name: SENSOR_QUANTITIES[name] for name in PLANAR_SENSORS}
@@ -81,23 +81,6 @@ class _Normals:
             k = 0
         self._next = k + n
         return self._buffer[k:k + n]
-
-
-def hold_in_travel(vehicle, hold):
-    """The mass hold ``(rp1, rp3)`` [m] within the vehicle's travel (``rp1_min`` to
-    ``rp1_max``, ``rp3_min`` to ``rp3_max``): a servo cannot drive the mass beyond its stops,
-    and a target far beyond them (1e6 m) drove the simulated plant out of the model.
-
-    Raises
-    ------
-    ValueError
-        If ``hold`` is not two finite numbers.
-    """
-    rp1, rp3 = (float(v) for v in hold)
-    if not (math.isfinite(rp1) and math.isfinite(rp3)):
-        raise ValueError(f'a mass hold must be two finite numbers (got {rp1}, {rp3})')
-    lim = vehicle.actuators
-    return min(max(rp1, lim.rp1_min), lim.rp1_max), min(max(rp3, lim.rp3_min), lim.rp3_max)
 
 
 def period_in_steps(rate, step_ns, name):
@@ -225,7 +208,7 @@ class SimulatorCore:
         own position servo (:class:`~glider_dynamics.surface.MassHold`: the command's u1 and
         u3 are ignored), or drive it by the command's forces (``None``, the default). A
         position beyond the mass's travel is held at the end of the travel, as a servo does
-        (:func:`hold_in_travel`).
+        (:func:`glider_ros.validation.hold_in_travel`).
 
         Raises
         ------

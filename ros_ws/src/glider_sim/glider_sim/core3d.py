@@ -39,7 +39,8 @@ from glider_dynamics.model3d import (
 from glider_dynamics.surface import HullSurface, SurfaceGliderModel
 from glider_sim.core import (
     IX, MAX_SPEED, NS, SENSOR_FIELDS, PlantDivergedError, SimConfigError, SimulatorCore,
-    StepReport, hold_in_travel, period_in_steps)
+    StepReport, period_in_steps)
+from glider_ros.validation import hold_in_travel
 from glider_sim.water import CurrentField
 
 #: Measured quantities of each sensor of the 3-D simulator, in publication order.
@@ -245,7 +246,7 @@ class SimulatorCore3D:
         (the command's ``u1`` is ignored), while e2, e3 stay held at the roll-mass setting
         as always (``rp3`` is the planar plant's: the 3-D mass sits at the nominal offset).
         ``None`` (the default): e1 driven by ``u1``. An ``rp1`` beyond the travel is held at
-        its end (:func:`~glider_sim.core.hold_in_travel`). ValueError if not None or two
+        its end (:func:`~glider_ros.validation.hold_in_travel`). ValueError if not None or two
         finite numbers (the hold is unchanged)."""
         if hold is None:
             self.hold = None
