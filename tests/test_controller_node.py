@@ -9,6 +9,18 @@ from glider_ros.node_tools import destroy_nodes
 NS = 1_000_000_000
 
 
+def _recorded(node, publisher, take=lambda msg: msg):
+    """Replace ``node``'s ``publisher`` (an attribute name) by a recorder; returns the list
+    of what is published (each through ``take``)."""
+    sent = []
+
+    class Recorder:
+        def publish(self, msg):
+            sent.append(take(msg))
+    setattr(node, publisher, Recorder())
+    return sent
+
+
 def _controller(rclpy_context, integral):
     from rclpy.parameter import Parameter
 
@@ -90,12 +102,7 @@ def test_the_safe_command_keeps_the_float_hold(rclpy_context):
     from glider_ros.conversions import msg_to_hold, state_to_msg
 
     node = ControllerNode(context=rclpy_context())
-    sent = []
-
-    class Recorder:                             # the command publisher, recorded
-        def publish(self, msg):
-            sent.append(msg)
-    node.command_pub = Recorder()
+    sent = _recorded(node, 'command_pub')
     try:
         s = node.core.eq.state()
         t = node.get_clock().now().nanoseconds + 10 ** 8          # after the node started
@@ -130,12 +137,7 @@ def test_a_glide_path_stamped_far_ahead_is_rejected_not_held_for_ever(rclpy_cont
     from glider_ros.conversions import glide_path_to_msg, state_to_msg
 
     node = ControllerNode(context=rclpy_context())
-    sent = []
-
-    class Recorder:                             # the command publisher, recorded
-        def publish(self, msg):
-            sent.append(msg)
-    node.command_pub = Recorder()
+    sent = _recorded(node, 'command_pub')
     try:
         s, frame = node.core.eq.state(), node.config.world_frame
         rp3 = node.core.vehicle.actuators.rp3_nominal
@@ -167,12 +169,7 @@ def test_a_float_path_through_the_service_floats(rclpy_context):
     from glider_control.controller_node import ControllerNode
 
     node = ControllerNode(context=rclpy_context())
-    sent = []
-
-    class Recorder:                             # the path publisher, recorded
-        def publish(self, msg):
-            sent.append(msg)
-    node.path_pub = Recorder()
+    sent = _recorded(node, 'path_pub')
     try:
         for xi, v in ((0.0, 0.0), (-0.4, 0.3)):
             node.core.set_glide_path(node.core.eq.xi, node.core.eq.speed, node.core.eq.rp3)
@@ -200,12 +197,7 @@ def test_refused_states_are_answered_once_and_the_stale_timer_waits_for_silence(
     from glider_ros.conversions import state_to_msg, time_to_ns
 
     node = ControllerNode(context=rclpy_context())
-    sent = []
-
-    class Recorder:                             # the command publisher, recorded
-        def publish(self, msg):
-            sent.append(time_to_ns(msg.header.stamp))
-    node.command_pub = Recorder()
+    sent = _recorded(node, 'command_pub', lambda msg: time_to_ns(msg.header.stamp))
     clock = [10 * NS]
     node._now = lambda: clock[0]
     try:

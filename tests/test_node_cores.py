@@ -327,17 +327,23 @@ def test_switching_dive_to_climb_is_a_transition_then_a_blend():
     assert no_ff.command(0, s)[1] == 'feedback' and no_ff.transitions == 0
 
 
-def test_transition_flies_the_pure_model_from_dive_to_climb():
-    """The feedforward alone (ballast and moving-mass profiles, no attitude feedback)
-    turns the 30 deg dive into the 30 deg climb; the blended LQR then holds it."""
-    from glider_dynamics import GliderModel, apply_limits, saturate, steady_glide
+def _dive_to_climb():
+    """ROGUE on the 30 deg dive at 0.3 m/s, its controller just told to climb at 30 deg:
+    ``(vehicle, model, controller, state)``."""
+    from glider_dynamics import GliderModel, steady_glide
     v = rogue()
-    model = GliderModel(v)
     down = steady_glide(v, math.radians(-30), speed=0.3)
     ctl = ControllerCore(v, 0.1)
     ctl.set_glide_path(down.xi, 0.3, None)
     ctl.set_glide_path(math.radians(30), 0.3, None)
-    s = down.state()
+    return v, GliderModel(v), ctl, down.state()
+
+
+def test_transition_flies_the_pure_model_from_dive_to_climb():
+    """The feedforward alone (ballast and moving-mass profiles, no attitude feedback)
+    turns the 30 deg dive into the 30 deg climb; the blended LQR then holds it."""
+    from glider_dynamics import apply_limits, saturate
+    v, model, ctl, s = _dive_to_climb()
     for k in range(1200):                          # 120 s at 10 Hz
         u, _ = ctl.command(k * NS // 10, s)
         for _ in range(5):
@@ -352,14 +358,8 @@ def test_a_small_change_during_a_transition_goes_on_as_a_transition():
     the transition and switched to the new climb's LQR in mid-pitch-over, and the vehicle,
     outside that LQR's reach, ended 300 s later on no climb near 30 deg at 0.31 m/s, with
     the moving mass on its stops."""
-    from glider_dynamics import GliderModel, apply_limits, saturate, steady_glide
-    v = rogue()
-    model = GliderModel(v)
-    down = steady_glide(v, math.radians(-30), speed=0.3)
-    ctl = ControllerCore(v, 0.1)
-    ctl.set_glide_path(down.xi, 0.3, None)
-    ctl.set_glide_path(math.radians(30), 0.3, None)
-    s = down.state()
+    from glider_dynamics import apply_limits, saturate
+    v, model, ctl, s = _dive_to_climb()
     stops = 0
     for k in range(3000):                          # 300 s at 10 Hz
         if k == 60:                                # 6 s into the transition
