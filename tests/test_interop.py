@@ -182,6 +182,14 @@ def test_navsatfix_projection_along_the_plane():
     _, unknown, _, _ = navsatfix_to_fix(lat1, lon1, cov, origin, 0.3, default_std=5.0,
                                         covariance_known=False)
     assert unknown == 25.0
+    # DIAGONAL_KNOWN: the off-diagonal entries a driver left are not read (they were: the
+    # variance along a 45 deg plane took the east-north term too).
+    left = [4.0, 3.0, 0.0, 3.0, 9.0, 0.0, 0.0, 0.0, 25.0]
+    _, full, _, _ = navsatfix_to_fix(lat1, lon1, left, origin, math.pi / 4)
+    assert full == pytest.approx(0.5 * 4.0 + 0.5 * 9.0 + 3.0)              # KNOWN: all of it
+    _, diagonal, _, _ = navsatfix_to_fix(lat1, lon1, left, origin, math.pi / 4,
+                                         diagonal_only=True)
+    assert diagonal == pytest.approx(0.5 * 4.0 + 0.5 * 9.0)
 
 
 def test_navsatfix_across_the_antimeridian():

@@ -188,7 +188,8 @@ def test_imu_and_navsatfix_inputs_reach_the_filter(rclpy_context):
         destroy_nodes([observer, driver])
 
 
-def test_a_navsatfix_that_is_no_position_does_not_become_the_origin(rclpy_context):
+def test_a_navsatfix_that_is_no_position_does_not_become_the_origin(rclpy_context,
+                                                                    monkeypatch):
     """Without ``inputs.origin`` the first fix is the map origin: a first NavSatFix with a
     NaN latitude (a driver without a fix that does not say STATUS_NO_FIX) is rejected and
     not taken as the origin, so the next good fix is (before, the origin was NaN and every
@@ -214,5 +215,24 @@ def test_a_navsatfix_that_is_no_position_does_not_become_the_origin(rclpy_contex
         observer.standard.on_navsatfix(good)
         assert observer.standard.origin == (44.5, -63.5)
         assert observer.filter.fixes == [(8 * NS, 0.0, 4.0)]        # the 2 m default std
+        # DIAGONAL_KNOWN with off-diagonal entries left in (a cross-term of 3 m^2 along
+        # north-up): the variance along the plane's x (north) is the diagonal's north
+        # variance alone, as for KNOWN here (x is north: the cross-term is not on it), and
+        # the node reads the type (DIAGONAL_KNOWN: diagonal_only).
+        diagonal = NavSatFix(latitude=44.5, longitude=-63.5, position_covariance=[
+            4.0, 3.0, 0.0, 3.0, 9.0, 0.0, 0.0, 0.0, 25.0],
+            position_covariance_type=NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN)
+        diagonal.header.stamp.sec = 8
+        diagonal.header.stamp.nanosec = 500_000_000
+        import glider_estimator.standard_subscriptions as subs
+        seen = []
+        real = subs.navsatfix_to_fix
+
+        def spy(*args):
+            seen.append(args[-1])
+            return real(*args)
+        monkeypatch.setattr(subs, 'navsatfix_to_fix', spy)
+        observer.standard.on_navsatfix(diagonal)
+        assert seen == [True] and observer.filter.fixes[-1] == (8_500_000_000, 0.0, 9.0)
     finally:
         destroy_nodes([observer])

@@ -275,8 +275,8 @@ def pressure_to_depth(pressure: float, variance: float, density: float,
 # -- position fix -----------------------------------------------------------------------------
 def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[float],
                      origin: Tuple[float, float], plane_heading: float = 0.0,
-                     default_std: float = 2.0, covariance_known: bool = True
-                     ) -> Tuple[float, float, float, float]:
+                     default_std: float = 2.0, covariance_known: bool = True,
+                     diagonal_only: bool = False) -> Tuple[float, float, float, float]:
     """Position along the glide plane of a GPS fix.
 
     Parameters
@@ -291,6 +291,9 @@ def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[flo
         Heading of the plane's x axis [rad from north towards east].
     covariance_known : bool
         False (``COVARIANCE_TYPE_UNKNOWN``): ``default_std`` [m] on each axis.
+    diagonal_only : bool
+        True (``COVARIANCE_TYPE_DIAGONAL_KNOWN``): only the diagonal of ``covariance`` is
+        known; its other entries are not read.
 
     Returns
     -------
@@ -316,6 +319,8 @@ def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[flo
     x = float(u @ [east, north])
     if covariance_known:
         C = np.asarray(covariance, dtype=float).reshape(3, 3)[:2, :2]
+        if diagonal_only:
+            C = np.diag(np.diag(C))
         var = float(u @ C @ u)
         if not (math.isfinite(var) and var > 0.0):
             raise StandardInputError(f'position variance along the plane {var} must be '

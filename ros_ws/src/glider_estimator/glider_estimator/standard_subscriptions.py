@@ -105,12 +105,13 @@ class StandardSubscriptions:
         # The origin is the first fix that is a position (a NaN one would be the origin of
         # every later fix: all rejected).
         origin = self.origin or (float(msg.latitude), float(msg.longitude))
-        known = msg.position_covariance_type != NavSatFix.COVARIANCE_TYPE_UNKNOWN
+        kind = msg.position_covariance_type
         try:
-            x, var, _, _ = navsatfix_to_fix(msg.latitude, msg.longitude,
-                                            msg.position_covariance, origin,
-                                            self.config.plane_heading, self.config.fix_std,
-                                            known)
+            x, var, _, _ = navsatfix_to_fix(
+                msg.latitude, msg.longitude, msg.position_covariance, origin,
+                self.config.plane_heading, self.config.fix_std,
+                kind != NavSatFix.COVARIANCE_TYPE_UNKNOWN,
+                kind == NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN)
         except StandardInputError as exc:
             self._reject('gps fix', exc)
             return
