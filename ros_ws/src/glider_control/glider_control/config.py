@@ -45,16 +45,14 @@ def _quiet_numerics():
         yield
 
 
-def _heading_weights(value) -> Optional[str]:
-    """Check of ``heading.weights``: two angles [deg] > 0 whose Bryson costs 1 / w**2
-    (w in rad) are finite and > 0, i.e. each a std (:func:`glider_ros.config.std`) whose
-    square is not too small to invert (1e-300 deg: a division by zero; 1e300: an
-    OverflowError in the design)."""
-    error = number_list(2, 0.0, inclusive=False)(value)
-    if error is None and not all(std(math.radians(w)) is None
-                                 and math.isfinite(1.0 / math.radians(w) ** 2) for w in value):
-        error = 'must be 2 angles > 0 [deg] whose costs 1 / w**2 (w in rad) are finite'
-    return error
+#: Check of ``heading.weights``: two angles [deg] > 0 whose Bryson costs 1 / w**2 (w in rad)
+#: are finite and > 0, i.e. each a std (:func:`glider_ros.config.std`) whose square is not
+#: too small to invert (1e-300 deg: a division by zero; 1e300: an OverflowError in the
+#: design).
+_heading_weights = number_list(
+    2, 0.0, inclusive=False,
+    each=lambda w: std(math.radians(w)) is None and math.isfinite(1.0 / math.radians(w) ** 2),
+    what='angles > 0 [deg] whose costs 1 / w**2 (w in rad) are finite')
 
 
 CONTROLLER_SCHEMA = (

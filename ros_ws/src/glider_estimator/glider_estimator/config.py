@@ -26,14 +26,8 @@ from glider_ros.watch import WATCH_SCHEMA
 def _noises(n: int):
     """Check: ``n`` noise levels, each a number >= 0 whose square (the variance the filter
     uses) is finite (:func:`glider_ros.config.noise`)."""
-    listed = number_list(n, 0.0)
-
-    def check(value):
-        bad = listed(value)
-        if bad is None and any(noise(v) is not None for v in value):
-            bad = f'must be {n} numbers >= 0 whose squares are finite (at most {MAX_STD:.3g})'
-        return bad
-    return check
+    return number_list(n, 0.0, each=lambda v: noise(v) is None,
+                       what=f'numbers >= 0 whose squares are finite (at most {MAX_STD:.3g})')
 
 
 SCHEMA = (

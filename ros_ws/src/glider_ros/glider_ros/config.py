@@ -135,10 +135,13 @@ def one_of(*choices) -> Callable[[Any], Optional[str]]:
     return check
 
 
-def number_list(n: int, minimum: Optional[float] = None,
-                inclusive: bool = True) -> Callable[[Any], Optional[str]]:
+def number_list(n: int, minimum: Optional[float] = None, inclusive: bool = True,
+                each: Optional[Callable[[float], bool]] = None,
+                what: str = '') -> Callable[[Any], Optional[str]]:
     """Check: ``n`` finite numbers, each ``>= minimum`` (``> minimum`` when not
-    ``inclusive``) when a minimum is given. The one list check of every config."""
+    ``inclusive``) when a minimum is given, and, when ``each`` is given, each one for which
+    ``each(v)`` is true (else the error ``must be <n> <what>``: e.g. a std whose square is
+    finite). The one list check of every config."""
     bound = '' if minimum is None else f' {">=" if inclusive else ">"} {minimum:g}'
 
     def check(value):
@@ -146,7 +149,11 @@ def number_list(n: int, minimum: Optional[float] = None,
               and all(_number(v) and math.isfinite(v) for v in value))
         if ok and minimum is not None:
             ok = all(v >= minimum if inclusive else v > minimum for v in value)
-        return None if ok else f'must be {n} finite numbers{bound}'
+        if not ok:
+            return f'must be {n} finite numbers{bound}'
+        if each is not None and not all(each(v) for v in value):
+            return f'must be {n} {what}'
+        return None
     return check
 
 

@@ -50,15 +50,8 @@ def sensor_noise(n: int):
     square (the variance the message carries) finite and > 0: the observer refuses a
     measurement whose variance is 0 or not finite, so a noise of 0 (a perfect sensor) or
     1e300 left that sensor unused, every sample rejected."""
-    numbers = number_list(n, 0.0, inclusive=False)
-
-    def check(value):
-        error = numbers(value)
-        if error is None and any(std_dev(v) is not None for v in value):
-            error = (f'must be {n} numbers > 0 whose squares (the variances) are finite and '
-                     '> 0')
-        return error
-    return check
+    return number_list(n, 0.0, inclusive=False, each=lambda v: std_dev(v) is None,
+                       what='numbers > 0 whose squares (the variances) are finite and > 0')
 
 
 #: Most RK4 substeps in one step (``step / substep``): about 0.6 s of this machine, well
