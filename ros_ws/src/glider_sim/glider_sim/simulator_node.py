@@ -363,12 +363,13 @@ class SimulatorNode(GliderNode):
         arrival = time.monotonic_ns()
         try:
             t_ns, u = msg_to_command(msg)
+            hold = msg_to_hold(msg)
         except BadMessageError as exc:
             self.rejections.reject('command', str(exc))
             return
-        lim = self.core.vehicle.actuators
-        factor = self.config.command_reject_factor
-        if self.rejections.refuse(absurd_command(lim, u, None, factor)):
+        # the content first, then the stamp (as the observer judges it)
+        if self.rejections.refuse(absurd_command(self.core.vehicle.actuators, u, hold,
+                                                 self.config.command_reject_factor)):
             return
         limits = self.config.limits
         bad = limits.frame('command', msg.header.frame_id, limits.body_frame)
@@ -389,13 +390,6 @@ class SimulatorNode(GliderNode):
                 self.rejections.reject('command', f'absurd turn settings {list(turn)} (more '
                                                   'than pi rad)')
                 return
-        try:
-            hold = msg_to_hold(msg)
-        except BadMessageError as exc:
-            self.rejections.reject('command', str(exc))
-            return
-        if self.rejections.refuse(absurd_command(lim, u, hold, factor)):
-            return
         self.latency.answered(t_ns, arrival)
         if self.pacing == 'realtime':
             self.core.set_command(u)
