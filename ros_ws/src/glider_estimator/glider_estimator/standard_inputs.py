@@ -35,6 +35,9 @@ from glider_ros.config import Param, ParameterReader, finite, one_of, positive
 
 #: Standard atmosphere at sea level [Pa]: the default atmospheric reference.
 STANDARD_ATMOSPHERE = 101325.0
+#: Closed ranges of a latitude and a longitude [deg] (``inputs.origin`` and a NavSatFix).
+LATITUDE_RANGE, LONGITUDE_RANGE = (-90.0, 90.0), (-180.0, 360.0)
+
 #: Open bounds of a water density [kg/m^3] (the parameter's and ``sensors/density``'s).
 WATER_DENSITY_RANGE = (500.0, 2000.0)
 
@@ -117,7 +120,8 @@ class InputsConfig:
         origin = [float(v) for v in origin]
         if all(map(math.isfinite, origin)):
             wrong = [f'{name} must be in [{lo:g}, {hi:g}] deg' for name, v, lo, hi in (
-                ('latitude', origin[0], -90.0, 90.0), ('longitude', origin[1], -180.0, 360.0))
+                ('latitude', origin[0], *LATITUDE_RANGE),
+                ('longitude', origin[1], *LONGITUDE_RANGE))
                 if not lo <= v <= hi]
             if wrong:
                 r.fallback('inputs.origin', origin, ', '.join(wrong),
@@ -309,7 +313,8 @@ def navsatfix_to_fix(latitude: float, longitude: float, covariance: Sequence[flo
         > 0.
     """
     lat, lon = float(latitude), float(longitude)
-    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 360.0):       # (NaN too)
+    if not (LATITUDE_RANGE[0] <= lat <= LATITUDE_RANGE[1]            # (NaN too)
+            and LONGITUDE_RANGE[0] <= lon <= LONGITUDE_RANGE[1]):
         raise StandardInputError(f'fix at latitude {lat}, longitude {lon} is not a position '
                                  '(latitude in [-90, 90], longitude in [-180, 360] deg)')
     east, north = local_en(lat, lon, origin[0], origin[1])
