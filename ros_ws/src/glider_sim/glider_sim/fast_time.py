@@ -532,7 +532,7 @@ def fly(flight: Flight, *, seed: Optional[int] = None, duration: Optional[float]
             writer.row(j * sim.step_ns, T[j], est, P[j] if est is not None else None,
                        U[j] if not np.isnan(U[j, 0]) else None)
         writer.extra = {'wall_time': wall,
-                        'real_time_factor': result.real_time_factor if m else 0.0,
+                        'real_time_factor': result.real_time_factor,
                         'mission': flight.mission, 'saturation_steps': result.saturation,
                         'lost': lost, 'observer_resets': result.resets, 'fast_time': True}
         if interrupted is not None:
