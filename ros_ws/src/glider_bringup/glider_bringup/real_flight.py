@@ -29,7 +29,6 @@ import csv
 import hashlib
 import json
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -39,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from glider_bringup.launcher import LaunchGroup, NodeSpec
-from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
+from glider_ros.signals import exit_status, signal_name, signals_as_interrupt
 
 NS = 1_000_000_000
 TOPIC_NS = '/glider'
@@ -429,9 +428,8 @@ def interruptible(func, *args, prog='real_flight'):
             print(f'{prog}: {exc}', file=sys.stderr, flush=True)
             return 1
         except KeyboardInterrupt as exc:
-            name = signal.Signals(signal_number(exc)).name
-            print(f'{prog}: stopped by {name}; the nodes it started were stopped and its '
-                  'outputs are incomplete', file=sys.stderr, flush=True)
+            print(f'{prog}: stopped by {signal_name(exc)}; the nodes it started were stopped '
+                  'and its outputs are incomplete', file=sys.stderr, flush=True)
             return exit_status(exc)
 
 

@@ -28,13 +28,18 @@ class SignalInterrupt(KeyboardInterrupt):
     @property
     def name(self) -> str:
         """The signal's name, e.g. ``'SIGTERM'``."""
-        return signal.Signals(self.signum).name
+        return signal_name(self)
 
 
 def signal_number(exc: BaseException) -> int:
     """The signal behind the interrupt ``exc``: its ``signum``, SIGINT for a plain
     KeyboardInterrupt (Python's own Ctrl-C)."""
     return int(getattr(exc, 'signum', signal.SIGINT))
+
+
+def signal_name(exc: BaseException) -> str:
+    """The name of the signal behind the interrupt ``exc``, e.g. ``'SIGTERM'``."""
+    return signal.Signals(signal_number(exc)).name
 
 
 def exit_status(exc: BaseException) -> int:

@@ -30,6 +30,13 @@ PROG = 'python -m glider_sim'
 MAX_FLY_DURATION = 86400.0
 
 
+def _by(exc) -> str:
+    """`` (SIGTERM)`` after "interrupted" for an interrupt by another signal than Ctrl-C's
+    SIGINT, else nothing."""
+    from glider_ros.signals import signal_name, signal_number
+    return '' if signal_number(exc) == signal.SIGINT else f' ({signal_name(exc)})'
+
+
 class _UsageError(Exception):
     pass
 
@@ -118,7 +125,7 @@ def _campaign(args):
     # SchedulerError says it in one line. (After distributed's import: it sets the level.)
     import distributed  # noqa: F401
     logging.getLogger('distributed.client').setLevel(logging.CRITICAL)
-    from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
+    from glider_ros.signals import exit_status, signals_as_interrupt
     # SIGTERM (what a batch system sends) stops the campaign as Ctrl-C does.
     try:
         with signals_as_interrupt():
@@ -136,10 +143,8 @@ def _campaign(args):
               'to resume)', file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
-        signum = signal_number(exc)
-        how = '' if signum == signal.SIGINT else f' ({signal.Signals(signum).name})'
-        print(f'{PROG}: interrupted{how}: the runs stored in {args.out} are kept; rerun the '
-              'same command to resume', file=sys.stderr)
+        print(f'{PROG}: interrupted{_by(exc)}: the runs stored in {args.out} are kept; rerun '
+              'the same command to resume', file=sys.stderr)
         return exit_status(exc)
     s = summary['success']
     now = summary['this_invocation']
@@ -201,7 +206,7 @@ def main(argv=None):
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     from glider_ros.config import ConfigError
-    from glider_ros.signals import exit_status, signal_number, signals_as_interrupt
+    from glider_ros.signals import exit_status, signals_as_interrupt
     from glider_sim import fast_time
     try:
         flight = fast_time.load_flight(args.mission, args.params_file, args.overrides)
@@ -218,11 +223,9 @@ def main(argv=None):
             result = fast_time.fly(flight, seed=args.seed, duration=args.duration,
                                    after=args.after, out_dir=out, bag=bag)
     except KeyboardInterrupt as exc:
-        signum = signal_number(exc)
-        how = '' if signum == signal.SIGINT else f' ({signal.Signals(signum).name})'
         where = (f': {out}/ holds the flight up to then' if (out / 'summary.json').exists()
                  else ' before the flight')
-        print(f'{PROG}: interrupted{how}{where}', file=sys.stderr)
+        print(f'{PROG}: interrupted{_by(exc)}{where}', file=sys.stderr)
         return exit_status(exc)
     except (ConfigError, ValueError) as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
