@@ -332,21 +332,10 @@ def report(summary):
     return lines
 
 
-def _say(line: str, file=None, flush: bool = True) -> None:
-    """Print ``line`` to ``file`` (stdout). Once its reader is gone (``| tee`` or ``| head``
-    ended, e.g. by the Ctrl-C that stopped the run), what is left of that stream goes to
-    /dev/null (Python's advice for a closed pipe) and the demo goes on to its outputs:
-    a BrokenPipeError traceback ended it before its figures were drawn. Flushed (as the
-    launcher's lines are), so that the closed pipe is met here: a line left in a pipe's
-    buffer met it at exit instead ('Exception ignored ... BrokenPipeError', exit 120),
-    unless PYTHONUNBUFFERED (scripts/env.sh) was set."""
-    stream = sys.stdout if file is None else file
-    try:
-        print(line, file=stream, flush=flush)
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, stream.fileno())
-        os.close(devnull)
+#: The demo's lines: once their reader is gone (``| tee`` or ``| head`` ended, e.g. by the
+#: Ctrl-C that stopped the run) the demo goes on to its outputs (a BrokenPipeError
+#: traceback ended it before its figures were drawn).
+_say = launcher.print_line
 
 
 def main(argv=None):
@@ -361,10 +350,10 @@ def main(argv=None):
     if args.domain_id is not None and not claim_domain(domain):
         # a forced domain is claimed too, so that a demo choosing its own avoids it
         _say(f'{PROG}: warning: another demo runs on ROS domain {domain}: the two runs will '
-             'see each other', file=sys.stderr, flush=True)
+             'see each other', file=sys.stderr)
     _say(f'{PROG}: ROS domain {domain} '
          + ('(forced)' if args.domain_id is not None else
-             f'(a free one; --domain-id N or {DOMAIN_ENV}=N to choose)'), flush=True)
+             f'(a free one; --domain-id N or {DOMAIN_ENV}=N to choose)'))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     try:
         group = launcher.LaunchGroup(
@@ -377,7 +366,7 @@ def main(argv=None):
         return 2
     if args.live:
         for line in live_lines(args.speed, args.port):
-            _say(f'{PROG}: {line}', flush=True)
+            _say(f'{PROG}: {line}')
     code = group.run()
     summary_path = out / 'summary.json'
     if not summary_path.exists():

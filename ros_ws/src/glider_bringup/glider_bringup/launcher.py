@@ -384,14 +384,19 @@ def describe_exit(code: int) -> str:
     return f'exit code {code}'
 
 
-def _print_line(line: str) -> None:
-    """Print a line of the launcher; once its output is gone (a closed pipe: ``launch ... |
-    head``, or a ``| tee`` ended by the same Ctrl-C) the lines go to /dev/null instead."""
+def print_line(line: str, file=None) -> None:
+    """Print ``line`` to ``file`` (stdout), flushed; once its reader is gone (a closed pipe:
+    ``launch ... | head``, or a ``| tee`` ended by the same Ctrl-C) what is left of that
+    stream goes to /dev/null instead (Python's advice for a closed pipe), and the caller
+    goes on. Flushed, so that the closed pipe is met here: a line left in a pipe's buffer
+    met it at exit ('Exception ignored ... BrokenPipeError', exit 120), unless
+    PYTHONUNBUFFERED (scripts/env.sh) was set. The launcher's lines and the demo's."""
+    stream = sys.stdout if file is None else file
     try:
-        print(line, flush=True)
+        print(line, file=stream, flush=True)
     except BrokenPipeError:
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        os.dup2(devnull, stream.fileno())
         os.close(devnull)
 
 
@@ -412,7 +417,7 @@ class LaunchGroup:
             raise LaunchError('nothing to launch')
         self.options = options or LaunchOptions(**option_fields)
         self.env = dict(os.environ if env is None else env)
-        show = echo or _print_line
+        show = echo or print_line
 
         def safe_echo(line):
             # What is printed never stops the launcher from stopping its children.
